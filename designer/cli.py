@@ -6,9 +6,15 @@ stderr, no output file).
 """
 
 import argparse
+import importlib
 import sys
 
 from designer.scenario import ScenarioError
+
+
+#: Modules that add sub-commands (``register(subparsers)``; the parser sets ``func``, which
+#: takes the parsed args and returns the exit code).
+COMMAND_MODULES = ("designer.feasibility", "designer.tables", "designer.plots", "designer.report")
 
 
 class UsageError(ScenarioError):
@@ -86,6 +92,13 @@ def build_parser():
     p.add_argument("--out", help="write the result JSON here (atomically)")
     p.add_argument("--json", action="store_true", help="print the JSON instead of the summary")
     p.set_defaults(func=_cmd_design)
+    # further commands live beside what they run: each module has register(subparsers)
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ImportError:
+            continue
+        module.register(sub)
     return parser
 
 

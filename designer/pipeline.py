@@ -164,6 +164,17 @@ def design(scenario: Scenario, *, program=None, share=None):
     timings = {"solves": [], "validations": [], "rounds": 0}
     ua, ub = scenario.uavs
     st = scenario.design
+    rule_info = None
+    if share is None and scenario.allocation.rule != "share":
+        # the split is chosen by a rule (issue 3): importance weights or the optimal index
+        from designer.feasibility import choose_share
+
+        share, rule_info = choose_share(scenario, program=program)
+        if share is None:
+            base = _base_dict(scenario, scenario.allocation.share)
+            base["allocation"].update(rule_info)
+            return _finish(base, False, "infeasible", rule_info.get("message", "no feasible share"),
+                           timings, t_start)
     share = scenario.allocation.share if share is None else float(share)
     r_sum = ua.radius_m + ub.radius_m
     base = _base_dict(scenario, share)
@@ -233,10 +244,20 @@ def design(scenario: Scenario, *, program=None, share=None):
         x0 = tuple(d.solution.x for d in designs)
 
     alloc, designs, val = best
+    if rule_info:
+        alloc.update(rule_info)
     base["allocation"] = alloc
     base["uavs"] = [_uav_dict(u, d) for u, d in zip((ua, ub), designs, strict=True)]
     base["validation"] = val.as_dict()
     if val.passed:
+        if any(u.target_m is not None for u in scenario.uavs):
+            # phase 2, back to the target (issue 5; CONTRACT.md section 3b)
+            try:
+                from designer.phase2 import add_phase2
+            except ImportError:  # pragma: no cover - phase 2 not built yet
+                add_phase2 = None
+            if add_phase2 is not None:
+                add_phase2(base, scenario, program=program)
         return _finish(base, True, "designed", "designed and validated", timings, t_start)
     return _finish(base, False, "validation_failed", f"validation failed: {val.message}", timings,
                    t_start)

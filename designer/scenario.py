@@ -139,6 +139,12 @@ class Allocation:
     share: float = 0.5
     side: str = "auto"
     rule: str = "share"
+    #: weights of the comprehensive index for rule "optimal": sum over UAVs of
+    #: peak * peak_g/limit_g + energy * int(n^2 dt) + time * t_reach
+    index_weights: tuple = (("peak", 1.0), ("energy", 0.0), ("time", 0.0))
+
+    def weight(self, name):
+        return dict(self.index_weights)[name]
 
 
 @dataclass(frozen=True)
@@ -166,7 +172,9 @@ class DesignSettings:
 
 UAV_KEYS = {"name", "position_m", "speed_mps", "heading_rad", "heading_deg", "radius_m",
             "max_overload_g", "target_m", "importance"}
-ALLOCATION_KEYS = {"share", "side", "rule"}
+ALLOCATION_KEYS = {"share", "side", "rule", "index_weights"}
+ALLOCATION_RULES = ("share", "importance", "optimal")
+INDEX_KEYS = ("peak", "energy", "time")
 DESIGN_KEYS = {"objective", "N", "b1", "N_bounds", "b1_bounds", "t_reach_max_s", "refine_aim",
                "aim_distance_m", "terminal_fraction"}
 TOP_KEYS = {"name", "uav", "allocation", "design"}
@@ -201,10 +209,18 @@ def parse_uav(d, index, path=None):
 
 def parse_allocation(d, path="allocation."):
     _no_unknown(d, ALLOCATION_KEYS, path)
+    w = _table(d, "index_weights", path)
+    _no_unknown(w, set(INDEX_KEYS), f"{path}index_weights.")
+    defaults = {"peak": 1.0, "energy": 0.0, "time": 0.0}
+    weights = tuple((k, _num(w, k, f"{path}index_weights.", default=defaults[k], lo=0.0))
+                    for k in INDEX_KEYS)
+    if "index_weights" in d and not any(v > 0 for _, v in weights):
+        raise ScenarioError(f"{path}index_weights: at least one weight must be > 0")
     return Allocation(
         share=_num(d, "share", path, default=0.5, lo=0.0, hi=1.0),
         side=_str(d, "side", path, default="auto", choices=("auto", "left", "right")),
-        rule=_str(d, "rule", path, default="share", choices=("share",)),
+        rule=_str(d, "rule", path, default="share", choices=ALLOCATION_RULES),
+        index_weights=weights,
     )
 
 
