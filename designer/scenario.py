@@ -27,7 +27,7 @@ def _num(d, key, path, *, default=None, required=False, lo=None, hi=None, lo_ope
     v = d[key]
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise ScenarioError(f"{path}{key}: must be a number, got {type(v).__name__} {v!r}")
-    v = float(v)
+    v = _as_float(v)
     if not math.isfinite(v):
         raise ScenarioError(f"{path}{key}: must be a finite number, got {v!r}")
     if lo is None and hi is None:
@@ -38,6 +38,14 @@ def _num(d, key, path, *, default=None, required=False, lo=None, hi=None, lo_ope
     if hi is not None and (v > hi or (hi_open and v == hi)):
         raise ScenarioError(f"{path}{key}: must be {rng}, got {v!r}")
     return v
+
+
+def _as_float(v):
+    """float(v), with integers too large for a float (TOML allows them) becoming inf."""
+    try:
+        return float(v)
+    except OverflowError:
+        return math.inf if v > 0 else -math.inf
 
 
 def _range_text(lo, hi, lo_open, hi_open):
@@ -58,7 +66,8 @@ def _vec2(d, key, path, *, required=False):
         raise ScenarioError(f"{path}{key}: must be a list of two numbers [x, y], got {v!r}")
     out = []
     for x in v:
-        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+        if (isinstance(x, bool) or not isinstance(x, int | float)
+                or not math.isfinite(_as_float(x))):
             raise ScenarioError(f"{path}{key}: must be a list of two finite numbers, got {v!r}")
         out.append(float(x))
     return np.array(out)
@@ -287,9 +296,13 @@ def read_toml(path):
             raw = fh.read()
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
+    except ValueError as exc:  # e.g. an embedded NUL byte in the path
+        raise ScenarioError(f"{path!r}: cannot read the file ({exc})") from None
     try:
         return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
         raise ScenarioError(f"{path}: not a TOML file (not UTF-8 text)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:  # tomllib recurses on nested arrays and inline tables
+        raise ScenarioError(f"{path}: not a usable TOML file (arrays or tables nested too deeply)") from None
