@@ -25,7 +25,7 @@ are strongly coupled whenever theta0 is large (B's theta0 is near pi), which cos
 several times the iterations. ``GainSolution.x`` (used for warm starts) is in that frame.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import time
 
 import casadi as ca
@@ -44,6 +44,9 @@ STEPS = 60
 CLOSING_GUARD = 0.05
 #: Regularising weight of the energy term under the minimax/min-time objectives.
 REGULARISATION = 1e-4
+
+#: Starting (N, b1) pairs of the continuation for free gains, tried in turn.
+CONTINUATION_STARTS = ((3.0, 0.3), (2.0, 0.05), (5.0, 1.0))
 
 OBJECTIVES = ("min_peak_overload", "min_energy", "min_time")
 
@@ -235,7 +238,37 @@ class GainProgram:
                 prob.speed_mps / G0, *w, *self._scales(prob)]
 
     def solve(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None):
-        """Solve one UAV's problem; never raises for a failed solve.
+        """Solve one UAV's problem, with continuation when N or b1 is free.
+
+        With N and b1 both fixed the problem is square (b0, c, t_reach from eqs. (5), (6)
+        and the terminal radius) and is solved directly. With N or b1 free and no ``x0``, the
+        square problem at a starting (N, b1) is solved first and its solution starts the free
+        problem; if that fails, further starting pairs are tried. Iterations and times add up.
+
+        Returns
+        -------
+        GainSolution
+            ``success`` is True only when IPOPT converged; otherwise ``gains`` is None.
+        """
+        free = prob.N_bounds[0] < prob.N_bounds[1] or prob.b1_bounds[0] < prob.b1_bounds[1]
+        if x0 is not None or not free:
+            return self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
+        iters, elapsed, last = 0, 0.0, None
+        for N0, b10 in CONTINUATION_STARTS:
+            fixed = replace(prob, N_bounds=(_pick(prob.N_bounds, N0),) * 2,
+                            b1_bounds=(_pick(prob.b1_bounds, b10),) * 2)
+            stage = self._solve_once(fixed)
+            iters, elapsed = iters + stage.iterations, elapsed + stage.solve_time_s
+            start = stage.x if stage.success else self.first_guess(fixed)
+            last = self._solve_once(prob, x0=start)
+            iters, elapsed = iters + last.iterations, elapsed + last.solve_time_s
+            if last.success:
+                break
+        last.iterations, last.solve_time_s = iters, elapsed
+        return last
+
+    def _solve_once(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None):
+        """One IPOPT solve; never raises for a failed solve.
 
         Returns
         -------

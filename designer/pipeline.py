@@ -100,7 +100,13 @@ def design_uav(program, geom, uav, share, settings, *, x0=None):
             return UavDesign(uav.name, share, geom, _straight(geom, settings), straight=True)
     minimax = settings.objective == "min_peak_overload"
     # min-peak: solve without the limit, then compare (the peak found *is* the g needed)
-    sol = program.solve(_problem(geom, uav, settings, limit=not minimax), x0=x0)
+    prob = _problem(geom, uav, settings, limit=not minimax)
+    sol = program.solve(prob, x0=x0)
+    if not sol.success and x0 is not None:  # a warm start that fails: start afresh
+        cold = program.solve(prob)
+        cold.iterations += sol.iterations
+        cold.solve_time_s += sol.solve_time_s
+        sol = cold
     explanation = ""
     if sol.success and minimax and sol.peak_overload_g > uav.max_overload_g * (1 - OVERLOAD_MARGIN):
         explanation = _needs(uav, share, sol.peak_overload_g)
