@@ -56,7 +56,14 @@ def _range_text(lo, hi, lo_open, hi_open):
     return f"{'<' if hi_open else '<='} {hi:g}"
 
 
-def _vec2(d, key, path, *, required=False):
+#: Magnitude limits that keep every squared quantity of the geometry finite (a 1e200 m
+#: radius overflowed r_sum**2 in the cone); far beyond any UAV encounter.
+MAX_COORD_M = 1e9
+MAX_RADIUS_M = 1e8
+MAX_SPEED_MPS = 1e5
+
+
+def _vec2(d, key, path, *, required=False, bound=MAX_COORD_M):
     if key not in d:
         if required:
             raise ScenarioError(f"{path}{key}: required key is missing")
@@ -69,6 +76,9 @@ def _vec2(d, key, path, *, required=False):
         if (isinstance(x, bool) or not isinstance(x, int | float)
                 or not math.isfinite(_as_float(x))):
             raise ScenarioError(f"{path}{key}: must be a list of two finite numbers, got {v!r}")
+        if abs(float(x)) > bound:
+            raise ScenarioError(f"{path}{key}: coordinates must be in [-{bound:g}, {bound:g}] m, "
+                                f"got {v!r}")
         out.append(float(x))
     return np.array(out)
 
@@ -207,9 +217,11 @@ def parse_uav(d, index, path=None):
     return Uav(
         name=name,
         position_m=_vec2(d, "position_m", path, required=True),
-        speed_mps=_num(d, "speed_mps", path, required=True, lo=0.0, lo_open=True),
+        speed_mps=_num(d, "speed_mps", path, required=True, lo=0.0, lo_open=True,
+                       hi=MAX_SPEED_MPS),
         heading_rad=hdg,
-        radius_m=_num(d, "radius_m", path, required=True, lo=0.0, lo_open=True),
+        radius_m=_num(d, "radius_m", path, required=True, lo=0.0, lo_open=True,
+                      hi=MAX_RADIUS_M),
         max_overload_g=_num(d, "max_overload_g", path, required=True, lo=0.0, lo_open=True),
         target_m=_vec2(d, "target_m", path),
         importance=_num(d, "importance", path, default=1.0, lo=0.0, lo_open=True),

@@ -148,10 +148,10 @@ DOC_CASES = [
     ("huge-integer-in-list", _set((*U1, "position_m"), [10**400, 0]),
      ["uav[1].position_m", "finite"]),
     # out of range
-    ("speed-zero", _set((*U1, "speed_mps"), 0.0), ["uav[1].speed_mps", "> 0"]),
-    ("speed-negative", _set((*U2, "speed_mps"), -700.0), ["uav[2].speed_mps", "> 0"]),
-    ("radius-zero", _set((*U1, "radius_m"), 0), ["uav[1].radius_m", "> 0"]),
-    ("radius-negative", _set((*U2, "radius_m"), -3.0), ["uav[2].radius_m", "> 0", "-3.0"]),
+    ("speed-zero", _set((*U1, "speed_mps"), 0.0), ["uav[1].speed_mps", "in (0, "]),
+    ("speed-negative", _set((*U2, "speed_mps"), -700.0), ["uav[2].speed_mps", "in (0, "]),
+    ("radius-zero", _set((*U1, "radius_m"), 0), ["uav[1].radius_m", "in (0, "]),
+    ("radius-negative", _set((*U2, "radius_m"), -3.0), ["uav[2].radius_m", "in (0, ", "-3.0"]),
     ("overload-zero", _set((*U1, "max_overload_g"), 0.0), ["uav[1].max_overload_g", "> 0"]),
     ("overload-negative", _set((*U2, "max_overload_g"), -6.0), ["uav[2].max_overload_g", "> 0"]),
     ("importance-zero", _set((*U1, "importance"), 0.0), ["uav[1].importance", "> 0"]),
@@ -161,6 +161,10 @@ DOC_CASES = [
     ("b1-zero", _set(("design", "b1"), 0.0), ["design.b1", "> 0"]),
     ("t_reach_max-negative", _set(("design", "t_reach_max_s"), -1.0),
      ["design.t_reach_max_s", "> 0"]),
+    ("speed-absurd", _set((*U1, "speed_mps"), 1e7), ["uav[1].speed_mps", "100000]"]),
+    ("radius-absurd", _set((*U1, "radius_m"), 1e200), ["uav[1].radius_m", "1e+08]"]),
+    ("position-absurd", _set((*U2, "position_m"), [1e201, 0.0]),
+     ["uav[2].position_m", "coordinates must be in"]),
     # headings
     ("both-headings", _set((*U1, "heading_deg"), -45.0), ["uav[1].heading_deg", "not both"]),
     # the number of UAVs
