@@ -85,8 +85,9 @@ def fly_result(data, *, dt=0.005):
     -------
     dict
         ``min_separation_m``, ``time_of_closest_approach_s``, ``peak_overload_g`` (list of
-        two), ``psi_at_reach_rad`` and ``theta_at_reach_rad`` (lists of two), ``max_speed_error_mps``
-        (largest | |v - frame_velocity| - relative_speed | met, a self-check of the flyer).
+        two), ``psi_at_reach_rad`` and ``theta_at_reach_rad`` (lists of two), and
+        ``max_speed_error_mps``: the largest | |v - frame_velocity| - relative_speed | met,
+        a self-check of the flyer.
     """
     laws = [_Law(u) for u in data["uavs"]]
     stops = sorted({0.0, *(law.t_reach for law in laws)})
