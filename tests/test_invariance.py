@@ -143,3 +143,55 @@ def test_consistent_scaling(example_design, name, k):
         assert u1["theta0_rad"] == pytest.approx(u0["theta0_rad"], abs=GAIN_TOL)
         assert u1["psi0_rad"] == pytest.approx(u0["psi0_rad"], abs=GAIN_TOL)
         assert u1["aim_distance_m"] == pytest.approx(k * u0["aim_distance_m"], rel=GAIN_TOL)
+
+
+def mirrored(data):
+    """The scenario reflected about the x axis (y -> -y, heading -> -heading), side swapped."""
+    d = copy.deepcopy(data)
+    for u in d["uav"]:
+        u["position_m"] = [u["position_m"][0], -u["position_m"][1]]
+        u["heading_rad"] = -u["heading_rad"]
+        if "target_m" in u:
+            u["target_m"] = [u["target_m"][0], -u["target_m"][1]]
+    d.setdefault("allocation", {})["side"] = "right"
+    return d
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_mirror_image(example_design, name):
+    """A reflection turns every angle to its negative and left into right.
+
+    With theta' = -theta and psi' = -psi (mod 2*pi) the law needs b0' = -b0 and
+    c' = -c - (N - 1)*(theta0' + theta0) (mod 2*pi); N, b1, t_reach, the pass and the
+    overloads are unchanged. Tolerances as for the rotation.
+    """
+    base = example_design(name).data
+    assert base["allocation"]["side"] == "left"  # the head-on tie of the examples
+    new = design_data(mirrored(load_example(name))).data
+    assert new["success"], new["message"]
+    assert new["allocation"]["side"] == "right"
+    v0, v1 = base["validation"], new["validation"]
+    assert v1["min_separation_m"] == pytest.approx(v0["min_separation_m"], abs=SEP_TOL_M)
+    assert v1["peak_overload_g"] == pytest.approx(v0["peak_overload_g"], rel=PEAK_REL)
+    for u0, u1 in zip(base["uavs"], new["uavs"], strict=True):
+        g0, g1 = u0["gains"], u1["gains"]
+        assert g1["N"] == pytest.approx(g0["N"], abs=GAIN_TOL)
+        assert g1["b1"] == pytest.approx(g0["b1"], abs=GAIN_TOL)
+        assert g1["b0"] == pytest.approx(-g0["b0"], abs=GAIN_TOL)
+        assert u1["t_reach_s"] == pytest.approx(u0["t_reach_s"], rel=GAIN_TOL)
+        theta_sum = u1["theta0_rad"] + u0["theta0_rad"]
+        assert _mod2pi(theta_sum) == pytest.approx(0.0, abs=GAIN_TOL)
+        assert _mod2pi(g1["c"] + g0["c"] + (g1["N"] - 1.0) * theta_sum) == pytest.approx(
+            0.0, abs=10 * GAIN_TOL)
+
+
+def test_same_input_same_output(program):
+    """Designing the same scenario twice gives the same numbers (no hidden solver state)."""
+    first = design_data(load_example("paper_free_gains"), program=program).data
+    second = design_data(load_example("paper_free_gains"), program=program).data
+    for u0, u1 in zip(first["uavs"], second["uavs"], strict=True):
+        # bit-for-bit up to a last-digit difference (1e-12) from any reordering of sums
+        assert u1["gains"] == pytest.approx(u0["gains"], rel=1e-12, abs=1e-12)
+        assert u1["t_reach_s"] == pytest.approx(u0["t_reach_s"], rel=1e-12)
+    assert second["validation"]["min_separation_m"] == pytest.approx(
+        first["validation"]["min_separation_m"], rel=1e-12)

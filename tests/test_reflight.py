@@ -14,7 +14,7 @@ import math
 
 import pytest
 
-from conftest import PAPER_EXAMPLES, example_path
+from conftest import PAPER_EXAMPLES, design_data, example_path, load_example
 from contract_flight import fly_result
 from designer.cli import main
 
@@ -121,3 +121,18 @@ def test_flyer_on_a_straight_law():
     miss = math.hypot(dx + wx * t_star, dy + wy * t_star)
     assert res["min_separation_m"] == pytest.approx(miss, abs=1e-6)
     assert res["time_of_closest_approach_s"] == pytest.approx(t_star, abs=1e-6)
+
+
+@pytest.mark.parametrize("share", [0.0, 0.3, 1.0])
+def test_reflight_of_other_shares(program, share):
+    """Other splits, including one UAV flying straight (share 0 or 1: b0 = 0, psi = theta0)."""
+    data = load_example("paper_table1")
+    data["allocation"]["share"] = share
+    res = design_data(data, program=program)
+    assert res.success, res.message
+    mine = fly_result(res.data)
+    val = res.data["validation"]
+    assert mine["min_separation_m"] == pytest.approx(val["min_separation_m"], abs=SEPARATION_TOL_M)
+    for a, b in zip(mine["peak_overload_g"], val["peak_overload_g"], strict=True):
+        # a straight UAV flies 0 g: relative tolerance plus 1e-6 g of rounding
+        assert a == pytest.approx(b, rel=PEAK_REL_TOL, abs=1e-6)
