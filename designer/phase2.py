@@ -420,6 +420,8 @@ def fly_mission(data):
     """
     v = data.get("validation") or {}
     t_ca = v.get("time_of_closest_approach_s")
+    if t_ca is None:  # not flown (a failed design): the unavoided closest approach
+        t_ca = (data.get("conflict") or {}).get("time_to_closest_approach_s")
     tracks = {}
     for u in data["uavs"]:
         p2 = u.get("phase2")

@@ -82,6 +82,12 @@ def _axes(ax, shape=None, *, figsize=(7.0, 4.5)):
     return first.figure, ax
 
 
+def _legend(ax, loc="best"):
+    """A legend when something is labelled (matplotlib warns on an empty one)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc=loc, fontsize="small")
+
+
 def _title(data, what):
     return f"{data.get('name', 'scenario')}: {what}"
 
@@ -130,7 +136,7 @@ def plot_sight_angles(data, *, tracks=None, axes=None):
         ax.set_xlabel("time t (s)")
         ax.set_ylabel(f"sight angle θ_{u['name']} (deg)")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        _legend(ax)
         ax.set_title(f"UAV {u['name']}", fontsize="medium")
     fig.suptitle(_title(data, "sight angles of the virtual UAVs (Figs. 4, 7)"))
     return fig, axes
@@ -174,7 +180,7 @@ def plot_headings(data, *, tracks=None, axes=None):
         bottom.set_ylabel(f"heading of {u['name']} (deg)")
         for ax in (top, bottom):
             ax.grid(True, alpha=0.3)
-            ax.legend(loc="best", fontsize="small")
+            _legend(ax)
     fig.suptitle(_title(data, "direction angles (Figs. 5, 8)"))
     return fig, axes
 
@@ -200,7 +206,7 @@ def plot_overload(data, *, tracks=None, ax=None):
     ax.set_ylabel("overload n (g)")
     ax.set_ylim(bottom=0.0)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _legend(ax)
     ax.set_title(_title(data, "overload (Fig. 6)"))
     return fig, ax
 
@@ -257,7 +263,7 @@ def plot_trajectories(data, *, tracks=None, ax=None):
     ax.set_xlabel("x (km)")
     ax.set_ylabel("y (km)")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right", fontsize="small")
+    _legend(ax, "upper right")
     ax.set_title(_title(data, "the tangent pass (Fig. 9)"))
     return fig, ax
 
@@ -303,7 +309,7 @@ def plot_mission(data, *, tracks=None, ax=None):
     ax.set_xlabel("x (km)")
     ax.set_ylabel("y (km)")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right", fontsize="small")
+    _legend(ax, "upper right")
     ax.set_title(_title(data, "avoidance and return to the targets (Fig. 10)"))
     return fig, ax
 
@@ -333,12 +339,19 @@ def plot_feasibility(sweep, *, name="scenario", ax=None):
     ax.set_ylabel("peak overload (g)")
     ax.set_xlim(0.0, 1.0)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    _legend(ax)
     ax.set_title(f"{name}: peak overload against the share")
     return fig, ax
 
 
 # ---------------------------------------------------------------- writing
+def readable(path):
+    """Give ``path`` the permissions of an ordinary new file (mkstemp makes it 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+
+
 def save_atomic(fig, path, *, fmt=None):
     """Save a figure so that a reader sees the old file or the new one, whole."""
     path = Path(path)
@@ -348,6 +361,7 @@ def save_atomic(fig, path, *, fmt=None):
     os.close(fd)
     try:
         fig.savefig(tmp, format=fmt, dpi=120)
+        readable(tmp)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
