@@ -648,6 +648,7 @@ class GainTable:
             raise ValueError(f"the table has {len(rows)} rows, its grid {math.prod(shape)}")
         rows = sorted(rows, key=lambda r: int(r["index"]))
         self._ok = np.array([_truthy(r["success"]) for r in rows]).reshape(shape)
+        self._side = np.array([r["side"] or "" for r in rows], dtype=object).reshape(shape)
         self._values = {f: np.array([_num_or_nan(r[f]) for r in rows]).reshape(shape)
                         for f in self.FIELDS}
 
@@ -701,6 +702,7 @@ class GainTable:
             idx.append((j, j + 1))
             wts.append((x - vals[j]) / (vals[j + 1] - vals[j]))
         out = dict.fromkeys(self.FIELDS, 0.0)
+        sides = set()
         for corner in itertools.product((0, 1), repeat=len(idx)):
             w = 1.0
             at = []
@@ -713,8 +715,12 @@ class GainTable:
             if not self._ok[at]:
                 raise ValueError(f"the table's row at {dict(zip(self.axes, at, strict=True))} "
                                  "(axis indices) did not design: cannot interpolate there")
+            sides.add(self._side[at])
             for f in self.FIELDS:
                 out[f] += w * self._values[f][at]
+        if len(sides) > 1:
+            raise ValueError("the cell spans both sides (left and right tangents): its gains do "
+                             "not interpolate; build the table with a fixed `side`")
         return out
 
     def gains_for(self, scenario):

@@ -1,0 +1,60 @@
+"""Table throughput: rows per second per core on a 500-row grid, 1 worker against 2.
+
+    python benchmarks/bench_table.py [--rows-grid small|500] [--workers 1 2]
+
+Prints what it measured; not a test. Target (issue 3): >= 17 rows/s on this 2-core machine.
+"""
+
+import argparse
+import os
+import tempfile
+import time
+
+from designer.tables import Grid, build_table, table_csv
+
+GRID_500 = {
+    "name": "bench-500",
+    "axes": {
+        "range_m": {"start": 20000.0, "stop": 32000.0, "num": 5},
+        "crossing_angle_deg": {"start": 60.0, "stop": 150.0, "num": 5},
+        "bearing_offset_deg": {"start": -2.0, "stop": 2.0, "num": 5},
+        "share": [0.2, 0.35, 0.5, 0.65],
+    },
+    "fixed": {"speed_A_mps": 700.0, "speed_B_mps": 600.0, "radius_A_m": 1500.0,
+              "radius_B_m": 1500.0, "max_overload_A_g": 6.0, "max_overload_B_g": 6.0},
+    "design": {"N": 4.0, "b1": 0.4},
+}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--free", action="store_true", help="N and b1 free instead of fixed")
+    args = ap.parse_args()
+    spec = dict(GRID_500)
+    if args.free:
+        spec["design"] = {}
+    grid = Grid.from_dict(spec)
+    print(f"grid: {grid.n_rows} rows, design {spec['design'] or 'N, b1 free'}; "
+          f"{os.cpu_count()} cores")
+    texts = {}
+    base = None
+    for n in args.workers:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            rows = build_table(grid, workers=n, journal=os.path.join(tmp, "j.jsonl"))
+            dt = time.perf_counter() - t0
+        ok = sum(r["success"] for r in rows)
+        rate = len(rows) / dt
+        base = base or rate
+        texts[n] = table_csv(rows)
+        print(f"workers {n}: {len(rows)} rows ({ok} succeeded) in {dt:.1f} s = {rate:.2f} rows/s, "
+              f"{rate / n:.2f} rows/s per worker, speed-up {rate / base:.2f}x; "
+              f"10 000 rows would take {10000 / rate / 60:.1f} min")
+    if len(texts) > 1:
+        same = len(set(texts.values())) == 1
+        print(f"tables identical across worker counts: {same}")
+
+
+if __name__ == "__main__":
+    main()
