@@ -272,7 +272,8 @@ def test_interpolated_gains_fly_close_to_tangency(interp_table):
     val, _ = _fly_table(interp_table, sc)
     direct = design(sc)
     assert direct.success
-    # measured: the interpolated pass misses tangency by well under 1 % of r_A + r_B
+    # measured: +0.99 % from the table against +0.15 % designed (a 5 km x 0.5 deg cell);
+    # the pass stays outside r_A + r_B, within 1 % of the direct design
     assert abs(val.tangency_error - direct.data["validation"]["tangency_error"]) < 0.01
     assert val.min_separation_m > 0.99 * 3000.0
     assert max(val.peak_overload_g) <= 6.0
