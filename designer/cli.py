@@ -54,7 +54,10 @@ def summary(data):
                 f"{_fmt(g.get('c'), '.5f'):>12}{_fmt(u.get('t_reach_s'), '.3f'):>13}"
                 f"{_fmt(u.get('peak_overload_g'), '.3f'):>10}{u['max_overload_g']:>10g}")
     v = data.get("validation")
-    if v:
+    if v and data.get("status") == "no_conflict":
+        lines.append(f"flown straight: min separation {_fmt(v['min_separation_m'], '.1f')} m, "
+                     f"required {v['required_separation_m']:.1f} m: no manoeuvre needed")
+    elif v:
         lines.append(
             f"flown: min separation {_fmt(v['min_separation_m'], '.1f')} m vs required "
             f"{v['required_separation_m']:.1f} m (tangency error "

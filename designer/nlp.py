@@ -281,6 +281,10 @@ class GainProgram:
         t_min = (1.0 - prob.terminal_fraction) / k
         t_max = np.inf if prob.t_reach_max_s is None else float(prob.t_reach_max_s)
         p_max = prob.max_overload_g if prob.limit_overload else np.inf
+        if t_min > t_max:  # the bounds themselves are inconsistent: nothing for IPOPT to do
+            return GainSolution(False, "Infeasible_Time_Bound",
+                                f"t_reach_max_s = {t_max:g} s is below the least time to reach "
+                                f"the aim point, (R - r_T)/V = {t_min:.2f} s", 0, 0.0)
         lbx = [prob.N_bounds[0], -np.inf, prob.b1_bounds[0], -np.inf, t_min, 0.0]
         ubx = [prob.N_bounds[1], np.inf, prob.b1_bounds[1], np.inf, t_max, p_max]
         if x0 is None:

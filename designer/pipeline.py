@@ -119,7 +119,9 @@ def design_uav(program, geom, uav, share, settings, *, x0=None):
         elif settings.t_reach_max_s is not None:
             free = program.solve(_problem(geom, uav, settings, limit=True, t_max=False,
                                           objective="min_time"))
-            if free.success and free.t_reach_s > settings.t_reach_max_s:
+            if sol.status == "Infeasible_Time_Bound":
+                explanation = f"UAV {uav.name}: {sol.message}"
+            elif free.success and free.t_reach_s > settings.t_reach_max_s:
                 explanation = (f"UAV {uav.name} needs t_reach >= {free.t_reach_s:.2f} s within its "
                                f"{uav.max_overload_g:g} g limit; t_reach_max_s is "
                                f"{settings.t_reach_max_s:g} s")
@@ -223,8 +225,9 @@ def design(scenario: Scenario, *, program=None, share=None):
             base["allocation"] = alloc
             base["uavs"] = [_uav_dict(u, d) for u, d in zip((ua, ub), designs, strict=True)]
             base["validation"] = None
-            status = "infeasible" if any(d.solution.status == "Overload_Limit" or "needs" in d.explanation
-                                         for d in failed) else "solver_failed"
+            status = "infeasible" if any(
+                d.solution.status in ("Overload_Limit", "Infeasible_Time_Bound") or "needs" in d.explanation
+                for d in failed) else "solver_failed"
             return _finish(base, False, status, "; ".join(d.explanation for d in failed), timings,
                            t_start)
         tv = time.perf_counter()

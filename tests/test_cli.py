@@ -131,9 +131,6 @@ def test_infeasible_exit_1_writes_the_reason(tmp_path):
     assert "UAV B" not in data["message"]  # B's 6 g suffice: it is not the reason
 
 
-@pytest.mark.xfail(strict=True, raises=RuntimeError,
-                   reason="package bug: t_reach_max_s below R(1 - rho_T)/V makes the NLP's "
-                   "bounds lbx > ubx; CasADi raises RuntimeError (traceback, no file)")
 def test_time_bound_below_the_least_reach_time_is_infeasible(tmp_path, capsys):
     # t_reach >= (1 - 0.01)*27000/989.95 = 27.0 s (section 4): 5 s cannot be met
     text = edit("refine_aim = true", "refine_aim = true\nt_reach_max_s = 5.0")
