@@ -230,17 +230,41 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
     terminal.terminal, terminal.direction = True, -1.0
     t_max = TIME_FACTOR * max(R0, 1.0) / s
     y0 = np.r_[p0, theta0_rad, path0_m]
-    # steps shorter than half the terminal radius: no step can jump over it (and the target)
-    sol = solve_ivp(rhs, (0.0, t_max), y0, method="DOP853", rtol=RTOL, atol=ATOL,
-                    events=(closest, terminal), dense_output=True, max_step=0.5 * r_T / s)
-    if sol.status < 0:
-        raise RuntimeError(f"the phase-2 flight of {name} failed: {sol.message}")
-    t_end = float(sol.t[-1])
+
+    def approach(tau, y):
+        return float(np.hypot(*(target - y[0:2]))) - 5.0 * r_T
+
+    approach.terminal, approach.direction = True, -1.0
+    # two legs: steps up to 8 r_T long to within 5 r_T, then steps shorter than r_T / 2, so
+    # that no step jumps over the terminal radius (and the target); a step of the first leg
+    # that crossed the 5 r_T circle and left it again (a chord <= 8 r_T) stays 3 r_T away, and
+    # its range minimum is caught by ``closest``
+    legs, t_a, y_a, events = [], 0.0, y0, None
+    for limit, stop in ((8.0 * r_T / s, approach), (0.5 * r_T / s, terminal)):
+        sol = solve_ivp(rhs, (t_a, t_max), y_a, method="DOP853", rtol=RTOL, atol=ATOL,
+                        events=(closest, stop), dense_output=True, max_step=limit)
+        if sol.status < 0:
+            raise RuntimeError(f"the phase-2 flight of {name} failed: {sol.message}")
+        legs.append(sol)
+        t_a, y_a, events = float(sol.t[-1]), sol.y[:, -1], sol.t_events
+        if not (sol.status == 1 and stop is approach and sol.t_events[1].size):
+            break  # the range minimum, the terminal radius, or out of time
+    sol_t = np.concatenate([leg.t for leg in legs])
+
+    def dense(ts):
+        out = np.empty((4, ts.size))
+        for leg in legs:
+            m = (ts >= leg.t[0]) & (ts <= leg.t[-1])
+            out[:, m] = leg.sol(ts[m])
+        return out
+
+    status_end = legs[-1].status
+    t_end = t_a
     n = max(int(t_end * samples_per_s), 8)
     w = np.linspace(0.0, 1.0, n + 1)
     # finer samples at the start, where the law turns hardest, and near the end
-    ts = np.unique(np.r_[t_end * (1.0 - np.cos(np.pi * w)) / 2.0, sol.t])
-    ys = sol.sol(ts)
+    ts = np.unique(np.r_[t_end * (1.0 - np.cos(np.pi * w)) / 2.0, sol_t])
+    ys = dense(ts)
     vel = np.empty((2, ts.size))
     chi = np.empty(ts.size)
     n_g = np.empty(ts.size)
@@ -250,10 +274,10 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
         n_g[k] = s * abs(heading_rate(theta_dot, tau, N, b0, b1)) / G0
     track = Track(name, ts + switch_time_s, ys[0:2], vel, ys[2], chi, n_g,
                   np.full(ts.size, 2, dtype=int), ys[3])
-    y_end = sol.y[:, -1]
+    y_end = y_a
     d = target - y_end[0:2]
     v_end = vel[:, -1]
-    if sol.status == 1 and sol.t_events[1].size:
+    if status_end == 1 and events[1].size:
         why = f"law flown to the terminal radius {r_T:.1f} m, then the velocity held"
         t_star = max(0.0, float(d @ v_end) / (s * s))
         miss = float(np.hypot(*(d - v_end * t_star)))
@@ -264,7 +288,7 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
                          np.full(th.size, chi[-1]), np.zeros(th.size),
                          np.full(th.size, 3, dtype=int), y_end[3] + s * th)
             track = track.extend(hold)
-    elif sol.status == 1:
+    elif status_end == 1:
         why = "closest approach to the target before the terminal radius"
         t_star, miss = 0.0, float(np.hypot(*d))
     else:
