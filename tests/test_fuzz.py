@@ -17,7 +17,10 @@ import pytest
 
 from designer.scenario import Scenario, ScenarioError
 
-EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.toml"))
+#: The scenario examples (files with [[uav]] tables; grid files for ``designer table`` are not
+#: scenarios and have their own loader).
+EXAMPLES = sorted(p for p in (Path(__file__).resolve().parent.parent / "examples").glob("*.toml")
+                  if "[[uav]]" in p.read_text())
 EXAMPLE_LINES = [p.read_text().splitlines() for p in EXAMPLES]
 
 FAST = settings(max_examples=200, deadline=None,
