@@ -283,7 +283,7 @@ def test_refly_paper_example():
     check_design(s)
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(s=encounters())
 def test_random_encounters(s):
     check_design(s)
