@@ -132,8 +132,8 @@ def design_uav(program, geom, uav, share, settings, *, x0=None):
 
 
 def _needs(uav, share, peak):
-    return (f"UAV {uav.name} needs {peak:.2f} g for share {share:.3g}; "
-            f"its limit is {uav.max_overload_g:g} g")
+    return (f"UAV {uav.name} needs {peak:.3f} g for share {share:.4g}; its limit is "
+            f"{uav.max_overload_g:g} g (designs keep {100 * OVERLOAD_MARGIN:g}% under it)")
 
 
 def _flown(d: UavDesign, uav):
@@ -181,6 +181,7 @@ def design(scenario: Scenario, *, program=None, share=None):
         if share is None:
             base = _base_dict(scenario, scenario.allocation.share)
             base["allocation"].update(rule_info)
+            base["allocation"]["share"] = None
             return _finish(base, False, "infeasible", rule_info.get("message", "no feasible share"),
                            timings, t_start)
     share = scenario.allocation.share if share is None else float(share)
