@@ -41,7 +41,7 @@ ROW_FIELDS = ("share", "success", "status", "peak_A_g", "limit_A_g", "peak_B_g",
 def _design(scenario, share, program):
     from designer.pipeline import design
 
-    return design(scenario, share=float(share), program=program)
+    return design(scenario, share=float(share), program=program, phase2=False)
 
 
 def _binding(data):

@@ -150,7 +150,7 @@ def _straight_flight(uav):
                     uav.max_overload_g, uav.velocity_mps)
 
 
-def design(scenario: Scenario, *, program=None, share=None):
+def design(scenario: Scenario, *, program=None, share=None, phase2=True):
     """Design and validate the gains of both UAVs.
 
     Parameters
@@ -160,6 +160,9 @@ def design(scenario: Scenario, *, program=None, share=None):
         Defaults to the process-wide program (built once).
     share : float, optional
         Overrides ``scenario.allocation.share`` (used by sweeps).
+    phase2 : bool, optional
+        Design phase 2 (back to the target) for UAVs with ``target_m``; sweeps that only
+        need the avoidance pass False.
 
     Returns
     -------
@@ -260,7 +263,7 @@ def design(scenario: Scenario, *, program=None, share=None):
     base["uavs"] = [_uav_dict(u, d) for u, d in zip((ua, ub), designs, strict=True)]
     base["validation"] = val.as_dict()
     if val.passed:
-        if any(u.target_m is not None for u in scenario.uavs):
+        if phase2 and any(u.target_m is not None for u in scenario.uavs):
             # phase 2, back to the target (issue 5; CONTRACT.md section 3b)
             try:
                 from designer.phase2 import add_phase2

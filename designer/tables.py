@@ -332,7 +332,7 @@ def run_chunk(grid_def, items):
         program = GainProgram.shared()
         for index, p in items:
             try:
-                result = design(row_scenario(grid, p), program=program)
+                result = design(row_scenario(grid, p), program=program, phase2=False)
                 out.append(row_of(index, p, result))
             except Exception as exc:  # a row that breaks is kept, with its reason
                 out.append(_error_row(index, p, exc))
