@@ -294,7 +294,8 @@ class TestSlow:
     """About a thousand encounters; run with ``pytest -m slow`` (skipped otherwise)."""
 
     @pytest.fixture(scope="class", autouse=True)
-    def _only_with_m_slow(self, request):
+    @classmethod
+    def _only_with_m_slow(cls, request):
         if "slow" not in (request.config.option.markexpr or ""):
             pytest.skip("slow: run with -m slow")
 
