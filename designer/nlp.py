@@ -70,6 +70,11 @@ class GainProblem:
     t_reach_max_s: float | None = None
     limit_overload: bool = True  # False: p unbounded (used to find the g a design needs)
 
+    @property
+    def free(self):
+        """True when N or b1 is a decision variable (else the problem is square)."""
+        return self.N_bounds[0] < self.N_bounds[1] or self.b1_bounds[0] < self.b1_bounds[1]
+
 
 @dataclass
 class GainSolution:
@@ -169,24 +174,40 @@ class GainProgram:
         self._n_g = g.shape[0]
         self._n_eq = 3
         self._n_nodes = steps + 1
-        self._solver = ca.nlpsol(
-            "gains",
-            "ipopt",
-            {"x": z, "p": P, "f": f, "g": g},
-            {
-                "print_time": False,
-                "ipopt": {
-                    "print_level": 0,
-                    "sb": "yes",
-                    "max_iter": 300,
-                    "tol": 1e-10,
-                    "acceptable_tol": 1e-7,
-                    **(ipopt_options or {}),
-                },
-            },
-        )
+        self._nlp = {"x": z, "p": P, "f": f, "g": g}
+        self._ipopt = {
+            "print_level": 0,
+            "sb": "yes",
+            "max_iter": 300,
+            "tol": 1e-10,
+            "acceptable_tol": 1e-7,
+            **(ipopt_options or {}),
+        }
+        self._solver = self._nlpsol("gains", self._ipopt)
+        self._warm_solver = None  # built on the first warm start (tables, sweeps)
         self._metrics = ca.Function("metrics", [z, P], [n_nodes, energy, t])
         self.build_time_s = time.perf_counter() - t0
+
+    def _nlpsol(self, name, ipopt):
+        return ca.nlpsol(name, "ipopt", self._nlp, {"print_time": False, "ipopt": ipopt})
+
+    @property
+    def warm_solver(self):
+        """The same NLP with IPOPT started from given primal *and* dual values.
+
+        Without ``warm_start_init_point`` IPOPT ignores the multipliers it is passed; with it,
+        the bound pushes are made small so that a start next to the solution stays there.
+        """
+        if self._warm_solver is None:
+            self._warm_solver = self._nlpsol("gains_warm", {
+                **self._ipopt,
+                "warm_start_init_point": "yes",
+                "warm_start_bound_push": 1e-6,
+                "warm_start_slack_bound_push": 1e-6,
+                "warm_start_mult_bound_push": 1e-6,
+                "mu_init": 1e-4,
+            })
+        return self._warm_solver
 
     @classmethod
     def shared(cls):
@@ -250,8 +271,7 @@ class GainProgram:
         GainSolution
             ``success`` is True only when IPOPT converged; otherwise ``gains`` is None.
         """
-        free = prob.N_bounds[0] < prob.N_bounds[1] or prob.b1_bounds[0] < prob.b1_bounds[1]
-        if x0 is not None or not free:
+        if x0 is not None or not prob.free:
             return self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
         iters, elapsed, last = 0, 0.0, None
         for N0, b10 in CONTINUATION_STARTS:
@@ -295,12 +315,14 @@ class GainProgram:
         lbg = np.r_[np.zeros(self._n_eq), -np.inf * np.ones(self._n_nodes), np.zeros(self._n_nodes)]
         ubg = np.r_[np.zeros(self._n_eq + self._n_nodes), np.inf * np.ones(self._n_nodes)]
         args = dict(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        if lam_x0 is not None:
+        solver = self._solver
+        if lam_x0 is not None and lam_g0 is not None:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+            solver = self.warm_solver
         t0 = time.perf_counter()
-        sol = self._solver(**args)
+        sol = solver(**args)
         elapsed = time.perf_counter() - t0
-        stats = self._solver.stats()
+        stats = solver.stats()
         status = stats.get("return_status", "unknown")
         iters = int(stats.get("iter_count", -1))
         ok = bool(stats.get("success", False)) and status in (

@@ -46,6 +46,18 @@ class UavDesign:
     explanation: str = ""
 
 
+@dataclass(frozen=True)
+class WarmStart:
+    """A start for :func:`design` taken from a neighbouring design (tables, sweeps).
+
+    ``solutions`` holds each UAV's :class:`GainSolution` (primal values and multipliers; a
+    straight-flying UAV's is ignored); ``aim_correction_rad`` is where re-aiming ended.
+    """
+
+    aim_correction_rad: float
+    solutions: tuple
+
+
 @dataclass
 class DesignResult:
     """The outcome of :func:`design`; ``as_dict()`` is the JSON of CONTRACT.md section 4."""
@@ -55,6 +67,9 @@ class DesignResult:
     message: str
     data: dict
     timings: dict
+    #: Where a designed result ended (aim correction, solutions): ``design(..., warm=)`` of
+    #: a neighbouring encounter starts from it.
+    warm: "WarmStart | None" = None
 
     @property
     def exit_code(self):
@@ -91,8 +106,12 @@ def _straight(geom, settings):
     return sol
 
 
-def design_uav(program, geom, uav, share, settings, *, x0=None):
-    """Design one UAV's gains; explain the binding constraint when it cannot."""
+def design_uav(program, geom, uav, share, settings, *, start=None):
+    """Design one UAV's gains; explain the binding constraint when it cannot.
+
+    ``start``: a :class:`GainSolution` of a nearby problem to warm-start IPOPT from (its
+    primal values and multipliers); when that solve fails, it is solved afresh.
+    """
     if abs(geom.theta0_rad - geom.psi0_rad) < STRAIGHT_EPS_RAD:
         if settings.t_reach_max_s is not None and _straight(geom, settings).t_reach_s > settings.t_reach_max_s:
             pass  # falls through to the NLP, which reports the time bound
@@ -101,8 +120,12 @@ def design_uav(program, geom, uav, share, settings, *, x0=None):
     minimax = settings.objective == "min_peak_overload"
     # min-peak: solve without the limit, then compare (the peak found *is* the g needed)
     prob = _problem(geom, uav, settings, limit=not minimax)
-    sol = program.solve(prob, x0=x0)
-    if not sol.success and x0 is not None:  # a warm start that fails: start afresh
+    warm = start is not None and start.success and start.x is not None
+    if warm:
+        sol = program.solve(prob, x0=start.x, lam_x0=start.lam_x, lam_g0=start.lam_g)
+    else:
+        sol = program.solve(prob)
+    if not sol.success and warm:  # a warm start that fails: start afresh
         cold = program.solve(prob)
         cold.iterations += sol.iterations
         cold.solve_time_s += sol.solve_time_s
@@ -150,7 +173,7 @@ def _straight_flight(uav):
                     uav.max_overload_g, uav.velocity_mps)
 
 
-def design(scenario: Scenario, *, program=None, share=None, phase2=True):
+def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=None):
     """Design and validate the gains of both UAVs.
 
     Parameters
@@ -163,6 +186,10 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True):
     phase2 : bool, optional
         Design phase 2 (back to the target) for UAVs with ``target_m``; sweeps that only
         need the avoidance pass False.
+    warm : WarmStart, optional
+        Start from a neighbouring design (``DesignResult.warm``): its aim correction and its
+        solutions with multipliers. The answer is again a validated design inside the band,
+        not necessarily bit-identical to a cold one.
 
     Returns
     -------
@@ -207,8 +234,13 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True):
 
     slope = conflict.range_m * np.cos(conflict.cone_half_angle_rad) / r_sum  # d(error)/d(correction)
     history = []  # (correction, error)
-    correction = 0.0
-    x0 = (None, None)
+    correction = 0.0 if warm is None else float(warm.aim_correction_rad)
+    # a neighbour's solutions start only free-gain problems: for N and b1 fixed the analytic
+    # first guess (the paper's b0, c) is closer (measured on the 500-row benchmark grid: 9
+    # against 16 IPOPT iterations a solve). The re-aiming rounds below start from the last
+    # round (primal and dual) in both cases: that problem differs only by the correction.
+    free = st.N_range[0] < st.N_range[1] or st.b1_range[0] < st.b1_range[1]
+    starts = tuple(warm.solutions) if warm is not None and free else (None, None)
     best = None
     for _round in range(REFINE_MAX_ROUNDS if st.refine_aim else 1):
         timings["rounds"] += 1
@@ -218,7 +250,7 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True):
                              conflict, dv, share, st.aim_distance_m)
         designs = []
         for k, (g, u, sh) in enumerate(zip(geoms, (ua, ub), (share, 1.0 - share), strict=True)):
-            d = design_uav(program, g, u, sh, st, x0=x0[k])
+            d = design_uav(program, g, u, sh, st, start=starts[k])
             timings["solves"].append((d.solution.solve_time_s, d.solution.iterations))
             designs.append(d)
         alloc = {"rule": scenario.allocation.rule, "share": share, "side": side,
@@ -254,7 +286,7 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True):
         else:
             step = (REFINE_TARGET - err) / slope
         correction += step
-        x0 = tuple(d.solution.x for d in designs)
+        starts = tuple(d.solution for d in designs)
 
     alloc, designs, val = best
     if rule_info:
@@ -271,7 +303,9 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True):
                 add_phase2 = None
             if add_phase2 is not None:
                 add_phase2(base, scenario, program=program)
-        return _finish(base, True, "designed", "designed and validated", timings, t_start)
+        done = _finish(base, True, "designed", "designed and validated", timings, t_start)
+        done.warm = WarmStart(alloc["aim_correction_rad"], tuple(d.solution for d in designs))
+        return done
     return _finish(base, False, "validation_failed", f"validation failed: {val.message}", timings,
                    t_start)
 

@@ -57,6 +57,7 @@ import time
 
 import numpy as np
 
+from designer.io import dumps, write_atomic
 from designer.scenario import ScenarioError, parse_design, read_toml
 
 TABLE_SCHEMA = "designer.table/1"
@@ -68,8 +69,10 @@ UNITS = {"range_m": "m", "crossing_angle_deg": "deg", "bearing_offset_deg": "deg
          "max_overload_A_g": "g", "max_overload_B_g": "g", "share": "1"}
 PER_UAV = (("N", "1"), ("b0", "rad"), ("b1", "1/s"), ("c", "rad"), ("theta0", "rad"),
            ("psi0", "rad"), ("aim_distance", "m"), ("t_reach", "s"), ("peak", "g"))
-#: Rows per task sent to a worker.
-CHUNK = 4
+#: Rows per task sent to a worker: consecutive row indices, aligned to multiples of CHUNK
+#: whatever the backend or resume point, so that the warm-start chain inside a chunk (and so
+#: every row's bits) is the same in every run.
+CHUNK = 16
 FORMATS = ("csv", "json", "parquet")
 GRID_KEYS = {"name", "axes", "fixed", "design"}
 
@@ -315,7 +318,9 @@ def run_chunk(grid_def, items):
 
     Runs in a worker process (local pool or Dask); the solver is the process's shared one,
     and a lock keeps a multi-threaded worker from entering it twice (MUMPS is not
-    thread-safe).
+    thread-safe). Each row starts from the nearest row of the chunk solved before it (in
+    grid steps, the latest on a tie): its aim correction and, with N or b1 free, its IPOPT
+    solution and multipliers (:class:`designer.pipeline.WarmStart`).
     """
     global _LOCK
     import threading
@@ -327,16 +332,33 @@ def run_chunk(grid_def, items):
     if _LOCK is None:
         _LOCK = threading.Lock()
     grid = _grid_from_definition(grid_def)
+    shape = tuple(len(v) for _, v in grid.axes)
+    solved = []  # (grid position, WarmStart) of the rows designed so far
     out = []
     with _LOCK:
         program = GainProgram.shared()
         for index, p in items:
+            here = np.unravel_index(index, shape) if shape else ()
+            warm = _nearest(solved, here)
             try:
-                result = design(row_scenario(grid, p), program=program, phase2=False)
+                result = design(row_scenario(grid, p), program=program, phase2=False, warm=warm)
                 out.append(row_of(index, p, result))
             except Exception as exc:  # a row that breaks is kept, with its reason
                 out.append(_error_row(index, p, exc))
+                continue
+            if result.warm is not None:
+                solved.append((here, result.warm))
     return out
+
+
+def _nearest(solved, here):
+    """The WarmStart of the solved row fewest grid steps from ``here`` (latest on a tie)."""
+    best, best_d = None, None
+    for pos, warm in solved:
+        d = sum(abs(int(a) - int(b)) for a, b in zip(pos, here, strict=True))
+        if best_d is None or d <= best_d:
+            best, best_d = warm, d
+    return best
 
 
 def _error_row(index, p, exc):
@@ -352,8 +374,11 @@ def _grid_from_definition(d):
 
 
 def _chunks(items, size):
-    for i in range(0, len(items), size):
-        yield items[i:i + size]
+    """Group (index, point) pairs by ``index // size`` (aligned chunks, in row order)."""
+    groups = {}
+    for item in items:
+        groups.setdefault(item[0] // size, []).append(item)
+    return [groups[k] for k in sorted(groups)]
 
 
 # ---------------------------------------------------------------- building a table
@@ -442,25 +467,29 @@ def build_table(grid, *, workers=None, dask_address=None, journal=None, resume=F
     """
     digest = grid.digest()
     done = _read_journal(journal, digest) if (resume and journal) else {}
+    # a chunk is journalled in one write; one torn by the interruption is redone whole, so
+    # that its warm-start chain, and with it every row's bits, is that of an uninterrupted run
+    for k in {i // chunk for i in done}:
+        span = range(k * chunk, min((k + 1) * chunk, grid.n_rows))
+        if not all(i in done for i in span):
+            for i in span:
+                done.pop(i, None)
     points = [(i, p) for i, p in grid.points() if i not in done]
     todo = list(_chunks(points, chunk))
     jf = None
     if journal:
-        if done:
-            jf = open(journal, "a", encoding="utf-8")  # noqa: SIM115 - closed below
-        else:
-            jf = open(journal, "w", encoding="utf-8")  # noqa: SIM115
-            jf.write(json.dumps({"grid_digest": digest, "schema": TABLE_SCHEMA}) + "\n")
-            jf.flush()
+        # (re)start the journal with the rows kept: a torn last line is not appended to
+        head = json.dumps({"grid_digest": digest, "schema": TABLE_SCHEMA}) + "\n"
+        write_atomic(journal, head + "".join(json.dumps(done[i]) + "\n" for i in sorted(done)))
+        jf = open(journal, "a", encoding="utf-8")  # noqa: SIM115 - closed below
     bar = _Progress(grid.n_rows, len(done), progress)
     grid_def = grid.definition()
 
     def take(rows):
         for r in rows:
             done[r["index"]] = r
-            if jf is not None:
-                jf.write(json.dumps(r) + "\n")
         if jf is not None:
+            jf.write("".join(json.dumps(r) + "\n" for r in rows))
             jf.flush()
         bar.update(len(rows))
 
@@ -579,8 +608,6 @@ def table_csv(rows):
 
 def write_table(path, grid, rows, fmt):
     """Write the table atomically: CSV + ``PATH.meta.json``, JSON, or Parquet + sidecar."""
-    from designer.io import dumps, write_atomic
-
     meta = metadata(grid, rows)
     if fmt == "json":
         write_atomic(path, dumps({**meta, "table": rows}))

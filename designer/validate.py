@@ -64,22 +64,24 @@ class Validation:
 
 
 def _velocity(u: FlownUav, tau, pos, theta):
-    """Velocity (m/s), theta_dot (rad/s) and psi of UAV u at time tau."""
-    if u.gains is None or tau > u.t_reach_s:
-        tau_eff = u.t_reach_s if u.gains is not None else None
-        if tau_eff is None:
-            return u.initial_velocity_mps, 0.0, None
-        # held at its value at t_reach: theta is frozen there too (state stops changing)
-        N, b0, b1, c = u.gains
-        psi = offset_heading(theta, tau_eff, N, b0, b1, c)
-        return u.frame_velocity_mps + u.relative_speed_mps * np.array([np.cos(psi), np.sin(psi)]), 0.0, psi
+    """Velocity (m/s, shape (2, ...)), theta_dot (rad/s) and psi of UAV u at time(s) tau.
+
+    ``tau``, ``theta`` scalars or arrays of one shape, ``pos`` of shape (2, ...). After
+    t_reach the velocity is held at its value there and theta is frozen (theta_dot = 0).
+    """
+    if u.gains is None:
+        v = np.multiply.outer(u.initial_velocity_mps, np.ones_like(tau))
+        return v, np.zeros_like(tau), None
     N, b0, b1, c = u.gains
-    psi = offset_heading(theta, tau, N, b0, b1, c)
-    v = u.frame_velocity_mps + u.relative_speed_mps * np.array([np.cos(psi), np.sin(psi)])
-    d = u.aim_point_m + u.frame_velocity_mps * tau - pos
-    d_dot = u.frame_velocity_mps - v
-    theta_dot = (d[0] * d_dot[1] - d[1] * d_dot[0]) / max(d @ d, 1.0)
-    return v, theta_dot, psi
+    after = np.asarray(tau) > u.t_reach_s
+    psi = offset_heading(theta, np.minimum(tau, u.t_reach_s), N, b0, b1, c)
+    w = np.reshape(u.frame_velocity_mps, (2,) + (1,) * np.ndim(tau))
+    v = w + u.relative_speed_mps * np.array([np.cos(psi), np.sin(psi)])
+    a = np.reshape(u.aim_point_m, w.shape)
+    d = a + w * tau - pos
+    d_dot = w - v
+    theta_dot = (d[0] * d_dot[1] - d[1] * d_dot[0]) / np.maximum(d[0] ** 2 + d[1] ** 2, 1.0)
+    return v, np.where(after, 0.0, theta_dot), psi
 
 
 def _rhs(uavs):
@@ -95,16 +97,14 @@ def _rhs(uavs):
 
 
 def _overload(u: FlownUav, t, y_i):
-    """Overload (g) of UAV u along a flown segment (time on the last axis of y_i)."""
+    """Overload (g) of UAV u along a flown segment (time on the last axis of y_i); 0 after
+    t_reach, where the velocity is held."""
     if u.gains is None:
         return np.zeros_like(t)
     N, b0, b1, _ = u.gains
-    n = np.zeros_like(t)
-    for k, tau in enumerate(t):
-        if tau <= u.t_reach_s:
-            _, theta_dot, _ = _velocity(u, tau, y_i[:2, k], y_i[2, k])
-            n[k] = u.relative_speed_mps * abs(heading_rate(theta_dot, tau, N, b0, b1)) / G0
-    return n
+    _, theta_dot, _ = _velocity(u, t, y_i[:2], y_i[2])
+    n = u.relative_speed_mps * np.abs(heading_rate(theta_dot, t, N, b0, b1)) / G0
+    return np.where(t <= u.t_reach_s, n, 0.0)
 
 
 def fly(uavs, required_separation_m, *, samples_per_s=20.0):
@@ -152,9 +152,8 @@ def fly(uavs, required_separation_m, *, samples_per_s=20.0):
         for i, u in enumerate(uavs):
             n = _overload(u, ts, ys[3 * i : 3 * i + 3])
             peaks[i] = max(peaks[i], float(np.max(n)))
-            vv = np.array([_velocity(u, tt, ys[3 * i : 3 * i + 2, k], ys[3 * i + 2, k])[0]
-                           for k, tt in enumerate(ts)])
-            sp = np.hypot(vv[:, 0], vv[:, 1])
+            vv = _velocity(u, ts, ys[3 * i : 3 * i + 2], ys[3 * i + 2])[0]
+            sp = np.hypot(vv[0], vv[1])
             speeds[i] = [min(speeds[i][0], float(sp.min())), max(speeds[i][1], float(sp.max()))]
         y = sol.y[:, -1]
     # after the last t_reach both fly straight: closest approach in closed form

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from designer.cli import main
-from designer.pipeline import design
+from designer.pipeline import REFINE_WINDOW, design
 from designer.scenario import Scenario, ScenarioError
-from designer.tables import COLUMNS, GainTable, Grid, build_table, journal_path, row_scenario
+from designer.tables import CHUNK, COLUMNS, GainTable, Grid, build_table, journal_path, row_scenario
 from designer.validate import FlownUav, fly
 from models.cone import judge_conflict
 
@@ -111,16 +111,27 @@ def test_rows_are_the_direct_designs(small_table):
     assert len(rows) == 24 and list(rows[0]) == list(COLUMNS)
     g = Grid.from_toml(SMALL)
     pts = dict(g.points())
-    for i in (0, 7, 23):  # spot checks against a design run here, directly
-        r = design(row_scenario(g, pts[i]))
+
+    def same(row, r, rel=0.0):
         ra = r.data["uavs"][0]
-        assert rows[i]["status"] == r.status
+        assert row["status"] == r.status
         if r.success:
-            assert float(rows[i]["N_A"]) == ra["gains"]["N"]
-            assert float(rows[i]["b0_A"]) == pytest.approx(ra["gains"]["b0"], abs=1e-12)
-            assert float(rows[i]["peak_A_g"]) == pytest.approx(ra["peak_overload_g"], abs=1e-12)
-            te = float(rows[i]["tangency_error"])
-            assert -0.001 <= te <= 0.005
+            assert float(row["N_A"]) == ra["gains"]["N"]
+            assert float(row["b0_A"]) == pytest.approx(ra["gains"]["b0"], rel=rel, abs=1e-12)
+            assert float(row["peak_A_g"]) == pytest.approx(ra["peak_overload_g"], rel=rel, abs=1e-12)
+            assert REFINE_WINDOW[0] <= float(row["tangency_error"]) <= REFINE_WINDOW[1]
+
+    # the first row of each chunk starts cold: bit for bit the direct design
+    for i in (0, CHUNK):
+        same(rows[i], design(row_scenario(g, pts[i])))
+    # row 1 starts from row 0, its nearest solved neighbour: the same warm start, directly
+    first = design(row_scenario(g, pts[0]))
+    assert first.success and first.warm is not None
+    same(rows[1], design(row_scenario(g, pts[1]), warm=first.warm))
+    # other warm-started rows: the same design problem, re-aimed from another start (N and
+    # b1 fixed: b0 and the peak move with the aim correction only, well under 1 %)
+    for i in (7, 23):
+        same(rows[i], design(row_scenario(g, pts[i])), rel=0.01)
     meta = json.loads(Path(f"{small_table}.meta.json").read_text())
     assert meta["schema"] == "designer.table/1" and meta["design_schema"].startswith("designer.design/")
     assert meta["rows"] == 24 and "line of sight" in meta["angle_convention"]
@@ -259,9 +270,9 @@ def test_grid_point_gains_fly_like_the_design(interp_table):
     # at a grid point the table must give back the design (rotation by 0.7 rad: invariance)
     sc = _rotated({"range_m": 30000.0, "bearing_offset_deg": 1.0}, 0.7, [1234.0, -567.0])
     val, gs = _fly_table(interp_table, sc)
-    direct = design(_rotated({"range_m": 30000.0, "bearing_offset_deg": 1.0}, 0.0, [0.0, 0.0]))
-    assert val.tangency_error == pytest.approx(direct.data["validation"]["tangency_error"],
-                                               abs=1e-5)
+    row, = (r for r in interp_table.rows
+            if float(r["range_m"]) == 30000.0 and float(r["bearing_offset_deg"]) == 1.0)
+    assert val.tangency_error == pytest.approx(float(row["tangency_error"]), abs=1e-5)
     assert gs["A"]["gains"]["N"] == 4.0
 
 
