@@ -21,6 +21,7 @@ neighbours. An infeasible island narrower than the grid step, or a feasible one,
 the default step 0.01 is far below the width of any island met on the paper's encounters.
 """
 
+from dataclasses import replace
 import csv
 import io
 import math
@@ -34,14 +35,15 @@ TOL = 1e-3
 PENALTY = 1e6
 
 ROW_FIELDS = ("share", "success", "status", "peak_A_g", "limit_A_g", "peak_B_g", "limit_B_g",
-              "t_reach_A_s", "t_reach_B_s", "tangency_error", "binding")
+              "needed_A_g", "needed_B_g", "t_reach_A_s", "t_reach_B_s", "tangency_error",
+              "binding")
 
 
 # ---------------------------------------------------------------- one share
-def _design(scenario, share, program):
+def _design(scenario, share, program, warm=None):
     from designer.pipeline import design
 
-    return design(scenario, share=float(share), program=program, phase2=False)
+    return design(scenario, share=float(share), program=program, phase2=False, warm=warm)
 
 
 def _binding(data):
@@ -66,6 +68,9 @@ def row_of(share, result):
         "limit_A_g": ua.get("max_overload_g"),
         "peak_B_g": ub.get("peak_overload_g"),
         "limit_B_g": ub.get("max_overload_g"),
+        # the least peak a UAV would need for its share, where its limit binds
+        "needed_A_g": ua.get("needed_overload_g"),
+        "needed_B_g": ub.get("needed_overload_g"),
         "t_reach_A_s": ua.get("t_reach_s"),
         "t_reach_B_s": ub.get("t_reach_s"),
         "tangency_error": val.get("tangency_error"),
@@ -222,8 +227,14 @@ def feasibility(scenario, *, shares=None, tol=TOL, program=None, progress=None):
     if not shares or any(b <= a for a, b in zip(shares, shares[1:], strict=False)):
         raise ValueError("`shares` must be a non-empty increasing sequence")
     results = []
+    warm = None
     for i, s in enumerate(shares):
-        results.append(_design(scenario, s, program))
+        # with N or b1 free, each share starts from the last one designed (IPOPT primal and
+        # dual values; no continuation: measured 34.6 s -> 7.2 s on the paper encounter); the
+        # re-aiming starts afresh, as the bisection's designs and `designer design` do
+        results.append(_design(scenario, s, program, warm))
+        if results[-1].warm is not None:
+            warm = replace(results[-1].warm, aim_correction_rad=0.0)
         if progress is not None:
             progress(i + 1, len(shares))
     rows = [row_of(s, r) for s, r in zip(shares, results, strict=True)]
@@ -443,6 +454,8 @@ def _cmd(args):
         raise ScenarioError(f"--out: must end in .json or .csv, got {args.out!r}")
     if not args.tol > 0:
         raise ScenarioError(f"--tol: must be > 0, got {args.tol!r}")
+    if args.plot and not args.plot.lower().endswith((".png", ".svg", ".pdf")):
+        raise ScenarioError(f"--plot: must end in .png, .svg or .pdf, got {args.plot!r}")
     progress = None
     if not args.quiet and sys.stderr.isatty():
         def progress(done, total):
@@ -457,6 +470,13 @@ def _cmd(args):
         write_atomic(args.out, text)
         if not args.quiet:
             print(f"written to {args.out}")
+    if args.plot:
+        from designer.plots import plot_feasibility, save_atomic
+
+        fig, _ = plot_feasibility(result.as_dict(), name=scenario.name)
+        save_atomic(fig, args.plot)
+        if not args.quiet:
+            print(f"figure written to {args.plot}")
     return result.exit_code
 
 
@@ -469,6 +489,9 @@ def register(subparsers):
                    help="the share grid (default 0:1:0.01); interval ends are then bisected")
     p.add_argument("--tol", type=float, default=TOL, help="bisection tolerance (default 1e-3)")
     p.add_argument("--out", help="write the sweep: .json (intervals, ends, rows) or .csv (rows)")
+    p.add_argument("--plot", metavar="FILE",
+                   help="draw each UAV's peak overload against the share, limits and feasible "
+                        "interval(s) shaded (.png, .svg or .pdf)")
     p.add_argument("--quiet", action="store_true", help="print only the one-line answer")
     p.set_defaults(func=_cmd)
 

@@ -44,6 +44,8 @@ class UavDesign:
     solution: GainSolution
     straight: bool = False
     explanation: str = ""
+    #: When the overload limit binds: the least peak (g) this UAV would need for its share.
+    needed_overload_g: float | None = None
 
 
 @dataclass(frozen=True)
@@ -131,14 +133,17 @@ def design_uav(program, geom, uav, share, settings, *, start=None):
         cold.solve_time_s += sol.solve_time_s
         sol = cold
     explanation = ""
+    needed = None
     if sol.success and minimax and sol.peak_overload_g > uav.max_overload_g * (1 - OVERLOAD_MARGIN):
-        explanation = _needs(uav, share, sol.peak_overload_g)
+        needed = sol.peak_overload_g
+        explanation = _needs(uav, share, needed)
         sol = replace(sol, success=False, status="Overload_Limit", message=explanation, gains=None)
     elif not sol.success:
         # find which constraint binds: the overload, or the t_reach bound
         probe = program.solve(_problem(geom, uav, settings, limit=False, objective="min_peak_overload"))
         if probe.success and probe.peak_overload_g > uav.max_overload_g * (1 - OVERLOAD_MARGIN):
-            explanation = _needs(uav, share, probe.peak_overload_g)
+            needed = probe.peak_overload_g
+            explanation = _needs(uav, share, needed)
         elif settings.t_reach_max_s is not None:
             free = program.solve(_problem(geom, uav, settings, limit=True, t_max=False,
                                           objective="min_time"))
@@ -151,7 +156,7 @@ def design_uav(program, geom, uav, share, settings, *, start=None):
         if not explanation:
             explanation = f"UAV {uav.name}: {sol.message} (IPOPT status {sol.status})"
         sol = replace(sol, message=explanation, gains=None)
-    return UavDesign(uav.name, share, geom, sol, explanation=explanation)
+    return UavDesign(uav.name, share, geom, sol, explanation=explanation, needed_overload_g=needed)
 
 
 def _needs(uav, share, peak):
@@ -381,6 +386,8 @@ def _uav_dict(uav, d: UavDesign | None):
         "solver": {"success": s.success, "status": s.status, "iterations": s.iterations,
                    "solve_time_s": s.solve_time_s, "message": s.message},
     })
+    if d.needed_overload_g is not None:
+        out["needed_overload_g"] = d.needed_overload_g
     if d.explanation:
         out["message"] = d.explanation
     return out

@@ -330,6 +330,11 @@ def plot_feasibility(sweep, *, name="scenario", ax=None):
         peak = np.array([np.nan if r.get(f"peak_{key}_g") is None else r[f"peak_{key}_g"]
                          for r in rows], dtype=float)
         ax.plot(share, peak, color=color, marker=".", ms=3, label=f"UAV {key} peak")
+        need = np.array([np.nan if r.get(f"needed_{key}_g") is None else r[f"needed_{key}_g"]
+                         for r in rows], dtype=float)
+        if np.any(np.isfinite(need)):  # where the limit binds: what the share would need
+            ax.plot(share, need, color=color, ls=":", marker="x", ms=3,
+                    label=f"UAV {key} would need")
         limits = [r.get(f"limit_{key}_g") for r in rows if r.get(f"limit_{key}_g") is not None]
         if limits:
             ax.axhline(limits[0], color=color, ls="--", lw=1, label=f"limit of {key}")

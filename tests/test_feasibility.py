@@ -77,6 +77,34 @@ def test_every_grid_share_inside_validates(sweep):
             assert "UAV A needs" in r["binding"]
 
 
+def test_needed_overload_is_the_number_in_the_reason(sweep):
+    # above the end A's limit binds: its row says what A would need, and that continues the
+    # straight line of the feasible shares (about 5.53 g at share 1)
+    rows = {round(r["share"], 6): r for r in sweep.rows}
+    slope = rows[0.5]["peak_A_g"] / 0.5
+    for s in (0.6, 0.8, 1.0):
+        r = rows[s]
+        assert r["peak_A_g"] is None and r["needed_B_g"] is None
+        assert r["needed_A_g"] == pytest.approx(slope * s, rel=0.01)
+        assert f"UAV A needs {r['needed_A_g']:.3f} g" in r["binding"]
+    assert rows[0.5]["needed_A_g"] is None  # feasible: nothing is needed beyond the limit
+
+
+def test_cli_plot(tmp_path, capsys):
+    import matplotlib.image as mpimg
+
+    png = tmp_path / "figs" / "feasibility.png"
+    assert main(["feasibility", str(PAPER), "--shares", "0.3:0.7:0.2", "--plot", str(png),
+                 "--quiet"]) == 0
+    img = mpimg.imread(png)
+    assert img.shape[0] > 200 and img.shape[1] > 300
+    assert img[..., :3].std() > 0.05  # drawn, not blank
+    bad = tmp_path / "f.gif"
+    assert main(["feasibility", str(PAPER), "--plot", str(bad)]) == 2
+    assert not bad.exists()
+    assert "--plot: must end in .png, .svg or .pdf" in capsys.readouterr().err
+
+
 def test_message_explains_both_ends(sweep):
     m = sweep.message
     assert m.startswith("feasible for share in [0, 0.54")

@@ -1,0 +1,72 @@
+"""Warm starts (issue 3, throughput): a design started from a neighbour's is the same design.
+
+``design(..., warm=result.warm)`` starts IPOPT from the neighbour's primal and dual values
+(with N or b1 free) and re-aiming from its aim correction. The optimum does not depend on the
+start: the reference values here are the cold designs of the same encounters.
+"""
+
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from designer.pipeline import REFINE_WINDOW, design
+from designer.scenario import Scenario
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _iterations(result):
+    return sum(it for _, it in result.timings["solves"])
+
+
+@pytest.fixture(scope="module")
+def free():
+    return Scenario.from_toml(EXAMPLES / "paper_free_gains.toml")
+
+
+def test_free_gains_from_a_neighbour_share(free):
+    near = design(free, share=0.45, phase2=False)
+    cold = design(free, share=0.5, phase2=False)
+    # re-aiming from zero as the cold design does, so that only the IPOPT start differs
+    warm = design(free, share=0.5, phase2=False, warm=replace(near.warm, aim_correction_rad=0.0))
+    assert near.success and cold.success and warm.success
+    for k in (0, 1):
+        a, b = cold.data["uavs"][k], warm.data["uavs"][k]
+        # the same optimum (measured: equal to 1e-12 g); fewer IPOPT iterations (no continuation)
+        assert b["peak_overload_g"] == pytest.approx(a["peak_overload_g"], rel=1e-6)
+        assert b["gains"]["N"] == pytest.approx(a["gains"]["N"], rel=1e-4)
+    assert _iterations(warm) < 0.5 * _iterations(cold)
+    assert REFINE_WINDOW[0] <= warm.data["validation"]["tangency_error"] <= REFINE_WINDOW[1]
+
+
+def test_fixed_gains_take_only_the_aim_correction():
+    sc = Scenario.from_toml(EXAMPLES / "paper_table1.toml")
+    cold = design(sc, phase2=False)
+    assert cold.timings["rounds"] == 2 and cold.warm is not None
+    # started where the cold design's re-aiming ended, one round is enough
+    again = design(sc, phase2=False, warm=cold.warm)
+    assert again.timings["rounds"] == 1
+    assert again.data["allocation"]["aim_correction_rad"] == cold.warm.aim_correction_rad
+    assert again.data["validation"]["min_separation_m"] == pytest.approx(
+        cold.data["validation"]["min_separation_m"], abs=1e-6)
+
+
+def test_a_bad_warm_start_still_designs(free, tmp_path):
+    # solutions of the other tangent ("right"; auto picks "left" here) are a poor start
+    text = (EXAMPLES / "paper_free_gains.toml").read_text().replace('side = "auto"',
+                                                                    'side = "right"')
+    right = tmp_path / "right.toml"
+    right.write_text(text)
+    w = design(Scenario.from_toml(right), phase2=False).warm
+    cold = design(free, phase2=False)
+    r = design(free, phase2=False, warm=replace(w, aim_correction_rad=0.0))
+    assert r.success and r.data["allocation"]["side"] == "left"
+    assert r.data["uavs"][0]["peak_overload_g"] == pytest.approx(
+        cold.data["uavs"][0]["peak_overload_g"], rel=1e-6)
+
+
+def test_failed_designs_carry_no_warm_start():
+    sc = Scenario.from_toml(EXAMPLES / "feasibility_paper.toml")
+    r = design(sc, share=0.9, phase2=False)
+    assert not r.success and r.warm is None
