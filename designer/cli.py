@@ -69,13 +69,14 @@ def summary(data):
 
 
 def _cmd_design(args):
-    from designer.io import dumps, write_atomic
+    from designer.io import dumps, reproducible, write_atomic
     from designer.pipeline import design
     from designer.scenario import Scenario
 
     scenario = Scenario.from_toml(args.scenario)
     result = design(scenario)
-    text = dumps(result.as_dict())
+    data = reproducible(result.as_dict()) if args.reproducible else result.as_dict()
+    text = dumps(data)
     if args.out:
         write_atomic(args.out, text)
     if args.json:
@@ -94,6 +95,9 @@ def build_parser():
     p.add_argument("scenario", help="scenario file (TOML, CONTRACT.md section 1)")
     p.add_argument("--out", help="write the result JSON here (atomically)")
     p.add_argument("--json", action="store_true", help="print the JSON instead of the summary")
+    p.add_argument("--reproducible", action="store_true",
+                   help="write the solver's wall-clock times as null, so that the same input "
+                        "gives byte-identical JSON")
     p.set_defaults(func=_cmd_design)
     # further commands live beside what they run: each module has register(subparsers)
     for name in COMMAND_MODULES:

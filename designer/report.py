@@ -234,17 +234,13 @@ def make_report(scenario, out_dir, *, program=None):
     out = Path(out_dir)
     result = design(scenario, program=program)
     data = result.data
-    from designer.plots import readable
-
-    write_atomic(out / "result.json", dumps(data))
-    readable(out / "result.json")  # a report folder is for others to open
+    write_atomic(out / "result.json", dumps(data))  # an ordinary, readable file
     figures = {}
     if data.get("conflict") and len(data.get("uavs") or []) == 2:
         written = write_figures(data, out / "figs")
         figures = {k: p.relative_to(out).as_posix() for k, p in written.items()}
     index = out / "index.html"
     write_atomic(index, render(data, figures, scenario=scenario))
-    readable(index)
     return result, index
 
 

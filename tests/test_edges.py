@@ -7,6 +7,8 @@ says why -- never an exception, never gains presented as usable by a failed resu
 
 import json
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +20,7 @@ from designer.scenario import Scenario
 from models.cone import judge_conflict
 
 BAND = (-0.001, 0.005)  # CONTRACT.md section 4
+PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_table1.toml"
 R = 1500.0
 
 
@@ -281,9 +284,11 @@ def test_limit_too_low_is_infeasible():
 
 def _without_timings(text):
     d = json.loads(text)
+    d.pop("reproducible", None)
     for u in d["uavs"]:
-        if u.get("solver"):
-            u["solver"].pop("solve_time_s", None)
+        for s in (u.get("solver"), (u.get("phase2") or {}).get("solver")):
+            if s:
+                s.pop("solve_time_s", None)
     return json.dumps(d)
 
 
@@ -294,9 +299,30 @@ def test_same_input_same_numbers():
     assert _without_timings(a) == _without_timings(b)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: uavs[].solver.solve_time_s (a wall-clock time) is "
-                                       "in the result JSON, so two runs differ byte-wise")
-def test_same_input_byte_identical_json():
-    a = dumps(run("head_on", HEAD_ON).data)
-    b = dumps(design(HEAD_ON).data)
-    assert a == b
+def test_same_input_byte_identical_json(tmp_path):
+    """`--reproducible`: two processes (own hash seeds, own solver builds), the same bytes.
+
+    Without it the result keeps CONTRACT.md's ``solver.solve_time_s``, a wall-clock time.
+    """
+    import subprocess
+    import sys
+
+    src = tmp_path / "s.toml"
+    src.write_text(PAPER.read_text())
+    outs = []
+    for k, seed in enumerate(("1", "2")):
+        out = tmp_path / f"r{k}.json"
+        subprocess.run([sys.executable, "-m", "designer", "design", str(src), "--out", str(out),
+                        "--reproducible"], check=True, capture_output=True,
+                       env={**os.environ, "PYTHONHASHSEED": seed})
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
+    d = json.loads(outs[0])
+    assert d["reproducible"] is True and d["success"] is True
+    assert all(u["solver"]["solve_time_s"] is None for u in d["uavs"])
+    assert all(u["phase2"]["solver"]["solve_time_s"] is None for u in d["uavs"])
+    # the default keeps the measured times (CONTRACT.md section 4), and the same numbers
+    assert main(["design", str(src), "--out", str(tmp_path / "t.json")]) == 0
+    timed = json.loads((tmp_path / "t.json").read_text())
+    assert all(u["solver"]["solve_time_s"] > 0 for u in timed["uavs"])
+    assert _without_timings(json.dumps(timed)) == _without_timings(outs[0].decode())
