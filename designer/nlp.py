@@ -45,8 +45,10 @@ CLOSING_GUARD = 0.05
 #: Regularising weight of the energy term under the minimax/min-time objectives.
 REGULARISATION = 1e-4
 
-#: Starting (N, b1) pairs of the continuation for free gains, tried in turn.
+#: Starting (N, b1) pairs of the continuation for free gains, tried in turn; then the low
+#: corner of the bounds (first, when b1_lo * t_reach exceeds SLOW_B1_T).
 CONTINUATION_STARTS = ((3.0, 0.3), (2.0, 0.05), (5.0, 1.0))
+SLOW_B1_T = 50.0
 
 OBJECTIVES = ("min_peak_overload", "min_energy", "min_time")
 
@@ -243,7 +245,7 @@ class GainProgram:
             T = float(self._metrics(start(T) / S, P)[2])
         x0 = start(T)
         n_nodes, _, _ = self._metrics(x0 / S, P)
-        x0[I_P] = 1.05 * float(np.max(np.abs(np.asarray(n_nodes)))) + 1e-3
+        x0[I_P] = 1.05 * float(np.max(np.abs(np.asarray(n_nodes)))) + 1e-3 * S[I_P]
         return x0
 
     def _scales(self, prob):
@@ -274,7 +276,13 @@ class GainProgram:
         if x0 is not None or not prob.free:
             return self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
         iters, elapsed, last = 0, 0.0, None
-        for N0, b10 in CONTINUATION_STARTS:
+        starts = CONTINUATION_STARTS + ((prob.N_bounds[0], prob.b1_bounds[0]),)
+        t_min = (1.0 - prob.terminal_fraction) * prob.aim_distance_m / prob.speed_mps
+        if prob.b1_bounds[0] * t_min > SLOW_B1_T:
+            # a slow encounter: the optimum sits at the low corner of (N, b1), and a start
+            # far from it (b1 * t_reach ~ 1e5) makes IPOPT crawl; start there first
+            starts = starts[-1:] + starts[:-1]
+        for N0, b10 in starts:
             fixed = replace(prob, N_bounds=(_pick(prob.N_bounds, N0),) * 2,
                             b1_bounds=(_pick(prob.b1_bounds, b10),) * 2)
             stage = self._solve_once(fixed)

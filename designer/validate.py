@@ -17,6 +17,8 @@ from models.law import G0, heading_rate, offset_heading
 #: Tangency band of CONTRACT.md section 4.
 BAND = (-0.001, 0.005)
 RTOL, ATOL = 1e-10, 1e-6
+#: Most evenly spaced samples a flown segment gets (20 per second up to this).
+MAX_SAMPLES = 20000
 
 
 @dataclass(frozen=True)
@@ -139,7 +141,9 @@ def fly(uavs, required_separation_m, *, samples_per_s=20.0):
                         events=sep_rate, dense_output=True)
         if sol.status < 0:
             return _failed(f"the forward simulation failed: {sol.message}", required_separation_m)
-        n_s = max(int((t_b - t_a) * samples_per_s), 8)
+        # samples for the peak overload and the speed range, besides the integrator's own
+        # steps (which crowd where the law turns fast); capped for very slow encounters
+        n_s = min(max(int((t_b - t_a) * samples_per_s), 8), MAX_SAMPLES)
         ts = np.unique(np.r_[np.linspace(t_a, t_b, n_s + 1), sol.t])
         ys = sol.sol(ts)
         for te, ye in zip(sol.t_events[0], sol.y_events[0], strict=True):

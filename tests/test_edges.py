@@ -114,18 +114,24 @@ def test_tail_chase_small_relative_speed():
     assert r.success
 
 
-@pytest.fixture
-def only_with_m_slow(request):
-    """pyproject.toml does not deselect slow tests by default; they run with ``-m slow``."""
-    if "slow" not in (request.config.option.markexpr or ""):
-        pytest.skip("slow: run with -m slow")
+@pytest.mark.parametrize("dv", [1.0, 0.1, 0.001])
+@pytest.mark.parametrize("gains", [{}, {"N": 4.0, "b1": 0.4}], ids=["free", "paper"])
+def test_tail_chase_crawling_relative_speed(dv, gains):
+    """Down to 1 mm/s relative speed (a 200-day closing): a design, and a gentle one.
 
-
-@pytest.mark.slow
-def test_tail_chase_crawling_relative_speed(only_with_m_slow):
-    """1 mm/s relative speed (a 230-day closing): a design, or a failure that says why."""
-    r = design(scenario([0, 0], 0, 700.001, [20000, 0], 0, 700))
-    check(r)
+    The campaign found two faults here: the first guess of the peak carried an absolute
+    1e-3 g (1e4 times the scale of such a turn), and the validation sampled 20 times a
+    second over 2e7 s. Both fixed; with N, b1 free the continuation starts at the low
+    corner of the bounds for such slow encounters.
+    """
+    r = design(scenario([0, 0], 0, 700.0 + dv, [20000, 100], 0, 700, **gains), phase2=False)
+    d = check(r)
+    assert r.success, r.message
+    assert d["conflict"]["relative_speed_mps"] == pytest.approx(dv)
+    # the relative velocity turns by less than the cone's half-angle alpha, at a rate of at
+    # most alpha * b1 (b1 = 0.4, or the gentler free optimum): n <= dv * alpha * 0.4 / g0
+    alpha = d["conflict"]["cone_half_angle_rad"]
+    assert max(d["validation"]["peak_overload_g"]) <= dv * alpha * 0.4 / 9.80665
 
 
 def test_equal_velocities_no_conflict(tmp_path, capsys):
