@@ -12,9 +12,10 @@ import sys
 from designer.scenario import ScenarioError
 
 
-#: Modules that add sub-commands (``register(subparsers)``; the parser sets ``func``, which
-#: takes the parsed args and returns the exit code).
-COMMAND_MODULES = ("designer.feasibility", "designer.tables", "designer.plots", "designer.report")
+#: Sub-commands that live beside what they run: each module has ``register(subparsers)``
+#: (the parser sets ``func``, which takes the parsed args and returns the exit code).
+COMMAND_MODULES = {"feasibility": "designer.feasibility", "table": "designer.tables",
+                   "plot": "designer.plots", "report": "designer.report"}
 
 
 class UsageError(ScenarioError):
@@ -88,7 +89,9 @@ def _cmd_design(args):
     return result.exit_code
 
 
-def build_parser():
+def build_parser(command=None):
+    """The ``designer`` parser; with ``command`` given, only that command's module is imported
+    (``designer design`` then does not pay for matplotlib)."""
     parser = _Parser(prog="designer", description="Offset-guidance gain designer (CasADi/IPOPT).")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     p = sub.add_parser("design", help="design and validate the gains for a pair scenario")
@@ -100,7 +103,9 @@ def build_parser():
                         "gives byte-identical JSON")
     p.set_defaults(func=_cmd_design)
     # further commands live beside what they run: each module has register(subparsers)
-    for name in COMMAND_MODULES:
+    for cmd, name in COMMAND_MODULES.items():
+        if command is not None and cmd != command:
+            continue
         try:
             module = importlib.import_module(name)
         except ImportError:
@@ -112,7 +117,10 @@ def build_parser():
 def main(argv=None):
     """Run the command line; returns the exit code (CONTRACT.md section 5)."""
     try:
-        args = build_parser().parse_args(argv)
+        argv = sys.argv[1:] if argv is None else list(argv)
+        known = {"design", *COMMAND_MODULES}
+        command = argv[0] if argv and argv[0] in known else None
+        args = build_parser(command).parse_args(argv)
         if getattr(args, "func", None) is None:
             raise UsageError("usage: designer {design} ... (see designer --help)")
         return args.func(args)
