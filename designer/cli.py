@@ -36,12 +36,15 @@ def summary(data):
     lines = [f"scenario {data.get('name')}: {data.get('message')}"]
     c = data.get("conflict")
     if c:
+        alpha = c["cone_half_angle_rad"]
+        cone = ("no cone (already within r_A + r_B)" if alpha is None or alpha != alpha
+                else f"cone half-angle {alpha:.5f} rad")
         lines.append(
             f"conflict: {'yes' if c['in_conflict'] else 'no'}; range {c['range_m']:.1f} m, "
-            f"cone half-angle {c['cone_half_angle_rad']:.5f} rad, relative speed "
+            f"{cone}, relative speed "
             f"{c['relative_speed_mps']:.2f} m/s, unavoided miss {c['unavoided_miss_m']:.1f} m")
     a = data.get("allocation") or {}
-    if c and c["in_conflict"]:
+    if c and c["in_conflict"] and data.get("status") != "too_late":
         lines.append(f"allocation: share {a.get('share'):.4g} for {data['uavs'][0]['name']}, "
                      f"side {a.get('side')}, aim correction {a.get('aim_correction_rad', 0.0):.2e} rad")
         head = f"{'UAV':<6}{'share':>7}{'N':>9}{'b0 (rad)':>12}{'b1 (1/s)':>11}{'c (rad)':>12}" \

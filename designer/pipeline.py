@@ -226,6 +226,10 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=No
         conflict = judge_conflict(ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps,
                                   ua.radius_m, ub.radius_m)
     except ValueError as exc:
+        late = judge_conflict(ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps,
+                              ua.radius_m, ub.radius_m, inside_ok=True)
+        base["conflict"] = _conflict_dict(late)
+        base["uavs"] = [_uav_dict(u, None, message=f"not designed: {exc}") for u in (ua, ub)]
         return _finish(base, False, "too_late", str(exc), timings, t_start)
     base["conflict"] = _conflict_dict(conflict)
     if not conflict.in_conflict:
@@ -358,7 +362,7 @@ def _conflict_dict(c):
     }
 
 
-def _uav_dict(uav, d: UavDesign | None):
+def _uav_dict(uav, d: UavDesign | None, *, message="flies straight: no conflict"):
     out = {
         "name": uav.name,
         "initial_position_m": _vec(uav.position_m),
@@ -367,8 +371,7 @@ def _uav_dict(uav, d: UavDesign | None):
         "radius_m": uav.radius_m,
     }
     if d is None:
-        out.update({"gains": None, "share": None, "solver": None,
-                    "message": "flies straight: no conflict"})
+        out.update({"gains": None, "share": None, "solver": None, "message": message})
         return out
     g, s = d.geometry, d.solution
     out.update({

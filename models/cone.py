@@ -48,7 +48,7 @@ class Conflict:
     required_separation_m: float
 
 
-def judge_conflict(p_a, v_a, p_b, v_b, r_a, r_b):
+def judge_conflict(p_a, v_a, p_b, v_b, r_a, r_b, *, inside_ok=False):
     """Judge whether A and B are on a collision course.
 
     Parameters
@@ -57,6 +57,9 @@ def judge_conflict(p_a, v_a, p_b, v_b, r_a, r_b):
         Positions (m) and velocities (m/s) at t0.
     r_a, r_b : float
         Safety radii (m). The pair must keep ``r_a + r_b``.
+    inside_ok : bool
+        For a pair already within ``r_a + r_b``, return its geometry instead of raising:
+        in conflict, time to contact 0, and no cone (half-angle NaN).
 
     Returns
     -------
@@ -77,6 +80,13 @@ def judge_conflict(p_a, v_a, p_b, v_b, r_a, r_b):
     r_sum = float(r_a + r_b)
     d = p_b - p_a
     rng = float(np.hypot(*d))
+    if rng <= r_sum and inside_ok:
+        w = np.asarray(v_a) - np.asarray(v_b)
+        speed = float(np.hypot(*w))
+        t_cpa = max(0.0, float(d @ w) / speed**2) if speed > SPEED_EPS_MPS else 0.0
+        miss = float(np.hypot(*(-d + w * t_cpa)))
+        psi = heading(w) if speed > SPEED_EPS_MPS else 0.0
+        return Conflict(True, rng, heading(d), float("nan"), speed, psi, t_cpa, miss, 0.0, r_sum)
     if rng <= r_sum:
         raise ValueError(
             f"the UAVs are already within r_A + r_B = {r_sum:g} m of each other "

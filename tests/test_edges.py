@@ -174,6 +174,13 @@ def test_already_within_r_sum_is_too_late(tmp_path, capsys):
     assert not r.success and r.status == "too_late"
     assert "too late" in r.message
     assert not any((u.get("gains") is not None) for u in d["uavs"])
+    # the geometry is still reported: range, closing, and no cone (NaN: null in the JSON)
+    c = d["conflict"]
+    assert c["in_conflict"] is True and c["range_m"] == pytest.approx(2000.0)
+    assert c["time_to_contact_s"] == 0.0 and c["relative_speed_mps"] == pytest.approx(1400.0)
+    assert json.loads(dumps(d))["conflict"]["cone_half_angle_rad"] is None
+    assert [u["name"] for u in d["uavs"]] == ["A", "B"]
+    assert all("too late" in u["message"] for u in d["uavs"])
     p = tmp_path / "late.toml"
     p.write_text(EQUAL_TOML.replace("[20000.0, 0.0]", "[2000.0, 0.0]"))
     out = tmp_path / "r.json"
