@@ -16,11 +16,12 @@ usable); an exception is a bug.
 """
 
 import bisect
+from collections import Counter
 import json
 import math
 from pathlib import Path
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
@@ -283,10 +284,31 @@ def test_refly_paper_example():
     check_design(s)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(s=encounters())
-def test_random_encounters(s):
-    check_design(s)
+def campaign(n):
+    """Run ``n`` random encounters through :func:`check_design`; returns the status counts.
+
+    A campaign where few designs succeed would check little: at least 70 % must design
+    (measured: 300 examples, 271 designed and 29 infeasible with the binding limit named).
+    """
+    counts = Counter()
+
+    @settings(max_examples=n, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(s=encounters())
+    def one(s):
+        status = check_design(s).status
+        event(status)
+        counts[status] += 1
+
+    one()
+    total = sum(counts.values())
+    print(f"{total} encounters: {dict(counts)}")
+    assert total >= n // 2, counts  # hypothesis ran (most of) the examples asked for
+    assert counts["designed"] >= 0.7 * total, counts
+    return counts
+
+
+def test_random_encounters():
+    campaign(300)
 
 
 @pytest.mark.slow
@@ -299,7 +321,5 @@ class TestSlow:
         if "slow" not in (request.config.option.markexpr or ""):
             pytest.skip("slow: run with -m slow")
 
-    @settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-    @given(s=encounters())
-    def test_random_encounters_slow(self, s):
-        check_design(s)
+    def test_random_encounters_slow(self):
+        campaign(1000)
