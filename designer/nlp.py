@@ -273,6 +273,9 @@ class GainProgram:
         GainSolution
             ``success`` is True only when IPOPT converged; otherwise ``gains`` is None.
         """
+        bad = _bad_numbers(prob)
+        if bad is not None:
+            return bad
         if x0 is not None or not prob.free:
             return self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
         iters, elapsed, last = 0, 0.0, None
@@ -304,6 +307,9 @@ class GainProgram:
             ``success`` is True only when IPOPT converged (``Solve_Succeeded`` or
             ``Solved_To_Acceptable_Level``); otherwise ``gains`` is None.
         """
+        bad = _bad_numbers(prob)
+        if bad is not None:
+            return bad
         P = self._params(prob)
         k = P[0]
         t_min = (1.0 - prob.terminal_fraction) / k
@@ -328,7 +334,12 @@ class GainProgram:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
             solver = self.warm_solver
         t0 = time.perf_counter()
-        sol = solver(**args)
+        try:
+            sol = solver(**args)
+        except RuntimeError as exc:  # CasADi raises when an evaluation fails outright
+            return GainSolution(False, "Evaluation_Error",
+                                f"the model could not be evaluated ({str(exc).splitlines()[0]})",
+                                0, time.perf_counter() - t0)
         elapsed = time.perf_counter() - t0
         stats = solver.stats()
         status = stats.get("return_status", "unknown")
@@ -376,6 +387,17 @@ _EXPLAIN = {
     "Search_Direction_Becomes_Too_Small": "IPOPT's steps became too small to make progress",
     "Maximum_CpuTime_Exceeded": "IPOPT ran out of its time budget",
 }
+
+
+def _bad_numbers(prob):
+    """A failed GainSolution when the problem's numbers cannot be solved for, else None."""
+    values = (prob.speed_mps, prob.aim_distance_m, prob.theta0_rad, prob.psi0_rad)
+    if all(np.isfinite(values)) and prob.speed_mps > 0 and prob.aim_distance_m > 0:
+        return None
+    return GainSolution(False, "Invalid_Number_Detected",
+                        f"the problem's numbers cannot be solved for (relative speed "
+                        f"{prob.speed_mps!r} m/s, aim distance {prob.aim_distance_m!r} m, theta0 "
+                        f"{prob.theta0_rad!r} rad, psi0 {prob.psi0_rad!r} rad)", 0, 0.0)
 
 
 def _explain(status):

@@ -122,6 +122,15 @@ def fly(uavs, required_separation_m, *, samples_per_s=20.0):
     -------
     Validation
     """
+    for name, u in zip("AB", uavs, strict=True):
+        numbers = np.r_[u.position_m, u.aim_point_m, u.frame_velocity_mps, u.relative_speed_mps,
+                        u.theta0_rad, u.t_reach_s, u.initial_velocity_mps,
+                        u.gains if u.gains is not None else ()]
+        if not np.all(np.isfinite(numbers)) or u.t_reach_s < 0:
+            # solve_ivp would step forever on NaN: refuse to fly what cannot be flown
+            return _failed(f"the forward simulation cannot fly UAV {name}: its design has "
+                           f"numbers that are not finite (or a negative t_reach)",
+                           required_separation_m)
     f = _rhs(uavs)
     y = np.concatenate([np.r_[u.position_m, u.theta0_rad] for u in uavs])
     stops = sorted({0.0, *(u.t_reach_s for u in uavs if u.gains is not None)})
@@ -137,8 +146,11 @@ def fly(uavs, required_separation_m, *, samples_per_s=20.0):
     peaks = [0.0, 0.0]
     speeds = [[np.inf, -np.inf], [np.inf, -np.inf]]
     for t_a, t_b in zip(stops[:-1], stops[1:], strict=True):
-        sol = solve_ivp(f, (t_a, t_b), y, method="DOP853", rtol=RTOL, atol=ATOL,
-                        events=sep_rate, dense_output=True)
+        try:
+            sol = solve_ivp(f, (t_a, t_b), y, method="DOP853", rtol=RTOL, atol=ATOL,
+                            events=sep_rate, dense_output=True)
+        except (ValueError, FloatingPointError, OverflowError) as exc:
+            return _failed(f"the forward simulation failed: {exc}", required_separation_m)
         if sol.status < 0:
             return _failed(f"the forward simulation failed: {sol.message}", required_separation_m)
         # samples for the peak overload and the speed range, besides the integrator's own
