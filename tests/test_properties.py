@@ -288,7 +288,8 @@ def campaign(n):
     """Run ``n`` random encounters through :func:`check_design`; returns the status counts.
 
     A campaign where few designs succeed would check little: at least 70 % must design
-    (measured: 300 examples, 271 designed and 29 infeasible with the binding limit named).
+    (measured: 300 examples, 271 designed and 29 infeasible with the binding limit named;
+    1000 examples, 902 designed and 98 infeasible).
     """
     counts = Counter()
 
