@@ -58,6 +58,8 @@ class WarmStart:
 
     aim_correction_rad: float
     solutions: tuple
+    #: The tangent the neighbour passed on; solutions of the other tangent are not used.
+    side: str | None = None
 
 
 @dataclass
@@ -257,6 +259,8 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=No
                                             aim_correction_rad=correction)
         geoms = aim_geometry(ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps,
                              conflict, dv, share, st.aim_distance_m)
+        if _round == 0 and warm is not None and warm.side not in (None, side):
+            starts = (None, None)  # the neighbour turned the other way: no help here
         designs = []
         for k, (g, u, sh) in enumerate(zip(geoms, (ua, ub), (share, 1.0 - share), strict=True)):
             d = design_uav(program, g, u, sh, st, start=starts[k])
@@ -313,7 +317,8 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=No
             if add_phase2 is not None:
                 add_phase2(base, scenario, program=program)
         done = _finish(base, True, "designed", "designed and validated", timings, t_start)
-        done.warm = WarmStart(alloc["aim_correction_rad"], tuple(d.solution for d in designs))
+        done.warm = WarmStart(alloc["aim_correction_rad"], tuple(d.solution for d in designs),
+                              side=alloc["side"])
         return done
     return _finish(base, False, "validation_failed", f"validation failed: {val.message}", timings,
                    t_start)

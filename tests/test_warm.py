@@ -60,10 +60,13 @@ def test_a_bad_warm_start_still_designs(free, tmp_path):
     right.write_text(text)
     w = design(Scenario.from_toml(right), phase2=False).warm
     cold = design(free, phase2=False)
-    r = design(free, phase2=False, warm=replace(w, aim_correction_rad=0.0))
-    assert r.success and r.data["allocation"]["side"] == "left"
-    assert r.data["uavs"][0]["peak_overload_g"] == pytest.approx(
-        cold.data["uavs"][0]["peak_overload_g"], rel=1e-6)
+    assert w.side == "right"
+    for start in (replace(w, aim_correction_rad=0.0),  # ignored: the other tangent
+                  replace(w, aim_correction_rad=0.0, side=None)):  # used: a poor start
+        r = design(free, phase2=False, warm=start)
+        assert r.success and r.data["allocation"]["side"] == "left"
+        assert r.data["uavs"][0]["peak_overload_g"] == pytest.approx(
+            cold.data["uavs"][0]["peak_overload_g"], rel=1e-6)
 
 
 def test_failed_designs_carry_no_warm_start():
