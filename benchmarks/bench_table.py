@@ -8,22 +8,13 @@ Prints what it measured; not a test. Target (issue 3): >= 17 rows/s on this 2-co
 import argparse
 import os
 import tempfile
+from pathlib import Path
 import time
 
+from designer.scenario import read_toml
 from designer.tables import Grid, build_table, table_csv
 
-GRID_500 = {
-    "name": "bench-500",
-    "axes": {
-        "range_m": {"start": 20000.0, "stop": 32000.0, "num": 5},
-        "crossing_angle_deg": {"start": 60.0, "stop": 150.0, "num": 5},
-        "bearing_offset_deg": {"start": -2.0, "stop": 2.0, "num": 5},
-        "share": [0.2, 0.35, 0.5, 0.65],
-    },
-    "fixed": {"speed_A_mps": 700.0, "speed_B_mps": 600.0, "radius_A_m": 1500.0,
-              "radius_B_m": 1500.0, "max_overload_A_g": 6.0, "max_overload_B_g": 6.0},
-    "design": {"N": 4.0, "b1": 0.4},
-}
+GRID_500 = Path(__file__).resolve().parents[1] / "examples" / "grid_500.toml"
 
 
 def main():
@@ -31,7 +22,7 @@ def main():
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--free", action="store_true", help="N and b1 free instead of fixed")
     args = ap.parse_args()
-    spec = dict(GRID_500)
+    spec = read_toml(GRID_500)
     if args.free:
         spec["design"] = {}
     grid = Grid.from_dict(spec)
