@@ -69,3 +69,13 @@ def example_design(program):
         return cache[key]
 
     return get
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler():
+    """The address of a Dask ``LocalCluster`` (2 single-threaded worker processes) started
+    for the tests that send tables to it; skipped when distributed is not installed."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, host="127.0.0.1") as cluster:
+        yield cluster.scheduler_address

@@ -67,13 +67,9 @@ def test_resumed_table_is_whole_and_keeps_the_journalled_rows(resumed):
     assert all(-0.001 <= float(r["tangency_error"]) <= 0.005 for r in ok)
 
 
-def test_dask_run_matches_the_resumed_run_row_for_row(resumed, tmp_path):
-    distributed = pytest.importorskip("distributed")
+def test_dask_run_matches_the_resumed_run_row_for_row(resumed, tmp_path, dask_scheduler):
     out, _ = resumed
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, host="127.0.0.1") as cluster:
-        d = tmp_path / "dask.csv"
-        assert main(["table", str(GRID), "--out", str(d), "--dask", cluster.scheduler_address,
-                     "--quiet"]) == 0
+    d = tmp_path / "dask.csv"
+    assert main(["table", str(GRID), "--out", str(d), "--dask", dask_scheduler, "--quiet"]) == 0
     assert d.read_bytes() == out.read_bytes()
     assert Path(f"{d}.meta.json").read_bytes() == Path(f"{out}.meta.json").read_bytes()

@@ -310,11 +310,8 @@ def test_interpolate_outside_the_grid_is_refused(interp_table):
 
 
 # ---------------------------------------------------------------- Dask
-def test_dask_run_matches_the_local_run(tmp_path, small_table):
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, host="127.0.0.1") as cluster:
-        out = tmp_path / "d.csv"
-        assert main(["table", str(SMALL), "--out", str(out), "--dask", cluster.scheduler_address,
-                     "--quiet"]) == 0
+def test_dask_run_matches_the_local_run(tmp_path, small_table, dask_scheduler):
+    out = tmp_path / "d.csv"
+    assert main(["table", str(SMALL), "--out", str(out), "--dask", dask_scheduler,
+                 "--quiet"]) == 0
     assert out.read_bytes() == small_table.read_bytes()
