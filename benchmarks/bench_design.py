@@ -34,7 +34,8 @@ def main():
         t = time.perf_counter()
         GainProgram()
         builds.append(time.perf_counter() - t)
-    print(f"model build (SX, RK4 60 steps, nlpsol): median {1e3 * statistics.median(builds):.0f} ms "
+    print("model build (SX, RK4 60 steps, nlpsol): median "
+          f"{1e3 * statistics.median(builds):.0f} ms "
           f"over {len(builds)}")
     program = GainProgram.shared()
     for path in args.scenarios:
@@ -54,7 +55,8 @@ def main():
         print(f"  whole design (solves + refinement + validation): median "
               f"{1e3 * statistics.median(totals):.1f} ms over {args.runs} runs")
         print(f"  refinement rounds: median {statistics.median(rounds):g}")
-        print(f"  first-round IPOPT solve: median {1e3 * statistics.median(t for t, _ in first):.1f} ms, "
+        first_ms = 1e3 * statistics.median(t for t, _ in first)
+        print(f"  first-round IPOPT solve: median {first_ms:.1f} ms, "
               f"{statistics.median(i for _, i in first):g} iterations")
         if later:
             print(f"  re-aimed (warm-started) IPOPT solve: median "

@@ -8,8 +8,8 @@ Prints what it measured; not a test. Target (issue 3): >= 17 rows/s on this 2-co
 import argparse
 import os
 import tempfile
-from pathlib import Path
 import time
+from pathlib import Path
 
 from designer.scenario import read_toml
 from designer.tables import Grid, build_table, table_csv

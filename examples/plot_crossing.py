@@ -1,16 +1,19 @@
-"""Design, fly and draw a 90-degree crossing with unequal overload limits (A 1 g takes 70 %, B 0.25 g).
+"""Design, fly and draw a 90-degree crossing with unequal overload limits.
+
+A (1 g) takes 70 % of the change, B (0.25 g) the rest.
 
 Run from anywhere (headless, no window opens)::
 
     python examples/plot_crossing.py [OUT_DIR]
 
-It designs examples/crossing_unequal.toml (both phases: the avoidance, then back to the targets), prints
+It designs examples/crossing_unequal.toml (both phases: the avoidance, then back to the
+targets), prints
 the summary, and writes the figures (sight angles, headings, overload, the pass, the whole
 mission) as PNG files to OUT_DIR (default: figs/crossing_unequal/).
 """
 
-from pathlib import Path
 import sys
+from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 

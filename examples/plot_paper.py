@@ -9,8 +9,8 @@ the summary, and writes the figures (sight angles, headings, overload, the pass,
 mission) as PNG files to OUT_DIR (default: figs/paper_table1/).
 """
 
-from pathlib import Path
 import sys
+from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 

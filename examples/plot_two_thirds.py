@@ -4,13 +4,14 @@ Run from anywhere (headless, no window opens)::
 
     python examples/plot_two_thirds.py [OUT_DIR]
 
-It designs examples/paper_two_thirds.toml (both phases: the avoidance, then back to the targets), prints
+It designs examples/paper_two_thirds.toml (both phases: the avoidance, then back to the
+targets), prints
 the summary, and writes the figures (sight angles, headings, overload, the pass, the whole
 mission) as PNG files to OUT_DIR (default: figs/paper_two_thirds/).
 """
 
-from pathlib import Path
 import sys
+from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 

@@ -44,7 +44,8 @@ def velocity_change(conflict: Conflict, side="auto", *, aim_correction_rad=0.0):
     if side not in ("left", "right"):
         raise ValueError(f"`side` must be 'auto', 'left' or 'right', got {side!r}")
     sign = 1.0 if side == "left" else -1.0
-    tangent = conflict.line_of_sight_rad + sign * (conflict.cone_half_angle_rad + aim_correction_rad)
+    widened = conflict.cone_half_angle_rad + aim_correction_rad
+    tangent = conflict.line_of_sight_rad + sign * widened
     speed = conflict.relative_speed_mps
     v_ab = speed * _unit(conflict.relative_heading_rad)
     return speed * _unit(tangent) - v_ab, side, float(tangent)

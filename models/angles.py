@@ -22,11 +22,34 @@ def wrap_pi(angle):
 
 
 def unwrap_near(angle, reference):
-    """Return ``angle + 2*pi*k`` that lies within pi of ``reference``."""
-    return _out(reference + wrap_pi(np.asarray(angle) - reference))
+    """Return ``angle + 2*pi*k`` that lies within pi of ``reference`` (k = the nearest
+    integer to (reference - angle) / 2*pi)."""
+    a = np.asarray(angle, dtype=float)
+    return _out(a + TWO_PI * np.round((np.asarray(reference, dtype=float) - a) / TWO_PI))
 
 
 def heading(vector):
     """Direction of a planar vector on [0, 2*pi), measured from +x counter-clockwise."""
     v = np.asarray(vector, dtype=float)
     return wrap_2pi(np.arctan2(v[1], v[0]))
+
+
+def branch(heading_rad, bearing_rad):
+    """(psi0, theta0) on the branches of CONTRACT.md section 2: psi0 in [0, 2*pi), theta0
+    the bearing unwrapped to within pi of psi0."""
+    psi0 = wrap_2pi(heading_rad)
+    return psi0, unwrap_near(bearing_rad, psi0)
+
+
+def shift_branch(theta0, psi0, c, N, reference):
+    """Move (theta0, psi0) by 2*pi*k so that theta0 lies in (reference - pi, reference + pi].
+
+    The offset c of the law follows (:func:`models.law.rotate_offset` with a = -2*pi*k:
+    c + 2*pi*k*(N - 1)); ``c=None`` is passed through.
+    """
+    k = np.ceil((theta0 - reference - np.pi) / TWO_PI)
+    if k == 0:
+        return theta0, psi0, c
+    shift = TWO_PI * k
+    return (float(theta0 - shift), float(psi0 - shift),
+            None if c is None else float(c + shift * (N - 1.0)))

@@ -59,5 +59,31 @@ def paper_gains(theta0, psi0, N, b1, t_reach=np.inf):
 
 
 def overload_g(speed, psi_dot):
-    """Overload (g) of a UAV whose relative velocity turns at psi_dot keeping |v| = speed."""
+    """Overload (g) of a UAV whose velocity (relative or own) turns at psi_dot keeping
+    |v| = speed: ``speed * |psi_dot| / G0`` (CONTRACT.md sections 3 and 3b)."""
     return speed * np.abs(psi_dot) / G0
+
+
+#: Designs keep the peak overload this fraction under the UAV's limit, so that the flown
+#: peak (from an independent integration) stays under the limit itself.
+OVERLOAD_MARGIN = 1e-3
+
+
+def design_limit_g(max_overload_g):
+    """The peak overload a design may use: the limit less :data:`OVERLOAD_MARGIN`."""
+    return max_overload_g * (1.0 - OVERLOAD_MARGIN)
+
+
+def least_reach_time(aim_distance_m, speed_mps, terminal_fraction):
+    """t_min = (1 - f) R / V: the least time to close from R to the terminal radius f*R
+    at the speed V (the paper's section-4 bound, with the terminal radius)."""
+    return (1.0 - terminal_fraction) * aim_distance_m / speed_mps
+
+
+def rotate_offset(c, N, angle_rad):
+    """The offset c of the same law in a frame whose angles are ``angle_rad`` larger.
+
+    psi = N*theta + c is rotation-covariant: with psi' = psi + a and theta' = theta + a,
+    psi' = N*theta' + c' for ``c' = c - (N - 1)*a``; N, b0 and b1 do not change.
+    """
+    return c - (N - 1.0) * angle_rad

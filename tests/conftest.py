@@ -6,9 +6,9 @@ and invariance tests do not redo them.
 """
 
 import copy
-from pathlib import Path
 import sys
 import tomllib
+from pathlib import Path
 
 import pytest
 
@@ -39,8 +39,7 @@ def load_example(name, **design_overrides):
 
 def design_data(data, *, program=None):
     """Design a scenario given as a TOML dict; returns the DesignResult."""
-    from designer.pipeline import design
-    from designer.scenario import Scenario
+    from designer import Scenario, design
 
     return design(Scenario.from_dict(data), program=program)
 
@@ -48,7 +47,7 @@ def design_data(data, *, program=None):
 @pytest.fixture(scope="session")
 def program():
     """The process-wide gain program, built once."""
-    from designer.nlp import GainProgram
+    from designer.solver.program import GainProgram
 
     return GainProgram.shared()
 

@@ -4,14 +4,13 @@ Encounter: the paper's section 4 example, N = 4 and b1 = 0.4 fixed, A limited to
 6 g (examples/feasibility_paper.toml): feasible shares are about [0, 0.54].
 """
 
-from pathlib import Path
 import tomllib
+from pathlib import Path
 
 import pytest
 
-from designer.feasibility import choose_share, comprehensive_index
-from designer.pipeline import design
-from designer.scenario import Scenario
+from designer import Scenario, design
+from designer.sweeps.rules import choose_share, comprehensive_index
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "feasibility_paper.toml"
@@ -31,22 +30,22 @@ def scenario(rule, *, importance=(1.0, 1.0), weights=None, limits=(3.0, 6.0)):
 def test_share_rule_is_as_given():
     r = design(scenario("share"))
     assert r.success
-    assert r.data["allocation"]["rule"] == "share" and r.data["allocation"]["share"] == 0.5
+    assert r.allocation.rule == "share" and r.allocation.share == 0.5
 
 
 def test_importance_rule_the_more_important_manoeuvres_less():
     sc = scenario("importance", importance=(3.0, 1.0))
     r = design(sc)
     assert r.success, r.message
-    a = r.data["allocation"]
+    a = r.to_dict()["allocation"]
     assert a["rule"] == "importance"
     assert a["chosen_share"] == pytest.approx(0.25) and a["share"] == pytest.approx(0.25)
     assert a["importance"] == [3.0, 1.0]
     # the same design as the share given directly (same solver, same numbers)
     direct = design(sc, share=0.25)
-    assert [u["gains"] for u in r.data["uavs"]] == [u["gains"] for u in direct.data["uavs"]]
+    assert [u.gains for u in r.uavs] == [u.gains for u in direct.uavs]
     # and A, the important one, pulls about a quarter of the 5.53 g of the whole change
-    pa, pb = (u["peak_overload_g"] for u in r.data["uavs"])
+    pa, pb = (u["peak_overload_g"] for u in r.to_dict()["uavs"])
     assert pa < pb
     assert pa == pytest.approx(0.25 / 0.75 * pb, rel=0.02)
 
@@ -57,7 +56,7 @@ def test_importance_rule_infeasible_share_is_refused_with_reason():
     assert not r.success and r.exit_code == 1
     assert r.status == "infeasible"
     assert "importance share 0.6667" in r.message and "UAV A needs" in r.message
-    a = r.data["allocation"]
+    a = r.to_dict()["allocation"]
     assert a["chosen_share"] is None
     (lo, hi), = a["feasible_intervals"]
     assert lo == 0.0 and 0.53 <= hi <= 0.55
@@ -68,12 +67,12 @@ def test_optimal_default_index_prefers_the_uav_far_from_its_limit():
     sc = scenario("optimal")
     r = design(sc)
     assert r.success, r.message
-    a = r.data["allocation"]
+    a = r.to_dict()["allocation"]
     assert a["rule"] == "optimal" and a["chosen_share"] == pytest.approx(0.0, abs=2e-3)
     weights = {"peak": 1.0, "energy": 0.0, "time": 0.0}
-    assert a["index_value"] == pytest.approx(comprehensive_index(r.data, weights), rel=1e-6)
+    assert a["index_value"] == pytest.approx(comprehensive_index(r, weights), rel=1e-6)
     for s in (0.1, 0.3, 0.5):  # independently: every other feasible share scores worse
-        assert comprehensive_index(design(sc, share=s).data, weights) > a["index_value"]
+        assert comprehensive_index(design(sc, share=s), weights) > a["index_value"]
     (lo, hi), = a["feasible_intervals"]
     assert lo == 0.0 and 0.53 <= hi <= 0.55
 
@@ -84,19 +83,19 @@ def test_optimal_energy_index_finds_an_interior_minimum():
     sc = scenario("optimal", weights=w)
     r = design(sc)
     assert r.success, r.message
-    a = r.data["allocation"]
+    a = r.to_dict()["allocation"]
     s = a["chosen_share"]
     assert s == pytest.approx(0.5, abs=0.02)
     v = a["index_value"]
     for other in (s - 0.03, s + 0.03):
-        assert comprehensive_index(design(sc, share=other).data, w) > v
+        assert comprehensive_index(design(sc, share=other), w) > v
 
 
 def test_optimal_with_nothing_feasible_says_so():
     sc = scenario("optimal", limits=(1.0, 1.0))
     share, info = choose_share(sc)
     assert share is None
-    assert info["feasible_intervals"] == [] and "no feasible share" in info["message"]
+    assert info.feasible_intervals == [] and "no feasible share" in info.message
     r = design(sc)
     assert not r.success and "no feasible share" in r.message
 
@@ -104,4 +103,4 @@ def test_optimal_with_nothing_feasible_says_so():
 def test_index_of_failed_design_is_infinite():
     r = design(scenario("share", limits=(1.0, 1.0)))
     assert not r.success
-    assert comprehensive_index(r.data, {"peak": 1.0, "energy": 0.0, "time": 0.0}) == float("inf")
+    assert comprehensive_index(r, {"peak": 1.0, "energy": 0.0, "time": 0.0}) == float("inf")

@@ -8,24 +8,24 @@ The same for ``designer design --out`` killed mid-run. The only debris SIGKILL m
 
 import json
 import os
-from pathlib import Path
 import random
 import signal
 import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import pytest
 
-from designer.io import write_atomic
+from designer.files import write_atomic
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "paper_table1.toml"
 
 WRITER = textwrap.dedent("""
     import json, sys
-    from designer.io import write_atomic
+    from designer.files import write_atomic
     folder = sys.argv[1]
     payload = "x" * 200_000
     k = 0
@@ -57,7 +57,7 @@ def _env():
 def test_write_atomic_survives_sigkill(tmp_path):
     rnd = random.Random(20240604)
     seen_k = set()
-    for round_ in range(12):
+    for _ in range(12):
         proc = subprocess.Popen([sys.executable, "-c", WRITER, str(tmp_path)],
                                 stdout=subprocess.PIPE, env=_env(), cwd=ROOT)
         try:

@@ -6,8 +6,8 @@ import json
 import re
 
 import pytest
-
 from conftest import example_path
+
 from designer.cli import main
 
 PAPER = example_path("paper_table1")

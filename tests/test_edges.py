@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from designer import Scenario, design
 from designer.cli import main
-from designer.io import dumps
-from designer.pipeline import design
-from designer.scenario import Scenario
+from designer.files import dumps
 from models.cone import judge_conflict
 
 BAND = (-0.001, 0.005)  # CONTRACT.md section 4
@@ -47,7 +46,7 @@ def scenario_toml(path, s_text):
 
 def check(result):
     """The common promise of every edge: a success that holds, or a failure that says so."""
-    d = result.data
+    d = result.to_dict()
     text = dumps(d)  # serialisable without NaN
     assert json.loads(text)["success"] is result.success
     assert result.exit_code == (0 if result.success else 1)
@@ -307,8 +306,8 @@ def _without_timings(text):
 
 def test_same_input_same_numbers():
     """Two runs agree on every number except the measured solve times."""
-    a = dumps(run("head_on", HEAD_ON).data)
-    b = dumps(design(HEAD_ON).data)
+    a = dumps(run("head_on", HEAD_ON).to_dict())
+    b = dumps(design(HEAD_ON).to_dict())
     assert _without_timings(a) == _without_timings(b)
 
 

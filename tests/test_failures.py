@@ -6,18 +6,19 @@ what cannot be flown. Every one gives ``success = false``, the status, a sentenc
 gains presented as usable; none raises.
 """
 
-from dataclasses import replace
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from designer.io import dumps
-from designer.nlp import _EXPLAIN, GainProblem, GainProgram, _explain
-from designer.pipeline import design
-from designer.scenario import Scenario
-from designer.validate import FlownUav, fly
+from designer import Scenario, design
+from designer.files import dumps
+from designer.flight import FlownUav, fly
+from designer.gains.result import validation_to_dict
+from designer.solver.problem import MESSAGES, GainProblem, explain
+from designer.solver.program import GainProgram
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -46,7 +47,7 @@ def test_iteration_limit_is_solver_failed():
     # through the pipeline: status solver_failed, the sentence and IPOPT's status named
     r = design(Scenario.from_toml(EXAMPLES / "paper_free_gains.toml"), program=program,
                phase2=False)
-    d = json.loads(dumps(r.data))
+    d = json.loads(dumps(r.to_dict()))
     assert not r.success and r.status == "solver_failed" and r.exit_code == 1
     assert "iteration limit" in r.message and "Maximum_Iterations_Exceeded" in r.message
     assert all(u["gains"] is None for u in d["uavs"])
@@ -71,7 +72,7 @@ def test_infeasible_design_names_the_binding_limit(tmp_path):
     r = design(Scenario.from_toml(src), phase2=False)
     assert not r.success and r.status == "infeasible"
     # the paper's 2.76 g is what each UAV needs for half the change
-    for u in r.data["uavs"]:
+    for u in r.to_dict()["uavs"]:
         assert u["gains"] is None
         assert u["needed_overload_g"] == pytest.approx(2.76, abs=0.02)
         assert f"UAV {u['name']} needs" in u["message"]
@@ -86,20 +87,21 @@ def test_numbers_that_cannot_be_solved_for(change):
 
 
 def test_every_known_status_has_a_sentence():
-    for status, sentence in _EXPLAIN.items():
-        assert _explain(status) == sentence and status not in sentence
-    assert _explain("Some_New_Status") == "IPOPT did not converge (Some_New_Status)"
+    for status, sentence in MESSAGES.items():
+        assert explain(status) == sentence and status not in sentence
+    assert explain("Some_New_Status") == "IPOPT did not converge (Some_New_Status)"
 
 
 def test_flight_of_numbers_that_are_not_finite():
-    a = FlownUav(np.array([0.0, 0.0]), np.array([1e4, 0.0]), np.zeros(2), 100.0, 0.0,
-                 (4.0, float("nan"), 0.4, 0.0), 50.0, 6.0, np.array([100.0, 0.0]))
-    b = FlownUav(np.array([3e4, 0.0]), np.array([3e4, 0.0]), np.zeros(2), 0.0, 0.0, None, 0.0,
-                 6.0, np.array([-100.0, 0.0]))
+    a = FlownUav(position_m=np.array([0.0, 0.0]), aim_point_m=np.array([1e4, 0.0]),
+                 frame_velocity_mps=np.zeros(2), relative_speed_mps=100.0, theta0_rad=0.0,
+                 gains=(4.0, float("nan"), 0.4, 0.0), t_reach_s=50.0, max_overload_g=6.0,
+                 initial_velocity_mps=np.array([100.0, 0.0]))
+    b = FlownUav.straight(np.array([3e4, 0.0]), np.array([-100.0, 0.0]), 6.0)
     v = fly([a, b], 3000.0)
     assert v.success is False and v.passed is False
     assert "cannot fly UAV A" in v.message
-    assert json.loads(dumps(v.as_dict()))["min_separation_m"] is None
+    assert json.loads(dumps(validation_to_dict(v)))["min_separation_m"] is None
 
 
 def test_unrefined_wide_cone_fails_validation(tmp_path):
@@ -111,7 +113,7 @@ def test_unrefined_wide_cone_fails_validation(tmp_path):
     src = tmp_path / "wide.toml"
     src.write_text(text.replace("refine_aim = true", "refine_aim = false"))
     r = design(Scenario.from_toml(src), phase2=False)
-    v = r.data["validation"]
+    v = r.to_dict()["validation"]
     assert not r.success and r.status == "validation_failed" and r.exit_code == 1
     assert v["passed"] is False and v["tangency_error"] < -0.001
     assert "validation failed" in r.message and "band" in r.message

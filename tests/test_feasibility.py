@@ -12,10 +12,10 @@ from pathlib import Path
 
 import pytest
 
+from designer import Scenario, ScenarioError, design
 from designer.cli import main
-from designer.feasibility import feasibility, parse_shares, share_grid
-from designer.pipeline import design
-from designer.scenario import Scenario, ScenarioError
+from designer.cli.feasibility import parse_shares
+from designer.sweeps.feasibility import feasibility, share_grid
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "feasibility_paper.toml"
@@ -57,7 +57,7 @@ def test_peak_of_a_is_linear_in_share_and_276_at_half(sweep):
 def test_end_inside_designs_and_outside_does_not(scenario, sweep):
     hi = sweep.intervals[0][1]
     inside = design(scenario, share=hi)
-    assert inside.success and inside.data["validation"]["passed"]
+    assert inside.success and inside.to_dict()["validation"]["passed"]
     for s in (hi + TOL, hi + 0.01):
         outside = design(scenario, share=s)
         assert not outside.success

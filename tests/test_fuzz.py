@@ -8,14 +8,14 @@ Random bytes, random mutations of the example files and random documents go into
 
 import copy
 import math
-from pathlib import Path
 import tempfile
+from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-import pytest
 
-from designer.scenario import Scenario, ScenarioError
+from designer import Scenario, ScenarioError
 
 #: The scenario examples (files with [[uav]] tables; grid files for ``designer table`` are not
 #: scenarios and have their own loader).

@@ -220,7 +220,7 @@ def _check(code, err, out, expected):
 
 def test_base_is_valid(tmp_path):
     """The table's starting point is itself a valid scenario (otherwise the rows prove nothing)."""
-    from designer.scenario import Scenario
+    from designer import Scenario
 
     p = tmp_path / "base.toml"
     p.write_text(to_toml(BASE))

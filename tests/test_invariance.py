@@ -27,7 +27,6 @@ import copy
 import math
 
 import pytest
-
 from conftest import design_data, load_example
 
 PIVOT = (12345.0, -6789.0)
@@ -87,9 +86,9 @@ ANGLES = [0.7, 2.5, -2.0, 4.0]
 @pytest.mark.parametrize("angle", ANGLES)
 @pytest.mark.parametrize("name", CASES)
 def test_rotation_and_translation(example_design, name, angle):
-    base = example_design(name).data
+    base = example_design(name).to_dict()
     res = design_data(rotated(load_example(name), angle))
-    new = res.data
+    new = res.to_dict()
     assert res.success, new["message"]
     assert new["allocation"]["side"] == base["allocation"]["side"]
     v0, v1 = base["validation"], new["validation"]
@@ -127,9 +126,9 @@ def test_rotation_and_translation(example_design, name, angle):
 @pytest.mark.parametrize("k", [0.5, 3.0])
 @pytest.mark.parametrize("name", CASES)
 def test_consistent_scaling(example_design, name, k):
-    base = example_design(name).data
+    base = example_design(name).to_dict()
     res = design_data(scaled(load_example(name), k))
-    new = res.data
+    new = res.to_dict()
     assert res.success, new["message"]
     v0, v1 = base["validation"], new["validation"]
     assert v1["min_separation_m"] == pytest.approx(k * v0["min_separation_m"], abs=k * SEP_TOL_M)
@@ -165,9 +164,9 @@ def test_mirror_image(example_design, name):
     c' = -c - (N - 1)*(theta0' + theta0) (mod 2*pi); N, b1, t_reach, the pass and the
     overloads are unchanged. Tolerances as for the rotation.
     """
-    base = example_design(name).data
+    base = example_design(name).to_dict()
     assert base["allocation"]["side"] == "left"  # the head-on tie of the examples
-    new = design_data(mirrored(load_example(name))).data
+    new = design_data(mirrored(load_example(name))).to_dict()
     assert new["success"], new["message"]
     assert new["allocation"]["side"] == "right"
     v0, v1 = base["validation"], new["validation"]
@@ -187,8 +186,8 @@ def test_mirror_image(example_design, name):
 
 def test_same_input_same_output(program):
     """Designing the same scenario twice gives the same numbers (no hidden solver state)."""
-    first = design_data(load_example("paper_free_gains"), program=program).data
-    second = design_data(load_example("paper_free_gains"), program=program).data
+    first = design_data(load_example("paper_free_gains"), program=program).to_dict()
+    second = design_data(load_example("paper_free_gains"), program=program).to_dict()
     for u0, u1 in zip(first["uavs"], second["uavs"], strict=True):
         # bit-for-bit up to a last-digit difference (1e-12) from any reordering of sums
         assert u1["gains"] == pytest.approx(u0["gains"], rel=1e-12, abs=1e-12)

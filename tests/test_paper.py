@@ -9,9 +9,9 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import load_example
-from designer.validate import FlownUav, fly
+
+from designer.flight import FlownUav, fly
 from models.allocation import aim_geometry, velocity_change
 from models.cone import judge_conflict
 from models.law import paper_gains
@@ -120,7 +120,7 @@ def test_paper_closed_form_gains_reproduce_table1():
 # ---------------------------------------------------------------- the designer on Table 1
 def test_table1_gains_as_printed(example_design):
     """Section 4, share 1/2, N = 4, b1 = 0.4, the paper's construction (refine_aim = false)."""
-    data = example_design("paper_table1", refine_aim=False).data
+    data = example_design("paper_table1", refine_aim=False).to_dict()
     a, b = data["uavs"]
     assert a["theta0_rad"] == pytest.approx(0.0501, abs=TABLE_TOL)
     assert a["gains"]["N"] == 4.0 and a["gains"]["b1"] == 0.4
@@ -133,7 +133,7 @@ def test_table1_gains_as_printed(example_design):
 
 
 def test_table1_reach_time(example_design):
-    data = example_design("paper_table1", refine_aim=False).data
+    data = example_design("paper_table1", refine_aim=False).to_dict()
     frac = data["design"]["terminal_fraction"]
     paper_t = 27000.0 / V_PAPER  # the paper's bound; its text prints "= 30s", but it is 27.27 s
     assert paper_t == pytest.approx(27.27, abs=5e-3)
@@ -149,7 +149,7 @@ def test_table1_reach_time(example_design):
 
 def test_table1_flown_pass(example_design):
     """The paper's Fig. 9: the flown pass is (nearly) tangent, 2.76 g each (Fig. 6)."""
-    val = example_design("paper_table1", refine_aim=False).data["validation"]
+    val = example_design("paper_table1", refine_aim=False).to_dict()["validation"]
     # The paper's construction ignores the drift of theta: the pass is ~3.5 m (0.12 %) too
     # close, 2996.5 m. +-3 m is a tenth of the 0.5 % band and ten times the solver's scatter.
     assert val["min_separation_m"] == pytest.approx(2996.5, abs=3.0)
@@ -170,8 +170,10 @@ def test_paper_printed_gains_flown_exactly():
 
     def uav(p, v_self, v_frame, theta0, c_gain):
         aim = p + r_aim * np.array([math.cos(theta0), math.sin(theta0)])
-        return FlownUav(p, aim, v_frame, c.relative_speed_mps, theta0,
-                        (4.0, -0.0501, 0.4, c_gain), t_reach, 6.0, v_self)
+        return FlownUav(position_m=p, aim_point_m=aim, frame_velocity_mps=v_frame,
+                        relative_speed_mps=c.relative_speed_mps, theta0_rad=theta0,
+                        gains=(4.0, -0.0501, 0.4, c_gain), t_reach_s=t_reach,
+                        max_overload_g=6.0, initial_velocity_mps=v_self)
 
     val = fly([uav(P_A, V_A, V_B, theta_a, -0.1503), uav(P_B, V_B, V_A, theta_b, -9.5751)],
               3000.0)
@@ -185,7 +187,7 @@ def test_paper_printed_gains_flown_exactly():
 
 def test_two_thirds_share(example_design):
     """Section 3 case (2): A takes 2/3 of the change, B 1/3 (refine_aim = false)."""
-    data = example_design("paper_two_thirds", refine_aim=False).data
+    data = example_design("paper_two_thirds", refine_aim=False).to_dict()
     a, b = data["uavs"]
     assert data["allocation"]["share"] == pytest.approx(2 / 3, abs=1e-12)
     assert a["theta0_rad"] == pytest.approx(0.0668, abs=TABLE_TOL)
@@ -201,7 +203,7 @@ def test_two_thirds_share(example_design):
 def test_refined_design_lands_in_the_band(example_design, name):
     """With refine_aim = true (the examples as they are) the flown pass is in the band."""
     res = example_design(name)
-    data = res.data
+    data = res.to_dict()
     assert res.success and data["success"], data["message"]
     assert res.exit_code == 0
     val = data["validation"]
@@ -221,9 +223,9 @@ def test_free_gains_find_a_much_gentler_law(example_design):
     free = example_design("paper_free_gains")
     fixed = example_design("paper_table1")
     assert free.success, free.message
-    peak_free = max(free.data["validation"]["peak_overload_g"])
-    peak_fixed = max(fixed.data["validation"]["peak_overload_g"])
+    peak_free = max(free.to_dict()["validation"]["peak_overload_g"])
+    peak_fixed = max(fixed.to_dict()["validation"]["peak_overload_g"])
     assert 3.0 * peak_free <= peak_fixed
     lo, hi = load_example("paper_free_gains")["design"]["N_bounds"]
-    for u in free.data["uavs"]:
+    for u in free.to_dict()["uavs"]:
         assert lo <= u["gains"]["N"] <= hi

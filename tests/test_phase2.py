@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from designer.phase2 import add_phase2, fly_mission
-from designer.pipeline import design
-from designer.scenario import Scenario
+from designer import Scenario, design
+from designer.gains.mission import fly_mission
+from designer.gains.phase2 import add_phase2
+from designer.gains.result import DesignResult
 from models.law import G0
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -22,7 +23,7 @@ def paper():
     scenario = Scenario.from_toml(EXAMPLES / "paper_table1.toml")
     result = design(scenario)
     assert result.success, result.message
-    return scenario, result.data
+    return scenario, result.to_dict()
 
 
 def test_schema_and_keys(paper):
@@ -138,14 +139,11 @@ def test_fly_mission_from_json_only(paper):
 def test_phase2_failure_is_recorded_not_raised(paper):
     """An overload limit too low to turn back: phase2 carries the reason, nothing raises."""
     scenario, data = paper
-    import copy
-
-    base = copy.deepcopy(data)
-    for u in base["uavs"]:
-        u.pop("phase2")
+    typed = DesignResult.from_dict(data)
+    typed = replace(typed, uavs=tuple(replace(u, phase2=None) for u in typed.uavs), mission=None)
     weak = replace(scenario, uavs=(replace(scenario.uavs[0], max_overload_g=0.05),
                                    scenario.uavs[1]))
-    add_phase2(base, weak)
+    base = add_phase2(typed, weak).to_dict()
     assert "error" in base["uavs"][0]["phase2"]
     assert "needs" in base["uavs"][0]["phase2"]["error"]
     assert "gains" in base["uavs"][1]["phase2"]

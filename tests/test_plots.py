@@ -2,9 +2,9 @@
 
 import json
 import os
-from pathlib import Path
 import subprocess
 import sys
+from pathlib import Path
 
 import matplotlib
 
@@ -14,18 +14,21 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+from designer import (  # noqa: E402
+    FeasibilityResult,
+    Scenario,
+    design,  # noqa: E402
+)
 from designer.cli import main  # noqa: E402
-from designer.io import dumps  # noqa: E402
-from designer.phase2 import fly_mission  # noqa: E402
-from designer.pipeline import design  # noqa: E402
-from designer.plots import (  # noqa: E402
+from designer.files import dumps  # noqa: E402
+from designer.gains.mission import fly_mission  # noqa: E402
+from designer.output.plots import (  # noqa: E402
     FIGURES,
     plot_feasibility,
     plot_overload,
     plot_trajectories,
     write_figures,
 )
-from designer.scenario import Scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -34,7 +37,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 @pytest.fixture(scope="module")
 def paper_json(tmp_path_factory):
-    data = design(Scenario.from_toml(EXAMPLES / "paper_table1.toml")).data
+    data = design(Scenario.from_toml(EXAMPLES / "paper_table1.toml")).to_dict()
     path = tmp_path_factory.mktemp("result") / "result.json"
     path.write_text(dumps(data))
     return path, json.loads(path.read_text())
@@ -108,9 +111,10 @@ def test_overload_on_given_axes_decays_from_its_peak(paper_json):
 
 
 def test_feasibility_plot():
-    sweep = {"rows": [{"share": s, "peak_A_g": 5 * s, "limit_A_g": 3.0, "peak_B_g": 5 * (1 - s),
-                       "limit_B_g": 4.0} for s in np.linspace(0, 1, 11)],
-             "feasible_intervals": [[0.2, 0.6]]}
+    rows = [{"share": s, "peak_A_g": 5 * s, "limit_A_g": 3.0, "peak_B_g": 5 * (1 - s),
+             "limit_B_g": 4.0} for s in np.linspace(0, 1, 11)]
+    sweep = FeasibilityResult(intervals=[[0.2, 0.6]], ends=[], rows=rows, message="demo",
+                              evaluations=11, shares=[r["share"] for r in rows])
     fig, ax = plot_feasibility(sweep, name="demo")
     assert len(ax.patches) == 1 and "demo" in ax.get_title()
     plt.close(fig)
@@ -118,7 +122,7 @@ def test_feasibility_plot():
 
 def test_result_without_phase2(tmp_path):
     """A design without targets (schema 1) still draws: the mission figure shows phase 1."""
-    data = design(Scenario.from_toml(EXAMPLES / "paper_table1.toml")).data
+    data = design(Scenario.from_toml(EXAMPLES / "paper_table1.toml")).to_dict()
     for u in data["uavs"]:
         u.pop("phase2", None)
     data.pop("mission", None)

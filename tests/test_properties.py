@@ -16,19 +16,18 @@ usable); an exception is a bug.
 """
 
 import bisect
-from collections import Counter
 import json
 import math
+from collections import Counter
 from pathlib import Path
 
-from hypothesis import HealthCheck, event, given, settings
-from hypothesis import strategies as st
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
 
-from designer.io import dumps
-from designer.pipeline import design
-from designer.scenario import Scenario
+from designer import Scenario, design
+from designer.files import dumps
 
 G0 = 9.80665
 BAND = (-0.001, 0.005)
@@ -255,10 +254,11 @@ def encounters(draw):
 def check_design(s):
     """Design ``s`` and check every promise; returns the result (for counting)."""
     r = design(s)
-    d = json.loads(dumps(r.data))
+    d = json.loads(dumps(r.to_dict()))
     assert d["success"] is r.success and isinstance(r.message, str) and r.message
     if not r.success:
-        assert r.status in ("infeasible", "solver_failed", "validation_failed", "too_late"), r.status
+        failures = ("infeasible", "solver_failed", "validation_failed", "too_late")
+        assert r.status in failures, r.status
         if r.status != "validation_failed":
             # the UAV the failure is about has no gains
             assert any(u.get("gains") is None for u in d["uavs"]), d["uavs"]
@@ -280,7 +280,7 @@ def check_design(s):
 
 def test_refly_paper_example():
     """The independent re-flight lands on the package's numbers for the paper's Table 1 case."""
-    s = Scenario.from_toml(Path(__file__).resolve().parent.parent / "examples" / "paper_table1.toml")
+    s = Scenario.from_toml(Path(__file__).resolve().parents[1] / "examples" / "paper_table1.toml")
     check_design(s)
 
 

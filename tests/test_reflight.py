@@ -13,9 +13,9 @@ import json
 import math
 
 import pytest
-
 from conftest import PAPER_EXAMPLES, design_data, example_path, load_example
 from contract_flight import fly_result
+
 from designer.cli import main
 
 SEPARATION_TOL_M = 2.0
@@ -84,7 +84,7 @@ def test_result_is_self_consistent(cli_result):
 
 def test_reflight_of_the_unrefined_design(example_design):
     """The paper's construction (refine_aim = false) fails the band, and the re-flyer agrees."""
-    data = example_design("paper_table1", refine_aim=False).data
+    data = example_design("paper_table1", refine_aim=False).to_dict()
     mine = fly_result(data)
     assert mine["min_separation_m"] == pytest.approx(data["validation"]["min_separation_m"],
                                                      abs=SEPARATION_TOL_M)
@@ -130,8 +130,8 @@ def test_reflight_of_other_shares(program, share):
     data["allocation"]["share"] = share
     res = design_data(data, program=program)
     assert res.success, res.message
-    mine = fly_result(res.data)
-    val = res.data["validation"]
+    mine = fly_result(res.to_dict())
+    val = res.to_dict()["validation"]
     assert mine["min_separation_m"] == pytest.approx(val["min_separation_m"], abs=SEPARATION_TOL_M)
     for a, b in zip(mine["peak_overload_g"], val["peak_overload_g"], strict=True):
         # a straight UAV flies 0 g: relative tolerance plus 1e-6 g of rounding

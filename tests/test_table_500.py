@@ -7,16 +7,16 @@ uninterrupted, gives the same bytes as the resumed local one.
 """
 
 import json
-from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
 from designer.cli import main
-from designer.tables import journal_path
+from designer.sweeps.tables import journal_path
 
 ROOT = Path(__file__).resolve().parents[1]
 GRID = ROOT / "examples" / "grid_500.toml"

@@ -4,20 +4,21 @@ import csv
 import json
 import math
 import os
-from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from designer import Scenario, ScenarioError, design
 from designer.cli import main
-from designer.pipeline import REFINE_WINDOW, design
-from designer.scenario import Scenario, ScenarioError
-from designer.tables import CHUNK, COLUMNS, GainTable, Grid, build_table, journal_path, row_scenario
-from designer.validate import FlownUav, fly
+from designer.flight import FlownUav, fly
+from designer.gains.pair import REFINE_WINDOW
+from designer.inputs.grid import Grid, row_scenario
+from designer.sweeps.tables import CHUNK, COLUMNS, GainTable, build_table, journal_path
 from models.cone import judge_conflict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,12 +114,13 @@ def test_rows_are_the_direct_designs(small_table):
     pts = dict(g.points())
 
     def same(row, r, rel=0.0):
-        ra = r.data["uavs"][0]
+        ra = r.to_dict()["uavs"][0]
         assert row["status"] == r.status
         if r.success:
             assert float(row["N_A"]) == ra["gains"]["N"]
             assert float(row["b0_A"]) == pytest.approx(ra["gains"]["b0"], rel=rel, abs=1e-12)
-            assert float(row["peak_A_g"]) == pytest.approx(ra["peak_overload_g"], rel=rel, abs=1e-12)
+            assert float(row["peak_A_g"]) == pytest.approx(ra["peak_overload_g"], rel=rel,
+                                                           abs=1e-12)
             assert REFINE_WINDOW[0] <= float(row["tangency_error"]) <= REFINE_WINDOW[1]
 
     # the first row of each chunk starts cold: bit for bit the direct design
@@ -133,7 +135,8 @@ def test_rows_are_the_direct_designs(small_table):
     for i in (7, 23):
         same(rows[i], design(row_scenario(g, pts[i])), rel=0.01)
     meta = json.loads(Path(f"{small_table}.meta.json").read_text())
-    assert meta["schema"] == "designer.table/1" and meta["design_schema"].startswith("designer.design/")
+    assert meta["schema"] == "designer.table/1"
+    assert meta["design_schema"].startswith("designer.design/")
     assert meta["rows"] == 24 and "line of sight" in meta["angle_convention"]
     assert {c["name"]: c["unit"] for c in meta["columns"]}["t_reach_A_s"] == "s"
     assert not os.path.exists(journal_path(str(small_table)))
@@ -158,7 +161,7 @@ def test_local_workers_give_the_same_bytes(tmp_path, small_table):
 def test_json_format(tmp_path, small_table):
     out = tmp_path / "t.json"
     g = Grid.from_dict(grid_dict({"share": [0.3, 0.5]}))
-    from designer.tables import write_table
+    from designer.sweeps.tables import write_table
 
     rows = build_table(g, workers=1)
     write_table(str(out), g, rows, "json")
@@ -198,21 +201,21 @@ def test_resume_after_kill_half_way(tmp_path, small_table):
     kept = journal.read_text().count("\n") - 1
     assert 8 <= kept < 24
     # the resumed run must not redo the rows the journal holds: count its designs
-    import designer.pipeline as pipeline
+    import designer.sweeps.tables.build as build
 
     calls = []
-    real = pipeline.design
+    real = build.design
 
     def counting(*a, **k):
         calls.append(1)
         return real(*a, **k)
 
-    pipeline.design = counting
+    build.design = counting
     try:
         assert main(["table", str(SMALL), "--out", str(out), "--workers", "1", "--resume",
                      "--quiet"]) == 0
     finally:
-        pipeline.design = real
+        build.design = real
     assert len(calls) == 24 - kept
     assert out.read_bytes() == small_table.read_bytes()
     assert not journal.exists()
@@ -233,7 +236,7 @@ def _rotated(p, angle, shift, side="left"):
     g = Grid.from_dict(grid_dict({}, side=side, **p))
     (_, q), = g.points()
     d = json.loads(json.dumps(g.definition()))  # plain copy
-    from designer.tables import scenario_dict
+    from designer.inputs.grid import scenario_dict
 
     sd = scenario_dict(g, q)
     R = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
@@ -246,10 +249,13 @@ def _rotated(p, angle, shift, side="left"):
 
 def _fly_table(t, sc):
     gs = t.gains_for(sc)
-    flown = [FlownUav(u.position_m, gs[tag]["aim_point_m"], gs[tag]["frame_velocity_mps"],
-                      gs[tag]["relative_speed_mps"], gs[tag]["theta0_rad"],
-                      tuple(gs[tag]["gains"][k] for k in ("N", "b0", "b1", "c")),
-                      gs[tag]["t_reach_s"], u.max_overload_g, u.velocity_mps)
+    flown = [FlownUav(position_m=u.position_m, aim_point_m=gs[tag]["aim_point_m"],
+                      frame_velocity_mps=gs[tag]["frame_velocity_mps"],
+                      relative_speed_mps=gs[tag]["relative_speed_mps"],
+                      theta0_rad=gs[tag]["theta0_rad"],
+                      gains=tuple(gs[tag]["gains"][k] for k in ("N", "b0", "b1", "c")),
+                      t_reach_s=gs[tag]["t_reach_s"], max_overload_g=u.max_overload_g,
+                      initial_velocity_mps=u.velocity_mps)
              for tag, u in zip("AB", sc.uavs, strict=True)]
     return fly(flown, sum(u.radius_m for u in sc.uavs)), gs
 
@@ -260,7 +266,7 @@ def interp_table(tmp_path_factory):
     g = Grid.from_dict(grid_dict({"range_m": [25000.0, 30000.0],
                                   "bearing_offset_deg": [-1.0, 0.0, 1.0]}, side="left"))
     out = tmp_path_factory.mktemp("i") / "t.csv"
-    from designer.tables import write_table
+    from designer.sweeps.tables import write_table
 
     write_table(str(out), g, build_table(g, workers=1), "csv")
     return GainTable.load(out)
@@ -285,7 +291,7 @@ def test_interpolated_gains_fly_close_to_tangency(interp_table):
     assert direct.success
     # measured: +0.99 % from the table against +0.15 % designed (a 5 km x 0.5 deg cell);
     # the pass stays outside r_A + r_B, within 1 % of the direct design
-    assert abs(val.tangency_error - direct.data["validation"]["tangency_error"]) < 0.01
+    assert abs(val.tangency_error - direct.to_dict()["validation"]["tangency_error"]) < 0.01
     assert val.min_separation_m > 0.99 * 3000.0
     assert max(val.peak_overload_g) <= 6.0
 
@@ -293,7 +299,7 @@ def test_interpolated_gains_fly_close_to_tangency(interp_table):
 def test_interpolation_across_the_two_tangents_is_refused(tmp_path):
     g = Grid.from_dict(grid_dict({"bearing_offset_deg": [-1.0, 1.0]}))  # side auto
     out = tmp_path / "t.csv"
-    from designer.tables import write_table
+    from designer.sweeps.tables import write_table
 
     write_table(str(out), g, build_table(g, workers=1), "csv")
     t = GainTable.load(out)

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from designer.pipeline import REFINE_WINDOW, design
-from designer.scenario import Scenario
+from designer import Scenario, design
+from designer.gains.pair import REFINE_WINDOW
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -32,12 +32,12 @@ def test_free_gains_from_a_neighbour_share(free):
     warm = design(free, share=0.5, phase2=False, warm=replace(near.warm, aim_correction_rad=0.0))
     assert near.success and cold.success and warm.success
     for k in (0, 1):
-        a, b = cold.data["uavs"][k], warm.data["uavs"][k]
+        a, b = cold.to_dict()["uavs"][k], warm.to_dict()["uavs"][k]
         # the same optimum (measured: equal to 1e-12 g); fewer IPOPT iterations (no continuation)
         assert b["peak_overload_g"] == pytest.approx(a["peak_overload_g"], rel=1e-6)
         assert b["gains"]["N"] == pytest.approx(a["gains"]["N"], rel=1e-4)
     assert _iterations(warm) < 0.5 * _iterations(cold)
-    assert REFINE_WINDOW[0] <= warm.data["validation"]["tangency_error"] <= REFINE_WINDOW[1]
+    assert REFINE_WINDOW[0] <= warm.to_dict()["validation"]["tangency_error"] <= REFINE_WINDOW[1]
 
 
 def test_fixed_gains_take_only_the_aim_correction():
@@ -47,9 +47,9 @@ def test_fixed_gains_take_only_the_aim_correction():
     # started where the cold design's re-aiming ended, one round is enough
     again = design(sc, phase2=False, warm=cold.warm)
     assert again.timings["rounds"] == 1
-    assert again.data["allocation"]["aim_correction_rad"] == cold.warm.aim_correction_rad
-    assert again.data["validation"]["min_separation_m"] == pytest.approx(
-        cold.data["validation"]["min_separation_m"], abs=1e-6)
+    assert again.to_dict()["allocation"]["aim_correction_rad"] == cold.warm.aim_correction_rad
+    assert again.to_dict()["validation"]["min_separation_m"] == pytest.approx(
+        cold.to_dict()["validation"]["min_separation_m"], abs=1e-6)
 
 
 def test_a_bad_warm_start_still_designs(free, tmp_path):
@@ -64,9 +64,9 @@ def test_a_bad_warm_start_still_designs(free, tmp_path):
     for start in (replace(w, aim_correction_rad=0.0),  # ignored: the other tangent
                   replace(w, aim_correction_rad=0.0, side=None)):  # used: a poor start
         r = design(free, phase2=False, warm=start)
-        assert r.success and r.data["allocation"]["side"] == "left"
-        assert r.data["uavs"][0]["peak_overload_g"] == pytest.approx(
-            cold.data["uavs"][0]["peak_overload_g"], rel=1e-6)
+        assert r.success and r.to_dict()["allocation"]["side"] == "left"
+        assert r.to_dict()["uavs"][0]["peak_overload_g"] == pytest.approx(
+            cold.to_dict()["uavs"][0]["peak_overload_g"], rel=1e-6)
 
 
 def test_failed_designs_carry_no_warm_start():

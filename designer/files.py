@@ -1,4 +1,4 @@
-"""Writing results: JSON with fixed formatting, always atomically (temporary file, rename)."""
+"""Writing files: JSON with fixed formatting, always atomically (temporary file, rename)."""
 
 import json
 import math
@@ -19,32 +19,9 @@ def _clean(obj):
     return obj
 
 
-#: Keys of a result that hold wall-clock measurements (CONTRACT.md section 4 lists
-#: ``uavs[].solver.solve_time_s``; phase 2's solver entries carry it too).
-TIMING_KEYS = ("solve_time_s",)
-
-
-def reproducible(data):
-    """A copy of a result whose wall-clock measurements are null (``--reproducible``).
-
-    Everything else a design writes is already a function of its input alone (fixed
-    iteration order, no random numbers, shortest round-trip floats), so two runs of the same
-    input then give byte-identical JSON. The top level says ``"reproducible": true``.
-    """
-    def strip(obj):
-        if isinstance(obj, dict):
-            return {k: None if k in TIMING_KEYS else strip(v) for k, v in obj.items()}
-        if isinstance(obj, list | tuple):
-            return [strip(v) for v in obj]
-        return obj
-
-    out = strip(data)
-    out["reproducible"] = True
-    return out
-
-
 def dumps(data):
-    """The result's JSON text (sorted keys are not used: CONTRACT.md order is kept)."""
+    """JSON text of plain data (numpy scalars become numbers, non-finite floats null; keys
+    in the order given: the result's follows CONTRACT.md)."""
     return json.dumps(_clean(data), indent=2, allow_nan=False) + "\n"
 
 

@@ -1,29 +1,26 @@
 """The paper's figures from a result file: ``designer plot result.json --out figs/``.
 
-Every figure is re-flown from the result dictionary alone (:func:`designer.phase2.fly_mission`,
-CONTRACT.md sections 3 and 3b). Each plotting function takes ``ax=None`` (or ``axes=None``),
-draws, and returns the figure and its axes; none calls ``plt.show()``. The computation modules
-never import this one.
+Every figure is re-flown from the result alone (:func:`designer.gains.mission.fly_mission`,
+docs/law.md). Each plotting function takes a :class:`DesignResult` (or its JSON dict) and
+``ax=None`` (or ``axes=None``), draws, and returns the figure and its axes; none calls
+``plt.show()`` nor chooses a backend (the caller's stays; files are written through the
+figure's own canvas). The computation modules never import this one.
 
 References: paper Figs. 4 and 7 (sight angles), 5 and 8 (direction angles), 6 (overload),
 9 (the tangent pass), 10 (the whole mission to the targets).
 """
 
-import json
 import os
-from pathlib import Path
 import tempfile
+from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Circle
 
-matplotlib.use("Agg")  # headless: the library never opens a window
-
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
-import numpy as np  # noqa: E402
-
-from designer.phase2 import fly_mission  # noqa: E402
-from designer.scenario import ScenarioError  # noqa: E402
+from designer.gains.mission import fly_mission
+from designer.gains.result import DesignResult, as_result
+from designer.inputs.checks import ScenarioError
 
 FORMATS = ("png", "svg", "pdf")
 COLORS = ("tab:blue", "tab:red")
@@ -38,37 +35,6 @@ FIGURES = {
 
 
 # ---------------------------------------------------------------- helpers
-def load_result(path):
-    """Read a design result (JSON); raises ScenarioError naming the problem."""
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ScenarioError(f"{path}: not a result file (invalid JSON: {exc})") from None
-    check_result(data, str(path))
-    return data
-
-
-def check_result(data, where="result"):
-    """The keys the figures need; ScenarioError otherwise."""
-    if not isinstance(data, dict) or not str(data.get("schema", "")).startswith("designer.design/"):
-        raise ScenarioError(f"{where}: not a design result (schema designer.design/1 or /2 expected)")
-    uavs = data.get("uavs")
-    if not isinstance(uavs, list) or len(uavs) != 2:
-        raise ScenarioError(f"{where}: uavs: two UAV entries expected (was the design run?)")
-    for i, u in enumerate(uavs):
-        for key in ("name", "initial_position_m", "initial_velocity_mps", "max_overload_g"):
-            if key not in u:
-                raise ScenarioError(f"{where}: uavs[{i}].{key}: required key is missing")
-        if u.get("gains") is not None:
-            for key in ("aim_point_m", "frame_velocity_mps", "relative_speed_mps", "theta0_rad",
-                        "t_reach_s"):
-                if key not in u:
-                    raise ScenarioError(f"{where}: uavs[{i}].{key}: required key is missing")
-
-
 def _axes(ax, shape=None, *, figsize=(7.0, 4.5)):
     """(fig, axes) from ``ax`` (an Axes, a sequence of them, or None: new figure)."""
     if ax is None:
@@ -88,61 +54,74 @@ def _legend(ax, loc="best"):
         ax.legend(loc=loc, fontsize="small")
 
 
-def _title(data, what):
-    return f"{data.get('name', 'scenario')}: {what}"
+def _title(result, what):
+    """The title: the scenario's name, what is drawn, and NOT DESIGNED for a failed design
+    (what was flown is then drawn as what it is, not as a pass)."""
+    head = f"{result.name}: {what}"
+    if not result.success:
+        head += f"\nNOT DESIGNED ({result.status}): {_short(result.message)}"
+    return head
 
 
-def _t_ca(data):
-    return (data.get("validation") or {}).get("time_of_closest_approach_s")
+def _short(text, n=90):
+    return text if len(text) <= n else text[: n - 1] + "…"
 
 
-def _mark_times(ax, data, u):
+def _t_ca(result):
+    v = result.validation
+    if v is None or not v.success:
+        return None
+    return v.time_of_closest_approach_s
+
+
+def _mark_times(ax, result, u):
     """Dotted verticals at the closest approach and the switch to phase 2."""
-    t_ca = _t_ca(data)
+    t_ca = _t_ca(result)
     if t_ca is not None:
         ax.axvline(t_ca, color="0.5", ls=":", lw=1)
-    p2 = u.get("phase2") or {}
-    if "switch_time_s" in p2 and (t_ca is None or abs(p2["switch_time_s"] - t_ca) > 1e-6):
-        ax.axvline(p2["switch_time_s"], color="0.3", ls="-.", lw=0.8)
+    p2 = u.phase2
+    if p2 is not None and p2.switch_time_s is not None and (
+            t_ca is None or abs(p2.switch_time_s - t_ca) > 1e-6):
+        ax.axvline(p2.switch_time_s, color="0.3", ls="-.", lw=0.8)
 
 
 # ---------------------------------------------------------------- time histories
-def plot_sight_angles(data, *, tracks=None, axes=None):
+def plot_sight_angles(result, *, tracks=None, axes=None):
     """Sight angle of each virtual UAV to its aim point during the avoidance (Figs. 4, 7).
 
     Parameters
     ----------
-    data : dict
-        A design result (CONTRACT.md section 4).
+    result : DesignResult
     tracks : dict, optional
-        :func:`designer.phase2.fly_mission` of ``data`` (flown when not given).
+        :func:`designer.gains.mission.fly_mission` of ``result`` (flown when not given).
     axes : sequence of two Axes, optional
 
     Returns
     -------
     fig, axes
     """
-    tracks = tracks or fly_mission(data)
+    result = as_result(result)
+    tracks = tracks or fly_mission(result)
     fig, axes = _axes(axes, (1, 2), figsize=(10.0, 4.0))
-    for ax, u, color in zip(axes, data["uavs"], COLORS, strict=True):
-        tr = tracks[u["name"]]
+    for ax, u, color in zip(axes, result.uavs, COLORS, strict=True):
+        tr = tracks[u.name]
         m = tr.phase == 1
         if m.any():
             ax.plot(tr.t_s[m], np.degrees(tr.sight_rad[m]), color=color,
-                    label=f"UAV {u['name']}: virtual UAV to its aim point")
+                    label=f"UAV {u.name}: virtual UAV to its aim point")
         else:
             ax.text(0.5, 0.5, "no manoeuvre: flies straight", transform=ax.transAxes,
                     ha="center")
         ax.set_xlabel("time t (s)")
-        ax.set_ylabel(f"sight angle θ_{u['name']} (deg)")
+        ax.set_ylabel(f"sight angle θ_{u.name} (deg)")
         ax.grid(True, alpha=0.3)
         _legend(ax)
-        ax.set_title(f"UAV {u['name']}", fontsize="medium")
-    fig.suptitle(_title(data, "sight angles of the virtual UAVs (Figs. 4, 7)"))
+        ax.set_title(f"UAV {u.name}", fontsize="medium")
+    fig.suptitle(_title(result, "sight angles of the virtual UAVs (Figs. 4, 7)"))
     return fig, axes
 
 
-def plot_headings(data, *, tracks=None, axes=None):
+def plot_headings(result, *, tracks=None, axes=None):
     """Direction angles (Figs. 5, 8): relative velocity ψ (top), own heading (bottom).
 
     The bottom row covers the whole mission and shows the bearing to the target in phase 2
@@ -152,54 +131,56 @@ def plot_headings(data, *, tracks=None, axes=None):
     -------
     fig, axes : axes of shape (2, 2), column per UAV
     """
-    tracks = tracks or fly_mission(data)
+    result = as_result(result)
+    tracks = tracks or fly_mission(result)
     fig, axes = _axes(axes, (2, 2), figsize=(10.0, 6.5))
     axes = np.asarray(axes).reshape(2, 2)
-    for j, (u, color) in enumerate(zip(data["uavs"], COLORS, strict=True)):
-        tr = tracks[u["name"]]
+    for j, (u, color) in enumerate(zip(result.uavs, COLORS, strict=True)):
+        tr = tracks[u.name]
         top, bottom = axes[0, j], axes[1, j]
         m1 = tr.phase == 1
         if m1.any():
             top.plot(tr.t_s[m1], np.degrees(tr.psi_rad[m1]), color=color,
-                     label=f"UAV {u['name']}: ψ of its relative velocity")
-            top.axhline(np.degrees(u["theta0_rad"]), color=color, ls="--", lw=0.8,
+                     label=f"UAV {u.name}: ψ of its relative velocity")
+            top.axhline(np.degrees(u.theta0_rad), color=color, ls="--", lw=0.8,
                         label="θ0: the allocated direction")
         top.set_xlabel("time t (s)")
-        top.set_ylabel(f"ψ_{u['name']} (deg)")
-        top.set_title(f"UAV {u['name']}", fontsize="medium")
+        top.set_ylabel(f"ψ_{u.name} (deg)")
+        top.set_title(f"UAV {u.name}", fontsize="medium")
         bottom.plot(tr.t_s, np.degrees(tr.heading_rad), color=color,
-                    label=f"UAV {u['name']}: heading")
+                    label=f"UAV {u.name}: heading")
         m2 = tr.phase == 2
         if m2.any():
             # the bearing to the target, on the heading's branch (2 pi shifts are invisible)
             shift = np.round((tr.heading_rad[m2][0] - tr.sight_rad[m2][0]) / (2 * np.pi))
             bottom.plot(tr.t_s[m2], np.degrees(tr.sight_rad[m2] + 2 * np.pi * shift),
                         color="k", ls="--", lw=0.8, label="bearing to its target θ_T")
-        _mark_times(bottom, data, u)
+        _mark_times(bottom, result, u)
         bottom.set_xlabel("time t (s)")
-        bottom.set_ylabel(f"heading of {u['name']} (deg)")
+        bottom.set_ylabel(f"heading of {u.name} (deg)")
         for ax in (top, bottom):
             ax.grid(True, alpha=0.3)
             _legend(ax)
-    fig.suptitle(_title(data, "direction angles (Figs. 5, 8)"))
+    fig.suptitle(_title(result, "direction angles (Figs. 5, 8)"))
     return fig, axes
 
 
-def plot_overload(data, *, tracks=None, ax=None):
+def plot_overload(result, *, tracks=None, ax=None):
     """Overload of each UAV over the mission, its limit dashed (Fig. 6).
 
     Returns
     -------
     fig, ax
     """
-    tracks = tracks or fly_mission(data)
+    result = as_result(result)
+    tracks = tracks or fly_mission(result)
     fig, ax = _axes(ax)
-    for u, color in zip(data["uavs"], COLORS, strict=True):
-        tr = tracks[u["name"]]
-        ax.plot(tr.t_s, tr.overload_g, color=color, label=f"UAV {u['name']}")
-        ax.axhline(u["max_overload_g"], color=color, ls="--", lw=1,
-                   label=f"limit of {u['name']}: {u['max_overload_g']:g} g")
-    t_ca = _t_ca(data)
+    for u, color in zip(result.uavs, COLORS, strict=True):
+        tr = tracks[u.name]
+        ax.plot(tr.t_s, tr.overload_g, color=color, label=f"UAV {u.name}")
+        ax.axhline(u.max_overload_g, color=color, ls="--", lw=1,
+                   label=f"limit of {u.name}: {u.max_overload_g:g} g")
+    t_ca = _t_ca(result)
     if t_ca is not None:
         ax.axvline(t_ca, color="0.5", ls=":", lw=1, label="closest approach")
     ax.set_xlabel("time t (s)")
@@ -207,7 +188,7 @@ def plot_overload(data, *, tracks=None, ax=None):
     ax.set_ylim(bottom=0.0)
     ax.grid(True, alpha=0.3)
     _legend(ax)
-    ax.set_title(_title(data, "overload (Fig. 6)"))
+    ax.set_title(_title(result, "overload (Fig. 6)"))
     return fig, ax
 
 
@@ -216,13 +197,13 @@ def _km(p):
     return np.asarray(p, dtype=float) / 1000.0
 
 
-def _circles(ax, data, tracks, t):
+def _circles(ax, result, tracks, t):
     """Both safety circles at time t, and the line between the centres."""
     centres = []
-    for u, color in zip(data["uavs"], COLORS, strict=True):
-        c = tracks[u["name"]].at(t)
+    for u, color in zip(result.uavs, COLORS, strict=True):
+        c = tracks[u.name].at(t)
         centres.append(c)
-        r = u.get("radius_m")
+        r = u.radius_m
         if r:
             ax.add_patch(Circle(_km(c), r / 1000.0, fill=False, color=color, lw=1.2))
         ax.plot(*_km(c), "o", color=color, ms=3)
@@ -230,30 +211,32 @@ def _circles(ax, data, tracks, t):
     return np.hypot(*(centres[0] - centres[1]))
 
 
-def plot_trajectories(data, *, tracks=None, ax=None):
+def plot_trajectories(result, *, tracks=None, ax=None):
     """The pass (Fig. 9): flown paths to a little past the closest approach, the unavoided
-    straight lines dashed, both safety circles at the closest approach.
+    straight lines dashed, both safety circles at the closest approach (for a failed design:
+    at the least separation of what was flown, said so in the title).
 
     Returns
     -------
     fig, ax
     """
-    tracks = tracks or fly_mission(data)
+    result = as_result(result)
+    tracks = tracks or fly_mission(result)
     fig, ax = _axes(ax, figsize=(7.0, 6.5))
-    t_ca = _t_ca(data)
+    t_ca = _t_ca(result)
     t_end = 1.3 * t_ca if t_ca else max(tr.t_s[-1] for tr in tracks.values())
-    for u, color in zip(data["uavs"], COLORS, strict=True):
-        tr = tracks[u["name"]]
+    flown = "flown" if result.success else "flown (not a design)"
+    for u, color in zip(result.uavs, COLORS, strict=True):
+        tr = tracks[u.name]
         m = tr.t_s <= t_end
-        ax.plot(*_km(tr.position_m[:, m]), color=color, label=f"UAV {u['name']} flown")
-        p0 = np.asarray(u["initial_position_m"])
-        v0 = np.asarray(u["initial_velocity_mps"])
+        ax.plot(*_km(tr.position_m[:, m]), color=color, label=f"UAV {u.name} {flown}")
+        p0, v0 = u.initial_position_m, u.initial_velocity_mps
         ax.plot(*_km(np.c_[p0, p0 + v0 * t_end]), color=color, ls="--", lw=1,
-                label=f"UAV {u['name']} unavoided")
+                label=f"UAV {u.name} unavoided")
         ax.plot(*_km(p0), "s", color=color, ms=5)
     if t_ca is not None:
-        sep = _circles(ax, data, tracks, t_ca)
-        req = (data.get("validation") or {}).get("required_separation_m")
+        sep = _circles(ax, result, tracks, t_ca)
+        req = result.validation.required_separation_m
         note = f"closest approach t = {t_ca:.2f} s: separation {sep:.0f} m"
         if req:
             note += f" (required {req:.0f} m)"
@@ -264,11 +247,12 @@ def plot_trajectories(data, *, tracks=None, ax=None):
     ax.set_ylabel("y (km)")
     ax.grid(True, alpha=0.3)
     _legend(ax, "upper right")
-    ax.set_title(_title(data, "the tangent pass (Fig. 9)"))
+    ax.set_title(_title(result, "the tangent pass (Fig. 9)" if result.success
+                        else "what was flown"))
     return fig, ax
 
 
-def plot_mission(data, *, tracks=None, ax=None):
+def plot_mission(result, *, tracks=None, ax=None):
     """The whole mission to the targets (Fig. 10): both phases, targets, the straight paths
     without conflict dotted, the safety circles at the closest approach.
 
@@ -276,32 +260,32 @@ def plot_mission(data, *, tracks=None, ax=None):
     -------
     fig, ax
     """
-    tracks = tracks or fly_mission(data)
+    result = as_result(result)
+    tracks = tracks or fly_mission(result)
     fig, ax = _axes(ax, figsize=(7.0, 6.5))
-    for u, color in zip(data["uavs"], COLORS, strict=True):
-        tr = tracks[u["name"]]
-        ax.plot(*_km(tr.position_m), color=color, label=f"UAV {u['name']}")
-        p0 = np.asarray(u["initial_position_m"])
+    for u, color in zip(result.uavs, COLORS, strict=True):
+        tr = tracks[u.name]
+        ax.plot(*_km(tr.position_m), color=color, label=f"UAV {u.name}")
+        p0 = u.initial_position_m
         ax.plot(*_km(p0), "s", color=color, ms=5)
-        p2 = u.get("phase2") or {}
-        if "target_m" in p2:
-            tgt = np.asarray(p2["target_m"])
-            ax.plot(*_km(tgt), "x", color=color, ms=9, mew=2, label=f"target of {u['name']}")
-            ax.plot(*_km(np.c_[p0, tgt]), color=color, ls=":", lw=1)
-            if "switch_time_s" in p2:
-                ax.plot(*_km(tr.at(p2["switch_time_s"])), "^", color=color, ms=5)
-    t_ca = _t_ca(data)
+        p2 = u.phase2
+        if p2 is not None:
+            ax.plot(*_km(p2.target_m), "x", color=color, ms=9, mew=2,
+                    label=f"target of {u.name}")
+            ax.plot(*_km(np.c_[p0, p2.target_m]), color=color, ls=":", lw=1)
+            if p2.switch_time_s is not None:
+                ax.plot(*_km(tr.at(p2.switch_time_s)), "^", color=color, ms=5)
+    t_ca = _t_ca(result)
     if t_ca is not None:
-        _circles(ax, data, tracks, t_ca)
-    mission = data.get("mission")
-    if mission:
+        _circles(ax, result, tracks, t_ca)
+    if result.mission is not None:
         lines = []
-        for m in mission["uavs"]:
-            if m.get("arrived") is not None and "miss_at_target_m" in m:
-                lines.append(f"{m['name']}: miss {m['miss_at_target_m']:.2g} m, "
-                             f"{m['total_time_s']:.1f} s, +{m['extra_path_m']:.0f} m path")
+        for m in result.mission.uavs:
+            if m.miss_at_target_m is not None:
+                lines.append(f"{m.name}: miss {m.miss_at_target_m:.2g} m, "
+                             f"{m.total_time_s:.1f} s, +{m.extra_path_m:.0f} m path")
             else:
-                lines.append(f"{m['name']}: {m.get('message', 'no phase 2')}")
+                lines.append(f"{m.name}: {m.message or 'no phase 2'}")
         # below the axes, where it hides no path
         ax.text(0.5, -0.1, "\n".join(lines), transform=ax.transAxes, fontsize="small",
                 ha="center", va="top")
@@ -310,21 +294,21 @@ def plot_mission(data, *, tracks=None, ax=None):
     ax.set_ylabel("y (km)")
     ax.grid(True, alpha=0.3)
     _legend(ax, "upper right")
-    ax.set_title(_title(data, "avoidance and return to the targets (Fig. 10)"))
+    ax.set_title(_title(result, "avoidance and return to the targets (Fig. 10)"))
     return fig, ax
 
 
 def plot_feasibility(sweep, *, name="scenario", ax=None):
     """Each UAV's peak overload against A's share, the limits dashed, the feasible interval(s)
-    shaded (for ``designer feasibility --plot``; ``sweep`` is its JSON, schema
-    ``designer.feasibility/1``).
+    shaded (for ``designer feasibility --plot``; ``sweep`` is a
+    :class:`~designer.sweeps.feasibility.FeasibilityResult`).
 
     Returns
     -------
     fig, ax
     """
     fig, ax = _axes(ax)
-    rows = sweep.get("rows") or []
+    rows = sweep.rows
     share = np.array([r["share"] for r in rows], dtype=float)
     for key, color in zip("AB", COLORS, strict=True):
         peak = np.array([np.nan if r.get(f"peak_{key}_g") is None else r[f"peak_{key}_g"]
@@ -338,7 +322,7 @@ def plot_feasibility(sweep, *, name="scenario", ax=None):
         limits = [r.get(f"limit_{key}_g") for r in rows if r.get(f"limit_{key}_g") is not None]
         if limits:
             ax.axhline(limits[0], color=color, ls="--", lw=1, label=f"limit of {key}")
-    for k, (lo, hi) in enumerate(sweep.get("feasible_intervals") or []):
+    for k, (lo, hi) in enumerate(sweep.intervals):
         ax.axvspan(lo, hi, color="tab:green", alpha=0.15, label="feasible" if k == 0 else None)
     ax.set_xlabel("share of A (–)")
     ax.set_ylabel("peak overload (g)")
@@ -375,7 +359,7 @@ def save_atomic(fig, path, *, fmt=None):
     return path
 
 
-def write_figures(data, out_dir, *, fmt="png"):
+def write_figures(result: DesignResult, out_dir, *, fmt="png"):
     """Draw every figure of :data:`FIGURES` for a result and write them to ``out_dir``.
 
     Returns
@@ -385,14 +369,14 @@ def write_figures(data, out_dir, *, fmt="png"):
     """
     if fmt not in FORMATS:
         raise ScenarioError(f"--format: must be one of {', '.join(FORMATS)}, got {fmt!r}")
-    check_result(data)
-    tracks = fly_mission(data)
+    result = as_result(result)
+    tracks = fly_mission(result)
     makers = {
-        "sight_angles": lambda: plot_sight_angles(data, tracks=tracks),
-        "headings": lambda: plot_headings(data, tracks=tracks),
-        "overload": lambda: plot_overload(data, tracks=tracks),
-        "trajectories": lambda: plot_trajectories(data, tracks=tracks),
-        "mission": lambda: plot_mission(data, tracks=tracks),
+        "sight_angles": lambda: plot_sight_angles(result, tracks=tracks),
+        "headings": lambda: plot_headings(result, tracks=tracks),
+        "overload": lambda: plot_overload(result, tracks=tracks),
+        "trajectories": lambda: plot_trajectories(result, tracks=tracks),
+        "mission": lambda: plot_mission(result, tracks=tracks),
     }
     written = {}
     for name, make in makers.items():
@@ -404,23 +388,6 @@ def write_figures(data, out_dir, *, fmt="png"):
     return written
 
 
-def _cmd(args):
-    data = load_result(args.result)
-    written = write_figures(data, args.out, fmt=args.format)
-    for name, path in written.items():
-        print(f"{path}  ({FIGURES[name]})")
-    return 0
-
-
-def register(subparsers):
-    """Add ``designer plot`` to the command line."""
-    p = subparsers.add_parser("plot", help="draw the paper's figures (Figs. 4-10) from a result")
-    p.add_argument("result", help="a result file of `designer design --out` (JSON)")
-    p.add_argument("--out", default="figs", help="folder for the figures (default figs/)")
-    p.add_argument("--format", default="png", choices=FORMATS, help="file format (default png)")
-    p.set_defaults(func=_cmd)
-
-
-__all__ = ["FIGURES", "FORMATS", "load_result", "plot_feasibility", "plot_headings",
-           "plot_mission", "plot_overload", "plot_sight_angles", "plot_trajectories",
-           "register", "save_atomic", "write_figures"]
+__all__ = ["FIGURES", "FORMATS", "plot_feasibility", "plot_headings", "plot_mission",
+           "plot_overload", "plot_sight_angles", "plot_trajectories", "save_atomic",
+           "write_figures"]

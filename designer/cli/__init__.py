@@ -1,0 +1,64 @@
+"""The ``designer`` command line (also ``python -m designer``): one module per command.
+
+Exit codes (docs/cli.md): 0 designed and validated, or no conflict; 1 infeasible or failed
+validation (the result file is still written); 2 bad input or usage (one line on stderr, no
+output file); 130 interrupted.
+
+Each command module has ``register(subparsers)`` (which sets ``func``, taking the parsed
+arguments and returning the exit code) and imports what it runs only when it runs, so that
+``designer design`` does not pay for matplotlib or the sweeps.
+"""
+
+import argparse
+import sys
+
+from designer.cli import design, feasibility, plot, report, table
+from designer.inputs.checks import ScenarioError
+from designer.version import __version__
+
+#: The commands, in the order ``designer --help`` lists them.
+COMMANDS = (design, feasibility, table, plot, report)
+
+
+class UsageError(ScenarioError):
+    """Bad command-line usage (exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit code 2, no usage dump
+        raise UsageError(f"usage: {message}")
+
+
+def build_parser():
+    """The ``designer`` parser with every command."""
+    parser = _Parser(prog="designer",
+                     description="Offset-guidance gain designer (CasADi/IPOPT). "
+                                 "Formats: docs/ in the repository.")
+    parser.add_argument("--version", action="version", version=f"designer {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+    for module in COMMANDS:
+        module.register(sub)
+    return parser
+
+
+def main(argv=None):
+    """Run the command line; returns the exit code."""
+    try:
+        argv = sys.argv[1:] if argv is None else list(argv)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if getattr(args, "func", None) is None:
+            names = ", ".join(m.NAME for m in COMMANDS)
+            raise UsageError(f"usage: designer COMMAND ... with COMMAND one of {names} "
+                             "(see designer --help)")
+        return args.func(args)
+    except ScenarioError as exc:
+        print(f"designer: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("designer: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""``designer feasibility SCENARIO``: which shares of the velocity change are flyable."""
+
+import sys
+
+from designer.inputs.checks import ScenarioError
+
+NAME = "feasibility"
+
+
+def rows_text(rows):
+    """The sweep table for a terminal."""
+    def f(x, spec):
+        return "-" if x is None else format(x, spec)
+
+    lines = [f"{'share':>7} {'ok':>3} {'peak A':>7} {'lim A':>6} {'peak B':>7} {'lim B':>6} "
+             f"{'t_A (s)':>8} {'t_B (s)':>8} {'tang.err':>9}  binding"]
+    for r in rows:
+        lines.append(
+            f"{r['share']:>7.4f} {'yes' if r['success'] else 'no':>3} {f(r['peak_A_g'], '.3f'):>7} "
+            f"{f(r['limit_A_g'], 'g'):>6} {f(r['peak_B_g'], '.3f'):>7} {f(r['limit_B_g'], 'g'):>6} "
+            f"{f(r['t_reach_A_s'], '.3f'):>8} {f(r['t_reach_B_s'], '.3f'):>8} "
+            f"{f(r['tangency_error'], '+.5f'):>9}  {r['binding']}")
+    return "\n".join(lines)
+
+
+def parse_shares(text):
+    """``START:STOP:STEP`` into the grid; ScenarioError (exit 2) when malformed."""
+    from designer.sweeps.feasibility import share_grid
+
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ScenarioError(f"--shares: expected START:STOP:STEP, got {text!r}")
+    try:
+        start, stop, step = (float(p) for p in parts)
+    except ValueError:
+        raise ScenarioError(
+            f"--shares: expected three numbers START:STOP:STEP, got {text!r}") from None
+    try:
+        return share_grid(start, stop, step)
+    except ValueError as exc:
+        raise ScenarioError(f"--shares: {exc}") from None
+
+
+def run(args):
+    from designer.files import dumps, write_atomic
+    from designer.inputs.scenario import Scenario
+    from designer.sweeps.feasibility import feasibility
+
+    scenario = Scenario.from_toml(args.scenario)
+    shares = parse_shares(args.shares)
+    if args.out and not args.out.lower().endswith((".json", ".csv")):
+        raise ScenarioError(f"--out: must end in .json or .csv, got {args.out!r}")
+    if not args.tol > 0:
+        raise ScenarioError(f"--tol: must be > 0, got {args.tol!r}")
+    if args.plot and not args.plot.lower().endswith((".png", ".svg", ".pdf")):
+        raise ScenarioError(f"--plot: must end in .png, .svg or .pdf, got {args.plot!r}")
+    progress = None
+    if not args.quiet and sys.stderr.isatty():
+        def progress(done, total):
+            print(f"\rdesigning share {done}/{total}", end="" if done < total else "\n",
+                  file=sys.stderr, flush=True)
+    result = feasibility(scenario, shares=shares, tol=args.tol, progress=progress)
+    if not args.quiet:
+        print(rows_text(result.rows))
+    print(result.message)
+    if args.out:
+        text = result.to_csv() if args.out.lower().endswith(".csv") else dumps(result.to_dict())
+        write_atomic(args.out, text)
+        if not args.quiet:
+            print(f"written to {args.out}")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")  # the command line draws to files only
+        from designer.output.plots import plot_feasibility, save_atomic
+
+        fig, _ = plot_feasibility(result, name=scenario.name)
+        save_atomic(fig, args.plot)
+        if not args.quiet:
+            print(f"figure written to {args.plot}")
+    return result.exit_code
+
+
+def register(subparsers):
+    """Add ``designer feasibility`` to the command line."""
+    p = subparsers.add_parser(
+        NAME, help="sweep A's share of the velocity change; report the feasible interval(s)")
+    p.add_argument("scenario", help="scenario file (TOML, docs/scenario.md)")
+    p.add_argument("--shares", default="0:1:0.01", metavar="START:STOP:STEP",
+                   help="the share grid (default 0:1:0.01); interval ends are then bisected")
+    p.add_argument("--tol", type=float, default=1e-3, help="bisection tolerance (default 1e-3)")
+    p.add_argument("--out", help="write the sweep: .json (intervals, ends, rows) or .csv (rows)")
+    p.add_argument("--plot", metavar="FILE",
+                   help="draw each UAV's peak overload against the share, limits and feasible "
+                        "interval(s) shaded (.png, .svg or .pdf)")
+    p.add_argument("--quiet", action="store_true", help="print only the one-line answer")
+    p.set_defaults(func=run)

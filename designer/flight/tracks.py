@@ -1,0 +1,115 @@
+"""Flown histories of one UAV (time on the last axis), for the figures and the report."""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from designer.flight.kinematics import FlownUav, overload, velocity
+from designer.flight.validate import ATOL, RTOL
+
+#: Samples per second of the flown histories.
+SAMPLES_PER_S = 20.0
+
+
+@dataclass(kw_only=True)
+class Track:
+    """One UAV's flown history (time on the last axis).
+
+    ``phase`` is 1 during the avoidance manoeuvre (0 <= t <= t_reach), 0 while it holds its
+    velocity (t_reach < t < switch), 2 on the way back to the target under the law, 3 holding
+    its velocity after the law's terminal radius, to the closest point to the target.
+    ``sight_rad`` is the sight angle of the law flown at that time: phase 1, the virtual UAV's
+    bearing to its aim point (CONTRACT.md 3); phase 2, the bearing to the target (3b); NaN while
+    holding. ``psi_rad`` is the commanded direction: phase 1 the relative velocity's, phase 2
+    the UAV's own heading.
+    """
+
+    name: str
+    t_s: np.ndarray
+    position_m: np.ndarray  # (2, k)
+    velocity_mps: np.ndarray  # (2, k)
+    sight_rad: np.ndarray
+    psi_rad: np.ndarray
+    overload_g: np.ndarray
+    phase: np.ndarray
+    path_m: np.ndarray  # path length flown since t0
+
+    @property
+    def heading_rad(self):
+        """Direction of the UAV's own velocity, continuous (unwrapped)."""
+        return np.unwrap(np.arctan2(self.velocity_mps[1], self.velocity_mps[0]))
+
+    @property
+    def speed_mps(self):
+        return np.hypot(self.velocity_mps[0], self.velocity_mps[1])
+
+    def at(self, t):
+        """Position (m) at time t (linear interpolation of the dense samples)."""
+        return np.array([np.interp(t, self.t_s, self.position_m[0]),
+                         np.interp(t, self.t_s, self.position_m[1])])
+
+    def extend(self, other):
+        """This track followed by ``other`` (its first sample dropped when it repeats ours)."""
+        k = 1 if other.t_s.size and self.t_s.size and other.t_s[0] <= self.t_s[-1] else 0
+        cat = np.concatenate
+        return Track(name=self.name, t_s=cat([self.t_s, other.t_s[k:]]),
+                     position_m=cat([self.position_m, other.position_m[:, k:]], axis=1),
+                     velocity_mps=cat([self.velocity_mps, other.velocity_mps[:, k:]], axis=1),
+                     sight_rad=cat([self.sight_rad, other.sight_rad[k:]]),
+                     psi_rad=cat([self.psi_rad, other.psi_rad[k:]]),
+                     overload_g=cat([self.overload_g, other.overload_g[k:]]),
+                     phase=cat([self.phase, other.phase[k:]]),
+                     path_m=cat([self.path_m, other.path_m[k:]]))
+
+
+def fly_phase1(u: FlownUav, t_end_s, *, name="", samples_per_s=SAMPLES_PER_S):
+    """Fly one UAV under CONTRACT.md section 3 from t0 to ``t_end_s``.
+
+    The UAVs of a pair do not see each other in the law, so each is flown on its own:
+    state (x, y, theta, path length), theta_dot from the geometry of the line to the moving
+    aim point (:mod:`designer.flight.kinematics`), the velocity held after t_reach.
+
+    Returns
+    -------
+    Track
+    """
+    t_end_s = float(max(t_end_s, 0.0))
+
+    def rhs(tau, y):
+        v, theta_dot, _ = velocity(u, tau, y[0:2], y[2])
+        return [v[0], v[1], theta_dot, float(np.hypot(v[0], v[1]))]
+
+    t_reach = u.t_reach_s if u.gains is not None else 0.0
+    stops = sorted({0.0, min(t_reach, t_end_s), t_end_s})
+    y = np.r_[u.position_m, u.theta0_rad, 0.0]
+    ts_all, ys_all = [np.array([0.0])], [y[:, None]]
+    for t_a, t_b in zip(stops[:-1], stops[1:], strict=True):
+        if t_b <= t_a:
+            continue
+        sol = solve_ivp(rhs, (t_a, t_b), y, method="DOP853", rtol=RTOL, atol=ATOL,
+                        dense_output=True)
+        if sol.status < 0:
+            raise RuntimeError(f"the phase-1 flight of {name} failed: {sol.message}")
+        n = max(int((t_b - t_a) * samples_per_s), 8)
+        ts = np.unique(np.r_[np.linspace(t_a, t_b, n + 1), sol.t])[1:]
+        ts_all.append(ts)
+        ys_all.append(sol.sol(ts))
+        y = sol.y[:, -1]
+    t = np.concatenate(ts_all)
+    ys = np.concatenate(ys_all, axis=1)
+    vel = np.empty((2, t.size))
+    psi = np.full(t.size, np.nan)
+    sight = np.full(t.size, np.nan)
+    n_g = np.zeros(t.size)
+    phase = np.zeros(t.size, dtype=int)
+    for k, tau in enumerate(t):
+        v, _, ps = velocity(u, tau, ys[0:2, k], ys[2, k])
+        vel[:, k] = v
+        if u.gains is not None and tau <= u.t_reach_s:
+            psi[k], sight[k], phase[k] = ps, ys[2, k], 1
+            n_g[k] = overload(u, tau, ys[0:2, k], ys[2, k])
+    return Track(name=name, t_s=t, position_m=ys[0:2], velocity_mps=vel, sight_rad=sight,
+                 psi_rad=psi, overload_g=n_g, phase=phase, path_m=ys[3])
+
+

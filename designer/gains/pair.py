@@ -1,0 +1,234 @@
+"""From a scenario to validated gains for both UAVs of a pair (the paper, end to end).
+
+Steps (:func:`design`):
+
+1. collision judgement (section 2) -- no conflict is a normal, successful answer;
+2. the velocity change onto the chosen cone tangent and its split (section 3), aim points;
+3. one IPOPT solve per UAV (:mod:`designer.gains.uav`, :mod:`designer.solver`);
+4. the independent forward simulation of both UAVs (:mod:`designer.flight.validate`);
+5. with ``refine_aim`` (default), re-aiming: the tangent used for the velocity change is widened
+   by ``aim_correction_rad`` and the correction is found by a secant iteration on the *flown*
+   tangency error, so the validated pass lands inside the band (target +0.15 %);
+6. phase 2 back to the targets (:mod:`designer.gains.phase2`) once the pass is validated.
+
+The share comes from the scenario (``[allocation] share``) or the caller; the allocation
+rules that choose it by sweeping designs live a layer up, in :mod:`designer.sweeps.rules`.
+"""
+
+import time
+
+import numpy as np
+
+from designer.flight.kinematics import FlownUav
+from designer.flight.validate import fly
+from designer.gains.phase2 import add_phase2
+from designer.gains.result import (
+    AllocationRecord,
+    DesignResult,
+    SolverRecord,
+    Status,
+    UavRecord,
+    WarmStart,
+)
+from designer.gains.uav import UavDesign, design_uav
+from designer.inputs.scenario import Scenario
+from designer.solver.program import GainProgram
+from models.allocation import aim_geometry, velocity_change
+from models.cone import judge_conflict
+
+#: Tangency error the re-aiming aims for, and the window in which it stops.
+REFINE_TARGET = 0.0015
+REFINE_WINDOW = (0.0003, 0.004)
+REFINE_MAX_ROUNDS = 8
+
+
+def uav_record(uav, d: UavDesign | None = None, *, message="flies straight: no conflict"):
+    """The result entry of one UAV (``d`` None: not designed, with ``message``)."""
+    base = dict(name=uav.name, initial_position_m=uav.position_m,
+                initial_velocity_mps=uav.velocity_mps, max_overload_g=uav.max_overload_g,
+                radius_m=uav.radius_m)
+    if d is None:
+        return UavRecord(**base, message=message)
+    g, s = d.geometry, d.solution
+    ok = s.gains is not None
+    return UavRecord(
+        **base, designed=True, share=d.share, gains=s.gains, psi0_rad=g.psi0_rad,
+        theta0_rad=g.theta0_rad, aim_point_m=g.aim_point_m,
+        frame_velocity_mps=g.frame_velocity_mps, relative_speed_mps=g.relative_speed_mps,
+        aim_distance_m=g.aim_distance_m, t_reach_s=s.t_reach_s if ok else None,
+        peak_overload_g=s.peak_overload_g if ok else None,
+        energy_g2s=s.energy_g2s if ok else None, solver=SolverRecord.of(s),
+        needed_overload_g=d.needed_overload_g, message=d.explanation or None)
+
+
+def _flown(d: UavDesign, uav):
+    g, s = d.geometry, d.solution
+    gains = None if s.gains is None else (s.gains.N, s.gains.b0, s.gains.b1, s.gains.c)
+    return FlownUav(position_m=uav.position_m, initial_velocity_mps=uav.velocity_mps,
+                    max_overload_g=uav.max_overload_g, gains=gains, aim_point_m=g.aim_point_m,
+                    frame_velocity_mps=g.frame_velocity_mps,
+                    relative_speed_mps=g.relative_speed_mps, theta0_rad=g.theta0_rad,
+                    t_reach_s=s.t_reach_s if s.t_reach_s is not None else 0.0)
+
+
+class _Refinement:
+    """The secant iteration of the aim correction on the flown tangency error."""
+
+    def __init__(self, conflict, correction):
+        r_sum = conflict.required_separation_m
+        self.slope = conflict.range_m * np.cos(conflict.cone_half_angle_rad) / r_sum
+        self.correction = correction
+        self.history = []  # (correction, error)
+
+    def step(self, err):
+        self.history.append((self.correction, err))
+        h = self.history
+        if len(h) >= 2 and abs(h[-1][1] - h[-2][1]) > 1e-9:
+            (c0, e0), (c1, e1) = h[-2], h[-1]
+            self.correction += (REFINE_TARGET - e1) * (c1 - c0) / (e1 - e0)
+        else:  # first step: d(error)/d(correction) ~ range cos(alpha) / (r_A + r_B)
+            self.correction += (REFINE_TARGET - err) / self.slope
+
+
+def _round(program, scenario, conflict, share, correction, starts):
+    """One round: velocity change, aim points, both solves. (designs, side, tangent)."""
+    ua, ub = scenario.uavs
+    st = scenario.design
+    dv, side, tangent = velocity_change(conflict, scenario.allocation.side,
+                                        aim_correction_rad=correction)
+    geoms = aim_geometry(ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps,
+                         conflict, dv, share, st.aim_distance_m)
+    designs = [design_uav(program, g, u, sh, st, start=s0)
+               for g, u, sh, s0 in zip(geoms, (ua, ub), (share, 1.0 - share), starts,
+                                       strict=True)]
+    return designs, side, tangent
+
+
+def _refine(program, scenario, conflict, share, warm, timings):
+    """Rounds of solve + flight until the pass is in the window (or the rounds run out).
+
+    Returns (allocation, designs, validation or None); validation None: a UAV failed.
+    """
+    ua, ub = scenario.uavs
+    st = scenario.design
+    ref = _Refinement(conflict, 0.0 if warm is None else float(warm.aim_correction_rad))
+    # a neighbour's solutions start only free-gain problems: for N and b1 fixed the analytic
+    # first guess (the paper's b0, c) is closer (measured on the 500-row benchmark grid: 9
+    # against 16 IPOPT iterations a solve). The re-aiming rounds below start from the last
+    # round (primal and dual) in both cases: that problem differs only by the correction.
+    free = st.N_range[0] < st.N_range[1] or st.b1_range[0] < st.b1_range[1]
+    starts = tuple(warm.solutions) if warm is not None and free else (None, None)
+    best = None
+    for k in range(REFINE_MAX_ROUNDS if st.refine_aim else 1):
+        timings["rounds"] += 1
+        if k == 0 and warm is not None and warm.side is not None:
+            side0 = velocity_change(conflict, scenario.allocation.side)[1]
+            if warm.side != side0:
+                starts = (None, None)  # the neighbour turned the other way: no help here
+        designs, side, tangent = _round(program, scenario, conflict, share, ref.correction,
+                                        starts)
+        timings["solves"] += [(d.solution.solve_time_s, d.solution.iterations) for d in designs]
+        alloc = AllocationRecord(rule=scenario.allocation.rule, share=share, side=side,
+                                 tangent_rad=tangent, aim_correction_rad=ref.correction,
+                                 refine_rounds=timings["rounds"])
+        if any(not d.solution.success for d in designs):
+            return alloc, designs, None
+        tv = time.perf_counter()
+        val = fly([_flown(designs[0], ua), _flown(designs[1], ub)],
+                  conflict.required_separation_m)
+        timings["validations"].append(time.perf_counter() - tv)
+        cand = (alloc, designs, val)
+        if not val.success:
+            return cand
+        err = val.tangency_error
+        if not st.refine_aim or REFINE_WINDOW[0] <= err <= REFINE_WINDOW[1]:
+            return cand
+        if best is None or abs(err - REFINE_TARGET) < abs(best[2].tangency_error - REFINE_TARGET):
+            best = cand
+        ref.step(err)
+        starts = tuple(d.solution for d in designs)
+    return best
+
+
+def _judged(scenario, share, timings, t_start):
+    """(conflict, None) to design on, or (None, result) when there is nothing to design."""
+    ua, ub = scenario.uavs
+    args = (ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps, ua.radius_m,
+            ub.radius_m)
+    alloc = AllocationRecord(rule=scenario.allocation.rule, share=share,
+                             side=scenario.allocation.side)
+    try:
+        conflict = judge_conflict(*args)
+    except ValueError as exc:
+        late = judge_conflict(*args, inside_ok=True)
+        uavs = tuple(uav_record(u, message=f"not designed: {exc}") for u in (ua, ub))
+        return None, _result(scenario, Status.TOO_LATE, str(exc), timings, t_start,
+                             conflict=late, allocation=alloc, uavs=uavs)
+    if conflict.in_conflict:
+        return conflict, None
+    val = fly([FlownUav.straight(u.position_m, u.velocity_mps, u.max_overload_g)
+               for u in (ua, ub)], conflict.required_separation_m)
+    why = ("relative speed is zero" if conflict.relative_speed_mps <= 1e-9 else
+           f"the straight-line miss {conflict.unavoided_miss_m:.1f} m is not below "
+           f"r_A + r_B = {conflict.required_separation_m:g} m")
+    return None, _result(scenario, Status.NO_CONFLICT, f"no conflict: {why}; nothing to do",
+                         timings, t_start, conflict=conflict, allocation=alloc,
+                         uavs=tuple(uav_record(u) for u in (ua, ub)), validation=val)
+
+
+def _result(scenario, status, message, timings, t_start, **parts):
+    timings["total_s"] = time.perf_counter() - t_start
+    return DesignResult(name=scenario.name, settings=scenario.design, status=status,
+                        message=message, timings=timings, **parts)
+
+
+def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=None):
+    """Design and validate the gains of both UAVs for a given share.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    program : GainProgram, optional
+        Defaults to the process-wide program (built once).
+    share : float, optional
+        Overrides ``scenario.allocation.share`` (used by sweeps and the allocation rules).
+    phase2 : bool, optional
+        Design phase 2 (back to the target) for UAVs with ``target_m``; sweeps that only
+        need the avoidance pass False.
+    warm : WarmStart, optional
+        Start from a neighbouring design (``DesignResult.warm``): its aim correction and its
+        solutions with multipliers. The answer is again a validated design inside the band,
+        not necessarily bit-identical to a cold one.
+
+    Returns
+    -------
+    DesignResult
+        Never raises for an infeasible or failed design: ``success`` is False and
+        ``message`` says why.
+    """
+    t_start = time.perf_counter()
+    program = program or GainProgram.shared()
+    timings = {"solves": [], "validations": [], "rounds": 0}
+    share = scenario.allocation.share if share is None else float(share)
+    conflict, done = _judged(scenario, share, timings, t_start)
+    if done is not None:
+        return done
+    alloc, designs, val = _refine(program, scenario, conflict, share, warm, timings)
+    uavs = tuple(uav_record(u, d) for u, d in zip(scenario.uavs, designs, strict=True))
+    parts = dict(conflict=conflict, allocation=alloc, uavs=uavs, validation=val)
+    if val is None:
+        failed = [d for d in designs if not d.solution.success]
+        status = Status.INFEASIBLE if any(d.infeasible for d in failed) else Status.SOLVER_FAILED
+        return _result(scenario, status, "; ".join(d.explanation for d in failed), timings,
+                       t_start, **parts)
+    if not val.passed:
+        return _result(scenario, Status.VALIDATION_FAILED, f"validation failed: {val.message}",
+                       timings, t_start, **parts)
+    result = _result(scenario, Status.DESIGNED, "designed and validated", timings, t_start,
+                     **parts)
+    if phase2 and any(u.target_m is not None for u in scenario.uavs):
+        result = add_phase2(result, scenario, program=program)
+        result.timings["total_s"] = time.perf_counter() - t_start
+    result.warm = WarmStart(alloc.aim_correction_rad, tuple(d.solution for d in designs),
+                            side=alloc.side)
+    return result

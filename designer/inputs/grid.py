@@ -1,0 +1,235 @@
+"""Grid files of `designer table` (docs/scenario.md, "Grid files"): one encounter per point.
+
+Grid file (TOML)
+----------------
+::
+
+    name = "grid-small"            # optional, echoed in the metadata
+
+    [axes]                         # every encounter parameter, either here (varied) ...
+    range_m = [25000.0, 30000.0]                         # a list of values, or
+    bearing_offset_deg = {start = 0.0, stop = 2.0, num = 3}   # num values, ends included
+    share = [0.3, 0.5]
+
+    [fixed]                        # ... or here (one value for every row)
+    crossing_angle_deg = 90.0
+    speed_A_mps = 700.0
+    speed_B_mps = 700.0
+    radius_A_m = 1500.0
+    radius_B_m = 1500.0
+    max_overload_A_g = 6.0
+    max_overload_B_g = 6.0
+    side = "auto"                  # optional, [allocation] side of every row
+
+    [design]                       # optional: the scenario's [design] table, for every row
+    N = 4.0
+    b1 = 0.4
+
+The encounter of a row, in its canonical frame (line of sight A->B along +x):
+
+- A at (0, 0), B at (``range_m``, 0);
+- ``crossing_angle_deg`` = heading_B - heading_A;
+- ``bearing_offset_deg`` = direction of A's velocity relative to B, v_AB, measured from the
+  line of sight (0: dead on a collision course; the straight-line miss is
+  ``range_m * sin|offset|`` while closing); A's heading follows from the speeds;
+- A takes ``share`` of the relative-velocity change (CONTRACT.md section 2).
+
+Rows are the Cartesian product of the axes in the order of :data:`PARAMS` (the last one varies
+fastest), numbered from 0: the order is fixed by the grid file alone, whatever the workers.
+"""
+
+import hashlib
+import itertools
+import json
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from designer.inputs.checks import ScenarioError, read_toml
+from designer.inputs.scenario import Scenario, parse_design
+from models.angles import wrap_pi
+
+#: Encounter parameters of a grid, in row order (the last varies fastest).
+PARAMS = ("range_m", "crossing_angle_deg", "bearing_offset_deg", "speed_A_mps", "speed_B_mps",
+          "radius_A_m", "radius_B_m", "max_overload_A_g", "max_overload_B_g", "share")
+UNITS = {"range_m": "m", "crossing_angle_deg": "deg", "bearing_offset_deg": "deg",
+         "speed_A_mps": "m/s", "speed_B_mps": "m/s", "radius_A_m": "m", "radius_B_m": "m",
+         "max_overload_A_g": "g", "max_overload_B_g": "g", "share": "1"}
+GRID_KEYS = {"name", "axes", "fixed", "design"}
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A parsed grid file: axes (varied), fixed values and the common [design] table."""
+
+    name: str
+    axes: tuple  # ((param, (values...)), ...) in PARAMS order, only the varied ones
+    fixed: tuple  # ((param, value), ...)
+    side: str
+    design: dict  # the raw [design] table (validated by parse_design)
+
+    @property
+    def n_rows(self):
+        return math.prod(len(v) for _, v in self.axes)
+
+    def definition(self):
+        """The grid as plain data (for metadata and the resume check)."""
+        return {"name": self.name, "axes": {k: list(v) for k, v in self.axes},
+                "fixed": dict(self.fixed), "side": self.side, "design": self.design}
+
+    def digest(self):
+        text = json.dumps(self.definition(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def points(self):
+        """(index, {param: value}) of every row, in row order."""
+        fixed = dict(self.fixed)
+        names = [k for k, _ in self.axes]
+        for i, combo in enumerate(itertools.product(*(v for _, v in self.axes))):
+            p = dict(fixed)
+            p.update(zip(names, combo, strict=True))
+            yield i, {k: p[k] for k in PARAMS}
+
+    @classmethod
+    def from_dict(cls, data, *, default_name="grid"):
+        if not isinstance(data, dict):
+            raise ScenarioError("grid: must be a TOML table")
+        for k in data:
+            if k not in GRID_KEYS:
+                raise ScenarioError(f"{k}: unknown key (allowed: {', '.join(sorted(GRID_KEYS))})")
+        name = data.get("name", default_name)
+        if not isinstance(name, str):
+            raise ScenarioError(f"name: must be a string, got {name!r}")
+        axes_in = data.get("axes", {})
+        fixed_in = data.get("fixed", {})
+        design = data.get("design", {})
+        for key, tbl in (("axes", axes_in), ("fixed", fixed_in), ("design", design)):
+            if not isinstance(tbl, dict):
+                raise ScenarioError(f"{key}: must be a table [{key}]")
+        side = fixed_in.get("side", "auto")
+        if side not in ("auto", "left", "right"):
+            raise ScenarioError(f"fixed.side: must be one of 'auto', 'left', 'right', got {side!r}")
+        for k in axes_in:
+            if k not in PARAMS:
+                raise ScenarioError(f"axes.{k}: unknown parameter (allowed: {', '.join(PARAMS)})")
+        for k in fixed_in:
+            if k not in (*PARAMS, "side"):
+                raise ScenarioError(f"fixed.{k}: unknown parameter (allowed: "
+                                    f"{', '.join((*PARAMS, 'side'))})")
+        axes, fixed = [], []
+        for k in PARAMS:
+            if k in axes_in and k in fixed_in:
+                raise ScenarioError(f"axes.{k}: given in both [axes] and [fixed]")
+            if k in axes_in:
+                vals = _axis_values(axes_in[k], f"axes.{k}")
+                axes.append((k, vals))
+            elif k in fixed_in:
+                fixed.append((k, _number(fixed_in[k], f"fixed.{k}")))
+            else:
+                raise ScenarioError(f"{k}: required: give it in [axes] or in [fixed]")
+        parse_design(design)  # validates the [design] table with the scenario's rules
+        grid = cls(name=name, axes=tuple(axes), fixed=tuple(fixed), side=side, design=design)
+        for i, p in grid.points():  # every row must be a valid scenario (exit 2 otherwise)
+            try:
+                row_scenario(grid, p)
+            except ScenarioError as exc:
+                raise ScenarioError(f"grid row {i} ({_point_text(p)}): {exc}") from None
+        return grid
+
+    @classmethod
+    def from_toml(cls, path):
+        stem = os.path.basename(str(path)).rsplit(".", 1)[0]
+        return cls.from_dict(read_toml(path), default_name=stem)
+
+
+def _point_text(p):
+    return ", ".join(f"{k}={v:g}" for k, v in p.items())
+
+
+def _number(v, key):
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ScenarioError(f"{key}: must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _axis_values(v, key):
+    if isinstance(v, list):
+        if not v:
+            raise ScenarioError(f"{key}: must not be empty")
+        vals = [_number(x, key) for x in v]
+    elif isinstance(v, dict):
+        extra = set(v) - {"start", "stop", "num"}
+        if extra or len(v) != 3:
+            raise ScenarioError(
+                f"{key}: a range is {{start = ..., stop = ..., num = ...}}, got {v!r}")
+        num = v["num"]
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+            raise ScenarioError(f"{key}.num: must be an integer >= 1, got {num!r}")
+        start, stop = _number(v["start"], f"{key}.start"), _number(v["stop"], f"{key}.stop")
+        vals = [float(x) for x in np.linspace(start, stop, num)]
+    else:
+        vals = [_number(v, key)]
+    if any(b <= a for a, b in zip(vals, vals[1:], strict=False)):
+        raise ScenarioError(f"{key}: values must be strictly increasing, got {vals!r}")
+    return tuple(vals)
+
+
+def canonical_headings(p):
+    """(heading_A, heading_B) in rad for a grid point (line of sight along +x)."""
+    chi = math.radians(p["crossing_angle_deg"])
+    delta = math.radians(p["bearing_offset_deg"])
+    rel = p["speed_A_mps"] - p["speed_B_mps"] * complex(math.cos(chi), math.sin(chi))
+    # v_AB = e^{i h_A} (v_A - v_B e^{i chi}): its direction is h_A + arg(rel)
+    h_a = delta - (math.atan2(rel.imag, rel.real) if abs(rel) > 0 else 0.0)
+    return h_a, h_a + chi
+
+
+def scenario_dict(grid, p):
+    """The scenario (CONTRACT.md section 1, as parsed TOML) of a grid point."""
+    h_a, h_b = canonical_headings(p)
+    return {
+        "name": grid.name,
+        "uav": [
+            {"name": "A", "position_m": [0.0, 0.0], "speed_mps": p["speed_A_mps"],
+             "heading_rad": h_a, "radius_m": p["radius_A_m"],
+             "max_overload_g": p["max_overload_A_g"]},
+            {"name": "B", "position_m": [p["range_m"], 0.0], "speed_mps": p["speed_B_mps"],
+             "heading_rad": h_b, "radius_m": p["radius_B_m"],
+             "max_overload_g": p["max_overload_B_g"]},
+        ],
+        "allocation": {"share": p["share"], "side": grid.side},
+        "design": dict(grid.design),
+    }
+
+
+def row_scenario(grid, p):
+    """The :class:`Scenario` of a grid point."""
+    return Scenario.from_dict(scenario_dict(grid, p))
+
+
+def encounter_parameters(scenario):
+    """The grid coordinates of a scenario, and its line of sight lambda0 (rad)."""
+    ua, ub = scenario.uavs
+    d = ub.position_m - ua.position_m
+    lam = math.atan2(d[1], d[0])
+    v_ab = ua.velocity_mps - ub.velocity_mps
+    p = {
+        "range_m": float(np.hypot(*d)),
+        "crossing_angle_deg": math.degrees(wrap_pi(ub.heading_rad - ua.heading_rad)),
+        "bearing_offset_deg": math.degrees(wrap_pi(math.atan2(v_ab[1], v_ab[0]) - lam)),
+        "speed_A_mps": ua.speed_mps, "speed_B_mps": ub.speed_mps,
+        "radius_A_m": ua.radius_m, "radius_B_m": ub.radius_m,
+        "max_overload_A_g": ua.max_overload_g, "max_overload_B_g": ub.max_overload_g,
+        "share": scenario.allocation.share,
+    }
+    return p, lam
+
+
+
+
+def grid_from_definition(d):
+    """The :class:`Grid` of :meth:`Grid.definition` (as sent to the workers)."""
+    return Grid(name=d["name"], axes=tuple((k, tuple(v)) for k, v in d["axes"].items()),
+                fixed=tuple(d["fixed"].items()), side=d["side"], design=d["design"])

@@ -1,0 +1,201 @@
+"""Scenario files (CONTRACT.md section 1; docs/scenario.md): strict loading into frozen
+dataclasses.
+
+Every rejection is a :class:`ScenarioError` whose message starts with the key it is about,
+e.g. ``uav[2].radius_m: must be > 0, got -3.0``.
+"""
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from designer.inputs.checks import (
+    MAX_RADIUS_M,
+    MAX_SPEED_MPS,
+    ScenarioError,
+    bool_value,
+    bounds_value,
+    no_unknown,
+    number,
+    read_toml,
+    string,
+    table,
+    vec2,
+)
+
+#: Objectives of the gain design ([design] objective).
+OBJECTIVES = ("min_peak_overload", "min_energy", "min_time")
+
+
+# ---------------------------------------------------------------- objects
+@dataclass(frozen=True)
+class Uav:
+    """One UAV at t0 (SI units, heading in rad)."""
+
+    name: str
+    position_m: np.ndarray
+    speed_mps: float
+    heading_rad: float
+    radius_m: float
+    max_overload_g: float
+    target_m: np.ndarray | None = None
+    importance: float = 1.0
+
+    @property
+    def velocity_mps(self):
+        return self.speed_mps * np.array([np.cos(self.heading_rad), np.sin(self.heading_rad)])
+
+
+@dataclass(frozen=True)
+class Allocation:
+    """How the velocity change is split (CONTRACT.md, [allocation])."""
+
+    share: float = 0.5
+    side: str = "auto"
+    rule: str = "share"
+    #: weights of the comprehensive index for rule "optimal": sum over UAVs of
+    #: peak * peak_g/limit_g + energy * int(n^2 dt) + time * t_reach
+    index_weights: tuple = (("peak", 1.0), ("energy", 0.0), ("time", 0.0))
+
+    def weight(self, name):
+        return dict(self.index_weights)[name]
+
+
+@dataclass(frozen=True)
+class DesignSettings:
+    """Settings of the gain design (CONTRACT.md, [design])."""
+
+    objective: str = "min_peak_overload"
+    N: float | None = None
+    b1: float | None = None
+    N_bounds: tuple = (1.5, 10.0)
+    b1_bounds: tuple = (0.01, 5.0)
+    t_reach_max_s: float | None = None
+    refine_aim: bool = True
+    aim_distance_m: float | None = None
+    terminal_fraction: float = 0.01
+
+    @property
+    def N_range(self):
+        return (self.N, self.N) if self.N is not None else self.N_bounds
+
+    @property
+    def b1_range(self):
+        return (self.b1, self.b1) if self.b1 is not None else self.b1_bounds
+
+
+UAV_KEYS = {"name", "position_m", "speed_mps", "heading_rad", "heading_deg", "radius_m",
+            "max_overload_g", "target_m", "importance"}
+ALLOCATION_KEYS = {"share", "side", "rule", "index_weights"}
+ALLOCATION_RULES = ("share", "importance", "optimal")
+INDEX_KEYS = ("peak", "energy", "time")
+DESIGN_KEYS = {"objective", "N", "b1", "N_bounds", "b1_bounds", "t_reach_max_s", "refine_aim",
+               "aim_distance_m", "terminal_fraction"}
+TOP_KEYS = {"name", "uav", "allocation", "design"}
+
+
+def parse_uav(d, index, path=None):
+    """Validate one ``[[uav]]`` table (index from 1 in messages)."""
+    path = path or f"uav[{index}]."
+    if not isinstance(d, dict):
+        raise ScenarioError(f"{path[:-1]}: must be a table, got {type(d).__name__}")
+    no_unknown(d, UAV_KEYS, path)
+    name = string(d, "name", path, default="AB"[index - 1] if index <= 2 else f"U{index}")
+    if "heading_rad" in d and "heading_deg" in d:
+        raise ScenarioError(f"{path}heading_deg: give heading_rad or heading_deg, not both")
+    if "heading_rad" in d:
+        hdg = number(d, "heading_rad", path)
+    elif "heading_deg" in d:
+        hdg = math.radians(number(d, "heading_deg", path))
+    else:
+        raise ScenarioError(f"{path}heading_rad: required key is missing (or give heading_deg)")
+    return Uav(
+        name=name,
+        position_m=vec2(d, "position_m", path, required=True),
+        speed_mps=number(d, "speed_mps", path, required=True, lo=0.0, lo_open=True,
+                       hi=MAX_SPEED_MPS),
+        heading_rad=hdg,
+        radius_m=number(d, "radius_m", path, required=True, lo=0.0, lo_open=True,
+                      hi=MAX_RADIUS_M),
+        max_overload_g=number(d, "max_overload_g", path, required=True, lo=0.0, lo_open=True),
+        target_m=vec2(d, "target_m", path),
+        importance=number(d, "importance", path, default=1.0, lo=0.0, lo_open=True),
+    )
+
+
+def parse_allocation(d, path="allocation."):
+    no_unknown(d, ALLOCATION_KEYS, path)
+    w = table(d, "index_weights", path)
+    no_unknown(w, set(INDEX_KEYS), f"{path}index_weights.")
+    defaults = {"peak": 1.0, "energy": 0.0, "time": 0.0}
+    weights = tuple((k, number(w, k, f"{path}index_weights.", default=defaults[k], lo=0.0))
+                    for k in INDEX_KEYS)
+    if "index_weights" in d and not any(v > 0 for _, v in weights):
+        raise ScenarioError(f"{path}index_weights: at least one weight must be > 0")
+    return Allocation(
+        share=number(d, "share", path, default=0.5, lo=0.0, hi=1.0),
+        side=string(d, "side", path, default="auto", choices=("auto", "left", "right")),
+        rule=string(d, "rule", path, default="share", choices=ALLOCATION_RULES),
+        index_weights=weights,
+    )
+
+
+def parse_design(d, path="design."):
+    no_unknown(d, DESIGN_KEYS, path)
+    return DesignSettings(
+        objective=string(d, "objective", path, default="min_peak_overload", choices=OBJECTIVES),
+        N=number(d, "N", path, lo=1.0, lo_open=True),
+        b1=number(d, "b1", path, lo=0.0, lo_open=True),
+        N_bounds=bounds_value(d, "N_bounds", path, (1.5, 10.0), lo=1.0, lo_open=True),
+        b1_bounds=bounds_value(d, "b1_bounds", path, (0.01, 5.0), lo=0.0, lo_open=True),
+        t_reach_max_s=number(d, "t_reach_max_s", path, lo=0.0, lo_open=True),
+        refine_aim=bool_value(d, "refine_aim", path, default=True),
+        aim_distance_m=number(d, "aim_distance_m", path, lo=0.0, lo_open=True),
+        terminal_fraction=number(d, "terminal_fraction", path, default=0.01, lo=1e-4, hi=0.2),
+    )
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A pair encounter to design for (CONTRACT.md section 1)."""
+
+    uavs: tuple
+    name: str = "scenario"
+    allocation: Allocation = field(default_factory=Allocation)
+    design: DesignSettings = field(default_factory=DesignSettings)
+
+    @classmethod
+    def from_dict(cls, data, *, default_name="scenario"):
+        """Validate a parsed TOML document."""
+        if not isinstance(data, dict):
+            raise ScenarioError("scenario: must be a TOML table")
+        no_unknown(data, TOP_KEYS, "")
+        name = string(data, "name", "", default=default_name)
+        uavs = data.get("uav")
+        if uavs is None:
+            raise ScenarioError("uav: required: two [[uav]] tables")
+        if not isinstance(uavs, list):
+            raise ScenarioError("uav: must be an array of tables [[uav]]")
+        if len(uavs) != 2:
+            raise ScenarioError(
+                f"uav: a pair design needs exactly two [[uav]] tables, got {len(uavs)}")
+        parsed = tuple(parse_uav(u, i + 1) for i, u in enumerate(uavs))
+        if parsed[0].name == parsed[1].name:
+            raise ScenarioError(f"uav[2].name: the two UAVs need different names, both are "
+                                f"{parsed[0].name!r}")
+        return cls(
+            uavs=parsed,
+            name=name,
+            allocation=parse_allocation(table(data, "allocation", "")),
+            design=parse_design(table(data, "design", "")),
+        )
+
+    @classmethod
+    def from_toml(cls, path):
+        """Read and validate a scenario file; raises ScenarioError for any problem."""
+        data = read_toml(path)
+        stem = str(path).replace("\\", "/").rsplit("/", 1)[-1].rsplit(".", 1)[0]
+        return cls.from_dict(data, default_name=stem)
+
+

@@ -1,0 +1,2 @@
+"""What a user reads: the summary, the figures and the HTML report (matplotlib lives here
+and nowhere below)."""

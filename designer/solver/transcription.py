@@ -1,0 +1,117 @@
+"""The transcription of one UAV's offset-law design into a CasADi NLP (problem -> NLP).
+
+Single shooting with a hand-written RK4 in the range (rho = r/R from 1 down to the terminal
+radius rho_T on a cosine-spaced grid); see :mod:`designer.solver` for the model. The NLP is
+built once and every encounter enters through its parameters ``P`` (and the bounds), so no
+solver is rebuilt per problem.
+"""
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from models.law import heading_rate, offset_heading, polar_rates
+
+try:  # numpy ufuncs on CasADi symbols return CasADi expressions (models/ is written so)
+    ca.GlobalOptions.setNumpyMode(-1)
+except AttributeError:  # pragma: no cover - older CasADi has the legacy behaviour only
+    pass
+
+#: RK4 steps of the shooting grid.
+STEPS = 60
+#: Least closing rate, as a fraction of V: cos(theta - psi) >= this at every node.
+CLOSING_GUARD = 0.05
+
+# indices into x
+I_N, I_B0, I_B1, I_C, I_T, I_P = range(6)
+#: Equality constraints first (eqs. (5), (6) and the reach time), then the nodes' rows.
+N_EQ = 3
+
+
+@dataclass(frozen=True)
+class Transcription:
+    """The NLP ``{x: z, p: P, f, g}`` in scaled variables and its evaluation helpers.
+
+    ``metrics(z, P)`` gives (signed overload at every node, energy int n^2 dt, t at rho_T).
+    """
+
+    nlp: dict
+    metrics: ca.Function
+    n_nodes: int
+    n_g: int
+
+
+def _shoot(steps, k, theta0, rho_T, x):
+    """RK4 flight of the virtual UAV in rho: (theta, t, n_nodes, closing_nodes, t_nodes)."""
+    N, b0, b1, c = x[I_N], x[I_B0], x[I_B1], x[I_C]
+    # range is the independent variable: rho from 1 down to rho_T on a cosine-spaced grid
+    # (fine steps at the start, where the law turns hardest, and near the aim point,
+    # where theta moves fastest). The virtual UAV closes all along, so no step can
+    # overshoot the aim point, which a free-time grid does as soon as IPOPT moves t_reach.
+    w = (1.0 - np.cos(np.pi * np.arange(steps + 1) / steps)) / 2.0
+    rho_grid = [1.0 - (1.0 - rho_T) * wj for wj in w]
+
+    def slopes(rho, t, theta):  # d(theta, t)/d rho
+        psi = offset_heading(theta, t, N, b0, b1, c)  # eq. (4)
+        rho_dot, theta_dot = polar_rates(rho, theta, psi, k)  # eqs. (2)-(3)
+        rho_dot = ca.fmin(rho_dot, -CLOSING_GUARD * k)
+        return theta_dot / rho_dot, 1.0 / rho_dot
+
+    def turn_rate(rho, t, theta):  # d psi/dt (rad/s)
+        psi = offset_heading(theta, t, N, b0, b1, c)
+        _, theta_dot = polar_rates(rho, theta, psi, k)
+        return heading_rate(theta_dot, t, N, b0, b1)
+
+    def closing(t, theta):  # cos(theta - psi): > 0 while the range decreases
+        return np.cos(theta - offset_heading(theta, t, N, b0, b1, c))
+
+    theta, t = theta0, 0.0
+    rates, close_nodes, t_nodes = [turn_rate(rho_grid[0], t, theta)], [closing(t, theta)], [t]
+    for j in range(steps):
+        r0, hj = rho_grid[j], rho_grid[j + 1] - rho_grid[j]
+        k1 = slopes(r0, t, theta)
+        k2 = slopes(r0 + hj / 2, t + hj / 2 * k1[1], theta + hj / 2 * k1[0])
+        k3 = slopes(r0 + hj / 2, t + hj / 2 * k2[1], theta + hj / 2 * k2[0])
+        k4 = slopes(r0 + hj, t + hj * k3[1], theta + hj * k3[0])
+        theta = theta + hj / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        t = t + hj / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        rates.append(turn_rate(rho_grid[j + 1], t, theta))
+        close_nodes.append(closing(t, theta))
+        t_nodes.append(t)
+    return theta, t, ca.vertcat(*rates), ca.vertcat(*close_nodes), ca.vertcat(*t_nodes)
+
+
+def transcribe(steps=STEPS):
+    """Build the NLP of :mod:`designer.solver` with ``steps`` RK4 steps.
+
+    Decision variables z = x / S (S, the problem's typical sizes, is a parameter, so that
+    every variable and constraint is O(1) whatever the turn, range and speed), with
+    ``x = [N, b0, b1, c, t_reach, p]``; parameters ``P = [V/R, theta0, psi0, rho_T, V/g0,
+    w_peak, w_energy, w_time, S]``.
+    """
+    z = ca.SX.sym("z", 6)
+    S = ca.SX.sym("S", 6)
+    x = z * S
+    N, b0, b1, c, T, p = (x[i] for i in range(6))
+    P0 = ca.SX.sym("P", 8)
+    P = ca.vertcat(P0, S)
+    k, theta0, psi0, rho_T, v_over_g, w_peak, w_energy, w_time = (P0[i] for i in range(8))
+    theta, t, rates, close_nodes, t_nodes = _shoot(steps, k, theta0, rho_T, x)
+    n_nodes = v_over_g * rates  # signed overload n(t) at the nodes (g)
+    sq = n_nodes**2
+    dt = t_nodes[1:] - t_nodes[:-1]
+    energy = ca.sum1(dt * (sq[1:] + sq[:-1]) / 2)  # trapezoid of int n^2 dt
+    g = ca.vertcat(
+        # eq. (5)/(9): the law starts on the current heading
+        (N * theta0 + c + b0 - psi0) / S[I_C],
+        # eq. (6)/(10): and ends on theta0, the direction of the allocated relative velocity
+        (offset_heading(theta, T, N, b0, b1, c) - theta0) / S[I_C],
+        (t - T) / S[I_T],  # t_reach: when the virtual UAV reaches the terminal radius
+        (n_nodes**2 - p**2) / S[I_P] ** 2,  # |n_k| <= p (peak overload) at every node
+        close_nodes - CLOSING_GUARD,  # the range decreases all along
+    )
+    f = w_peak * p / S[I_P] + w_energy * energy / (S[I_P] ** 2 * S[I_T]) + w_time * T / S[I_T]
+    return Transcription(nlp={"x": z, "p": P, "f": f, "g": g},
+                         metrics=ca.Function("metrics", [z, P], [n_nodes, energy, t]),
+                         n_nodes=steps + 1, n_g=int(g.shape[0]))

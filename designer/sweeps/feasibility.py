@@ -1,0 +1,275 @@
+"""Which splits of the velocity change are flyable (issue 3).
+
+``feasibility`` sweeps A's share of the relative-velocity change (paper, section 3, eqs. (7),
+(11)) over a grid, runs the real design (IPOPT + forward validation) at every share, and finds
+the ends of each feasible interval by bisection on the design's own success, to ``tol``
+(1e-3 by default). Each end is explained by the design just outside it (the failing UAV's
+message, e.g. "UAV A needs 3.00 g for share 0.542; its limit is 3 g").
+
+The allocation rules that choose a share with these sweeps are :mod:`designer.sweeps.rules`.
+
+Notes
+-----
+Feasibility is found on a grid, then refined at every change of the outcome between two grid
+neighbours. An infeasible island narrower than the grid step, or a feasible one, is not seen;
+the default step 0.01 is far below the width of any island met on the paper's encounters.
+"""
+
+import csv
+import io
+import math
+from dataclasses import replace
+
+from designer.gains.pair import design
+from designer.gains.result import DesignResult, Status
+from designer.solver.program import GainProgram
+
+#: Bisection tolerance on the interval ends (issue 3: 1e-3).
+TOL = 1e-3
+
+ROW_FIELDS = ("share", "success", "status", "peak_A_g", "limit_A_g", "peak_B_g", "limit_B_g",
+              "needed_A_g", "needed_B_g", "t_reach_A_s", "t_reach_B_s", "tangency_error",
+              "binding")
+
+
+# ---------------------------------------------------------------- one share
+def design_at(scenario, share, program, warm=None):
+    """The avoidance design (no phase 2) at one share."""
+    return design(scenario, share=float(share), program=program, phase2=False, warm=warm)
+
+
+def binding(result: DesignResult):
+    """(UAV entry, message) of what stopped a failed design; (None, message) otherwise."""
+    for u in result.uavs:
+        if u.message and u.gains is None:
+            return u, u.message
+    return None, result.message
+
+
+def row_of(share, result: DesignResult):
+    """One row of the sweep table from a design result."""
+    ua, ub = result.uavs
+    val = result.validation
+    return {
+        "share": float(share),
+        "success": bool(result.success),
+        "status": str(result.status),
+        "peak_A_g": ua.peak_overload_g,
+        "limit_A_g": ua.max_overload_g,
+        "peak_B_g": ub.peak_overload_g,
+        "limit_B_g": ub.max_overload_g,
+        # the least peak a UAV would need for its share, where its limit binds
+        "needed_A_g": ua.needed_overload_g,
+        "needed_B_g": ub.needed_overload_g,
+        "t_reach_A_s": ua.t_reach_s,
+        "t_reach_B_s": ub.t_reach_s,
+        "tangency_error": None if val is None or not val.success else val.tangency_error,
+        "binding": "" if result.success else binding(result)[1] or result.message,
+    }
+
+
+# ---------------------------------------------------------------- the sweep
+def share_grid(start=0.0, stop=1.0, step=0.01):
+    """Shares ``start, start+step, ..., stop`` (stop included when on the grid), in [0, 1].
+
+    Raises
+    ------
+    ValueError
+        When the range is outside [0, 1], empty, or the step is not > 0.
+    """
+    for name, v in (("start", start), ("stop", stop), ("step", step)):
+        if not math.isfinite(v):
+            raise ValueError(f"`{name}` must be finite, got {v!r}")
+    if not 0.0 <= start <= 1.0 or not 0.0 <= stop <= 1.0:
+        raise ValueError(f"shares must lie in [0, 1], got {start:g}:{stop:g}")
+    if stop < start:
+        raise ValueError(f"`stop` must be >= `start`, got {start:g}:{stop:g}")
+    if step <= 0.0:
+        raise ValueError(f"`step` must be > 0, got {step!r}")
+    n = int(math.floor((stop - start) / step + 1e-9))
+    grid = [round(start + i * step, 12) for i in range(n + 1)]
+    if stop - grid[-1] > 1e-9:
+        grid.append(float(stop))
+    return grid
+
+
+def _bisect(scenario, good, bad, program, tol):
+    """Shrink [good, bad] (good designs, bad does not) to width <= tol.
+
+    Returns (good, bad, result at bad, evaluations).
+    """
+    bad_result = None
+    n = 0
+    while abs(bad - good) > tol:
+        mid = 0.5 * (good + bad)
+        r = design_at(scenario, mid, program)
+        n += 1
+        if r.success:
+            good = mid
+        else:
+            bad, bad_result = mid, r
+    if bad_result is None:
+        bad_result = design_at(scenario, bad, program)
+        n += 1
+    return good, bad, bad_result, n
+
+
+def _end_reason(result, side, share):
+    """'below 0.12 B exceeds 3 g (UAV B needs 3.01 g for share 0.119; its limit is 3 g)'."""
+    u, msg = binding(result)
+    if result.status is Status.INFEASIBLE and u is not None and u.needed_overload_g is not None:
+        return f"{side} {share:.4g} {u.name}'s {u.max_overload_g:g} g limit binds ({msg})"
+    return f"{side} {share:.4g} the design fails: {msg or result.message}"
+
+
+def _range_end(row, which):
+    """Why an interval ends at the end of the swept range."""
+    s = row["share"]
+    if which == "low" and s == 0.0:
+        return (f"share cannot go below 0: at 0 B takes the whole change "
+                f"({_g(row['peak_B_g'])} of its {row['limit_B_g']:g} g limit)")
+    if which == "high" and s == 1.0:
+        return (f"share cannot go above 1: at 1 A takes the whole change "
+                f"({_g(row['peak_A_g'])} of its {row['limit_A_g']:g} g limit)")
+    return f"the sweep {'starts' if which == 'low' else 'ends'} at {s:g}"
+
+
+def _g(x):
+    return "-" if x is None else f"{x:.2f} g"
+
+
+class FeasibilityResult:
+    """Outcome of :func:`feasibility` (SciPy's vocabulary plus the numbers).
+
+    Attributes
+    ----------
+    success : bool
+        Some share designs and validates.
+    status : str
+        ``"feasible"`` or ``"infeasible"``.
+    message : str
+        The one-line answer: the interval(s) and why each end is an end.
+    intervals : list of [lo, hi]
+        Feasible intervals of share; both ends design and validate, and a share ``tol``
+        outside an end (within the swept range) does not.
+    ends : list of dict
+        For each interval: the reasons at its low and high end.
+    rows : list of dict
+        The sweep table (:data:`ROW_FIELDS`), in share order.
+    evaluations : int
+        Designs run, sweep and bisection.
+    """
+
+    def __init__(self, *, intervals, ends, rows, message, evaluations, shares, results=()):
+        self.results = list(results)  # the grid's DesignResults, in share order
+        self.intervals = intervals
+        self.ends = ends
+        self.rows = rows
+        self.message = message
+        self.evaluations = evaluations
+        self.shares = shares
+        self.success = bool(intervals)
+        self.status = "feasible" if intervals else "infeasible"
+
+    @property
+    def exit_code(self):
+        return 0 if self.success else 1
+
+    def to_dict(self):
+        """The JSON of ``designer feasibility --out F.json`` (schema designer.feasibility/1)."""
+        return {
+            "schema": "designer.feasibility/1",
+            "success": self.success,
+            "status": self.status,
+            "message": self.message,
+            "feasible_intervals": [list(iv) for iv in self.intervals],
+            "ends": self.ends,
+            "shares": {"start": self.shares[0], "stop": self.shares[-1], "count": len(self.shares)},
+            "evaluations": self.evaluations,
+            "rows": self.rows,
+        }
+
+    def to_csv(self):
+        """The sweep table as CSV text (empty cells for missing numbers)."""
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(ROW_FIELDS)
+        for r in self.rows:
+            w.writerow(["" if r[k] is None else (repr(r[k]) if isinstance(r[k], float) else r[k])
+                        for k in ROW_FIELDS])
+        return buf.getvalue()
+
+
+def feasibility(scenario, *, shares=None, tol=TOL, program=None, progress=None):
+    """Sweep A's share and find the feasible interval(s) by bisection.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    shares : sequence of float, optional
+        The grid, increasing, in [0, 1]; default ``share_grid()`` (step 0.01).
+    tol : float
+        Bisection tolerance on the interval ends.
+    program : GainProgram, optional
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each grid design.
+
+    Returns
+    -------
+    FeasibilityResult
+    """
+    if not tol > 0:
+        raise ValueError(f"`tol` must be > 0, got {tol!r}")
+    program = program or GainProgram.shared()
+    shares = list(share_grid() if shares is None else shares)
+    if not shares or any(b <= a for a, b in zip(shares, shares[1:], strict=False)):
+        raise ValueError("`shares` must be a non-empty increasing sequence")
+    results = []
+    warm = None
+    for i, s in enumerate(shares):
+        # with N or b1 free, each share starts from the last one designed (IPOPT primal and
+        # dual values; no continuation: measured 34.6 s -> 7.2 s on the paper encounter); the
+        # re-aiming starts afresh, as the bisection's designs and `designer design` do
+        results.append(design_at(scenario, s, program, warm))
+        if results[-1].warm is not None:
+            warm = replace(results[-1].warm, aim_correction_rad=0.0)
+        if progress is not None:
+            progress(i + 1, len(shares))
+    rows = [row_of(s, r) for s, r in zip(shares, results, strict=True)]
+    ok = [r.success for r in results]
+    evaluations = len(shares)
+    intervals, ends = [], []
+    i = 0
+    while i < len(shares):
+        if not ok[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < len(shares) and ok[j + 1]:
+            j += 1
+        # low end
+        if i == 0:
+            lo, low_reason = shares[0], _range_end(rows[0], "low")
+        else:
+            lo, bad, bad_r, n = _bisect(scenario, shares[i], shares[i - 1], program, tol)
+            evaluations += n
+            low_reason = _end_reason(bad_r, "below", lo)
+        if j == len(shares) - 1:
+            hi, high_reason = shares[-1], _range_end(rows[-1], "high")
+        else:
+            hi, bad, bad_r, n = _bisect(scenario, shares[j], shares[j + 1], program, tol)
+            evaluations += n
+            high_reason = _end_reason(bad_r, "above", hi)
+        intervals.append([round(lo, 6), round(hi, 6)])
+        ends.append({"low": low_reason, "high": high_reason})
+        i = j + 1
+    if intervals:
+        text = " and ".join(f"[{lo:.4g}, {hi:.4g}]" for lo, hi in intervals)
+        why = "; ".join(f"{e['low']}; {e['high']}" for e in ends)
+        message = f"feasible for share in {text}; {why}"
+    else:
+        reasons = sorted({r["binding"] for r in rows if r["binding"]})
+        message = (f"no share in [{shares[0]:g}, {shares[-1]:g}] designs and validates"
+                   + (f"; e.g. {reasons[0]}" if reasons else ""))
+    return FeasibilityResult(intervals=intervals, ends=ends, rows=rows, message=message,
+                             evaluations=evaluations, shares=shares, results=results)

@@ -1,0 +1,194 @@
+"""Building a gain table: every grid point designed, over local processes or Dask.
+
+Rows go to the workers in chunks of :data:`CHUNK` consecutive indices, aligned to multiples
+of CHUNK whatever the backend or resume point; inside a chunk each row starts from the
+nearest row solved before it, so every row's bits are the same in every run.
+"""
+
+import json
+import os
+
+import numpy as np
+
+from designer.files import write_atomic
+from designer.inputs.checks import ScenarioError
+from designer.inputs.grid import grid_from_definition, row_scenario
+from designer.solver.program import GainProgram
+from designer.sweeps.rules import design
+from designer.sweeps.tables.journal import Progress, read_journal
+from designer.sweeps.tables.rows import error_row, row_of
+
+TABLE_SCHEMA = "designer.table/1"
+#: Rows per task sent to a worker: consecutive row indices, aligned to multiples of CHUNK
+#: whatever the backend or resume point, so that the warm-start chain inside a chunk (and so
+#: every row's bits) is the same in every run.
+CHUNK = 16
+
+
+_LOCK = None
+
+
+def _init_worker():
+    """Process-pool initializer: one BLAS thread, one solver built once per process."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    GainProgram.shared()
+
+
+def run_chunk(grid_def, items):
+    """Design the rows ``items`` = [(index, point), ...]; never raises for a row.
+
+    Runs in a worker process (local pool or Dask); the solver is the process's shared one,
+    and a lock keeps a multi-threaded worker from entering it twice (MUMPS is not
+    thread-safe). Each row starts from the nearest row of the chunk solved before it (in
+    grid steps, the latest on a tie): its aim correction and, with N or b1 free, its IPOPT
+    solution and multipliers (:class:`designer.pipeline.WarmStart`).
+    """
+    global _LOCK
+    import threading
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if _LOCK is None:
+        _LOCK = threading.Lock()
+    grid = grid_from_definition(grid_def)
+    shape = tuple(len(v) for _, v in grid.axes)
+    solved = []  # (grid position, WarmStart) of the rows designed so far
+    out = []
+    with _LOCK:
+        program = GainProgram.shared()
+        for index, p in items:
+            here = np.unravel_index(index, shape) if shape else ()
+            warm = _nearest(solved, here)
+            try:
+                result = design(row_scenario(grid, p), program=program, phase2=False, warm=warm)
+                out.append(row_of(index, p, result))
+            except Exception as exc:  # a row that breaks is kept, with its reason
+                out.append(error_row(index, p, exc))
+                continue
+            if result.warm is not None:
+                solved.append((here, result.warm))
+    return out
+
+
+def _nearest(solved, here):
+    """The WarmStart of the solved row fewest grid steps from ``here`` (latest on a tie)."""
+    best, best_d = None, None
+    for pos, warm in solved:
+        d = sum(abs(int(a) - int(b)) for a, b in zip(pos, here, strict=True))
+        if best_d is None or d <= best_d:
+            best, best_d = warm, d
+    return best
+
+
+def _chunks(items, size):
+    """Group (index, point) pairs by ``index // size`` (aligned chunks, in row order)."""
+    groups = {}
+    for item in items:
+        groups.setdefault(item[0] // size, []).append(item)
+    return [groups[k] for k in sorted(groups)]
+
+
+def build_table(grid, *, workers=None, dask_address=None, journal=None, resume=False,
+                progress=False, chunk=CHUNK):
+    """Design every row of ``grid``; returns the rows in row order.
+
+    Parameters
+    ----------
+    grid : Grid
+    workers : int, optional
+        Local processes (default: all cores); 1 runs in this process.
+    dask_address : str, optional
+        Send the rows to this Dask distributed scheduler instead.
+    journal : str, optional
+        Append each finished row here (JSON lines) so that ``resume`` can continue.
+    resume : bool
+        Skip the rows already in ``journal``.
+    progress : bool
+        Show a progress line on stderr.
+    """
+    digest = grid.digest()
+    done = read_journal(journal, digest) if (resume and journal) else {}
+    # a chunk is journalled in one write; one torn by the interruption is redone whole, so
+    # that its warm-start chain, and with it every row's bits, is that of an uninterrupted run
+    for k in {i // chunk for i in done}:
+        span = range(k * chunk, min((k + 1) * chunk, grid.n_rows))
+        if not all(i in done for i in span):
+            for i in span:
+                done.pop(i, None)
+    points = [(i, p) for i, p in grid.points() if i not in done]
+    todo = list(_chunks(points, chunk))
+    jf = None
+    if journal:
+        # (re)start the journal with the rows kept: a torn last line is not appended to
+        head = json.dumps({"grid_digest": digest, "schema": TABLE_SCHEMA}) + "\n"
+        write_atomic(journal, head + "".join(json.dumps(done[i]) + "\n" for i in sorted(done)))
+        jf = open(journal, "a", encoding="utf-8")  # noqa: SIM115 - closed below
+    bar = Progress(grid.n_rows, len(done), progress)
+    grid_def = grid.definition()
+
+    def take(rows):
+        for r in rows:
+            done[r["index"]] = r
+        if jf is not None:
+            jf.write("".join(json.dumps(r) + "\n" for r in rows))
+            jf.flush()
+        bar.update(len(rows))
+
+    try:
+        if not todo:
+            pass
+        elif dask_address:
+            _run_dask(dask_address, grid_def, todo, take)
+        else:
+            n = workers or os.cpu_count() or 1
+            if n <= 1:
+                for items in todo:
+                    take(run_chunk(grid_def, items))
+            else:
+                _run_local(n, grid_def, todo, take)
+    finally:
+        bar.close()
+        if jf is not None:
+            jf.close()
+    return [done[i] for i in range(grid.n_rows)]
+
+
+def _run_local(n, grid_def, todo, take):
+    """Rows over ``n`` fresh processes ("spawn": no solver or BLAS state copied by fork).
+
+    OMP_NUM_THREADS=1 is in the environment the workers start with, so their BLAS reads it
+    at import; the initializer then builds each worker's solver once.
+    """
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    old = os.environ.get("OMP_NUM_THREADS")
+    os.environ["OMP_NUM_THREADS"] = "1"
+    try:
+        pool = ProcessPoolExecutor(max_workers=n, initializer=_init_worker,
+                                   mp_context=mp.get_context("spawn"))
+        with pool:
+            futs = [pool.submit(run_chunk, grid_def, items) for items in todo]
+            for f in as_completed(futs):
+                take(f.result())
+    finally:
+        if old is None:
+            os.environ.pop("OMP_NUM_THREADS", None)
+        else:
+            os.environ["OMP_NUM_THREADS"] = old
+
+
+def _run_dask(address, grid_def, todo, take):
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ScenarioError("--dask: needs the optional extra: pip install '.[dask]'") from None
+    try:
+        client = Client(address, timeout="10s")
+    except OSError as exc:
+        raise ScenarioError(f"--dask: cannot reach the scheduler at {address} ({exc})") from None
+    try:
+        futs = [client.submit(run_chunk, grid_def, items, pure=False) for items in todo]
+        for f in as_completed(futs):
+            take(f.result())
+    finally:
+        client.close()
