@@ -17,9 +17,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from designer.nlp import GainProgram  # noqa: E402
-from designer.pipeline import design  # noqa: E402
-from designer.scenario import Scenario  # noqa: E402
+from designer import GainProgram, Scenario, design  # noqa: E402
 
 
 def main():

@@ -11,8 +11,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from designer.scenario import read_toml
-from designer.tables import Grid, build_table, table_csv
+from designer.inputs.checks import read_toml
+from designer.inputs.grid import Grid
+from designer.sweeps.tables import build_table
+from designer.sweeps.tables.writers import table_csv
 
 GRID_500 = Path(__file__).resolve().parents[1] / "examples" / "grid_500.toml"
 

@@ -21,7 +21,7 @@ def _clean(obj):
 
 def dumps(data):
     """JSON text of plain data (numpy scalars become numbers, non-finite floats null; keys
-    in the order given: the result's follows CONTRACT.md)."""
+    in the order given: the result's follows docs/results.md)."""
     return json.dumps(_clean(data), indent=2, allow_nan=False) + "\n"
 
 

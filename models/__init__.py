@@ -2,7 +2,7 @@
 
 The modules follow the paper's sections:
 
-- :mod:`models.angles` -- angle branches used throughout (CONTRACT.md section 2);
+- :mod:`models.angles` -- angle branches used throughout (docs/law.md);
 - :mod:`models.cone` -- collision judgement (section 2 of the paper);
 - :mod:`models.allocation` -- the velocity change, its split and the aim points (section 3);
 - :mod:`models.law` -- the offset guidance law, eqs. (4)/(8), the kinematics, eqs. (2)-(3),

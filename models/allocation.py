@@ -7,7 +7,7 @@ import numpy as np
 from models.angles import heading, unwrap_near, wrap_pi
 from models.cone import Conflict
 
-#: |psi_AB - los| below this (rad) is a head-on tie: "auto" then turns left (CONTRACT.md).
+#: |psi_AB - los| below this (rad) is a head-on tie: "auto" then turns left (docs/law.md).
 TIE_EPS_RAD = 1e-9
 
 
@@ -53,7 +53,7 @@ def velocity_change(conflict: Conflict, side="auto", *, aim_correction_rad=0.0):
 
 @dataclass(frozen=True)
 class AimGeometry:
-    """Where one virtual UAV is guided to (CONTRACT.md section 2).
+    """Where one virtual UAV is guided to (docs/law.md).
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""Angle branches (CONTRACT.md section 2): headings in [0, 2*pi), sight angles near them."""
+"""Angle branches (docs/law.md): headings in [0, 2*pi), sight angles near them."""
 
 import numpy as np
 
@@ -35,7 +35,7 @@ def heading(vector):
 
 
 def branch(heading_rad, bearing_rad):
-    """(psi0, theta0) on the branches of CONTRACT.md section 2: psi0 in [0, 2*pi), theta0
+    """(psi0, theta0) on the branches of docs/law.md: psi0 in [0, 2*pi), theta0
     the bearing unwrapped to within pi of psi0."""
     psi0 = wrap_2pi(heading_rad)
     return psi0, unwrap_near(bearing_rad, psi0)

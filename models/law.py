@@ -60,7 +60,7 @@ def paper_gains(theta0, psi0, N, b1, t_reach=np.inf):
 
 def overload_g(speed, psi_dot):
     """Overload (g) of a UAV whose velocity (relative or own) turns at psi_dot keeping
-    |v| = speed: ``speed * |psi_dot| / G0`` (CONTRACT.md sections 3 and 3b)."""
+    |v| = speed: ``speed * |psi_dot| / G0`` (docs/law.md)."""
     return speed * np.abs(psi_dot) / G0
 
 

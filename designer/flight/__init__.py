@@ -1,4 +1,4 @@
-"""Every flown simulation: the validation of a pair (CONTRACT.md section 3), flown
+"""Every flown simulation: the validation of a pair (docs/law.md), flown
 histories for the figures, and phase 2 back to the target (section 3b). No solver here."""
 
 from designer.flight.kinematics import FlownUav

@@ -1,4 +1,4 @@
-"""One UAV under the law as flown (CONTRACT.md section 3; docs/law.md), in the world frame.
+"""One UAV under the law as flown (docs/law.md), in the world frame.
 
 The velocity of UAV i at time tau, from its own design entry alone::
 

@@ -1,4 +1,4 @@
-"""Phase 2 flown: back to the target under the heading law (CONTRACT.md section 3b).
+"""Phase 2 flown: back to the target under the heading law (docs/law.md, phase 2).
 
 From the switch, with tau' = t - switch_time_s, the UAV holds its speed s and steers its own
 heading::
@@ -121,7 +121,7 @@ def _sampled(law, legs, samples_per_s):
 
 def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s, *,
                terminal_fraction=0.01, path0_m=0.0, name="", samples_per_s=SAMPLES_PER_S):
-    """Fly phase 2 (CONTRACT.md 3b) from the switch to the closest point to the target.
+    """Fly phase 2 (docs/law.md, phase 2) from the switch to the closest point to the target.
 
     The law is flown until the range falls to the terminal radius ``terminal_fraction * R``
     (R the distance at the switch), the radius the gains were designed to reach (the law is

@@ -20,7 +20,7 @@ class Track:
     velocity (t_reach < t < switch), 2 on the way back to the target under the law, 3 holding
     its velocity after the law's terminal radius, to the closest point to the target.
     ``sight_rad`` is the sight angle of the law flown at that time: phase 1, the virtual UAV's
-    bearing to its aim point (CONTRACT.md 3); phase 2, the bearing to the target (3b); NaN while
+    bearing to its aim point (docs/law.md); phase 2, the bearing to the target (3b); NaN while
     holding. ``psi_rad`` is the commanded direction: phase 1 the relative velocity's, phase 2
     the UAV's own heading.
     """
@@ -64,7 +64,7 @@ class Track:
 
 
 def fly_phase1(u: FlownUav, t_end_s, *, name="", samples_per_s=SAMPLES_PER_S):
-    """Fly one UAV under CONTRACT.md section 3 from t0 to ``t_end_s``.
+    """Fly one UAV under docs/law.md from t0 to ``t_end_s``.
 
     The UAVs of a pair do not see each other in the law, so each is flown on its own:
     state (x, y, theta, path length), theta_dot from the geometry of the line to the moving

@@ -1,4 +1,4 @@
-"""Forward validation: both UAVs flown in the world frame as CONTRACT.md section 3 says.
+"""Forward validation: both UAVs flown in the world frame as docs/law.md says.
 
 This is independent of the NLP: scipy's ``solve_ivp`` (DOP853, tight tolerances) integrates
 the world positions, the sight angles follow from the geometry
@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 
 from designer.flight.kinematics import overload, velocity
 
-#: Tangency band of CONTRACT.md section 4.
+#: Tangency band of docs/results.md.
 BAND = (-0.001, 0.005)
 RTOL, ATOL = 1e-10, 1e-6
 #: Most evenly spaced samples a flown segment gets (20 per second up to this).
@@ -22,7 +22,7 @@ MAX_SAMPLES = 20000
 
 @dataclass(kw_only=True)
 class Validation:
-    """Outcome of flying a design (CONTRACT.md section 4, ``validation``)."""
+    """Outcome of flying a design (docs/results.md, ``validation``)."""
 
     success: bool
     message: str

@@ -1,5 +1,5 @@
 """A whole mission re-flown from a result alone (phase 1, the hold, phase 2): what the
-figures and the report draw (CONTRACT.md sections 3 and 3b)."""
+figures and the report draw (docs/law.md)."""
 
 from designer.flight.phase2 import fly_phase2
 from designer.flight.tracks import fly_phase1

@@ -2,7 +2,7 @@
 
 After its avoidance manoeuvre (past its ``t_reach``) and once the pair is past the closest
 approach, a UAV with a ``target_m`` steers its *own* heading with the offset law towards its
-target, holding the speed it has at the switch (CONTRACT.md section 3b)::
+target, holding the speed it has at the switch (docs/law.md, phase 2)::
 
     chi(tau') = N*theta_T(tau') + c + b0*exp(-b1*tau'),   v = s*(cos chi, sin chi)
 
@@ -120,7 +120,7 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
 def add_phase2(result: DesignResult, scenario, *, program=None):
     """The result with phase 2 and the mission summary added (a new result).
 
-    Each UAV with a ``target_m`` gets a ``phase2`` entry (CONTRACT.md section 3b), holding
+    Each UAV with a ``target_m`` gets a ``phase2`` entry (docs/law.md, phase 2), holding
     ``error`` when it cannot be designed; the schema becomes ``designer.design/2`` and
     ``mission`` says, per UAV, whether it arrived, its miss, total time, and its extra path
     and time against flying straight to the target. Never raises for a phase-2 failure: it

@@ -1,4 +1,4 @@
-"""The typed design result and its JSON (CONTRACT.md section 4; docs/results.md).
+"""The typed design result and its JSON (docs/results.md).
 
 :meth:`DesignResult.to_dict` and :meth:`DesignResult.from_dict` are the only places the JSON
 layout lives: the command line, the plots, the report and the tables read the typed object.
@@ -20,7 +20,7 @@ from designer.version import __version__
 from models.cone import Conflict
 from models.law import OffsetGains
 
-#: Schemas of a result without and with phase-2 entries (CONTRACT.md section 3b).
+#: Schemas of a result without and with phase-2 entries (docs/law.md, phase 2).
 SCHEMA = "designer.design/1"
 SCHEMA_PHASE2 = "designer.design/2"
 
@@ -92,7 +92,7 @@ def _gains(d):
     return None if d is None else OffsetGains(N=d["N"], b0=d["b0"], b1=d["b1"], c=d["c"])
 
 
-#: The keys CONTRACT.md section 3b names first, in its order; then the others.
+#: The keys docs/law.md, phase 2 names first, in its order; then the others.
 _PHASE2_ORDER = ("gains", "switch_time_s", "theta0_rad", "psi0_rad", "speed_mps",
                  "arrival_time_s", "miss_at_target_m", "peak_overload_g", "target_m",
                  "position_at_switch_m", "distance_at_switch_m", "path_at_switch_m", "solver",
@@ -102,7 +102,7 @@ _PHASE2_ORDER = ("gains", "switch_time_s", "theta0_rad", "psi0_rad", "speed_mps"
 
 @dataclass(frozen=True, kw_only=True)
 class Phase2Record:
-    """One UAV's phase 2 (CONTRACT.md section 3b); ``error`` says why when it was not designed."""
+    """One UAV's phase 2 (docs/law.md, phase 2); ``error`` says why when it was not designed."""
 
     target_m: np.ndarray
     gains: OffsetGains | None = None
@@ -186,7 +186,7 @@ class UavRecord:
     phase2: Phase2Record | None = None
 
     def flown(self):
-        """The :class:`FlownUav` of this entry (CONTRACT.md section 3, from its own numbers)."""
+        """The :class:`FlownUav` of this entry (docs/law.md, from its own numbers)."""
         if self.gains is None:
             return FlownUav.straight(self.initial_position_m, self.initial_velocity_mps,
                                      self.max_overload_g)
@@ -445,7 +445,7 @@ class DesignResult:
 
     @property
     def exit_code(self):
-        """0 designed and validated, or no conflict; 1 otherwise (CONTRACT.md section 5)."""
+        """0 designed and validated, or no conflict; 1 otherwise (docs/cli.md)."""
         return 0 if self.success else 1
 
     @property
@@ -457,7 +457,7 @@ class DesignResult:
         return self.status is Status.INFEASIBLE
 
     def to_dict(self, *, reproducible=False):
-        """The JSON of CONTRACT.md section 4 (with phase 2 and the mission when designed).
+        """The JSON of docs/results.md (with phase 2 and the mission when designed).
 
         ``reproducible``: wall-clock times null and ``"reproducible": true``, so that the
         same input gives byte-identical JSON.

@@ -32,7 +32,7 @@ The encounter of a row, in its canonical frame (line of sight A->B along +x):
 - ``bearing_offset_deg`` = direction of A's velocity relative to B, v_AB, measured from the
   line of sight (0: dead on a collision course; the straight-line miss is
   ``range_m * sin|offset|`` while closing); A's heading follows from the speeds;
-- A takes ``share`` of the relative-velocity change (CONTRACT.md section 2).
+- A takes ``share`` of the relative-velocity change (docs/law.md).
 
 Rows are the Cartesian product of the axes in the order of :data:`PARAMS` (the last one varies
 fastest), numbered from 0: the order is fixed by the grid file alone, whatever the workers.
@@ -187,7 +187,7 @@ def canonical_headings(p):
 
 
 def scenario_dict(grid, p):
-    """The scenario (CONTRACT.md section 1, as parsed TOML) of a grid point."""
+    """The scenario (docs/scenario.md, as parsed TOML) of a grid point."""
     h_a, h_b = canonical_headings(p)
     return {
         "name": grid.name,

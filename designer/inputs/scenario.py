@@ -1,4 +1,4 @@
-"""Scenario files (CONTRACT.md section 1; docs/scenario.md): strict loading into frozen
+"""Scenario files (docs/scenario.md): strict loading into frozen
 dataclasses.
 
 Every rejection is a :class:`ScenarioError` whose message starts with the key it is about,
@@ -49,7 +49,7 @@ class Uav:
 
 @dataclass(frozen=True)
 class Allocation:
-    """How the velocity change is split (CONTRACT.md, [allocation])."""
+    """How the velocity change is split (docs/scenario.md, [allocation])."""
 
     share: float = 0.5
     side: str = "auto"
@@ -64,7 +64,7 @@ class Allocation:
 
 @dataclass(frozen=True)
 class DesignSettings:
-    """Settings of the gain design (CONTRACT.md, [design])."""
+    """Settings of the gain design (docs/scenario.md, [design])."""
 
     objective: str = "min_peak_overload"
     N: float | None = None
@@ -158,7 +158,7 @@ def parse_design(d, path="design."):
 
 @dataclass(frozen=True)
 class Scenario:
-    """A pair encounter to design for (CONTRACT.md section 1)."""
+    """A pair encounter to design for (docs/scenario.md)."""
 
     uavs: tuple
     name: str = "scenario"

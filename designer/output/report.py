@@ -6,7 +6,7 @@ the conflict judgement, the allocation, the gains and figures of merit, every fi
 :mod:`designer.output.plots`, and one pass/fail line for tangency and overload. The page uses
 relative image paths only and no script, font or style from the network, so it opens as it is.
 
-Exit codes as ``designer design`` (CONTRACT.md section 5): 0 designed and validated (or no
+Exit codes as ``designer design`` (docs/cli.md): 0 designed and validated (or no
 conflict), 1 infeasible or failed (the report is still written, saying why), 2 bad input.
 """
 

@@ -218,6 +218,10 @@ class GainProgram:
         status = stats.get("return_status", "unknown")
         iters = int(stats.get("iter_count", -1))
         ok = bool(stats.get("success", False)) and status in CONVERGED
+        return self._solution(prob, sol, S, P, ok, status, iters, elapsed)
+
+    def _solution(self, prob, sol, S, P, ok, status, iters, elapsed):
+        """The GainSolution of an IPOPT return (gains back in the world frame)."""
         zs = np.asarray(sol["x"]).ravel()
         xs = zs * S
         if ok and not np.all(np.isfinite(xs)):
@@ -227,11 +231,8 @@ class GainProgram:
         n_nodes, energy, _ = self._metrics(zs, P)
         n_nodes = np.asarray(n_nodes).ravel()
         return GainSolution(
-            True,
-            status,
-            "converged",
-            iters,
-            elapsed,
+            True, status, "converged", iters, elapsed,
+            # the model is solved in the frame rotated by -theta0: back to the world's
             gains=OffsetGains(N=xs[I_N], b0=xs[I_B0], b1=xs[I_B1],
                               c=rotate_offset(xs[I_C], xs[I_N], prob.theta0_rad)),
             t_reach_s=float(xs[I_T]),
@@ -241,7 +242,6 @@ class GainProgram:
             lam_x=np.asarray(sol["lam_x"]).ravel(),  # multipliers of the scaled problem
             lam_g=np.asarray(sol["lam_g"]).ravel(),
         )
-
 
 def _pick(bounds, preferred):
     lo, hi = bounds

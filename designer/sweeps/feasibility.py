@@ -200,6 +200,38 @@ class FeasibilityResult:
         return buf.getvalue()
 
 
+def _intervals(scenario, shares, ok, rows, program, tol):
+    """The feasible intervals of a swept grid, each end bisected where the outcome changes.
+
+    Returns (intervals, ends with their reasons, designs run by the bisections).
+    """
+    intervals, ends, evaluations = [], [], 0
+    i = 0
+    while i < len(shares):
+        if not ok[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < len(shares) and ok[j + 1]:
+            j += 1
+        if i == 0:
+            lo, low_reason = shares[0], _range_end(rows[0], "low")
+        else:
+            lo, _, bad_r, n = _bisect(scenario, shares[i], shares[i - 1], program, tol)
+            evaluations += n
+            low_reason = _end_reason(bad_r, "below", lo)
+        if j == len(shares) - 1:
+            hi, high_reason = shares[-1], _range_end(rows[-1], "high")
+        else:
+            hi, _, bad_r, n = _bisect(scenario, shares[j], shares[j + 1], program, tol)
+            evaluations += n
+            high_reason = _end_reason(bad_r, "above", hi)
+        intervals.append([round(lo, 6), round(hi, 6)])
+        ends.append({"low": low_reason, "high": high_reason})
+        i = j + 1
+    return intervals, ends, evaluations
+
+
 def feasibility(scenario, *, shares=None, tol=TOL, program=None, progress=None):
     """Sweep A's share and find the feasible interval(s) by bisection.
 
@@ -236,33 +268,9 @@ def feasibility(scenario, *, shares=None, tol=TOL, program=None, progress=None):
         if progress is not None:
             progress(i + 1, len(shares))
     rows = [row_of(s, r) for s, r in zip(shares, results, strict=True)]
-    ok = [r.success for r in results]
-    evaluations = len(shares)
-    intervals, ends = [], []
-    i = 0
-    while i < len(shares):
-        if not ok[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < len(shares) and ok[j + 1]:
-            j += 1
-        # low end
-        if i == 0:
-            lo, low_reason = shares[0], _range_end(rows[0], "low")
-        else:
-            lo, bad, bad_r, n = _bisect(scenario, shares[i], shares[i - 1], program, tol)
-            evaluations += n
-            low_reason = _end_reason(bad_r, "below", lo)
-        if j == len(shares) - 1:
-            hi, high_reason = shares[-1], _range_end(rows[-1], "high")
-        else:
-            hi, bad, bad_r, n = _bisect(scenario, shares[j], shares[j + 1], program, tol)
-            evaluations += n
-            high_reason = _end_reason(bad_r, "above", hi)
-        intervals.append([round(lo, 6), round(hi, 6)])
-        ends.append({"low": low_reason, "high": high_reason})
-        i = j + 1
+    intervals, ends, n = _intervals(scenario, shares, [r.success for r in results], rows,
+                                    program, tol)
+    evaluations = len(shares) + n
     if intervals:
         text = " and ".join(f"[{lo:.4g}, {hi:.4g}]" for lo, hi in intervals)
         why = "; ".join(f"{e['low']}; {e['high']}" for e in ends)

@@ -124,7 +124,7 @@ class GainTable:
         dict
             For "A" and "B": ``gains`` {N, b0, b1, c} in the scenario's frame, ``theta0_rad``,
             ``aim_point_m``, ``frame_velocity_mps``, ``relative_speed_mps``, ``t_reach_s``
-            (CONTRACT.md section 3). b0 follows eq. (5) from the actual initial heading, so
+            (docs/law.md). b0 follows eq. (5) from the actual initial heading, so
             the flown velocity starts on the UAV's own.
         """
         p, lam = encounter_parameters(scenario)
