@@ -114,3 +114,17 @@ def test_every_scenario_key_is_documented():
     keys = TOP_KEYS | UAV_KEYS | ALLOCATION_KEYS | DESIGN_KEYS
     missing = sorted(k for k in keys if f"`{k}`" not in text)
     assert not missing, f"docs/scenario.md does not mention {missing}"
+
+
+def test_readme_python_snippet_runs(monkeypatch, capsys):
+    """README's Python section runs as shown (from the repository root, as a user would)."""
+    readme = ROOT / "README.md"
+    (text,) = [t for _, t in _blocks("python", [readme])]
+    monkeypatch.chdir(ROOT)
+    scope = {}
+    exec(compile(text, str(readme), "exec"), scope)  # noqa: S102 - our own README
+    assert scope["result"].success and scope["data"]["validation"]["passed"]
+    # the feasibility example's published interval: about [0, 0.54] (A's 3 g limit binds)
+    (lo, hi), = scope["sweep"].intervals
+    assert lo == 0.0 and hi == pytest.approx(0.54, abs=0.01)
+    assert "True designed designed and validated" in capsys.readouterr().out
