@@ -101,7 +101,7 @@ DOC_CASES = [
     *[(f"missing-{k}", _del((*U1, k)), [f"uav[1].{k}", "required"])
       for k in ("position_m", "speed_mps", "radius_m", "max_overload_g")],
     ("missing-heading", _del((*U2, "heading_rad")), ["uav[2].heading_rad", "required"]),
-    ("missing-uav", _del(("uav",)), ["uav", "two [[uav]]"]),
+    ("missing-uav", _del(("uav",)), ["uav", "two or more [[uav]]"]),
     # unknown keys (typos)
     ("typo-raduis_m", _both(_del((*U1, "radius_m")), _set((*U1, "raduis_m"), 1500.0)),
      ["uav[1].raduis_m", "unknown key", "radius_m"]),
@@ -168,10 +168,14 @@ DOC_CASES = [
     # headings
     ("both-headings", _set((*U1, "heading_deg"), -45.0), ["uav[1].heading_deg", "not both"]),
     # the number of UAVs
-    ("one-uav", lambda d: d["uav"].pop(), ["uav", "exactly two", "got 1"]),
-    ("three-uavs", lambda d: d["uav"].append(dict(d["uav"][1], name="C")),
-     ["uav", "exactly two", "got 3"]),
-    ("same-names", _set((*U2, "name"), "A"), ["uav[2].name", "different names"]),
+    ("one-uav", lambda d: d["uav"].pop(), ["uav", "two or more", "got 1"]),
+    # a fleet (three UAVs) is designed, but phase 2 only for pairs in this version
+    ("three-uavs-with-targets", lambda d: d["uav"].append(dict(d["uav"][1], name="C")),
+     ["uav[1].target_m", "pairs only"]),
+    ("fleet-share", lambda d: (d["uav"].append(dict(d["uav"][1], name="C")),
+                               [u.pop("target_m", None) for u in d["uav"]]),
+     ["allocation.share", "belongs to pair designs"]),
+    ("same-names", _set((*U2, "name"), "A"), ["uav[2].name", "names must differ", "uav[1]"]),
     # bounds
     ("N-bounds-reversed", _set(("design", "N_bounds"), [5.0, 2.0]),
      ["design.N_bounds", "low must be <= high"]),

@@ -24,6 +24,8 @@ from designer.inputs.checks import (
     vec2,
 )
 
+#: Most UAVs a scenario may hold (every pair is constrained: n(n-1)/2 of them).
+MAX_UAVS = 64
 #: Objectives of the gain design ([design] objective).
 OBJECTIVES = ("min_peak_overload", "min_energy", "min_time")
 
@@ -41,6 +43,8 @@ class Uav:
     max_overload_g: float
     target_m: np.ndarray | None = None
     importance: float = 1.0
+    #: False: an intruder or obstacle that keeps its initial velocity; the others clear it.
+    cooperative: bool = True
 
     @property
     def velocity_mps(self):
@@ -86,7 +90,7 @@ class DesignSettings:
 
 
 UAV_KEYS = {"name", "position_m", "speed_mps", "heading_rad", "heading_deg", "radius_m",
-            "max_overload_g", "target_m", "importance"}
+            "max_overload_g", "target_m", "importance", "cooperative"}
 ALLOCATION_KEYS = {"share", "side", "rule", "index_weights"}
 ALLOCATION_RULES = ("share", "importance", "optimal")
 INDEX_KEYS = ("peak", "energy", "time")
@@ -101,7 +105,7 @@ def parse_uav(d, index, path=None):
     if not isinstance(d, dict):
         raise ScenarioError(f"{path[:-1]}: must be a table, got {type(d).__name__}")
     no_unknown(d, UAV_KEYS, path)
-    name = string(d, "name", path, default="AB"[index - 1] if index <= 2 else f"U{index}")
+    name = string(d, "name", path, default=default_name(index))
     if "heading_rad" in d and "heading_deg" in d:
         raise ScenarioError(f"{path}heading_deg: give heading_rad or heading_deg, not both")
     if "heading_rad" in d:
@@ -121,11 +125,25 @@ def parse_uav(d, index, path=None):
         max_overload_g=number(d, "max_overload_g", path, required=True, lo=0.0, lo_open=True),
         target_m=vec2(d, "target_m", path),
         importance=number(d, "importance", path, default=1.0, lo=0.0, lo_open=True),
+        cooperative=bool_value(d, "cooperative", path, default=True),
     )
 
 
-def parse_allocation(d, path="allocation."):
+def default_name(index):
+    """"A", "B", ... "Z" for the first 26 UAVs (index from 1), then "U27", ..."""
+    return chr(ord("A") + index - 1) if index <= 26 else f"U{index}"
+
+
+def parse_allocation(d, path="allocation.", *, fleet=False):
     no_unknown(d, ALLOCATION_KEYS, path)
+    if fleet:  # a fleet splits every conflict by importance (docs/scenario.md, "Fleets")
+        if "share" in d:
+            raise ScenarioError(f"{path}share: belongs to pair designs; a fleet (more than two "
+                                "UAVs, or a non-cooperative one) splits each conflict by "
+                                "importance")
+        rule = string(d, "rule", path, default="importance", choices=("importance",))
+        return Allocation(share=0.5, side=string(d, "side", path, default="auto",
+                                                 choices=("auto",)), rule=rule)
     w = table(d, "index_weights", path)
     no_unknown(w, set(INDEX_KEYS), f"{path}index_weights.")
     defaults = {"peak": 1.0, "energy": 0.0, "time": 0.0}
@@ -158,12 +176,17 @@ def parse_design(d, path="design."):
 
 @dataclass(frozen=True)
 class Scenario:
-    """A pair encounter to design for (docs/scenario.md)."""
+    """An encounter to design for (docs/scenario.md): a pair, or a fleet."""
 
     uavs: tuple
     name: str = "scenario"
     allocation: Allocation = field(default_factory=Allocation)
     design: DesignSettings = field(default_factory=DesignSettings)
+
+    @property
+    def is_fleet(self):
+        """More than two UAVs, or a non-cooperative one: designed by :mod:`designer.gains.fleet`."""
+        return len(self.uavs) > 2 or not all(u.cooperative for u in self.uavs)
 
     @classmethod
     def from_dict(cls, data, *, default_name="scenario"):
@@ -174,20 +197,32 @@ class Scenario:
         name = string(data, "name", "", default=default_name)
         uavs = data.get("uav")
         if uavs is None:
-            raise ScenarioError("uav: required: two [[uav]] tables")
+            raise ScenarioError("uav: required: two or more [[uav]] tables")
         if not isinstance(uavs, list):
             raise ScenarioError("uav: must be an array of tables [[uav]]")
-        if len(uavs) != 2:
-            raise ScenarioError(
-                f"uav: a pair design needs exactly two [[uav]] tables, got {len(uavs)}")
+        if len(uavs) < 2:
+            raise ScenarioError(f"uav: a design needs two or more [[uav]] tables, got {len(uavs)}")
+        if len(uavs) > MAX_UAVS:
+            raise ScenarioError(f"uav: at most {MAX_UAVS} [[uav]] tables, got {len(uavs)}")
         parsed = tuple(parse_uav(u, i + 1) for i, u in enumerate(uavs))
-        if parsed[0].name == parsed[1].name:
-            raise ScenarioError(f"uav[2].name: the two UAVs need different names, both are "
-                                f"{parsed[0].name!r}")
+        seen = {}
+        for i, u in enumerate(parsed):
+            if u.name in seen:
+                raise ScenarioError(f"uav[{i + 1}].name: UAV names must differ; "
+                                    f"uav[{seen[u.name]}] "
+                                    f"is {u.name!r} too")
+            seen[u.name] = i + 1
+        fleet = len(parsed) > 2 or not all(u.cooperative for u in parsed)
+        if fleet:
+            for i, u in enumerate(parsed):
+                if u.target_m is not None:
+                    raise ScenarioError(f"uav[{i + 1}].target_m: phase 2 (back to a target) is "
+                                        "designed for pairs only in this version; remove the "
+                                        "targets of a fleet")
         return cls(
             uavs=parsed,
             name=name,
-            allocation=parse_allocation(table(data, "allocation", "")),
+            allocation=parse_allocation(table(data, "allocation", ""), fleet=fleet),
             design=parse_design(table(data, "design", "")),
         )
 

@@ -1,7 +1,9 @@
 """The short human summary of a design that ``designer design`` prints (README: "Reading
 the output")."""
 
+from designer.gains.fleet_result import FleetResult
 from designer.gains.result import DesignResult, Status
+from designer.output.fleet_summary import fleet_summary
 
 
 def _fmt(x, spec):
@@ -49,6 +51,8 @@ def _flown_line(result):
 
 def summary(result: DesignResult):
     """A short human summary of a design result (what ``designer design`` prints)."""
+    if isinstance(result, FleetResult):
+        return fleet_summary(result)
     lines = [f"scenario {result.name}: {result.message}"]
     c = result.conflict
     if c is not None:

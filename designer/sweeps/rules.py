@@ -8,13 +8,15 @@
   (energy = int n^2 dt in g^2 s, t_reach in s), the weights from ``[allocation.index_weights]``.
 
 :func:`design` is the design a user runs (``designer design``): the rule's share, then the
-pair design at that share, the rule's choice recorded in ``allocation``.
+pair design at that share, the rule's choice recorded in ``allocation``; a fleet (more than
+two UAVs, or a non-cooperative one) goes to :func:`designer.gains.fleet.design_fleet`.
 """
 
 import math
 import time
 from dataclasses import replace
 
+from designer.gains.fleet import design_fleet
 from designer.gains.pair import design as design_pair
 from designer.gains.result import AllocationRecord, DesignResult, RuleChoice, Status
 from designer.solver.program import GainProgram
@@ -34,6 +36,8 @@ def design(scenario, *, program=None, share=None, phase2=True, warm=None):
     and the choice is recorded in ``result.allocation.choice``. When the rule finds no
     feasible share, the result is infeasible and says why.
     """
+    if scenario.is_fleet:  # more than two UAVs, or an intruder: every conflict jointly
+        return design_fleet(scenario, program=program)
     if share is not None or scenario.allocation.rule == "share":
         return design_pair(scenario, program=program, share=share, phase2=phase2, warm=warm)
     t_start = time.perf_counter()

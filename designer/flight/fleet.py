@@ -1,0 +1,178 @@
+"""A fleet flown together: every UAV by its own law (docs/law.md, fleets), every pair measured.
+
+The UAVs do not see each other in the law, so each is integrated on its own (scipy's DOP853,
+tight tolerances scaled to the encounter, dense output) from t0 to the last t_reach; every
+pair's separation is then searched on the dense outputs (a fine grid, each local minimum
+refined by a bounded scalar minimisation of the interpolant) and, after the last t_reach,
+where all fly straight, in closed form.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import minimize_scalar
+
+from designer.flight.kinematics import FlownUav, overload, velocity
+from designer.flight.validate import BAND
+
+RTOL = 1e-11
+#: Grid points per flight for the pair search and the overload peaks.
+SAMPLES = 4000
+
+
+@dataclass(frozen=True, kw_only=True)
+class PairPass:
+    """One pair over the whole flight (``validation.pairs[]``)."""
+
+    uavs: tuple  # (i, j)
+    min_separation_m: float
+    required_separation_m: float
+    time_of_closest_approach_s: float
+
+    @property
+    def tangency_error(self):
+        return self.min_separation_m / self.required_separation_m - 1.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class FleetFlight:
+    """Every pair's closest approach and every UAV's flown peak overload."""
+
+    success: bool
+    message: str
+    pairs: tuple  # PairPass, in the order of the pairs (i < j)
+    peak_overload_g: tuple
+
+
+class _Track:
+    """One UAV's dense flight: position(t) for 0 <= t <= t_end, straight afterwards."""
+
+    def __init__(self, u: FlownUav, t_end, length_scale):
+        self.u = u
+        self.t_end = t_end
+        self.sol = None
+        if u.gains is not None and u.t_reach_s > 0.0:
+            atol = np.r_[1e-12 * length_scale, 1e-12 * length_scale, 1e-12]
+
+            def rhs(t, y):
+                v, theta_dot, _ = velocity(u, t, y[0:2], y[2])
+                return [v[0], v[1], theta_dot]
+
+            self.sol = solve_ivp(rhs, (0.0, u.t_reach_s), np.r_[u.position_m, u.theta0_rad],
+                                 method="DOP853", rtol=RTOL, atol=atol, dense_output=True)
+            y1 = self.sol.y[:, -1]
+            self.p1 = y1[0:2]
+            self.v1 = velocity(u, u.t_reach_s, y1[0:2], y1[2])[0]
+        else:
+            self.p1, self.v1 = np.asarray(u.position_m, float), u.initial_velocity_mps
+        self.t1 = u.t_reach_s if self.sol is not None else 0.0
+
+    @property
+    def ok(self):
+        return self.sol is None or self.sol.status >= 0
+
+    def at(self, t):
+        """Positions (2, k) at times t (k,)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = self.p1[:, None] + self.v1[:, None] * (t - self.t1)
+        if self.sol is not None:
+            m = t <= self.t1
+            if m.any():
+                out[:, m] = self.sol.sol(t[m])[0:2]
+        return out
+
+    def peak(self, ts):
+        if self.sol is None:
+            return 0.0
+        ts = ts[ts <= self.t1]
+        y = self.sol.sol(ts)
+        return float(np.max(overload(self.u, ts, y[0:2], y[2]), initial=0.0))
+
+
+def _pair_min(a, b, pa, pb, ts, t_end):
+    """(least separation, its time) of two tracks (``pa``, ``pb``: their positions at ``ts``):
+    the grid's local minima refined, then the straight lines after t_end in closed form."""
+    d = pa - pb
+    s = np.hypot(d[0], d[1])
+    best = (float(s[0]), 0.0)
+    k = np.flatnonzero((s[1:-1] <= s[:-2]) & (s[1:-1] <= s[2:])) + 1
+    for i in k[np.argsort(s[k])][:3]:  # the three deepest local minima
+        res = minimize_scalar(lambda t: float(np.hypot(*(a.at(t) - b.at(t))[:, 0])),
+                              bounds=(ts[i - 1], ts[i + 1]), method="bounded",
+                              options={"xatol": 1e-10 * max(t_end, 1e-9)})
+        if res.fun < best[0]:
+            best = (float(res.fun), float(res.x))
+    if s[-1] < best[0]:
+        best = (float(s[-1]), float(ts[-1]))
+    # after the last t_reach both hold their velocities: the closest point in closed form
+    d0 = d[:, -1]
+    w = a.v1 - b.v1
+    t_star = max(0.0, -float(d0 @ w) / max(float(w @ w), 1e-300))
+    s_star = float(np.hypot(*(d0 + w * t_star)))
+    if s_star < best[0]:
+        best = (s_star, float(ts[-1] + t_star))
+    return best
+
+
+def fly_fleet(uavs, radii):
+    """Fly every UAV and measure every pair.
+
+    Parameters
+    ----------
+    uavs : sequence of FlownUav
+    radii : sequence of float
+        Safety radii; a pair must keep r_i + r_j.
+
+    Returns
+    -------
+    FleetFlight
+    """
+    for k, u in enumerate(uavs):
+        if not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0:
+            return FleetFlight(success=False, message=f"the forward simulation cannot fly UAV "
+                               f"#{k + 1}: its design has numbers that are not finite",
+                               pairs=(), peak_overload_g=())
+    span = np.ptp(np.array([u.position_m for u in uavs]), axis=0)
+    length = float(max(np.max(span), min(radii)))
+    t_end = max([u.t_reach_s for u in uavs if u.gains is not None] + [0.0])
+    tracks = [_Track(u, t_end, length) for u in uavs]
+    if not all(tr.ok for tr in tracks):
+        return FleetFlight(success=False, message="the forward simulation failed",
+                           pairs=(), peak_overload_g=())
+    ts = np.unique(np.r_[np.linspace(0.0, t_end, SAMPLES + 1),
+                         [tr.t1 for tr in tracks]]) if t_end > 0 else np.array([0.0, 0.0])
+    pairs = []
+    n = len(uavs)
+    at = [tr.at(ts) for tr in tracks]
+    for i in range(n):
+        for j in range(i + 1, n):
+            s, t = _pair_min(tracks[i], tracks[j], at[i], at[j], ts, t_end)
+            pairs.append(PairPass(uavs=(i, j), min_separation_m=s,
+                                  required_separation_m=float(radii[i] + radii[j]),
+                                  time_of_closest_approach_s=t))
+    peaks = tuple(tr.peak(ts) for tr in tracks)
+    return FleetFlight(success=True, message="flown", pairs=tuple(pairs), peak_overload_g=peaks)
+
+
+def verdict(flight, binding, manoeuvring, limits):
+    """(passed, reasons) of a fleet flight (docs/results.md, fleets).
+
+    Every pair at least at its required separation (less 0.1 %), every binding pair within
+    the band, every manoeuvring UAV in a binding pair, every peak within its limit.
+    """
+    reasons = []
+    bind = set(binding)
+    for pp in flight.pairs:
+        e = pp.tangency_error
+        if e < BAND[0]:
+            reasons.append(f"pair {pp.uavs} at {100 * e:+.3f}% of its required separation")
+        elif pp.uavs in bind and e > BAND[1]:
+            reasons.append(f"binding pair {pp.uavs} passes {100 * e:+.3f}% wide")
+    for i in manoeuvring:
+        if not any(i in b for b in bind):
+            reasons.append(f"UAV #{i + 1} manoeuvres but is in no binding pair")
+    for i, (p, lim) in enumerate(zip(flight.peak_overload_g, limits, strict=True)):
+        if p > lim:
+            reasons.append(f"UAV #{i + 1} flies {p:.3f} g, above its limit {lim:g} g")
+    return not reasons, reasons

@@ -1,0 +1,320 @@
+"""Many UAVs: every conflict of a fleet resolved cooperatively, proven by one n-body flight.
+
+Steps (:func:`design_fleet`; docs/law.md, "Fleets"):
+
+1. judge every pair at t0 with the collision cone (the pair design's judgement);
+2. allocate jointly (:func:`designer.solver.allocation.allocate`): every cooperative UAV's
+   new velocity at once, each pair's new relative velocity on or outside its cone (every pair,
+   in conflict or not), importance-weighted turns minimised, each UAV keeping its own speed;
+   the pairs whose cone constraint is active bind;
+3. each manoeuvring UAV gets its gains from the pair design's per-UAV model in the *ground
+   frame* (frame velocity 0, V = its own speed: with several partners there is no single
+   partner frame, and a UAV that keeps its speed and turns is what its autopilot flies), aimed
+   along its new velocity at the distance it covers in :data:`AIM_FRACTION` of its earliest
+   binding contact time, so that the turn is over before the conflict;
+4. fly all UAVs together and measure every pair over the whole flight;
+5. re-aim: each binding pair's cone is widened by a correction found by a secant iteration on
+   its flown tangency error (as the pair design's refine_aim, one secant per binding pair), and
+   a pair that the flight shows too close although the plan did not bind it is widened too
+   (re-planned), until every pair is in the band.
+"""
+
+import time
+
+import numpy as np
+
+from designer.flight.fleet import fly_fleet, verdict
+from designer.flight.kinematics import FlownUav
+from designer.gains.fleet_result import FleetResult, FleetUav, PairRecord
+from designer.gains.pair import REFINE_TARGET, REFINE_WINDOW
+from designer.gains.result import SolverRecord, Status
+from designer.gains.uav import design_uav
+from designer.solver.allocation import allocate, pairs_of
+from designer.solver.program import GainProgram
+from models.allocation import AimGeometry
+from models.angles import heading, unwrap_near
+from models.cone import judge_conflict
+
+#: The manoeuvre ends after this fraction of the UAV's earliest binding contact time.
+AIM_FRACTION = 0.85
+#: Re-aiming rounds at most.
+MAX_ROUNDS = 10
+#: A UAV whose allocated velocity differs from its own by less than this fraction of its
+#: speed does not manoeuvre.
+TURN_EPS = 1e-9
+
+
+class _Fleet:
+    """The scenario's numbers as arrays, and every pair's judgement at t0."""
+
+    def __init__(self, scenario):
+        u = scenario.uavs
+        self.names = [x.name for x in u]
+        self.p = np.array([x.position_m for x in u])
+        self.v = np.array([x.velocity_mps for x in u])
+        self.s = np.array([x.speed_mps for x in u])
+        self.r = np.array([x.radius_m for x in u])
+        self.w = np.array([x.importance for x in u])
+        self.coop = np.array([x.cooperative for x in u])
+        self.limits = [x.max_overload_g for x in u]
+        self.pairs = pairs_of(len(u))
+        self.too_late = []
+        self.conflicts = {}
+        for i, j in self.pairs:
+            try:
+                self.conflicts[i, j] = judge_conflict(self.p[i], self.v[i], self.p[j], self.v[j],
+                                                      self.r[i], self.r[j])
+            except ValueError:
+                self.too_late.append((i, j))
+
+    def pair_name(self, k):
+        i, j = k
+        return f"({self.names[i]}, {self.names[j]})"
+
+    def contact_time(self, k, new_v):
+        """When pair k's straight lines first meet r_i + r_j: the initial velocities' contact
+        for a pair in conflict at t0, else the new velocities' closest approach."""
+        c = self.conflicts[k]
+        if c.in_conflict:
+            return c.time_to_contact_s
+        i, j = k
+        d = self.p[j] - self.p[i]
+        w = new_v[i] - new_v[j]
+        return max(float(d @ w) / max(float(w @ w), 1e-300), 0.0)
+
+
+def _geometry(fl, i, new_v, t_aim):
+    """The aim geometry of UAV i in the ground frame: aim along its new velocity."""
+    psi0 = heading(fl.v[i])
+    theta0 = float(unwrap_near(np.arctan2(new_v[i][1], new_v[i][0]), psi0))
+    R = fl.s[i] * AIM_FRACTION * t_aim
+    return AimGeometry(psi0_rad=float(psi0), theta0_rad=theta0,
+                       aim_point_m=fl.p[i] + R * np.array([np.cos(theta0), np.sin(theta0)]),
+                       frame_velocity_mps=np.zeros(2), relative_speed_mps=float(fl.s[i]),
+                       aim_distance_m=float(R))
+
+
+def _designs(fl, alloc, program, settings):
+    """Each manoeuvring UAV's gains: {i: (UavDesign, earliest binding pair)}."""
+    new_v = alloc.velocities_mps
+    out = {}
+    for i in range(len(fl.names)):
+        if not fl.coop[i] or np.hypot(*(new_v[i] - fl.v[i])) <= TURN_EPS * fl.s[i]:
+            continue
+        mine = [k for k in alloc.binding if i in k] or [k for k in fl.pairs if i in k]
+        k_first = min(mine, key=lambda k: fl.contact_time(k, new_v))
+        t_aim = fl.contact_time(k_first, new_v)
+        geom = _geometry(fl, i, new_v, t_aim)
+        d = design_uav(program, geom, _UavView(fl, i), 1.0, settings)
+        out[i] = (d, k_first)
+    return out
+
+
+class _UavView:
+    """What :func:`design_uav` reads of a UAV: its name and limit."""
+
+    def __init__(self, fl, i):
+        self.name = fl.names[i]
+        self.max_overload_g = fl.limits[i]
+
+
+def _flown(fl, designs):
+    out = []
+    for i in range(len(fl.names)):
+        if i not in designs:
+            out.append(FlownUav.straight(fl.p[i], fl.v[i], fl.limits[i]))
+            continue
+        d = designs[i][0]
+        g, s = d.geometry, d.solution
+        out.append(FlownUav(position_m=fl.p[i], initial_velocity_mps=fl.v[i],
+                            max_overload_g=fl.limits[i],
+                            gains=(s.gains.N, s.gains.b0, s.gains.b1, s.gains.c),
+                            aim_point_m=g.aim_point_m, frame_velocity_mps=g.frame_velocity_mps,
+                            relative_speed_mps=g.relative_speed_mps, theta0_rad=g.theta0_rad,
+                            t_reach_s=s.t_reach_s))
+    return out
+
+
+def _uav_records(fl, alloc, designs, flight):
+    out = []
+    for i, name in enumerate(fl.names):
+        base = dict(name=name, cooperative=bool(fl.coop[i]), importance=float(fl.w[i]),
+                    initial_position_m=fl.p[i], initial_velocity_mps=fl.v[i],
+                    radius_m=float(fl.r[i]), max_overload_g=fl.limits[i])
+        if i not in designs:
+            why = ("not cooperative: keeps its initial velocity" if not fl.coop[i]
+                   else "keeps its initial velocity: no conflict needs it to turn")
+            out.append(FleetUav(**base, message=why))
+            continue
+        d, k = designs[i]
+        g, s = d.geometry, d.solution
+        ok = s.gains is not None
+        peak = flight.peak_overload_g[i] if flight is not None and ok else None
+        out.append(FleetUav(
+            **base, gains=s.gains, new_velocity_mps=alloc.velocities_mps[i],
+            psi0_rad=g.psi0_rad, theta0_rad=g.theta0_rad, aim_point_m=g.aim_point_m,
+            frame_velocity_mps=g.frame_velocity_mps, relative_speed_mps=g.relative_speed_mps,
+            aim_distance_m=g.aim_distance_m, t_reach_s=s.t_reach_s if ok else None,
+            peak_overload_g=peak, needed_overload_g=d.needed_overload_g,
+            solver=SolverRecord.of(s), message=d.explanation or None))
+    return tuple(out)
+
+
+def _pair_records(fl, binding, flight, widening):
+    by_pair = {pp.uavs: pp for pp in flight.pairs} if flight is not None else {}
+    out = []
+    for k in fl.pairs:
+        i, j = k
+        pp = by_pair.get(k)
+        c = fl.conflicts.get(k)
+        out.append(PairRecord(
+            uavs=(fl.names[i], fl.names[j]), in_conflict=bool(c is None or c.in_conflict),
+            binding=k in binding, required_separation_m=float(fl.r[i] + fl.r[j]),
+            min_separation_m=None if pp is None else pp.min_separation_m,
+            tangency_error=None if pp is None else pp.tangency_error,
+            time_of_closest_approach_s=None if pp is None else pp.time_of_closest_approach_s,
+            widening_rad=float(widening.get(k, 0.0))))
+    return tuple(out)
+
+
+class _Widening:
+    """One secant iteration per pair on its flown tangency error (cf. the pair's refine_aim)."""
+
+    def __init__(self, fl):
+        self.fl = fl
+        self.delta = {}
+        self.history = {}
+
+    def slope(self, k):
+        c = self.fl.conflicts[k]
+        return c.range_m * np.cos(c.cone_half_angle_rad) / c.required_separation_m
+
+    def step(self, k, err):
+        h = self.history.setdefault(k, [])
+        d = self.delta.get(k, 0.0)
+        h.append((d, err))
+        if len(h) >= 2 and abs(h[-1][1] - h[-2][1]) > 1e-9:
+            (d0, e0), (d1, e1) = h[-2], h[-1]
+            self.delta[k] = d1 + (REFINE_TARGET - e1) * (d1 - d0) / (e1 - e0)
+        else:
+            self.delta[k] = d + (REFINE_TARGET - err) / self.slope(k)
+
+
+def _in_window(e):
+    return REFINE_WINDOW[0] <= e <= REFINE_WINDOW[1]
+
+
+def _result(scenario, status, message, t0, **kw):
+    return FleetResult(name=scenario.name, settings=scenario.design, status=status,
+                       message=message, timings={"total_s": time.perf_counter() - t0}, **kw)
+
+
+def _early_answer(fl, scenario, t0):
+    """The result when there is nothing to design (too late, no conflict, nobody can turn)."""
+    if fl.too_late:
+        names = ", ".join(fl.pair_name(k) for k in fl.too_late)
+        return _result(scenario, Status.TOO_LATE, f"already within the required separation: "
+                       f"{names}: too late to avoid", t0)
+    conflicts = [k for k in fl.pairs if fl.conflicts[k].in_conflict]
+    if not conflicts:
+        flight = fly_fleet(_flown(fl, {}), fl.r)
+        return _result(scenario, Status.NO_CONFLICT, "no conflict: no pair's relative velocity "
+                       "is inside its collision cone; nothing to do", t0,
+                       uavs=_uav_records(fl, None, {}, flight),
+                       pairs=_pair_records(fl, (), flight, {}), passed=True,
+                       validation_message="flown straight")
+    stuck = [k for k in conflicts if not (fl.coop[k[0]] or fl.coop[k[1]])]
+    if stuck:
+        return _result(scenario, Status.INFEASIBLE, "in conflict and neither UAV cooperates: "
+                       + ", ".join(fl.pair_name(k) for k in stuck), t0,
+                       pairs=_pair_records(fl, (), None, {}))
+    return None
+
+
+def design_fleet(scenario, *, program=None):
+    """Design and validate the gains of every UAV of a fleet (module notes).
+
+    Returns
+    -------
+    FleetResult
+        Never raises for an infeasible or failed design: ``success`` is False and
+        ``message`` says why (which UAV's limit binds, for which pair, how many g).
+    """
+    t0 = time.perf_counter()
+    program = program or GainProgram.shared()
+    fl = _Fleet(scenario)
+    early = _early_answer(fl, scenario, t0)
+    if early is not None:
+        return early
+    widen = _Widening(fl)
+    best = None
+    for rnd in range(1, MAX_ROUNDS + 1):
+        alloc = allocate(fl.p, fl.v, fl.r, weights=fl.w, cooperative=fl.coop,
+                         widening=widen.delta)
+        info = {"rule": "importance", "frame": "ground", "refine_rounds": rnd,
+                "allocation_status": alloc.status, "binding_pairs":
+                [[fl.names[i], fl.names[j]] for i, j in alloc.binding]}
+        if not alloc.success:
+            return _result(scenario, Status.SOLVER_FAILED, f"the joint allocation failed: "
+                           f"{alloc.message}", t0, allocation=info,
+                           pairs=_pair_records(fl, (), None, widen.delta))
+        designs = _designs(fl, alloc, program, scenario.design)
+        failed = [(i, dk) for i, dk in designs.items() if not dk[0].solution.success]
+        if failed:
+            why = "; ".join(_failure_text(fl, i, d, k) for i, (d, k) in failed)
+            status = (Status.INFEASIBLE if any(d.infeasible for _, (d, _k) in failed)
+                      else Status.SOLVER_FAILED)
+            return _result(scenario, status, why, t0, allocation=info,
+                           uavs=_uav_records(fl, alloc, designs, None),
+                           pairs=_pair_records(fl, alloc.binding, None, widen.delta))
+        flight = fly_fleet(_flown(fl, designs), fl.r)
+        if not flight.success:
+            return _result(scenario, Status.VALIDATION_FAILED, flight.message, t0,
+                           allocation=info)
+        passed, reasons = verdict(flight, alloc.binding, list(designs), fl.limits)
+        cand = (alloc, designs, flight, info, passed, reasons, dict(widen.delta))
+        bind_ok = all(_in_window(pp.tangency_error) for pp in flight.pairs
+                      if pp.uavs in alloc.binding)
+        if passed and (bind_ok or not scenario.design.refine_aim):
+            best = cand
+            break
+        if best is None or _badness(flight, alloc) < _badness(best[2], best[0]):
+            best = cand
+        if not scenario.design.refine_aim:
+            break
+        for pp in flight.pairs:
+            if pp.uavs in alloc.binding or pp.tangency_error < 0.0:
+                widen.step(pp.uavs, pp.tangency_error)  # binds, or shown too close: re-plan
+    alloc, designs, flight, info, passed, reasons, delta = best
+    uavs = _uav_records(fl, alloc, designs, flight)
+    pairs = _pair_records(fl, alloc.binding, flight, delta)
+    if passed:
+        return _result(scenario, Status.DESIGNED, "designed and validated", t0, uavs=uavs,
+                       pairs=pairs, passed=True, allocation=info,
+                       validation_message="every pair at or beyond its required separation, "
+                                          "the binding pairs tangent, overloads within limits")
+    text = "; ".join(reasons)
+    return _result(scenario, Status.VALIDATION_FAILED, f"validation failed: {text}", t0,
+                   uavs=uavs, pairs=pairs, passed=False, allocation=info,
+                   validation_message=text)
+
+
+def _badness(flight, alloc):
+    """How far a round is from done: the worst distance of a pair from where it should be."""
+    worst = 0.0
+    for pp in flight.pairs:
+        e = pp.tangency_error
+        if pp.uavs in alloc.binding:
+            worst = max(worst, abs(e - REFINE_TARGET))
+        elif e < REFINE_TARGET:
+            worst = max(worst, REFINE_TARGET - e)
+    return worst
+
+
+def _failure_text(fl, i, d, k):
+    partner = fl.names[k[1] if k[0] == i else k[0]]
+    turn = np.degrees(abs(d.geometry.theta0_rad - d.geometry.psi0_rad))
+    if d.needed_overload_g is not None:
+        return (f"UAV {fl.names[i]} needs {d.needed_overload_g:.4f} g (limit {fl.limits[i]:g} g) "
+                f"to turn {turn:.2f} deg for its conflict with {partner}")
+    return f"UAV {fl.names[i]} (conflict with {partner}): {d.explanation}"

@@ -1,0 +1,55 @@
+"""The printed summary of a fleet design: one line per UAV, then the pairs that matter."""
+
+from designer.gains.fleet_result import FleetResult
+
+#: Pairs are listed when in conflict at t0, binding, or within this many required separations.
+NEAR_FACTOR = 3.0
+
+
+def _fmt(x, spec):
+    return "-" if x is None else format(x, spec)
+
+
+def _pct(e):
+    return "-" if e is None else f"{100 * e:+.3f}%"
+
+
+def fleet_summary(result: FleetResult):
+    """One line per UAV (gains, t_reach, peak g), then the conflicting and binding pairs
+    (min separation vs required, error, time), then the closest pair that neither conflicted
+    nor binds."""
+    n_conf = sum(p.in_conflict for p in result.pairs)
+    n_bind = sum(p.binding for p in result.pairs)
+    lines = [f"scenario {result.name}: {result.message}",
+             f"fleet of {len(result.uavs)} UAVs, {len(result.pairs)} pairs: {n_conf} in conflict "
+             f"at t0, {n_bind} binding; least separation / required "
+             f"{_fmt(result.least_ratio(), '.5f')}",
+             f"{'UAV':<6}{'N':>8}{'b0 (rad)':>11}{'b1 (1/s)':>10}{'c (rad)':>11}"
+             f"{'t_reach (s)':>13}{'peak (g)':>10}{'limit (g)':>10}  note"]
+    for u in result.uavs:
+        g = u.gains
+        note = "" if g is not None else (u.message or "")
+        lines.append(f"{u.name:<6}{_fmt(g and g.N, '.4f'):>8}{_fmt(g and g.b0, '.5f'):>11}"
+                     f"{_fmt(g and g.b1, '.4f'):>10}{_fmt(g and g.c, '.5f'):>11}"
+                     f"{_fmt(u.t_reach_s, '.3f'):>13}{_fmt(u.peak_overload_g, '.3f'):>10}"
+                     f"{u.max_overload_g:>10g}  {note}")
+    listed = [p for p in result.pairs if p.in_conflict or p.binding]
+    if listed:
+        lines.append("pairs in conflict or binding:")
+    for p in listed:
+        lines.append(f"  {p.uavs[0]}-{p.uavs[1]}: {'binding' if p.binding else 'not binding'}"
+                     f"{', in conflict at t0' if p.in_conflict else ''}; min separation "
+                     f"{_fmt(p.min_separation_m, '.1f')} m vs required "
+                     f"{p.required_separation_m:.1f} m ({_pct(p.tangency_error)}) at t = "
+                     f"{_fmt(p.time_of_closest_approach_s, '.2f')} s")
+    others = [p for p in result.pairs if not (p.in_conflict or p.binding)
+              and p.min_separation_m is not None]
+    if others:
+        p = min(others, key=lambda q: q.min_separation_m / q.required_separation_m)
+        lines.append(f"closest other pair: {p.uavs[0]}-{p.uavs[1]} at "
+                     f"{p.min_separation_m:.1f} m vs required {p.required_separation_m:.1f} m "
+                     f"({_pct(p.tangency_error)}) at t = {p.time_of_closest_approach_s:.2f} s")
+    if result.pairs and result.pairs[0].min_separation_m is not None:
+        lines.append(f"flown: {'PASSED' if result.passed else 'NOT passed'}"
+                     + ("" if result.passed else f": {result.validation_message}"))
+    return "\n".join(lines)

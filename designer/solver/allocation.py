@@ -1,0 +1,159 @@
+"""The joint allocation of a fleet: every manoeuvring UAV's new velocity at once (CasADi + IPOPT).
+
+The paper splits one pair's change of relative velocity by a share; for n UAVs the new
+velocities v'_i of all cooperative UAVs are chosen together::
+
+    minimise    sum_i w_i |v'_i - v_i|^2                      (w_i: the UAV's importance)
+    subject to  u_ij . d_ij <= cos(alpha_ij + delta_ij) |u_ij| |d_ij|   for every pair i < j
+                |v'_i| = |v_i|                               (frame "ground": own speed kept)
+
+with u_ij = v'_i - v'_j, d_ij = p_j - p_i and alpha_ij = asin((r_i + r_j)/|d_ij|): every pair's
+new relative velocity lies on or outside its collision cone (widened by delta_ij, the
+re-aiming correction), whether it was in conflict or not -- a plan must not create a conflict
+where there was none. Non-cooperative UAVs keep their velocity. The pairs whose constraint
+is active at the optimum are the binding ones.
+
+For two UAVs, frame "pair" keeps the pair's relative speed instead, |v'_A - v'_B| = |v_AB|:
+the optimum is then the paper's construction, v_AB turned at constant length onto the nearer
+tangent and split by importance (share_A = w_B / (w_A + w_B)); a test shows it to 1e-9.
+"""
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from models.allocation import velocity_change
+from models.cone import judge_conflict
+
+#: A constraint within this (scaled) of zero at the optimum is active: its pair binds.
+ACTIVE_TOL = 1e-6
+
+
+@dataclass(frozen=True, kw_only=True)
+class FleetAllocation:
+    """What the allocation found: new velocities, binding pairs, IPOPT's word."""
+
+    success: bool
+    status: str
+    message: str
+    velocities_mps: np.ndarray  # (n, 2)
+    binding: tuple  # pairs (i, j), i < j, whose cone constraint is active
+    iterations: int
+    solve_time_s: float
+
+
+def pairs_of(n):
+    """Every pair (i, j) with i < j, in order."""
+    return [(i, j) for i in range(n) for j in range(i + 1, n)]
+
+
+def _start(p, v, r, w, cooperative):
+    """A start on the right side of every cone: each conflict's pair allocation (the nearer
+    tangent, split by importance) summed over the conflicts, back on the speed circle."""
+    n = len(p)
+    dv = np.zeros((n, 2))
+    for i, j in pairs_of(n):
+        if not (cooperative[i] or cooperative[j]):
+            continue
+        c = judge_conflict(p[i], v[i], p[j], v[j], r[i], r[j])
+        if not c.in_conflict:
+            continue
+        change, _, _ = velocity_change(c, "auto")
+        wi = w[i] if cooperative[i] else np.inf
+        wj = w[j] if cooperative[j] else np.inf
+        share_i = 1.0 if not cooperative[j] else (0.0 if not cooperative[i] else wj / (wi + wj))
+        dv[i] += share_i * change
+        dv[j] -= (1.0 - share_i) * change
+    return v + dv
+
+
+def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="ground"):
+    """Choose every cooperative UAV's new velocity (see the module's notes).
+
+    Parameters
+    ----------
+    p, v : array_like, shape (n, 2)
+        Positions (m) and velocities (m/s) at t0.
+    r : array_like, shape (n,)
+        Safety radii (m); a pair must keep r_i + r_j.
+    weights : array_like, shape (n,), optional
+        Importance of each UAV (default 1): the more important turns less.
+    cooperative : array_like of bool, shape (n,), optional
+        False: keeps its velocity (default: all cooperate).
+    widening : dict, optional
+        (i, j) -> delta_ij (rad) added to the pair's cone half-angle (re-aiming).
+    frame : {"ground", "pair"}
+        What each UAV keeps: its own speed, or (two UAVs only) the pair's relative speed.
+
+    Returns
+    -------
+    FleetAllocation
+        Never raises for an infeasible problem: ``success`` is False with IPOPT's status.
+    """
+    p, v = np.asarray(p, dtype=float), np.asarray(v, dtype=float)
+    r = np.asarray(r, dtype=float)
+    n = len(p)
+    w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
+    coop = np.ones(n, bool) if cooperative is None else np.asarray(cooperative, bool)
+    widening = widening or {}
+    if frame == "pair" and n != 2:
+        raise ValueError(f"`frame` 'pair' is for two UAVs, got {n}")
+    if frame not in ("ground", "pair"):
+        raise ValueError(f"`frame` must be 'ground' or 'pair', got {frame!r}")
+    scale = float(max(np.max(np.hypot(v[:, 0], v[:, 1])), 1e-12))
+    idx = np.flatnonzero(coop)
+    x = ca.SX.sym("x", 2 * len(idx))
+    vel = [ca.DM(v[i] / scale) for i in range(n)]
+    for k, i in enumerate(idx):
+        vel[i] = x[2 * k : 2 * k + 2]
+    f = sum(w[i] * ca.sumsqr(vel[i] - v[i] / scale) for i in idx)
+    g, lbg, ubg, rows = [], [], [], []
+    for i, j in pairs_of(n):
+        if not (coop[i] or coop[j]):
+            continue
+        d = p[j] - p[i]
+        rng = float(np.hypot(*d))
+        alpha = float(np.arcsin(min((r[i] + r[j]) / rng, 1.0)))
+        cos_a = float(np.cos(min(alpha + widening.get((i, j), 0.0), np.pi / 2)))
+        u = vel[i] - vel[j]
+        # eq. of the cone: the angle between u and the line of sight is at least alpha
+        g.append(ca.dot(u, ca.DM(d / rng)) - cos_a * ca.sqrt(ca.sumsqr(u) + 1e-12))
+        lbg.append(-np.inf)
+        ubg.append(0.0)
+        rows.append((i, j))
+    n_pairs = len(rows)
+    if frame == "ground":
+        for i in idx:  # each UAV keeps its own speed
+            g.append(ca.sumsqr(vel[i]) - float(v[i] @ v[i]) / scale**2)
+            lbg.append(0.0)
+            ubg.append(0.0)
+    else:  # the pair keeps its relative speed (the paper's frame)
+        g.append(ca.sumsqr(vel[0] - vel[1]) - float((v[0] - v[1]) @ (v[0] - v[1])) / scale**2)
+        lbg.append(0.0)
+        ubg.append(0.0)
+    x0 = _start(p, v, r, w, coop)[idx].ravel() / scale
+    t0 = time.perf_counter()
+    if len(idx) == 0 or not g:
+        return FleetAllocation(success=True, status="Nothing_To_Allocate", message="no "
+                               "cooperative UAV in any pair", velocities_mps=v.copy(),
+                               binding=(), iterations=0, solve_time_s=0.0)
+    solver = ca.nlpsol("fleet", "ipopt", {"x": x, "f": f, "g": ca.vertcat(*g)},
+                       {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes",
+                                                       "tol": 1e-12, "max_iter": 500,
+                                                       "bound_relax_factor": 0.0}})
+    sol = solver(x0=x0, lbg=lbg, ubg=ubg)
+    stats = solver.stats()
+    status = stats.get("return_status", "unknown")
+    ok = bool(stats.get("success")) and status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    xs = np.asarray(sol["x"]).ravel() * scale
+    new = v.copy()
+    new[idx] = xs.reshape(-1, 2)
+    gv = np.asarray(sol["g"]).ravel()[:n_pairs]
+    binding = tuple(rows[k] for k in range(n_pairs) if gv[k] > -ACTIVE_TOL)
+    return FleetAllocation(success=ok and bool(np.all(np.isfinite(new))), status=status,
+                           message="converged" if ok else f"IPOPT did not converge ({status})",
+                           velocities_mps=new, binding=binding,
+                           iterations=int(stats.get("iter_count", -1)),
+                           solve_time_s=time.perf_counter() - t0)
