@@ -1,0 +1,215 @@
+"""Fleets (issue 13): designs re-flown from their JSON alone by an independent n-body RK4.
+
+The re-flight here knows only the law of docs/law.md ("Fleets"): for each UAV with gains,
+theta = atan2(d.e2, d.e1) of the line d to its moving aim point, psi = N*theta + c +
+b0*exp(-b1*t), v = frame velocity + relative speed*(cos psi e1 + sin psi e2) until t_reach,
+held afterwards; a UAV without gains keeps its initial velocity. It is a fixed-step RK4 (its
+own code, not the designer's integrator or event logic), every pair sampled on the steps and
+its minimum refined by a parabola through the three least samples, then the straight lines
+after the last t_reach in closed form.
+
+Tolerances: the re-flown least separation agrees with the claim to 1e-4 of the required
+separation (0.1 m on 1 km; the band is 6e-3 wide), the peak overload to 1e-3 g.
+"""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from designer import Scenario
+from designer.files import dumps
+from designer.gains.fleet import design_fleet
+from designer.gains.pair import design as design_pair
+from designer.solver.allocation import allocate
+from models.law import G0
+
+ROOT = Path(__file__).resolve().parents[1]
+FLEETS = ("fleet_three_converging", "fleet_roundabout_four", "fleet_circle_swap_eight",
+          "fleet_intruder", "fleet_staggered")
+STEPS = 5000
+
+
+def refly(data):
+    """(pairs {(name_i, name_j): (min separation, t)}, peaks {name: g}) from the JSON alone."""
+    uavs = data["uavs"]
+    t_end = max([u["t_reach_s"] for u in uavs if u["gains"]] + [1.0])
+    dt = t_end / STEPS
+    ts = np.linspace(0.0, t_end, STEPS + 1)
+    pos, vel_end, peaks = {}, {}, {}
+    for u in uavs:
+        p0 = np.array(u["initial_position_m"], float)
+        if not u["gains"]:
+            v0 = np.array(u["initial_velocity_mps"], float)
+            pos[u["name"]] = p0[:, None] + v0[:, None] * ts
+            vel_end[u["name"]] = v0
+            peaks[u["name"]] = 0.0
+            continue
+        g = u["gains"]
+        e1, e2 = (np.array(e, float) for e in u["plane_basis"])
+        P0, W = np.array(u["aim_point_m"], float), np.array(u["frame_velocity_mps"], float)
+        V, T = u["relative_speed_mps"], u["t_reach_s"]
+
+        def law(t, x, th, g=g, e1=e1, e2=e2, P0=P0, W=W, V=V, T=T):
+            tt = min(t, T)
+            psi = g["N"] * th + g["c"] + g["b0"] * math.exp(-g["b1"] * tt)
+            v = W + V * (math.cos(psi) * e1 + math.sin(psi) * e2)
+            if t > T:
+                return v, 0.0, 0.0
+            d = P0 + W * t - x
+            dd = W - v
+            a, b = d @ e1, d @ e2
+            th_dot = (a * (dd @ e2) - b * (dd @ e1)) / (a * a + b * b)
+            psi_dot = g["N"] * th_dot - g["b0"] * g["b1"] * math.exp(-g["b1"] * t)
+            return v, th_dot, V * abs(psi_dot) / G0
+
+        x, th = p0.copy(), u["theta0_rad"]
+        xs, peak = [x.copy()], 0.0
+        for k in range(STEPS):
+            t = ts[k]
+            v1, w1, n1 = law(t, x, th)
+            v2, w2, _ = law(t + dt / 2, x + dt / 2 * v1, th + dt / 2 * w1)
+            v3, w3, _ = law(t + dt / 2, x + dt / 2 * v2, th + dt / 2 * w2)
+            v4, w4, _ = law(t + dt, x + dt * v3, th + dt * w3)
+            x = x + dt / 6 * (v1 + 2 * v2 + 2 * v3 + v4)
+            th = th + dt / 6 * (w1 + 2 * w2 + 2 * w3 + w4)
+            xs.append(x.copy())
+            peak = max(peak, n1)
+        pos[u["name"]] = np.array(xs).T
+        vel_end[u["name"]] = law(t_end + 1.0, x, th)[0]
+        peaks[u["name"]] = peak
+    out = {}
+    names = [u["name"] for u in uavs]
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            d = pos[a] - pos[b]
+            s = np.hypot(d[0], d[1])
+            k = int(np.clip(np.argmin(s), 1, STEPS - 1))
+            y0, y1, y2 = s[k - 1], s[k], s[k + 1]
+            den = y0 - 2 * y1 + y2
+            # a parabola through the least sample and its neighbours, when it is a minimum
+            best = y1 - (y2 - y0) ** 2 / (8 * den) if den > 0 and y1 <= min(y0, y2) else y1
+            best, t_best = min(best, s[0], s[-1]), ts[k]
+            w = vel_end[a] - vel_end[b]
+            t_star = max(0.0, -(d[:, -1] @ w) / max(w @ w, 1e-300))
+            straight = float(np.hypot(*(d[:, -1] + w * t_star)))
+            if straight < best:
+                best, t_best = straight, t_end + t_star
+            out[a, b] = (float(best), float(t_best))
+    return out, peaks
+
+
+@pytest.fixture(scope="module")
+def fleet_results():
+    """Each fleet example designed once, its JSON text read back (the re-flight sees no
+    Python object of the designer)."""
+    out = {}
+    for name in FLEETS:
+        r = design_fleet(Scenario.from_toml(ROOT / "examples" / f"{name}.toml"))
+        assert r.exit_code == 0, (name, r.message)
+        out[name] = json.loads(dumps(r.to_dict()))
+    return out
+
+
+@pytest.mark.parametrize("name", FLEETS)
+def test_fleet_example_reflown_from_json(fleet_results, name):
+    data = fleet_results[name]
+    assert data["schema"] == "designer.design/3" and data["success"]
+    v = data["validation"]
+    assert v["passed"]
+    flown, peaks = refly(data)
+    for p in v["pairs"]:
+        s, _ = flown[tuple(p["uavs"])]
+        req = p["required_separation_m"]
+        assert s == pytest.approx(p["min_separation_m"], abs=1e-4 * req), p["uavs"]
+        assert s / req - 1.0 >= -0.001  # nobody closer than required (contract band)
+        if p["binding"]:
+            assert -0.001 <= s / req - 1.0 <= 0.005
+    for u, claimed in zip(data["uavs"], v["peak_overload_g"], strict=True):
+        assert peaks[u["name"]] == pytest.approx(claimed, abs=1e-3)
+        assert peaks[u["name"]] <= u["max_overload_g"]
+        if u["gains"]:  # a manoeuvring UAV passes its nearest partner within +5 %
+            near = min(flown[k][0] / next(p["required_separation_m"] for p in v["pairs"]
+                                          if tuple(p["uavs"]) == k)
+                       for k in flown if u["name"] in k)
+            assert near <= 1.05
+
+
+def test_rings_are_tangent_without_delay(fleet_results):
+    """The peers' rings (issue 13's table): every ring at 1.000-1.005 of required, nobody
+    slowed down (each keeps its speed: the law turns, never brakes), limits held."""
+    for name in ("fleet_three_converging", "fleet_roundabout_four", "fleet_circle_swap_eight"):
+        data = fleet_results[name]
+        ratio = data["validation"]["least_separation_ratio"]
+        assert 1.0 <= ratio <= 1.005, (name, ratio)
+        for u in data["uavs"]:
+            assert u["relative_speed_mps"] == pytest.approx(np.hypot(*u["initial_velocity_mps"]))
+            assert u["frame_velocity_mps"] == [0.0, 0.0]
+
+
+def test_non_cooperative_uav_is_never_turned(fleet_results):
+    b = next(u for u in fleet_results["fleet_intruder"]["uavs"] if u["name"] == "B")
+    assert b["cooperative"] is False and b["gains"] is None
+
+
+def test_two_uavs_in_the_pair_frame_give_the_pair_design():
+    """The joint allocation for n = 2 in the pair's frame is the paper's construction: v_AB
+    turned at constant length onto the nearer tangent, split by importance; the pair design
+    (no re-aiming, share w_B/(w_A + w_B)) aims each UAV along exactly that, to 1e-9 rad."""
+    for weights in ((1.0, 1.0), (1.0, 3.0), (2.5, 1.0)):
+        sc = Scenario.from_toml(ROOT / "examples" / "paper_table1.toml")
+        ua, ub = sc.uavs
+        share = weights[1] / sum(weights)
+        from dataclasses import replace
+
+        sc = replace(sc, design=replace(sc.design, refine_aim=False))
+        pair = design_pair(sc, share=share, phase2=False)
+        alloc = allocate([ua.position_m, ub.position_m], [ua.velocity_mps, ub.velocity_mps],
+                         [ua.radius_m, ub.radius_m], weights=weights, frame="pair")
+        va, vb = alloc.velocities_mps
+        theta_a = math.atan2(*(va - ub.velocity_mps)[::-1])
+        theta_b = math.atan2(*(vb - ua.velocity_mps)[::-1])
+        a, b = pair.uavs
+        assert math.remainder(theta_a - a.theta0_rad, 2 * math.pi) == pytest.approx(0, abs=1e-9)
+        assert math.remainder(theta_b - b.theta0_rad, 2 * math.pi) == pytest.approx(0, abs=1e-9)
+        assert alloc.binding == ((0, 1),)
+
+
+def test_permuting_the_uavs_permutes_the_result():
+    import tomllib
+
+    raw = tomllib.loads((ROOT / "examples" / "fleet_staggered.toml").read_text())
+    base = design_fleet(Scenario.from_dict(raw))
+    raw["uav"] = raw["uav"][::-1]
+    perm = design_fleet(Scenario.from_dict(raw))
+    assert base.success and perm.success
+    for u in base.uavs:
+        w = perm.uav(u.name)
+        assert (u.gains is None) == (w.gains is None)
+        if u.gains is not None:
+            for k in ("N", "b0", "b1", "c"):
+                assert getattr(w.gains, k) == pytest.approx(getattr(u.gains, k), abs=1e-7)
+
+
+def test_rotated_and_translated_fleet_gives_the_same_gains():
+    """Rotating the whole fleet by phi and translating it changes no gain but c, by
+    -(N - 1)*phi (the law's rotation covariance), and theta0 by phi."""
+    import tomllib
+
+    raw = tomllib.loads((ROOT / "examples" / "fleet_three_converging.toml").read_text())
+    base = design_fleet(Scenario.from_dict(raw))
+    phi, shift = 0.7, np.array([12345.0, -6789.0])
+    rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+    for u in raw["uav"]:
+        u["position_m"] = list(rot @ np.array(u["position_m"]) + shift)
+        u["heading_deg"] = u["heading_deg"] + math.degrees(phi)
+    moved = design_fleet(Scenario.from_dict(raw))
+    assert base.success and moved.success
+    for u, w in zip(base.uavs, moved.uavs, strict=True):
+        assert w.gains.N == u.gains.N and w.gains.b1 == u.gains.b1
+        assert w.gains.b0 == pytest.approx(u.gains.b0, abs=1e-8)
+        dc = w.gains.c - (u.gains.c - (u.gains.N - 1.0) * phi)
+        assert math.remainder(dc, 2 * math.pi * (u.gains.N - 1.0)) == pytest.approx(0, abs=1e-7)
+        assert w.t_reach_s == pytest.approx(u.t_reach_s, rel=1e-8)
