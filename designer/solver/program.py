@@ -1,9 +1,16 @@
-"""Solving one UAV's gain problem with IPOPT (the model: :mod:`designer.solver`).
+"""Solving one UAV's gain problem: Newton when it is square, IPOPT otherwise.
 
 One :class:`GainProgram` is built per process (``GainProgram.shared()``); every encounter
-enters through the NLP's parameters and bounds, so no solver is rebuilt per problem. With N
-or b1 free, the square problem at a starting (N, b1) is solved first and starts the free one
-(continuation).
+enters through the NLP's parameters and bounds, so no solver is rebuilt per problem.
+
+With N and b1 fixed the problem is square: b0, c and t_reach are the root of the model's own
+three equalities (eqs. (5), (6) and the reach time), found by Newton's method on the same
+transcription (its residual and Jacobian are one CasADi function), and the peak overload is
+then one evaluation. IPOPT (built lazily, on the first problem that needs it) is called only
+when that root is not the answer: an overload limit or a t_reach bound that the root
+violates (IPOPT then reports the infeasibility), a closing guard violated, or Newton not
+converging. With N or b1 free, the square problem at a starting (N, b1) is solved first and
+starts IPOPT (continuation).
 """
 
 import time
@@ -23,7 +30,19 @@ from designer.solver.problem import (
     bad_numbers,
     explain,
 )
-from designer.solver.transcription import I_B0, I_B1, I_C, I_N, I_P, I_T, N_EQ, STEPS, transcribe
+from designer.solver.transcription import (
+    CLOSING_GUARD,
+    I_B0,
+    I_B1,
+    I_C,
+    I_N,
+    I_P,
+    I_T,
+    N_EQ,
+    SQUARE,
+    STEPS,
+    transcribe,
+)
 from models.law import G0, OffsetGains, overload_g, paper_gains, rotate_offset
 
 #: Regularising weight of the energy term under the minimax/min-time objectives.
@@ -33,6 +52,14 @@ REGULARISATION = 1e-4
 #: corner of the bounds (first, when b1_lo * t_reach exceeds SLOW_B1_T).
 CONTINUATION_STARTS = ((3.0, 0.3), (2.0, 0.05), (5.0, 1.0))
 SLOW_B1_T = 50.0
+
+#: Newton on the square problem: converged when the scaled residual of eqs. (5), (6) and the
+#: reach time is at most NEWTON_TOL (the residuals are O(1) by the scaling: 1e-13 is a few
+#: hundred roundings); at most NEWTON_MAX_ITER steps, each halved until the residual falls.
+NEWTON_TOL = 1e-13
+NEWTON_MAX_ITER = 40
+#: The status of a converged solve, Newton's or IPOPT's (result files keep one vocabulary).
+SOLVED = "Solve_Succeeded"
 
 
 class GainProgram:
@@ -61,12 +88,20 @@ class GainProgram:
             "acceptable_tol": 1e-7,
             **(ipopt_options or {}),
         }
-        self._solver = self._nlpsol("gains", self._ipopt)
+        self._square = tr.square
+        self._ipopt_solver = None  # built on the first problem Newton does not answer
         self._warm_solver = None  # built on the first warm start (tables, sweeps)
         self.build_time_s = time.perf_counter() - t0
 
     def _nlpsol(self, name, ipopt):
         return ca.nlpsol(name, "ipopt", self._nlp, {"print_time": False, "ipopt": ipopt})
+
+    @property
+    def _solver(self):
+        """The IPOPT solver of the NLP (built on first use: square problems need none)."""
+        if self._ipopt_solver is None:
+            self._ipopt_solver = self._nlpsol("gains", self._ipopt)
+        return self._ipopt_solver
 
     @property
     def warm_solver(self):
@@ -151,7 +186,9 @@ class GainProgram:
         bad = bad_numbers(prob)
         if bad is not None:
             return bad
-        if x0 is not None or not prob.free:
+        if not prob.free:
+            return self._solve_square(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
+        if x0 is not None:
             return self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
         iters, elapsed, last = 0, 0.0, None
         starts = CONTINUATION_STARTS + ((prob.N_bounds[0], prob.b1_bounds[0]),)
@@ -162,7 +199,7 @@ class GainProgram:
         for N0, b10 in starts:
             fixed = replace(prob, N_bounds=(_pick(prob.N_bounds, N0),) * 2,
                             b1_bounds=(_pick(prob.b1_bounds, b10),) * 2)
-            stage = self._solve_once(fixed)
+            stage = self._solve_square(fixed)
             iters, elapsed = iters + stage.iterations, elapsed + stage.solve_time_s
             start = stage.x if stage.success else self.first_guess(fixed)
             last = self._solve_once(prob, x0=start)
@@ -171,6 +208,92 @@ class GainProgram:
                 break
         last.iterations, last.solve_time_s = iters, elapsed
         return last
+
+    def _solve_square(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None):
+        """N and b1 fixed: Newton on eqs. (5), (6) and the reach time, IPOPT when needed.
+
+        The root is the whole answer when it satisfies every inequality of the NLP (closing
+        guard, t_reach bound, overload limit): the NLP's feasible set is then that one point,
+        whatever the objective. Otherwise IPOPT solves the NLP (and reports the
+        infeasibility); so does a Newton iteration that does not converge.
+        """
+        t0 = time.perf_counter()
+        root = self.newton(prob, x0=x0)
+        if root is not None:
+            sol, ok = root
+            sol.solve_time_s = time.perf_counter() - t0
+            if ok:
+                return sol
+        else:
+            sol = None
+        out = self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
+        if sol is not None:
+            out.iterations += sol.iterations
+        out.solve_time_s += time.perf_counter() - t0 - out.solve_time_s
+        return out
+
+    def newton(self, prob: GainProblem, *, x0=None):
+        """Newton's method on the square problem (N and b1 fixed at their bounds).
+
+        Returns
+        -------
+        (GainSolution, bool) or None
+            None when Newton did not converge (or met numbers that are not finite); else the
+            solution at the root and whether it is the NLP's answer (every inequality holds).
+        """
+        N = float(prob.N_bounds[0])
+        b1 = float(prob.b1_bounds[0])
+        P = self._params(prob)
+        S = self._scales(prob)
+        if x0 is None:
+            x0 = self.first_guess(prob)
+        z = np.asarray(x0, dtype=float) / S
+        z[I_N], z[I_B1] = N / S[I_N], b1 / S[I_B1]
+        if not np.all(np.isfinite(z[SQUARE])):
+            return None
+        try:
+            out = self._square(z, P)
+            r = np.asarray(out[0]).ravel()
+            norm = float(np.max(np.abs(r)))
+            it = 0
+            while not norm <= NEWTON_TOL:
+                if it >= NEWTON_MAX_ITER or not np.isfinite(norm):
+                    return None
+                it += 1
+                step = np.linalg.solve(np.asarray(out[1]), -r)
+                lam = 1.0
+                while lam >= 1e-6:  # halve the step until the residual falls
+                    z_try = z.copy()
+                    z_try[SQUARE] += lam * step
+                    out_try = self._square(z_try, P)
+                    r_try = np.asarray(out_try[0]).ravel()
+                    n_try = float(np.max(np.abs(r_try)))
+                    if n_try < norm:
+                        break
+                    lam *= 0.5
+                else:  # no step lowers the residual: a root to rounding, or a failure
+                    if norm <= 1e3 * NEWTON_TOL:
+                        break
+                    return None
+                z, out, r, norm = z_try, out_try, r_try, n_try
+        except (RuntimeError, np.linalg.LinAlgError):
+            return None
+        xs = z * S
+        n_nodes = np.asarray(out[2]).ravel()
+        close = np.asarray(out[4]).ravel()
+        if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(n_nodes))):
+            return None
+        peak = float(np.max(np.abs(n_nodes)))
+        xs[I_P] = peak
+        t_max = np.inf if prob.t_reach_max_s is None else float(prob.t_reach_max_s)
+        ok = (bool(np.all(close >= CLOSING_GUARD)) and prob.t_min_s * (1 - 1e-12) <= xs[I_T]
+              <= t_max and (not prob.limit_overload or peak <= prob.max_overload_g))
+        sol = GainSolution(
+            True, SOLVED, "converged", it, 0.0,
+            gains=OffsetGains(N=N, b0=xs[I_B0], b1=b1,
+                              c=rotate_offset(xs[I_C], N, prob.theta0_rad)),
+            t_reach_s=float(xs[I_T]), peak_overload_g=peak, energy_g2s=float(out[3]), x=xs)
+        return sol, ok
 
     def _solve_once(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None):
         """One IPOPT solve; never raises for a failed solve.

@@ -27,6 +27,8 @@ CLOSING_GUARD = 0.05
 I_N, I_B0, I_B1, I_C, I_T, I_P = range(6)
 #: Equality constraints first (eqs. (5), (6) and the reach time), then the nodes' rows.
 N_EQ = 3
+#: The unknowns of the square problem (N and b1 fixed): b0, c, t_reach.
+SQUARE = [I_B0, I_C, I_T]
 
 
 @dataclass(frozen=True)
@@ -34,10 +36,15 @@ class Transcription:
     """The NLP ``{x: z, p: P, f, g}`` in scaled variables and its evaluation helpers.
 
     ``metrics(z, P)`` gives (signed overload at every node, energy int n^2 dt, t at rho_T).
+    ``square(z, P)`` gives what a Newton solve of the square problem (N and b1 fixed) needs:
+    the residual of the three equality constraints, its Jacobian in (b0, c, t_reach) (scaled),
+    the signed overload at every node, the energy and the closing cos(theta - psi) at every
+    node (the inequality the square solution must also satisfy).
     """
 
     nlp: dict
     metrics: ca.Function
+    square: ca.Function
     n_nodes: int
     n_g: int
 
@@ -112,6 +119,9 @@ def transcribe(steps=STEPS):
         close_nodes - CLOSING_GUARD,  # the range decreases all along
     )
     f = w_peak * p / S[I_P] + w_energy * energy / (S[I_P] ** 2 * S[I_T]) + w_time * T / S[I_T]
+    residual = g[:N_EQ]  # eqs. (5), (6) and the reach time: square in (b0, c, t_reach)
+    square = ca.Function("square", [z, P], [residual, ca.jacobian(residual, z[SQUARE]),
+                                            n_nodes, energy, close_nodes])
     return Transcription(nlp={"x": z, "p": P, "f": f, "g": g},
                          metrics=ca.Function("metrics", [z, P], [n_nodes, energy, t]),
-                         n_nodes=steps + 1, n_g=int(g.shape[0]))
+                         square=square, n_nodes=steps + 1, n_g=int(g.shape[0]))
