@@ -1,12 +1,13 @@
-"""Fleets (issue 13): designs re-flown from their JSON alone by an independent n-body RK4.
+"""Fleets (issue 13): designs re-flown from their JSON alone by an independent n-body flight.
 
 The re-flight here knows only the law of docs/law.md ("Fleets"): for each UAV with gains,
 theta = atan2(d.e2, d.e1) of the line d to its moving aim point, psi = N*theta + c +
 b0*exp(-b1*t), v = frame velocity + relative speed*(cos psi e1 + sin psi e2) until t_reach,
-held afterwards; a UAV without gains keeps its initial velocity. It is a fixed-step RK4 (its
-own code, not the designer's integrator or event logic), every pair sampled on the steps and
-its minimum refined by a parabola through the three least samples, then the straight lines
-after the last t_reach in closed form.
+held afterwards; a UAV without gains keeps its initial velocity. It has its
+own right-hand side, integrated by scipy's RK45 -- the designer flies DOP853 -- at rtol 1e-11;
+no event logic), every pair sampled on a grid of 20000 points and its minimum refined by a
+parabola through the three least samples, then the straight lines after the last t_reach in
+closed form.
 
 Tolerances: the re-flown least separation agrees with the claim to 1e-4 of the required
 separation (0.1 m on 1 km; the band is 6e-3 wide), the peak overload to 1e-3 g.
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 from designer import Scenario
 from designer.files import dumps
@@ -29,76 +31,75 @@ from models.law import G0
 ROOT = Path(__file__).resolve().parents[1]
 FLEETS = ("fleet_three_converging", "fleet_roundabout_four", "fleet_circle_swap_eight",
           "fleet_intruder", "fleet_staggered")
-STEPS = 5000
+SAMPLES = 20000
 
 
-def refly(data):
+def _fly_one(u, ts):
+    """Positions (2, k) at times ts and the held velocity of one UAV of the JSON."""
+    p0 = np.array(u["initial_position_m"], float)
+    if not u["gains"]:
+        v0 = np.array(u["initial_velocity_mps"], float)
+        return p0[:, None] + v0[:, None] * ts, v0, 0.0
+    g = u["gains"]
+    e1, e2 = (np.array(e, float) for e in u["plane_basis"])
+    P0, W = np.array(u["aim_point_m"], float), np.array(u["frame_velocity_mps"], float)
+    V, T = u["relative_speed_mps"], u["t_reach_s"]
+
+    def law(t, y):
+        psi = g["N"] * y[2] + g["c"] + g["b0"] * math.exp(-g["b1"] * t)
+        v = W + V * (math.cos(psi) * e1 + math.sin(psi) * e2)
+        d = P0 + W * t - y[:2]
+        dd = W - v
+        a, b = d @ e1, d @ e2
+        th_dot = (a * (dd @ e2) - b * (dd @ e1)) / (a * a + b * b)
+        return v, th_dot
+
+    def rhs(t, y):
+        v, th_dot = law(t, y)
+        return [v[0], v[1], th_dot]
+
+    scale = float(np.hypot(*(P0 - p0)))
+    sol = solve_ivp(rhs, (0.0, T), [p0[0], p0[1], u["theta0_rad"]], method="RK45",
+                    rtol=1e-11, atol=[1e-11 * scale, 1e-11 * scale, 1e-12], dense_output=True)
+    assert sol.status == 0
+    y_end = sol.y[:, -1]
+    v_end = law(T, y_end)[0]
+    out = y_end[:2, None] + v_end[:, None] * (ts - T)
+    m = ts <= T
+    out[:, m] = sol.sol(ts[m])[:2]
+    # the overload n = V |d psi/dt| / g0 on the steps and a fine grid of the manoeuvre
+    tk = np.unique(np.r_[sol.t, np.linspace(0.0, T, 20001)])
+    yk = sol.sol(tk)
+    th_dot = np.array([law(t, y)[1] for t, y in zip(tk, yk.T, strict=True)])
+    psi_dot = g["N"] * th_dot - g["b0"] * g["b1"] * np.exp(-g["b1"] * tk)
+    return out, v_end, float(np.max(V * np.abs(psi_dot) / G0))
+
+
+def refly(data, samples=SAMPLES):
     """(pairs {(name_i, name_j): (min separation, t)}, peaks {name: g}) from the JSON alone."""
     uavs = data["uavs"]
     t_end = max([u["t_reach_s"] for u in uavs if u["gains"]] + [1.0])
-    dt = t_end / STEPS
-    ts = np.linspace(0.0, t_end, STEPS + 1)
-    pos, vel_end, peaks = {}, {}, {}
-    for u in uavs:
-        p0 = np.array(u["initial_position_m"], float)
-        if not u["gains"]:
-            v0 = np.array(u["initial_velocity_mps"], float)
-            pos[u["name"]] = p0[:, None] + v0[:, None] * ts
-            vel_end[u["name"]] = v0
-            peaks[u["name"]] = 0.0
-            continue
-        g = u["gains"]
-        e1, e2 = (np.array(e, float) for e in u["plane_basis"])
-        P0, W = np.array(u["aim_point_m"], float), np.array(u["frame_velocity_mps"], float)
-        V, T = u["relative_speed_mps"], u["t_reach_s"]
-
-        def law(t, x, th, g=g, e1=e1, e2=e2, P0=P0, W=W, V=V, T=T):
-            tt = min(t, T)
-            psi = g["N"] * th + g["c"] + g["b0"] * math.exp(-g["b1"] * tt)
-            v = W + V * (math.cos(psi) * e1 + math.sin(psi) * e2)
-            if t > T:
-                return v, 0.0, 0.0
-            d = P0 + W * t - x
-            dd = W - v
-            a, b = d @ e1, d @ e2
-            th_dot = (a * (dd @ e2) - b * (dd @ e1)) / (a * a + b * b)
-            psi_dot = g["N"] * th_dot - g["b0"] * g["b1"] * math.exp(-g["b1"] * t)
-            return v, th_dot, V * abs(psi_dot) / G0
-
-        x, th = p0.copy(), u["theta0_rad"]
-        xs, peak = [x.copy()], 0.0
-        for k in range(STEPS):
-            t = ts[k]
-            v1, w1, n1 = law(t, x, th)
-            v2, w2, _ = law(t + dt / 2, x + dt / 2 * v1, th + dt / 2 * w1)
-            v3, w3, _ = law(t + dt / 2, x + dt / 2 * v2, th + dt / 2 * w2)
-            v4, w4, _ = law(t + dt, x + dt * v3, th + dt * w3)
-            x = x + dt / 6 * (v1 + 2 * v2 + 2 * v3 + v4)
-            th = th + dt / 6 * (w1 + 2 * w2 + 2 * w3 + w4)
-            xs.append(x.copy())
-            peak = max(peak, n1)
-        pos[u["name"]] = np.array(xs).T
-        vel_end[u["name"]] = law(t_end + 1.0, x, th)[0]
-        peaks[u["name"]] = peak
-    out = {}
+    ts = np.linspace(0.0, t_end, samples + 1)
+    flown = {u["name"]: _fly_one(u, ts) for u in uavs}
     names = [u["name"] for u in uavs]
+    out = {}
     for i, a in enumerate(names):
         for b in names[i + 1:]:
-            d = pos[a] - pos[b]
+            d = flown[a][0] - flown[b][0]
             s = np.hypot(d[0], d[1])
-            k = int(np.clip(np.argmin(s), 1, STEPS - 1))
+            k = int(np.clip(np.argmin(s), 1, samples - 1))
             y0, y1, y2 = s[k - 1], s[k], s[k + 1]
             den = y0 - 2 * y1 + y2
             # a parabola through the least sample and its neighbours, when it is a minimum
             best = y1 - (y2 - y0) ** 2 / (8 * den) if den > 0 and y1 <= min(y0, y2) else y1
             best, t_best = min(best, s[0], s[-1]), ts[k]
-            w = vel_end[a] - vel_end[b]
+            w = flown[a][1] - flown[b][1]
             t_star = max(0.0, -(d[:, -1] @ w) / max(w @ w, 1e-300))
             straight = float(np.hypot(*(d[:, -1] + w * t_star)))
             if straight < best:
                 best, t_best = straight, t_end + t_star
             out[a, b] = (float(best), float(t_best))
-    return out, peaks
+    return out, {k: v[2] for k, v in flown.items()}
 
 
 @pytest.fixture(scope="module")
