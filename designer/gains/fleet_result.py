@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from designer.flight.kinematics import FlownUav
 from designer.gains.result import SolverRecord, Status, _gains, _gains_dict, _vec
 from designer.inputs.scenario import DesignSettings
 from designer.version import __version__
@@ -144,6 +145,24 @@ class FleetResult:
             if u.name == name:
                 return u
         raise KeyError(f"no UAV named {name!r} in this result")
+
+    def flown(self):
+        """The :class:`FlownUav` of every UAV (the law of its own entry, docs/law.md)."""
+        out = []
+        for u in self.uavs:
+            if u.gains is None:
+                out.append(FlownUav.straight(u.initial_position_m, u.initial_velocity_mps,
+                                             u.max_overload_g))
+                continue
+            g = u.gains
+            out.append(FlownUav(position_m=u.initial_position_m,
+                                initial_velocity_mps=u.initial_velocity_mps,
+                                max_overload_g=u.max_overload_g, gains=(g.N, g.b0, g.b1, g.c),
+                                aim_point_m=u.aim_point_m,
+                                frame_velocity_mps=u.frame_velocity_mps,
+                                relative_speed_mps=u.relative_speed_mps,
+                                theta0_rad=u.theta0_rad, t_reach_s=u.t_reach_s))
+        return out
 
     def least_ratio(self):
         """The fleet's least pair separation / required (None when not flown)."""

@@ -1,0 +1,158 @@
+"""Figures of a fleet design (``designer plot`` on a ``designer.design/3`` result).
+
+- ``fleet_trajectories``: every UAV's flown path and its unavoided straight line, and at each
+  binding pair's closest approach both safety circles and the line between the centres;
+- ``fleet_separations``: the separation against time of every pair that comes within
+  :data:`NEAR_FACTOR` required separations, divided by its required separation (1 = touch);
+- ``fleet_overload``: each manoeuvring UAV's overload against time, its limit dashed.
+
+Each takes a :class:`FleetResult` (or its JSON dict) and ``ax=None``, returns (fig, ax).
+"""
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Circle
+
+from designer.flight.fleet import fly_history
+from designer.gains.fleet_result import FleetResult
+
+#: Pairs drawn in the separation figure: those within this many required separations.
+NEAR_FACTOR = 3.0
+#: What each figure shows.
+FLEET_FIGURES = {
+    "fleet_trajectories": "every UAV's path; safety circles of each binding pair at its "
+                          "closest approach",
+    "fleet_separations": "separation / required of every pair that comes near, against time",
+    "fleet_overload": "overload of each manoeuvring UAV with its limit",
+}
+
+
+def _typed(result):
+    return result if isinstance(result, FleetResult) else FleetResult.from_dict(result)
+
+
+def _new(ax, figsize=(7.0, 6.0)):
+    if ax is None:
+        return plt.subplots(figsize=figsize, layout="constrained")
+    return ax.figure, ax
+
+
+def _history(result):
+    t_ca = [p.time_of_closest_approach_s for p in result.pairs
+            if p.time_of_closest_approach_s is not None
+            and np.isfinite(p.time_of_closest_approach_s)]
+    flown = result.flown()
+    t_end = max([1.2 * max(t_ca)] if t_ca else [0.0]
+                + [1.25 * (u.t_reach_s or 0.0) for u in result.uavs] + [1.0])
+    return fly_history(flown, [u.radius_m for u in result.uavs], t_end_s=t_end)
+
+
+def _title(result, what):
+    head = f"{result.name}: {what}"
+    if not result.success:
+        head += f"\nNOT DESIGNED ({result.status})"
+    return head
+
+
+def plot_fleet_trajectories(result, *, history=None, ax=None):
+    """Paths (km), straight lines dashed, binding pairs' circles at their closest approach."""
+    result = _typed(result)
+    h = history or _history(result)
+    fig, ax = _new(ax)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    index = {u.name: i for i, u in enumerate(result.uavs)}
+    for i, u in enumerate(result.uavs):
+        c = colors[i % len(colors)]
+        ax.plot(*(h.position_m[i] / 1000.0), color=c, lw=1.4, label=u.name)
+        end = u.initial_position_m + u.initial_velocity_mps * h.t_s[-1]
+        ax.plot(*(np.c_[u.initial_position_m, end] / 1000.0), color=c, ls="--", lw=0.7)
+        ax.plot(*(u.initial_position_m / 1000.0), "s", color=c, ms=4)
+    for p in result.pairs:
+        if not p.binding or p.time_of_closest_approach_s is None:
+            continue
+        for name in p.uavs:
+            i = index[name]
+            xy = np.array([np.interp(p.time_of_closest_approach_s, h.t_s, h.position_m[i, k])
+                           for k in range(2)])
+            ax.add_patch(Circle(xy / 1000.0, result.uavs[i].radius_m / 1000.0, fill=False,
+                                color=colors[i % len(colors)], lw=0.9))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (km)")
+    ax.set_ylabel("y (km)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small", ncol=2, loc="upper right")
+    ax.set_title(_title(result, "paths, binding pairs' circles at closest approach"))
+    return fig, ax
+
+
+def plot_fleet_separations(result, *, history=None, ax=None):
+    """Separation / required of every pair that comes within NEAR_FACTOR of required."""
+    result = _typed(result)
+    h = history or _history(result)
+    fig, ax = _new(ax, (8.0, 4.5))
+    index = {u.name: i for i, u in enumerate(result.uavs)}
+    others = 0
+    for p in result.pairs:
+        i, j = (index[n] for n in p.uavs)
+        d = h.position_m[i] - h.position_m[j]
+        ratio = np.hypot(d[0], d[1]) / p.required_separation_m
+        if ratio.min() > NEAR_FACTOR:
+            continue
+        if p.binding:
+            ax.plot(h.t_s, ratio, lw=1.6, label=f"{p.uavs[0]}-{p.uavs[1]} (binding)")
+        else:  # the others thin and grey, one legend entry for all
+            ax.plot(h.t_s, ratio, lw=0.8, ls=":", color="0.45",
+                    label=None if others else "other pairs")
+            others += 1
+    ax.axhline(1.0, color="k", lw=1.0, label="required")
+    ax.set_ylim(0.0, NEAR_FACTOR)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("separation / required (–)")
+    ax.grid(True, alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize="x-small", ncol=3)
+    ax.set_title(_title(result, "pair separations"))
+    return fig, ax
+
+
+def plot_fleet_overload(result, *, history=None, ax=None):
+    """Each manoeuvring UAV's overload against time, its limit dashed."""
+    result = _typed(result)
+    h = history or _history(result)
+    fig, ax = _new(ax, (8.0, 4.5))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, u in enumerate(result.uavs):
+        if u.gains is None:
+            continue
+        c = colors[i % len(colors)]
+        ax.plot(h.t_s, h.overload_g[i], color=c, label=u.name)
+        ax.axhline(u.max_overload_g, color=c, ls="--", lw=0.7)
+    ax.set_ylim(bottom=0.0)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("overload n (g)")
+    ax.grid(True, alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize="small", ncol=2)
+    ax.set_title(_title(result, "overload (limits dashed)"))
+    return fig, ax
+
+
+def write_fleet_figures(result, out_dir, *, fmt="png"):
+    """Draw every figure of :data:`FLEET_FIGURES` and write them to ``out_dir``."""
+    from pathlib import Path
+
+    from designer.output.plots import save_atomic
+
+    result = _typed(result)
+    h = _history(result)
+    makers = {"fleet_trajectories": plot_fleet_trajectories,
+              "fleet_separations": plot_fleet_separations,
+              "fleet_overload": plot_fleet_overload}
+    written = {}
+    for name, make in makers.items():
+        fig, _ = make(result, history=h)
+        try:
+            written[name] = save_atomic(fig, Path(out_dir) / f"{name}.{fmt}", fmt=fmt)
+        finally:
+            plt.close(fig)
+    return written

@@ -1,0 +1,75 @@
+"""The HTML report of a fleet design: the fleet, every UAV's gains, the pairs, the figures.
+
+Self-contained like the pair report (:mod:`designer.output.report`): relative image paths, no
+script, font or style from the network.
+"""
+
+from html import escape
+from pathlib import Path
+
+from designer.files import dumps, write_atomic
+from designer.gains.fleet_result import FleetResult
+from designer.output.fleet_plots import FLEET_FIGURES, write_fleet_figures
+from designer.output.report import CSS, _f, _table
+
+
+def verdict(result: FleetResult):
+    """(passed, text) of the one pass/fail line."""
+    ratio = result.least_ratio()
+    if result.success and result.passed:
+        return True, (f"PASS: every pair at or beyond its required separation (least "
+                      f"{_f(ratio, '.5f')} of required), binding pairs tangent, overloads "
+                      "within limits")
+    return False, f"FAIL: {result.message}"
+
+
+def render(result: FleetResult, figures):
+    """The report's HTML text."""
+    passed, line = verdict(result)
+    h = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+         f"<title>Fleet report: {escape(result.name)}</title>",
+         f"<style>{CSS}</style></head><body>",
+         f"<h1>Fleet report: {escape(result.name)}</h1>",
+         f'<p id="verdict" class="verdict {"pass" if passed else "fail"}">{escape(line)}</p>',
+         f"<p>{escape(result.message)} (status {escape(str(result.status))}, schema "
+         f"{escape(result.schema)})</p>", "<h2>UAVs</h2>"]
+    rows = []
+    for u in result.uavs:
+        g = u.gains
+        rows.append([u.name, "yes" if u.cooperative else "no", _f(u.importance, "g"),
+                     _f(u.radius_m, ".0f"), _f(g and g.N, ".4f"), _f(g and g.b0, ".5f"),
+                     _f(g and g.b1, ".4f"), _f(g and g.c, ".5f"), _f(u.t_reach_s, ".3f"),
+                     _f(u.peak_overload_g, ".3f"), _f(u.max_overload_g, "g"),
+                     u.message or ""])
+    h.append(_table(["UAV", "cooperative", "importance", "radius (m)", "N", "b0 (rad)",
+                     "b1 (1/s)", "c (rad)", "t_reach (s)", "peak (g)", "limit (g)", "note"],
+                    rows))
+    h.append("<h2>Pairs</h2>")
+    rows = [[f"{p.uavs[0]}–{p.uavs[1]}", _f(p.in_conflict), _f(p.binding),
+             _f(p.min_separation_m, ".1f"), _f(p.required_separation_m, ".1f"),
+             _f(p.tangency_error and 100 * p.tangency_error, "+.3f", " %"),
+             _f(p.time_of_closest_approach_s, ".2f")]
+            for p in result.pairs if p.in_conflict or p.binding]
+    h.append(_table(["pair", "in conflict at t0", "binding", "min separation (m)",
+                     "required (m)", "error", "at t (s)"], rows))
+    h.append("<h2>Figures</h2>")
+    for name, rel in figures.items():
+        cap = FLEET_FIGURES.get(name, name)
+        h.append(f'<figure><img src="{escape(rel)}" alt="{escape(cap)}">'
+                 f"<figcaption>{escape(cap)}</figcaption></figure>")
+    h.append('<p><a href="result.json">result.json</a> holds every number of this page.</p>')
+    h.append("</body></html>")
+    return "\n".join(h) + "\n"
+
+
+def write_fleet_report(result: FleetResult, out_dir):
+    """Write ``index.html``, ``result.json`` and ``figs/`` of a fleet; returns index's path."""
+    out = Path(out_dir)
+    write_atomic(out / "result.json", dumps(result.to_dict()))
+    figures = {}
+    if result.uavs:
+        written = write_fleet_figures(result, out / "figs")
+        figures = {k: p.relative_to(out).as_posix() for k, p in written.items()}
+    index = out / "index.html"
+    write_atomic(index, render(result, figures))
+    return index
