@@ -176,3 +176,31 @@ def verdict(flight, binding, manoeuvring, limits):
         if p > lim:
             reasons.append(f"UAV #{i + 1} flies {p:.3f} g, above its limit {lim:g} g")
     return not reasons, reasons
+
+
+@dataclass(frozen=True, kw_only=True)
+class FleetHistory:
+    """A fleet flown for the figures: time on the last axis."""
+
+    t_s: np.ndarray  # (k,)
+    position_m: np.ndarray  # (n, 2, k)
+    overload_g: np.ndarray  # (n, k)
+
+
+def fly_history(uavs, radii, *, t_end_s=None, samples=2000):
+    """Every UAV's position and overload on a common time grid to ``t_end_s`` (default: the
+    last t_reach plus a quarter, at least 1 s)."""
+    span = np.ptp(np.array([u.position_m for u in uavs]), axis=0)
+    length = float(max(np.max(span), min(radii)))
+    t_reach = max([u.t_reach_s for u in uavs if u.gains is not None] + [0.0])
+    t_end = t_end_s if t_end_s is not None else max(1.25 * t_reach, 1.0)
+    tracks = [_Track(u, t_reach, length) for u in uavs]
+    ts = np.linspace(0.0, t_end, samples + 1)
+    pos = np.array([tr.at(ts) for tr in tracks])
+    n_g = np.zeros((len(uavs), ts.size))
+    for i, tr in enumerate(tracks):
+        if tr.sol is not None:
+            m = ts <= tr.t1
+            y = tr.sol.sol(ts[m])
+            n_g[i, m] = overload(tr.u, ts[m], y[0:2], y[2])
+    return FleetHistory(t_s=ts, position_m=pos, overload_g=n_g)
