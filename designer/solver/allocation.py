@@ -69,6 +69,24 @@ def _start(p, v, r, w, cooperative):
     return v + dv
 
 
+def _turned(p, v, r, cooperative, sign):
+    """A start where every cooperative UAV in a conflict turns the same way (sign +1: left,
+    -1: right) by the widest cone half-angle of its conflicts: a roundabout."""
+    n = len(p)
+    angle = np.zeros(n)
+    for i, j in pairs_of(n):
+        c = judge_conflict(p[i], v[i], p[j], v[j], r[i], r[j])
+        if c.in_conflict:
+            angle[i] = max(angle[i], c.cone_half_angle_rad)
+            angle[j] = max(angle[j], c.cone_half_angle_rad)
+    out = v.copy()
+    for i in np.flatnonzero(cooperative):
+        a = sign * angle[i]
+        rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        out[i] = rot @ v[i]
+    return out
+
+
 def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="ground"):
     """Choose every cooperative UAV's new velocity (see the module's notes).
 
@@ -133,7 +151,6 @@ def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="g
         g.append(ca.sumsqr(vel[0] - vel[1]) - float((v[0] - v[1]) @ (v[0] - v[1])) / scale**2)
         lbg.append(0.0)
         ubg.append(0.0)
-    x0 = _start(p, v, r, w, coop)[idx].ravel() / scale
     t0 = time.perf_counter()
     if len(idx) == 0 or not g:
         return FleetAllocation(success=True, status="Nothing_To_Allocate", message="no "
@@ -143,10 +160,22 @@ def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="g
                        {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes",
                                                        "tol": 1e-12, "max_iter": 500,
                                                        "bound_relax_factor": 0.0}})
-    sol = solver(x0=x0, lbg=lbg, ubg=ubg)
-    stats = solver.stats()
-    status = stats.get("return_status", "unknown")
-    ok = bool(stats.get("success")) and status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    # the problem is not convex (each cone is a non-convex set): three starts -- each
+    # conflict's own split, everybody keeping left, everybody keeping right -- and the best
+    # optimum of those that converge (the first on a tie, so the answer is deterministic)
+    best, iters = None, 0
+    for start in (_start(p, v, r, w, coop), _turned(p, v, r, coop, 1.0),
+                  _turned(p, v, r, coop, -1.0)):
+        sol = solver(x0=start[idx].ravel() / scale, lbg=lbg, ubg=ubg)
+        stats = solver.stats()
+        iters += int(stats.get("iter_count", 0))
+        status = stats.get("return_status", "unknown")
+        ok = bool(stats.get("success")) and status in ("Solve_Succeeded",
+                                                        "Solved_To_Acceptable_Level")
+        cost = float(sol["f"])
+        if best is None or (ok and (not best[0] or cost < best[1] * (1.0 - 1e-9))):
+            best = (ok, cost, status, sol)
+    ok, _, status, sol = best
     xs = np.asarray(sol["x"]).ravel() * scale
     new = v.copy()
     new[idx] = xs.reshape(-1, 2)
@@ -155,5 +184,5 @@ def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="g
     return FleetAllocation(success=ok and bool(np.all(np.isfinite(new))), status=status,
                            message="converged" if ok else f"IPOPT did not converge ({status})",
                            velocities_mps=new, binding=binding,
-                           iterations=int(stats.get("iter_count", -1)),
+                           iterations=iters,
                            solve_time_s=time.perf_counter() - t0)
