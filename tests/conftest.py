@@ -78,3 +78,13 @@ def dask_scheduler():
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None, host="127.0.0.1") as cluster:
         yield cluster.scheduler_address
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``slow`` (long campaigns) run only with ``-m slow``."""
+    if "slow" in (config.option.markexpr or ""):
+        return
+    skip = pytest.mark.skip(reason="slow: run with -m slow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
