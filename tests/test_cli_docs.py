@@ -50,7 +50,9 @@ def test_toml_block_loads(page, text):
         assert grid.n_rows >= 1
     else:
         scenario = Scenario.from_dict(data)
-        assert len(scenario.uavs) == 2
+        assert len(scenario.uavs) == len(data["uav"]) >= 2
+        if page == "fleets.md":  # the fleet page's example is a fleet, designed as one
+            assert scenario.is_fleet
 
 
 def test_table1_example_says_what_the_page_says():
