@@ -510,10 +510,12 @@ def check_result(data, where="result"):
     """The keys a result needs to be re-flown; ScenarioError naming the first one missing."""
     if not isinstance(data, dict) or not str(data.get("schema", "")).startswith("designer.design/"):
         raise ScenarioError(
-            f"{where}: not a design result (schema designer.design/1 or /2 expected)")
+            f"{where}: not a design result (schema designer.design/1, /2 or /3 expected)")
+    fleet = data.get("schema") == "designer.design/3"
     uavs = data.get("uavs")
-    if not isinstance(uavs, list) or len(uavs) != 2:
-        raise ScenarioError(f"{where}: uavs: two UAV entries expected (was the design run?)")
+    if not isinstance(uavs, list) or len(uavs) < 2 or (len(uavs) != 2 and not fleet):
+        raise ScenarioError(f"{where}: uavs: {'two or more' if fleet else 'two'} UAV entries "
+                            "expected (was the design run?)")
     for i, u in enumerate(uavs):
         for key in ("name", "initial_position_m", "initial_velocity_mps", "max_overload_g"):
             if key not in u:
@@ -532,8 +534,9 @@ def check_result(data, where="result"):
 
 
 def load_result(path):
-    """Read a design result file (JSON) into a :class:`DesignResult`; ScenarioError naming
-    the problem when it cannot be read or is not a result."""
+    """Read a design result file (JSON) into a :class:`DesignResult` (a
+    :class:`~designer.gains.fleet_result.FleetResult` for schema ``designer.design/3``);
+    ScenarioError naming the problem when it cannot be read or is not a result."""
     try:
         with open(path, encoding="utf-8") as fh:
             data = json.load(fh)
@@ -542,6 +545,10 @@ def load_result(path):
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ScenarioError(f"{path}: not a result file (invalid JSON: {exc})") from None
     check_result(data, str(path))
+    if data.get("schema") == "designer.design/3":
+        from designer.gains.fleet_result import FleetResult  # it builds on this module
+
+        return FleetResult.from_dict(data)
     return DesignResult.from_dict(data)
 
 
