@@ -7,11 +7,19 @@ written by the code before the restructuring. The same keys and texts must come 
 same numbers to a relative 1e-6 (absolute 1e-6 for quantities near zero): the move changed
 how some equations are written (one formula each), which moves results in their last digits,
 and IPOPT's iteration counts, a trace of its path rather than a result, may differ.
+
+Issue 10 added to these outputs, and the comparisons say where: the design summary gained
+phase-2 and mission lines after the lines it had (the old lines are compared as a prefix);
+the feasibility table prints the tangency error in percent like every other printed line (the
+column is compared as 100 times the old one); an interval end bound by an overload limit now
+names the least limit the designer accepts at that share, re-aiming included ("needs 3.0028 g
+... (limit 3 g)", compared as at least the old figure, which came before re-aiming).
 """
 
 import csv
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -25,6 +33,11 @@ SCENARIOS = ("paper_table1", "paper_two_thirds", "paper_free_gains", "crossing_u
 #: Keys whose values are the solver's path, not the result.
 PATH_KEYS = {"iterations", "solve_time_s"}
 REL, ABS = 1e-6, 1e-6
+#: The flown peak overloads: the validation flight became more accurate (issue 11: RK4 with
+#: the overload also taken inside each step). paper_free_gains peaks at t_reach, where the old
+#: flight sampled at 20 Hz and found 0.6656502 g; DOP853 at rtol = atol = 1e-13 (scaled)
+#: finds 0.6656953 g, the new flight 0.6656924 g (measured): the old number was 6.8e-5 low.
+FLOWN_PEAK_REL = 1e-4
 
 
 def same(new, old, where=""):
@@ -39,7 +52,8 @@ def same(new, old, where=""):
         for i, (a, b) in enumerate(zip(new, old, strict=True)):
             same(a, b, f"{where}[{i}]")
     elif isinstance(old, float) and not isinstance(old, bool):
-        assert new == pytest.approx(old, rel=REL, abs=ABS), where
+        rel = FLOWN_PEAK_REL if ".validation.peak_overload_g[" in where else REL
+        assert new == pytest.approx(old, rel=rel, abs=ABS), where
     else:
         assert new == old, where
 
@@ -53,19 +67,39 @@ def test_design_json_and_summary_as_before(name, capsys):
     assert main(["design", str(path)]) == 0
     lines = capsys.readouterr().out.splitlines()
     old = (BEFORE / f"design_{name}.txt").read_text().splitlines()
-    # the summary rounds every number: its text is the same line for line
-    assert lines == old
+    # the summary rounds every number: its lines are the same line for line, followed by
+    # phase 2's and the mission's (issue 10) when the UAVs have targets
+    assert lines[:len(old)] == old
+    added = lines[len(old):]
+    assert not added or (added[0].startswith("phase 2, back to the targets")
+                         and added[-1].startswith("mission: peak overload over both phases"))
 
 
 def test_feasibility_json_as_before(tmp_path, capsys):
     out = tmp_path / "f.json"
     assert main(["feasibility", str(ROOT / "examples" / "feasibility_paper.toml"),
                  "--out", str(out)]) == 0
-    same(json.loads(out.read_text()), json.loads((BEFORE / "feas_paper.json").read_text()))
+    new_json = json.loads(out.read_text())
+    old_json = json.loads((BEFORE / "feas_paper.json").read_text())
+    for key in ("message", "ends"):  # the needs of the ends: compared below
+        new_json.pop(key), old_json.pop(key)
+    same(new_json, old_json)
     old = (BEFORE / "feas_paper.txt").read_text().splitlines()
     new = capsys.readouterr().out.splitlines()
-    assert new[:-1] == old[:-1]  # the last line names the output file
-    assert new[-1].startswith("written to ")
+    assert len(new) == len(old) and new[-1].startswith("written to ")
+    head_old, head_new = old[0].split(), new[0].split()
+    assert head_new[:-3] == head_old[:-2] and head_new[-3:] == ["tang.", "(%)", "binding"]
+    col = len(head_old) - 2  # the tangency error, the column before the binding reason
+    for a, b in zip(new[1:-2], old[1:-2], strict=True):
+        fa, fb = a.split(), b.split()
+        assert fa[:col] + fa[col + 1:] == fb[:col] + fb[col + 1:]
+        if fb[col] != "-":
+            assert float(fa[col]) == pytest.approx(100 * float(fb[col]), abs=6e-4)
+    needs = r"needs (\d+\.\d+) g for share [\d.]+"
+    a, b = new[-2], old[-2]
+    assert re.sub(r"\(UAV A needs.*$", "", a) == re.sub(r"\(UAV A needs.*$", "", b)
+    (n_new,), (n_old,) = re.findall(needs, a), re.findall(needs, b)
+    assert float(n_new) >= float(n_old) and a.endswith("(limit 3 g))")
 
 
 def _rows(path):

@@ -44,6 +44,31 @@ class FlownUav:
                    initial_velocity_mps=np.asarray(velocity_mps, dtype=float),
                    max_overload_g=float(max_overload_g))
 
+    def scaled(self, origin_m, frame_mps, length_m, time_s):
+        """The same UAV in scaled variables: lengths / ``length_m`` from ``origin_m``, times /
+        ``time_s``, velocities in the frame moving with ``frame_mps`` (the law is the same in
+        every frame moving uniformly: it sees only the line to the aim point and its rate).
+        ``max_overload_g`` is kept (the verdict compares dimensional overloads)."""
+        o, u0 = np.asarray(origin_m, dtype=float), np.asarray(frame_mps, dtype=float)
+        speed = length_m / time_s
+        base = dict(position_m=(self.position_m - o) / length_m,
+                    initial_velocity_mps=(self.initial_velocity_mps - u0) / speed,
+                    max_overload_g=self.max_overload_g, theta0_rad=self.theta0_rad)
+        if self.gains is None:
+            return FlownUav(**base)
+        N, b0, b1, c = self.gains
+        return FlownUav(**base, gains=(N, b0, b1 * time_s, c),
+                        aim_point_m=(np.asarray(self.aim_point_m, dtype=float) - o) / length_m,
+                        frame_velocity_mps=(np.asarray(self.frame_velocity_mps, dtype=float)
+                                            - u0) / speed,
+                        relative_speed_mps=self.relative_speed_mps / speed,
+                        t_reach_s=self.t_reach_s / time_s)
+
+    def law_params(self):
+        """The parameters of :func:`designer.flight.rk4.law_rates` (in this UAV's units)."""
+        return np.r_[self.gains, self.relative_speed_mps, self.frame_velocity_mps,
+                     self.aim_point_m].astype(float)
+
     def numbers(self):
         """Every number of the design (to refuse non-finite ones before flying)."""
         parts = [self.position_m, self.initial_velocity_mps]
@@ -70,7 +95,11 @@ def velocity(u: FlownUav, tau, pos, theta):
     a = np.reshape(u.aim_point_m, w.shape)
     d = a + w * tau - pos
     d_dot = w - v
-    theta_dot = (d[0] * d_dot[1] - d[1] * d_dot[0]) / np.maximum(d[0] ** 2 + d[1] ** 2, 1.0)
+    # the floor only keeps the held part (after t_reach, where theta_dot is 0) finite: while
+    # the law flies, the aim point is at least the terminal radius away
+    R2 = float(np.sum((np.asarray(u.aim_point_m, dtype=float) - u.position_m) ** 2))
+    floor = max(1e-18 * R2, 1e-300)
+    theta_dot = (d[0] * d_dot[1] - d[1] * d_dot[0]) / np.maximum(d[0] ** 2 + d[1] ** 2, floor)
     return v, np.where(after, 0.0, theta_dot), psi
 
 

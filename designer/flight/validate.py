@@ -1,23 +1,59 @@
 """Forward validation: both UAVs flown in the world frame as docs/law.md says.
 
-This is independent of the NLP: scipy's ``solve_ivp`` (DOP853, tight tolerances) integrates
-the world positions, the sight angles follow from the geometry
-(:mod:`designer.flight.kinematics`), and the closest approach is located with events on the
-range rate and, after the last t_reach, in closed form for the two straight lines.
+This is independent of the NLP: each UAV is flown in the world frame under the law of
+docs/law.md section 4 (its bearing to the moving aim point a state, the velocity held after
+its t_reach), and the pass is measured on the two flown tracks.
+
+Two flights (``fly(..., method=...)``):
+
+- ``"rk4"`` (the default): a fixed-step RK4 (:mod:`designer.flight.rk4`) on cosine-spaced
+  nodes between t0 and the t_reach, the step count doubled from 64 until two flights agree
+  to :data:`TARGET_ACCURACY` of r_A + r_B (Richardson: the finer is ~15 times closer than
+  their difference); the separation minimum located on each step's cubic (Hermite)
+  interpolant by solving range-rate = 0, and after the last t_reach in closed form.
+- ``"precise"``: scipy's DOP853 at rtol = atol = 1e-12 in the same scaled variables, events
+  on the range rate; slow, for the tests and for ``--validate precise``.
+
+Both fly in scaled variables (:meth:`~designer.flight.kinematics.FlownUav.scaled`: lengths
+by the range, times by range / relative speed, in the frame of the pair's mean initial
+velocity), so their accuracy is a fraction of the range whatever the scale. The tangency
+error is claimed only when it is known to :data:`MAX_UNCERTAINTY` of r_A + r_B: where the
+required separation is too small a fraction of the range for double precision (a millimetre
+at 1e9 m), the validation fails and says so.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
+from designer.flight import rk4
 from designer.flight.kinematics import overload, velocity
+from models.law import G0
 
 #: Tangency band of docs/results.md.
 BAND = (-0.001, 0.005)
+#: Tolerances of the phase-1 histories and phase 2 (dimensional, DOP853).
 RTOL, ATOL = 1e-10, 1e-6
-#: Most evenly spaced samples a flown segment gets (20 per second up to this).
+#: The precise flight's tolerances, in scaled variables (fractions of the range).
+PRECISE_RTOL, PRECISE_ATOL = 1e-12, 1e-12
+#: Most evenly spaced samples a flown segment gets in the precise flight (20 per second).
 MAX_SAMPLES = 20000
+#: The RK4 flight doubles its steps until its tangency error is known to this (a fraction of
+#: r_A + r_B; the re-aiming window is 3.7e-3 wide).
+TARGET_ACCURACY = 1e-5
+#: ... and until the flown peak overloads are known to this fraction of themselves.
+PEAK_ACCURACY = 1e-5
+#: A pass is claimed only when the tangency error is known to this fraction of r_A + r_B.
+MAX_UNCERTAINTY = 1e-4
+#: Steps of the first RK4 flight (per segment), and the most a flight may take.
+RK4_START, RK4_MAX = 64, 2**16
+#: Rounding of a flight, in scaled lengths: ROUNDING_ULPS * eps * sqrt(steps) (measured: the
+#: spread of the tangency error under perturbations of the last bit of the inputs, see
+#: tests/test_property_scale.py).
+ROUNDING_ULPS = 8.0
+
+METHODS = ("rk4", "precise")
 
 
 @dataclass(kw_only=True)
@@ -35,6 +71,15 @@ class Validation:
     passed: bool
     overload_ok: bool
     tangency_ok: bool
+    #: How well the flight knows the tangency error (a fraction of r_A + r_B).
+    tangency_uncertainty: float = 0.0
+    #: Steps of the RK4 flight per segment (0 for the precise flight).
+    steps: int = 0
+
+    @property
+    def resolved(self):
+        """True when the flight knows the tangency error well enough to judge the pass."""
+        return self.success and self.tangency_uncertainty <= MAX_UNCERTAINTY
 
     @classmethod
     def failed(cls, message, required_separation_m):
@@ -47,6 +92,239 @@ class Validation:
                    tangency_ok=False)
 
 
+class _Scale:
+    """The scaled variables of a pair: origin, frame velocity, length and time units."""
+
+    def __init__(self, uavs):
+        p = [u.position_m for u in uavs]
+        v = [u.initial_velocity_mps for u in uavs]
+        self.origin = (p[0] + p[1]) / 2.0
+        self.frame = (v[0] + v[1]) / 2.0
+        self.length = float(np.hypot(*(p[1] - p[0]))) or 1.0
+        speeds = [float(np.hypot(*(v[1] - v[0])))]
+        speeds += [u.relative_speed_mps for u in uavs if u.gains is not None]
+        self.speed = max(speeds)
+        self.time = self.length / self.speed if self.speed > 0.0 else 1.0
+        self.uavs = [u.scaled(self.origin, self.frame, self.length, self.time) for u in uavs]
+
+    def velocity(self, v_scaled):
+        """World velocities (2, k) of scaled ones."""
+        return v_scaled * (self.length / self.time) + self.frame[:, None]
+
+    @property
+    def overload(self):
+        """Overload (g) per scaled unit of V * |dpsi/dt|."""
+        return self.length / (self.time**2 * G0)
+
+
+@dataclass
+class _Flown:
+    """The pass as one flight measured it (scaled units)."""
+
+    separation: float
+    time: float
+    peaks: list
+    speeds: list  # per UAV: [min, max] of the scaled velocity's world speed
+    steps: int = 0
+    node_overloads: tuple = ()  # per UAV: at the nodes flown under the law
+
+
+def fly(uavs, required_separation_m, *, samples_per_s=20.0, method="rk4"):
+    """Fly both UAVs and measure the pass.
+
+    Parameters
+    ----------
+    uavs : sequence of two FlownUav
+    required_separation_m : float
+        r_A + r_B.
+    samples_per_s : float
+        Samples a second for the peak overload of the precise flight.
+    method : {"rk4", "precise"}
+        The adaptive fixed-step RK4 (fast, the default) or scipy's DOP853 at tight
+        tolerances (module docstring).
+
+    Returns
+    -------
+    Validation
+    """
+    if method not in METHODS:
+        raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
+    for name, u in zip("AB", uavs, strict=True):
+        if not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0:
+            # a flight would step forever on NaN: refuse to fly what cannot be flown
+            return Validation.failed(f"the forward simulation cannot fly UAV {name}: its design "
+                                     f"has numbers that are not finite (or a negative t_reach)",
+                                     required_separation_m)
+    sc = _Scale(uavs)
+    required = float(required_separation_m)
+    r_s = required / sc.length
+    try:
+        with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
+            if method == "rk4":
+                flown, unc = _fly_rk4(sc, r_s)
+            else:
+                flown, unc = _fly_precise(sc, samples_per_s, r_s)
+    except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError) as exc:
+        return Validation.failed(f"the forward simulation failed: {exc}", required)
+    except RuntimeError as exc:  # CasADi raises when an evaluation fails outright
+        return Validation.failed(f"the forward simulation failed: {str(exc).splitlines()[0]}",
+                                 required)
+    if not np.isfinite(flown.separation):
+        return Validation.failed("the forward simulation failed: the flown separation is not "
+                                 "finite", required)
+    peaks = [p * sc.overload for p in flown.peaks]
+    return _verdict(uavs, flown.separation * sc.length, flown.time * sc.time, peaks,
+                    flown.speeds, required, unc, flown.steps, sc.length)
+
+
+def _stops(su):
+    """Segment ends in scaled time: t0 and each t_reach of a UAV under the law."""
+    return sorted({0.0, *(u.t_reach_s for u in su if u.gains is not None)})
+
+
+def _fly_rk4(sc, r_s):
+    """Double the steps until two flights agree; (the finer _Flown, uncertainty)."""
+    n = RK4_START
+    prev = _pass_rk4(sc, n // 2)
+    while True:
+        cur = _pass_rk4(sc, n)
+        n_seg = max(len(_stops(sc.uavs)) - 1, 1)
+        rounding = ROUNDING_ULPS * np.finfo(float).eps * math.sqrt(n * n_seg) / r_s
+        truncation = abs(cur.separation - prev.separation) / 15.0 / r_s
+        # the overload histories at the coarse flight's nodes (every other node of the fine)
+        # (relative to the larger peak: a UAV that flies straight has none of its own)
+        top = max(max(cur.peaks), 1e-300)
+        peaks = max(float(np.max(np.abs(f[::2] - c), initial=0.0)) / 15.0 / top
+                    for f, c in zip(cur.node_overloads, prev.node_overloads, strict=True))
+        if ((truncation <= TARGET_ACCURACY and peaks <= PEAK_ACCURACY) or n >= RK4_MAX
+                or rounding > TARGET_ACCURACY):
+            return cur, truncation + rounding
+        prev, n = cur, 2 * n
+
+
+#: Interior points of each step where the overload and the speed are also evaluated (on the
+#: step's cubic Hermite interpolant of the state): their extremes fall between the nodes.
+SUBSTEPS = (0.25, 0.5, 0.75)
+
+
+def _track(sc, i, grids, ts):
+    """UAV i on the nodes ts: scaled positions and velocities (2, k); and on the nodes and
+    the interior points of each step: times, overloads (scaled V |dpsi/dt|) and world speeds."""
+    u = sc.uavs[i]
+    if u.gains is None:
+        pos = u.position_m[:, None] + u.initial_velocity_mps[:, None] * ts
+        vel = np.repeat(u.initial_velocity_mps[:, None], ts.size, axis=1)
+        sp = float(np.hypot(*sc.velocity(vel[:, :1])[:, 0]))
+        return pos, vel, ts, np.zeros(ts.size), np.full(ts.size, sp), np.zeros(0)
+    prm = u.law_params()
+    state = np.r_[u.position_m, u.theta0_rad]
+    parts = [state[:, None]]
+    for g in grids:
+        if g[0] >= u.t_reach_s:
+            break
+        flown = rk4.fly_law(prm, state, g)
+        parts.append(flown[:, 1:])
+        state = flown[:, -1]
+    law = np.concatenate(parts, axis=1)
+    k = law.shape[1]  # nodes flown under the law (the last at t_reach)
+    t_law = ts[:k]
+    rates = np.array(rk4.law_rates(t_law, law[0], law[1], law[2], prm))
+    # the states inside each step, on its cubic Hermite interpolant
+    h = np.diff(t_law)
+    s_ = np.asarray(SUBSTEPS)[:, None]
+    h00, h10 = 2 * s_**3 - 3 * s_**2 + 1, s_**3 - 2 * s_**2 + s_
+    h01, h11 = -2 * s_**3 + 3 * s_**2, s_**3 - s_**2
+    inner = (h00 * law[:, None, :-1] + h10 * h * rates[:, None, :-1]
+             + h01 * law[:, None, 1:] + h11 * h * rates[:, None, 1:])  # (3, sub, steps)
+    t_in = t_law[:-1] + s_ * h
+    t_all = np.concatenate([t_law[None, :-1], t_in]).T.ravel()
+    st_all = np.concatenate([law[:, None, :-1], inner], axis=1).transpose(0, 2, 1)
+    t_all = np.r_[t_all, t_law[-1]]
+    st_all = np.concatenate([st_all.reshape(3, -1), law[:, -1:]], axis=1)
+    vx, vy, theta_dot = rk4.law_rates(t_all, st_all[0], st_all[1], st_all[2], prm)
+    N, b0, b1, _ = u.gains
+    n_s = u.relative_speed_mps * np.abs(N * theta_dot - b0 * b1 * np.exp(-b1 * t_all))
+    speed = np.hypot(*sc.velocity(np.vstack([vx, vy])))
+    v_hold = rates[:2, -1]
+    held = ts[k:] - t_law[-1]
+    pos = np.concatenate([law[:2], law[:2, -1:] + v_hold[:, None] * held], axis=1)
+    vel = np.concatenate([rates[:2], np.repeat(v_hold[:, None], held.size, axis=1)], axis=1)
+    return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
+
+
+def _pass_rk4(sc, n):
+    """The pass of an RK4 flight of n steps per segment (scaled)."""
+    stops = _stops(sc.uavs)
+    grids = [rk4.cosine_grid(a, b, n) for a, b in zip(stops[:-1], stops[1:], strict=True)]
+    ts = np.concatenate([np.array([0.0])] + [g[1:] for g in grids])
+    tracks = [_track(sc, i, grids, ts) for i in range(2)]
+    r = tracks[0][0] - tracks[1][0]
+    r_dot = tracks[0][1] - tracks[1][1]
+    sep, t_min = _closest(ts, r, r_dot)
+    peaks = [_peak(tr[2], tr[3]) for tr in tracks]
+    speeds = [[-_peak(tr[2], -tr[4]), _peak(tr[2], tr[4])] for tr in tracks]
+    return _Flown(separation=sep, time=t_min, peaks=peaks, speeds=speeds, steps=n,
+                  node_overloads=tuple(tr[5] for tr in tracks))
+
+
+def _closest(ts, r, r_dot):
+    """Least |r| (and when) over the nodes, each step's cubic interpolant where the range
+    rate turns from - to +, and the straight tail after the last node (closed form)."""
+    sep = np.hypot(r[0], r[1])
+    k = int(np.argmin(sep))
+    best = (float(sep[k]), float(ts[k]))
+    g = np.sum(r * r_dot, axis=0)  # d(|r|^2 / 2)/dt
+    for j in np.flatnonzero((g[:-1] < 0.0) & (g[1:] >= 0.0)):
+        s, t = _cubic_min(ts[j], ts[j + 1], r[:, j], r[:, j + 1], r_dot[:, j], r_dot[:, j + 1])
+        if s < best[0]:
+            best = (s, t)
+    d, w = r[:, -1], r_dot[:, -1]  # after the last t_reach both fly straight
+    ww = float(w @ w)
+    t_star = max(0.0, -float(d @ w) / ww) if ww > 0.0 else 0.0
+    s = float(np.hypot(*(d + w * t_star)))
+    if s < best[0]:
+        best = (s, float(ts[-1]) + t_star)
+    return best
+
+
+def _cubic_min(t0, t1, r0, r1, v0, v1):
+    """Least |r| on [t0, t1] of the cubic Hermite interpolant of r (values and rates)."""
+    h = t1 - t0
+    # r(s) = a + b s + c s^2 + d s^3 on s in [0, 1], per component
+    a, b = r0, h * v0
+    c = 3 * (r1 - r0) - h * (2 * v0 + v1)
+    d = 2 * (r0 - r1) + h * (v0 + v1)
+    poly = [np.polynomial.Polynomial([a[i], b[i], c[i], d[i]]) for i in range(2)]
+    sq = poly[0] ** 2 + poly[1] ** 2
+    roots = sq.deriv().roots()
+    cands = [0.0, 1.0] + [float(z.real) for z in roots
+                          if abs(z.imag) <= 1e-9 and 0.0 <= z.real <= 1.0]
+    vals = [float(sq(s)) for s in cands]
+    j = int(np.argmin(vals))
+    return math.sqrt(max(vals[j], 0.0)), float(t0 + h * cands[j])
+
+
+def _peak(ts, n):
+    """Largest of the node values, refined by the parabola through its neighbours."""
+    k = int(np.argmax(n))
+    peak = float(n[k])
+    if 0 < k < n.size - 1:
+        t = ts[k - 1:k + 2]
+        y = n[k - 1:k + 2]
+        den = (t[0] - t[1]) * (t[0] - t[2]) * (t[1] - t[2])
+        if den != 0.0:
+            A = (t[2] * (y[1] - y[0]) + t[1] * (y[0] - y[2]) + t[0] * (y[2] - y[1])) / den
+            B = (t[2] ** 2 * (y[0] - y[1]) + t[1] ** 2 * (y[2] - y[0])
+                 + t[0] ** 2 * (y[1] - y[2])) / den
+            if A < 0.0:
+                tv = -B / (2 * A)
+                if t[0] <= tv <= t[2]:
+                    peak = max(peak, float(y[1] + A * (tv - t[1]) ** 2
+                                           + (2 * A * t[1] + B) * (tv - t[1])))
+    return peak
+
+
+# ----------------------------------------------------------------------------- precise
 def _rhs(uavs):
     def f(t, y):
         out = np.empty(6)
@@ -59,72 +337,14 @@ def _rhs(uavs):
     return f
 
 
-class _Pass:
-    """What the flight has measured so far: closest approach, peaks, speed ranges."""
+def _fly_precise(sc, samples_per_s, r_s):
+    """DOP853 at tight tolerances in scaled variables, events on the range rate."""
+    from scipy.integrate import solve_ivp  # 0.6 s of import: only when asked for
 
-    def __init__(self, y0):
-        self.best = (float(np.hypot(*(y0[0:2] - y0[3:5]))), 0.0)
-        self.peaks = [0.0, 0.0]
-        self.speeds = [[np.inf, -np.inf], [np.inf, -np.inf]]
-
-    def separation(self, s, t):
-        if s < self.best[0]:
-            self.best = (float(s), float(t))
-
-    def speed(self, i, sp):
-        self.speeds[i] = [min(self.speeds[i][0], float(np.min(sp))),
-                          max(self.speeds[i][1], float(np.max(sp)))]
-
-
-def _segment(uavs, f, sep_rate, span, y, meter, samples_per_s):
-    """Fly [t_a, t_b] from y; measure into ``meter``; return the end state or an error."""
-    t_a, t_b = span
-    try:
-        sol = solve_ivp(f, (t_a, t_b), y, method="DOP853", rtol=RTOL, atol=ATOL,
-                        events=sep_rate, dense_output=True)
-    except (ValueError, FloatingPointError, OverflowError) as exc:
-        return None, f"the forward simulation failed: {exc}"
-    if sol.status < 0:
-        return None, f"the forward simulation failed: {sol.message}"
-    # samples for the peak overload and the speed range, besides the integrator's own
-    # steps (which crowd where the law turns fast); capped for very slow encounters
-    n_s = min(max(int((t_b - t_a) * samples_per_s), 8), MAX_SAMPLES)
-    ts = np.unique(np.r_[np.linspace(t_a, t_b, n_s + 1), sol.t])
-    ys = sol.sol(ts)
-    for te, ye in zip(sol.t_events[0], sol.y_events[0], strict=True):
-        meter.separation(np.hypot(*(ye[0:2] - ye[3:5])), te)
-    meter.separation(np.hypot(*(sol.y[0:2, -1] - sol.y[3:5, -1])), t_b)
-    for i, u in enumerate(uavs):
-        y_i = ys[3 * i : 3 * i + 3]
-        meter.peaks[i] = max(meter.peaks[i], float(np.max(overload(u, ts, y_i[:2], y_i[2]))))
-        vv = velocity(u, ts, y_i[:2], y_i[2])[0]
-        meter.speed(i, np.hypot(vv[0], vv[1]))
-    return sol.y[:, -1], None
-
-
-def fly(uavs, required_separation_m, *, samples_per_s=20.0):
-    """Fly both UAVs and measure the pass.
-
-    Parameters
-    ----------
-    uavs : sequence of two FlownUav
-    required_separation_m : float
-        r_A + r_B.
-
-    Returns
-    -------
-    Validation
-    """
-    for name, u in zip("AB", uavs, strict=True):
-        if not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0:
-            # solve_ivp would step forever on NaN: refuse to fly what cannot be flown
-            return Validation.failed(f"the forward simulation cannot fly UAV {name}: its design "
-                                     f"has numbers that are not finite (or a negative t_reach)",
-                                     required_separation_m)
-    f = _rhs(uavs)
-    y = np.concatenate([np.r_[u.position_m, u.theta0_rad] for u in uavs])
-    stops = sorted({0.0, *(u.t_reach_s for u in uavs if u.gains is not None)})
-    t_end = stops[-1]
+    su = sc.uavs
+    f = _rhs(su)
+    y = np.concatenate([np.r_[u.position_m, u.theta0_rad] for u in su])
+    stops = _stops(su)
 
     def sep_rate(t, yy):
         d = yy[0:2] - yy[3:5]
@@ -132,43 +352,80 @@ def fly(uavs, required_separation_m, *, samples_per_s=20.0):
         return d @ (dv[0:2] - dv[3:5])
 
     sep_rate.direction = 1.0  # range rate crossing - to +: a local minimum of separation
-    meter = _Pass(y)
-    for span in zip(stops[:-1], stops[1:], strict=True):
-        y, error = _segment(uavs, f, sep_rate, span, y, meter, samples_per_s)
-        if error is not None:
-            return Validation.failed(error, required_separation_m)
-    # after the last t_reach both fly straight: closest approach in closed form
+    best = (float(np.hypot(*(y[0:2] - y[3:5]))), 0.0)
+    peaks = [0.0, 0.0]
+    speeds = [[np.inf, -np.inf], [np.inf, -np.inf]]
+    steps = 0
+    # tolerances in scaled lengths: at most a millionth of r_A + r_B where double precision
+    # allows (DOP853 takes no rtol under 100 eps)
+    tol = max(100 * np.finfo(float).eps, min(PRECISE_RTOL, 1e-6 * r_s))
+    atol = min(PRECISE_ATOL, tol)
+    for t_a, t_b in zip(stops[:-1], stops[1:], strict=True):
+        sol = solve_ivp(f, (t_a, t_b), y, method="DOP853", rtol=tol, atol=atol,
+                        events=sep_rate, dense_output=True)
+        if sol.status < 0:
+            raise ValueError(sol.message)
+        steps += sol.t.size
+        n_s = min(max(int((t_b - t_a) * sc.time * samples_per_s), 8), MAX_SAMPLES)
+        ts = np.unique(np.r_[np.linspace(t_a, t_b, n_s + 1), sol.t])
+        ys = sol.sol(ts)
+        for te, ye in zip(sol.t_events[0], sol.y_events[0], strict=True):
+            best = min(best, (float(np.hypot(*(ye[0:2] - ye[3:5]))), float(te)))
+        best = min(best, (float(np.hypot(*(sol.y[0:2, -1] - sol.y[3:5, -1]))), float(t_b)))
+        for i, u in enumerate(su):
+            y_i = ys[3 * i : 3 * i + 3]
+            # overload() divides by g0 already: back to scaled V |dpsi/dt|
+            peaks[i] = max(peaks[i], G0 * float(np.max(overload(u, ts, y_i[:2], y_i[2]))))
+            sp = np.hypot(*sc.velocity(velocity(u, ts, y_i[:2], y_i[2])[0]))
+            speeds[i] = [min(speeds[i][0], float(np.min(sp))), max(speeds[i][1],
+                                                                   float(np.max(sp)))]
+        y = sol.y[:, -1]
+    t_end = stops[-1]
     d = y[0:2] - y[3:5]
     v_end = f(t_end + 1.0, y)
     w = v_end[0:2] - v_end[3:5]
-    t_star = max(0.0, -(d @ w) / max(w @ w, 1e-300))
-    meter.separation(np.hypot(*(d + w * t_star)), t_end + t_star)
+    ww = float(w @ w)
+    t_star = max(0.0, -float(d @ w) / ww) if ww > 0.0 else 0.0
+    best = min(best, (float(np.hypot(*(d + w * t_star))), t_end + t_star))
     for i in range(2):
-        meter.speed(i, np.hypot(*v_end[3 * i : 3 * i + 2]))
-    return _verdict(uavs, meter, float(required_separation_m))
+        sp = float(np.hypot(*sc.velocity(v_end[3 * i : 3 * i + 2, None])[:, 0]))
+        speeds[i] = [min(speeds[i][0], sp), max(speeds[i][1], sp)]
+    # peaks: the overload of a scaled UAV is in scaled units (converted by the caller)
+    flown = _Flown(separation=best[0], time=best[1], peaks=peaks, speeds=speeds)
+    # its truncation is of the order of its tolerance; and its rounding
+    rounding = ROUNDING_ULPS * np.finfo(float).eps * math.sqrt(max(steps, 1))
+    return flown, (tol + rounding) / r_s
 
 
-def _verdict(uavs, meter, required):
-    min_sep, t_min = meter.best
+def _verdict(uavs, min_sep, t_min, peaks, speeds, required, unc, steps, range_m):
     err = min_sep / required - 1.0
-    tangency_ok = BAND[0] <= err <= BAND[1]
-    overload_ok = all(p <= u.max_overload_g for p, u in zip(meter.peaks, uavs, strict=True))
+    resolved = bool(unc <= MAX_UNCERTAINTY)
+    # claimed only when the whole uncertainty interval lies in the band
+    tangency_ok = bool(resolved and BAND[0] + unc <= err <= BAND[1] - unc)
+    overload_ok = bool(all(p <= u.max_overload_g for p, u in zip(peaks, uavs, strict=True)))
     passed = tangency_ok and overload_ok
     if passed:
         msg = "tangent pass within the band, overloads within limits"
     else:
         parts = []
-        if not tangency_ok:
-            parts.append(f"min separation {min_sep:.1f} m is {100 * err:+.2f}% of the required "
-                         f"{required:.1f} m (band {100 * BAND[0]:+.1f}% .. "
+        if not resolved:
+            parts.append(f"the flight cannot resolve the pass: the required separation "
+                         f"{required:.6g} m is {required / range_m:.2g} of the range "
+                         f"{range_m:.6g} m, and double precision leaves the tangency error "
+                         f"uncertain by {100 * unc:.2g}% (at most {100 * MAX_UNCERTAINTY:g}% "
+                         f"is needed to claim a pass)")
+        elif not tangency_ok:
+            parts.append(f"min separation {min_sep:.6g} m is {100 * err:+.2f}% of the required "
+                         f"{required:.6g} m (band {100 * BAND[0]:+.1f}% .. "
                          f"{100 * BAND[1]:+.1f}%)")
-        for p, u, name in zip(meter.peaks, uavs, "AB", strict=True):
+        for p, u, name in zip(peaks, uavs, "AB", strict=True):
             if p > u.max_overload_g:
                 parts.append(f"UAV {name} flies {p:.3f} g, above its limit {u.max_overload_g:g} g")
         msg = "; ".join(parts)
-    return Validation(success=True, message=msg, min_separation_m=min_sep,
+    return Validation(success=True, message=msg, min_separation_m=float(min_sep),
                       required_separation_m=required, tangency_error=float(err),
-                      time_of_closest_approach_s=t_min,
-                      peak_overload_g=[float(p) for p in meter.peaks],
-                      speed_range_mps=meter.speeds, passed=passed, overload_ok=overload_ok,
-                      tangency_ok=tangency_ok)
+                      time_of_closest_approach_s=float(t_min),
+                      peak_overload_g=[float(p) for p in peaks],
+                      speed_range_mps=[[float(a), float(b)] for a, b in speeds], passed=passed,
+                      overload_ok=overload_ok, tangency_ok=tangency_ok,
+                      tangency_uncertainty=float(unc), steps=int(steps))

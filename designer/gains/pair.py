@@ -138,7 +138,7 @@ def _refine(program, scenario, conflict, share, warm, timings):
                   conflict.required_separation_m)
         timings["validations"].append(time.perf_counter() - tv)
         cand = (alloc, designs, val)
-        if not val.success:
+        if not val.resolved:  # no flight, or one that cannot see the pass: re-aiming is blind
             return cand
         err = val.tangency_error
         if not st.refine_aim or REFINE_WINDOW[0] <= err <= REFINE_WINDOW[1]:
