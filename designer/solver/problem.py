@@ -59,6 +59,8 @@ class GainSolution:
     x: np.ndarray | None = field(default=None, repr=False)
     lam_x: np.ndarray | None = field(default=None, repr=False)
     lam_g: np.ndarray | None = field(default=None, repr=False)
+    #: Which solver found it: "newton" (square problems) or "ipopt".
+    method: str = "ipopt"
 
 
 

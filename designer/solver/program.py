@@ -292,7 +292,8 @@ class GainProgram:
             True, SOLVED, "converged", it, 0.0,
             gains=OffsetGains(N=N, b0=xs[I_B0], b1=b1,
                               c=rotate_offset(xs[I_C], N, prob.theta0_rad)),
-            t_reach_s=float(xs[I_T]), peak_overload_g=peak, energy_g2s=float(out[3]), x=xs)
+            t_reach_s=float(xs[I_T]), peak_overload_g=peak, energy_g2s=float(out[3]), x=xs,
+            method="newton")
         return sol, ok
 
     def _solve_once(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None):
