@@ -169,12 +169,13 @@ DOC_CASES = [
     ("both-headings", _set((*U1, "heading_deg"), -45.0), ["uav[1].heading_deg", "not both"]),
     # the number of UAVs
     ("one-uav", lambda d: d["uav"].pop(), ["uav", "two or more", "got 1"]),
-    # a fleet (three UAVs) is designed, but phase 2 only for pairs in this version
-    ("three-uavs-with-targets", lambda d: d["uav"].append(dict(d["uav"][1], name="C")),
-     ["uav[1].target_m", "pairs only"]),
-    ("fleet-share", lambda d: (d["uav"].append(dict(d["uav"][1], name="C")),
-                               [u.pop("target_m", None) for u in d["uav"]]),
+    # a fleet (three UAVs) is designed, without a share, and phase 2 only for pairs
+    ("three-uavs-with-share", lambda d: d["uav"].append(dict(d["uav"][1], name="C")),
      ["allocation.share", "belongs to pair designs"]),
+    ("fleet-with-targets", lambda d: (d["uav"].append(dict(d["uav"][1], name="C")),
+                                      d.pop("allocation"),
+                                      d["uav"][0].update(target_m=[1.0, 2.0])),
+     ["uav[1].target_m", "pairs only"]),
     ("same-names", _set((*U2, "name"), "A"), ["uav[2].name", "names must differ", "uav[1]"]),
     # bounds
     ("N-bounds-reversed", _set(("design", "N_bounds"), [5.0, 2.0]),
@@ -187,7 +188,15 @@ DOC_CASES = [
     ("N-bounds-below-one", _set(("design", "N_bounds"), [0.5, 3.0]),
      ["design.N_bounds.low", "> 1"]),
     ("position-short", _set((*U1, "position_m"), [0.0]), ["uav[1].position_m", "two numbers"]),
-    ("target-long", _set((*U1, "target_m"), [0.0, 1.0, 2.0]), ["uav[1].target_m", "two numbers"]),
+    ("target-long", _set((*U1, "target_m"), [0.0, 1.0, 2.0]),
+     ["uav[1].target_m", "dimension of position_m (2)"]),
+    ("target-longer", _set((*U1, "target_m"), [0.0, 1.0, 2.0, 3.0]),
+     ["uav[1].target_m", "two numbers [x, y] or three"]),
+    ("mixed-dimensions", _set((*U2, "position_m"), [30000.0, 30000.0, 0.0]),
+     ["uav[2].position_m", "one dimension per scenario"]),
+    ("climb-in-2d", _set((*U1, "flight_path_deg"), 5.0), ["uav[1].flight_path_deg", "3D"]),
+    ("resolution-in-2d", _set(("design", "resolution"), "vertical"),
+     ["design.resolution", "only for 3D"]),
 ]
 
 #: (id, raw bytes of the file, substrings of stderr)

@@ -38,9 +38,9 @@ def folder():
 def check_scenario(s):
     """What a Scenario that the loader let through must satisfy (CONTRACT.md section 1)."""
     assert isinstance(s, Scenario)
-    assert len(s.uavs) == 2 and s.uavs[0].name != s.uavs[1].name
+    assert len(s.uavs) >= 2 and len({u.name for u in s.uavs}) == len(s.uavs)
     for u in s.uavs:
-        assert u.position_m.shape == (2,) and all(math.isfinite(x) for x in u.position_m)
+        assert u.position_m.shape == (s.dimension,) and all(math.isfinite(x) for x in u.position_m)
         assert math.isfinite(u.heading_rad)
         for x in (u.speed_mps, u.radius_m, u.max_overload_g, u.importance):
             assert math.isfinite(x) and x > 0

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from designer.inputs.checks import (
+    MAX_COORD_M,
     MAX_RADIUS_M,
     MAX_SPEED_MPS,
     ScenarioError,
@@ -23,6 +24,8 @@ from designer.inputs.checks import (
     table,
     vec2,
 )
+from models.space import RESOLUTIONS
+from models.space import velocity as space_velocity
 
 #: Most UAVs a scenario may hold (every pair is constrained: n(n-1)/2 of them).
 MAX_UAVS = 64
@@ -45,9 +48,17 @@ class Uav:
     importance: float = 1.0
     #: False: an intruder or obstacle that keeps its initial velocity; the others clear it.
     cooperative: bool = True
+    #: Climb angle (rad, + up) of a 3D scenario's UAV; 0 in 2D.
+    flight_path_rad: float = 0.0
+
+    @property
+    def dimension(self):
+        return len(self.position_m)
 
     @property
     def velocity_mps(self):
+        if self.dimension == 3:
+            return space_velocity(self.speed_mps, self.heading_rad, self.flight_path_rad)
         return self.speed_mps * np.array([np.cos(self.heading_rad), np.sin(self.heading_rad)])
 
 
@@ -79,6 +90,8 @@ class DesignSettings:
     refine_aim: bool = True
     aim_distance_m: float | None = None
     terminal_fraction: float = 0.01
+    #: 3D only: how the relative velocity is turned onto the cone (models.space.RESOLUTIONS).
+    resolution: str = "minimal"
 
     @property
     def N_range(self):
@@ -90,11 +103,13 @@ class DesignSettings:
 
 
 UAV_KEYS = {"name", "position_m", "speed_mps", "heading_rad", "heading_deg", "radius_m",
-            "max_overload_g", "target_m", "importance", "cooperative"}
+            "max_overload_g", "target_m", "importance", "cooperative", "flight_path_rad",
+            "flight_path_deg"}
 ALLOCATION_KEYS = {"share", "side", "rule", "index_weights"}
 ALLOCATION_RULES = ("share", "importance", "optimal")
 INDEX_KEYS = ("peak", "energy", "time")
 DESIGN_KEYS = {"objective", "N", "b1", "N_bounds", "b1_bounds", "t_reach_max_s", "refine_aim",
+               "resolution",
                "aim_distance_m", "terminal_fraction"}
 TOP_KEYS = {"name", "uav", "allocation", "design"}
 
@@ -114,19 +129,52 @@ def parse_uav(d, index, path=None):
         hdg = math.radians(number(d, "heading_deg", path))
     else:
         raise ScenarioError(f"{path}heading_rad: required key is missing (or give heading_deg)")
+    position = vector(d, "position_m", path, required=True)
+    target = vector(d, "target_m", path)
+    if target is not None and len(target) != len(position):
+        raise ScenarioError(f"{path}target_m: must have the dimension of position_m "
+                            f"({len(position)}), got {len(target)} numbers")
+    fpa = 0.0
+    if "flight_path_rad" in d and "flight_path_deg" in d:
+        raise ScenarioError(f"{path}flight_path_deg: give flight_path_rad or flight_path_deg, "
+                            "not both")
+    for key, scale in (("flight_path_rad", 1.0), ("flight_path_deg", math.pi / 180.0)):
+        if key in d:
+            if len(position) != 3:
+                raise ScenarioError(f"{path}{key}: a climb angle needs 3D positions [x, y, z]")
+            lim = 90.0 if key.endswith("deg") else math.pi / 2
+            fpa = number(d, key, path, lo=-lim, hi=lim, lo_open=True, hi_open=True) * scale
     return Uav(
         name=name,
-        position_m=vec2(d, "position_m", path, required=True),
+        position_m=position,
+        flight_path_rad=fpa,
         speed_mps=number(d, "speed_mps", path, required=True, lo=0.0, lo_open=True,
                        hi=MAX_SPEED_MPS),
         heading_rad=hdg,
         radius_m=number(d, "radius_m", path, required=True, lo=0.0, lo_open=True,
                       hi=MAX_RADIUS_M),
         max_overload_g=number(d, "max_overload_g", path, required=True, lo=0.0, lo_open=True),
-        target_m=vec2(d, "target_m", path),
+        target_m=target,
         importance=number(d, "importance", path, default=1.0, lo=0.0, lo_open=True),
         cooperative=bool_value(d, "cooperative", path, default=True),
     )
+
+
+def vector(d, key, path, *, required=False):
+    """A position: [x, y] (a planar scenario) or [x, y, z] (3D, z up)."""
+    v = d.get(key)
+    if isinstance(v, list) and len(v) == 3:
+        try:  # each coordinate checked as vec2 checks them
+            xy, yz = vec2({key: v[:2]}, key, path), vec2({key: v[1:]}, key, path)
+        except ScenarioError:
+            raise ScenarioError(f"{path}{key}: must be a list of two or three finite numbers "
+                                f"within [-{MAX_COORD_M:g}, {MAX_COORD_M:g}] m, "
+                                f"got {v!r}") from None
+        return np.array([xy[0], xy[1], yz[1]])
+    if isinstance(v, list) and len(v) not in (2, 3):
+        raise ScenarioError(f"{path}{key}: must be a list of two numbers [x, y] or three "
+                            f"[x, y, z], got {v!r}")
+    return vec2(d, key, path, required=required)
 
 
 def default_name(index):
@@ -171,7 +219,19 @@ def parse_design(d, path="design."):
         refine_aim=bool_value(d, "refine_aim", path, default=True),
         aim_distance_m=number(d, "aim_distance_m", path, lo=0.0, lo_open=True),
         terminal_fraction=number(d, "terminal_fraction", path, default=0.01, lo=1e-4, hi=0.2),
+        resolution=string(d, "resolution", path, default="minimal", choices=RESOLUTIONS),
     )
+
+
+def _check_3d(parsed, fleet):
+    """What this version designs in 3D: a pair of cooperative UAVs, without targets."""
+    if fleet:
+        raise ScenarioError("uav: 3D scenarios are designed for a pair of cooperative UAVs in "
+                            "this version (fleets in 3D are not yet)")
+    for i, u in enumerate(parsed):
+        if u.target_m is not None:
+            raise ScenarioError(f"uav[{i + 1}].target_m: phase 2 (back to a target) is not "
+                                "designed in 3D in this version; remove the targets")
 
 
 @dataclass(frozen=True)
@@ -182,6 +242,11 @@ class Scenario:
     name: str = "scenario"
     allocation: Allocation = field(default_factory=Allocation)
     design: DesignSettings = field(default_factory=DesignSettings)
+
+    @property
+    def dimension(self):
+        """2 (the plane) or 3 (z up)."""
+        return self.uavs[0].dimension
 
     @property
     def is_fleet(self):
@@ -212,7 +277,17 @@ class Scenario:
                                     f"uav[{seen[u.name]}] "
                                     f"is {u.name!r} too")
             seen[u.name] = i + 1
+        dims = {u.dimension for u in parsed}
+        if len(dims) > 1:
+            first = next(i for i, u in enumerate(parsed) if u.dimension != parsed[0].dimension)
+            raise ScenarioError(f"uav[{first + 1}].position_m: every UAV needs the dimension of "
+                                f"uav[1] ({parsed[0].dimension}); one dimension per scenario")
+        design = table(data, "design", "")
         fleet = len(parsed) > 2 or not all(u.cooperative for u in parsed)
+        if dims == {3}:
+            _check_3d(parsed, fleet)
+        elif "resolution" in design:
+            raise ScenarioError("design.resolution: only for 3D scenarios (positions [x, y, z])")
         if fleet:
             for i, u in enumerate(parsed):
                 if u.target_m is not None:
@@ -223,7 +298,7 @@ class Scenario:
             uavs=parsed,
             name=name,
             allocation=parse_allocation(table(data, "allocation", ""), fleet=fleet),
-            design=parse_design(table(data, "design", "")),
+            design=parse_design(design),
         )
 
     @classmethod
