@@ -19,10 +19,13 @@ from designer.solver.problem import GainSolution
 from designer.version import __version__
 from models.cone import Conflict
 from models.law import OffsetGains
+from models.space import Conflict3
 
 #: Schemas of a result without and with phase-2 entries (docs/law.md, phase 2).
 SCHEMA = "designer.design/1"
 SCHEMA_PHASE2 = "designer.design/2"
+#: Schema of 3D results (and of fleets, :mod:`designer.gains.fleet_result`).
+SCHEMA_3D = "designer.design/3"
 
 
 class Status(enum.StrEnum):
@@ -184,6 +187,8 @@ class UavRecord:
     needed_overload_g: float | None = None
     message: str | None = None
     phase2: Phase2Record | None = None
+    #: 3D: the manoeuvre plane (e1, e2) of the law (docs/space.md); None in the plane.
+    plane_basis: tuple | None = None
 
     def flown(self):
         """The :class:`FlownUav` of this entry (docs/law.md, from its own numbers)."""
@@ -210,6 +215,8 @@ class UavRecord:
                 "psi0_rad": self.psi0_rad, "theta0_rad": self.theta0_rad,
                 "aim_point_m": _vec(self.aim_point_m),
                 "frame_velocity_mps": _vec(self.frame_velocity_mps),
+                **({} if self.plane_basis is None
+                   else {"plane_basis": [_vec(e) for e in self.plane_basis]}),
                 "relative_speed_mps": self.relative_speed_mps,
                 "aim_distance_m": self.aim_distance_m, "t_reach_s": self.t_reach_s,
                 "peak_overload_g": self.peak_overload_g, "energy_g2s": self.energy_g2s,
@@ -233,6 +240,8 @@ class UavRecord:
         kw["gains"] = _gains(d.get("gains"))
         kw["solver"] = SolverRecord.from_dict(d.get("solver"))
         kw["phase2"] = Phase2Record.from_dict(d.get("phase2"))
+        if kw["plane_basis"] is not None:
+            kw["plane_basis"] = tuple(np.asarray(e, dtype=float) for e in kw["plane_basis"])
         return cls(designed=designed, **kw)
 
 
@@ -285,11 +294,19 @@ class AllocationRecord:
     aim_correction_rad: float | None = None
     refine_rounds: int | None = None
     choice: RuleChoice | None = None
+    #: 3D: the resolution and the new relative velocity v'_AB it chose (docs/space.md).
+    resolution: str | None = None
+    new_relative_velocity_mps: np.ndarray | None = None
 
     def to_dict(self):
         out = {"rule": self.rule, "share": self.share, "side": self.side}
         if self.tangent_rad is not None:
             out.update(tangent_rad=self.tangent_rad, aim_correction_rad=self.aim_correction_rad,
+                       refine_rounds=self.refine_rounds)
+        elif self.resolution is not None:
+            out.update(resolution=self.resolution,
+                       new_relative_velocity_mps=_vec(self.new_relative_velocity_mps),
+                       aim_correction_rad=self.aim_correction_rad,
                        refine_rounds=self.refine_rounds)
         if self.choice is not None:
             out.update(self.choice.to_dict())
@@ -300,7 +317,9 @@ class AllocationRecord:
         choice = RuleChoice.from_dict(d) if "chosen_share" in d else None
         return cls(rule=d.get("rule", "share"), share=d.get("share"), side=d.get("side"),
                    tangent_rad=d.get("tangent_rad"), aim_correction_rad=d.get("aim_correction_rad"),
-                   refine_rounds=d.get("refine_rounds"), choice=choice)
+                   refine_rounds=d.get("refine_rounds"), choice=choice,
+                   resolution=d.get("resolution"),
+                   new_relative_velocity_mps=_arr(d.get("new_relative_velocity_mps")))
 
 
 def validation_to_dict(v: Validation):
@@ -449,7 +468,14 @@ class DesignResult:
         return 0 if self.success else 1
 
     @property
+    def dimension(self):
+        """2 (the plane) or 3 (docs/space.md)."""
+        return len(self.uavs[0].initial_position_m) if self.uavs else 2
+
+    @property
     def schema(self):
+        if self.dimension == 3:
+            return SCHEMA_3D
         return SCHEMA_PHASE2 if any(u.phase2 is not None for u in self.uavs) else SCHEMA
 
     @property
@@ -485,11 +511,12 @@ class DesignResult:
         """The typed result of a result file's JSON (inverse of :meth:`to_dict`)."""
         uavs = tuple(UavRecord.from_dict(u) for u in d.get("uavs") or ())
         c = d.get("conflict")
+        kind = Conflict3 if c is not None and "line_of_sight" in c else Conflict
         return cls(
             name=d.get("name", "scenario"), settings=_settings(d.get("design")),
             status=Status(d["status"]), message=d.get("message", ""),
-            conflict=None if c is None else Conflict(**{f.name: c.get(f.name)
-                                                         for f in fields(Conflict)}),
+            conflict=None if c is None else kind(**{f.name: c.get(f.name)
+                                                    for f in fields(kind)}),
             allocation=None if d.get("allocation") is None
             else AllocationRecord.from_dict(d["allocation"]),
             uavs=uavs,

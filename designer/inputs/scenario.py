@@ -24,7 +24,7 @@ from designer.inputs.checks import (
     table,
     vec2,
 )
-from models.space import RESOLUTIONS
+from models.space import RESOLUTIONS, SIDES
 from models.space import velocity as space_velocity
 
 #: Most UAVs a scenario may hold (every pair is constrained: n(n-1)/2 of them).
@@ -201,7 +201,8 @@ def parse_allocation(d, path="allocation.", *, fleet=False):
         raise ScenarioError(f"{path}index_weights: at least one weight must be > 0")
     return Allocation(
         share=number(d, "share", path, default=0.5, lo=0.0, hi=1.0),
-        side=string(d, "side", path, default="auto", choices=("auto", "left", "right")),
+        side=string(d, "side", path, default="auto",
+                    choices=("auto", "left", "right", "up", "down")),
         rule=string(d, "rule", path, default="share", choices=ALLOCATION_RULES),
         index_weights=weights,
     )
@@ -284,10 +285,20 @@ class Scenario:
                                 f"uav[1] ({parsed[0].dimension}); one dimension per scenario")
         design = table(data, "design", "")
         fleet = len(parsed) > 2 or not all(u.cooperative for u in parsed)
+        side = table(data, "allocation", "").get("side", "auto")
         if dims == {3}:
             _check_3d(parsed, fleet)
-        elif "resolution" in design:
-            raise ScenarioError("design.resolution: only for 3D scenarios (positions [x, y, z])")
+            res = design.get("resolution", "minimal")
+            if res in SIDES and side not in SIDES[res]:
+                raise ScenarioError(f"allocation.side: with resolution {res!r} the side is one "
+                                    f"of {', '.join(map(repr, SIDES[res]))}, got {side!r}")
+        else:
+            if "resolution" in design:
+                raise ScenarioError("design.resolution: only for 3D scenarios (positions "
+                                    "[x, y, z])")
+            if side in ("up", "down"):
+                raise ScenarioError(f"allocation.side: {side!r} is for 3D vertical resolutions; "
+                                    "in the plane the side is 'auto', 'left' or 'right'")
         if fleet:
             for i, u in enumerate(parsed):
                 if u.target_m is not None:

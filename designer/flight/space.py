@@ -1,0 +1,154 @@
+"""A 3D pair flown as docs/space.md writes the law: each UAV in its own manoeuvre plane.
+
+For UAV i with plane basis (e1, e2), aim point P(tau) = P0 + W*tau and d = P - x::
+
+    theta = atan2(d.e2, d.e1)     (a state, so it stays continuous)
+    psi   = N*theta + c + b0*exp(-b1*tau)
+    v     = W + V*(cos psi e1 + sin psi e2)        for tau <= t_reach, held afterwards
+
+Both UAVs are integrated together with scipy's DOP853 in scaled variables (lengths by the
+range, times by range / relative speed, tolerances near the double-precision floor), the
+closest approach located by events on the range rate and, after the last t_reach, in closed
+form. The overload is n = V |dpsi/dtau| / g0.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from designer.flight.validate import BAND, Validation
+from models.law import heading_rate, offset_heading, overload_g
+
+RTOL = 1e-12
+SAMPLES = 4000
+
+
+@dataclass(frozen=True, kw_only=True)
+class SpaceUav:
+    """What a 3D flight needs of one UAV's design; ``gains`` None: flies straight."""
+
+    position_m: np.ndarray
+    initial_velocity_mps: np.ndarray
+    max_overload_g: float
+    gains: tuple | None = None  # (N, b0, b1, c)
+    aim_point_m: np.ndarray | None = None
+    frame_velocity_mps: np.ndarray | None = None
+    relative_speed_mps: float = 0.0
+    theta0_rad: float = 0.0
+    t_reach_s: float = 0.0
+    plane_basis: tuple | None = None  # (e1, e2)
+
+    def numbers(self):
+        parts = [self.position_m, self.initial_velocity_mps]
+        if self.gains is not None:
+            parts += [self.aim_point_m, self.frame_velocity_mps, self.gains,
+                      np.ravel(self.plane_basis),
+                      (self.relative_speed_mps, self.theta0_rad, self.t_reach_s)]
+        return np.concatenate([np.ravel(np.asarray(p, dtype=float)) for p in parts])
+
+
+def velocity(u: SpaceUav, tau, x, theta):
+    """(v, theta_dot, psi_dot) of UAV u at time tau (scalars; x of shape (3,))."""
+    if u.gains is None:
+        return u.initial_velocity_mps, 0.0, 0.0
+    N, b0, b1, c = u.gains
+    e1, e2 = u.plane_basis
+    t = min(tau, u.t_reach_s)
+    psi = offset_heading(theta, t, N, b0, b1, c)
+    v = u.frame_velocity_mps + u.relative_speed_mps * (np.cos(psi) * e1 + np.sin(psi) * e2)
+    if tau > u.t_reach_s:
+        return v, 0.0, 0.0
+    d = u.aim_point_m + u.frame_velocity_mps * tau - x
+    dd = u.frame_velocity_mps - v
+    a, b = d @ e1, d @ e2
+    theta_dot = (a * (dd @ e2) - b * (dd @ e1)) / max(a * a + b * b, 1e-300)
+    return v, theta_dot, heading_rate(theta_dot, tau, N, b0, b1)
+
+
+def _rhs(uavs):
+    def f(t, y):
+        out = np.empty(8)
+        for i, u in enumerate(uavs):
+            v, th_dot, _ = velocity(u, t, y[4 * i : 4 * i + 3], y[4 * i + 3])
+            out[4 * i : 4 * i + 3] = v
+            out[4 * i + 3] = th_dot
+        return out
+
+    return f
+
+
+def fly(uavs, required_separation_m):
+    """Fly both UAVs of a 3D pair and measure the pass.
+
+    Returns
+    -------
+    Validation
+        As the planar validation's (:class:`designer.flight.validate.Validation`).
+    """
+    for name, u in zip("AB", uavs, strict=True):
+        if not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0:
+            return Validation.failed(f"the forward simulation cannot fly UAV {name}: its design "
+                                     "has numbers that are not finite", required_separation_m)
+    f = _rhs(uavs)
+    y = np.concatenate([np.r_[u.position_m, u.theta0_rad] for u in uavs])
+    length = float(np.linalg.norm(uavs[1].position_m - uavs[0].position_m)) or 1.0
+    atol = np.tile([1e-13 * length] * 3 + [1e-13], 2)
+    stops = sorted({0.0, *(u.t_reach_s for u in uavs if u.gains is not None)})
+
+    def sep_rate(t, yy):
+        dv = f(t, yy)
+        return (yy[0:3] - yy[4:7]) @ (dv[0:3] - dv[4:7])
+
+    sep_rate.direction = 1.0  # the range rate crossing - to +: a minimum of separation
+    best = (float(np.linalg.norm(y[0:3] - y[4:7])), 0.0)
+    peaks, speeds = [0.0, 0.0], [[np.inf, -np.inf], [np.inf, -np.inf]]
+    for t_a, t_b in zip(stops[:-1], stops[1:], strict=True):
+        sol = solve_ivp(f, (t_a, t_b), y, method="DOP853", rtol=RTOL, atol=atol,
+                        events=sep_rate, dense_output=True)
+        if sol.status < 0:
+            return Validation.failed(f"the forward simulation failed: {sol.message}",
+                                     required_separation_m)
+        for te, ye in zip(sol.t_events[0], sol.y_events[0], strict=True):
+            s = float(np.linalg.norm(ye[0:3] - ye[4:7]))
+            best = min(best, (s, float(te)))
+        ts = np.unique(np.r_[np.linspace(t_a, t_b, SAMPLES + 1), sol.t])
+        ys = sol.sol(ts)
+        for k, t in enumerate(ts):
+            for i, u in enumerate(uavs):
+                v, _, psi_dot = velocity(u, t, ys[4 * i : 4 * i + 3, k], ys[4 * i + 3, k])
+                if u.gains is not None and t <= u.t_reach_s:
+                    peaks[i] = max(peaks[i], float(overload_g(u.relative_speed_mps, psi_dot)))
+                sp = float(np.linalg.norm(v))
+                speeds[i] = [min(speeds[i][0], sp), max(speeds[i][1], sp)]
+        y = sol.y[:, -1]
+        best = min(best, (float(np.linalg.norm(y[0:3] - y[4:7])), float(t_b)))
+    t_end = stops[-1]
+    v_end = f(t_end + 1.0, y)
+    d, w = y[0:3] - y[4:7], v_end[0:3] - v_end[4:7]
+    t_star = max(0.0, -float(d @ w) / max(float(w @ w), 1e-300))
+    best = min(best, (float(np.linalg.norm(d + w * t_star)), t_end + t_star))
+    for i in range(2):
+        sp = float(np.linalg.norm(v_end[4 * i : 4 * i + 3]))
+        speeds[i] = [min(speeds[i][0], sp), max(speeds[i][1], sp)]
+    return _verdict(uavs, best, peaks, speeds, float(required_separation_m))
+
+
+def _verdict(uavs, best, peaks, speeds, required):
+    min_sep, t_min = best
+    err = min_sep / required - 1.0
+    tangency_ok = BAND[0] <= err <= BAND[1]
+    overload_ok = all(p <= u.max_overload_g for p, u in zip(peaks, uavs, strict=True))
+    parts = []
+    if not tangency_ok:
+        parts.append(f"min separation {min_sep:.1f} m is {100 * err:+.2f}% of the required "
+                     f"{required:.1f} m (band {100 * BAND[0]:+.1f}% .. {100 * BAND[1]:+.1f}%)")
+    for p, u, name in zip(peaks, uavs, "AB", strict=True):
+        if p > u.max_overload_g:
+            parts.append(f"UAV {name} flies {p:.3f} g, above its limit {u.max_overload_g:g} g")
+    msg = "; ".join(parts) or "tangent pass within the band, overloads within limits"
+    return Validation(success=True, message=msg, min_separation_m=min_sep,
+                      required_separation_m=required, tangency_error=float(err),
+                      time_of_closest_approach_s=t_min, peak_overload_g=peaks,
+                      speed_range_mps=speeds, passed=tangency_ok and overload_ok,
+                      overload_ok=overload_ok, tangency_ok=tangency_ok)

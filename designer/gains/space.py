@@ -1,0 +1,162 @@
+"""The design of a 3D pair: the conflict-plane reduction (docs/space.md).
+
+1. judge the pair with the cone in space (:func:`models.space.judge_conflict`);
+2. turn v_AB onto the cone by the scenario's resolution (minimal, horizontal, vertical;
+   :func:`models.space.resolve`) -- a resolution that cannot clear the cone is an infeasible
+   result with the reason;
+3. split the change by the share as in the plane: A's virtual relative velocity
+   v_AB + share*dv, B's v_BA - (1 - share)*dv;
+4. each UAV's initial and virtual relative velocities span its manoeuvre plane
+   (:func:`models.space.plane_basis`); in that plane its problem *is* the paper's planar one,
+   so its gains come from the same per-UAV model (:func:`designer.gains.uav.design_uav`);
+5. fly both in 3D (:mod:`designer.flight.space`) and re-aim by the secant iteration of the
+   planar design until the pass is inside the band.
+"""
+
+import time
+
+import numpy as np
+
+from designer.flight.space import SpaceUav
+from designer.flight.space import fly as fly_space
+from designer.gains.pair import REFINE_MAX_ROUNDS, REFINE_TARGET, REFINE_WINDOW, uav_record
+from designer.gains.result import AllocationRecord, DesignResult, Status, WarmStart
+from designer.gains.uav import design_uav
+from designer.solver.program import GainProgram
+from models.allocation import AimGeometry
+from models.angles import branch
+from models.space import ResolutionError, in_plane_angle, judge_conflict, plane_basis, resolve
+
+
+def _geometry(p_i, v_rel, v_new, v_frame, R):
+    """The aim geometry of one UAV in its manoeuvre plane, and the plane."""
+    e1, e2 = plane_basis(v_rel, v_new)
+    psi0, theta0 = branch(in_plane_angle(v_rel, e1, e2), in_plane_angle(v_new, e1, e2))
+    aim = p_i + R * (np.cos(theta0) * e1 + np.sin(theta0) * e2)
+    geom = AimGeometry(psi0_rad=float(psi0), theta0_rad=float(theta0), aim_point_m=aim,
+                       frame_velocity_mps=np.asarray(v_frame, dtype=float).copy(),
+                       relative_speed_mps=float(np.linalg.norm(v_rel)), aim_distance_m=float(R))
+    return geom, (e1, e2)
+
+
+def _flown(d, uav, basis):
+    g, s = d.geometry, d.solution
+    return SpaceUav(position_m=uav.position_m, initial_velocity_mps=uav.velocity_mps,
+                    max_overload_g=uav.max_overload_g,
+                    gains=(s.gains.N, s.gains.b0, s.gains.b1, s.gains.c),
+                    aim_point_m=g.aim_point_m, frame_velocity_mps=g.frame_velocity_mps,
+                    relative_speed_mps=g.relative_speed_mps, theta0_rad=g.theta0_rad,
+                    t_reach_s=s.t_reach_s, plane_basis=basis)
+
+
+def _round(program, scenario, conflict, share, correction, starts):
+    """Resolution, split, planes and both solves: (designs, bases, side, new v_AB)."""
+    ua, ub = scenario.uavs
+    st = scenario.design
+    dv, side = resolve(conflict, st.resolution, scenario.allocation.side,
+                       aim_correction_rad=correction)
+    v_ab = ua.velocity_mps - ub.velocity_mps
+    R = st.aim_distance_m or conflict.relative_speed_mps * conflict.time_to_contact_s
+    parts = ((ua, v_ab, v_ab + share * dv, ub.velocity_mps, share),
+             (ub, -v_ab, -v_ab - (1.0 - share) * dv, ua.velocity_mps, 1.0 - share))
+    designs, bases = [], []
+    for (u, v_rel, v_new, v_frame, sh), s0 in zip(parts, starts, strict=True):
+        geom, basis = _geometry(u.position_m, v_rel, v_new, v_frame, R)
+        designs.append(design_uav(program, geom, u, sh, st, start=s0))
+        bases.append(basis)
+    return designs, bases, side, v_ab + dv
+
+
+def _result(scenario, status, message, timings, t0, **parts):
+    timings["total_s"] = time.perf_counter() - t0
+    return DesignResult(name=scenario.name, settings=scenario.design, status=status,
+                        message=message, timings=timings, **parts)
+
+
+def _records(scenario, designs, bases):
+    out = []
+    for u, d, basis in zip(scenario.uavs, designs, bases, strict=True):
+        rec = uav_record(u, d)
+        out.append(type(rec)(**{**rec.__dict__, "plane_basis": basis}))
+    return tuple(out)
+
+
+def design_space(scenario, *, program=None, share=None):
+    """Design and validate a 3D pair (module notes); never raises for a failed design."""
+    t0 = time.perf_counter()
+    program = program or GainProgram.shared()
+    timings = {"solves": [], "validations": [], "rounds": 0}
+    ua, ub = scenario.uavs
+    st = scenario.design
+    share = scenario.allocation.share if share is None else float(share)
+    base_alloc = dict(rule=scenario.allocation.rule, share=share, side=scenario.allocation.side,
+                      resolution=st.resolution)
+    try:
+        conflict = judge_conflict(ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps,
+                                  ua.radius_m, ub.radius_m)
+    except ValueError as exc:
+        return _result(scenario, Status.TOO_LATE, str(exc), timings, t0,
+                       allocation=AllocationRecord(**base_alloc),
+                       uavs=tuple(uav_record(u, message=f"not designed: {exc}")
+                                  for u in scenario.uavs))
+    if not conflict.in_conflict:
+        flown = [SpaceUav(position_m=u.position_m, initial_velocity_mps=u.velocity_mps,
+                          max_overload_g=u.max_overload_g) for u in scenario.uavs]
+        return _result(scenario, Status.NO_CONFLICT,
+                       f"no conflict: the straight-line miss {conflict.unavoided_miss_m:.1f} m "
+                       f"is not below r_A + r_B = {conflict.required_separation_m:g} m; nothing "
+                       "to do", timings, t0, conflict=conflict,
+                       allocation=AllocationRecord(**base_alloc),
+                       uavs=tuple(uav_record(u) for u in scenario.uavs),
+                       validation=fly_space(flown, conflict.required_separation_m))
+    slope = conflict.range_m * np.cos(conflict.cone_half_angle_rad) / conflict.required_separation_m
+    correction, history, best, starts = 0.0, [], None, (None, None)
+    for _ in range(REFINE_MAX_ROUNDS if st.refine_aim else 1):
+        timings["rounds"] += 1
+        try:
+            designs, bases, side, v_new = _round(program, scenario, conflict, share,
+                                                 correction, starts)
+        except ResolutionError as exc:
+            return _result(scenario, Status.INFEASIBLE, str(exc), timings, t0,
+                           conflict=conflict, allocation=AllocationRecord(**base_alloc),
+                           uavs=tuple(uav_record(u, message=f"not designed: {exc}")
+                                      for u in scenario.uavs))
+        alloc = AllocationRecord(**{**base_alloc, "side": side}, new_relative_velocity_mps=v_new,
+                                 aim_correction_rad=correction, refine_rounds=timings["rounds"])
+        failed = [d for d in designs if not d.solution.success]
+        if failed:
+            status = (Status.INFEASIBLE if any(d.infeasible for d in failed)
+                      else Status.SOLVER_FAILED)
+            return _result(scenario, status, "; ".join(d.explanation for d in failed), timings,
+                           t0, conflict=conflict, allocation=alloc,
+                           uavs=_records(scenario, designs, bases))
+        val = fly_space([_flown(d, u, b) for d, u, b in zip(designs, scenario.uavs, bases,
+                                                              strict=True)],
+                        conflict.required_separation_m)
+        cand = (alloc, designs, bases, val)
+        if not val.success:
+            best = cand
+            break
+        err = val.tangency_error
+        if best is None or abs(err - REFINE_TARGET) < abs(best[3].tangency_error - REFINE_TARGET):
+            best = cand
+        if not st.refine_aim or REFINE_WINDOW[0] <= err <= REFINE_WINDOW[1]:
+            best = cand
+            break
+        history.append((correction, err))
+        if len(history) >= 2 and abs(history[-1][1] - history[-2][1]) > 1e-9:
+            (c0, e0), (c1, e1) = history[-2], history[-1]
+            correction += (REFINE_TARGET - e1) * (c1 - c0) / (e1 - e0)
+        else:
+            correction += (REFINE_TARGET - err) / slope
+        starts = tuple(d.solution for d in designs)
+    alloc, designs, bases, val = best
+    parts = dict(conflict=conflict, allocation=alloc, uavs=_records(scenario, designs, bases),
+                 validation=val)
+    if not val.passed:
+        return _result(scenario, Status.VALIDATION_FAILED, f"validation failed: {val.message}",
+                       timings, t0, **parts)
+    out = _result(scenario, Status.DESIGNED, "designed and validated", timings, t0, **parts)
+    out.warm = WarmStart(alloc.aim_correction_rad, tuple(d.solution for d in designs),
+                         side=alloc.side)
+    return out
