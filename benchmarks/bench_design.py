@@ -1,10 +1,18 @@
-"""Benchmark of the core design on the paper example (not a test).
+"""Benchmark of the pair design against one bare IPOPT solve (issue 11; not a test).
 
-Prints the median time per stage over repeated runs: model build, each IPOPT solve with its
-iteration count, refinement rounds, validation, the whole design (import excluded), and the
-wall time of a whole ``designer design`` process.
+Every figure is measured interleaved with its reference in the same run (the machine is
+shared: timings are noisy, ratios less so) and printed as a ratio:
 
-    python benchmarks/bench_design.py [--runs 30] [SCENARIO ...]
+- the reference: one bare IPOPT solve of the paper's UAV A problem (N = 4, b1 = 0.4 fixed),
+  ``GainProgram._solve_once``, the NLP as IPOPT solves it from its first guess;
+- the square problem by Newton (``GainProgram.solve``), and its gains against IPOPT's;
+- the validation flight: RK4 (the default) and the precise DOP853, each against a DOP853 at
+  rtol = atol = 1e-13 (scaled);
+- the validated pair design, N and b1 fixed (paper_table1, no phase 2) and free
+  (paper_free_gains), and with phase 2;
+- the ``designer design`` process against ``python -c "import numpy, casadi"``.
+
+    python benchmarks/bench_design.py [--runs 20]
 """
 
 import argparse
@@ -12,63 +20,116 @@ import statistics
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from designer import GainProgram, Scenario, design  # noqa: E402
+from designer.flight import fly  # noqa: E402
+from designer.flight import validate as V  # noqa: E402
+from designer.solver.problem import GainProblem  # noqa: E402
+
+PAPER_A = GainProblem(speed_mps=989.95, aim_distance_m=27000.0, theta0_rad=0.0501,
+                      psi0_rad=0.0, max_overload_g=6.0, N_bounds=(4.0, 4.0),
+                      b1_bounds=(0.4, 0.4))
+
+
+def timed(f):
+    t = time.perf_counter()
+    out = f()
+    return time.perf_counter() - t, out
+
+
+def interleaved(runs, ref, cands):
+    """Median times of ref and of each candidate, measured round-robin."""
+    times = {k: [] for k in ["ref", *cands]}
+    for _ in range(runs):
+        times["ref"].append(timed(ref)[0])
+        for k, f in cands.items():
+            times[k].append(timed(f)[0])
+    return {k: statistics.median(v) for k, v in times.items()}
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("scenarios", nargs="*", default=[
-        str(ROOT / "examples/paper_table1.toml"), str(ROOT / "examples/paper_free_gains.toml")])
-    ap.add_argument("--runs", type=int, default=30)
+    ap.add_argument("--runs", type=int, default=20)
     args = ap.parse_args()
-
-    builds = []
-    for _ in range(3):
-        t = time.perf_counter()
-        GainProgram()
-        builds.append(time.perf_counter() - t)
-    print("model build (SX, RK4 60 steps, nlpsol): median "
-          f"{1e3 * statistics.median(builds):.0f} ms "
-          f"over {len(builds)}")
+    print(f"load: {Path('/proc/loadavg').read_text().split()[:3]}")
     program = GainProgram.shared()
-    for path in args.scenarios:
-        sc = Scenario.from_toml(path)
-        design(sc, program=program)  # warm-up
-        totals, rounds, vals, first, later = [], [], [], [], []
-        for _ in range(args.runs):
-            r = design(sc, program=program)
-            totals.append(r.timings["total_s"])
-            rounds.append(r.timings["rounds"])
-            vals.extend(r.timings["validations"])
-            s = r.timings["solves"]
-            first.extend(s[:2])
-            later.extend(s[2:])
-        print(f"\n{Path(path).name}: success={r.success}, tangency error "
-              f"{100 * r.data['validation']['tangency_error']:+.3f}%")
-        print(f"  whole design (solves + refinement + validation): median "
-              f"{1e3 * statistics.median(totals):.1f} ms over {args.runs} runs")
-        print(f"  refinement rounds: median {statistics.median(rounds):g}")
-        first_ms = 1e3 * statistics.median(t for t, _ in first)
-        print(f"  first-round IPOPT solve: median {first_ms:.1f} ms, "
-              f"{statistics.median(i for _, i in first):g} iterations")
-        if later:
-            print(f"  re-aimed (warm-started) IPOPT solve: median "
-                  f"{1e3 * statistics.median(t for t, _ in later):.1f} ms, "
-                  f"{statistics.median(i for _, i in later):g} iterations")
-        print(f"  validation (solve_ivp DOP853): median {1e3 * statistics.median(vals):.1f} ms")
-    procs = []
+    bare = lambda: program._solve_once(PAPER_A)  # noqa: E731
+    ip = bare()
+    print(f"reference: bare IPOPT solve of paper UAV A (N=4, b1=0.4): {ip.iterations} "
+          f"iterations")
+
+    # Newton on the square problem
+    newton = program.solve(PAPER_A)
+    gap = max(abs(getattr(newton.gains, k) - getattr(ip.gains, k)) for k in "N b0 b1 c".split())
+    print(f"Newton gains vs IPOPT's: largest difference {gap:.1e} rad; "
+          f"t_reach {abs(newton.t_reach_s - ip.t_reach_s):.1e} s")
+
+    table1 = Scenario.from_toml(ROOT / "examples/paper_table1.toml")
+    free = Scenario.from_toml(ROOT / "examples/paper_free_gains.toml")
+    r1 = design(table1, program=program, phase2=False)
+    rf = design(free, program=program, phase2=False)
+    uavs = [u.flown() for u in r1.uavs]
+    req = r1.validation.required_separation_m
+    design(table1, program=program)  # warm-up of phase 2
+
+    med = interleaved(args.runs, bare, {
+        "newton": lambda: program.solve(PAPER_A),
+        "flight rk4": lambda: fly(uavs, req),
+        "pair fixed": lambda: design(table1, program=program, phase2=False),
+        "pair fixed + phase 2": lambda: design(table1, program=program),
+        "pair free": lambda: design(free, program=program, phase2=False),
+    })
+    ref = med["ref"]
+    print(f"\nbare IPOPT solve: {1e3 * ref:.2f} ms (median of {args.runs})")
+    targets = {"pair fixed": 0.1, "pair free": 3.0}
+    for k, t in med.items():
+        if k == "ref":
+            continue
+        tgt = f"   target <= {targets[k]:g}" if k in targets else ""
+        print(f"  {k:24s} {1e3 * t:8.2f} ms = {t / ref:6.3f} bare solves{tgt}")
+    sv = rf.timings["solves"]
+    print(f"  pair free: {rf.timings['rounds']} rounds, solves (s, iterations): "
+          + ", ".join(f"({s * 1e3:.1f} ms, {i})" for s, i in sv))
+
+    # accuracy of the flights against a tight DOP853
+    print("\nflight accuracy against DOP853 at rtol = atol = 1e-13 (scaled):")
+    for name, r in (("paper_table1", r1), ("paper_free_gains", rf)):
+        us = [u.flown() for u in r.uavs]
+        rq = r.validation.required_separation_m
+        V.PRECISE_RTOL = V.PRECISE_ATOL = 1e-13
+        tight = fly(us, rq, method="precise")
+        V.PRECISE_RTOL = V.PRECISE_ATOL = 1e-12
+        for m in ("rk4", "precise"):
+            t, v = timed(lambda m=m, us=us, rq=rq: fly(us, rq, method=m))
+            print(f"  {name:16s} {m:8s} {1e3 * t:7.2f} ms: min separation off by "
+                  f"{abs(v.min_separation_m - tight.min_separation_m):.1e} m, peak by "
+                  f"{max(abs(np.subtract(v.peak_overload_g, tight.peak_overload_g))):.1e} g"
+                  f" (steps {v.steps})")
+
+    # Newton vs IPOPT cold on the free problem's start (for the record)
+    freeA = replace(PAPER_A, N_bounds=(1.5, 10.0), b1_bounds=(0.01, 5.0))
+    t, s = timed(lambda: program.solve(freeA))
+    print(f"\nfree UAV A alone: {1e3 * t:.1f} ms = {t / ref:.2f} bare solves, "
+          f"{s.iterations} iterations, peak {s.peak_overload_g:.4f} g")
+
+    procs, bases = [], []
     for _ in range(5):
-        t = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "designer", "design", args.scenarios[0]],
-                       check=True, capture_output=True, cwd=ROOT)
-        procs.append(time.perf_counter() - t)
-    print(f"\nwhole `designer design {Path(args.scenarios[0]).name}` process: median "
-          f"{statistics.median(procs):.2f} s over {len(procs)}")
+        bases.append(timed(lambda: subprocess.run(
+            [sys.executable, "-c", "import numpy, casadi"], check=True))[0])
+        procs.append(timed(lambda: subprocess.run(
+            [sys.executable, "-m", "designer", "design", str(ROOT / "examples/paper_table1.toml")],
+            check=True, capture_output=True, cwd=ROOT))[0])
+    b, p = statistics.median(bases), statistics.median(procs)
+    print(f"\n`designer design paper_table1.toml` process: {p:.2f} s = {p / b:.2f} x "
+          f"`python -c 'import numpy, casadi'` ({b:.2f} s)   target <= 2.5")
+    print(f"load: {Path('/proc/loadavg').read_text().split()[:3]}")
 
 
 if __name__ == "__main__":

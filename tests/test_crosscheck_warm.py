@@ -36,7 +36,9 @@ def test_free_gains_from_a_neighbour_share(free):
         # the same optimum (measured: equal to 1e-12 g); fewer IPOPT iterations (no continuation)
         assert b["peak_overload_g"] == pytest.approx(a["peak_overload_g"], rel=1e-6)
         assert b["gains"]["N"] == pytest.approx(a["gains"]["N"], rel=1e-4)
-    assert _iterations(warm) < 0.5 * _iterations(cold)
+    # fewer iterations than cold (measured: 28 against 38; the cold design starts next to
+    # the optimum since issue 11 -- b1 at its bound -- and no longer takes ~170)
+    assert _iterations(warm) < _iterations(cold)
     assert REFINE_WINDOW[0] <= warm.to_dict()["validation"]["tangency_error"] <= REFINE_WINDOW[1]
 
 

@@ -91,6 +91,7 @@ class GainProgram:
         self._square = tr.square
         self._ipopt_solver = None  # built on the first problem Newton does not answer
         self._warm_solver = None  # built on the first warm start (tables, sweeps)
+        self._near_solver = None  # built on the first free problem
         self.build_time_s = time.perf_counter() - t0
 
     def _nlpsol(self, name, ipopt):
@@ -120,6 +121,18 @@ class GainProgram:
                 "mu_init": 1e-4,
             })
         return self._warm_solver
+
+    @property
+    def near_solver(self):
+        """IPOPT for a start next to the solution (primal only): a small barrier parameter
+        and bound pushes, so that a start on a bound (b1 at its least) stays near it.
+
+        Measured on the paper's UAV A with N and b1 free: 10 iterations from the square
+        solution at (N, b1) = (3, b1_lo), against 70 from (3, 0.3) with the defaults."""
+        if self._near_solver is None:
+            self._near_solver = self._nlpsol("gains_near", {
+                **self._ipopt, "mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6})
+        return self._near_solver
 
     @classmethod
     def shared(cls):
@@ -191,6 +204,18 @@ class GainProgram:
         if x0 is not None:
             return self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
         iters, elapsed, last = 0, 0.0, None
+        # first: from the square solution at the least b1 (where the min-peak optimum of
+        # these problems lies: the slowest decay spreads the turn), with the near solver
+        near = replace(prob, N_bounds=(_pick(prob.N_bounds, 3.0),) * 2,
+                       b1_bounds=(prob.b1_bounds[0],) * 2)
+        stage = self._solve_square(near)
+        iters, elapsed = stage.iterations, stage.solve_time_s
+        if stage.success:
+            last = self._solve_once(prob, x0=stage.x, solver=self.near_solver)
+            iters, elapsed = iters + last.iterations, elapsed + last.solve_time_s
+            if last.success:
+                last.iterations, last.solve_time_s = iters, elapsed
+                return last
         starts = CONTINUATION_STARTS + ((prob.N_bounds[0], prob.b1_bounds[0]),)
         if prob.b1_bounds[0] * prob.t_min_s > SLOW_B1_T:
             # a slow encounter: the optimum sits at the low corner of (N, b1), and a start
@@ -296,7 +321,8 @@ class GainProgram:
             method="newton")
         return sol, ok
 
-    def _solve_once(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None):
+    def _solve_once(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None,
+                    solver=None):
         """One IPOPT solve; never raises for a failed solve.
 
         Returns
@@ -326,7 +352,7 @@ class GainProgram:
         lbg = np.r_[np.zeros(N_EQ), -np.inf * np.ones(self._n_nodes), np.zeros(self._n_nodes)]
         ubg = np.r_[np.zeros(N_EQ + self._n_nodes), np.inf * np.ones(self._n_nodes)]
         args = dict(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        solver = self._solver
+        solver = solver or self._solver
         if lam_x0 is not None and lam_g0 is not None:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
             solver = self.warm_solver
