@@ -41,14 +41,15 @@ def _fly_one(u, ts):
         v0 = np.array(u["initial_velocity_mps"], float)
         return p0[:, None] + v0[:, None] * ts, v0, 0.0
     g = u["gains"]
-    e1, e2 = (np.array(e, float) for e in u["plane_basis"])
+    # a planar pair's result may omit the basis (docs/law.md): then e1 = x, e2 = y
+    e1, e2 = (np.array(e, float) for e in u.get("plane_basis", ([1.0, 0.0], [0.0, 1.0])))
     P0, W = np.array(u["aim_point_m"], float), np.array(u["frame_velocity_mps"], float)
     V, T = u["relative_speed_mps"], u["t_reach_s"]
 
     def law(t, y):
-        psi = g["N"] * y[2] + g["c"] + g["b0"] * math.exp(-g["b1"] * t)
+        psi = g["N"] * y[-1] + g["c"] + g["b0"] * math.exp(-g["b1"] * t)
         v = W + V * (math.cos(psi) * e1 + math.sin(psi) * e2)
-        d = P0 + W * t - y[:2]
+        d = P0 + W * t - y[:-1]
         dd = W - v
         a, b = d @ e1, d @ e2
         th_dot = (a * (dd @ e2) - b * (dd @ e1)) / (a * a + b * b)
@@ -56,17 +57,18 @@ def _fly_one(u, ts):
 
     def rhs(t, y):
         v, th_dot = law(t, y)
-        return [v[0], v[1], th_dot]
+        return [*v, th_dot]
 
-    scale = float(np.hypot(*(P0 - p0)))
-    sol = solve_ivp(rhs, (0.0, T), [p0[0], p0[1], u["theta0_rad"]], method="RK45",
-                    rtol=1e-11, atol=[1e-11 * scale, 1e-11 * scale, 1e-12], dense_output=True)
+    k = len(p0)  # 2 in the plane, 3 in space
+    scale = float(np.linalg.norm(P0 - p0))
+    sol = solve_ivp(rhs, (0.0, T), [*p0, u["theta0_rad"]], method="RK45", rtol=1e-11,
+                    atol=[1e-11 * scale] * k + [1e-12], dense_output=True)
     assert sol.status == 0
     y_end = sol.y[:, -1]
     v_end = law(T, y_end)[0]
-    out = y_end[:2, None] + v_end[:, None] * (ts - T)
+    out = y_end[:k, None] + v_end[:, None] * (ts - T)
     m = ts <= T
-    out[:, m] = sol.sol(ts[m])[:2]
+    out[:, m] = sol.sol(ts[m])[:k]
     # the overload n = V |d psi/dt| / g0 on the steps and a fine grid of the manoeuvre
     tk = np.unique(np.r_[sol.t, np.linspace(0.0, T, 20001)])
     yk = sol.sol(tk)
@@ -86,7 +88,7 @@ def refly(data, samples=SAMPLES):
     for i, a in enumerate(names):
         for b in names[i + 1:]:
             d = flown[a][0] - flown[b][0]
-            s = np.hypot(d[0], d[1])
+            s = np.linalg.norm(d, axis=0)
             k = int(np.clip(np.argmin(s), 1, samples - 1))
             y0, y1, y2 = s[k - 1], s[k], s[k + 1]
             den = y0 - 2 * y1 + y2
@@ -95,7 +97,7 @@ def refly(data, samples=SAMPLES):
             best, t_best = min(best, s[0], s[-1]), ts[k]
             w = flown[a][1] - flown[b][1]
             t_star = max(0.0, -(d[:, -1] @ w) / max(w @ w, 1e-300))
-            straight = float(np.hypot(*(d[:, -1] + w * t_star)))
+            straight = float(np.linalg.norm(d[:, -1] + w * t_star))
             if straight < best:
                 best, t_best = straight, t_end + t_star
             out[a, b] = (float(best), float(t_best))
