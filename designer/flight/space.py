@@ -152,3 +152,50 @@ def _verdict(uavs, best, peaks, speeds, required):
                       time_of_closest_approach_s=t_min, peak_overload_g=peaks,
                       speed_range_mps=speeds, passed=tangency_ok and overload_ok,
                       overload_ok=overload_ok, tangency_ok=tangency_ok)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SpaceHistory:
+    """Both UAVs of a 3D pair on one time grid (time on the last axis)."""
+
+    t_s: np.ndarray
+    position_m: np.ndarray  # (2, 3, k)
+    sight_rad: np.ndarray  # (2, k): theta in the UAV's plane (NaN after t_reach)
+    psi_rad: np.ndarray  # (2, k)
+    overload_g: np.ndarray  # (2, k)
+
+
+def fly_history(uavs, t_end_s, *, samples=1500):
+    """Fly a 3D pair to ``t_end_s`` for the figures."""
+    f = _rhs(uavs)
+    y0 = np.concatenate([np.r_[u.position_m, u.theta0_rad] for u in uavs])
+    length = float(np.linalg.norm(uavs[1].position_m - uavs[0].position_m)) or 1.0
+    ts = np.linspace(0.0, t_end_s, samples + 1)
+    stops = sorted({0.0, t_end_s, *(min(u.t_reach_s, t_end_s) for u in uavs
+                                    if u.gains is not None)})
+    ys = np.empty((8, ts.size))
+    y = y0
+    for t_a, t_b in zip(stops[:-1], stops[1:], strict=True):
+        if t_b <= t_a:
+            continue
+        sol = solve_ivp(f, (t_a, t_b), y, method="DOP853", rtol=1e-10,
+                        atol=np.tile([1e-10 * length] * 3 + [1e-10], 2), dense_output=True)
+        m = (ts >= t_a) & (ts <= t_b)
+        ys[:, m] = sol.sol(ts[m])
+        y = sol.y[:, -1]
+    sight = np.full((2, ts.size), np.nan)
+    psi = np.full((2, ts.size), np.nan)
+    n_g = np.zeros((2, ts.size))
+    for i, u in enumerate(uavs):
+        if u.gains is None:
+            continue
+        N, b0, b1, c = u.gains
+        for k, t in enumerate(ts):
+            if t > u.t_reach_s:
+                continue
+            th = ys[4 * i + 3, k]
+            _, _, psi_dot = velocity(u, t, ys[4 * i : 4 * i + 3, k], th)
+            sight[i, k], psi[i, k] = th, offset_heading(th, t, N, b0, b1, c)
+            n_g[i, k] = overload_g(u.relative_speed_mps, psi_dot)
+    return SpaceHistory(t_s=ts, position_m=np.stack([ys[0:3], ys[4:7]]), sight_rad=sight,
+                        psi_rad=psi, overload_g=n_g)

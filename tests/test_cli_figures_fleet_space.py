@@ -1,0 +1,77 @@
+"""Figures of fleets and 3D pairs (issues 12 and 13): every figure written, headless, with
+what it must show (checked on the artists, not by eye)."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import pytest  # noqa: E402
+from conftest import example_path  # noqa: E402
+
+from designer import Scenario, design  # noqa: E402
+from designer.output.fleet_plots import (  # noqa: E402
+    FLEET_FIGURES,
+    plot_fleet_separations,
+    plot_fleet_trajectories,
+    write_fleet_figures,
+)
+from designer.output.fleet_report import write_fleet_report  # noqa: E402
+from designer.output.space_plots import SPACE_FIGURES, plot_space_plan, write_space_figures  # noqa: E402
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def fleet():
+    return design(Scenario.from_toml(example_path("fleet_roundabout_four")))
+
+
+@pytest.fixture(scope="module")
+def space():
+    return design(Scenario.from_toml(example_path("space_vertical_head_on")))
+
+
+def test_fleet_figures_written(fleet, tmp_path):
+    written = write_fleet_figures(fleet, tmp_path)
+    assert set(written) == set(FLEET_FIGURES)
+    for path in written.values():
+        blob = path.read_bytes()
+        assert blob.startswith(PNG) and len(blob) > 10_000
+
+
+def test_fleet_trajectories_draw_the_binding_pairs_circles(fleet):
+    fig, ax = plot_fleet_trajectories(fleet)
+    n_binding = sum(p.binding for p in fleet.pairs)
+    assert len(ax.patches) == 2 * n_binding  # both circles of every binding pair
+    assert len([ln for ln in ax.get_lines() if ln.get_linestyle() == "-"]) >= 4
+    plt.close(fig)
+
+
+def test_fleet_separations_touch_the_required_line(fleet):
+    fig, ax = plot_fleet_separations(fleet)
+    bold = [ln for ln in ax.get_lines() if "binding" in (ln.get_label() or "")]
+    assert len(bold) == sum(p.binding for p in fleet.pairs)
+    for ln in bold:  # tangent: the least ratio is 1 within the band
+        assert 1.0 - 1e-3 <= min(ln.get_ydata()) <= 1.005
+    plt.close(fig)
+
+
+def test_fleet_report(fleet, tmp_path):
+    index = write_fleet_report(fleet, tmp_path)
+    html = index.read_text()
+    assert 'class="verdict pass"' in html and html.count("<figure>") == len(FLEET_FIGURES)
+    assert (tmp_path / "result.json").exists()
+
+
+def test_space_figures_written(space, tmp_path):
+    written = write_space_figures(space, tmp_path)
+    assert set(written) == set(SPACE_FIGURES)
+    for path in written.values():
+        assert path.read_bytes().startswith(PNG)
+
+
+def test_space_plan_view_circles_at_the_closest_approach(space):
+    fig, ax = plot_space_plan(space)
+    assert len(ax.patches) == 2 and ax.get_xlabel() == "x (km)"
+    plt.close(fig)
