@@ -39,7 +39,8 @@ def resumed(tmp_path_factory):
     # killed half-way: no table, no sidecar, a journal whose complete lines all parse
     assert not out.exists() and not Path(f"{out}.meta.json").exists()
     lines = journal.read_text().split("\n")
-    kept = [json.loads(line) for line in lines[1:-1]]  # the last piece may be torn
+    # each line is "CHECKSUM JSON"; the last piece may be torn
+    kept = [json.loads(line.split(" ", 1)[1]) for line in lines[1:-1]]
     assert json.loads(lines[0])["schema"] == "designer.table/1"
     assert 250 <= len(kept) < 500, len(kept)
     assert main(["table", str(GRID), "--out", str(out), "--workers", "2", "--resume",

@@ -1,8 +1,9 @@
 """The ``designer`` command line (also ``python -m designer``): one module per command.
 
 Exit codes (docs/cli.md): 0 designed and validated, or no conflict; 1 infeasible or failed
-validation (the result file is still written); 2 bad input or usage (one line on stderr, no
-output file); 130 interrupted.
+validation (the result file is still written); 2 bad input or usage, an output that cannot
+be written included (one line on stderr, no output file; outputs are checked before any
+work); 130 interrupted by SIGINT or SIGTERM (one line saying what was kept).
 
 Each command module has ``register(subparsers)`` (which sets ``func``, taking the parsed
 arguments and returning the exit code) and imports what it runs only when it runs, so that
@@ -13,6 +14,7 @@ import argparse
 import sys
 
 from designer.cli import design, feasibility, plot, report, table
+from designer.files import OutputError
 from designer.inputs.checks import ScenarioError
 from designer.version import __version__
 
@@ -43,20 +45,26 @@ def build_parser():
 
 def main(argv=None):
     """Run the command line; returns the exit code."""
+    from designer.sweeps import interrupts
+
+    program = argv is None  # run as the program, not called by a test or a script
     try:
-        argv = sys.argv[1:] if argv is None else list(argv)
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        if getattr(args, "func", None) is None:
-            names = ", ".join(m.NAME for m in COMMANDS)
-            raise UsageError(f"usage: designer COMMAND ... with COMMAND one of {names} "
-                             "(see designer --help)")
-        return args.func(args)
-    except ScenarioError as exc:
+        with interrupts.caught(keep_after=program):
+            argv = sys.argv[1:] if argv is None else list(argv)
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            if getattr(args, "func", None) is None:
+                names = ", ".join(m.NAME for m in COMMANDS)
+                raise UsageError(f"usage: designer COMMAND ... with COMMAND one of {names} "
+                                 "(see designer --help)")
+            return args.func(args)
+    except (ScenarioError, OutputError) as exc:
         print(f"designer: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("designer: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        # what was kept: the table's journal, or nothing (outputs are written atomically)
+        kept = getattr(exc, "kept", None) or "nothing was written"
+        print(f"designer: interrupted; {kept}", file=sys.stderr)
         return 130
 
 

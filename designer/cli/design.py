@@ -6,29 +6,34 @@ NAME = "design"
 
 
 def run(args):
-    from designer.files import dumps, write_atomic
+    from designer.files import check_output_file, dumps, write_atomic
     from designer.inputs.scenario import Scenario
     from designer.output.summary import summary
+    from designer.sweeps import interrupts
     from designer.sweeps.rules import design
 
     scenario = Scenario.from_toml(args.scenario)
-    result = design(scenario)
+    check_output_file(args.out, suffixes=(".json",), inputs=(args.scenario,))
+    result = design(scenario, exact_needs=True)
+    interrupts.check()
     text = dumps(result.to_dict(reproducible=args.reproducible))
-    if args.out:
-        write_atomic(args.out, text)
-    if args.json:
-        sys.stdout.write(text)
-    else:
-        print(summary(result))
-        if args.out:
-            print(f"result written to {args.out}")
+    with interrupts.final():  # once written, the work is done: its exit code stands
+        if args.out is not None:
+            write_atomic(args.out, text)
+        if args.json:
+            sys.stdout.write(text)
+        else:
+            print(summary(result))
+            if args.out is not None:
+                print(f"result written to {args.out}")
     return result.exit_code
 
 
 def register(sub):
     p = sub.add_parser(NAME, help="design and validate the gains for a pair scenario")
     p.add_argument("scenario", help="scenario file (TOML, docs/scenario.md)")
-    p.add_argument("--out", help="write the result JSON here (atomically; docs/results.md)")
+    p.add_argument("--out", metavar="FILE.json",
+                   help="write the result JSON here (atomically; docs/results.md)")
     p.add_argument("--json", action="store_true", help="print the JSON instead of the summary")
     p.add_argument("--reproducible", action="store_true",
                    help="write the solver's wall-clock times as null, so that the same input "

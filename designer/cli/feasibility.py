@@ -8,18 +8,22 @@ NAME = "feasibility"
 
 
 def rows_text(rows):
-    """The sweep table for a terminal."""
+    """The sweep table for a terminal (tangency error in percent; the files keep the
+    fraction, as every result file does)."""
     def f(x, spec):
         return "-" if x is None else format(x, spec)
 
+    def pct(x):  # the tangency error in percent, as every printed line gives it
+        return None if x is None else 100.0 * x
+
     lines = [f"{'share':>7} {'ok':>3} {'peak A':>7} {'lim A':>6} {'peak B':>7} {'lim B':>6} "
-             f"{'t_A (s)':>8} {'t_B (s)':>8} {'tang.err':>9}  binding"]
+             f"{'t_A (s)':>8} {'t_B (s)':>8} {'tang. (%)':>9}  binding"]
     for r in rows:
         lines.append(
             f"{r['share']:>7.4f} {'yes' if r['success'] else 'no':>3} {f(r['peak_A_g'], '.3f'):>7} "
             f"{f(r['limit_A_g'], 'g'):>6} {f(r['peak_B_g'], '.3f'):>7} {f(r['limit_B_g'], 'g'):>6} "
             f"{f(r['t_reach_A_s'], '.3f'):>8} {f(r['t_reach_B_s'], '.3f'):>8} "
-            f"{f(r['tangency_error'], '+.5f'):>9}  {r['binding']}")
+            f"{f(pct(r['tangency_error']), '+.3f'):>9}  {r['binding']}")
     return "\n".join(lines)
 
 
@@ -42,33 +46,41 @@ def parse_shares(text):
 
 
 def run(args):
-    from designer.files import dumps, write_atomic
+    from designer.files import check_output_file
     from designer.inputs.scenario import Scenario
+    from designer.sweeps import interrupts
     from designer.sweeps.feasibility import feasibility
 
     scenario = Scenario.from_toml(args.scenario)
     shares = parse_shares(args.shares)
-    if args.out and not args.out.lower().endswith((".json", ".csv")):
-        raise ScenarioError(f"--out: must end in .json or .csv, got {args.out!r}")
+    check_output_file(args.out, suffixes=(".json", ".csv"), inputs=(args.scenario,))
     if not args.tol > 0:
         raise ScenarioError(f"--tol: must be > 0, got {args.tol!r}")
-    if args.plot and not args.plot.lower().endswith((".png", ".svg", ".pdf")):
-        raise ScenarioError(f"--plot: must end in .png, .svg or .pdf, got {args.plot!r}")
+    check_output_file(args.plot, option="--plot", suffixes=(".png", ".svg", ".pdf"),
+                      inputs=(args.scenario,))
     progress = None
     if not args.quiet and sys.stderr.isatty():
         def progress(done, total):
             print(f"\rdesigning share {done}/{total}", end="" if done < total else "\n",
                   file=sys.stderr, flush=True)
     result = feasibility(scenario, shares=shares, tol=args.tol, progress=progress)
+    with interrupts.final():  # once written, the work is done: its exit code stands
+        _write(args, scenario, result)
+    return result.exit_code
+
+
+def _write(args, scenario, result):
+    from designer.files import dumps, write_atomic
+
     if not args.quiet:
         print(rows_text(result.rows))
     print(result.message)
-    if args.out:
+    if args.out is not None:
         text = result.to_csv() if args.out.lower().endswith(".csv") else dumps(result.to_dict())
         write_atomic(args.out, text)
         if not args.quiet:
             print(f"written to {args.out}")
-    if args.plot:
+    if args.plot is not None:
         import matplotlib
 
         matplotlib.use("Agg")  # the command line draws to files only
@@ -78,7 +90,6 @@ def run(args):
         save_atomic(fig, args.plot)
         if not args.quiet:
             print(f"figure written to {args.plot}")
-    return result.exit_code
 
 
 def register(subparsers):

@@ -1,4 +1,5 @@
-"""``designer plot RESULT [--out DIR] [--format png|svg|pdf]``: the paper's figures."""
+"""``designer plot RESULT [--out DIR] [--format png|svg|pdf] [--allow-failed]``: the paper's
+figures."""
 
 NAME = "plot"
 FORMATS = ("png", "svg", "pdf")
@@ -8,13 +9,20 @@ def run(args):
     import matplotlib
 
     matplotlib.use("Agg")  # the command line draws to files only
+    from designer.files import check_output_folder
     from designer.gains.result import load_result
     from designer.output.plots import FIGURES, write_figures
 
     result = load_result(args.result)
+    check_output_folder(args.out, inside=[f"{name}.{args.format}" for name in FIGURES])
     written = write_figures(result, args.out, fmt=args.format)
     for name, path in written.items():
         print(f"{path}  ({FIGURES[name]})")
+    if not result.success and not args.allow_failed:
+        # drawn (titled NOT DESIGNED), but not a design: the exit code says so
+        print(f"the result is not a design ({result.status}: {result.message}); "
+              "exit code 1 (--allow-failed: 0)")
+        return 1
     return 0
 
 
@@ -23,4 +31,7 @@ def register(sub):
     p.add_argument("result", help="a result file of `designer design --out` (JSON)")
     p.add_argument("--out", default="figs", help="folder for the figures (default figs/)")
     p.add_argument("--format", default="png", choices=FORMATS, help="file format (default png)")
+    p.add_argument("--allow-failed", action="store_true",
+                   help="exit 0 for a result with success false too (its figures are drawn "
+                        "and titled NOT DESIGNED either way)")
     p.set_defaults(func=run)

@@ -4,15 +4,27 @@ NAME = "report"
 
 
 def run(args):
+    import os
+
     import matplotlib
 
     matplotlib.use("Agg")  # the command line draws to files only
+    from designer.files import OutputError, check_output_folder
     from designer.inputs.scenario import Scenario
-    from designer.output.report import verdict, write_report
+    from designer.output.plots import FIGURES
+    from designer.output.report import REPORT_FILES, verdict, write_report
+    from designer.sweeps import interrupts
     from designer.sweeps.rules import design
 
     scenario = Scenario.from_toml(args.scenario)
-    result = design(scenario)
+    inside = [*REPORT_FILES, "figs/", *(f"figs/{name}.png" for name in FIGURES)]
+    check_output_folder(args.out, inside=inside)
+    for name in inside:
+        entry = os.path.join(args.out, name)
+        if os.path.isfile(entry) and os.path.samefile(entry, args.scenario):
+            raise OutputError(f"--out: {entry!r} is the scenario file; it would be overwritten")
+    result = design(scenario, exact_needs=True)
+    interrupts.check()
     index = write_report(result, args.out, scenario=scenario)
     print(verdict(result)[1])
     print(f"report written to {index}")

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import sys
 import time
 
@@ -9,17 +10,46 @@ from designer.inputs.checks import ScenarioError
 
 NAME = "table"
 
+#: ``[scheme://]host:port`` of a Dask scheduler.
+_ADDRESS = re.compile(r"^(?:(tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d+)$")
+
+
+def check_address(address):
+    """A Dask scheduler address ``[tcp://]host:port`` (checked before any work)."""
+    m = _ADDRESS.match(address or "")
+    if m is None or not 0 < int(m.group(3)) < 65536:
+        raise ScenarioError(f"--dask: expected a scheduler address [tcp://]HOST:PORT, got "
+                            f"{address!r}")
+    return address
+
+
+def outputs_of(out, fmt):
+    """Every file a build to ``out`` writes: the table, its sidecar, journal and lock."""
+    from designer.sweeps.tables.journal import journal_path
+
+    files = [out, journal_path(out), f"{out}.lock"]
+    if fmt != "json":
+        files.insert(1, f"{out}.meta.json")
+    return files
+
 
 def run(args):
+    from designer.files import check_output_file
     from designer.inputs.grid import Grid
+    from designer.sweeps import interrupts
     from designer.sweeps.tables.build import build_table
-    from designer.sweeps.tables.journal import journal_path
-    from designer.sweeps.tables.writers import FORMATS, format_of, write_table
+    from designer.sweeps.tables.journal import TableLock, journal_path, read_journal
+    from designer.sweeps.tables.writers import FORMATS, write_table
 
     grid = Grid.from_toml(args.grid)
-    fmt = args.format or format_of(args.out)
-    if fmt not in FORMATS:
-        raise ScenarioError(f"--format: must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    suffixes = tuple(f".{f}" for f in FORMATS)
+    check_output_file(args.out, suffixes=suffixes, inputs=(args.grid,))
+    fmt = args.out.lower().rsplit(".", 1)[-1]
+    if args.format is not None and args.format != fmt:
+        raise ScenarioError(f"--format: {args.format} does not match --out {args.out!r} "
+                            f"(a .{fmt} file); leave --format out, or name the file .{args.format}")
+    for path in outputs_of(args.out, fmt)[1:]:
+        check_output_file(path, inputs=(args.grid,))
     if fmt == "parquet":
         try:
             import pyarrow  # noqa: F401
@@ -27,29 +57,43 @@ def run(args):
             raise ScenarioError("--format parquet: needs pyarrow (pip install pyarrow)") from None
     if args.workers is not None and args.workers < 1:
         raise ScenarioError(f"--workers: must be >= 1, got {args.workers}")
+    if args.dask is not None:
+        check_address(args.dask)
     journal = journal_path(args.out)
-    if args.resume and os.path.exists(args.out) and not os.path.exists(journal):
-        done_meta = f"{args.out}.meta.json" if fmt != "json" else args.out
+    with TableLock(args.out):
+        if args.resume and os.path.exists(args.out) and not os.path.exists(journal):
+            done_meta = f"{args.out}.meta.json" if fmt != "json" else args.out
+            try:
+                with open(done_meta, encoding="utf-8") as fh:
+                    old = json.load(fh)
+            except (OSError, ValueError):
+                old = {}
+            if (isinstance(old, dict) and old.get("grid_digest") == grid.digest()
+                    and old.get("rows") == grid.n_rows):
+                if not args.quiet:
+                    print(f"{args.out}: already complete ({grid.n_rows} rows); nothing to do")
+                return 0
+        show = not args.quiet and sys.stderr.isatty() and sys.stdout.isatty()
+        t0 = time.perf_counter()
         try:
-            with open(done_meta, encoding="utf-8") as fh:
-                old = json.load(fh)
-        except (OSError, json.JSONDecodeError):
-            old = {}
-        if old.get("grid_digest") == grid.digest() and old.get("rows") == grid.n_rows:
+            rows = build_table(grid, workers=args.workers, dask_address=args.dask,
+                               journal=journal, resume=args.resume, progress=show)
+        except KeyboardInterrupt as exc:
+            try:
+                n = len(read_journal(journal, grid.digest(), n_rows=grid.n_rows))
+            except (ScenarioError, OSError):
+                n = 0
+            exc.kept = (f"{n} of {grid.n_rows} rows saved in {journal}; run the same command "
+                        "with --resume to continue")
+            raise
+        with interrupts.final():  # once written, the work is done: exit 0 stands
+            written = write_table(args.out, grid, rows, fmt)
+            os.unlink(journal)
+            ok = sum(1 for r in rows if r["success"])
             if not args.quiet:
-                print(f"{args.out}: already complete ({grid.n_rows} rows); nothing to do")
-            return 0
-    show = not args.quiet and sys.stderr.isatty() and sys.stdout.isatty()
-    t0 = time.perf_counter()
-    rows = build_table(grid, workers=args.workers, dask_address=args.dask, journal=journal,
-                       resume=args.resume, progress=show)
-    written = write_table(args.out, grid, rows, fmt)
-    os.unlink(journal)
-    ok = sum(1 for r in rows if r["success"])
-    if not args.quiet:
-        dt = time.perf_counter() - t0
-        print(f"{len(rows)} rows ({ok} designed and validated, {len(rows) - ok} not) in "
-              f"{dt:.1f} s; written to {', '.join(written)}")
+                dt = time.perf_counter() - t0
+                print(f"{len(rows)} rows ({ok} designed and validated, {len(rows) - ok} not) "
+                      f"in {dt:.1f} s; written to {', '.join(written)}")
     return 0
 
 
@@ -58,11 +102,13 @@ def register(subparsers):
     p = subparsers.add_parser(
         NAME, help="design every point of an encounter grid into a gain table")
     p.add_argument("grid", help="grid file (TOML; docs/scenario.md, \"Grid files\")")
-    p.add_argument("--out", required=True, help="table file (.csv + .meta.json, .json, .parquet)")
+    p.add_argument("--out", required=True,
+                   help="table file: .csv (+ .meta.json), .json or .parquet (+ .meta.json)")
     p.add_argument("--format", choices=("csv", "json", "parquet"),
-                   help="default: from the --out suffix, else csv")
+                   help="the format; must match the --out suffix (which is the default)")
     p.add_argument("--workers", type=int, help="local processes (default: all cores)")
-    p.add_argument("--dask", metavar="ADDRESS", help="use a running Dask scheduler instead")
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="use a running Dask scheduler at [tcp://]HOST:PORT instead")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run from the rows already done")
     p.add_argument("--quiet", action="store_true", help="no progress and no summary")

@@ -36,6 +36,29 @@ def number(d, key, path, *, default=None, required=False, lo=None, hi=None, lo_o
     return v
 
 
+#: Largest magnitude of an angle given in radians: a turn either way. Beyond it the number
+#: is almost surely degrees typed into a radians key (``heading_rad = -45.0``).
+MAX_ANGLE_RAD = 2.0 * math.pi
+
+
+def angle_rad(d, key, path, *, default=None, required=False, deg_key=None):
+    """An angle in radians, in [-2*pi, 2*pi]; outside, refused with a hint about the
+    degrees key (``heading_deg`` for ``heading_rad``).
+
+    Examples
+    --------
+    ``heading_rad = -45.0`` gives ``uav[1].heading_rad: must be in [-6.28319, 6.28319] rad
+    (one turn either way), got -45.0; was it degrees? then write heading_deg = -45.0``.
+    """
+    v = number(d, key, path, default=default, required=required)
+    if v is None or abs(v) <= MAX_ANGLE_RAD:
+        return v
+    deg_key = deg_key or (key[:-4] + "_deg" if key.endswith("_rad") else None)
+    hint = f"; was it degrees? then write {deg_key} = {v!r}" if deg_key else ""
+    raise ScenarioError(f"{path}{key}: must be in [{-MAX_ANGLE_RAD:g}, {MAX_ANGLE_RAD:g}] rad "
+                        f"(one turn either way), got {v!r}{hint}")
+
+
 def _as_float(v):
     """float(v), with integers too large for a float (TOML allows them) becoming inf."""
     try:
@@ -139,7 +162,8 @@ def read_toml(path):
     except ValueError as exc:  # e.g. an embedded NUL byte in the path
         raise ScenarioError(f"{path!r}: cannot read the file ({exc})") from None
     try:
-        return tomllib.loads(raw.decode("utf-8"))
+        # "utf-8-sig": a byte-order mark (some editors write one) is not TOML, but harmless
+        return tomllib.loads(raw.decode("utf-8-sig"))
     except UnicodeDecodeError:
         raise ScenarioError(f"{path}: not a TOML file (not UTF-8 text)") from None
     except tomllib.TOMLDecodeError as exc:

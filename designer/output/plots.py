@@ -1,10 +1,11 @@
 """The paper's figures from a result file: ``designer plot result.json --out figs/``.
 
-Every figure is re-flown from the result alone (:func:`designer.gains.mission.fly_mission`,
-docs/law.md). Each plotting function takes a :class:`DesignResult` (or its JSON dict) and
-``ax=None`` (or ``axes=None``), draws, and returns the figure and its axes; none calls
-``plt.show()`` nor chooses a backend (the caller's stays; files are written through the
-figure's own canvas). The computation modules never import this one.
+Every figure is re-flown from the result alone (:func:`fly_mission`, docs/law.md), with at
+most :data:`MAX_SAMPLES` samples per flown phase whatever the mission's duration. Each
+plotting function takes a :class:`DesignResult` (or its JSON dict) and ``ax=None`` (or
+``axes=None``), draws, and returns the figure and its axes; none calls ``plt.show()`` nor
+chooses a backend (the caller's stays; files are written through the figure's own canvas).
+The computation modules never import this one.
 
 References: paper Figs. 4 and 7 (sight angles), 5 and 8 (direction angles), 6 (overload),
 9 (the tangent pass), 10 (the whole mission to the targets).
@@ -18,7 +19,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Circle
 
-from designer.gains.mission import fly_mission
+from designer.flight.phase2 import fly_phase2
+from designer.flight.tracks import SAMPLES_PER_S, fly_phase1
 from designer.gains.result import DesignResult, as_result
 from designer.inputs.checks import ScenarioError
 
@@ -32,6 +34,66 @@ FIGURES = {
     "trajectories": "the pass: safety circles at the closest approach (Fig. 9)",
     "mission": "the whole mission to the targets (Fig. 10)",
 }
+
+
+#: Most samples a figure's flown history holds per UAV and phase: a mission of 10^10 s (two
+#: UAVs at 1e-6 m/s) sampled at 20 per second once asked for 736 GiB.
+MAX_SAMPLES = 5_000
+
+
+# ---------------------------------------------------------------- the flights drawn
+def mission_horizon_s(result):
+    """How long the mission of ``result`` is flown for its figures (s from t0)."""
+    v = result.validation
+    t_ca = v.time_of_closest_approach_s if v is not None and v.success else None
+    if t_ca is None and result.conflict is not None:
+        t_ca = result.conflict.time_to_closest_approach_s
+    ends = [1.0]
+    for u in result.uavs:
+        p2 = u.phase2
+        if p2 is not None and p2.designed:
+            ends += [p2.switch_time_s or 0.0, p2.closest_time_s or 0.0, p2.arrival_time_s or 0.0]
+        else:
+            ends += [u.t_reach_s or 0.0, 1.25 * (t_ca or 0.0)]
+    return float(max(e for e in ends if e is not None and np.isfinite(e)))
+
+
+def samples_per_s(result, *, max_samples=MAX_SAMPLES):
+    """The sampling rate of the figures: the flights' own 20 per second, or fewer, so that
+    the whole mission holds at most ``max_samples`` samples (the time scale of the flight:
+    a pass of hours is sampled every few seconds, one of 10^10 s every 5e5 s)."""
+    return min(SAMPLES_PER_S, max_samples / mission_horizon_s(result))
+
+
+def fly_mission(result, *, max_samples=MAX_SAMPLES):
+    """Re-fly every UAV of ``result`` for its figures, at :func:`samples_per_s`.
+
+    As :func:`designer.gains.mission.fly_mission` (phase 1, the hold, phase 2; UAVs without a
+    phase 2 to the closest approach plus a quarter), with the number of samples capped.
+    """
+    result = as_result(result)
+    rate = samples_per_s(result, max_samples=max_samples)
+    v = result.validation
+    t_ca = v.time_of_closest_approach_s if v is not None and v.success else None
+    if t_ca is None:  # not flown (a failed design): the unavoided closest approach
+        t_ca = None if result.conflict is None else result.conflict.time_to_closest_approach_s
+    tracks = {}
+    for u in result.uavs:
+        p2 = u.phase2
+        if p2 is not None and p2.designed:
+            tr = fly_phase1(u.flown(), p2.switch_time_s, name=u.name, samples_per_s=rate)
+            fl = fly_phase2(tr.position_m[:, -1], p2.speed_mps, p2.gains, p2.theta0_rad,
+                            p2.target_m, p2.switch_time_s, path0_m=float(tr.path_m[-1]),
+                            terminal_fraction=p2.terminal_fraction or 0.01, name=u.name,
+                            samples_per_s=rate)
+            tr = tr.extend(fl.track)
+        else:
+            t_end = max(u.t_reach_s or 0.0, 1.25 * (t_ca or 0.0))
+            if t_end <= 0.0:
+                t_end = 1.0
+            tr = fly_phase1(u.flown(), t_end, name=u.name, samples_per_s=rate)
+        tracks[u.name] = tr
+    return tracks
 
 
 # ---------------------------------------------------------------- helpers
@@ -93,7 +155,7 @@ def plot_sight_angles(result, *, tracks=None, axes=None):
     ----------
     result : DesignResult
     tracks : dict, optional
-        :func:`designer.gains.mission.fly_mission` of ``result`` (flown when not given).
+        :func:`fly_mission` of ``result`` (flown when not given).
     axes : sequence of two Axes, optional
 
     Returns

@@ -19,6 +19,9 @@ from designer.flight.validate import BAND
 from designer.gains.result import DesignResult
 from designer.output.plots import FIGURES, write_figures
 
+#: The files of a report folder besides ``figs/``.
+REPORT_FILES = ("index.html", "result.json")
+
 CSS = """
 body { font-family: sans-serif; max-width: 70em; margin: 1em auto; padding: 0 1em; color: #222; }
 table { border-collapse: collapse; margin: 0.5em 0 1em; }
@@ -179,7 +182,10 @@ def _phase2_section(result):
         return []
     return ["<h3>Phase 2: back to the target (law on the UAV's heading, docs/law.md)</h3>",
             _table(["UAV", "N", "b0 (rad)", "b1 (1/s)", "c (rad)", "switch (s)", "speed (m/s)",
-                    "arrival (s)", "peak (g)", "note"], rows)]
+                    "law ends (s)", "peak (g)", "note"], rows),
+            "<p>Law ends: the time the phase-2 law reaches its terminal radius around the "
+            "target; from there the UAV holds its velocity. Its arrival (closest to the target) "
+            "is in the mission table below.</p>"]
 
 
 def _mission_section(result):
@@ -190,11 +196,13 @@ def _mission_section(result):
              _f(m.straight_time_s, ".2f"), _f(m.extra_time_s, "+.2f"),
              _f(m.path_length_m, ".1f"), _f(m.extra_path_m, "+.1f")] for m in mission.uavs]
     return ["<h3>Mission</h3>",
-            _table(["UAV", "arrived", "miss at target (m)", "total time (s)",
+            _table(["UAV", "arrived", "miss at target (m)", "arrival at target (s)",
                     "straight time (s)", "extra time (s)", "path (m)", "extra path (m)"], rows),
             f"<p>Arrived: miss at most {100 * mission.arrival_fraction:g} % of the straight "
-            "distance to the target. Straight: flying from the initial position to the target "
-            "at the initial speed, without the conflict.</p>"]
+            "distance to the target. Arrival at target: the time of the closest point to the "
+            "target (after the phase-2 law has ended at its terminal radius). Straight: flying "
+            "from the initial position to the target at the initial speed, without the "
+            "conflict.</p>"]
 
 
 def _figures_section(figures):
@@ -258,4 +266,4 @@ def write_report(result: DesignResult, out_dir, *, scenario=None):
     return index
 
 
-__all__ = ["render", "verdict", "write_report"]
+__all__ = ["REPORT_FILES", "render", "verdict", "write_report"]

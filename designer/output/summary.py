@@ -49,6 +49,46 @@ def _flown_line(result):
             + f"; {'PASSED' if v.passed else 'NOT passed'}")
 
 
+def _phase2_lines(result):
+    """Phase 2 of each UAV (gains, switch, the law's end and the arrival, its peak) and the
+    whole mission's peak per UAV: the avoidance's peak above is not the mission's."""
+    if not any(u.phase2 is not None for u in result.uavs):
+        return []
+    lines = ["phase 2, back to the targets (the law on each UAV's own heading):",
+             f"{'UAV':<6}{'N':>9}{'b0 (rad)':>12}{'b1 (1/s)':>11}{'c (rad)':>12}"
+             f"{'switch (s)':>12}{'law ends (s)':>14}{'arrival (s)':>13}{'miss (m)':>10}"
+             f"{'peak (g)':>10}"]
+    arrival = {}
+    if result.mission is not None:
+        arrival = {m.name: m for m in result.mission.uavs}
+    for u in result.uavs:
+        p2 = u.phase2
+        if p2 is None:
+            continue
+        if not p2.designed:
+            lines.append(f"{u.name:<6}not designed: {p2.error or 'no gains'}")
+            continue
+        g, m = p2.gains, arrival.get(u.name)
+        lines.append(
+            f"{u.name:<6}{g.N:>9.4f}{g.b0:>12.5f}{g.b1:>11.4f}{g.c:>12.5f}"
+            f"{_fmt(p2.switch_time_s, '.2f'):>12}{_fmt(p2.arrival_time_s, '.2f'):>14}"
+            f"{_fmt(m and m.total_time_s, '.2f'):>13}"
+            f"{_fmt(m and m.miss_at_target_m, '.3g'):>10}{_fmt(p2.peak_overload_g, '.3f'):>10}")
+    lines.append("  law ends: the law reaches its terminal radius and the velocity is held; "
+                 "arrival: closest to the target")
+    if result.mission is not None:
+        peaks = []
+        for m in result.mission.uavs:
+            peaks.append(f"{m.name} {_fmt(m.peak_overload_g, '.3f')} g "
+                         f"(limit {_fmt(m.max_overload_g, 'g')} g)")
+        arrived = ("all UAVs arrive" if result.mission.all_arrived
+                   else "not every UAV arrives: " + ", ".join(
+                       m.name for m in result.mission.uavs if not m.arrived))
+        lines.append("mission: peak overload over both phases " + ", ".join(peaks)
+                     + f"; {arrived}")
+    return lines
+
+
 def summary(result: DesignResult):
     """A short human summary of a design result (what ``designer design`` prints)."""
     if isinstance(result, FleetResult):
@@ -62,4 +102,5 @@ def summary(result: DesignResult):
                 lines += _gains_lines(result)
     if result.validation is not None:
         lines.append(_flown_line(result))
+    lines += _phase2_lines(result)
     return "\n".join(lines)

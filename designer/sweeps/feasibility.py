@@ -23,6 +23,8 @@ from dataclasses import replace
 from designer.gains.pair import design
 from designer.gains.result import DesignResult, Status
 from designer.solver.program import GainProgram
+from designer.sweeps import interrupts
+from models.law import OVERLOAD_MARGIN
 
 #: Bisection tolerance on the interval ends (issue 3: 1e-3).
 TOL = 1e-3
@@ -35,7 +37,88 @@ ROW_FIELDS = ("share", "success", "status", "peak_A_g", "limit_A_g", "peak_B_g",
 # ---------------------------------------------------------------- one share
 def design_at(scenario, share, program, warm=None):
     """The avoidance design (no phase 2) at one share."""
-    return design(scenario, share=float(share), program=program, phase2=False, warm=warm)
+    result = design(scenario, share=float(share), program=program, phase2=False, warm=warm)
+    interrupts.check()  # a design run while an interrupt was pending is not kept
+    return result
+
+
+# ---------------------------------------------------------------- the g a UAV needs
+#: Decimals of a needed limit (rounded up, so that the figure given is one that designs).
+NEED_DECIMALS = 4
+#: Limit given to the other UAVs while one UAV's need is found (their limits do not bind).
+_LIFTED_G = 1e9
+
+
+def _ceil(x, decimals=NEED_DECIMALS):
+    k = 10.0 ** decimals
+    return math.ceil(x * k - 1e-6) / k
+
+
+def g_text(x):
+    """A limit in g with the decimals it needs: 3.0004, 6.27, 3."""
+    return f"{x:.{NEED_DECIMALS}f}".rstrip("0").rstrip(".")
+
+
+def needs_text(name, share, needed_g, limit_g):
+    """'UAV A needs 3.0004 g for share 0.55 (limit 3 g)': ``needed_g`` is the least
+    max_overload_g at which the design of this share is accepted."""
+    return f"UAV {name} needs {g_text(needed_g)} g for share {share:.4g} (limit {limit_g:g} g)"
+
+
+def _with_limits(scenario, limits):
+    uavs = tuple(u if i not in limits else replace(u, max_overload_g=limits[i])
+                 for i, u in enumerate(scenario.uavs))
+    return replace(scenario, uavs=uavs)
+
+
+def accepted_limit(scenario, share, index, program, *, start_g, lifted=(), attempts=8):
+    """The least ``max_overload_g`` (rounded up to 1e-4 g) of UAV ``index`` at which the
+    design of ``share`` gives it gains, re-aiming included; None when no limit does.
+
+    The figure the solver reports when a limit binds is the peak of the first round, before
+    the aim is re-aimed: a wider tangent then needs more. Here the design is run with the
+    limit at the figure (plus the margin designs keep, :data:`models.law.OVERLOAD_MARGIN`),
+    raised to what the round that failed needed, until it designs (with the minimum-peak
+    objective the limit is only compared with, so each run goes one round further). The
+    UAVs in ``lifted`` have their limits lifted meanwhile (they bind on their own).
+    """
+    limit = _ceil(start_g / (1.0 - OVERLOAD_MARGIN))
+    for _ in range(attempts):
+        trial = _with_limits(scenario, {index: limit, **dict.fromkeys(lifted, _LIFTED_G)})
+        u = design_at(trial, share, program).uavs[index]
+        if u.gains is not None:
+            return limit
+        if u.needed_overload_g is None:
+            return None
+        limit = max(_ceil(limit * (1.0 + 1e-4)),
+                    _ceil(u.needed_overload_g / (1.0 - OVERLOAD_MARGIN)))
+    return None
+
+
+def accepted_needs(scenario, result, program):
+    """``result`` (infeasible on an overload limit) with each bound UAV's need replaced by
+    :func:`accepted_limit`: ``needed_overload_g`` and the messages then give a limit the
+    designer accepts ("UAV A needs 3.0004 g for share 0.55 (limit 3 g)")."""
+    share = result.allocation.share if result.allocation is not None else None
+    bound = [i for i, u in enumerate(result.uavs)
+             if u.gains is None and u.needed_overload_g is not None]
+    if share is None or not bound:
+        return result
+    uavs = list(result.uavs)
+    for i in bound:
+        u = uavs[i]
+        need = accepted_limit(scenario, share, i, program, start_g=u.needed_overload_g,
+                              lifted=[j for j in bound if j != i])
+        if need is None:
+            continue
+        own = share if i == 0 else 1.0 - share
+        text = needs_text(u.name, own, need, u.max_overload_g)
+        solver = None if u.solver is None else replace(u.solver, message=text)
+        uavs[i] = replace(u, needed_overload_g=need, message=text, solver=solver)
+    message = "; ".join(u.message for u in uavs if u.gains is None and u.message)
+    out = replace(result, uavs=tuple(uavs), message=message or result.message)
+    out.warm = result.warm
+    return out
 
 
 def binding(result: DesignResult):
@@ -111,11 +194,16 @@ def _bisect(scenario, good, bad, program, tol):
     if bad_result is None:
         bad_result = design_at(scenario, bad, program)
         n += 1
+    if bad_result.status is Status.INFEASIBLE:
+        bad_result = accepted_needs(scenario, bad_result, program)
     return good, bad, bad_result, n
 
 
 def _end_reason(result, side, share):
-    """'below 0.12 B exceeds 3 g (UAV B needs 3.01 g for share 0.119; its limit is 3 g)'."""
+    """'above 0.5406 A's 3 g limit binds (UAV A needs 3.0004 g for share 0.5413 (limit 3 g))'.
+
+    ``result`` has been through :func:`accepted_needs`: the figure designs.
+    """
     u, msg = binding(result)
     if result.status is Status.INFEASIBLE and u is not None and u.needed_overload_g is not None:
         return f"{side} {share:.4g} {u.name}'s {u.max_overload_g:g} g limit binds ({msg})"

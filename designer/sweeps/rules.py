@@ -19,8 +19,16 @@ from dataclasses import replace
 from designer.gains.fleet import design_fleet
 from designer.gains.pair import design as design_pair
 from designer.gains.result import AllocationRecord, DesignResult, RuleChoice, Status
+from designer.gains.space import design_space
 from designer.solver.program import GainProgram
-from designer.sweeps.feasibility import TOL, design_at, feasibility, share_grid
+from designer.sweeps import interrupts
+from designer.sweeps.feasibility import (
+    TOL,
+    accepted_needs,
+    design_at,
+    feasibility,
+    share_grid,
+)
 
 #: Grid step of the sweep that the allocation rules use to find the feasible interval(s).
 RULE_GRID_STEP = 0.05
@@ -28,16 +36,33 @@ RULE_GRID_STEP = 0.05
 PENALTY = 1e6
 
 
-def design(scenario, *, program=None, share=None, phase2=True, warm=None):
+def design(scenario, *, program=None, share=None, phase2=True, warm=None, exact_needs=False):
     """Design and validate the gains of both UAVs (the scenario's allocation rule applied).
 
     As :func:`designer.gains.pair.design`; with ``[allocation] rule`` "importance" or
     "optimal" (and no ``share`` given) the share is chosen first by :func:`choose_share`,
     and the choice is recorded in ``result.allocation.choice``. When the rule finds no
     feasible share, the result is infeasible and says why.
+
+    With ``exact_needs`` (the command line), a UAV of a pair stopped by its overload limit
+    is given the least limit at which the designer then accepts its share, re-aiming
+    included (:func:`designer.sweeps.feasibility.accepted_needs`), in
+    ``needed_overload_g`` and the message. Raises ``KeyboardInterrupt`` rather than return
+    a design run while an interrupt was pending (:mod:`designer.sweeps.interrupts`).
     """
+    result = _design(scenario, program=program, share=share, phase2=phase2, warm=warm)
+    interrupts.check()
+    if (exact_needs and not scenario.is_fleet and result.status is Status.INFEASIBLE
+            and result.uavs):
+        result = accepted_needs(scenario, result, program or GainProgram.shared())
+    return result
+
+
+def _design(scenario, *, program, share, phase2, warm):
     if scenario.is_fleet:  # more than two UAVs, or an intruder: every conflict jointly
         return design_fleet(scenario, program=program)
+    if scenario.dimension == 3:  # a pair in space: each UAV in its own manoeuvre plane
+        return design_space(scenario, program=program, share=share)
     if share is not None or scenario.allocation.rule == "share":
         return design_pair(scenario, program=program, share=share, phase2=phase2, warm=warm)
     t_start = time.perf_counter()

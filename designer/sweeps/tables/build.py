@@ -5,7 +5,6 @@ of CHUNK whatever the backend or resume point; inside a chunk each row starts fr
 nearest row solved before it, so every row's bits are the same in every run.
 """
 
-import json
 import os
 
 import numpy as np
@@ -14,9 +13,10 @@ from designer.files import write_atomic
 from designer.inputs.checks import ScenarioError
 from designer.inputs.grid import grid_from_definition, row_scenario
 from designer.solver.program import GainProgram
+from designer.sweeps import interrupts
 from designer.sweeps.rules import design
-from designer.sweeps.tables.journal import Progress, read_journal
-from designer.sweeps.tables.rows import error_row, row_of
+from designer.sweeps.tables.journal import Progress, journal_head, journal_line, read_journal
+from designer.sweeps.tables.rows import COLUMNS, error_row, row_of
 
 TABLE_SCHEMA = "designer.table/1"
 #: Rows per task sent to a worker: consecutive row indices, aligned to multiples of CHUNK
@@ -28,8 +28,11 @@ CHUNK = 16
 _LOCK = None
 
 
-def _init_worker():
-    """Process-pool initializer: one BLAS thread, one solver built once per process."""
+def _init_worker(parent_pid=None):
+    """Process-pool initializer: one BLAS thread, one solver built once per process; the
+    worker dies with its parent and leaves Ctrl-C to it (:func:`interrupts.worker_setup`)."""
+    if parent_pid is not None:
+        interrupts.worker_setup(parent_pid)
     os.environ["OMP_NUM_THREADS"] = "1"
     GainProgram.shared()
 
@@ -60,10 +63,13 @@ def run_chunk(grid_def, items):
             warm = _nearest(solved, here)
             try:
                 result = design(row_scenario(grid, p), program=program, phase2=False, warm=warm)
-                out.append(row_of(index, p, result))
+                row = row_of(index, p, result)
             except Exception as exc:  # a row that breaks is kept, with its reason
+                interrupts.check()
                 out.append(error_row(index, p, exc))
                 continue
+            interrupts.check()  # a row designed while an interrupt was pending is not a row
+            out.append(row)
             if result.warm is not None:
                 solved.append((here, result.warm))
     return out
@@ -106,7 +112,8 @@ def build_table(grid, *, workers=None, dask_address=None, journal=None, resume=F
         Show a progress line on stderr.
     """
     digest = grid.digest()
-    done = read_journal(journal, digest) if (resume and journal) else {}
+    done = (read_journal(journal, digest, columns=COLUMNS, n_rows=grid.n_rows)
+            if (resume and journal) else {})
     # a chunk is journalled in one write; one torn by the interruption is redone whole, so
     # that its warm-start chain, and with it every row's bits, is that of an uninterrupted run
     for k in {i // chunk for i in done}:
@@ -119,8 +126,8 @@ def build_table(grid, *, workers=None, dask_address=None, journal=None, resume=F
     jf = None
     if journal:
         # (re)start the journal with the rows kept: a torn last line is not appended to
-        head = json.dumps({"grid_digest": digest, "schema": TABLE_SCHEMA}) + "\n"
-        write_atomic(journal, head + "".join(json.dumps(done[i]) + "\n" for i in sorted(done)))
+        head = journal_head(digest, TABLE_SCHEMA)
+        write_atomic(journal, head + "".join(journal_line(digest, done[i]) for i in sorted(done)))
         jf = open(journal, "a", encoding="utf-8")  # noqa: SIM115 - closed below
     bar = Progress(grid.n_rows, len(done), progress)
     grid_def = grid.definition()
@@ -129,7 +136,7 @@ def build_table(grid, *, workers=None, dask_address=None, journal=None, resume=F
         for r in rows:
             done[r["index"]] = r
         if jf is not None:
-            jf.write("".join(json.dumps(r) + "\n" for r in rows))
+            jf.write("".join(journal_line(digest, r) for r in rows))
             jf.flush()
         bar.update(len(rows))
 
@@ -163,18 +170,41 @@ def _run_local(n, grid_def, todo, take):
 
     old = os.environ.get("OMP_NUM_THREADS")
     os.environ["OMP_NUM_THREADS"] = "1"
+    pool = None
     try:
         pool = ProcessPoolExecutor(max_workers=n, initializer=_init_worker,
-                                   mp_context=mp.get_context("spawn"))
-        with pool:
-            futs = [pool.submit(run_chunk, grid_def, items) for items in todo]
-            for f in as_completed(futs):
-                take(f.result())
+                                   initargs=(os.getpid(),), mp_context=mp.get_context("spawn"))
+        futs = [pool.submit(run_chunk, grid_def, items) for items in todo]
+        for f in as_completed(futs):
+            take(f.result())
+        pool.shutdown(wait=True)
+    except BaseException:
+        # interrupted (or a worker lost): no draining of the queue, the workers are killed
+        if pool is not None:
+            with interrupts.deferred():
+                _kill_pool(pool)
+        raise
     finally:
         if old is None:
             os.environ.pop("OMP_NUM_THREADS", None)
         else:
             os.environ["OMP_NUM_THREADS"] = old
+
+
+def _kill_pool(pool):
+    """Stop a process pool at once: pending chunks cancelled, running workers killed."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        try:
+            p.kill()
+        except (OSError, ValueError, AttributeError):
+            pass
+    for p in procs:
+        try:
+            p.join(timeout=5)
+        except (OSError, ValueError, AssertionError):
+            pass
 
 
 def _run_dask(address, grid_def, todo, take):

@@ -119,6 +119,15 @@ class GainTable:
     def gains_for(self, scenario):
         """Gains to fly for ``scenario`` (any frame), interpolated from the table.
 
+        The table's angles are signed: ``crossing_angle_deg`` = heading_B - heading_A and
+        ``bearing_offset_deg`` (the direction of v_A - v_B from the line of sight A->B) are
+        counter-clockwise positive in (-180, 180]. An encounter whose point is outside the
+        table but whose mirror image about the line of sight (both angles negated) is inside
+        is answered with the mirrored gains: a reflection negates every angle of the law
+        (theta, psi, and with them c and b0), and keeps N, b1, t_reach, R and the peak; the
+        mirrored pass is as tangent and as loaded as the tabled one, on the other tangent
+        (``mirrored`` in the answer is True).
+
         Returns
         -------
         dict
@@ -129,7 +138,24 @@ class GainTable:
         """
         p, lam = encounter_parameters(scenario)
         given = {k: v for k, v in p.items() if k in self.axes or k in self.fixed}
-        v = self.interpolate(**given)
+        try:
+            v = self.interpolate(**given)
+            mirror = 1.0
+        except ValueError as exc:
+            # the mirror image of a tabled encounter (reflected about the line of sight):
+            # the law reflected is the law with theta, psi, c and b0 negated
+            flipped = {k: (-x if k in MIRRORED else x) for k, x in given.items()}
+            if flipped == given:
+                raise
+            try:
+                v = self.interpolate(**flipped)
+            except ValueError:
+                raise ValueError(f"{exc} (nor is its mirror image about the line of sight, "
+                                 f"{_point(flipped)}, in the table)") from None
+            mirror = -1.0
+            for tag in "AB":
+                for f in (f"theta0_{tag}_rad", f"psi0_{tag}_rad", f"c_{tag}", f"b0_{tag}"):
+                    v[f] = -v[f]
         ua, ub = scenario.uavs
         v_ab = ua.velocity_mps - ub.velocity_mps
         out = {}
@@ -147,8 +173,17 @@ class GainTable:
                 "frame_velocity_mps": other.velocity_mps.copy(),
                 "relative_speed_mps": float(np.hypot(*vrel)),
                 "t_reach_s": v[f"t_reach_{tag}_s"],
+                "mirrored": mirror < 0,
             }
         return out
+
+
+#: The grid parameters that change sign in the mirror image about the line of sight.
+MIRRORED = ("crossing_angle_deg", "bearing_offset_deg")
+
+
+def _point(p):
+    return ", ".join(f"{k} = {p[k]:g}" for k in MIRRORED if k in p)
 
 
 def _truthy(v):

@@ -1,10 +1,11 @@
 """The journal of an interrupted table build, and the progress line of a long one.
 
 Each finished chunk of rows is appended to ``OUT.partial.jsonl`` in one write (a header line
-with the grid's digest first); ``--resume`` keeps the rows found there. A line torn by the
-interruption ends the reading: the rows from there are redone.
+with the grid's digest first), each row on a line ``CHECKSUM JSON``; ``--resume`` keeps the
+rows whose checksum holds. A line torn by an interruption or edited by hand is redone.
 """
 
+import hashlib
 import json
 import os
 import sys
@@ -18,31 +19,139 @@ def journal_path(out):
     return f"{out}.partial.jsonl"
 
 
-def read_journal(path, digest):
-    """Rows already computed by an interrupted run (a torn last line is dropped)."""
+def _checksum(digest, text):
+    """16 hex digits of SHA-256 over the grid's digest and a row's JSON text."""
+    return hashlib.sha256(f"{digest}\n{text}".encode()).hexdigest()[:16]
+
+
+def journal_line(digest, row):
+    """One journal line: ``CHECKSUM JSON`` (the checksum ties the row to its grid)."""
+    text = json.dumps(row)
+    return f"{_checksum(digest, text)} {text}\n"
+
+
+def journal_head(digest, schema):
+    """The journal's first line: the grid's digest and the table schema."""
+    return json.dumps({"grid_digest": digest, "schema": schema}) + "\n"
+
+
+def _row_of_line(line, digest, columns):
+    """The row of a journal line, or None when the line is torn, edited or not a row."""
+    check, _, text = line.partition(" ")
+    if len(check) != 16 or _checksum(digest, text) != check:
+        return None
+    try:
+        row = json.loads(text)
+    except (json.JSONDecodeError, RecursionError):
+        return None
+    if not isinstance(row, dict) or (columns is not None and list(row) != list(columns)):
+        return None
+    if isinstance(row.get("index"), bool) or not isinstance(row.get("index"), int):
+        return None
+    return row
+
+
+def read_journal(path, digest, *, columns=None, n_rows=None):
+    """Rows already computed by an interrupted run.
+
+    Every line carries a checksum of its row (and the grid's digest): a line that is torn
+    by an interruption, edited by hand, undecodable or from another grid is not a row, and
+    its row is redone (never trusted, never an error). A journal whose first line names
+    another grid is refused (:class:`ScenarioError`: it would be overwritten).
+
+    Returns
+    -------
+    dict
+        index -> row, for the lines that check.
+    """
     rows = {}
     if not os.path.exists(path):
         return rows
-    with open(path, encoding="utf-8") as fh:
-        lines = fh.read().split("\n")
-    if not lines or not lines[0]:
-        return rows
     try:
-        head = json.loads(lines[0])
-    except json.JSONDecodeError:
+        with open(path, "rb") as fh:
+            lines = fh.read().split(b"\n")
+    except OSError as exc:
+        raise ScenarioError(f"--resume: cannot read {path} ({exc.strerror or exc})") from None
+    try:
+        head = json.loads(lines[0].decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+        return rows  # no usable head: nothing can be trusted, everything is redone
+    if not isinstance(head, dict):
         return rows
     if head.get("grid_digest") != digest:
         raise ScenarioError(f"--resume: {path} belongs to another grid "
                             f"(digest {head.get('grid_digest')}, this grid {digest})")
-    for line in lines[1:]:
-        if not line:
-            continue
+    for raw in lines[1:]:
         try:
-            r = json.loads(line)
-        except json.JSONDecodeError:
-            break  # torn by the interruption: redo from here
-        rows[r["index"]] = r
+            line = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            continue
+        row = _row_of_line(line, digest, columns)
+        if row is None:
+            continue
+        i = row["index"]
+        if (n_rows is not None and not 0 <= i < n_rows) or i in rows:
+            continue
+        rows[i] = row
     return rows
+
+
+class TableLock:
+    """An exclusive lock on a table's output (``OUT.lock``), so that two builds never write
+    one table at once; the second is refused at once with a clear message.
+
+    The lock is the kernel's (``flock``): it goes with the process, so a killed build leaves
+    at most the empty file ``OUT.lock``, which the next build takes over.
+    """
+
+    def __init__(self, out):
+        self.path = f"{out}.lock"
+        self.fd = None
+
+    def acquire(self):
+        try:
+            import fcntl
+        except ImportError:  # no flock (Windows): no lock
+            return self
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                try:
+                    holder = os.read(fd, 32).decode("ascii", "replace").strip()
+                finally:
+                    os.close(fd)
+                who = f" (process {holder})" if holder.isdigit() else ""
+                raise ScenarioError(
+                    f"--out: another `designer table` is writing {self.path[:-5]}{who}; "
+                    "wait for it to finish, or choose another --out") from None
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:  # not a lock file its last holder removed meanwhile
+                os.ftruncate(fd, 0)
+                os.write(fd, str(os.getpid()).encode())
+                self.fd = fd
+                return self
+            os.close(fd)
+
+    def release(self):
+        if self.fd is None:
+            return
+        try:
+            os.unlink(self.path)
+        except FileNotFoundError:
+            pass
+        os.close(self.fd)
+        self.fd = None
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()
 
 
 class Progress:

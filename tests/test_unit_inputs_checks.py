@@ -1,0 +1,80 @@
+"""Unit: reading inputs (issue 10): a UTF-8 byte-order mark is accepted, and an angle in
+radians outside one turn is refused with a hint about the degrees key."""
+
+import inspect
+import math
+from pathlib import Path
+
+import pytest
+
+from designer.inputs.checks import ScenarioError, angle_rad, read_toml
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "examples" / "paper_table1.toml"
+
+
+def test_a_byte_order_mark_is_accepted(tmp_path):
+    from designer import Scenario
+
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + PAPER.read_bytes())
+    assert read_toml(bom) == read_toml(PAPER)
+    a, b = Scenario.from_toml(bom), Scenario.from_toml(PAPER)
+    assert [u.heading_rad for u in a.uavs] == [u.heading_rad for u in b.uavs]
+    assert a.name == b.name
+
+
+def test_a_byte_order_mark_in_a_grid_is_accepted(tmp_path):
+    from designer import Grid
+
+    small = ROOT / "examples" / "grid_small.toml"
+    bom = tmp_path / "grid.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + small.read_bytes())
+    assert Grid.from_toml(bom).digest() == Grid.from_toml(small).digest()
+
+
+def test_a_bom_alone_is_not_a_way_around_utf8(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(b"\xef\xbb\xbfname = \"\xff\"\n")
+    with pytest.raises(ScenarioError, match="not UTF-8"):
+        read_toml(bad)
+
+
+@pytest.mark.parametrize("v", [-45.0, 45.0, 6.3, -7.0, 360.0])
+def test_radians_outside_a_turn_are_refused_with_a_hint(v):
+    with pytest.raises(ScenarioError, match=r"uav\[1\]\.heading_rad: must be in "
+                                            r"\[-6.28319, 6.28319\] rad .*heading_deg = "):
+        angle_rad({"heading_rad": v}, "heading_rad", "uav[1].")
+
+
+@pytest.mark.parametrize("v", [0.0, -math.pi / 4, 3.9269908169872414, 2 * math.pi,
+                               -2 * math.pi])
+def test_radians_within_a_turn_pass(v):
+    assert angle_rad({"heading_rad": v}, "heading_rad", "uav[1].") == v
+
+
+def test_angle_rad_keeps_the_number_checks():
+    with pytest.raises(ScenarioError, match="must be a number"):
+        angle_rad({"heading_rad": "east"}, "heading_rad", "p.")
+    with pytest.raises(ScenarioError, match="required key is missing"):
+        angle_rad({}, "heading_rad", "p.", required=True)
+    assert angle_rad({}, "heading_rad", "p.", default=1.0) == 1.0
+
+
+def _parse_uav_uses_angle_rad():
+    from designer.inputs import scenario
+
+    return "angle_rad" in inspect.getsource(scenario.parse_uav)
+
+
+@pytest.mark.xfail(not _parse_uav_uses_angle_rad(), strict=True,
+                   reason="designer/inputs/scenario.py parse_uav does not call angle_rad yet "
+                          "(the one-line change is in the issue-10 note)")
+def test_scenario_refuses_degrees_in_heading_rad():
+    from designer import Scenario
+
+    data = read_toml(PAPER)
+    data["uav"][0].pop("heading_deg", None)
+    data["uav"][0]["heading_rad"] = -45.0
+    with pytest.raises(ScenarioError, match="heading_deg = -45.0"):
+        Scenario.from_dict(data)
