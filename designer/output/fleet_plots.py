@@ -15,6 +15,7 @@ from matplotlib.patches import Circle
 
 from designer.flight.fleet import fly_history
 from designer.gains.fleet_result import FleetResult
+from designer.output.figure_files import write_each
 
 #: Pairs drawn in the separation figure: those within this many required separations.
 NEAR_FACTOR = 3.0
@@ -139,20 +140,9 @@ def plot_fleet_overload(result, *, history=None, ax=None):
 
 def write_fleet_figures(result, out_dir, *, fmt="png"):
     """Draw every figure of :data:`FLEET_FIGURES` and write them to ``out_dir``."""
-    from pathlib import Path
-
-    from designer.output.plots import save_atomic
-
     result = _typed(result)
     h = _history(result)
-    makers = {"fleet_trajectories": plot_fleet_trajectories,
-              "fleet_separations": plot_fleet_separations,
-              "fleet_overload": plot_fleet_overload}
-    written = {}
-    for name, make in makers.items():
-        fig, _ = make(result, history=h)
-        try:
-            written[name] = save_atomic(fig, Path(out_dir) / f"{name}.{fmt}", fmt=fmt)
-        finally:
-            plt.close(fig)
-    return written
+    return write_each({
+        "fleet_trajectories": lambda: plot_fleet_trajectories(result, history=h),
+        "fleet_separations": lambda: plot_fleet_separations(result, history=h),
+        "fleet_overload": lambda: plot_fleet_overload(result, history=h)}, out_dir, fmt=fmt)

@@ -11,14 +11,13 @@ Each takes a 3D :class:`~designer.gains.result.DesignResult` (or its JSON dict) 
 (fig, ax or axes).
 """
 
-from pathlib import Path
-
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Circle
 
 from designer.flight.space import SpaceUav, fly_history
 from designer.gains.result import as_result
+from designer.output.figure_files import write_each
 
 COLORS = ("tab:blue", "tab:red")
 SPACE_FIGURES = {
@@ -189,18 +188,10 @@ def plot_space_overload(result, *, history=None, ax=None):
 
 def write_space_figures(result, out_dir, *, fmt="png"):
     """Draw every figure of :data:`SPACE_FIGURES` and write them to ``out_dir``."""
-    from designer.output.plots import save_atomic
-
     result = as_result(result)
     h = _history(result)
     makers = {"space_view": plot_space_view, "space_plan": plot_space_plan,
               "space_side": plot_space_side, "space_angles": plot_space_angles,
               "space_overload": plot_space_overload}
-    written = {}
-    for name, make in makers.items():
-        fig, _ = make(result, history=h)
-        try:
-            written[name] = save_atomic(fig, Path(out_dir) / f"{name}.{fmt}", fmt=fmt)
-        finally:
-            plt.close(fig)
-    return written
+    return write_each({name: (lambda m=m: m(result, history=h)) for name, m in makers.items()},
+                      out_dir, fmt=fmt)
