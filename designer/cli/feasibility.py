@@ -17,13 +17,13 @@ def rows_text(rows):
         return None if x is None else 100.0 * x
 
     lines = [f"{'share':>7} {'ok':>3} {'peak A':>7} {'lim A':>6} {'peak B':>7} {'lim B':>6} "
-             f"{'t_A (s)':>8} {'t_B (s)':>8} {'tang. (%)':>9}  binding"]
+             f"{'t_A (s)':>8} {'t_B (s)':>8} {'tang. (%)':>10}  binding"]
     for r in rows:
         lines.append(
             f"{r['share']:>7.4f} {'yes' if r['success'] else 'no':>3} {f(r['peak_A_g'], '.3f'):>7} "
             f"{f(r['limit_A_g'], 'g'):>6} {f(r['peak_B_g'], '.3f'):>7} {f(r['limit_B_g'], 'g'):>6} "
             f"{f(r['t_reach_A_s'], '.3f'):>8} {f(r['t_reach_B_s'], '.3f'):>8} "
-            f"{f(pct(r['tangency_error']), '+.3f'):>9}  {r['binding']}")
+            f"{f(pct(r['tangency_error']), '+.3f'):>10}  {r['binding']}")
     return "\n".join(lines)
 
 
