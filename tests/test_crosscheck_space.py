@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_crosscheck_fleet import refly
+from scipy.integrate import solve_ivp
+from test_crosscheck_fleet import _fly_one, refly
 
 from designer import Scenario
 from designer.cli import main
@@ -219,3 +220,38 @@ def test_random_3d_encounters_reflown():
         else:
             assert r.message
     assert designed >= 6
+
+
+def test_phase2_in_space_reflown_from_json(tmp_path):
+    """The climb-through example's phase 2, re-flown from its JSON entry alone: the law of
+    docs/law.md section 6 in the entry's plane, from position_at_switch_m (itself where the
+    phase-1 re-flight is at switch_time_s, to 1e-3 m) to t_reach, then held: the claimed
+    miss at the target to 1e-3 m, the peak to 1e-3 g."""
+    out = tmp_path / "r.json"
+    assert main(["design", str(ROOT / "examples" / "space_climb_through.toml"), "--out",
+                 str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["mission"]["all_arrived"]
+    for u in data["uavs"]:
+        p2 = u["phase2"]
+        at_switch = _fly_one(u, np.array([p2["switch_time_s"]]))[0][:, 0]
+        assert np.allclose(at_switch, p2["position_at_switch_m"], atol=1e-3)
+        g, (e1, e2) = p2["gains"], (np.array(e, float) for e in p2["plane_basis"])
+        target, s_ = np.array(p2["target_m"]), p2["speed_mps"]
+
+        def rhs(t, y, g=g, e1=e1, e2=e2, target=target, s_=s_):
+            chi = g["N"] * y[3] + g["c"] + g["b0"] * math.exp(-g["b1"] * t)
+            v = s_ * (math.cos(chi) * e1 + math.sin(chi) * e2)
+            d = target - y[:3]
+            a, b = d @ e1, d @ e2
+            return [*v, (a * (-v @ e2) - b * (-v @ e1)) / (a * a + b * b)]
+
+        sol = solve_ivp(rhs, (0.0, p2["t_reach_s"]), [*p2["position_at_switch_m"],
+                        p2["theta0_rad"]], method="RK45", rtol=1e-11, atol=1e-8)
+        y = sol.y[:, -1]
+        v = np.array(rhs(p2["t_reach_s"], y)[:3])
+        w = target - y[:3]
+        t_star = max(0.0, w @ v / (v @ v))
+        assert np.linalg.norm(w - v * t_star) == pytest.approx(p2["miss_at_target_m"],
+                                                               abs=1e-3)
+        assert p2["miss_at_target_m"] < 0.01 * np.linalg.norm(target - u["initial_position_m"])

@@ -100,7 +100,7 @@ _PHASE2_ORDER = ("gains", "switch_time_s", "theta0_rad", "psi0_rad", "speed_mps"
                  "arrival_time_s", "miss_at_target_m", "peak_overload_g", "target_m",
                  "position_at_switch_m", "distance_at_switch_m", "path_at_switch_m", "solver",
                  "t_reach_s", "design_peak_overload_g", "terminal_fraction", "terminal_radius_m",
-                 "closest_time_s", "path_length_m", "end", "error")
+                 "closest_time_s", "path_length_m", "end", "plane_basis", "error")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -128,6 +128,8 @@ class Phase2Record:
     path_length_m: float | None = None
     end: str | None = None
     error: str | None = None
+    #: 3D: the plane (e1, e2) of the velocity and the line to the target (docs/space.md).
+    plane_basis: tuple | None = None
 
     @property
     def designed(self):
@@ -143,6 +145,8 @@ class Phase2Record:
                 v = _gains_dict(v)
             elif k == "solver":
                 v = v.to_dict(reproducible=reproducible)
+            elif k == "plane_basis":
+                v = [_vec(e) for e in v]
             elif isinstance(v, np.ndarray):
                 v = _vec(v)
             out[k] = v
@@ -157,6 +161,8 @@ class Phase2Record:
         kw["solver"] = SolverRecord.from_dict(d.get("solver"))
         for k in ("target_m", "position_at_switch_m"):
             kw[k] = _arr(kw[k])
+        if kw["plane_basis"] is not None:
+            kw["plane_basis"] = tuple(np.asarray(e, dtype=float) for e in kw["plane_basis"])
         return cls(**kw)
 
 

@@ -10,7 +10,8 @@
    (:func:`models.space.plane_basis`); in that plane its problem *is* the paper's planar one,
    so its gains come from the same per-UAV model (:func:`designer.gains.uav.design_uav`);
 5. fly both in 3D (:mod:`designer.flight.space`) and re-aim by the secant iteration of the
-   planar design until the pass is inside the band.
+   planar design until the pass is inside the band;
+6. phase 2 to the targets (:mod:`designer.gains.space_phase2`).
 """
 
 import time
@@ -21,6 +22,7 @@ from designer.flight.space import SpaceUav
 from designer.flight.space import fly as fly_space
 from designer.gains.pair import REFINE_MAX_ROUNDS, REFINE_TARGET, REFINE_WINDOW, uav_record
 from designer.gains.result import AllocationRecord, DesignResult, Status, WarmStart
+from designer.gains.space_phase2 import add_phase2
 from designer.gains.uav import design_uav
 from designer.solver.program import GainProgram
 from models.allocation import AimGeometry
@@ -81,7 +83,7 @@ def _records(scenario, designs, bases):
     return tuple(out)
 
 
-def design_space(scenario, *, program=None, share=None):
+def design_space(scenario, *, program=None, share=None, phase2=True):
     """Design and validate a 3D pair (module notes); never raises for a failed design."""
     t0 = time.perf_counter()
     program = program or GainProgram.shared()
@@ -159,4 +161,8 @@ def design_space(scenario, *, program=None, share=None):
     out = _result(scenario, Status.DESIGNED, "designed and validated", timings, t0, **parts)
     out.warm = WarmStart(alloc.aim_correction_rad, tuple(d.solution for d in designs),
                          side=alloc.side)
+    if phase2 and any(u.target_m is not None for u in scenario.uavs):
+        flown = [_flown(d, u, b) for d, u, b in zip(designs, scenario.uavs, bases, strict=True)]
+        out = add_phase2(out, scenario, flown, program)
+        out.timings["total_s"] = time.perf_counter() - t0
     return out

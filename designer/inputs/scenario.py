@@ -225,14 +225,10 @@ def parse_design(d, path="design."):
 
 
 def _check_3d(parsed, fleet):
-    """What this version designs in 3D: a pair of cooperative UAVs, without targets."""
+    """What this version designs in 3D: a pair of cooperative UAVs."""
     if fleet:
         raise ScenarioError("uav: 3D scenarios are designed for a pair of cooperative UAVs in "
                             "this version (fleets in 3D are not yet)")
-    for i, u in enumerate(parsed):
-        if u.target_m is not None:
-            raise ScenarioError(f"uav[{i + 1}].target_m: phase 2 (back to a target) is not "
-                                "designed in 3D in this version; remove the targets")
 
 
 @dataclass(frozen=True)

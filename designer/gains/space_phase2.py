@@ -1,0 +1,123 @@
+"""Phase 2 of a 3D pair: back to the target in the plane of the velocity and the line to it.
+
+At the switch (after its t_reach and after the pair's closest approach) a UAV with a target
+steers its own velocity, at the speed it has, with the heading law of the plane phase 2
+(docs/law.md §6) in the plane spanned by its velocity and the line to its target
+(:func:`models.space.plane_basis`): the phase-1 law with the target as a fixed aim point,
+frame velocity 0 and V its own speed. So the gains come from the same model and solver, and
+the flight is :mod:`designer.flight.space`'s: the law to the designed t_reach (the terminal
+radius), then the velocity held to the closest point to the target.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+
+from designer.flight.space import SpaceUav, fly_leg
+from designer.gains.result import Mission, MissionUav, Phase2Record, SolverRecord
+from designer.gains.uav import needed_overload
+from designer.solver.problem import GainProblem
+from models.angles import branch
+from models.law import design_limit_g
+from models.space import in_plane_angle, plane_basis
+
+#: Phase 2 cannot start this close to the target (m).
+CAPTURE_RADIUS_M = 1.0
+#: Arrived: the miss at the target is at most this fraction of the straight distance to it.
+ARRIVAL_FRACTION = 0.01
+
+
+def design_phase2(u, uav, flown, result, settings, program):
+    """Design and fly one UAV's 3D phase 2 (``flown``: its phase-1 :class:`SpaceUav`)."""
+    v_ = result.validation
+    t_sw = float(max(u.t_reach_s or 0.0, v_.time_of_closest_approach_s))
+    p, v, path, _ = fly_leg(flown, t_sw)
+    target = np.asarray(uav.target_m, dtype=float)
+    d = target - p
+    s, R = float(np.linalg.norm(v)), float(np.linalg.norm(d))
+    e1, e2 = plane_basis(v, d)
+    psi0, theta0 = branch(in_plane_angle(v, e1, e2), in_plane_angle(d, e1, e2))
+    at = dict(target_m=target, switch_time_s=t_sw, theta0_rad=float(theta0),
+              psi0_rad=float(psi0), speed_mps=s, position_at_switch_m=p,
+              distance_at_switch_m=R, path_at_switch_m=path, plane_basis=(e1, e2))
+    if R <= CAPTURE_RADIUS_M or np.cos(theta0 - psi0) <= 0.05:
+        return Phase2Record(**at, error=f"UAV {u.name}: phase 2 cannot be designed: at the "
+                            f"switch it is {R:.1f} m from its target, heading "
+                            f"{np.degrees(psi0 - theta0):.1f} deg off the line to it")
+    prob = GainProblem(speed_mps=s, aim_distance_m=R, theta0_rad=float(theta0),
+                       psi0_rad=float(psi0), max_overload_g=design_limit_g(uav.max_overload_g),
+                       N_bounds=tuple(settings.N_range), b1_bounds=tuple(settings.b1_range),
+                       objective=settings.objective, terminal_fraction=settings.terminal_fraction)
+    sol = program.solve(prob)
+    if not sol.success:
+        needed = needed_overload(program, prob)
+        why = (f"needs {needed:.2f} g to turn back to its target (limit "
+               f"{uav.max_overload_g:g} g)" if needed is not None
+               else f"{sol.message} (IPOPT status {sol.status})")
+        return Phase2Record(**at, solver=SolverRecord.of(sol),
+                            error=f"UAV {u.name}: phase 2 cannot be designed: {why}")
+    g = sol.gains
+    back = SpaceUav(position_m=p, initial_velocity_mps=v, max_overload_g=uav.max_overload_g,
+                    gains=(g.N, g.b0, g.b1, g.c), aim_point_m=target,
+                    frame_velocity_mps=np.zeros(3), relative_speed_mps=s,
+                    theta0_rad=float(theta0), t_reach_s=float(sol.t_reach_s),
+                    plane_basis=(e1, e2))
+    leg = fly_leg(back, float(sol.t_reach_s), target_m=target)
+    p_end, v_end, path_end, peak = leg
+    w = target - p_end
+    t_star = max(0.0, float(w @ v_end) / max(float(v_end @ v_end), 1e-300))
+    miss = float(np.linalg.norm(w - v_end * t_star))
+    return Phase2Record(
+        **at, solver=SolverRecord.of(sol), gains=g,
+        arrival_time_s=t_sw + float(sol.t_reach_s), miss_at_target_m=miss,
+        peak_overload_g=peak, t_reach_s=float(sol.t_reach_s),
+        design_peak_overload_g=float(sol.peak_overload_g),
+        terminal_fraction=float(settings.terminal_fraction),
+        terminal_radius_m=float(settings.terminal_fraction * R),
+        closest_time_s=t_sw + float(sol.t_reach_s) + t_star,
+        path_length_m=path + path_end + s * t_star,
+        end="law flown to the terminal radius, then the velocity held")
+
+
+def add_phase2(result, scenario, flown, program):
+    """The result with each targeted UAV's 3D phase 2 and the mission summary."""
+    uavs = []
+    for u, uav, fu in zip(result.uavs, scenario.uavs, flown, strict=True):
+        if uav.target_m is not None:
+            try:
+                u = replace(u, phase2=design_phase2(u, uav, fu, result, scenario.design,
+                                                    program))
+            except Exception as exc:  # recorded, not raised: phase 1 stays a valid design
+                u = replace(u, phase2=Phase2Record(target_m=np.asarray(uav.target_m, float),
+                                                   error=f"UAV {u.name}: phase 2 failed: {exc}"))
+        uavs.append(u)
+    out = replace(result, uavs=tuple(uavs))
+    out = replace(out, mission=mission_summary(out))
+    out.warm = result.warm
+    return out
+
+
+def mission_summary(result):
+    """Arrival, total time, extra path and time against the straight flight, per UAV (3D)."""
+    rows = []
+    peaks = result.validation.peak_overload_g
+    for k, u in enumerate(result.uavs):
+        p2 = u.phase2
+        if p2 is None:
+            continue
+        straight = float(np.linalg.norm(p2.target_m - u.initial_position_m))
+        s0 = float(np.linalg.norm(u.initial_velocity_mps))
+        base = dict(name=u.name, target_m=[float(x) for x in p2.target_m],
+                    straight_length_m=straight, straight_time_s=straight / s0)
+        if p2.error is not None:
+            rows.append(MissionUav(**base, arrived=False, message=p2.error))
+            continue
+        rows.append(MissionUav(
+            **base, arrived=bool(p2.miss_at_target_m <= ARRIVAL_FRACTION * straight),
+            miss_at_target_m=p2.miss_at_target_m, total_time_s=p2.closest_time_s,
+            path_length_m=p2.path_length_m, extra_path_m=p2.path_length_m - straight,
+            extra_time_s=p2.closest_time_s - straight / s0,
+            peak_overload_g=max(p2.peak_overload_g, peaks[k] or 0.0),
+            max_overload_g=u.max_overload_g))
+    return Mission(uavs=tuple(rows), all_arrived=all(m.arrived for m in rows),
+                   arrival_fraction=ARRIVAL_FRACTION)
