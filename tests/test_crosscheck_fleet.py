@@ -68,7 +68,8 @@ def _fly_one(u, ts):
     v_end = law(T, y_end)[0]
     out = y_end[:k, None] + v_end[:, None] * (ts - T)
     m = ts <= T
-    out[:, m] = sol.sol(ts[m])[:k]
+    if m.any():
+        out[:, m] = sol.sol(ts[m])[:k]
     # the overload n = V |d psi/dt| / g0 on the steps and a fine grid of the manoeuvre
     tk = np.unique(np.r_[sol.t, np.linspace(0.0, T, 20001)])
     yk = sol.sol(tk)
