@@ -1,7 +1,6 @@
 """Unit: reading inputs (issue 10): a UTF-8 byte-order mark is accepted, and an angle in
 radians outside one turn is refused with a hint about the degrees key."""
 
-import inspect
 import math
 from pathlib import Path
 
@@ -61,15 +60,6 @@ def test_angle_rad_keeps_the_number_checks():
     assert angle_rad({}, "heading_rad", "p.", default=1.0) == 1.0
 
 
-def _parse_uav_uses_angle_rad():
-    from designer.inputs import scenario
-
-    return "angle_rad" in inspect.getsource(scenario.parse_uav)
-
-
-@pytest.mark.xfail(not _parse_uav_uses_angle_rad(), strict=True,
-                   reason="designer/inputs/scenario.py parse_uav does not call angle_rad yet "
-                          "(the one-line change is in the issue-10 note)")
 def test_scenario_refuses_degrees_in_heading_rad():
     from designer import Scenario
 

@@ -15,6 +15,7 @@ from designer.inputs.checks import (
     MAX_RADIUS_M,
     MAX_SPEED_MPS,
     ScenarioError,
+    angle_rad,
     bool_value,
     bounds_value,
     no_unknown,
@@ -124,7 +125,7 @@ def parse_uav(d, index, path=None):
     if "heading_rad" in d and "heading_deg" in d:
         raise ScenarioError(f"{path}heading_deg: give heading_rad or heading_deg, not both")
     if "heading_rad" in d:
-        hdg = number(d, "heading_rad", path)
+        hdg = angle_rad(d, "heading_rad", path)
     elif "heading_deg" in d:
         hdg = math.radians(number(d, "heading_deg", path))
     else:

@@ -62,7 +62,7 @@ def _design(scenario, *, program, share, phase2, warm):
     if scenario.is_fleet:  # more than two UAVs, or an intruder: every conflict jointly
         return design_fleet(scenario, program=program)
     if scenario.dimension == 3:  # a pair in space: each UAV in its own manoeuvre plane
-        return design_space(scenario, program=program, share=share)
+        return design_space(scenario, program=program, share=share, phase2=phase2)
     if share is not None or scenario.allocation.rule == "share":
         return design_pair(scenario, program=program, share=share, phase2=phase2, warm=warm)
     t_start = time.perf_counter()
