@@ -45,7 +45,7 @@ def check_scenario(s):
         for x in (u.speed_mps, u.radius_m, u.max_overload_g, u.importance):
             assert math.isfinite(x) and x > 0
         if u.target_m is not None:
-            assert u.target_m.shape == (2,) and all(math.isfinite(x) for x in u.target_m)
+            assert u.target_m.shape == (s.dimension,) and all(math.isfinite(x) for x in u.target_m)
     assert 0.0 <= s.allocation.share <= 1.0
     assert s.allocation.side in ("auto", "left", "right")
     d = s.design
