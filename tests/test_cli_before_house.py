@@ -38,6 +38,16 @@ REL, ABS = 1e-6, 1e-6
 #: flight sampled at 20 Hz and found 0.6656502 g; DOP853 at rtol = atol = 1e-13 (scaled)
 #: finds 0.6656953 g, the new flight 0.6656924 g (measured): the old number was 6.8e-5 low.
 FLOWN_PEAK_REL = 1e-4
+#: Phase 2 and the mission (issue 11): the phase-1 state at the switch and phase 2 are flown by
+#: the adaptive RK4 now, within 1.3e-6 m and 3e-7 m/s of a DOP853 at rtol 1e-13 (measured,
+#: tests/test_crosscheck_phase2_rk4.py checks it), where the old DOP853 (rtol 1e-10, atol 1e-6
+#: on metres and on the bearing) was off by up to 4.1e-3 m and 9.5e-4 m/s at the switch
+#: (paper_two_thirds B, crossing_unequal B). psi0 at the switch moves by up to 3e-6 rad with
+#: it, and the phase-2 gains with psi0: b0 of crossing_unequal B (0.0211 rad) by 1.4e-4 of
+#: itself, its peak overload (set by b0 at the switch) with it, and an extra time (a
+#: difference of two ~160 s times) by 1.4e-4. The old phase-2 miss of paper_table1 A,
+#: 9.3e-4 m, was its atol: the tight DOP853 and the RK4 find 1.0e-5 m.
+PHASE2_REL, PHASE2_ABS = 2e-4, 1e-3
 
 
 def same(new, old, where=""):
@@ -52,8 +62,10 @@ def same(new, old, where=""):
         for i, (a, b) in enumerate(zip(new, old, strict=True)):
             same(a, b, f"{where}[{i}]")
     elif isinstance(old, float) and not isinstance(old, bool):
-        rel = FLOWN_PEAK_REL if ".validation.peak_overload_g[" in where else REL
-        assert new == pytest.approx(old, rel=rel, abs=ABS), where
+        rel, tol = (FLOWN_PEAK_REL if ".validation.peak_overload_g[" in where else REL), ABS
+        if ".phase2." in where or ".mission." in where:
+            rel, tol = PHASE2_REL, PHASE2_ABS
+        assert new == pytest.approx(old, rel=rel, abs=tol), where
     else:
         assert new == old, where
 
@@ -83,6 +95,21 @@ def test_feasibility_json_as_before(tmp_path, capsys):
     old_json = json.loads((BEFORE / "feas_paper.json").read_text())
     for key in ("message", "ends"):  # the needs of the ends: compared below
         new_json.pop(key), old_json.pop(key)
+    # Where the re-aiming stopped (issue 11): each share is re-aimed until its flown tangency
+    # error is inside the window [+0.03 %, +0.4 %], and the peaks and the error are those of
+    # the point where it stopped. The first round's flight is more accurate now (the RK4
+    # agrees with a DOP853 at rtol 1e-13 to 1.1e-8 of r_A + r_B at share 0.4; the old flight
+    # was off by ~4e-6), so the secant's second round lands elsewhere inside the window: at
+    # share 0.4 (row 40) the tangency error is 0.14907 % against 0.14943 % before and both
+    # peaks 3.65e-6 lower (measured; Newton's and IPOPT's gains there agree to 1e-13). Inside
+    # the window either way: these three are compared to the flight's accuracy of old.
+    for a, b in zip(new_json["rows"], old_json["rows"], strict=True):
+        for key, rel, tol in (("peak_A_g", 1e-5, ABS), ("peak_B_g", 1e-5, ABS),
+                              ("tangency_error", 0.0, 1e-5)):
+            x, y = a.pop(key), b.pop(key)
+            assert (x is None) == (y is None), key
+            if y is not None:
+                assert x == pytest.approx(y, rel=rel, abs=tol), (a["share"], key)
     same(new_json, old_json)
     old = (BEFORE / "feas_paper.txt").read_text().splitlines()
     new = capsys.readouterr().out.splitlines()

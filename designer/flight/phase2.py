@@ -7,19 +7,35 @@ heading::
 
 theta_T is the bearing to the target (a state, continuous). The law is flown until the range
 falls to the terminal radius, then the velocity is held to the closest point to the target.
+
+Two flights (``fly_phase2(..., method=...)``): ``"rk4"`` (the default) is the phase-1
+machinery of :mod:`designer.flight.rk4` -- the heading law is the phase-1 law with a frame
+velocity of zero and the target as the aim point -- in variables scaled by the distance at the
+switch, on cosine-spaced steps to the designed t_reach (extended when the terminal radius is
+further), the steps doubled until two flights agree to :data:`RK4_ACCURACY`; the terminal
+radius (or the range minimum) is located by a secant on the last step. ``"precise"`` is
+scipy's DOP853 with events (what the tests compare it with); it is also the fall-back of
+a flight the RK4 cannot finish (no terminal radius within its extensions).
 """
 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
+from designer.flight import rk4
 from designer.flight.tracks import SAMPLES_PER_S, Track
-from designer.flight.validate import ATOL, RTOL
-from models.law import heading_rate, offset_heading, overload_g
+from designer.flight.validate import ATOL, RTOL, SUBSTEPS, _peak
+from models.law import G0, heading_rate, offset_heading, overload_g
 
 #: Phase 2 is flown for at most this multiple of the straight time R/s from the switch.
 TIME_FACTOR = 4.0
+#: The RK4 flight doubles its steps (from RK4_FIRST) until two flights agree to this, in
+#: scaled units (fractions of the distance at the switch, and of the time to fly it), on the
+#: arrival time, the arrival position and the terminal radius times the final heading (the
+#: miss at the target is r_T times the heading error); the finer flight is kept.
+RK4_ACCURACY = 1e-11
+RK4_FIRST, RK4_MOST = 64, 2**13
+METHODS = ("rk4", "precise")
 
 
 @dataclass(kw_only=True)
@@ -84,6 +100,8 @@ def _legs(law, y0, t_max, name):
     than r_T / 2, so that no step jumps over the terminal radius (and the target); a step of
     the first leg that crossed the 5 r_T circle and left it again (a chord <= 8 r_T) stays
     3 r_T away, and its range minimum is caught by ``closest``."""
+    from scipy.integrate import solve_ivp  # 0.6 s of import: not at the command's start
+
     closest, approach, terminal = law.events()
     legs, t_a, y_a = [], 0.0, y0
     for limit, stop in ((8.0 * law.r_T / law.s, approach), (0.5 * law.r_T / law.s, terminal)):
@@ -119,8 +137,140 @@ def _sampled(law, legs, samples_per_s):
     return ts, ys, vel, chi, n_g
 
 
+class _Rk4Leg:
+    """One RK4 phase-2 flight of n steps (scaled): its nodes and how it ended."""
+
+    def __init__(self, prm, y0, r_T, T, n, t_max):
+        self.prm, self.r_T = prm, r_T
+        grids = [rk4.cosine_grid(0.0, T, n)]
+        parts = [rk4.fly_law(prm, y0, grids[0])]
+        self.kind = None
+        for _ in range(64):  # the terminal radius further than the designed t_reach: extend
+            ts, st = np.concatenate(grids), np.concatenate(parts, axis=1)
+            # nodes after the first where the range is down to r_T, or is rising (d . v < 0)
+            r = np.hypot(st[0], st[1])
+            vx, vy, _ = rk4.law_rates(ts, st[0], st[1], st[2], prm)
+            closing = -(st[0] * vx + st[1] * vy)
+            hit = np.flatnonzero((r[1:] <= r_T) | (closing[1:] < 0.0))
+            if hit.size:
+                j = int(hit[0]) + 1
+                self.kind = "terminal" if r[j] <= r_T else "closest"
+                break
+            if ts[-1] >= t_max:
+                return
+            t_a = ts[-1]
+            t_b = min(t_a + max(2.0 * (r[-1] - r_T), 1e-3), t_max)
+            grids.append(rk4.cosine_grid(t_a, t_b, 16)[1:])
+            parts.append(rk4.fly_law(prm, st[:, -1], np.r_[t_a, grids[-1]])[:, 1:])
+        else:
+            return
+        # the event inside step j-1 -> j, by a secant (Illinois) on one RK4 step from j - 1
+        t0, y_prev = ts[j - 1], st[:, j - 1]
+
+        def g(h):
+            y = rk4.rk4_step(t0, h, y_prev, prm)
+            if self.kind == "terminal":
+                return float(np.hypot(y[0], y[1]) - r_T), y
+            vx_, vy_, _ = rk4.law_rates(t0 + h, y[0], y[1], y[2], prm)
+            return float(-(y[0] * vx_ + y[1] * vy_)), y
+
+        a, fa = 0.0, g(0.0)[0]
+        b, (fb, yb) = ts[j] - t0, g(ts[j] - t0)
+        side = 0
+        for _ in range(60):
+            if fb == 0.0 or abs(b - a) <= 4 * np.finfo(float).eps * max(ts[j], 1.0):
+                break
+            m = b - fb * (b - a) / (fb - fa)
+            fm, ym = g(m)
+            if (fm > 0.0) == (fa > 0.0):
+                a, fa = m, fm
+                if side == -1:
+                    fb /= 2.0
+                side = -1
+            else:
+                b, fb, yb = m, fm, ym
+                if side == 1:
+                    fa /= 2.0
+                side = 1
+        self.ts = np.r_[ts[:j], t0 + b]
+        self.states = np.concatenate([st[:, :j], np.asarray(yb, dtype=float)[:, None]], axis=1)
+        self.t_end, self.y_end = float(self.ts[-1]), self.states[:, -1]
+        vx, vy, _ = rk4.law_rates(self.t_end, *self.y_end, prm)
+        self.chi_end = float(np.arctan2(vy, vx))
+
+    def gap(self, other):
+        """How far two flights' arrivals are apart (scaled)."""
+        dchi = np.angle(np.exp(1j * (self.chi_end - other.chi_end)))
+        return max(abs(self.t_end - other.t_end), *np.abs(self.y_end[:2] - other.y_end[:2]),
+                   self.r_T * abs(dchi))
+
+
+def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
+    """The RK4 phase 2 (module docstring); None when it cannot finish (then DOP853 flies it).
+
+    Returns (ts, states (4, k), velocities, chi, overloads, end kind, peak) in world units,
+    times from the switch; end kind "terminal" or "closest".
+    """
+    L = max(float(np.hypot(*(law.target - y0[0:2]))), 1e-300)
+    T_u = L / law.s
+    prm = np.array([law.N, law.b0, law.b1 * T_u, law.c, 1.0, 0.0, 0.0, 0.0, 0.0])
+    ys0 = np.r_[(y0[0:2] - law.target) / L, y0[2]]
+    r_T, tm = law.r_T / L, t_max / T_u
+    T = min(t_reach_s / T_u if t_reach_s else (1.0 - r_T), tm)
+    if not T > 0.0:
+        return None
+    n, prev = RK4_FIRST // 2, None
+    while True:
+        leg = _Rk4Leg(prm, ys0, r_T, T, n, tm)
+        if leg.kind is None:
+            return None
+        if prev is not None and prev.kind == leg.kind and leg.gap(prev) / 15.0 <= RK4_ACCURACY:
+            break
+        if n >= RK4_MOST:
+            return None
+        prev, n = leg, 2 * n
+    # samples as the precise flight has them (cosine grid at samples_per_s and the nodes),
+    # states on each step's cubic Hermite interpolant; the peak on the nodes and inside steps
+    tn, sn = leg.ts, leg.states
+    rates = np.array(rk4.law_rates(tn, sn[0], sn[1], sn[2], prm))
+    t_end = leg.t_end
+    k = max(int(t_end * T_u * samples_per_s), 8)
+    w = np.linspace(0.0, 1.0, k + 1)
+    ts = np.unique(np.r_[t_end * (1.0 - np.cos(np.pi * w)) / 2.0, tn])
+    ts = ts[ts <= t_end]
+    ts[-1] = t_end
+    ys = _hermite(tn, sn, rates, ts)
+    h = np.diff(tn)
+    t_in = (tn[:-1] + np.asarray(SUBSTEPS)[:, None] * h).T.ravel()
+    t_pk = np.sort(np.r_[tn, t_in])
+    y_pk = _hermite(tn, sn, rates, t_pk)
+    vx, vy, th_dot = rk4.law_rates(ts, ys[0], ys[1], ys[2], prm)
+    chi = offset_heading(ys[2], ts, *prm[:4])
+    N, b0, b1 = prm[:3]
+    to_g = law.s / T_u / G0
+    n_g = to_g * np.abs(N * th_dot - b0 * b1 * np.exp(-b1 * ts))
+    _, _, th_pk = rk4.law_rates(t_pk, y_pk[0], y_pk[1], y_pk[2], prm)
+    peak = to_g * _peak(t_pk, np.abs(N * th_pk - b0 * b1 * np.exp(-b1 * t_pk)))
+    peak = max(peak, float(np.max(n_g)))
+    states = np.vstack([ys[0:2] * L + law.target[:, None], ys[2], y0[3] + ts * L])
+    vel = np.vstack([vx, vy]) * law.s
+    return ts * T_u, states, vel, chi, n_g, leg.kind, peak
+
+
+def _hermite(tn, sn, rates, ts):
+    """States at times ts on the cubic Hermite interpolant of the nodes (tn, sn, rates)."""
+    j = np.clip(np.searchsorted(tn, ts, side="right") - 1, 0, tn.size - 2)
+    h = tn[j + 1] - tn[j]
+    s_ = (ts - tn[j]) / h
+    h00, h10 = 2 * s_**3 - 3 * s_**2 + 1, s_**3 - 2 * s_**2 + s_
+    h01, h11 = -2 * s_**3 + 3 * s_**2, s_**3 - s_**2
+    return (h00 * sn[:, j] + h10 * h * rates[:, j] + h01 * sn[:, j + 1]
+            + h11 * h * rates[:, j + 1])
+
+
 def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s, *,
-               terminal_fraction=0.01, path0_m=0.0, name="", samples_per_s=SAMPLES_PER_S):
+               terminal_fraction=0.01, path0_m=0.0, name="", samples_per_s=SAMPLES_PER_S,
+               t_reach_s=None, method="rk4"):
     """Fly phase 2 (docs/law.md, phase 2) from the switch to the closest point to the target.
 
     The law is flown until the range falls to the terminal radius ``terminal_fraction * R``
@@ -143,16 +293,33 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
         Bearing to the target at the switch (on the branch of the heading, section 2).
     target_m : array (2,)
     switch_time_s : float
+    t_reach_s : float, optional
+        The designed time from the switch to the terminal radius (where the RK4 flight's
+        steps are laid out; without it, the least time (R - r_T)/s).
+    method : {"rk4", "precise"}
+        The adaptive RK4 (the default) or DOP853 with events (module docstring).
 
     Returns
     -------
     Phase2Flight
     """
+    if method not in METHODS:
+        raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
     p0 = np.asarray(position_m, dtype=float)
     R0 = float(np.hypot(*(np.asarray(target_m, dtype=float) - p0)))
     law = _HeadingLaw(gains, speed_mps, target_m, terminal_fraction * R0)
     t_max = TIME_FACTOR * max(R0, 1.0) / law.s
-    legs = _legs(law, np.r_[p0, theta0_rad, path0_m], t_max, name)
+    y0 = np.r_[p0, theta0_rad, path0_m]
+    flown = None
+    if method == "rk4":
+        with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
+            try:
+                flown = _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s)
+            except (FloatingPointError, ZeroDivisionError, RuntimeError):
+                flown = None
+    if flown is not None:
+        return _result(law, flown, switch_time_s, name)
+    legs = _legs(law, y0, t_max, name)
     ts, ys, vel, chi, n_g = _sampled(law, legs, samples_per_s)
     track = Track(name=name, t_s=ts + switch_time_s, position_m=ys[0:2], velocity_mps=vel,
                   sight_rad=ys[2], psi_rad=chi, overload_g=n_g,
@@ -184,3 +351,33 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
                         closest_time_s=t_end + t_star + switch_time_s, miss_at_target_m=miss,
                         peak_overload_g=float(np.max(n_g)), terminal_radius_m=law.r_T,
                         message=why)
+
+
+def _result(law, flown, switch_time_s, name):
+    """The Phase2Flight of an RK4 flight (the same ends as the precise one's)."""
+    ts, ys, vel, chi, n_g, kind, peak = flown
+    track = Track(name=name, t_s=ts + switch_time_s, position_m=ys[0:2], velocity_mps=vel,
+                  sight_rad=ys[2], psi_rad=chi, overload_g=n_g,
+                  phase=np.full(ts.size, 2, dtype=int), path_m=ys[3])
+    t_end, y_end = float(ts[-1]), ys[:, -1]
+    d = law.target - y_end[0:2]
+    v_end = vel[:, -1]
+    if kind == "terminal":
+        why = f"law flown to the terminal radius {law.r_T:.1f} m, then the velocity held"
+        t_star = max(0.0, float(d @ v_end) / (law.s * law.s))
+        miss = float(np.hypot(*(d - v_end * t_star)))
+        if t_star > 0.0:  # the held straight line to its closest point (phase code 3)
+            th = np.linspace(0.0, t_star, 5)[1:]
+            track = track.extend(Track(
+                name=name, t_s=t_end + th + switch_time_s,
+                position_m=y_end[0:2, None] + v_end[:, None] * th,
+                velocity_mps=np.repeat(v_end[:, None], th.size, axis=1),
+                sight_rad=np.full(th.size, np.nan), psi_rad=np.full(th.size, chi[-1]),
+                overload_g=np.zeros(th.size), phase=np.full(th.size, 3, dtype=int),
+                path_m=y_end[3] + law.s * th))
+    else:
+        why = "closest approach to the target before the terminal radius"
+        t_star, miss = 0.0, float(np.hypot(*d))
+    return Phase2Flight(track=track, arrival_time_s=t_end + switch_time_s,
+                        closest_time_s=t_end + t_star + switch_time_s, miss_at_target_m=miss,
+                        peak_overload_g=float(peak), terminal_radius_m=law.r_T, message=why)

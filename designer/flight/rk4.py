@@ -44,37 +44,52 @@ def law_rates(t, x, y, theta, prm):
     return wx + cx, wy + cy, (dy * cx - dx * cy) / (dx * dx + dy * dy)
 
 
-def rk4_step(t, h, x, y, theta, prm):
-    """One classical RK4 step of :func:`law_rates` from t to t + h."""
-    k1 = law_rates(t, x, y, theta, prm)
-    k2 = law_rates(t + h / 2, x + h / 2 * k1[0], y + h / 2 * k1[1], theta + h / 2 * k1[2], prm)
-    k3 = law_rates(t + h / 2, x + h / 2 * k2[0], y + h / 2 * k2[1], theta + h / 2 * k2[2], prm)
-    k4 = law_rates(t + h, x + h * k3[0], y + h * k3[1], theta + h * k3[2], prm)
+def path_rates(t, x, y, theta, prm):
+    """:func:`law_rates` and the ground speed |v|: the rates of (x, y, theta, path length)."""
+    vx, vy, theta_dot = law_rates(t, x, y, theta, prm)
+    return vx, vy, theta_dot, np.sqrt(vx * vx + vy * vy)
+
+
+def rk4_step(t, h, state, prm, *, rates=law_rates):
+    """One classical RK4 step of ``rates`` from t to t + h: ``state`` is (x, y, theta) for
+    :func:`law_rates`, (x, y, theta, path length) for :func:`path_rates`."""
+    s0 = tuple(state)
+
+    def at(tt, k=None, w=0.0):
+        st = s0 if k is None else tuple(a + w * b for a, b in zip(s0, k, strict=True))
+        return rates(tt, st[0], st[1], st[2], prm)
+
+    k1 = at(t)
+    k2 = at(t + h / 2, k1, h / 2)
+    k3 = at(t + h / 2, k2, h / 2)
+    k4 = at(t + h, k3, h)
     return tuple(s + h / 6 * (a + 2 * b + 2 * c + d)
-                 for s, a, b, c, d in zip((x, y, theta), k1, k2, k3, k4, strict=True))
+                 for s, a, b, c, d in zip(s0, k1, k2, k3, k4, strict=True))
 
 
-_STEP = None
+_STEPS = {}
 _FLIGHTS = {}
 
 
-def _step_function():
-    global _STEP
-    if _STEP is None:
-        acc = ca.SX.sym("y", 3 + len(PARAMS))  # state and (unchanged) parameters
+def _step_function(path=False):
+    if path not in _STEPS:
+        m = 4 if path else 3
+        acc = ca.SX.sym("y", m + len(PARAMS))  # state and (unchanged) parameters
         th = ca.SX.sym("th", 2)  # t, h of the step
-        prm = acc[3:]
-        nxt = rk4_step(th[0], th[1], acc[0], acc[1], acc[2], prm)
-        _STEP = ca.Function("rk4_step", [acc, th], [ca.vertcat(*nxt, prm)])
-    return _STEP
+        prm = acc[m:]
+        nxt = rk4_step(th[0], th[1], [acc[i] for i in range(m)], prm,
+                       rates=path_rates if path else law_rates)
+        _STEPS[path] = ca.Function("rk4_step", [acc, th], [ca.vertcat(*nxt, prm)])
+    return _STEPS[path]
 
 
-def flight_function(n):
+def flight_function(n, *, path=False):
     """The CasADi function of an n-step flight: (state and parameters, (t, h) of each step)
-    -> the state and parameters after each step (built once per n and process)."""
-    if n not in _FLIGHTS:
-        _FLIGHTS[n] = _step_function().mapaccum(f"rk4_{n}", n)
-    return _FLIGHTS[n]
+    -> the state and parameters after each step (built once per n and process). With
+    ``path`` the state carries the path length flown as a fourth entry."""
+    if (n, path) not in _FLIGHTS:
+        _FLIGHTS[n, path] = _step_function(path).mapaccum(f"rk4_{n}_{int(path)}", n)
+    return _FLIGHTS[n, path]
 
 
 def cosine_grid(t_a, t_b, n):
@@ -87,13 +102,15 @@ def cosine_grid(t_a, t_b, n):
 
 
 def fly_law(prm, state0, ts):
-    """States (3, len(ts)) of a UAV flown under the law on the nodes ``ts`` (RK4)."""
+    """States (3, len(ts)) of a UAV flown under the law on the nodes ``ts`` (RK4); with a
+    fourth entry in ``state0``, the path length flown is integrated too (4, len(ts))."""
+    m = len(state0)
     n = len(ts) - 1
-    out = np.empty((3, n + 1))
+    out = np.empty((m, n + 1))
     out[:, 0] = state0
     if n == 0:
         return out
     th = np.vstack([ts[:-1], np.diff(ts)])
-    res = flight_function(n)(np.r_[state0, prm], th)
-    out[:, 1:] = np.asarray(res)[:3]
+    res = flight_function(n, path=m == 4)(np.r_[state0, prm], th)
+    out[:, 1:] = np.asarray(res)[:m]
     return out

@@ -3,7 +3,6 @@
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from designer.flight.kinematics import FlownUav, overload, velocity
 from designer.flight.validate import ATOL, RTOL
@@ -74,6 +73,8 @@ def fly_phase1(u: FlownUav, t_end_s, *, name="", samples_per_s=SAMPLES_PER_S):
     -------
     Track
     """
+    from scipy.integrate import solve_ivp  # 0.6 s of import: not at the command's start
+
     t_end_s = float(max(t_end_s, 0.0))
 
     def rhs(tau, y):
@@ -113,3 +114,47 @@ def fly_phase1(u: FlownUav, t_end_s, *, name="", samples_per_s=SAMPLES_PER_S):
                  psi_rad=psi, overload_g=n_g, phase=phase, path_m=ys[3])
 
 
+
+
+#: The RK4 flight to the switch doubles its steps (from RK4_FIRST) until two flights agree
+#: to this fraction of the distance to the aim point in position and path length, and to
+#: this in the bearing (radians: the velocity at the switch is V times it).
+SWITCH_ACCURACY = 1e-11
+RK4_FIRST, RK4_MOST = 64, 2**14
+
+
+def state_at(u: FlownUav, t_s):
+    """Position (m), velocity (m/s) and path length flown (m) of UAV u at time ``t_s``.
+
+    The law flown by the adaptive RK4 of :mod:`designer.flight.rk4` on cosine-spaced steps
+    to min(t_s, t_reach), with the path length as a fourth state (steps doubled until two
+    flights agree to :data:`SWITCH_ACCURACY` of the aim distance; the finer is kept), then
+    the held velocity in closed form. What :func:`fly_phase1` gives at its last sample, at a
+    fraction of its cost (the start of phase 2 needs no history).
+    """
+    from designer.flight import rk4
+
+    t_s = float(max(t_s, 0.0))
+    p0 = np.asarray(u.position_m, dtype=float)
+    if u.gains is None:
+        v = np.asarray(u.initial_velocity_mps, dtype=float)
+        return p0 + v * t_s, v.copy(), float(np.hypot(*v)) * t_s
+    L = float(np.hypot(*(np.asarray(u.aim_point_m, dtype=float) - p0))) or 1.0
+    T_u = L / u.relative_speed_mps if u.relative_speed_mps > 0.0 else 1.0
+    su = u.scaled(p0, np.zeros(2), L, T_u)
+    prm = su.law_params()
+    t_law = min(t_s, u.t_reach_s) / T_u
+    y0 = np.r_[su.position_m, su.theta0_rad, 0.0]
+    end, n, prev = y0, RK4_FIRST // 2, None
+    if t_law > 0.0:
+        while True:
+            end = rk4.fly_law(prm, y0, rk4.cosine_grid(0.0, t_law, n))[:, -1]
+            if prev is not None and (float(np.max(np.abs(end - prev))) / 15.0 <= SWITCH_ACCURACY
+                                     or n >= RK4_MOST):
+                break
+            prev, n = end, 2 * n
+    vx, vy, _ = rk4.law_rates(t_law, end[0], end[1], end[2], prm)
+    v = np.array([vx, vy]) * (L / T_u)
+    held = t_s - t_law * T_u
+    pos = p0 + end[:2] * L + v * held
+    return pos, v, float(end[3] * L + np.hypot(*v) * held)

@@ -28,7 +28,8 @@ def fly_mission(result: DesignResult):
             tr = fly_phase1(u.flown(), p2.switch_time_s, name=u.name)
             fl = fly_phase2(tr.position_m[:, -1], p2.speed_mps, p2.gains, p2.theta0_rad,
                             p2.target_m, p2.switch_time_s, path0_m=float(tr.path_m[-1]),
-                            terminal_fraction=p2.terminal_fraction or 0.01, name=u.name)
+                            terminal_fraction=p2.terminal_fraction or 0.01, name=u.name,
+                            t_reach_s=p2.t_reach_s)
             tr = tr.extend(fl.track)
         else:
             t_end = max(u.t_reach_s or 0.0, 1.25 * (t_ca or 0.0))

@@ -17,7 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from designer.flight.phase2 import fly_phase2
-from designer.flight.tracks import fly_phase1
+from designer.flight.tracks import state_at
 from designer.gains.result import (
     DesignResult,
     Mission,
@@ -49,14 +49,13 @@ def switch_time(u: UavRecord, result: DesignResult):
 def _state_at_switch(u, result, target_m):
     """Where the UAV is at the switch: the start of its phase-2 problem."""
     t_sw = switch_time(u, result)
-    tr = fly_phase1(u.flown(), t_sw, name=u.name)
-    p, v = tr.position_m[:, -1], tr.velocity_mps[:, -1]
+    p, v, path = state_at(u.flown(), t_sw)
     d = np.asarray(target_m, dtype=float) - p
     psi0, theta0 = branch(np.arctan2(v[1], v[0]), np.arctan2(d[1], d[0]))
     return dict(target_m=np.asarray(target_m, dtype=float), switch_time_s=t_sw,
                 theta0_rad=float(theta0), psi0_rad=float(psi0), speed_mps=float(np.hypot(*v)),
                 position_at_switch_m=p, distance_at_switch_m=float(np.hypot(*d)),
-                path_at_switch_m=float(tr.path_m[-1]))
+                path_at_switch_m=float(path))
 
 
 def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None):
@@ -106,7 +105,8 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
                             error=f"UAV {u.name}: phase 2 cannot be designed: {why}")
     fl = fly_phase2(at["position_at_switch_m"], s, sol.gains, theta0, target_m,
                     at["switch_time_s"], path0_m=at["path_at_switch_m"],
-                    terminal_fraction=settings.terminal_fraction, name=u.name)
+                    terminal_fraction=settings.terminal_fraction, name=u.name,
+                    t_reach_s=float(sol.t_reach_s))
     return Phase2Record(
         **at, solver=solver, gains=sol.gains, arrival_time_s=fl.arrival_time_s,
         miss_at_target_m=fl.miss_at_target_m, peak_overload_g=fl.peak_overload_g,
