@@ -75,3 +75,18 @@ def test_space_plan_view_circles_at_the_closest_approach(space):
     fig, ax = plot_space_plan(space)
     assert len(ax.patches) == 2 and ax.get_xlabel() == "x (km)"
     plt.close(fig)
+
+
+@pytest.mark.parametrize("name, figures", [("fleet_three_converging", FLEET_FIGURES),
+                                           ("space_vertical_head_on", SPACE_FIGURES)])
+def test_cli_plot_and_report(name, figures, tmp_path, capsys):
+    from designer.cli import main
+
+    result = tmp_path / "r.json"
+    assert main(["design", str(example_path(name)), "--out", str(result)]) == 0
+    assert main(["plot", str(result), "--out", str(tmp_path / "figs")]) == 0
+    assert sorted(p.stem for p in (tmp_path / "figs").iterdir()) == sorted(figures)
+    assert main(["report", str(example_path(name)), "--out", str(tmp_path / "rep")]) == 0
+    html = (tmp_path / "rep" / "index.html").read_text()
+    assert 'class="verdict pass"' in html and html.count("<figure>") == len(figures)
+    assert "PASS" in capsys.readouterr().out

@@ -10,10 +10,17 @@ def run(args):
 
     matplotlib.use("Agg")  # the command line draws to files only
     from designer.files import check_output_folder
+    from designer.gains.fleet_result import FleetResult
     from designer.gains.result import load_result
+    from designer.output.fleet_plots import FLEET_FIGURES, write_fleet_figures
     from designer.output.plots import FIGURES, write_figures
+    from designer.output.space_plots import SPACE_FIGURES, write_space_figures
 
     result = load_result(args.result)
+    if isinstance(result, FleetResult):  # a fleet's figures (docs/fleets.md)
+        FIGURES, write_figures = FLEET_FIGURES, write_fleet_figures  # noqa: N806
+    elif result.dimension == 3:  # a 3D pair's (docs/space.md)
+        FIGURES, write_figures = SPACE_FIGURES, write_space_figures  # noqa: N806
     check_output_folder(args.out, inside=[f"{name}.{args.format}" for name in FIGURES])
     written = write_figures(result, args.out, fmt=args.format)
     for name, path in written.items():

@@ -12,7 +12,7 @@ def run(args):
     from designer.files import OutputError, check_output_folder
     from designer.inputs.scenario import Scenario
     from designer.output.plots import FIGURES
-    from designer.output.report import REPORT_FILES, verdict, write_report
+    from designer.output.report import REPORT_FILES, write_report
     from designer.sweeps import interrupts
     from designer.sweeps.rules import design
 
@@ -25,8 +25,19 @@ def run(args):
             raise OutputError(f"--out: {entry!r} is the scenario file; it would be overwritten")
     result = design(scenario, exact_needs=True)
     interrupts.check()
-    index = write_report(result, args.out, scenario=scenario)
-    print(verdict(result)[1])
+    if scenario.is_fleet:  # the fleet's tables and figures (docs/fleets.md)
+        from designer.output import fleet_report as chosen
+
+        index = chosen.write_fleet_report(result, args.out)
+    elif scenario.dimension == 3:  # a 3D pair (docs/space.md)
+        from designer.output import space_report as chosen
+
+        index = chosen.write_space_report(result, args.out)
+    else:
+        from designer.output import report as chosen
+
+        index = write_report(result, args.out, scenario=scenario)
+    print(chosen.verdict(result)[1])
     print(f"report written to {index}")
     return result.exit_code
 

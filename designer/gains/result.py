@@ -505,12 +505,26 @@ class DesignResult:
             "uavs": [u.to_dict(reproducible=reproducible) for u in self.uavs],
             "validation": None if self.validation is None else validation_to_dict(self.validation),
         }
+        if self.dimension == 3 and self.validation is not None:
+            out["validation"]["pairs"] = [self._pair_entry()]
         if self.mission is not None:
             out["mission"] = self.mission.to_dict()
         out.update(success=self.success, status=str(self.status), message=self.message)
         if reproducible:
             out["reproducible"] = True
         return out
+
+    def _pair_entry(self):
+        """``validation.pairs[0]`` of a 3D pair (docs/space.md; the fleet format's entry)."""
+        v = self.validation
+        ok = v.success
+        return {"uavs": [u.name for u in self.uavs],
+                "in_conflict": bool(self.conflict is not None and self.conflict.in_conflict),
+                "binding": self.status is Status.DESIGNED,
+                "min_separation_m": v.min_separation_m if ok else None,
+                "required_separation_m": v.required_separation_m,
+                "tangency_error": v.tangency_error if ok else None,
+                "time_of_closest_approach_s": v.time_of_closest_approach_s if ok else None}
 
     @classmethod
     def from_dict(cls, d):
@@ -578,7 +592,7 @@ def load_result(path):
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ScenarioError(f"{path}: not a result file (invalid JSON: {exc})") from None
     check_result(data, str(path))
-    if data.get("schema") == "designer.design/3":
+    if data.get("schema") == SCHEMA_3D and "conflict" not in data:  # a fleet: no one conflict
         from designer.gains.fleet_result import FleetResult  # it builds on this module
 
         return FleetResult.from_dict(data)
