@@ -56,7 +56,7 @@ def test_figures_of_a_failed_design_say_so(infeasible_json):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from designer.gains.result import load_result
+    from designer.gains.loading import load_result
     from designer.output.plots import plot_trajectories
 
     fig, ax = plot_trajectories(load_result(infeasible_json[1]))
@@ -137,7 +137,7 @@ def test_figures_of_a_very_long_flight_are_capped():
 
 
 def test_figures_of_an_ordinary_flight_keep_20_per_second(tmp_path):
-    from designer.gains.result import load_result
+    from designer.gains.loading import load_result
     from designer.output.plots import samples_per_s
 
     result = load_result(ROOT / "tests" / "data" / "before_house" /

@@ -11,7 +11,7 @@ def run(args):
     matplotlib.use("Agg")  # the command line draws to files only
     from designer.files import check_output_folder
     from designer.gains.fleet_result import FleetResult
-    from designer.gains.result import load_result
+    from designer.gains.loading import load_result
     from designer.output.fleet_plots import FLEET_FIGURES, write_fleet_figures
     from designer.output.plots import FIGURES, write_figures
     from designer.output.space_plots import SPACE_FIGURES, write_space_figures

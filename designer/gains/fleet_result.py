@@ -7,7 +7,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from designer.flight.kinematics import FlownUav
-from designer.gains.result import SolverRecord, Status, _gains, _gains_dict, _vec
+from designer.gains.result import (
+    SolverRecord,
+    Status,
+    _gains,
+    _gains_dict,
+    _settings,
+    _settings_dict,
+    _vec,
+)
 from designer.inputs.scenario import DesignSettings
 from designer.version import __version__
 from models.law import OffsetGains
@@ -171,8 +179,6 @@ class FleetResult:
         return min(vals) if vals else None
 
     def to_dict(self, *, reproducible=False):
-        from designer.gains.result import _settings_dict
-
         out = {
             "schema": SCHEMA_FLEET,
             "name": self.name,
@@ -199,8 +205,6 @@ class FleetResult:
 
     @classmethod
     def from_dict(cls, d):
-        from designer.gains.result import _settings
-
         v = d.get("validation") or {}
         return cls(name=d.get("name", "scenario"), settings=_settings(d.get("design")),
                    status=Status(d["status"]), message=d.get("message", ""),
