@@ -4,11 +4,11 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 
+from designer.output.plots import save_atomic
+
 
 def write_each(makers, out_dir, *, fmt="png"):
     """``makers``: name -> callable returning (fig, ax). Returns name -> path written."""
-    from designer.output.plots import save_atomic
-
     written = {}
     for name, make in makers.items():
         fig, _ = make()
