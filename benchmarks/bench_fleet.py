@@ -2,10 +2,11 @@
 
 Prints, for n = 2, 4, 8, 16, 32 (radius 30 km, 300 m/s, safety radius 750 m, 3 g, N = 4, b1
 free in its bounds: with b1 = 0.4 fixed the 32-ring would need 3.65 g, the law's initial
-turn rate b0*b1 being set by the 15 deg each UAV must turn), the wall time of one whole design (allocation, gains, n-body flight, re-aiming
-rounds), the rounds, the binding pairs, the least pair separation / required, the largest
-peak overload, and the growth exponent of the time between successive sizes
-(log(t2/t1) / log(n2/n1)). Reference: the first size's time. Run:
+turn rate b0*b1 being set by the 15 deg each UAV must turn), the wall time of one whole
+design (allocation, gains, n-body flight, re-aiming rounds), the rounds, the binding pairs,
+the least pair separation / required, the largest peak overload, and the growth exponent
+of the time between successive sizes (log(t2/t1) / log(n2/n1)). Reference: the first
+size's time. Run:
 
     python benchmarks/bench_fleet.py [--sizes 2 4 8 16 32]
 """
@@ -24,7 +25,9 @@ def circle_swap(n, radius_m=30000.0, speed_mps=300.0, safety_m=750.0, limit_g=3.
         a = 2 * math.pi * k / n
         uavs.append({"name": f"U{k + 1}", "position_m": [radius_m * math.cos(a),
                                                           radius_m * math.sin(a)],
-                     "speed_mps": speed_mps, "heading_rad": a + math.pi, "radius_m": safety_m,
+                     "speed_mps": speed_mps,
+                     "heading_rad": math.remainder(a + math.pi, 2 * math.pi),
+                     "radius_m": safety_m,
                      "max_overload_g": limit_g})
     # (n = 2 is a pair for `designer design`; design_fleet, called directly, takes it as a
     # fleet of two)

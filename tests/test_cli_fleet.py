@@ -15,7 +15,8 @@ def ring(n, *, radius_m=30000.0, speed_mps=300.0, safety_m=750.0, limit_g=3.0, b
     uavs = "".join(
         f'[[uav]]\nposition_m = [{radius_m * math.cos(2 * math.pi * k / n)!r}, '
         f'{radius_m * math.sin(2 * math.pi * k / n)!r}]\nspeed_mps = {speed_mps}\n'
-        f"heading_rad = {2 * math.pi * k / n + math.pi!r}\nradius_m = {safety_m}\n"
+        f"heading_rad = {math.remainder(2 * math.pi * k / n + math.pi, 2 * math.pi)!r}\n"
+        f"radius_m = {safety_m}\n"
         f"max_overload_g = {limit_g}\n\n" for k in range(n))
     return f'name = "ring-{n}"\n\n{uavs}[design]\nN = 4.0\nb1 = {b1}\n'
 

@@ -30,7 +30,7 @@ from models.law import G0
 
 ROOT = Path(__file__).resolve().parents[1]
 FLEETS = ("fleet_three_converging", "fleet_roundabout_four", "fleet_circle_swap_eight",
-          "fleet_intruder", "fleet_staggered")
+          "fleet_intruder", "fleet_staggered", "fleet_space_four")
 SAMPLES = 20000
 
 
@@ -217,3 +217,12 @@ def test_rotated_and_translated_fleet_gives_the_same_gains():
         dc = w.gains.c - (u.gains.c - (u.gains.N - 1.0) * phi)
         assert math.remainder(dc, 2 * math.pi * (u.gains.N - 1.0)) == pytest.approx(0, abs=1e-7)
         assert w.t_reach_s == pytest.approx(u.t_reach_s, rel=1e-8)
+
+
+def test_space_fleet_manoeuvres_in_inclined_planes(fleet_results):
+    """The 3D fleet: every UAV turns in the plane of its old and new velocity, which for a
+    climbing or descending UAV is not the horizontal one."""
+    data = fleet_results["fleet_space_four"]
+    normals = [np.cross(*np.array(u["plane_basis"])) for u in data["uavs"]]
+    assert all(abs(np.linalg.norm(n) - 1.0) < 1e-12 for n in normals)
+    assert any(abs(n[2]) < 0.999 for n in normals)

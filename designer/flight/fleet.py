@@ -13,8 +13,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
-from designer.flight.kinematics import FlownUav, overload, velocity
+from designer.flight.space import SpaceUav
 from designer.flight.validate import BAND
+from models.law import heading_rate, offset_heading, overload_g
 
 RTOL = 1e-11
 #: Grid points per flight for the pair search and the overload peaks.
@@ -45,27 +46,50 @@ class FleetFlight:
     peak_overload_g: tuple
 
 
-class _Track:
-    """One UAV's dense flight: position(t) for 0 <= t <= t_end, straight afterwards."""
+def _law(u: SpaceUav, t, x, theta):
+    """Velocities (dim, k), theta rates (k,) and overloads (k,) of UAV u at times t (k,),
+    positions x (dim, k) and sight angles theta (k,): docs/fleets.md, the law in general."""
+    N, b0, b1, c = u.gains
+    e1, e2 = (np.asarray(e, dtype=float)[:, None] for e in u.plane_basis)
+    W = np.asarray(u.frame_velocity_mps, dtype=float)[:, None]
+    tt = np.minimum(t, u.t_reach_s)
+    psi = offset_heading(theta, tt, N, b0, b1, c)
+    v = W + u.relative_speed_mps * (np.cos(psi) * e1 + np.sin(psi) * e2)
+    d = np.asarray(u.aim_point_m, dtype=float)[:, None] + W * t - x
+    dd = W - v
+    a, b = np.sum(d * e1, 0), np.sum(d * e2, 0)
+    theta_dot = (a * np.sum(dd * e2, 0) - b * np.sum(dd * e1, 0)) / np.maximum(a * a + b * b,
+                                                                               1e-300)
+    theta_dot = np.where(t <= u.t_reach_s, theta_dot, 0.0)
+    n_g = np.where(t <= u.t_reach_s,
+                   overload_g(u.relative_speed_mps, heading_rate(theta_dot, t, N, b0, b1)), 0.0)
+    return v, theta_dot, n_g
 
-    def __init__(self, u: FlownUav, t_end, length_scale):
+
+class _Track:
+    """One UAV's dense flight: position(t) for 0 <= t <= t_reach, straight afterwards."""
+
+    def __init__(self, u: SpaceUav, t_end, length_scale):
         self.u = u
         self.t_end = t_end
         self.sol = None
+        self.dim = len(u.position_m)
+        k = self.dim
         if u.gains is not None and u.t_reach_s > 0.0:
-            atol = np.r_[1e-12 * length_scale, 1e-12 * length_scale, 1e-12]
+            atol = np.r_[[1e-12 * length_scale] * k, 1e-12]
 
             def rhs(t, y):
-                v, theta_dot, _ = velocity(u, t, y[0:2], y[2])
-                return [v[0], v[1], theta_dot]
+                v, theta_dot, _ = _law(u, np.array([t]), y[:k, None], np.array([y[k]]))
+                return np.r_[v[:, 0], theta_dot]
 
             self.sol = solve_ivp(rhs, (0.0, u.t_reach_s), np.r_[u.position_m, u.theta0_rad],
                                  method="DOP853", rtol=RTOL, atol=atol, dense_output=True)
             y1 = self.sol.y[:, -1]
-            self.p1 = y1[0:2]
-            self.v1 = velocity(u, u.t_reach_s, y1[0:2], y1[2])[0]
+            self.p1 = y1[:k]
+            self.v1 = _law(u, np.array([u.t_reach_s]), y1[:k, None], np.array([y1[k]]))[0][:, 0]
         else:
-            self.p1, self.v1 = np.asarray(u.position_m, float), u.initial_velocity_mps
+            self.p1 = np.asarray(u.position_m, float)
+            self.v1 = np.asarray(u.initial_velocity_mps, float)
         self.t1 = u.t_reach_s if self.sol is not None else 0.0
 
     @property
@@ -73,32 +97,39 @@ class _Track:
         return self.sol is None or self.sol.status >= 0
 
     def at(self, t):
-        """Positions (2, k) at times t (k,)."""
+        """Positions (dim, k) at times t (k,)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = self.p1[:, None] + self.v1[:, None] * (t - self.t1)
         if self.sol is not None:
             m = t <= self.t1
             if m.any():
-                out[:, m] = self.sol.sol(t[m])[0:2]
+                out[:, m] = self.sol.sol(t[m])[: self.dim]
+        return out
+
+    def overload(self, ts):
+        """Overload (g) at times ts (0 after t_reach and for a UAV that flies straight)."""
+        out = np.zeros(ts.size)
+        if self.sol is None:
+            return out
+        m = ts <= self.t1
+        if m.any():
+            y = self.sol.sol(ts[m])
+            out[m] = _law(self.u, ts[m], y[: self.dim], y[self.dim])[2]
         return out
 
     def peak(self, ts):
-        if self.sol is None:
-            return 0.0
-        ts = ts[ts <= self.t1]
-        y = self.sol.sol(ts)
-        return float(np.max(overload(self.u, ts, y[0:2], y[2]), initial=0.0))
+        return float(np.max(self.overload(ts), initial=0.0))
 
 
 def _pair_min(a, b, pa, pb, ts, t_end):
     """(least separation, its time) of two tracks (``pa``, ``pb``: their positions at ``ts``):
     the grid's local minima refined, then the straight lines after t_end in closed form."""
     d = pa - pb
-    s = np.hypot(d[0], d[1])
+    s = np.linalg.norm(d, axis=0)
     best = (float(s[0]), 0.0)
     k = np.flatnonzero((s[1:-1] <= s[:-2]) & (s[1:-1] <= s[2:])) + 1
     for i in k[np.argsort(s[k])][:3]:  # the three deepest local minima
-        res = minimize_scalar(lambda t: float(np.hypot(*(a.at(t) - b.at(t))[:, 0])),
+        res = minimize_scalar(lambda t: float(np.linalg.norm((a.at(t) - b.at(t))[:, 0])),
                               bounds=(ts[i - 1], ts[i + 1]), method="bounded",
                               options={"xatol": 1e-10 * max(t_end, 1e-9)})
         if res.fun < best[0]:
@@ -109,7 +140,7 @@ def _pair_min(a, b, pa, pb, ts, t_end):
     d0 = d[:, -1]
     w = a.v1 - b.v1
     t_star = max(0.0, -float(d0 @ w) / max(float(w @ w), 1e-300))
-    s_star = float(np.hypot(*(d0 + w * t_star)))
+    s_star = float(np.linalg.norm(d0 + w * t_star))
     if s_star < best[0]:
         best = (s_star, float(ts[-1] + t_star))
     return best
@@ -120,7 +151,8 @@ def fly_fleet(uavs, radii):
 
     Parameters
     ----------
-    uavs : sequence of FlownUav
+    uavs : sequence of SpaceUav
+        Each UAV's law in its own plane (``plane_basis``; in the plane: x-y).
     radii : sequence of float
         Safety radii; a pair must keep r_i + r_j.
 
@@ -133,7 +165,7 @@ def fly_fleet(uavs, radii):
             return FleetFlight(success=False, message=f"the forward simulation cannot fly UAV "
                                f"#{k + 1}: its design has numbers that are not finite",
                                pairs=(), peak_overload_g=())
-    span = np.ptp(np.array([u.position_m for u in uavs]), axis=0)
+    span = np.ptp(np.array([np.asarray(u.position_m, float) for u in uavs]), axis=0)
     length = float(max(np.max(span), min(radii)))
     t_end = max([u.t_reach_s for u in uavs if u.gains is not None] + [0.0])
     tracks = [_Track(u, t_end, length) for u in uavs]
@@ -190,17 +222,12 @@ class FleetHistory:
 def fly_history(uavs, radii, *, t_end_s=None, samples=2000):
     """Every UAV's position and overload on a common time grid to ``t_end_s`` (default: the
     last t_reach plus a quarter, at least 1 s)."""
-    span = np.ptp(np.array([u.position_m for u in uavs]), axis=0)
+    span = np.ptp(np.array([np.asarray(u.position_m, float) for u in uavs]), axis=0)
     length = float(max(np.max(span), min(radii)))
     t_reach = max([u.t_reach_s for u in uavs if u.gains is not None] + [0.0])
     t_end = t_end_s if t_end_s is not None else max(1.25 * t_reach, 1.0)
     tracks = [_Track(u, t_reach, length) for u in uavs]
     ts = np.linspace(0.0, t_end, samples + 1)
     pos = np.array([tr.at(ts) for tr in tracks])
-    n_g = np.zeros((len(uavs), ts.size))
-    for i, tr in enumerate(tracks):
-        if tr.sol is not None:
-            m = ts <= tr.t1
-            y = tr.sol.sol(ts[m])
-            n_g[i, m] = overload(tr.u, ts[m], y[0:2], y[2])
+    n_g = np.array([tr.overload(ts) for tr in tracks])
     return FleetHistory(t_s=ts, position_m=pos, overload_g=n_g)

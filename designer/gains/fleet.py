@@ -24,16 +24,18 @@ import time
 import numpy as np
 
 from designer.flight.fleet import fly_fleet, verdict
-from designer.flight.kinematics import FlownUav
-from designer.gains.fleet_result import FleetResult, FleetUav, PairRecord
+from designer.flight.space import SpaceUav
+from designer.gains.fleet_result import PLANE_2D, FleetResult, FleetUav, PairRecord
 from designer.gains.pair import REFINE_TARGET, REFINE_WINDOW
 from designer.gains.result import SolverRecord, Status
 from designer.gains.uav import design_uav
 from designer.solver.allocation import allocate, pairs_of
 from designer.solver.program import GainProgram
 from models.allocation import AimGeometry
-from models.angles import heading, unwrap_near
+from models.angles import branch
 from models.cone import judge_conflict
+from models.space import in_plane_angle, plane_basis
+from models.space import judge_conflict as judge_space
 
 #: The manoeuvre ends after this fraction of the UAV's earliest binding contact time.
 AIM_FRACTION = 0.85
@@ -58,12 +60,14 @@ class _Fleet:
         self.coop = np.array([x.cooperative for x in u])
         self.limits = [x.max_overload_g for x in u]
         self.pairs = pairs_of(len(u))
+        self.dim = self.p.shape[1]
+        judge = judge_conflict if self.dim == 2 else judge_space
         self.too_late = []
         self.conflicts = {}
         for i, j in self.pairs:
             try:
-                self.conflicts[i, j] = judge_conflict(self.p[i], self.v[i], self.p[j], self.v[j],
-                                                      self.r[i], self.r[j])
+                self.conflicts[i, j] = judge(self.p[i], self.v[i], self.p[j], self.v[j],
+                                             self.r[i], self.r[j])
             except ValueError:
                 self.too_late.append((i, j))
 
@@ -84,29 +88,32 @@ class _Fleet:
 
 
 def _geometry(fl, i, new_v, t_aim):
-    """The aim geometry of UAV i in the ground frame: aim along its new velocity."""
-    psi0 = heading(fl.v[i])
-    theta0 = float(unwrap_near(np.arctan2(new_v[i][1], new_v[i][0]), psi0))
+    """The aim geometry of UAV i in the ground frame, aimed along its new velocity, and its
+    manoeuvre plane (x-y in a planar fleet; in 3D the plane of its old and new velocities)."""
+    e1, e2 = (PLANE_2D if fl.dim == 2 else plane_basis(fl.v[i], new_v[i]))
+    e1, e2 = np.asarray(e1, dtype=float), np.asarray(e2, dtype=float)
+    psi0, theta0 = branch(in_plane_angle(fl.v[i], e1, e2), in_plane_angle(new_v[i], e1, e2))
     R = fl.s[i] * AIM_FRACTION * t_aim
-    return AimGeometry(psi0_rad=float(psi0), theta0_rad=theta0,
-                       aim_point_m=fl.p[i] + R * np.array([np.cos(theta0), np.sin(theta0)]),
-                       frame_velocity_mps=np.zeros(2), relative_speed_mps=float(fl.s[i]),
+    geom = AimGeometry(psi0_rad=float(psi0), theta0_rad=float(theta0),
+                       aim_point_m=fl.p[i] + R * (np.cos(theta0) * e1 + np.sin(theta0) * e2),
+                       frame_velocity_mps=np.zeros(fl.dim), relative_speed_mps=float(fl.s[i]),
                        aim_distance_m=float(R))
+    return geom, (e1, e2)
 
 
 def _designs(fl, alloc, program, settings):
-    """Each manoeuvring UAV's gains: {i: (UavDesign, earliest binding pair)}."""
+    """Each manoeuvring UAV's gains: {i: (UavDesign, earliest binding pair, plane basis)}."""
     new_v = alloc.velocities_mps
     out = {}
     for i in range(len(fl.names)):
-        if not fl.coop[i] or np.hypot(*(new_v[i] - fl.v[i])) <= TURN_EPS * fl.s[i]:
+        if not fl.coop[i] or np.linalg.norm(new_v[i] - fl.v[i]) <= TURN_EPS * fl.s[i]:
             continue
         mine = [k for k in alloc.binding if i in k] or [k for k in fl.pairs if i in k]
         k_first = min(mine, key=lambda k: fl.contact_time(k, new_v))
         t_aim = fl.contact_time(k_first, new_v)
-        geom = _geometry(fl, i, new_v, t_aim)
+        geom, basis = _geometry(fl, i, new_v, t_aim)
         d = design_uav(program, geom, _UavView(fl, i), 1.0, settings)
-        out[i] = (d, k_first)
+        out[i] = (d, k_first, basis)
     return out
 
 
@@ -122,16 +129,17 @@ def _flown(fl, designs):
     out = []
     for i in range(len(fl.names)):
         if i not in designs:
-            out.append(FlownUav.straight(fl.p[i], fl.v[i], fl.limits[i]))
+            out.append(SpaceUav(position_m=fl.p[i], initial_velocity_mps=fl.v[i],
+                                max_overload_g=fl.limits[i]))
             continue
-        d = designs[i][0]
+        d, _, basis = designs[i]
         g, s = d.geometry, d.solution
-        out.append(FlownUav(position_m=fl.p[i], initial_velocity_mps=fl.v[i],
+        out.append(SpaceUav(position_m=fl.p[i], initial_velocity_mps=fl.v[i],
                             max_overload_g=fl.limits[i],
                             gains=(s.gains.N, s.gains.b0, s.gains.b1, s.gains.c),
                             aim_point_m=g.aim_point_m, frame_velocity_mps=g.frame_velocity_mps,
                             relative_speed_mps=g.relative_speed_mps, theta0_rad=g.theta0_rad,
-                            t_reach_s=s.t_reach_s))
+                            t_reach_s=s.t_reach_s, plane_basis=basis))
     return out
 
 
@@ -146,7 +154,7 @@ def _uav_records(fl, alloc, designs, flight):
                    else "keeps its initial velocity: no conflict needs it to turn")
             out.append(FleetUav(**base, message=why))
             continue
-        d, k = designs[i]
+        d, k, basis = designs[i]
         g, s = d.geometry, d.solution
         ok = s.gains is not None
         peak = flight.peak_overload_g[i] if flight is not None and ok else None
@@ -156,7 +164,7 @@ def _uav_records(fl, alloc, designs, flight):
             frame_velocity_mps=g.frame_velocity_mps, relative_speed_mps=g.relative_speed_mps,
             aim_distance_m=g.aim_distance_m, t_reach_s=s.t_reach_s if ok else None,
             peak_overload_g=peak, needed_overload_g=d.needed_overload_g,
-            solver=SolverRecord.of(s), message=d.explanation or None))
+            solver=SolverRecord.of(s), message=d.explanation or None, plane_basis=basis))
     return tuple(out)
 
 
@@ -261,8 +269,8 @@ def design_fleet(scenario, *, program=None):
         designs = _designs(fl, alloc, program, scenario.design)
         failed = [(i, dk) for i, dk in designs.items() if not dk[0].solution.success]
         if failed:
-            why = "; ".join(_failure_text(fl, i, d, k) for i, (d, k) in failed)
-            status = (Status.INFEASIBLE if any(d.infeasible for _, (d, _k) in failed)
+            why = "; ".join(_failure_text(fl, i, d, k) for i, (d, k, _) in failed)
+            status = (Status.INFEASIBLE if any(d.infeasible for _, (d, _k, _b) in failed)
                       else Status.SOLVER_FAILED)
             return _result(scenario, status, why, t0, allocation=info,
                            uavs=_uav_records(fl, alloc, designs, None),

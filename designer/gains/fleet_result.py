@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from designer.flight.kinematics import FlownUav
+from designer.flight.space import SpaceUav
 from designer.gains.result import (
     SolverRecord,
     Status,
@@ -49,6 +49,8 @@ class FleetUav:
     needed_overload_g: float | None = None
     solver: SolverRecord | None = None
     message: str | None = None
+    #: The manoeuvre plane (e1, e2): x-y in a planar fleet (docs/fleets.md).
+    plane_basis: tuple | None = None
 
     @property
     def manoeuvres(self):
@@ -63,7 +65,7 @@ class FleetUav:
                "gains": _gains_dict(self.gains)}
         if self.theta0_rad is not None:
             out.update({
-                "plane_basis": [list(e) for e in PLANE_2D],
+                "plane_basis": [_vec(e) for e in (self.plane_basis or PLANE_2D)],
                 "new_velocity_mps": _vec(self.new_velocity_mps),
                 "psi0_rad": self.psi0_rad, "theta0_rad": self.theta0_rad,
                 "aim_point_m": _vec(self.aim_point_m),
@@ -87,8 +89,11 @@ class FleetUav:
         keep = ("name", "cooperative", "importance", "radius_m", "max_overload_g", "psi0_rad",
                 "theta0_rad", "relative_speed_mps", "aim_distance_m", "t_reach_s",
                 "peak_overload_g", "needed_overload_g", "message")
+        basis = d.get("plane_basis")
         return cls(**arr, **{k: d.get(k) for k in keep}, gains=_gains(d.get("gains")),
-                   solver=SolverRecord.from_dict(d.get("solver")))
+                   solver=SolverRecord.from_dict(d.get("solver")),
+                   plane_basis=None if basis is None
+                   else tuple(np.asarray(e, dtype=float) for e in basis))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -155,21 +160,24 @@ class FleetResult:
         raise KeyError(f"no UAV named {name!r} in this result")
 
     def flown(self):
-        """The :class:`FlownUav` of every UAV (the law of its own entry, docs/law.md)."""
+        """The :class:`SpaceUav` of every UAV (the law of its own entry, docs/fleets.md)."""
         out = []
         for u in self.uavs:
             if u.gains is None:
-                out.append(FlownUav.straight(u.initial_position_m, u.initial_velocity_mps,
-                                             u.max_overload_g))
+                out.append(SpaceUav(position_m=u.initial_position_m,
+                                    initial_velocity_mps=u.initial_velocity_mps,
+                                    max_overload_g=u.max_overload_g))
                 continue
             g = u.gains
-            out.append(FlownUav(position_m=u.initial_position_m,
+            out.append(SpaceUav(position_m=u.initial_position_m,
                                 initial_velocity_mps=u.initial_velocity_mps,
                                 max_overload_g=u.max_overload_g, gains=(g.N, g.b0, g.b1, g.c),
                                 aim_point_m=u.aim_point_m,
                                 frame_velocity_mps=u.frame_velocity_mps,
                                 relative_speed_mps=u.relative_speed_mps,
-                                theta0_rad=u.theta0_rad, t_reach_s=u.t_reach_s))
+                                theta0_rad=u.theta0_rad, t_reach_s=u.t_reach_s,
+                                plane_basis=tuple(np.asarray(e, float) for e in
+                                                  (u.plane_basis or PLANE_2D))))
         return out
 
     def least_ratio(self):

@@ -226,10 +226,7 @@ def parse_design(d, path="design."):
 
 
 def _check_3d(parsed, fleet):
-    """What this version designs in 3D: a pair of cooperative UAVs."""
-    if fleet:
-        raise ScenarioError("uav: 3D scenarios are designed for a pair of cooperative UAVs in "
-                            "this version (fleets in 3D are not yet)")
+    """What this version designs in 3D (pairs, and fleets without targets: checked below)."""
 
 
 @dataclass(frozen=True)

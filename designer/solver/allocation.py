@@ -26,6 +26,8 @@ import numpy as np
 
 from models.allocation import velocity_change
 from models.cone import judge_conflict
+from models.space import judge_conflict as judge_space
+from models.space import resolve
 
 #: A constraint within this (scaled) of zero at the optimum is active: its pair binds.
 ACTIVE_TOL = 1e-6
@@ -53,14 +55,15 @@ def _start(p, v, r, w, cooperative):
     """A start on the right side of every cone: each conflict's pair allocation (the nearer
     tangent, split by importance) summed over the conflicts, back on the speed circle."""
     n = len(p)
-    dv = np.zeros((n, 2))
+    dv = np.zeros_like(v)
     for i, j in pairs_of(n):
         if not (cooperative[i] or cooperative[j]):
             continue
-        c = judge_conflict(p[i], v[i], p[j], v[j], r[i], r[j])
+        c = _judge(p[i], v[i], p[j], v[j], r[i], r[j])
         if not c.in_conflict:
             continue
-        change, _, _ = velocity_change(c, "auto")
+        change = (velocity_change(c, "auto")[0] if len(p[i]) == 2
+                  else resolve(c, "minimal")[0])
         wi = w[i] if cooperative[i] else np.inf
         wj = w[j] if cooperative[j] else np.inf
         share_i = 1.0 if not cooperative[j] else (0.0 if not cooperative[i] else wj / (wi + wj))
@@ -75,7 +78,7 @@ def _turned(p, v, r, cooperative, sign):
     n = len(p)
     angle = np.zeros(n)
     for i, j in pairs_of(n):
-        c = judge_conflict(p[i], v[i], p[j], v[j], r[i], r[j])
+        c = _judge(p[i], v[i], p[j], v[j], r[i], r[j])
         if c.in_conflict:
             angle[i] = max(angle[i], c.cone_half_angle_rad)
             angle[j] = max(angle[j], c.cone_half_angle_rad)
@@ -83,8 +86,14 @@ def _turned(p, v, r, cooperative, sign):
     for i in np.flatnonzero(cooperative):
         a = sign * angle[i]
         rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-        out[i] = rot @ v[i]
+        out[i][:2] = rot @ v[i][:2]  # in 3D: about the vertical
     return out
+
+
+def _judge(p_a, v_a, p_b, v_b, r_a, r_b):
+    """The pair's cone judgement, in the plane or in space."""
+    judge = judge_conflict if len(p_a) == 2 else judge_space
+    return judge(p_a, v_a, p_b, v_b, r_a, r_b)
 
 
 def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="ground"):
@@ -92,8 +101,8 @@ def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="g
 
     Parameters
     ----------
-    p, v : array_like, shape (n, 2)
-        Positions (m) and velocities (m/s) at t0.
+    p, v : array_like, shape (n, 2) or (n, 3)
+        Positions (m) and velocities (m/s) at t0 (in the plane, or in 3D with z up).
     r : array_like, shape (n,)
         Safety radii (m); a pair must keep r_i + r_j.
     weights : array_like, shape (n,), optional
@@ -120,19 +129,20 @@ def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="g
         raise ValueError(f"`frame` 'pair' is for two UAVs, got {n}")
     if frame not in ("ground", "pair"):
         raise ValueError(f"`frame` must be 'ground' or 'pair', got {frame!r}")
-    scale = float(max(np.max(np.hypot(v[:, 0], v[:, 1])), 1e-12))
+    scale = float(max(np.max(np.linalg.norm(v, axis=1)), 1e-12))
+    dim = v.shape[1]  # 2 in the plane, 3 in space
     idx = np.flatnonzero(coop)
-    x = ca.SX.sym("x", 2 * len(idx))
+    x = ca.SX.sym("x", dim * len(idx))
     vel = [ca.DM(v[i] / scale) for i in range(n)]
     for k, i in enumerate(idx):
-        vel[i] = x[2 * k : 2 * k + 2]
+        vel[i] = x[dim * k : dim * (k + 1)]
     f = sum(w[i] * ca.sumsqr(vel[i] - v[i] / scale) for i in idx)
     g, lbg, ubg, rows = [], [], [], []
     for i, j in pairs_of(n):
         if not (coop[i] or coop[j]):
             continue
         d = p[j] - p[i]
-        rng = float(np.hypot(*d))
+        rng = float(np.linalg.norm(d))
         alpha = float(np.arcsin(min((r[i] + r[j]) / rng, 1.0)))
         cos_a = float(np.cos(min(alpha + widening.get((i, j), 0.0), np.pi / 2)))
         u = vel[i] - vel[j]
@@ -178,7 +188,7 @@ def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="g
     ok, _, status, sol = best
     xs = np.asarray(sol["x"]).ravel() * scale
     new = v.copy()
-    new[idx] = xs.reshape(-1, 2)
+    new[idx] = xs.reshape(-1, dim)
     gv = np.asarray(sol["g"]).ravel()[:n_pairs]
     binding = tuple(rows[k] for k in range(n_pairs) if gv[k] > -ACTIVE_TOL)
     return FleetAllocation(success=ok and bool(np.all(np.isfinite(new))), status=status,
