@@ -255,3 +255,20 @@ def test_phase2_in_space_reflown_from_json(tmp_path):
         assert np.linalg.norm(w - v * t_star) == pytest.approx(p2["miss_at_target_m"],
                                                                abs=1e-3)
         assert p2["miss_at_target_m"] < 0.01 * np.linalg.norm(target - u["initial_position_m"])
+
+
+def test_feasibility_of_a_3d_pair():
+    """The vertical head-on with A limited to 0.25 g: A's peak grows about linearly with its
+    share (0.186 g at 1/2, so ~0.372 g at 1): the flyable shares are about [0, 0.67]; the
+    end is A's limit, and both UAVs turn in vertical planes at every share."""
+    import tomllib
+
+    from designer import feasibility
+    from designer.sweeps.feasibility import share_grid
+
+    raw = tomllib.loads((ROOT / "examples" / "space_vertical_head_on.toml").read_text())
+    raw["uav"][0]["max_overload_g"] = 0.25
+    result = feasibility(Scenario.from_dict(raw), shares=share_grid(0.0, 1.0, 0.25), tol=1e-2)
+    (lo, hi), = result.intervals
+    assert lo == 0.0 and hi == pytest.approx(0.67, abs=0.03)
+    assert "A's 0.25 g limit binds" in result.ends[0]["high"]

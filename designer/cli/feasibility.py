@@ -52,6 +52,10 @@ def run(args):
     from designer.sweeps.feasibility import feasibility
 
     scenario = Scenario.from_toml(args.scenario)
+    if scenario.is_fleet:
+        raise ScenarioError(f"{args.scenario}: feasibility sweeps a pair's share; a fleet "
+                            "(more than two UAVs, or an intruder) splits each conflict by "
+                            "importance (docs/fleets.md)")
     shares = parse_shares(args.shares)
     check_output_file(args.out, suffixes=(".json", ".csv"), inputs=(args.scenario,))
     if not args.tol > 0:

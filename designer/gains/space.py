@@ -83,8 +83,12 @@ def _records(scenario, designs, bases):
     return tuple(out)
 
 
-def design_space(scenario, *, program=None, share=None, phase2=True):
-    """Design and validate a 3D pair (module notes); never raises for a failed design."""
+def design_space(scenario, *, program=None, share=None, phase2=True, warm=None):
+    """Design and validate a 3D pair (module notes); never raises for a failed design.
+
+    ``warm``: a neighbouring design's :class:`WarmStart` (sweeps): the re-aiming starts from
+    its correction, and with N or b1 free IPOPT from its solutions (same side only).
+    """
     t0 = time.perf_counter()
     program = program or GainProgram.shared()
     timings = {"solves": [], "validations": [], "rounds": 0}
@@ -112,7 +116,10 @@ def design_space(scenario, *, program=None, share=None, phase2=True):
                        uavs=tuple(uav_record(u) for u in scenario.uavs),
                        validation=fly_space(flown, conflict.required_separation_m))
     slope = conflict.range_m * np.cos(conflict.cone_half_angle_rad) / conflict.required_separation_m
-    correction, history, best, starts = 0.0, [], None, (None, None)
+    free = st.N_range[0] < st.N_range[1] or st.b1_range[0] < st.b1_range[1]
+    correction = 0.0 if warm is None else float(warm.aim_correction_rad)
+    starts = tuple(warm.solutions) if warm is not None and free else (None, None)
+    history, best = [], None
     for _ in range(REFINE_MAX_ROUNDS if st.refine_aim else 1):
         timings["rounds"] += 1
         try:
