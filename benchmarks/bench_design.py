@@ -94,6 +94,9 @@ def main():
             continue
         tgt = f"   target <= {targets[k]:g}" if k in targets else ""
         print(f"  {k:24s} {1e3 * t:8.2f} ms = {t / ref:6.3f} bare solves{tgt}")
+    p2 = med["pair fixed + phase 2"] - med["pair fixed"]
+    print(f"  phase 2 alone (difference) {1e3 * p2:8.2f} ms = {p2 / med['pair fixed']:6.2f} x "
+          f"phase 1 (the pair fixed)   target <= 1")
     sv = rf.timings["solves"]
     print(f"  pair free: {rf.timings['rounds']} rounds, solves (s, iterations): "
           + ", ".join(f"({s * 1e3:.1f} ms, {i})" for s, i in sv))

@@ -2,15 +2,21 @@
 
     python benchmarks/bench_table.py [--rows-grid small|500] [--workers 1 2]
 
-Prints what it measured; not a test. Target (issue 3): >= 17 rows/s on this 2-core machine.
+Prints what it measured; not a test. Targets: (issue 3) >= 17 rows/s on this 2-core machine;
+(issue 11) the 500-row table on 2 workers within 60 bare IPOPT solves (the paper's UAV A, as in
+bench_design.py, measured before and after in the same run), 100 000 rows in minutes.
 """
 
 import argparse
 import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
 
+from bench_design import PAPER_A  # the reference problem of every issue-11 ratio
+
+from designer import GainProgram
 from designer.inputs.checks import read_toml
 from designer.inputs.grid import Grid
 from designer.sweeps.tables import build_table
@@ -32,18 +38,33 @@ def main():
           f"{os.cpu_count()} cores")
     texts = {}
     base = None
+    program = GainProgram.shared()
+
+    def bare():
+        ts = []
+        for _ in range(7):
+            t = time.perf_counter()
+            program._solve_once(PAPER_A)
+            ts.append(time.perf_counter() - t)
+        return statistics.median(ts)
+
+    bare()
     for n in args.workers:
+        ref_before = bare()
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             rows = build_table(grid, workers=n, journal=os.path.join(tmp, "j.jsonl"))
             dt = time.perf_counter() - t0
+        ref = (ref_before + bare()) / 2  # the reference just before and just after
         ok = sum(r["success"] for r in rows)
         rate = len(rows) / dt
         base = base or rate
         texts[n] = table_csv(rows)
         print(f"workers {n}: {len(rows)} rows ({ok} succeeded) in {dt:.1f} s = {rate:.2f} rows/s, "
               f"{rate / n:.2f} rows/s per worker, speed-up {rate / base:.2f}x; "
-              f"10 000 rows would take {10000 / rate / 60:.1f} min")
+              f"10 000 rows would take {10000 / rate / 60:.1f} min, 100 000 "
+              f"{100000 / rate / 60:.0f} min; = {dt / ref:.0f} bare solves "
+              f"({1e3 * ref:.2f} ms){'   target <= 60' if n == 2 else ''}")
     if len(texts) > 1:
         same = len(set(texts.values())) == 1
         print(f"tables identical across worker counts: {same}")

@@ -12,7 +12,8 @@ Two flights (``fly_phase2(..., method=...)``): ``"rk4"`` (the default) is the ph
 machinery of :mod:`designer.flight.rk4` -- the heading law is the phase-1 law with a frame
 velocity of zero and the target as the aim point -- in variables scaled by the distance at the
 switch, on cosine-spaced steps to the designed t_reach (extended when the terminal radius is
-further), the steps doubled until two flights agree to :data:`RK4_ACCURACY`; the terminal
+further), the steps multiplied by 2 (or 4, when the last error says so) until two flights
+agree to :data:`RK4_ACCURACY`; the terminal
 radius (or the range minimum) is located by a secant on the last step. ``"precise"`` is
 scipy's DOP853 with events (what the tests compare it with); it is also the fall-back of
 a flight the RK4 cannot finish (no terminal radius within its extensions).
@@ -219,16 +220,19 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
     T = min(t_reach_s / T_u if t_reach_s else (1.0 - r_T), tm)
     if not T > 0.0:
         return None
-    n, prev = RK4_FIRST // 2, None
+    n, q, prev = RK4_FIRST // 2, 2, None
     while True:
         leg = _Rk4Leg(prm, ys0, r_T, T, n, tm)
         if leg.kind is None:
             return None
-        if prev is not None and prev.kind == leg.kind and leg.gap(prev) / 15.0 <= RK4_ACCURACY:
-            break
+        if prev is not None and prev.kind == leg.kind:
+            err = rk4.richardson(leg.gap(prev), q)
+            if err <= RK4_ACCURACY:
+                break
+            q = rk4.steps_factor(err, RK4_ACCURACY)
         if n >= RK4_MOST:
             return None
-        prev, n = leg, 2 * n
+        prev, n = leg, q * n
     # samples as the precise flight has them (cosine grid at samples_per_s and the nodes),
     # states on each step's cubic Hermite interpolant; the peak on the nodes and inside steps
     tn, sn = leg.ts, leg.states

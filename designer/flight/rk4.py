@@ -114,3 +114,17 @@ def fly_law(prm, state0, ts):
     res = flight_function(n, path=m == 4)(np.r_[state0, prm], th)
     out[:, 1:] = np.asarray(res)[:m]
     return out
+
+
+def richardson(gap, ratio):
+    """The error of the finer of two RK4 flights whose step counts differ by ``ratio`` (an
+    integer, the grids nested), from the gap between them: gap / (ratio**4 - 1)."""
+    return gap / (ratio**4 - 1.0)
+
+
+def steps_factor(error, target):
+    """By how much to multiply the steps (2 or 4) so that an RK4 flight whose error is
+    ``error`` gets within half of ``target`` (error ~ steps**-4): one flight more instead of
+    one per doubling."""
+    need = (2.0 * error / target) ** 0.25 if target > 0.0 else np.inf
+    return 4 if need > 2.0 else 2

@@ -145,14 +145,16 @@ def state_at(u: FlownUav, t_s):
     prm = su.law_params()
     t_law = min(t_s, u.t_reach_s) / T_u
     y0 = np.r_[su.position_m, su.theta0_rad, 0.0]
-    end, n, prev = y0, RK4_FIRST // 2, None
+    end, n, q, prev = y0, RK4_FIRST // 2, 2, None
     if t_law > 0.0:
         while True:
             end = rk4.fly_law(prm, y0, rk4.cosine_grid(0.0, t_law, n))[:, -1]
-            if prev is not None and (float(np.max(np.abs(end - prev))) / 15.0 <= SWITCH_ACCURACY
-                                     or n >= RK4_MOST):
-                break
-            prev, n = end, 2 * n
+            if prev is not None:
+                err = rk4.richardson(float(np.max(np.abs(end - prev))), q)
+                if err <= SWITCH_ACCURACY or n >= RK4_MOST:
+                    break
+                q = rk4.steps_factor(err, SWITCH_ACCURACY)
+            prev, n = end, q * n
     vx, vy, _ = rk4.law_rates(t_law, end[0], end[1], end[2], prm)
     v = np.array([vx, vy]) * (L / T_u)
     held = t_s - t_law * T_u

@@ -7,9 +7,10 @@ its t_reach), and the pass is measured on the two flown tracks.
 Two flights (``fly(..., method=...)``):
 
 - ``"rk4"`` (the default): a fixed-step RK4 (:mod:`designer.flight.rk4`) on cosine-spaced
-  nodes between t0 and the t_reach, the step count doubled from 64 until two flights agree
-  to :data:`TARGET_ACCURACY` of r_A + r_B (Richardson: the finer is ~15 times closer than
-  their difference); the separation minimum located on each step's cubic (Hermite)
+  nodes between t0 and the t_reach, the step count multiplied from 64 (by 2, or by 4 when
+  the last error says a doubling cannot do) until two flights agree to
+  :data:`TARGET_ACCURACY` of r_A + r_B (Richardson: the finer is 2**4 - 1 or 4**4 - 1 times
+  closer than their difference); the separation minimum located on each step's cubic (Hermite)
   interpolant by solving range-rate = 0, and after the last t_reach in closed form.
 - ``"precise"``: scipy's DOP853 at rtol = atol = 1e-12 in the same scaled variables, events
   on the range rate; slow, for the tests and for ``--validate precise``.
@@ -183,23 +184,28 @@ def _stops(su):
 
 
 def _fly_rk4(sc, r_s):
-    """Double the steps until two flights agree; (the finer _Flown, uncertainty)."""
+    """Multiply the steps (by 2 or 4, as the error predicts) until two flights agree; (the
+    finer _Flown, uncertainty)."""
+    n_prev = RK4_START // 2
     n = RK4_START
-    prev = _pass_rk4(sc, n // 2)
+    prev = _pass_rk4(sc, n_prev)
     while True:
         cur = _pass_rk4(sc, n)
+        k = n // n_prev  # the grids are nested: every k-th node of the finer is the coarser's
         n_seg = max(len(_stops(sc.uavs)) - 1, 1)
         rounding = ROUNDING_ULPS * np.finfo(float).eps * math.sqrt(n * n_seg) / r_s
-        truncation = abs(cur.separation - prev.separation) / 15.0 / r_s
-        # the overload histories at the coarse flight's nodes (every other node of the fine)
+        truncation = rk4.richardson(abs(cur.separation - prev.separation), k) / r_s
+        # the overload histories at the coarse flight's nodes
         # (relative to the larger peak: a UAV that flies straight has none of its own)
         top = max(max(cur.peaks), 1e-300)
-        peaks = max(float(np.max(np.abs(f[::2] - c), initial=0.0)) / 15.0 / top
+        peaks = max(rk4.richardson(float(np.max(np.abs(f[::k] - c), initial=0.0)), k) / top
                     for f, c in zip(cur.node_overloads, prev.node_overloads, strict=True))
         if ((truncation <= TARGET_ACCURACY and peaks <= PEAK_ACCURACY) or n >= RK4_MAX
                 or rounding > TARGET_ACCURACY):
             return cur, truncation + rounding
-        prev, n = cur, 2 * n
+        q = max(rk4.steps_factor(truncation, TARGET_ACCURACY),
+                rk4.steps_factor(peaks, PEAK_ACCURACY))
+        prev, n_prev, n = cur, n, min(q * n, RK4_MAX)
 
 
 #: Interior points of each step where the overload and the speed are also evaluated (on the
