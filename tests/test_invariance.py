@@ -51,7 +51,8 @@ def rotated(data, angle, pivot=PIVOT, shift=SHIFT):
 
     for u in d["uav"]:
         u["position_m"] = move(u["position_m"])
-        u["heading_rad"] = u["heading_rad"] + angle
+        # within one turn: the loader refuses radians beyond 2*pi (likely degrees)
+        u["heading_rad"] = math.remainder(u["heading_rad"] + angle, 2 * math.pi)
         if "target_m" in u:
             u["target_m"] = move(u["target_m"])
     return d

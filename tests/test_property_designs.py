@@ -226,7 +226,8 @@ def encounters(draw):
     N = draw(st.one_of(st.none(), st.floats(2.0, 6.0)))
     b1 = draw(st.one_of(st.none(), st.floats(0.1, 1.0)))
     side = draw(st.sampled_from(["auto", "auto", "left", "right"]))
-    ha, hb = rot, rot + crossing
+    # headings within one turn (the loader refuses radians beyond 2*pi as likely degrees)
+    ha, hb = math.remainder(rot, 2 * math.pi), math.remainder(rot + crossing, 2 * math.pi)
     va = sa * np.array([math.cos(ha), math.sin(ha)])
     vb = sb * np.array([math.cos(hb), math.sin(hb)])
     w = va - vb
