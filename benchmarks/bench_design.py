@@ -4,7 +4,7 @@ Every figure is measured interleaved with its reference in the same run (the mac
 shared: timings are noisy, ratios less so) and printed as a ratio:
 
 - the reference: one bare IPOPT solve of the paper's UAV A problem (N = 4, b1 = 0.4 fixed),
-  ``GainProgram._solve_once``, the NLP as IPOPT solves it from its first guess;
+  ``GainProgram._solve_once`` on the whole NLP (:func:`reference`), from its first guess;
 - the square problem by Newton (``GainProgram.solve``), and its gains against IPOPT's;
 - the validation flight: RK4 (the default) and the precise DOP853, each against a DOP853 at
   rtol = atol = 1e-13 (scaled);
@@ -38,6 +38,14 @@ PAPER_A = GainProblem(speed_mps=989.95, aim_distance_m=27000.0, theta0_rad=0.050
                       b1_bounds=(0.4, 0.4))
 
 
+def reference(program):
+    """The reference of every ratio: one bare IPOPT solve of PAPER_A from the first guess,
+    on the whole NLP (closing rows included) with the default options, as issue 11 measured
+    it (the designer itself solves the lean NLP: designer.solver.transcription)."""
+    solver = program.full_solver(program._solver)
+    return lambda: program._solve_once(PAPER_A, solver=solver)
+
+
 def timed(f):
     t = time.perf_counter()
     out = f()
@@ -60,7 +68,7 @@ def main():
     args = ap.parse_args()
     print(f"load: {Path('/proc/loadavg').read_text().split()[:3]}")
     program = GainProgram.shared()
-    bare = lambda: program._solve_once(PAPER_A)  # noqa: E731
+    bare = reference(program)
     ip = bare()
     print(f"reference: bare IPOPT solve of paper UAV A (N=4, b1=0.4): {ip.iterations} "
           f"iterations")

@@ -18,7 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench_design import PAPER_A, timed  # noqa: E402
+from bench_design import reference, timed  # noqa: E402
 
 from designer import GainProgram, Scenario, feasibility  # noqa: E402
 
@@ -29,6 +29,7 @@ def main():
     args = ap.parse_args()
     print(f"load: {Path('/proc/loadavg').read_text().split()[:3]}")
     program = GainProgram.shared()
+    bare = reference(program)
     fixed = Scenario.from_toml(ROOT / "examples/feasibility_paper.toml")
     free = replace(fixed, design=replace(fixed.design, N=None, b1=None))
     cases = {"fixed": fixed, "free": free}
@@ -37,7 +38,7 @@ def main():
     times = {k: [] for k in ("ref", *cases)}
     last = {}
     for _ in range(args.runs):
-        refs = [timed(lambda: program._solve_once(PAPER_A))[0] for _ in range(5)]
+        refs = [timed(bare)[0] for _ in range(5)]
         times["ref"].append(statistics.median(refs))
         for k, sc in cases.items():
             t, last[k] = timed(lambda sc=sc: feasibility(sc, program=program))

@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_design import PAPER_A  # the reference problem of every issue-11 ratio
+from bench_design import reference  # the reference of every issue-11 ratio
 
 from designer import GainProgram
 from designer.inputs.checks import read_toml
@@ -39,12 +39,13 @@ def main():
     texts = {}
     base = None
     program = GainProgram.shared()
+    solve = reference(program)
 
     def bare():
         ts = []
         for _ in range(7):
             t = time.perf_counter()
-            program._solve_once(PAPER_A)
+            solve()
             ts.append(time.perf_counter() - t)
         return statistics.median(ts)
 

@@ -11,6 +11,10 @@ when that root is not the answer: an overload limit or a t_reach bound that the 
 violates (IPOPT then reports the infeasibility), a closing guard violated, or Newton not
 converging. With N or b1 free, the square problem at a starting (N, b1) is solved first and
 starts IPOPT (continuation).
+
+IPOPT solves the lean NLP (:meth:`~designer.solver.transcription.Transcription.lean`: no
+closing rows, ~18 % faster); a solution that violates one of them is solved again on the whole
+NLP (its solvers built on that need), so the answer is the whole NLP's.
 """
 
 import time
@@ -77,8 +81,10 @@ class GainProgram:
         t0 = time.perf_counter()
         self.steps = steps
         tr = transcribe(steps)
-        self._nlp = tr.nlp
+        self._nlp = tr.lean()  # what IPOPT solves: the closing rows are checked after
+        self._nlp_full = tr.nlp  # ... and this solved when one is violated
         self._metrics = tr.metrics
+        self._closing = tr.closing
         self._n_nodes = tr.n_nodes
         self._ipopt = {
             "print_level": 0,
@@ -89,13 +95,27 @@ class GainProgram:
             **(ipopt_options or {}),
         }
         self._square = tr.square
+        self._options = {}  # IPOPT options of each solver built, by name
         self._ipopt_solver = None  # built on the first problem Newton does not answer
         self._warm_solver = None  # built on the first warm start (tables, sweeps)
         self._near_solver = None  # built on the first free problem
+        self._full = {}  # the whole NLP's solvers, by the lean solver's name (built on need)
         self.build_time_s = time.perf_counter() - t0
 
-    def _nlpsol(self, name, ipopt):
-        return ca.nlpsol(name, "ipopt", self._nlp, {"print_time": False, "ipopt": ipopt})
+    def _nlpsol(self, name, ipopt, *, full=False):
+        nlp = self._nlp_full if full else self._nlp
+        solver = ca.nlpsol(name, "ipopt", nlp, {"print_time": False, "ipopt": ipopt})
+        self._options[name] = ipopt
+        return solver
+
+    def full_solver(self, solver):
+        """The whole NLP (closing rows included) with the options of ``solver``."""
+        name = solver.name()
+        if name.endswith("_full"):
+            return solver
+        if name not in self._full:
+            self._full[name] = self._nlpsol(f"{name}_full", self._options[name], full=True)
+        return self._full[name]
 
     @property
     def _solver(self):
@@ -349,26 +369,51 @@ class GainProgram:
         x0 = np.clip(np.asarray(x0, dtype=float), lbx, ubx)
         S = self._scales(prob)
         lbx, ubx, x0 = np.asarray(lbx) / S, np.asarray(ubx) / S, x0 / S
-        lbg = np.r_[np.zeros(N_EQ), -np.inf * np.ones(self._n_nodes), np.zeros(self._n_nodes)]
-        ubg = np.r_[np.zeros(N_EQ + self._n_nodes), np.inf * np.ones(self._n_nodes)]
-        args = dict(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        args = dict(x0=x0, p=P, lbx=lbx, ubx=ubx)
         solver = solver or self._solver
         if lam_x0 is not None and lam_g0 is not None:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
             solver = self.warm_solver
         t0 = time.perf_counter()
+        out = self._ipopt_call(solver, args)
+        if out[0] is not None and out[1] and not self._closes(out[0], P):
+            # a closing row the lean NLP left out is violated: the whole NLP, same start
+            first = out
+            out = self._ipopt_call(self.full_solver(solver), args)
+            out = out[:3] + (out[3] + first[3],)
+        sol, ok, status, iters = out
+        elapsed = time.perf_counter() - t0
+        if sol is None:
+            return GainSolution(False, EVALUATION_ERROR,
+                                f"the model could not be evaluated ({status})", 0, elapsed)
+        return self._solution(prob, sol, S, P, ok, status, iters, elapsed)
+
+    def _ipopt_call(self, solver, args):
+        """(solution or None, converged, status, iterations) of one IPOPT call; the
+        constraint bounds (and the multipliers of a warm start) fitted to its rows."""
+        n_g = solver.size1_in("lbg")
+        rows = n_g - N_EQ - self._n_nodes  # closing rows: 0 for the lean NLP
+        args = dict(args, lbg=np.r_[np.zeros(N_EQ), -np.inf * np.ones(self._n_nodes),
+                                    np.zeros(rows)],
+                    ubg=np.r_[np.zeros(N_EQ + self._n_nodes), np.inf * np.ones(rows)])
+        if "lam_g0" in args:  # a neighbour's multipliers from the other NLP: the closing
+            lam = np.ravel(np.asarray(args["lam_g0"], dtype=float))[:n_g]  # rows' are 0
+            args["lam_g0"] = np.r_[lam, np.zeros(n_g - lam.size)]
         try:
             sol = solver(**args)
         except RuntimeError as exc:  # CasADi raises when an evaluation fails outright
-            return GainSolution(False, EVALUATION_ERROR,
-                                f"the model could not be evaluated ({str(exc).splitlines()[0]})",
-                                0, time.perf_counter() - t0)
-        elapsed = time.perf_counter() - t0
+            return None, False, str(exc).splitlines()[0], 0
         stats = solver.stats()
         status = stats.get("return_status", "unknown")
         iters = int(stats.get("iter_count", -1))
         ok = bool(stats.get("success", False)) and status in CONVERGED
-        return self._solution(prob, sol, S, P, ok, status, iters, elapsed)
+        return sol, ok, status, iters
+
+    def _closes(self, sol, P):
+        """Whether a solution keeps the range decreasing at every node (cos(theta - psi) >=
+        the guard, to IPOPT's feasibility tolerance of the other rows)."""
+        close = np.asarray(self._closing(sol["x"], P)).ravel()
+        return bool(np.all(close >= CLOSING_GUARD - 1e-8))
 
     def _solution(self, prob, sol, S, P, ok, status, iters, elapsed):
         """The GainSolution of an IPOPT return (gains back in the world frame)."""

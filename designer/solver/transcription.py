@@ -35,7 +35,9 @@ SQUARE = [I_B0, I_C, I_T]
 class Transcription:
     """The NLP ``{x: z, p: P, f, g}`` in scaled variables and its evaluation helpers.
 
-    ``metrics(z, P)`` gives (signed overload at every node, energy int n^2 dt, t at rho_T).
+    ``metrics(z, P)`` gives (signed overload at every node, energy int n^2 dt, t at rho_T);
+    ``closing(z, P)`` the closing cos(theta - psi) at every node (its rows are the last
+    ``n_nodes`` of g: :meth:`lean` drops them).
     ``square(z, P)`` gives what a Newton solve of the square problem (N and b1 fixed) needs:
     the residual of the three equality constraints, its Jacobian in (b0, c, t_reach) (scaled),
     the signed overload at every node, the energy and the closing cos(theta - psi) at every
@@ -44,9 +46,17 @@ class Transcription:
 
     nlp: dict
     metrics: ca.Function
+    closing: ca.Function
     square: ca.Function
     n_nodes: int
     n_g: int
+
+    def lean(self):
+        """The NLP without the closing rows (the range decreasing at every node): they are
+        almost never active, and IPOPT is ~18 % faster without them (measured on the paper's
+        free UAV A: 8.6 ms against 10.6 ms, the same optimum to 1e-15); the program checks
+        them after the solve and solves the whole NLP when one is violated."""
+        return dict(self.nlp, g=self.nlp["g"][: N_EQ + self.n_nodes])
 
 
 def _shoot(steps, k, theta0, rho_T, x):
@@ -124,4 +134,5 @@ def transcribe(steps=STEPS):
                                             n_nodes, energy, close_nodes])
     return Transcription(nlp={"x": z, "p": P, "f": f, "g": g},
                          metrics=ca.Function("metrics", [z, P], [n_nodes, energy, t]),
+                         closing=ca.Function("closing", [z, P], [close_nodes]),
                          square=square, n_nodes=steps + 1, n_g=int(g.shape[0]))
