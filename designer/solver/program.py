@@ -129,16 +129,19 @@ class GainProgram:
         """The same NLP with IPOPT started from given primal *and* dual values.
 
         Without ``warm_start_init_point`` IPOPT ignores the multipliers it is passed; with it,
-        the bound pushes are made small so that a start next to the solution stays there.
+        the bound pushes are made small so that a start next to the solution stays there,
+        and the barrier starts small (mu_init 1e-8): measured on the paper's free UAV A
+        re-aimed by 2.4e-4 rad, 3 iterations (4.3 ms) against 7 (8.3 ms) at mu_init 1e-4 and
+        pushes 1e-6, the same optimum to 2e-13; the free feasibility sweep 3.85 s -> 2.99 s.
         """
         if self._warm_solver is None:
             self._warm_solver = self._nlpsol("gains_warm", {
                 **self._ipopt,
                 "warm_start_init_point": "yes",
-                "warm_start_bound_push": 1e-6,
-                "warm_start_slack_bound_push": 1e-6,
-                "warm_start_mult_bound_push": 1e-6,
-                "mu_init": 1e-4,
+                "warm_start_bound_push": 1e-10,
+                "warm_start_slack_bound_push": 1e-10,
+                "warm_start_mult_bound_push": 1e-10,
+                "mu_init": 1e-8,
             })
         return self._warm_solver
 
