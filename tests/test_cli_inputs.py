@@ -173,10 +173,10 @@ DOC_CASES = [
     # a fleet (three UAVs) is designed, without a share, and phase 2 only for pairs
     ("three-uavs-with-share", lambda d: d["uav"].append(dict(d["uav"][1], name="C")),
      ["allocation.share", "belongs to pair designs"]),
-    ("fleet-with-targets", lambda d: (d["uav"].append(dict(d["uav"][1], name="C")),
-                                      d.pop("allocation"),
-                                      d["uav"][0].update(target_m=[1.0, 2.0])),
-     ["uav[1].target_m", "pairs only"]),
+    ("fleet-target-dimension", lambda d: (d["uav"].append(dict(d["uav"][1], name="C")),
+                                          d.pop("allocation"),
+                                          d["uav"][0].update(target_m=[1.0, 2.0, 3.0])),
+     ["uav[1].target_m", "dimension of position_m"]),
     ("same-names", _set((*U2, "name"), "A"), ["uav[2].name", "names must differ", "uav[1]"]),
     # bounds
     ("N-bounds-reversed", _set(("design", "N_bounds"), [5.0, 2.0]),

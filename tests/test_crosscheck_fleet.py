@@ -30,21 +30,14 @@ from models.law import G0
 
 ROOT = Path(__file__).resolve().parents[1]
 FLEETS = ("fleet_three_converging", "fleet_roundabout_four", "fleet_circle_swap_eight",
-          "fleet_intruder", "fleet_staggered", "fleet_space_four")
+          "fleet_intruder", "fleet_staggered", "fleet_space_four", "fleet_four_to_targets")
 SAMPLES = 20000
 
 
-def _fly_one(u, ts):
-    """Positions (2, k) at times ts and the held velocity of one UAV of the JSON."""
-    p0 = np.array(u["initial_position_m"], float)
-    if not u["gains"]:
-        v0 = np.array(u["initial_velocity_mps"], float)
-        return p0[:, None] + v0[:, None] * ts, v0, 0.0
-    g = u["gains"]
-    # a planar pair's result may omit the basis (docs/law.md): then e1 = x, e2 = y
-    e1, e2 = (np.array(e, float) for e in u.get("plane_basis", ([1.0, 0.0], [0.0, 1.0])))
-    P0, W = np.array(u["aim_point_m"], float), np.array(u["frame_velocity_mps"], float)
-    V, T = u["relative_speed_mps"], u["t_reach_s"]
+def _fly_law(p0, W, V, e1, e2, P0, g, T, theta0, ts):
+    """Positions (k, len(ts)) of the law of docs/law.md at times ts (from its own start),
+    the velocity it holds after T, and its peak overload."""
+    p0, W, P0 = (np.asarray(x, float) for x in (p0, W, P0))
 
     def law(t, y):
         psi = g["N"] * y[-1] + g["c"] + g["b0"] * math.exp(-g["b1"] * t)
@@ -61,7 +54,7 @@ def _fly_one(u, ts):
 
     k = len(p0)  # 2 in the plane, 3 in space
     scale = float(np.linalg.norm(P0 - p0))
-    sol = solve_ivp(rhs, (0.0, T), [*p0, u["theta0_rad"]], method="RK45", rtol=1e-11,
+    sol = solve_ivp(rhs, (0.0, T), [*p0, theta0], method="RK45", rtol=1e-11,
                     atol=[1e-11 * scale] * k + [1e-12], dense_output=True)
     assert sol.status == 0
     y_end = sol.y[:, -1]
@@ -78,10 +71,39 @@ def _fly_one(u, ts):
     return out, v_end, float(np.max(V * np.abs(psi_dot) / G0))
 
 
+def _fly_one(u, ts):
+    """Positions (k, len(ts)) at times ts, the final held velocity and the peak overload of
+    one UAV of the JSON: phase 1, then its phase 2 from the switch when it has one."""
+    p0 = np.array(u["initial_position_m"], float)
+    k = len(p0)
+    if not u["gains"]:
+        v0 = np.array(u["initial_velocity_mps"], float)
+        out, v_end, peak = p0[:, None] + v0[:, None] * ts, v0, 0.0
+    else:
+        # a planar pair's result may omit the basis (docs/law.md): then e1 = x, e2 = y
+        e1, e2 = (np.array(e, float) for e in u.get("plane_basis", ([1.0, 0.0], [0.0, 1.0])))
+        out, v_end, peak = _fly_law(p0, u["frame_velocity_mps"], u["relative_speed_mps"], e1,
+                                    e2, u["aim_point_m"], u["gains"], u["t_reach_s"],
+                                    u["theta0_rad"], ts)
+    p2 = u.get("phase2")
+    if p2 and p2.get("gains"):  # the heading law to the target: frame 0, aim = target
+        e1, e2 = (np.array(e, float) for e in p2["plane_basis"])
+        t_sw = p2["switch_time_s"]
+        m = ts > t_sw
+        leg, v_end, peak2 = _fly_law(p2["position_at_switch_m"], np.zeros(k), p2["speed_mps"],
+                                     e1, e2, p2["target_m"], p2["gains"], p2["t_reach_s"],
+                                     p2["theta0_rad"], ts[m] - t_sw)
+        out[:, m] = leg
+        peak = max(peak, peak2)
+    return out, v_end, peak
+
+
 def refly(data, samples=SAMPLES):
     """(pairs {(name_i, name_j): (min separation, t)}, peaks {name: g}) from the JSON alone."""
     uavs = data["uavs"]
-    t_end = max([u["t_reach_s"] for u in uavs if u["gains"]] + [1.0])
+    t_end = max([u["t_reach_s"] for u in uavs if u["gains"]] + [1.0]
+                + [u["phase2"]["switch_time_s"] + u["phase2"]["t_reach_s"] for u in uavs
+                   if (u.get("phase2") or {}).get("gains")])
     ts = np.linspace(0.0, t_end, samples + 1)
     flown = {u["name"]: _fly_one(u, ts) for u in uavs}
     names = [u["name"] for u in uavs]
@@ -226,3 +248,18 @@ def test_space_fleet_manoeuvres_in_inclined_planes(fleet_results):
     normals = [np.cross(*np.array(u["plane_basis"])) for u in data["uavs"]]
     assert all(abs(np.linalg.norm(n) - 1.0) < 1e-12 for n in normals)
     assert any(abs(n[2]) < 0.999 for n in normals)
+
+
+def test_fleet_phase2_arrives_and_every_pair_holds_over_the_whole_flight(fleet_results):
+    """Phase 2 of a fleet: the re-flight of the whole mission (phase 1, hold, the phase-2
+    law from the JSON's switch state) agrees with every pair's claim, and each arrives (miss
+    below 1 % of its straight distance); the switch position is where phase 1 is then."""
+    data = fleet_results["fleet_four_to_targets"]
+    assert data["mission"]["all_arrived"]
+    for u in data["uavs"]:
+        p2 = u["phase2"]
+        phase1_only = {**u, "phase2": None}
+        at = _fly_one(phase1_only, np.array([p2["switch_time_s"]]))[0][:, 0]
+        assert np.allclose(at, p2["position_at_switch_m"], atol=1e-3)
+        assert p2["miss_at_target_m"] < 0.01 * np.linalg.norm(
+            np.array(p2["target_m"]) - u["initial_position_m"])

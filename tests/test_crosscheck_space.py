@@ -131,6 +131,8 @@ def test_random_rotation_gives_the_same_gains():
 
 
 def _check_reflown(data):
+    # a pair's validation is its avoidance (phase 1): re-fly that (phase 2 has its own test)
+    data = {**data, "uavs": [{**u, "phase2": None} for u in data["uavs"]]}
     flown, peaks = refly(data)
     (key, (s, _)), = flown.items()
     v = data["validation"]

@@ -67,14 +67,19 @@ def _law(u: SpaceUav, t, x, theta):
 
 
 class _Track:
-    """One UAV's dense flight: position(t) for 0 <= t <= t_reach, straight afterwards."""
+    """One UAV's dense flight: position(t) for 0 <= t <= t_reach, straight afterwards; with
+    a phase-2 leg (``leg2`` = (switch time, its SpaceUav)), that leg from the switch on."""
 
-    def __init__(self, u: SpaceUav, t_end, length_scale):
+    def __init__(self, u: SpaceUav, t_end, length_scale, leg2=None):
         self.u = u
         self.t_end = t_end
         self.sol = None
         self.dim = len(u.position_m)
         k = self.dim
+        self.leg2 = None
+        if leg2 is not None:  # the phase-2 leg, in its own time from the switch
+            self.t_switch = float(leg2[0])
+            self.leg2 = _Track(leg2[1], leg2[1].t_reach_s, length_scale)
         if u.gains is not None and u.t_reach_s > 0.0:
             atol = np.r_[[1e-12 * length_scale] * k, 1e-12]
 
@@ -96,6 +101,15 @@ class _Track:
     def ok(self):
         return self.sol is None or self.sol.status >= 0
 
+    @property
+    def end_s(self):
+        """When the last law of this track ends (then it flies straight)."""
+        return self.t1 if self.leg2 is None else self.t_switch + self.leg2.t1
+
+    @property
+    def final_velocity(self):
+        return self.v1 if self.leg2 is None else self.leg2.v1
+
     def at(self, t):
         """Positions (dim, k) at times t (k,)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -104,17 +118,24 @@ class _Track:
             m = t <= self.t1
             if m.any():
                 out[:, m] = self.sol.sol(t[m])[: self.dim]
+        if self.leg2 is not None:
+            m = t > self.t_switch
+            if m.any():
+                out[:, m] = self.leg2.at(t[m] - self.t_switch)
         return out
 
     def overload(self, ts):
-        """Overload (g) at times ts (0 after t_reach and for a UAV that flies straight)."""
+        """Overload (g) at times ts (0 while it holds its velocity, and flying straight)."""
         out = np.zeros(ts.size)
-        if self.sol is None:
-            return out
-        m = ts <= self.t1
-        if m.any():
-            y = self.sol.sol(ts[m])
-            out[m] = _law(self.u, ts[m], y[: self.dim], y[self.dim])[2]
+        if self.sol is not None:
+            m = ts <= self.t1
+            if m.any():
+                y = self.sol.sol(ts[m])
+                out[m] = _law(self.u, ts[m], y[: self.dim], y[self.dim])[2]
+        if self.leg2 is not None:  # phase 2 starts at the switch, where its turn is hardest
+            m = ts >= self.t_switch
+            if m.any():
+                out[m] = self.leg2.overload(ts[m] - self.t_switch)
         return out
 
     def peak(self, ts):
@@ -138,7 +159,7 @@ def _pair_min(a, b, pa, pb, ts, t_end):
         best = (float(s[-1]), float(ts[-1]))
     # after the last t_reach both hold their velocities: the closest point in closed form
     d0 = d[:, -1]
-    w = a.v1 - b.v1
+    w = a.final_velocity - b.final_velocity
     t_star = max(0.0, -float(d0 @ w) / max(float(w @ w), 1e-300))
     s_star = float(np.linalg.norm(d0 + w * t_star))
     if s_star < best[0]:
@@ -146,8 +167,8 @@ def _pair_min(a, b, pa, pb, ts, t_end):
     return best
 
 
-def fly_fleet(uavs, radii):
-    """Fly every UAV and measure every pair.
+def fly_fleet(uavs, radii, *, legs2=None):
+    """Fly every UAV and measure every pair over the whole flight.
 
     Parameters
     ----------
@@ -155,6 +176,8 @@ def fly_fleet(uavs, radii):
         Each UAV's law in its own plane (``plane_basis``; in the plane: x-y).
     radii : sequence of float
         Safety radii; a pair must keep r_i + r_j.
+    legs2 : sequence, optional
+        Per UAV: None, or (switch time, the SpaceUav of its phase 2 from the switch).
 
     Returns
     -------
@@ -167,13 +190,16 @@ def fly_fleet(uavs, radii):
                                pairs=(), peak_overload_g=())
     span = np.ptp(np.array([np.asarray(u.position_m, float) for u in uavs]), axis=0)
     length = float(max(np.max(span), min(radii)))
-    t_end = max([u.t_reach_s for u in uavs if u.gains is not None] + [0.0])
-    tracks = [_Track(u, t_end, length) for u in uavs]
-    if not all(tr.ok for tr in tracks):
+    legs2 = legs2 or [None] * len(uavs)
+    tracks = [_Track(u, 0.0, length, leg) for u, leg in zip(uavs, legs2, strict=True)]
+    if not all(tr.ok and (tr.leg2 is None or tr.leg2.ok) for tr in tracks):
         return FleetFlight(success=False, message="the forward simulation failed",
                            pairs=(), peak_overload_g=())
-    ts = np.unique(np.r_[np.linspace(0.0, t_end, SAMPLES + 1),
-                         [tr.t1 for tr in tracks]]) if t_end > 0 else np.array([0.0, 0.0])
+    t_end = max([tr.end_s for tr in tracks] + [0.0])
+    knots = [tr.t1 for tr in tracks] + [tr.t_switch for tr in tracks if tr.leg2 is not None]
+    samples = SAMPLES * (2 if any(leg is not None for leg in legs2) else 1)
+    ts = np.unique(np.r_[np.linspace(0.0, t_end, samples + 1), knots]) if t_end > 0 \
+        else np.array([0.0, 0.0])
     pairs = []
     n = len(uavs)
     at = [tr.at(ts) for tr in tracks]

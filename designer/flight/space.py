@@ -203,14 +203,17 @@ def fly_history(uavs, t_end_s, *, samples=1500):
 
 def fly_leg(u: SpaceUav, t_end_s, *, target_m=None, samples=2000):
     """Fly one UAV alone from its start to ``t_end_s``: (position, velocity, path length,
-    peak overload) at the end. (The law of each UAV depends on its own entry alone.)"""
+    peak overload) at the end. (The law of each UAV depends on its own entry alone.) Any
+    dimension: 2 in the plane, 3 in space."""
+    k = len(u.position_m)
+
     def rhs(t, y):
-        v, th_dot, _ = velocity(u, t, y[0:3], y[3])
+        v, th_dot, _ = velocity(u, t, y[0:k], y[k])
         return [*v, th_dot, float(np.linalg.norm(v))]
 
     y0 = np.r_[u.position_m, u.theta0_rad, 0.0]
     if t_end_s <= 0.0:
-        return np.asarray(u.position_m, float), velocity(u, 0.0, y0[0:3], y0[3])[0], 0.0, 0.0
+        return np.asarray(u.position_m, float), velocity(u, 0.0, y0[0:k], y0[k])[0], 0.0, 0.0
     scale = float(np.linalg.norm(u.aim_point_m - u.position_m)) if u.gains is not None else 1.0
     stops = sorted({0.0, t_end_s, *([min(u.t_reach_s, t_end_s)] if u.gains else [])})
     y, peak = y0, 0.0
@@ -218,13 +221,13 @@ def fly_leg(u: SpaceUav, t_end_s, *, target_m=None, samples=2000):
         if t_b <= t_a:
             continue
         sol = solve_ivp(rhs, (t_a, t_b), y, method="DOP853", rtol=RTOL,
-                        atol=[1e-13 * scale] * 3 + [1e-13, 1e-13 * scale], dense_output=True)
+                        atol=[1e-13 * scale] * k + [1e-13, 1e-13 * scale], dense_output=True)
         if u.gains is not None and t_a < u.t_reach_s:
             ts = np.unique(np.r_[np.linspace(t_a, t_b, samples + 1), sol.t])
             ys = sol.sol(ts)
-            for k, t in enumerate(ts):
-                _, _, psi_dot = velocity(u, t, ys[0:3, k], ys[3, k])
+            for j, t in enumerate(ts):
+                _, _, psi_dot = velocity(u, t, ys[0:k, j], ys[k, j])
                 peak = max(peak, float(overload_g(u.relative_speed_mps, psi_dot)))
         y = sol.y[:, -1]
-    return y[0:3], velocity(u, t_end_s + (1e-9 if t_end_s >= u.t_reach_s else 0.0), y[0:3],
-                            y[3])[0], float(y[4]), peak
+    return y[0:k], velocity(u, t_end_s + (1e-9 if t_end_s >= u.t_reach_s else 0.0), y[0:k],
+                            y[k])[0], float(y[k + 1]), peak

@@ -20,6 +20,7 @@ Steps (:func:`design_fleet`; docs/law.md, "Fleets"):
 """
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -28,6 +29,7 @@ from designer.flight.space import SpaceUav
 from designer.gains.fleet_result import PLANE_2D, FleetResult, FleetUav, PairRecord
 from designer.gains.pair import REFINE_TARGET, REFINE_WINDOW
 from designer.gains.result import SolverRecord, Status
+from designer.gains.space_phase2 import mission_summary, phase2_from, phase2_uav
 from designer.gains.uav import design_uav
 from designer.solver.allocation import allocate, pairs_of
 from designer.solver.program import GainProgram
@@ -296,6 +298,8 @@ def design_fleet(scenario, *, program=None):
     alloc, designs, flight, info, passed, reasons, delta = best
     uavs = _uav_records(fl, alloc, designs, flight)
     pairs = _pair_records(fl, alloc.binding, flight, delta)
+    if passed and any(u.target_m is not None for u in scenario.uavs):
+        return _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0)
     if passed:
         return _result(scenario, Status.DESIGNED, "designed and validated", t0, uavs=uavs,
                        pairs=pairs, passed=True, allocation=info,
@@ -305,6 +309,53 @@ def design_fleet(scenario, *, program=None):
     return _result(scenario, Status.VALIDATION_FAILED, f"validation failed: {text}", t0,
                    uavs=uavs, pairs=pairs, passed=False, allocation=info,
                    validation_message=text)
+
+
+def _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0):
+    """Phase 2 to the targets, and every pair checked again over the whole flight.
+
+    Each UAV with a target switches after its t_reach and after the closest approach of
+    every pair it is in that was in conflict or binds; its phase 2 is the heading law in the
+    plane of its velocity and the line to its target (:mod:`designer.gains.space_phase2`).
+    A pair that phase 2 brings closer than required fails the validation (said so).
+    """
+    flown = _flown(fl, designs)
+    by_pair = {pp.uavs: pp for pp in flight.pairs}
+    legs2, records = [None] * len(fl.names), [None] * len(fl.names)
+    for i, uav in enumerate(scenario.uavs):
+        if uav.target_m is None:
+            continue
+        t_ca = [by_pair[k].time_of_closest_approach_s for k in fl.pairs if i in k
+                and (k in alloc.binding or fl.conflicts[k].in_conflict)]
+        t_sw = max([flown[i].t_reach_s] + t_ca)
+        rec = phase2_from(uav.name, uav, flown[i], t_sw, scenario.design, program)
+        records[i] = rec
+        if rec.designed:
+            at = {k: getattr(rec, k) for k in ("position_at_switch_m", "target_m", "speed_mps",
+                                               "psi0_rad", "theta0_rad", "plane_basis")}
+            legs2[i] = (t_sw, phase2_uav(at, rec.gains, rec.t_reach_s, uav.max_overload_g))
+    whole = fly_fleet(flown, fl.r, legs2=legs2)
+    manoeuvring = list(designs)
+    passed, reasons = verdict(whole, alloc.binding, manoeuvring, fl.limits)
+    uavs = tuple(u if rec is None else replace(u, phase2=rec)
+                 for u, rec in zip(_uav_records(fl, alloc, designs, flight), records,
+                                   strict=True))
+    pairs = _pair_records(fl, alloc.binding, whole, delta)
+    failed_p2 = [r.error for r in records if r is not None and r.error]
+    kw = dict(uavs=uavs, pairs=pairs, allocation=info,
+              peaks=tuple(whole.peak_overload_g))
+    out = _result(scenario, Status.DESIGNED if passed else Status.VALIDATION_FAILED,
+                  "designed and validated" if passed else
+                  "validation failed over the whole flight (phase 2 included): "
+                  + "; ".join(reasons), t0, passed=passed,
+                  validation_message=("every pair at or beyond its required separation over "
+                                      "the whole flight, phase 2 included; binding pairs "
+                                      "tangent; overloads within limits") if passed
+                  else "; ".join(reasons), **kw)
+    out.mission = mission_summary(out, [u.peak_overload_g or 0.0 for u in uavs])
+    if failed_p2:
+        out.message += "; " + "; ".join(failed_p2)
+    return out
 
 
 def _badness(flight, alloc):

@@ -8,6 +8,8 @@ import numpy as np
 
 from designer.flight.space import SpaceUav
 from designer.gains.result import (
+    Mission,
+    Phase2Record,
     SolverRecord,
     Status,
     _gains,
@@ -51,6 +53,8 @@ class FleetUav:
     message: str | None = None
     #: The manoeuvre plane (e1, e2): x-y in a planar fleet (docs/fleets.md).
     plane_basis: tuple | None = None
+    #: Phase 2 back to its target, when it has one.
+    phase2: Phase2Record | None = None
 
     @property
     def manoeuvres(self):
@@ -79,6 +83,8 @@ class FleetUav:
             out["solver"] = self.solver.to_dict(reproducible=reproducible)
         if self.message:
             out["message"] = self.message
+        if self.phase2 is not None:
+            out["phase2"] = self.phase2.to_dict(reproducible=reproducible)
         return out
 
     @classmethod
@@ -93,7 +99,8 @@ class FleetUav:
         return cls(**arr, **{k: d.get(k) for k in keep}, gains=_gains(d.get("gains")),
                    solver=SolverRecord.from_dict(d.get("solver")),
                    plane_basis=None if basis is None
-                   else tuple(np.asarray(e, dtype=float) for e in basis))
+                   else tuple(np.asarray(e, dtype=float) for e in basis),
+                   phase2=Phase2Record.from_dict(d.get("phase2")))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -140,6 +147,10 @@ class FleetResult:
     passed: bool = False
     validation_message: str = ""
     allocation: dict = field(default_factory=dict)
+    #: Phase 2 and arrivals, when UAVs have targets.
+    mission: Mission | None = None
+    #: Each UAV's flown peak over the whole flight (phase 2 included); default: phase 1's.
+    peaks: tuple | None = None
     version: str = __version__
     timings: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -196,16 +207,16 @@ class FleetResult:
             "uavs": [u.to_dict(reproducible=reproducible) for u in self.uavs],
             "validation": {
                 "pairs": [p.to_dict() for p in self.pairs],
-                "peak_overload_g": [u.peak_overload_g if u.manoeuvres else 0.0
-                                    for u in self.uavs],
+                "peak_overload_g": list(self.peaks) if self.peaks is not None else
+                [u.peak_overload_g if u.manoeuvres else 0.0 for u in self.uavs],
                 "least_separation_ratio": self.least_ratio(),
                 "passed": self.passed,
                 "message": self.validation_message,
             },
-            "success": self.success,
-            "status": str(self.status),
-            "message": self.message,
         }
+        if self.mission is not None:
+            out["mission"] = self.mission.to_dict()
+        out.update(success=self.success, status=str(self.status), message=self.message)
         if reproducible:
             out["allocation"].pop("solve_time_s", None)
             out["reproducible"] = True
@@ -220,4 +231,6 @@ class FleetResult:
                    pairs=tuple(PairRecord.from_dict(p) for p in v.get("pairs") or ()),
                    passed=bool(v.get("passed")), validation_message=v.get("message", ""),
                    allocation=dict(d.get("allocation") or {}),
+                   mission=Mission.from_dict(d.get("mission")),
+                   peaks=tuple(v["peak_overload_g"]) if v.get("peak_overload_g") else None,
                    version=(d.get("tool") or {}).get("version", __version__))

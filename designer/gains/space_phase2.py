@@ -28,20 +28,30 @@ ARRIVAL_FRACTION = 0.01
 
 
 def design_phase2(u, uav, flown, result, settings, program):
-    """Design and fly one UAV's 3D phase 2 (``flown``: its phase-1 :class:`SpaceUav`)."""
-    v_ = result.validation
-    t_sw = float(max(u.t_reach_s or 0.0, v_.time_of_closest_approach_s))
+    """Design and fly one UAV's phase 2 of a 3D pair (``flown``: its phase-1 SpaceUav);
+    the switch is after its t_reach and after the pair's closest approach."""
+    t_sw = float(max(u.t_reach_s or 0.0, result.validation.time_of_closest_approach_s))
+    return phase2_from(u.name, uav, flown, t_sw, settings, program)
+
+
+def phase2_from(name, uav, flown, t_sw, settings, program):
+    """Design and fly the phase 2 of UAV ``name`` (its scenario entry ``uav``, its phase-1
+    :class:`SpaceUav` ``flown``) switching at ``t_sw``: the heading law in the plane of its
+    velocity and the line to its target (x-y in a planar design)."""
     p, v, path, _ = fly_leg(flown, t_sw)
     target = np.asarray(uav.target_m, dtype=float)
     d = target - p
     s, R = float(np.linalg.norm(v)), float(np.linalg.norm(d))
-    e1, e2 = plane_basis(v, d)
+    if len(p) == 2:
+        e1, e2 = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    else:
+        e1, e2 = plane_basis(v, d)
     psi0, theta0 = branch(in_plane_angle(v, e1, e2), in_plane_angle(d, e1, e2))
     at = dict(target_m=target, switch_time_s=t_sw, theta0_rad=float(theta0),
               psi0_rad=float(psi0), speed_mps=s, position_at_switch_m=p,
               distance_at_switch_m=R, path_at_switch_m=path, plane_basis=(e1, e2))
     if R <= CAPTURE_RADIUS_M or np.cos(theta0 - psi0) <= 0.05:
-        return Phase2Record(**at, error=f"UAV {u.name}: phase 2 cannot be designed: at the "
+        return Phase2Record(**at, error=f"UAV {name}: phase 2 cannot be designed: at the "
                             f"switch it is {R:.1f} m from its target, heading "
                             f"{np.degrees(psi0 - theta0):.1f} deg off the line to it")
     prob = GainProblem(speed_mps=s, aim_distance_m=R, theta0_rad=float(theta0),
@@ -55,14 +65,10 @@ def design_phase2(u, uav, flown, result, settings, program):
                f"{uav.max_overload_g:g} g)" if needed is not None
                else f"{sol.message} (IPOPT status {sol.status})")
         return Phase2Record(**at, solver=SolverRecord.of(sol),
-                            error=f"UAV {u.name}: phase 2 cannot be designed: {why}")
+                            error=f"UAV {name}: phase 2 cannot be designed: {why}")
     g = sol.gains
-    back = SpaceUav(position_m=p, initial_velocity_mps=v, max_overload_g=uav.max_overload_g,
-                    gains=(g.N, g.b0, g.b1, g.c), aim_point_m=target,
-                    frame_velocity_mps=np.zeros(3), relative_speed_mps=s,
-                    theta0_rad=float(theta0), t_reach_s=float(sol.t_reach_s),
-                    plane_basis=(e1, e2))
-    leg = fly_leg(back, float(sol.t_reach_s), target_m=target)
+    leg = fly_leg(phase2_uav(at, g, sol.t_reach_s, uav.max_overload_g), float(sol.t_reach_s),
+                  target_m=target)
     p_end, v_end, path_end, peak = leg
     w = target - p_end
     t_star = max(0.0, float(w @ v_end) / max(float(v_end @ v_end), 1e-300))
@@ -77,6 +83,19 @@ def design_phase2(u, uav, flown, result, settings, program):
         closest_time_s=t_sw + float(sol.t_reach_s) + t_star,
         path_length_m=path + path_end + s * t_star,
         end="law flown to the terminal radius, then the velocity held")
+
+
+def phase2_uav(at, gains, t_reach_s, max_overload_g):
+    """The :class:`SpaceUav` of a phase-2 leg (its time from the switch): the phase-1 law with
+    the target as a fixed aim point, frame velocity 0 and V its own speed."""
+    p, target = at["position_at_switch_m"], at["target_m"]
+    v = at["speed_mps"] * (np.cos(at["psi0_rad"]) * at["plane_basis"][0]
+                           + np.sin(at["psi0_rad"]) * at["plane_basis"][1])
+    return SpaceUav(position_m=p, initial_velocity_mps=v, max_overload_g=max_overload_g,
+                    gains=(gains.N, gains.b0, gains.b1, gains.c), aim_point_m=target,
+                    frame_velocity_mps=np.zeros(len(p)), relative_speed_mps=at["speed_mps"],
+                    theta0_rad=at["theta0_rad"], t_reach_s=float(t_reach_s),
+                    plane_basis=at["plane_basis"])
 
 
 def add_phase2(result, scenario, flown, program):
@@ -97,10 +116,11 @@ def add_phase2(result, scenario, flown, program):
     return out
 
 
-def mission_summary(result):
-    """Arrival, total time, extra path and time against the straight flight, per UAV (3D)."""
+def mission_summary(result, peaks=None):
+    """Arrival, total time, extra path and time against the straight flight, per UAV
+    (``peaks``: each UAV's phase-1 peak; default the pair validation's)."""
     rows = []
-    peaks = result.validation.peak_overload_g
+    peaks = result.validation.peak_overload_g if peaks is None else peaks
     for k, u in enumerate(result.uavs):
         p2 = u.phase2
         if p2 is None:

@@ -293,12 +293,6 @@ class Scenario:
             if side in ("up", "down"):
                 raise ScenarioError(f"allocation.side: {side!r} is for 3D vertical resolutions; "
                                     "in the plane the side is 'auto', 'left' or 'right'")
-        if fleet:
-            for i, u in enumerate(parsed):
-                if u.target_m is not None:
-                    raise ScenarioError(f"uav[{i + 1}].target_m: phase 2 (back to a target) is "
-                                        "designed for pairs only in this version; remove the "
-                                        "targets of a fleet")
         return cls(
             uavs=parsed,
             name=name,

@@ -49,6 +49,22 @@ def fleet_summary(result: FleetResult):
         lines.append(f"closest other pair: {p.uavs[0]}-{p.uavs[1]} at "
                      f"{p.min_separation_m:.1f} m vs required {p.required_separation_m:.1f} m "
                      f"({_pct(p.tangency_error)}) at t = {p.time_of_closest_approach_s:.2f} s")
+    with_p2 = [u for u in result.uavs if u.phase2 is not None]
+    if with_p2:
+        lines.append("phase 2, back to the targets:")
+        for u in with_p2:
+            p2 = u.phase2
+            if p2.error:
+                lines.append(f"  {u.name}: {p2.error}")
+                continue
+            lines.append(f"  {u.name}: switch at {p2.switch_time_s:.2f} s, law ends "
+                         f"{p2.arrival_time_s:.2f} s, closest to the target at "
+                         f"{p2.closest_time_s:.2f} s, miss {p2.miss_at_target_m:.3g} m, "
+                         f"peak {p2.peak_overload_g:.3f} g (limit {u.max_overload_g:g} g)")
+        if result.mission is not None:
+            lines.append("mission: " + ("all UAVs arrive" if result.mission.all_arrived
+                                        else "not every UAV arrives")
+                         + "; pairs checked over the whole flight")
     if result.pairs and result.pairs[0].min_separation_m is not None:
         lines.append(f"flown: {'PASSED' if result.passed else 'NOT passed'}"
                      + ("" if result.passed else f": {result.validation_message}"))
