@@ -245,14 +245,17 @@ class FleetHistory:
     overload_g: np.ndarray  # (n, k)
 
 
-def fly_history(uavs, radii, *, t_end_s=None, samples=2000):
+def fly_history(uavs, radii, *, t_end_s=None, samples=2000, legs2=None):
     """Every UAV's position and overload on a common time grid to ``t_end_s`` (default: the
-    last t_reach plus a quarter, at least 1 s)."""
+    last t_reach plus a quarter, at least 1 s); ``legs2`` as for :func:`fly_fleet`."""
     span = np.ptp(np.array([np.asarray(u.position_m, float) for u in uavs]), axis=0)
     length = float(max(np.max(span), min(radii)))
     t_reach = max([u.t_reach_s for u in uavs if u.gains is not None] + [0.0])
     t_end = t_end_s if t_end_s is not None else max(1.25 * t_reach, 1.0)
-    tracks = [_Track(u, t_reach, length) for u in uavs]
+    legs2 = legs2 or [None] * len(uavs)
+    tracks = [_Track(u, t_reach, length, leg) for u, leg in zip(uavs, legs2, strict=True)]
+    if t_end_s is None:
+        t_end = max([t_end] + [1.05 * tr.end_s for tr in tracks])
     ts = np.linspace(0.0, t_end, samples + 1)
     pos = np.array([tr.at(ts) for tr in tracks])
     n_g = np.array([tr.overload(ts) for tr in tracks])

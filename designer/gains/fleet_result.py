@@ -18,6 +18,7 @@ from designer.gains.result import (
     _settings_dict,
     _vec,
 )
+from designer.gains.space_phase2 import phase2_uav
 from designer.inputs.scenario import DesignSettings
 from designer.version import __version__
 from models.law import OffsetGains
@@ -189,6 +190,20 @@ class FleetResult:
                                 theta0_rad=u.theta0_rad, t_reach_s=u.t_reach_s,
                                 plane_basis=tuple(np.asarray(e, float) for e in
                                                   (u.plane_basis or PLANE_2D))))
+        return out
+
+    def legs2(self):
+        """Per UAV: None, or (switch time, the SpaceUav of its phase 2) when designed."""
+        out = []
+        for u in self.uavs:
+            p2 = u.phase2
+            if p2 is None or not p2.designed:
+                out.append(None)
+                continue
+            at = {k: getattr(p2, k) for k in ("position_at_switch_m", "target_m", "speed_mps",
+                                              "psi0_rad", "theta0_rad", "plane_basis")}
+            out.append((p2.switch_time_s, phase2_uav(at, p2.gains, p2.t_reach_s,
+                                                      u.max_overload_g)))
         return out
 
     def least_ratio(self):

@@ -45,6 +45,9 @@ def _history(result):
     flown = result.flown()
     t_end = max([1.2 * max(t_ca)] if t_ca else [0.0]
                 + [1.25 * (u.t_reach_s or 0.0) for u in result.uavs] + [1.0])
+    legs2 = result.legs2()
+    if any(leg is not None for leg in legs2):  # with phase 2: the whole mission
+        return fly_history(flown, [u.radius_m for u in result.uavs], legs2=legs2)
     return fly_history(flown, [u.radius_m for u in result.uavs], t_end_s=t_end)
 
 
@@ -64,17 +67,19 @@ def plot_fleet_trajectories(result, *, history=None, ax=None):
     index = {u.name: i for i, u in enumerate(result.uavs)}
     for i, u in enumerate(result.uavs):
         c = colors[i % len(colors)]
-        ax.plot(*(h.position_m[i] / 1000.0), color=c, lw=1.4, label=u.name)
+        ax.plot(*(h.position_m[i][:2] / 1000.0), color=c, lw=1.4, label=u.name)  # plan view
         end = u.initial_position_m + u.initial_velocity_mps * h.t_s[-1]
-        ax.plot(*(np.c_[u.initial_position_m, end] / 1000.0), color=c, ls="--", lw=0.7)
-        ax.plot(*(u.initial_position_m / 1000.0), "s", color=c, ms=4)
+        ax.plot(*(np.c_[u.initial_position_m, end][:2] / 1000.0), color=c, ls="--", lw=0.7)
+        ax.plot(*(u.initial_position_m[:2] / 1000.0), "s", color=c, ms=4)
+        if u.phase2 is not None:
+            ax.plot(*(u.phase2.target_m[:2] / 1000.0), "x", color=c, ms=8, mew=2)
     for p in result.pairs:
         if not p.binding or p.time_of_closest_approach_s is None:
             continue
         for name in p.uavs:
             i = index[name]
             xy = np.array([np.interp(p.time_of_closest_approach_s, h.t_s, h.position_m[i, k])
-                           for k in range(2)])
+                           for k in range(2)])  # (in 3D: the circles of the plan view)
             ax.add_patch(Circle(xy / 1000.0, result.uavs[i].radius_m / 1000.0, fill=False,
                                 color=colors[i % len(colors)], lw=0.9))
     ax.set_aspect("equal", adjustable="datalim")
