@@ -49,6 +49,11 @@ PEAK_ACCURACY = 1e-5
 MAX_UNCERTAINTY = 1e-4
 #: Steps of the first RK4 flight (per segment), and the most a flight may take.
 RK4_START, RK4_MAX = 64, 2**16
+#: Steps of the screening flight (:func:`screen`): one flight, as fine as the validation's
+#: second (measured: within 1.3e-7 of r_A + r_B of the validated pass on paper_free_gains,
+#: 2.1e-6 at 64 steps; a round whose screened pass is far outside the re-aiming window only
+#: steps the correction, with this error).
+SCREEN_STEPS = 128
 #: Rounding of a flight, in scaled lengths: ROUNDING_ULPS * eps * sqrt(steps) (measured: the
 #: spread of the tangency error under perturbations of the last bit of the inputs, see
 #: tests/test_property_scale.py).
@@ -176,6 +181,24 @@ def fly(uavs, required_separation_m, *, samples_per_s=20.0, method="rk4"):
     peaks = [p * sc.overload for p in flown.peaks]
     return _verdict(uavs, flown.separation * sc.length, flown.time * sc.time, peaks,
                     flown.speeds, required, unc, flown.steps, sc.length)
+
+
+def screen(uavs, required_separation_m):
+    """The tangency error of one RK4 flight of :data:`SCREEN_STEPS` steps, unverified (no
+    second flight, no error estimate): what the re-aiming needs of a round whose pass is far
+    outside its window (it only steps the correction); None when it cannot be flown. A
+    validation is never made of it: :func:`fly` is.
+    """
+    if any(not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0 for u in uavs):
+        return None
+    sc = _Scale(uavs)
+    try:
+        with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
+            flown = _pass_rk4(sc, SCREEN_STEPS)
+    except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError, RuntimeError):
+        return None
+    err = flown.separation * sc.length / float(required_separation_m) - 1.0
+    return float(err) if np.isfinite(err) else None
 
 
 def _stops(su):

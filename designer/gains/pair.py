@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from designer.flight.kinematics import FlownUav
-from designer.flight.validate import fly
+from designer.flight.validate import fly, screen
 from designer.gains.phase2 import add_phase2
 from designer.gains.result import (
     AllocationRecord,
@@ -40,6 +40,13 @@ from models.cone import judge_conflict
 REFINE_TARGET = 0.0015
 REFINE_WINDOW = (0.0003, 0.004)
 REFINE_MAX_ROUNDS = 8
+#: A round whose screening flight (one RK4 flight, unverified) puts the pass further than
+#: this outside the window only steps the correction: it is not validated (the answer is
+#: always a validated round). The screening flight is within 1.3e-7 of r_A + r_B of the
+#: validated one on the examples (measured; designer.flight.validate.SCREEN_STEPS); the
+#: margin is twice the uncertainty a validated pass may have. A wrong screen costs a round,
+#: never a claim: only validated rounds are answers.
+SCREEN_MARGIN = 2e-4
 
 
 def uav_record(uav, d: UavDesign | None = None, *, message="flies straight: no conflict"):
@@ -134,8 +141,16 @@ def _refine(program, scenario, conflict, share, warm, timings):
         if any(not d.solution.success for d in designs):
             return alloc, designs, None
         tv = time.perf_counter()
-        val = fly([_flown(designs[0], ua), _flown(designs[1], ub)],
-                  conflict.required_separation_m)
+        flown = [_flown(designs[0], ua), _flown(designs[1], ub)]
+        if st.refine_aim and k < REFINE_MAX_ROUNDS - 1:
+            quick = screen(flown, conflict.required_separation_m)
+            if quick is not None and not (REFINE_WINDOW[0] - SCREEN_MARGIN <= quick
+                                          <= REFINE_WINDOW[1] + SCREEN_MARGIN):
+                timings["validations"].append(time.perf_counter() - tv)
+                ref.step(quick)  # far outside the window: re-aim without validating
+                starts = tuple(d.solution for d in designs)
+                continue
+        val = fly(flown, conflict.required_separation_m)
         timings["validations"].append(time.perf_counter() - tv)
         cand = (alloc, designs, val)
         if not val.resolved:  # no flight, or one that cannot see the pass: re-aiming is blind
