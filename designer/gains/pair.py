@@ -142,7 +142,10 @@ def _refine(program, scenario, conflict, share, warm, timings):
             return alloc, designs, None
         tv = time.perf_counter()
         flown = [_flown(designs[0], ua), _flown(designs[1], ub)]
-        if st.refine_aim and k < REFINE_MAX_ROUNDS - 1:
+        # screened: the first round of the paper's construction (no correction yet), whose
+        # pass is systematically ~0.1 % too close; later rounds, and a neighbour's
+        # correction, usually land in the window, where a screen would be a flight wasted
+        if st.refine_aim and k == 0 and ref.correction == 0.0:
             quick = screen(flown, conflict.required_separation_m)
             if quick is not None and not (REFINE_WINDOW[0] - SCREEN_MARGIN <= quick
                                           <= REFINE_WINDOW[1] + SCREEN_MARGIN):
