@@ -171,7 +171,8 @@ BAD_INPUTS = [
     ("both-headings", lambda t: edit(A_HEADING, A_HEADING + "\nheading_deg = -45.0", t),
      r"heading_(rad|deg)", None),
     ("one-uav", _one_uav, r"uav", None),
-    ("three-uavs", _three_uavs, r"uav", None),
+    # three UAVs are a fleet: it splits by importance, so the pair's share is refused
+    ("three-uavs", _three_uavs, r"allocation\.share", None),
     ("N-bounds-reversed", lambda t: edit("[design]\n", "[design]\nN_bounds = [5.0, 2.0]\n", t),
      r"N_bounds", None),
 ]

@@ -116,7 +116,9 @@ def test_feasibility_json_as_before(tmp_path, capsys):
     assert len(new) == len(old) and new[-1].startswith("written to ")
     head_old, head_new = old[0].split(), new[0].split()
     assert head_new[:-3] == head_old[:-2] and head_new[-3:] == ["tang.", "(%)", "binding"]
-    col = len(head_old) - 2  # the tangency error, the column before the binding reason
+    # the tangency error: the 9th field of a row (share, ok, peak and limit of A and B, t_A,
+    # t_B, error), then the binding reason
+    col = 8
     for a, b in zip(new[1:-2], old[1:-2], strict=True):
         fa, fb = a.split(), b.split()
         assert fa[:col] + fa[col + 1:] == fb[:col] + fb[col + 1:]
