@@ -10,12 +10,9 @@ where all fly straight, in closed form.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.optimize import minimize_scalar
 
-from designer.flight.space import SpaceUav
+from designer.flight.space import SpaceUav, law_many
 from designer.flight.validate import BAND
-from models.law import heading_rate, offset_heading, overload_g
 
 RTOL = 1e-11
 #: Grid points per flight for the pair search and the overload peaks.
@@ -46,26 +43,6 @@ class FleetFlight:
     peak_overload_g: tuple
 
 
-def _law(u: SpaceUav, t, x, theta):
-    """Velocities (dim, k), theta rates (k,) and overloads (k,) of UAV u at times t (k,),
-    positions x (dim, k) and sight angles theta (k,): docs/fleets.md, the law in general."""
-    N, b0, b1, c = u.gains
-    e1, e2 = (np.asarray(e, dtype=float)[:, None] for e in u.plane_basis)
-    W = np.asarray(u.frame_velocity_mps, dtype=float)[:, None]
-    tt = np.minimum(t, u.t_reach_s)
-    psi = offset_heading(theta, tt, N, b0, b1, c)
-    v = W + u.relative_speed_mps * (np.cos(psi) * e1 + np.sin(psi) * e2)
-    d = np.asarray(u.aim_point_m, dtype=float)[:, None] + W * t - x
-    dd = W - v
-    a, b = np.sum(d * e1, 0), np.sum(d * e2, 0)
-    theta_dot = (a * np.sum(dd * e2, 0) - b * np.sum(dd * e1, 0)) / np.maximum(a * a + b * b,
-                                                                               1e-300)
-    theta_dot = np.where(t <= u.t_reach_s, theta_dot, 0.0)
-    n_g = np.where(t <= u.t_reach_s,
-                   overload_g(u.relative_speed_mps, heading_rate(theta_dot, t, N, b0, b1)), 0.0)
-    return v, theta_dot, n_g
-
-
 class _Track:
     """One UAV's dense flight: position(t) for 0 <= t <= t_reach, straight afterwards; with
     a phase-2 leg (``leg2`` = (switch time, its SpaceUav)), that leg from the switch on."""
@@ -81,17 +58,19 @@ class _Track:
             self.t_switch = float(leg2[0])
             self.leg2 = _Track(leg2[1], leg2[1].t_reach_s, length_scale)
         if u.gains is not None and u.t_reach_s > 0.0:
+            from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)
+
             atol = np.r_[[1e-12 * length_scale] * k, 1e-12]
 
             def rhs(t, y):
-                v, theta_dot, _ = _law(u, np.array([t]), y[:k, None], np.array([y[k]]))
+                v, theta_dot, _ = law_many(u, np.array([t]), y[:k, None], np.array([y[k]]))
                 return np.r_[v[:, 0], theta_dot]
 
             self.sol = solve_ivp(rhs, (0.0, u.t_reach_s), np.r_[u.position_m, u.theta0_rad],
                                  method="DOP853", rtol=RTOL, atol=atol, dense_output=True)
             y1 = self.sol.y[:, -1]
             self.p1 = y1[:k]
-            self.v1 = _law(u, np.array([u.t_reach_s]), y1[:k, None], np.array([y1[k]]))[0][:, 0]
+            self.v1 = law_many(u, np.array([u.t_reach_s]), y1[:k, None], np.array([y1[k]]))[0][:, 0]
         else:
             self.p1 = np.asarray(u.position_m, float)
             self.v1 = np.asarray(u.initial_velocity_mps, float)
@@ -131,7 +110,7 @@ class _Track:
             m = ts <= self.t1
             if m.any():
                 y = self.sol.sol(ts[m])
-                out[m] = _law(self.u, ts[m], y[: self.dim], y[self.dim])[2]
+                out[m] = law_many(self.u, ts[m], y[: self.dim], y[self.dim])[2]
         if self.leg2 is not None:  # phase 2 starts at the switch, where its turn is hardest
             m = ts >= self.t_switch
             if m.any():
@@ -145,6 +124,7 @@ class _Track:
 def _pair_min(a, b, pa, pb, ts, t_end):
     """(least separation, its time) of two tracks (``pa``, ``pb``: their positions at ``ts``):
     the grid's local minima refined, then the straight lines after t_end in closed form."""
+    from scipy.optimize import minimize_scalar  # only when flying
     d = pa - pb
     s = np.linalg.norm(d, axis=0)
     best = (float(s[0]), 0.0)

@@ -15,7 +15,6 @@ form. The overload is n = V |dpsi/dtau| / g0.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from designer.flight.validate import BAND, Validation
 from models.law import heading_rate, offset_heading, overload_g
@@ -66,6 +65,27 @@ def velocity(u: SpaceUav, tau, x, theta):
     return v, theta_dot, heading_rate(theta_dot, tau, N, b0, b1)
 
 
+def law_many(u: SpaceUav, t, x, theta):
+    """Velocities (dim, k), theta rates (k,) and overloads (k,) of UAV u (with gains) at
+    times t (k,), positions x (dim, k) and sight angles theta (k,), vectorised: the law in
+    general (docs/fleets.md), in any dimension."""
+    N, b0, b1, c = u.gains
+    e1, e2 = (np.asarray(e, dtype=float)[:, None] for e in u.plane_basis)
+    W = np.asarray(u.frame_velocity_mps, dtype=float)[:, None]
+    tt = np.minimum(t, u.t_reach_s)
+    psi = offset_heading(theta, tt, N, b0, b1, c)
+    v = W + u.relative_speed_mps * (np.cos(psi) * e1 + np.sin(psi) * e2)
+    d = np.asarray(u.aim_point_m, dtype=float)[:, None] + W * t - x
+    dd = W - v
+    a, b = np.sum(d * e1, 0), np.sum(d * e2, 0)
+    theta_dot = (a * np.sum(dd * e2, 0) - b * np.sum(dd * e1, 0)) / np.maximum(a * a + b * b,
+                                                                               1e-300)
+    theta_dot = np.where(t <= u.t_reach_s, theta_dot, 0.0)
+    n_g = np.where(t <= u.t_reach_s,
+                   overload_g(u.relative_speed_mps, heading_rate(theta_dot, t, N, b0, b1)), 0.0)
+    return v, theta_dot, n_g
+
+
 def _rhs(uavs):
     def f(t, y):
         out = np.empty(8)
@@ -86,6 +106,8 @@ def fly(uavs, required_separation_m):
     Validation
         As the planar validation's (:class:`designer.flight.validate.Validation`).
     """
+    from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)
+
     for name, u in zip("AB", uavs, strict=True):
         if not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0:
             return Validation.failed(f"the forward simulation cannot fly UAV {name}: its design "
@@ -114,13 +136,14 @@ def fly(uavs, required_separation_m):
             best = min(best, (s, float(te)))
         ts = np.unique(np.r_[np.linspace(t_a, t_b, SAMPLES + 1), sol.t])
         ys = sol.sol(ts)
-        for k, t in enumerate(ts):
-            for i, u in enumerate(uavs):
-                v, _, psi_dot = velocity(u, t, ys[4 * i : 4 * i + 3, k], ys[4 * i + 3, k])
-                if u.gains is not None and t <= u.t_reach_s:
-                    peaks[i] = max(peaks[i], float(overload_g(u.relative_speed_mps, psi_dot)))
-                sp = float(np.linalg.norm(v))
-                speeds[i] = [min(speeds[i][0], sp), max(speeds[i][1], sp)]
+        for i, u in enumerate(uavs):
+            if u.gains is None:
+                v, n_g = np.repeat(u.initial_velocity_mps[:, None], ts.size, 1), 0.0
+            else:
+                v, _, n_g = law_many(u, ts, ys[4 * i : 4 * i + 3], ys[4 * i + 3])
+            peaks[i] = max(peaks[i], float(np.max(n_g)))
+            sp = np.linalg.norm(v, axis=0)
+            speeds[i] = [min(speeds[i][0], float(sp.min())), max(speeds[i][1], float(sp.max()))]
         y = sol.y[:, -1]
         best = min(best, (float(np.linalg.norm(y[0:3] - y[4:7])), float(t_b)))
     t_end = stops[-1]
@@ -167,6 +190,8 @@ class SpaceHistory:
 
 def fly_history(uavs, t_end_s, *, samples=1500):
     """Fly a 3D pair to ``t_end_s`` for the figures."""
+    from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)
+
     f = _rhs(uavs)
     y0 = np.concatenate([np.r_[u.position_m, u.theta0_rad] for u in uavs])
     length = float(np.linalg.norm(uavs[1].position_m - uavs[0].position_m)) or 1.0
@@ -205,6 +230,8 @@ def fly_leg(u: SpaceUav, t_end_s, *, target_m=None, samples=2000):
     """Fly one UAV alone from its start to ``t_end_s``: (position, velocity, path length,
     peak overload) at the end. (The law of each UAV depends on its own entry alone.) Any
     dimension: 2 in the plane, 3 in space."""
+    from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)
+
     k = len(u.position_m)
 
     def rhs(t, y):
@@ -225,9 +252,7 @@ def fly_leg(u: SpaceUav, t_end_s, *, target_m=None, samples=2000):
         if u.gains is not None and t_a < u.t_reach_s:
             ts = np.unique(np.r_[np.linspace(t_a, t_b, samples + 1), sol.t])
             ys = sol.sol(ts)
-            for j, t in enumerate(ts):
-                _, _, psi_dot = velocity(u, t, ys[0:k, j], ys[k, j])
-                peak = max(peak, float(overload_g(u.relative_speed_mps, psi_dot)))
+            peak = max(peak, float(np.max(law_many(u, ts, ys[0:k], ys[k])[2])))
         y = sol.y[:, -1]
     return y[0:k], velocity(u, t_end_s + (1e-9 if t_end_s >= u.t_reach_s else 0.0), y[0:k],
                             y[k])[0], float(y[k + 1]), peak
