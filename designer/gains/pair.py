@@ -78,7 +78,7 @@ def _flown(d: UavDesign, uav):
                     t_reach_s=s.t_reach_s if s.t_reach_s is not None else 0.0)
 
 
-class _Refinement:
+class Refinement:
     """The secant iteration of the aim correction on the flown tangency error."""
 
     def __init__(self, conflict, correction):
@@ -118,7 +118,7 @@ def _refine(program, scenario, conflict, share, warm, timings):
     """
     ua, ub = scenario.uavs
     st = scenario.design
-    ref = _Refinement(conflict, 0.0 if warm is None else float(warm.aim_correction_rad))
+    ref = Refinement(conflict, 0.0 if warm is None else float(warm.aim_correction_rad))
     # a neighbour's solutions start only free-gain problems: for N and b1 fixed the analytic
     # first guess (the paper's b0, c) is closer (measured on the 500-row benchmark grid: 9
     # against 16 IPOPT iterations a solve). The re-aiming rounds below start from the last

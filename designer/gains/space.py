@@ -20,7 +20,13 @@ import numpy as np
 
 from designer.flight.space import SpaceUav
 from designer.flight.space import fly as fly_space
-from designer.gains.pair import REFINE_MAX_ROUNDS, REFINE_TARGET, REFINE_WINDOW, uav_record
+from designer.gains.pair import (
+    REFINE_MAX_ROUNDS,
+    REFINE_TARGET,
+    REFINE_WINDOW,
+    Refinement,
+    uav_record,
+)
 from designer.gains.result import AllocationRecord, DesignResult, Status, WarmStart
 from designer.gains.space_phase2 import add_phase2
 from designer.gains.uav import design_uav
@@ -83,6 +89,50 @@ def _records(scenario, designs, bases):
     return tuple(out)
 
 
+def _refine(program, scenario, conflict, share, warm, timings, base_alloc):
+    """Rounds of resolution, solves and 3D flight until the pass is in the window: the best
+    (allocation, designs, bases, validation), or the failed :class:`DesignResult`."""
+    st = scenario.design
+    free = st.N_range[0] < st.N_range[1] or st.b1_range[0] < st.b1_range[1]
+    ref = Refinement(conflict, 0.0 if warm is None else float(warm.aim_correction_rad))
+    starts = tuple(warm.solutions) if warm is not None and free else (None, None)
+    best = None
+    for _ in range(REFINE_MAX_ROUNDS if st.refine_aim else 1):
+        timings["rounds"] += 1
+        try:
+            designs, bases, side, v_new = _round(program, scenario, conflict, share,
+                                                 ref.correction, starts)
+        except ResolutionError as exc:
+            return _result(scenario, Status.INFEASIBLE, str(exc), timings, time.perf_counter(),
+                           conflict=conflict, allocation=AllocationRecord(**base_alloc),
+                           uavs=tuple(uav_record(u, message=f"not designed: {exc}")
+                                      for u in scenario.uavs))
+        alloc = AllocationRecord(**{**base_alloc, "side": side}, new_relative_velocity_mps=v_new,
+                                 aim_correction_rad=ref.correction,
+                                 refine_rounds=timings["rounds"])
+        failed = [d for d in designs if not d.solution.success]
+        if failed:
+            status = (Status.INFEASIBLE if any(d.infeasible for d in failed)
+                      else Status.SOLVER_FAILED)
+            return _result(scenario, status, "; ".join(d.explanation for d in failed), timings,
+                           time.perf_counter(), conflict=conflict, allocation=alloc,
+                           uavs=_records(scenario, designs, bases))
+        val = fly_space([_flown(d, u, b) for d, u, b in zip(designs, scenario.uavs, bases,
+                                                              strict=True)],
+                        conflict.required_separation_m)
+        cand = (alloc, designs, bases, val)
+        if not val.success:
+            return cand
+        err = val.tangency_error
+        if not st.refine_aim or REFINE_WINDOW[0] <= err <= REFINE_WINDOW[1]:
+            return cand
+        if best is None or abs(err - REFINE_TARGET) < abs(best[3].tangency_error - REFINE_TARGET):
+            best = cand
+        ref.step(err)
+        starts = tuple(d.solution for d in designs)
+    return best
+
+
 def design_space(scenario, *, program=None, share=None, phase2=True, warm=None):
     """Design and validate a 3D pair (module notes); never raises for a failed design.
 
@@ -115,50 +165,10 @@ def design_space(scenario, *, program=None, share=None, phase2=True, warm=None):
                        allocation=AllocationRecord(**base_alloc),
                        uavs=tuple(uav_record(u) for u in scenario.uavs),
                        validation=fly_space(flown, conflict.required_separation_m))
-    slope = conflict.range_m * np.cos(conflict.cone_half_angle_rad) / conflict.required_separation_m
-    free = st.N_range[0] < st.N_range[1] or st.b1_range[0] < st.b1_range[1]
-    correction = 0.0 if warm is None else float(warm.aim_correction_rad)
-    starts = tuple(warm.solutions) if warm is not None and free else (None, None)
-    history, best = [], None
-    for _ in range(REFINE_MAX_ROUNDS if st.refine_aim else 1):
-        timings["rounds"] += 1
-        try:
-            designs, bases, side, v_new = _round(program, scenario, conflict, share,
-                                                 correction, starts)
-        except ResolutionError as exc:
-            return _result(scenario, Status.INFEASIBLE, str(exc), timings, t0,
-                           conflict=conflict, allocation=AllocationRecord(**base_alloc),
-                           uavs=tuple(uav_record(u, message=f"not designed: {exc}")
-                                      for u in scenario.uavs))
-        alloc = AllocationRecord(**{**base_alloc, "side": side}, new_relative_velocity_mps=v_new,
-                                 aim_correction_rad=correction, refine_rounds=timings["rounds"])
-        failed = [d for d in designs if not d.solution.success]
-        if failed:
-            status = (Status.INFEASIBLE if any(d.infeasible for d in failed)
-                      else Status.SOLVER_FAILED)
-            return _result(scenario, status, "; ".join(d.explanation for d in failed), timings,
-                           t0, conflict=conflict, allocation=alloc,
-                           uavs=_records(scenario, designs, bases))
-        val = fly_space([_flown(d, u, b) for d, u, b in zip(designs, scenario.uavs, bases,
-                                                              strict=True)],
-                        conflict.required_separation_m)
-        cand = (alloc, designs, bases, val)
-        if not val.success:
-            best = cand
-            break
-        err = val.tangency_error
-        if best is None or abs(err - REFINE_TARGET) < abs(best[3].tangency_error - REFINE_TARGET):
-            best = cand
-        if not st.refine_aim or REFINE_WINDOW[0] <= err <= REFINE_WINDOW[1]:
-            best = cand
-            break
-        history.append((correction, err))
-        if len(history) >= 2 and abs(history[-1][1] - history[-2][1]) > 1e-9:
-            (c0, e0), (c1, e1) = history[-2], history[-1]
-            correction += (REFINE_TARGET - e1) * (c1 - c0) / (e1 - e0)
-        else:
-            correction += (REFINE_TARGET - err) / slope
-        starts = tuple(d.solution for d in designs)
+    best = _refine(program, scenario, conflict, share, warm, timings, base_alloc)
+    if isinstance(best, DesignResult):  # a resolution, or a UAV, that cannot be designed
+        best.timings["total_s"] = time.perf_counter() - t0
+        return best
     alloc, designs, bases, val = best
     parts = dict(conflict=conflict, allocation=alloc, uavs=_records(scenario, designs, bases),
                  validation=val)
