@@ -61,40 +61,56 @@ class Transcription:
 
 def _shoot(steps, k, theta0, rho_T, x):
     """RK4 flight of the virtual UAV in rho: (theta, t, n_nodes, closing_nodes, t_nodes)."""
-    N, b0, b1, c = x[I_N], x[I_B0], x[I_B1], x[I_C]
     # range is the independent variable: rho from 1 down to rho_T on a cosine-spaced grid
     # (fine steps at the start, where the law turns hardest, and near the aim point,
     # where theta moves fastest). The virtual UAV closes all along, so no step can
     # overshoot the aim point, which a free-time grid does as soon as IPOPT moves t_reach.
     w = (1.0 - np.cos(np.pi * np.arange(steps + 1) / steps)) / 2.0
     rho_grid = [1.0 - (1.0 - rho_T) * wj for wj in w]
+    # one RK4 step written once over its own symbols, then called at every step (CasADi
+    # inlines an SX function called on SX): the same expression graph as unrolling it here
+    # in Python, built several times faster (the command starts sooner)
+    knots = ca.SX.sym("knots", 5)  # N, b0, b1, c, k = V/R
+    N, b0, b1, c, kk = (knots[i] for i in range(5))
 
     def slopes(rho, t, theta):  # d(theta, t)/d rho
         psi = offset_heading(theta, t, N, b0, b1, c)  # eq. (4)
-        rho_dot, theta_dot = polar_rates(rho, theta, psi, k)  # eqs. (2)-(3)
-        rho_dot = ca.fmin(rho_dot, -CLOSING_GUARD * k)
+        rho_dot, theta_dot = polar_rates(rho, theta, psi, kk)  # eqs. (2)-(3)
+        rho_dot = ca.fmin(rho_dot, -CLOSING_GUARD * kk)
         return theta_dot / rho_dot, 1.0 / rho_dot
 
     def turn_rate(rho, t, theta):  # d psi/dt (rad/s)
         psi = offset_heading(theta, t, N, b0, b1, c)
-        _, theta_dot = polar_rates(rho, theta, psi, k)
+        _, theta_dot = polar_rates(rho, theta, psi, kk)
         return heading_rate(theta_dot, t, N, b0, b1)
 
     def closing(t, theta):  # cos(theta - psi): > 0 while the range decreases
         return np.cos(theta - offset_heading(theta, t, N, b0, b1, c))
 
+    sym = ca.SX.sym("step", 5)  # rho at the step's start and end, its length, t, theta
+    r0, r1, hj, t, theta = (sym[i] for i in range(5))
+    k1 = slopes(r0, t, theta)
+    k2 = slopes(r0 + hj / 2, t + hj / 2 * k1[1], theta + hj / 2 * k1[0])
+    k3 = slopes(r0 + hj / 2, t + hj / 2 * k2[1], theta + hj / 2 * k2[0])
+    k4 = slopes(r0 + hj, t + hj * k3[1], theta + hj * k3[0])
+    theta = theta + hj / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+    t = t + hj / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    step = ca.Function("shoot_step", [sym, knots],
+                       [ca.vertcat(theta, t, turn_rate(r1, t, theta), closing(t, theta))])
+    at = ca.SX.sym("node", 3)  # rho, t, theta at the first node
+    node = ca.Function("shoot_node", [at, knots],
+                       [ca.vertcat(turn_rate(at[0], at[1], at[2]), closing(at[1], at[2]))])
+    params = ca.vertcat(x[I_N], x[I_B0], x[I_B1], x[I_C], k)
+
+    first = node(ca.vertcat(rho_grid[0], 0.0, theta0), params)
     theta, t = theta0, 0.0
-    rates, close_nodes, t_nodes = [turn_rate(rho_grid[0], t, theta)], [closing(t, theta)], [t]
+    rates, close_nodes, t_nodes = [first[0]], [first[1]], [t]
     for j in range(steps):
-        r0, hj = rho_grid[j], rho_grid[j + 1] - rho_grid[j]
-        k1 = slopes(r0, t, theta)
-        k2 = slopes(r0 + hj / 2, t + hj / 2 * k1[1], theta + hj / 2 * k1[0])
-        k3 = slopes(r0 + hj / 2, t + hj / 2 * k2[1], theta + hj / 2 * k2[0])
-        k4 = slopes(r0 + hj, t + hj * k3[1], theta + hj * k3[0])
-        theta = theta + hj / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        t = t + hj / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        rates.append(turn_rate(rho_grid[j + 1], t, theta))
-        close_nodes.append(closing(t, theta))
+        hj = rho_grid[j + 1] - rho_grid[j]
+        out = step(ca.vertcat(rho_grid[j], rho_grid[j + 1], hj, t, theta), params)
+        theta, t = out[0], out[1]
+        rates.append(out[2])
+        close_nodes.append(out[3])
         t_nodes.append(t)
     return theta, t, ca.vertcat(*rates), ca.vertcat(*close_nodes), ca.vertcat(*t_nodes)
 
