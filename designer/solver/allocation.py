@@ -96,6 +96,34 @@ def _judge(p_a, v_a, p_b, v_b, r_a, r_b):
     return judge(p_a, v_a, p_b, v_b, r_a, r_b)
 
 
+def _transcribe(p, v, r, w, coop, widening, frame, idx, scale):
+    """The NLP in velocities scaled by ``scale``: (x, f, [cone rows..., speed rows...],
+    pairs of the cone rows). A cone row is <= 0, a speed row = 0."""
+    n, dim = v.shape
+    x = ca.SX.sym("x", dim * len(idx))
+    vel = [ca.DM(v[i] / scale) for i in range(n)]
+    for k, i in enumerate(idx):
+        vel[i] = x[dim * k : dim * (k + 1)]
+    f = sum(w[i] * ca.sumsqr(vel[i] - v[i] / scale) for i in idx)
+    g, rows = [], []
+    for i, j in pairs_of(n):
+        if not (coop[i] or coop[j]):
+            continue
+        d = p[j] - p[i]
+        rng = float(np.linalg.norm(d))
+        alpha = float(np.arcsin(min((r[i] + r[j]) / rng, 1.0)))
+        cos_a = float(np.cos(min(alpha + widening.get((i, j), 0.0), np.pi / 2)))
+        u = vel[i] - vel[j]
+        # the cone: the angle between u and the line of sight is at least alpha (+ delta)
+        g.append(ca.dot(u, ca.DM(d / rng)) - cos_a * ca.sqrt(ca.sumsqr(u) + 1e-12))
+        rows.append((i, j))
+    if frame == "ground":  # each UAV keeps its own speed
+        g += [ca.sumsqr(vel[i]) - float(v[i] @ v[i]) / scale**2 for i in idx]
+    else:  # the pair keeps its relative speed (the paper's frame)
+        g.append(ca.sumsqr(vel[0] - vel[1]) - float((v[0] - v[1]) @ (v[0] - v[1])) / scale**2)
+    return x, f, g, rows
+
+
 def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="ground"):
     """Choose every cooperative UAV's new velocity (see the module's notes).
 
@@ -132,35 +160,10 @@ def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="g
     scale = float(max(np.max(np.linalg.norm(v, axis=1)), 1e-12))
     dim = v.shape[1]  # 2 in the plane, 3 in space
     idx = np.flatnonzero(coop)
-    x = ca.SX.sym("x", dim * len(idx))
-    vel = [ca.DM(v[i] / scale) for i in range(n)]
-    for k, i in enumerate(idx):
-        vel[i] = x[dim * k : dim * (k + 1)]
-    f = sum(w[i] * ca.sumsqr(vel[i] - v[i] / scale) for i in idx)
-    g, lbg, ubg, rows = [], [], [], []
-    for i, j in pairs_of(n):
-        if not (coop[i] or coop[j]):
-            continue
-        d = p[j] - p[i]
-        rng = float(np.linalg.norm(d))
-        alpha = float(np.arcsin(min((r[i] + r[j]) / rng, 1.0)))
-        cos_a = float(np.cos(min(alpha + widening.get((i, j), 0.0), np.pi / 2)))
-        u = vel[i] - vel[j]
-        # eq. of the cone: the angle between u and the line of sight is at least alpha
-        g.append(ca.dot(u, ca.DM(d / rng)) - cos_a * ca.sqrt(ca.sumsqr(u) + 1e-12))
-        lbg.append(-np.inf)
-        ubg.append(0.0)
-        rows.append((i, j))
+    x, f, g, rows = _transcribe(p, v, r, w, coop, widening, frame, idx, scale)
     n_pairs = len(rows)
-    if frame == "ground":
-        for i in idx:  # each UAV keeps its own speed
-            g.append(ca.sumsqr(vel[i]) - float(v[i] @ v[i]) / scale**2)
-            lbg.append(0.0)
-            ubg.append(0.0)
-    else:  # the pair keeps its relative speed (the paper's frame)
-        g.append(ca.sumsqr(vel[0] - vel[1]) - float((v[0] - v[1]) @ (v[0] - v[1])) / scale**2)
-        lbg.append(0.0)
-        ubg.append(0.0)
+    lbg = [-np.inf] * n_pairs + [0.0] * (len(g) - n_pairs)
+    ubg = [0.0] * len(g)
     t0 = time.perf_counter()
     if len(idx) == 0 or not g:
         return FleetAllocation(success=True, status="Nothing_To_Allocate", message="no "
