@@ -310,7 +310,8 @@ def campaign(n):
 
 
 def test_random_encounters():
-    campaign(300)
+    # 150 by default (about 25 s here): the suite stays under 3 minutes; 1000 with -m slow
+    campaign(150)
 
 
 @pytest.mark.slow
