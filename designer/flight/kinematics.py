@@ -66,8 +66,9 @@ class FlownUav:
 
     def law_params(self):
         """The parameters of :func:`designer.flight.rk4.law_rates` (in this UAV's units)."""
-        return np.r_[self.gains, self.relative_speed_mps, self.frame_velocity_mps,
-                     self.aim_point_m].astype(float)
+        w, a = self.frame_velocity_mps, self.aim_point_m
+        return np.array([*self.gains, self.relative_speed_mps, w[0], w[1], a[0], a[1]],
+                        dtype=float)
 
     def numbers(self):
         """Every number of the design (to refuse non-finite ones before flying)."""

@@ -111,7 +111,7 @@ def fly_law(prm, state0, ts):
     if n == 0:
         return out
     th = np.vstack([ts[:-1], np.diff(ts)])
-    res = flight_function(n, path=m == 4)(np.r_[state0, prm], th)
+    res = flight_function(n, path=m == 4)(np.concatenate([state0, prm]), th)
     out[:, 1:] = np.asarray(res)[:m]
     return out
 

@@ -246,15 +246,11 @@ def _track(sc, i, grids, ts):
         sp = float(np.hypot(*sc.velocity(vel[:, :1])[:, 0]))
         return pos, vel, ts, np.zeros(ts.size), np.full(ts.size, sp), np.zeros(0)
     prm = u.law_params()
-    state = np.r_[u.position_m, u.theta0_rad]
-    parts = [state[:, None]]
-    for g in grids:
-        if g[0] >= u.t_reach_s:
-            break
-        flown = rk4.fly_law(prm, state, g)
-        parts.append(flown[:, 1:])
-        state = flown[:, -1]
-    law = np.concatenate(parts, axis=1)
+    state = np.array([u.position_m[0], u.position_m[1], u.theta0_rad])
+    # every segment the UAV flies under the law, in one call: the steps run in sequence
+    # either way (the same flight as segment by segment, one CasADi call fewer)
+    k_seg = sum(1 for g in grids if g[0] < u.t_reach_s)
+    law = rk4.fly_law(prm, state, ts[:sum(g.size - 1 for g in grids[:k_seg]) + 1])
     k = law.shape[1]  # nodes flown under the law (the last at t_reach)
     t_law = ts[:k]
     rates = np.array(rk4.law_rates(t_law, law[0], law[1], law[2], prm))
