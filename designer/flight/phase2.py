@@ -220,7 +220,8 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
     T = min(t_reach_s / T_u if t_reach_s else (1.0 - r_T), tm)
     if not T > 0.0:
         return None
-    n, q, prev = RK4_FIRST // 2, 2, None
+    # 64 then 256 steps first: a flight to 1 % of the distance is never done in fewer
+    n, q, prev = RK4_FIRST, 4, None
     while True:
         leg = _Rk4Leg(prm, ys0, r_T, T, n, tm)
         if leg.kind is None:

@@ -145,7 +145,7 @@ def state_at(u: FlownUav, t_s):
     prm = su.law_params()
     t_law = min(t_s, u.t_reach_s) / T_u
     y0 = np.r_[su.position_m, su.theta0_rad, 0.0]
-    end, n, q, prev = y0, RK4_FIRST // 2, 2, None
+    end, n, q, prev = y0, RK4_FIRST, 4, None  # 64 then 256 steps first (measured: 256 needed)
     if t_law > 0.0:
         while True:
             end = rk4.fly_law(prm, y0, rk4.cosine_grid(0.0, t_law, n))[:, -1]
