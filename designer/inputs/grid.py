@@ -36,6 +36,16 @@ The encounter of a row, in its canonical frame (line of sight A->B along +x):
 
 Rows are the Cartesian product of the axes in the order of :data:`PARAMS` (the last one varies
 fastest), numbered from 0: the order is fixed by the grid file alone, whatever the workers.
+
+3D grids (docs/scenario.md, "Grid files"): when any of :data:`SPACE_PARAMS`
+(``altitude_difference_m``, ``flight_path_deg_A``, ``flight_path_deg_B``) is given, in
+``[axes]`` or ``[fixed]``, the grid is 3D (the absent ones are fixed at 0) and its rows are in
+the order of :data:`SPACE_ORDER` (the 2D order with the three inserted before ``share``). The
+canonical 3D encounter: A at (0, 0, 0), B at (``range_m``, 0, ``altitude_difference_m``), so
+``range_m`` is the horizontal distance and the horizontal line of sight is +x; the headings are
+those of the 2D construction with the horizontal speeds s*cos(gamma) (the bearing offset is the
+direction of the horizontal part of v_AB from +x); each UAV climbs at its ``flight_path_deg``.
+A grid without them is exactly the 2D grid it always was (same rows, columns and digest).
 """
 
 import hashlib
@@ -57,7 +67,17 @@ PARAMS = ("range_m", "crossing_angle_deg", "bearing_offset_deg", "speed_A_mps", 
 UNITS = {"range_m": "m", "crossing_angle_deg": "deg", "bearing_offset_deg": "deg",
          "speed_A_mps": "m/s", "speed_B_mps": "m/s", "radius_A_m": "m", "radius_B_m": "m",
          "max_overload_A_g": "g", "max_overload_B_g": "g", "share": "1"}
+#: The parameters that make a grid 3D (absent ones are 0 in a 3D grid).
+SPACE_PARAMS = ("altitude_difference_m", "flight_path_deg_A", "flight_path_deg_B")
+#: Row order of a 3D grid: the 2D order with the 3D parameters before ``share``.
+SPACE_ORDER = (*PARAMS[:-1], *SPACE_PARAMS, PARAMS[-1])
+UNITS.update({"altitude_difference_m": "m", "flight_path_deg_A": "deg",
+              "flight_path_deg_B": "deg"})
 GRID_KEYS = {"name", "axes", "fixed", "design"}
+#: The [allocation] sides a grid may fix (2D: the first three; 3D: all, checked per row
+#: against the resolution by the scenario loader).
+SIDES_2D = ("auto", "left", "right")
+SIDES_3D = (*SIDES_2D, "up", "down")
 
 
 @dataclass(frozen=True)
@@ -69,6 +89,17 @@ class Grid:
     fixed: tuple  # ((param, value), ...)
     side: str
     design: dict  # the raw [design] table (validated by parse_design)
+
+    @property
+    def dimension(self):
+        """3 when any of :data:`SPACE_PARAMS` is an axis or fixed, else 2."""
+        given = {k for k, _ in self.axes} | {k for k, _ in self.fixed}
+        return 3 if given.intersection(SPACE_PARAMS) else 2
+
+    @property
+    def params(self):
+        """The encounter parameters in row order: :data:`PARAMS` or :data:`SPACE_ORDER`."""
+        return SPACE_ORDER if self.dimension == 3 else PARAMS
 
     @property
     def n_rows(self):
@@ -90,7 +121,7 @@ class Grid:
         for i, combo in enumerate(itertools.product(*(v for _, v in self.axes))):
             p = dict(fixed)
             p.update(zip(names, combo, strict=True))
-            yield i, {k: p[k] for k in PARAMS}
+            yield i, {k: p[k] for k in self.params}
 
     @classmethod
     def from_dict(cls, data, *, default_name="grid"):
@@ -108,18 +139,22 @@ class Grid:
         for key, tbl in (("axes", axes_in), ("fixed", fixed_in), ("design", design)):
             if not isinstance(tbl, dict):
                 raise ScenarioError(f"{key}: must be a table [{key}]")
+        space = any(k in axes_in or k in fixed_in for k in SPACE_PARAMS)
+        order = SPACE_ORDER if space else PARAMS
         side = fixed_in.get("side", "auto")
-        if side not in ("auto", "left", "right"):
-            raise ScenarioError(f"fixed.side: must be one of 'auto', 'left', 'right', got {side!r}")
+        sides = SIDES_3D if space else SIDES_2D
+        if side not in sides:
+            raise ScenarioError(f"fixed.side: must be one of {', '.join(map(repr, sides))}, "
+                                f"got {side!r}")
         for k in axes_in:
-            if k not in PARAMS:
-                raise ScenarioError(f"axes.{k}: unknown parameter (allowed: {', '.join(PARAMS)})")
+            if k not in SPACE_ORDER:
+                raise ScenarioError(f"axes.{k}: unknown parameter (allowed: {', '.join(order)})")
         for k in fixed_in:
-            if k not in (*PARAMS, "side"):
+            if k not in (*SPACE_ORDER, "side"):
                 raise ScenarioError(f"fixed.{k}: unknown parameter (allowed: "
-                                    f"{', '.join((*PARAMS, 'side'))})")
+                                    f"{', '.join((*order, 'side'))})")
         axes, fixed = [], []
-        for k in PARAMS:
+        for k in order:
             if k in axes_in and k in fixed_in:
                 raise ScenarioError(f"axes.{k}: given in both [axes] and [fixed]")
             if k in axes_in:
@@ -127,6 +162,8 @@ class Grid:
                 axes.append((k, vals))
             elif k in fixed_in:
                 fixed.append((k, _number(fixed_in[k], f"fixed.{k}")))
+            elif k in SPACE_PARAMS:  # a 3D grid: level flight, one level, unless given
+                fixed.append((k, 0.0))
             else:
                 raise ScenarioError(f"{k}: required: give it in [axes] or in [fixed]")
         parse_design(design)  # validates the [design] table with the scenario's rules
@@ -177,10 +214,18 @@ def _axis_values(v, key):
 
 
 def canonical_headings(p):
-    """(heading_A, heading_B) in rad for a grid point (line of sight along +x)."""
+    """(heading_A, heading_B) in rad for a grid point (line of sight along +x).
+
+    In 3D the horizontal speeds s*cos(gamma) take the place of the speeds: the bearing offset
+    is that of the horizontal part of v_AB.
+    """
     chi = math.radians(p["crossing_angle_deg"])
     delta = math.radians(p["bearing_offset_deg"])
-    rel = p["speed_A_mps"] - p["speed_B_mps"] * complex(math.cos(chi), math.sin(chi))
+    s_a, s_b = p["speed_A_mps"], p["speed_B_mps"]
+    if "flight_path_deg_A" in p:
+        s_a *= math.cos(math.radians(p["flight_path_deg_A"]))
+        s_b *= math.cos(math.radians(p["flight_path_deg_B"]))
+    rel = s_a - s_b * complex(math.cos(chi), math.sin(chi))
     # v_AB = e^{i h_A} (v_A - v_B e^{i chi}): its direction is h_A + arg(rel)
     h_a = delta - (math.atan2(rel.imag, rel.real) if abs(rel) > 0 else 0.0)
     return h_a, h_a + chi
@@ -189,6 +234,8 @@ def canonical_headings(p):
 def scenario_dict(grid, p):
     """The scenario (docs/scenario.md, as parsed TOML) of a grid point."""
     h_a, h_b = canonical_headings(p)
+    if "altitude_difference_m" in p:
+        return _space_scenario_dict(grid, p, h_a, h_b)
     return {
         "name": grid.name,
         "uav": [
@@ -204,19 +251,41 @@ def scenario_dict(grid, p):
     }
 
 
+def _space_scenario_dict(grid, p, h_a, h_b):
+    """The canonical 3D encounter of a grid point (module notes)."""
+    return {
+        "name": grid.name,
+        "uav": [
+            {"name": "A", "position_m": [0.0, 0.0, 0.0], "speed_mps": p["speed_A_mps"],
+             "heading_rad": h_a, "flight_path_deg": p["flight_path_deg_A"],
+             "radius_m": p["radius_A_m"], "max_overload_g": p["max_overload_A_g"]},
+            {"name": "B", "position_m": [p["range_m"], 0.0, p["altitude_difference_m"]],
+             "speed_mps": p["speed_B_mps"], "heading_rad": h_b,
+             "flight_path_deg": p["flight_path_deg_B"], "radius_m": p["radius_B_m"],
+             "max_overload_g": p["max_overload_B_g"]},
+        ],
+        "allocation": {"share": p["share"], "side": grid.side},
+        "design": dict(grid.design),
+    }
+
+
 def row_scenario(grid, p):
     """The :class:`Scenario` of a grid point."""
     return Scenario.from_dict(scenario_dict(grid, p))
 
 
 def encounter_parameters(scenario):
-    """The grid coordinates of a scenario, and its line of sight lambda0 (rad)."""
+    """The grid coordinates of a scenario, and its line of sight lambda0 (rad).
+
+    In 3D: the horizontal range, the altitude difference z_B - z_A, the climbs, and the
+    bearing offset of the horizontal part of v_AB from the horizontal line of sight lambda0.
+    """
     ua, ub = scenario.uavs
     d = ub.position_m - ua.position_m
     lam = math.atan2(d[1], d[0])
     v_ab = ua.velocity_mps - ub.velocity_mps
     p = {
-        "range_m": float(np.hypot(*d)),
+        "range_m": float(np.hypot(d[0], d[1])),
         "crossing_angle_deg": math.degrees(wrap_pi(ub.heading_rad - ua.heading_rad)),
         "bearing_offset_deg": math.degrees(wrap_pi(math.atan2(v_ab[1], v_ab[0]) - lam)),
         "speed_A_mps": ua.speed_mps, "speed_B_mps": ub.speed_mps,
@@ -224,10 +293,12 @@ def encounter_parameters(scenario):
         "max_overload_A_g": ua.max_overload_g, "max_overload_B_g": ub.max_overload_g,
         "share": scenario.allocation.share,
     }
+    if scenario.dimension == 3:
+        share = p.pop("share")
+        p.update({"altitude_difference_m": float(d[2]),
+                  "flight_path_deg_A": math.degrees(ua.flight_path_rad),
+                  "flight_path_deg_B": math.degrees(ub.flight_path_rad), "share": share})
     return p, lam
-
-
-
 
 def grid_from_definition(d):
     """The :class:`Grid` of :meth:`Grid.definition` (as sent to the workers)."""

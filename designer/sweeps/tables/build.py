@@ -16,7 +16,7 @@ from designer.solver.program import GainProgram
 from designer.sweeps import interrupts
 from designer.sweeps.rules import design
 from designer.sweeps.tables.journal import Progress, journal_head, journal_line, read_journal
-from designer.sweeps.tables.rows import COLUMNS, error_row, row_of
+from designer.sweeps.tables.rows import columns_of, error_row, row_of
 
 TABLE_SCHEMA = "designer.table/1"
 #: Rows per task sent to a worker: consecutive row indices, aligned to multiples of CHUNK
@@ -112,7 +112,7 @@ def build_table(grid, *, workers=None, dask_address=None, journal=None, resume=F
         Show a progress line on stderr.
     """
     digest = grid.digest()
-    done = (read_journal(journal, digest, columns=COLUMNS, n_rows=grid.n_rows)
+    done = (read_journal(journal, digest, columns=columns_of(grid), n_rows=grid.n_rows)
             if (resume and journal) else {})
     # a chunk is journalled in one write; one torn by the interruption is redone whole, so
     # that its warm-start chain, and with it every row's bits, is that of an uninterrupted run

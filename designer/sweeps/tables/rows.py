@@ -5,6 +5,12 @@ lambda0, psi_rel = psi - lambda0, ``c_rel = c + (N - 1) * lambda0``; N, b0, b1, 
 do not change with a rotation. A's angles are on the branch theta0_rel in (-pi, pi], B's on
 (0, 2*pi], so the columns are continuous in the grid (c shifts by 2*pi*k*(N - 1) with the
 branch).
+
+3D tables (docs/results.md): the encounter columns add ``altitude_difference_m``,
+``flight_path_deg_A`` and ``flight_path_deg_B`` (:func:`columns_of`). In the canonical 3D
+frame the horizontal line of sight is +x, and each UAV's manoeuvre plane has its canonical
+basis (docs/space.md: normal up, e1 the projection of +x), so theta0, psi0 and c are stored
+as designed, the in-plane angles from that e1 (lambda0 = 0), on the same branches.
 """
 
 import math
@@ -38,7 +44,13 @@ def col_unit(name):
 OUTPUT = ("status", "success", "in_conflict", "side",
           *(col_name(k, u) for u in "AB" for k, _ in PER_UAV),
           "tangency_error", "min_separation_m", "aim_correction_rad", "message")
+#: The columns of a 2D table (a 3D table's are :func:`columns_of` its grid).
 COLUMNS = ("index", *PARAMS, *OUTPUT)
+
+
+def columns_of(grid):
+    """The columns of ``grid``'s table: :data:`COLUMNS` in 2D, the 3D parameters added in 3D."""
+    return ("index", *grid.params, *OUTPUT)
 
 
 def _uav_columns(u, lam, ref):
@@ -59,11 +71,19 @@ def _uav_columns(u, lam, ref):
 
 
 def row_of(index, p, result: DesignResult):
-    """One table row from a design result (angles relative to the line of sight)."""
+    """One table row from a design result (angles relative to the line of sight).
+
+    The columns are ``index``, the point's parameters (in their order) and :data:`OUTPUT`. A 3D
+    result's in-plane angles are stored as designed (module notes).
+    """
+    columns = ("index", *p, *OUTPUT)
     row = {"index": index, **p, "status": str(result.status), "success": bool(result.success)}
     conflict = result.conflict
     alloc = result.allocation
-    lam = (conflict.line_of_sight_rad if conflict is not None else 0.0) or 0.0
+    if result.dimension == 3 or conflict is None:
+        lam = 0.0  # 3D: the canonical frame's planes, angles from their own e1
+    else:
+        lam = conflict.line_of_sight_rad or 0.0
     row["in_conflict"] = None if conflict is None else conflict.in_conflict
     row["side"] = None if alloc is None else alloc.side
     uavs = result.uavs
@@ -78,12 +98,12 @@ def row_of(index, p, result: DesignResult):
     corr = None if alloc is None else alloc.aim_correction_rad
     row["aim_correction_rad"] = None if corr is None else float(corr)
     row["message"] = result.message
-    return {k: _plain(row.get(k)) for k in COLUMNS}
+    return {k: _plain(row.get(k)) for k in columns}
 
 
 def error_row(index, p, exc):
     """The row of a grid point whose design raised: kept, with the reason."""
-    row = dict.fromkeys(COLUMNS)
+    row = dict.fromkeys(("index", *p, *OUTPUT))
     row.update({"index": index, **p, "status": "error", "success": False,
                 "message": f"{type(exc).__name__}: {exc}"})
     return row

@@ -8,10 +8,24 @@ import os
 from designer.files import dumps, write_atomic
 from designer.gains.result import SCHEMA
 from designer.sweeps.tables.build import TABLE_SCHEMA
-from designer.sweeps.tables.rows import COLUMNS, col_unit
+from designer.sweeps.tables.rows import COLUMNS, col_unit, columns_of
 from designer.version import __version__
 
 FORMATS = ("csv", "json", "parquet")
+
+
+FRAME = ("canonical encounter: A at (0, 0), B at (range_m, 0); crossing_angle_deg = "
+         "heading_B - heading_A; bearing_offset_deg = direction of v_A - v_B from the "
+         "line of sight A->B")
+FRAME_3D = ("canonical 3D encounter (z up): A at (0, 0, 0), B at (range_m, 0, "
+            "altitude_difference_m), range_m the horizontal distance; crossing_angle_deg = "
+            "heading_B - heading_A (azimuths); bearing_offset_deg = direction of the horizontal "
+            "part of v_A - v_B from +x (the horizontal line of sight), the headings built with "
+            "the horizontal speeds s*cos(flight_path); flight_path_deg_A/B the climbs")
+ANGLES_3D = (". 3D: lambda0 = 0 (the canonical frame); theta0, psi0 and c are in each UAV's "
+             "manoeuvre plane, from the e1 of its canonical plane_basis (docs/space.md), as "
+             "designed; GainTable.gains_for rebuilds the plane from the encounter "
+             "(docs/results.md)")
 
 
 def metadata(grid, rows):
@@ -28,10 +42,8 @@ def metadata(grid, rows):
         "row_order": "Cartesian product of grid.axes in the order of `axis_order`, "
                      "the last varying fastest; index from 0",
         "axis_order": [k for k, _ in grid.axes],
-        "columns": [{"name": c, "unit": col_unit(c)} for c in COLUMNS],
-        "frame": ("canonical encounter: A at (0, 0), B at (range_m, 0); crossing_angle_deg = "
-                  "heading_B - heading_A; bearing_offset_deg = direction of v_A - v_B from the "
-                  "line of sight A->B"),
+        "columns": [{"name": c, "unit": col_unit(c)} for c in columns_of(grid)],
+        "frame": FRAME_3D if grid.dimension == 3 else FRAME,
         "angle_convention": ("angles relative to the initial line of sight A->B (lambda0): "
                              "theta_rel = theta - lambda0, psi_rel = psi - lambda0, "
                              "c_rel = c + (N - 1)*lambda0; N, b0, b1, t_reach, aim_distance "
@@ -39,7 +51,8 @@ def metadata(grid, rows):
                              "B's in (0, 2*pi]. To fly: theta0 = theta0_rel + lambda0, "
                              "c = c_rel - (N - 1)*lambda0, aim point = position + "
                              "aim_distance*(cos theta0, sin theta0), moving with the partner's "
-                             "initial velocity (CONTRACT.md section 3)"),
+                             "initial velocity (CONTRACT.md section 3)")
+                            + (ANGLES_3D if grid.dimension == 3 else ""),
     }
 
 
@@ -53,13 +66,14 @@ def _cell(v):
     return str(v)
 
 
-def table_csv(rows):
-    """The rows as CSV text (columns :data:`COLUMNS`; empty cells for missing values)."""
+def table_csv(rows, *, columns=COLUMNS):
+    """The rows as CSV text (``columns``, by default the 2D :data:`COLUMNS`; empty cells
+    for missing values)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(COLUMNS)
+    w.writerow(columns)
     for r in rows:
-        w.writerow([_cell(r[c]) for c in COLUMNS])
+        w.writerow([_cell(r[c]) for c in columns])
     return buf.getvalue()
 
 
@@ -80,7 +94,7 @@ def write_table(path, grid, rows, fmt):
         pq.write_table(tbl, tmp)
         os.replace(tmp, path)
     else:
-        write_atomic(path, table_csv(rows))
+        write_atomic(path, table_csv(rows, columns=columns_of(grid)))
     side = f"{path}.meta.json"
     write_atomic(side, dumps(meta))
     return [path, side]
