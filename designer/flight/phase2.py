@@ -239,12 +239,15 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
     tn, sn = leg.ts, leg.states
     rates = np.array(rk4.law_rates(tn, sn[0], sn[1], sn[2], prm))
     t_end = leg.t_end
-    k = max(int(t_end * T_u * samples_per_s), 8)
-    w = np.linspace(0.0, 1.0, k + 1)
-    ts = np.unique(np.r_[t_end * (1.0 - np.cos(np.pi * w)) / 2.0, tn])
-    ts = ts[ts <= t_end]
-    ts[-1] = t_end
-    ys = _hermite(tn, sn, rates, ts)
+    if samples_per_s > 0.0:
+        k = max(int(t_end * T_u * samples_per_s), 8)
+        w = np.linspace(0.0, 1.0, k + 1)
+        ts = np.unique(np.r_[t_end * (1.0 - np.cos(np.pi * w)) / 2.0, tn])
+        ts = ts[ts <= t_end]
+        ts[-1] = t_end
+        ys = _hermite(tn, sn, rates, ts)
+    else:  # no history wanted (a design): the track is the flight's own nodes
+        ts, ys = tn, sn
     h = np.diff(tn)
     t_in = (tn[:-1] + np.asarray(SUBSTEPS)[:, None] * h).T.ravel()
     t_pk = np.sort(np.r_[tn, t_in])
@@ -298,6 +301,9 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
         Bearing to the target at the switch (on the branch of the heading, section 2).
     target_m : array (2,)
     switch_time_s : float
+    samples_per_s : float
+        Samples a second of the track (the figures); 0: the RK4 flight's own nodes only
+        (what a design records is the same: arrival, miss, peak and path).
     t_reach_s : float, optional
         The designed time from the switch to the terminal radius (where the RK4 flight's
         steps are laid out; without it, the least time (R - r_T)/s).
