@@ -1,4 +1,22 @@
-"""Reading a gain table back and interpolating its gains (:class:`GainTable`)."""
+"""Reading a gain table back and interpolating its gains (:class:`GainTable`).
+
+3D tables (docs/results.md, "3D tables"): the in-plane gains do not depend on how the plane
+lies in space, only on the planar problem in it, so :meth:`GainTable.gains_for` interpolates
+quantities that are the same in every basis of the plane and rebuilds each UAV's plane and
+angles from the scenario's own geometry. With theta0, psi0 the in-plane angles of the virtual
+and initial relative velocities (eq. (5): b0 = psi0 - N*theta0 - c):
+
+- ``c_own = c + (N - 1)*theta0`` is unchanged when e1 turns in the plane (c -> c + (N - 1)*a,
+  theta0 -> theta0 - a) or theta0 moves by 2*pi (the branch), but changes sign when the
+  plane's normal flips (every in-plane angle, c and b0 negated);
+- sigma = sign(theta0 - psi0), the sense of the UAV's turn in that basis, flips with it.
+
+So ``c_turn = sigma*c_own`` (c_own in the basis in which the turn is counter-clockwise) is
+the same whatever the basis, the normal's sign included (plane_basis points the normal up,
+and for a vertical plane towards +y: a rotation about z can flip it). A row gives c_turn per
+UAV; ``gains_for`` interpolates it and, in the scenario's own plane basis,
+c = sigma*c_turn - (N - 1)*theta0 and b0 = psi0 - N*theta0 - c.
+"""
 
 import csv
 import itertools
@@ -8,10 +26,11 @@ import os
 
 import numpy as np
 
-from designer.inputs.grid import PARAMS, encounter_parameters
+from designer.inputs.grid import PARAMS, SPACE_ORDER, SPACE_PARAMS, encounter_parameters
 from designer.sweeps.tables.rows import col_name
-from models.angles import unwrap_near
+from models.angles import branch, unwrap_near
 from models.law import rotate_offset
+from models.space import in_plane_angle, judge_conflict, plane_basis, resolve
 
 
 class GainTable:
@@ -28,6 +47,9 @@ class GainTable:
     FIELDS = tuple(col_name(k, u) for u in "AB"
                    for k in ("N", "b0", "b1", "c", "theta0", "psi0", "aim_distance", "t_reach",
                              "peak"))
+    #: Also interpolated: the aim correction (3D: the tangent is rebuilt with it) and each
+    #: UAV's basis-free offset c_turn (module notes; meaningful in 3D tables).
+    EXTRA = ("aim_correction_rad", "c_turn_A", "c_turn_B")
 
     def __init__(self, rows, meta):
         self.rows = rows
@@ -35,6 +57,12 @@ class GainTable:
         grid = meta["grid"]
         self.axes = {k: tuple(v) for k, v in grid["axes"].items()}
         self.fixed = dict(grid["fixed"])
+        given = set(self.axes) | set(self.fixed)
+        self.dimension = 3 if given.intersection(SPACE_PARAMS) else 2
+        #: The table's encounter parameters (those :meth:`interpolate` takes).
+        self.params = SPACE_ORDER if self.dimension == 3 else PARAMS
+        #: 3D: how the relative velocity is turned onto the cone (the grid's [design]).
+        self.resolution = grid.get("design", {}).get("resolution", "minimal")
         shape = tuple(len(v) for v in self.axes.values())
         if len(rows) != math.prod(shape):
             raise ValueError(f"the table has {len(rows)} rows, its grid {math.prod(shape)}")
@@ -42,7 +70,12 @@ class GainTable:
         self._ok = np.array([_truthy(r["success"]) for r in rows]).reshape(shape)
         self._side = np.array([r["side"] or "" for r in rows], dtype=object).reshape(shape)
         self._values = {f: np.array([_num_or_nan(r[f]) for r in rows]).reshape(shape)
-                        for f in self.FIELDS}
+                        for f in (*self.FIELDS, "aim_correction_rad")}
+        for tag in "AB":
+            N, c = self._values[f"N_{tag}"], self._values[f"c_{tag}"]
+            theta0, psi0 = self._values[f"theta0_{tag}_rad"], self._values[f"psi0_{tag}_rad"]
+            sigma = np.where(theta0 - psi0 >= 0.0, 1.0, -1.0)
+            self._values[f"c_turn_{tag}"] = sigma * (c + (N - 1.0) * theta0)
 
     @classmethod
     def load(cls, path):
@@ -69,14 +102,21 @@ class GainTable:
         Every axis of the grid must be given, inside its range; a fixed parameter, when
         given, must equal the table's value. The cell's corner rows must all have succeeded.
 
+        Returns the columns of :attr:`FIELDS` and :attr:`EXTRA`.
+
         Raises
         ------
         ValueError
             Outside the grid, a wrong fixed value, or a failed corner row.
         """
+        return self._interpolate(point)[0]
+
+    def _interpolate(self, point):
+        """(values, side of the cell's rows) at ``point`` (:meth:`interpolate`)."""
         for k, v in point.items():
-            if k not in PARAMS:
-                raise ValueError(f"`{k}` is not a grid parameter (allowed: {', '.join(PARAMS)})")
+            if k not in self.params:
+                raise ValueError(f"`{k}` is not a parameter of this {self.dimension}D table "
+                                 f"(allowed: {', '.join(self.params)})")
             if k in self.fixed and not math.isclose(v, self.fixed[k], rel_tol=1e-9, abs_tol=1e-9):
                 raise ValueError(f"`{k}` is fixed at {self.fixed[k]:g} in this table, got {v!r}")
         idx, wts = [], []
@@ -94,7 +134,8 @@ class GainTable:
             j = int(np.clip(np.searchsorted(vals, x, side="right") - 1, 0, len(vals) - 2))
             idx.append((j, j + 1))
             wts.append((x - vals[j]) / (vals[j + 1] - vals[j]))
-        out = dict.fromkeys(self.FIELDS, 0.0)
+        fields = (*self.FIELDS, *self.EXTRA)
+        out = dict.fromkeys(fields, 0.0)
         sides = set()
         for corner in itertools.product((0, 1), repeat=len(idx)):
             w = 1.0
@@ -109,12 +150,13 @@ class GainTable:
                 raise ValueError(f"the table's row at {dict(zip(self.axes, at, strict=True))} "
                                  "(axis indices) did not design: cannot interpolate there")
             sides.add(self._side[at])
-            for f in self.FIELDS:
+            for f in fields:
                 out[f] += w * self._values[f][at]
         if len(sides) > 1:
-            raise ValueError("the cell spans both sides (left and right tangents): its gains do "
-                             "not interpolate; build the table with a fixed `side`")
-        return out
+            raise ValueError(f"the cell spans both sides ({' and '.join(sorted(sides))} "
+                             "tangents): its gains do not interpolate; build the table with a "
+                             "fixed `side`")
+        return out, (sides.pop() if sides else "")
 
     def gains_for(self, scenario):
         """Gains to fly for ``scenario`` (any frame), interpolated from the table.
@@ -134,8 +176,23 @@ class GainTable:
             For "A" and "B": ``gains`` {N, b0, b1, c} in the scenario's frame, ``theta0_rad``,
             ``aim_point_m``, ``frame_velocity_mps``, ``relative_speed_mps``, ``t_reach_s``
             (docs/law.md). b0 follows eq. (5) from the actual initial heading, so
-            the flown velocity starts on the UAV's own.
+            the flown velocity starts on the UAV's own. A 3D table adds ``psi0_rad`` and
+            ``plane_basis`` (e1, e2) (docs/space.md), see :meth:`_gains_for_space`.
+
+        Raises
+        ------
+        ValueError
+            A scenario of another dimension than the table's, outside the table (nor its
+            mirror image), a cell with a failed row or across two tangents; in 3D also a pair
+            not in conflict or already too close, or a resolution that cannot clear the cone.
         """
+        if scenario.is_fleet:
+            raise ValueError("a gain table answers a pair of cooperative UAVs, not a fleet")
+        if scenario.dimension != self.dimension:
+            raise ValueError(f"this table is {self.dimension}D, the scenario "
+                             f"{scenario.name!r} is {scenario.dimension}D")
+        if self.dimension == 3:
+            return self._gains_for_space(scenario)
         p, lam = encounter_parameters(scenario)
         given = {k: v for k, v in p.items() if k in self.axes or k in self.fixed}
         try:
@@ -174,6 +231,77 @@ class GainTable:
                 "relative_speed_mps": float(np.hypot(*vrel)),
                 "t_reach_s": v[f"t_reach_{tag}_s"],
                 "mirrored": mirror < 0,
+            }
+        return out
+
+
+    def _gains_for_space(self, scenario):
+        """The 3D answer of :meth:`gains_for`: the table's in-plane invariants, each UAV's
+        plane and angles rebuilt from the scenario's own geometry.
+
+        The grid coordinates (horizontal range, altitude difference, climbs, crossing angle,
+        bearing offset of the horizontal v_AB, ...) are interpolated, then, as the design does
+        (:mod:`designer.gains.space`): the cone judged in space, v_AB turned onto it by the
+        table's resolution and the cell's side with the interpolated aim correction, split by
+        the share; each UAV's plane_basis (e1, e2) of its initial and virtual relative
+        velocities, psi0/theta0 their in-plane angles (:func:`models.angles.branch`),
+        c = sigma*c_turn - (N - 1)*theta0 (module notes), b0 from eq. (5), the aim point
+        position + R*(cos theta0 e1 + sin theta0 e2). The mirror image about the vertical
+        plane of the line of sight (crossing and bearing offset negated) is answered from the
+        tabled encounter with left and right exchanged: c_turn does not change in a mirror.
+        """
+        p, _ = encounter_parameters(scenario)
+        given = {k: v for k, v in p.items() if k in self.axes or k in self.fixed}
+        mirrored = False
+        try:
+            v, side = self._interpolate(given)
+        except ValueError as exc:
+            flipped = {k: (-x if k in MIRRORED else x) for k, x in given.items()}
+            if flipped == given:
+                raise
+            try:
+                v, side = self._interpolate(flipped)
+            except ValueError:
+                raise ValueError(f"{exc} (nor is its mirror image about the line of sight, "
+                                 f"{_point(flipped)}, in the table)") from None
+            mirrored = True
+            side = {"left": "right", "right": "left"}.get(side, side)
+        if not all(math.isfinite(v[f]) for f in (*self.FIELDS, *self.EXTRA)
+                   if not f.startswith("peak")):
+            raise ValueError("the table's rows around this encounter have no gains (no "
+                             "conflict there): nothing to interpolate")
+        ua, ub = scenario.uavs
+        conflict = judge_conflict(ua.position_m, ua.velocity_mps, ub.position_m,
+                                  ub.velocity_mps, ua.radius_m, ub.radius_m)
+        if not conflict.in_conflict:
+            raise ValueError(f"no conflict: the straight-line miss "
+                             f"{conflict.unavoided_miss_m:.1f} m is not below r_A + r_B = "
+                             f"{conflict.required_separation_m:g} m; nothing to fly")
+        dv, _ = resolve(conflict, self.resolution, "auto" if side == "minimal" else side,
+                        aim_correction_rad=v["aim_correction_rad"])
+        share = scenario.allocation.share
+        v_ab = ua.velocity_mps - ub.velocity_mps
+        out = {}
+        for tag, me, other, vrel, vnew in (("A", ua, ub, v_ab, v_ab + share * dv),
+                                           ("B", ub, ua, -v_ab, -v_ab - (1.0 - share) * dv)):
+            e1, e2 = plane_basis(vrel, vnew)
+            psi0, theta0 = branch(in_plane_angle(vrel, e1, e2), in_plane_angle(vnew, e1, e2))
+            sigma = 1.0 if theta0 - psi0 >= 0.0 else -1.0
+            N = v[f"N_{tag}"]
+            c = sigma * v[f"c_turn_{tag}"] - (N - 1.0) * theta0
+            b0 = psi0 - N * theta0 - c  # eq. (5)
+            R = v[f"aim_distance_{tag}_m"]
+            out[tag] = {
+                "gains": {"N": N, "b0": b0, "b1": v[f"b1_{tag}"], "c": c},
+                "theta0_rad": float(theta0),
+                "psi0_rad": float(psi0),
+                "aim_point_m": me.position_m + R * (math.cos(theta0) * e1
+                                                    + math.sin(theta0) * e2),
+                "frame_velocity_mps": other.velocity_mps.copy(),
+                "relative_speed_mps": float(np.linalg.norm(vrel)),
+                "t_reach_s": v[f"t_reach_{tag}_s"],
+                "plane_basis": (e1, e2),
+                "mirrored": mirrored,
             }
         return out
 
