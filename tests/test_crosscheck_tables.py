@@ -4,10 +4,6 @@ import csv
 import json
 import math
 import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -184,27 +180,39 @@ def test_parquet_needs_pyarrow(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- resume
+class _Killed(BaseException):
+    """The process dying: nothing in the designer catches it (as nothing survives SIGKILL)."""
+
+
 def test_resume_after_kill_half_way(tmp_path, small_table):
-    out = tmp_path / "t.csv"
-    journal = Path(journal_path(str(out)))
-    cmd = [sys.executable, "-m", "designer", "table", str(SMALL), "--out", str(out),
-           "--workers", "1", "--quiet"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        if journal.exists() and journal.read_text().count("\n") >= 1 + 8:
-            break
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert not out.exists()  # no half table
-    kept = journal.read_text().count("\n") - 1
-    assert 8 <= kept < 24
-    # the resumed run must not redo the rows the journal holds: count its designs
+    """A build that dies in its second chunk (after 20 designs: the first chunk of 16 rows is
+    journalled, the 4 rows of the second are lost) leaves no table and a journal of 16 rows;
+    the resumed run designs only the 8 rows missing and equals an uninterrupted build byte
+    for byte. (The real SIGKILL of a whole process is tests/test_cli_table_500.py's: the
+    24-row table builds in well under a second now, too fast to kill half-way reliably.)"""
     import designer.sweeps.tables.build as build
 
-    calls = []
+    out = tmp_path / "t.csv"
+    journal = Path(journal_path(str(out)))
     real = build.design
+    calls = []
+
+    def dying(*a, **k):
+        calls.append(1)
+        if len(calls) > 20:
+            raise _Killed
+        return real(*a, **k)
+
+    build.design = dying
+    try:
+        with pytest.raises(_Killed):
+            main(["table", str(SMALL), "--out", str(out), "--workers", "1", "--quiet"])
+    finally:
+        build.design = real
+    assert not out.exists()  # no half table
+    kept = journal.read_text().count("\n") - 1
+    assert kept == 16  # one whole chunk; the torn second chunk is not in the journal
+    calls.clear()
 
     def counting(*a, **k):
         calls.append(1)
