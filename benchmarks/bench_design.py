@@ -131,7 +131,7 @@ def main():
           f"{s.iterations} iterations, peak {s.peak_overload_g:.4f} g")
 
     procs, bases = [], []
-    for _ in range(5):
+    for _ in range(10):
         bases.append(timed(lambda: subprocess.run(
             [sys.executable, "-c", "import numpy, casadi"], check=True))[0])
         procs.append(timed(lambda: subprocess.run(

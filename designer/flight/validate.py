@@ -194,7 +194,7 @@ def screen(uavs, required_separation_m):
     sc = _Scale(uavs)
     try:
         with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
-            flown = _pass_rk4(sc, SCREEN_STEPS)
+            flown = _pass_rk4(sc, SCREEN_STEPS, inner=False)
     except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError, RuntimeError):
         return None
     err = flown.separation * sc.length / float(required_separation_m) - 1.0
@@ -211,7 +211,7 @@ def _fly_rk4(sc, r_s):
     finer _Flown, uncertainty)."""
     n_prev = RK4_START // 2
     n = RK4_START
-    prev = _pass_rk4(sc, n_prev)
+    prev = _pass_rk4(sc, n_prev, inner=False)  # only compared: never the answer
     while True:
         cur = _pass_rk4(sc, n)
         k = n // n_prev  # the grids are nested: every k-th node of the finer is the coarser's
@@ -236,9 +236,10 @@ def _fly_rk4(sc, r_s):
 SUBSTEPS = (0.25, 0.5, 0.75)
 
 
-def _track(sc, i, grids, ts):
+def _track(sc, i, grids, ts, inner=True):
     """UAV i on the nodes ts: scaled positions and velocities (2, k); and on the nodes and
-    the interior points of each step: times, overloads (scaled V |dpsi/dt|) and world speeds."""
+    the interior points of each step (``inner``; else on the nodes alone): times, overloads
+    (scaled V |dpsi/dt|) and world speeds; and the overloads at the nodes."""
     u = sc.uavs[i]
     if u.gains is None:
         pos = u.position_m[:, None] + u.initial_velocity_mps[:, None] * ts
@@ -254,6 +255,15 @@ def _track(sc, i, grids, ts):
     k = law.shape[1]  # nodes flown under the law (the last at t_reach)
     t_law = ts[:k]
     rates = np.array(rk4.law_rates(t_law, law[0], law[1], law[2], prm))
+    N, b0, b1, _ = u.gains
+    v_hold = rates[:2, -1]
+    held = ts[k:] - t_law[-1]
+    pos = np.concatenate([law[:2], law[:2, -1:] + v_hold[:, None] * held], axis=1)
+    vel = np.concatenate([rates[:2], np.repeat(v_hold[:, None], held.size, axis=1)], axis=1)
+    if not inner:  # the nodes alone: what a coarser flight is compared on
+        n_s = u.relative_speed_mps * np.abs(N * rates[2] - b0 * b1 * np.exp(-b1 * t_law))
+        speed = np.hypot(*sc.velocity(rates[:2]))
+        return pos, vel, t_law, n_s, speed, n_s
     # the states inside each step, on its cubic Hermite interpolant
     h = np.diff(t_law)
     s_ = np.asarray(SUBSTEPS)[:, None]
@@ -267,22 +277,19 @@ def _track(sc, i, grids, ts):
     t_all = np.r_[t_all, t_law[-1]]
     st_all = np.concatenate([st_all.reshape(3, -1), law[:, -1:]], axis=1)
     vx, vy, theta_dot = rk4.law_rates(t_all, st_all[0], st_all[1], st_all[2], prm)
-    N, b0, b1, _ = u.gains
     n_s = u.relative_speed_mps * np.abs(N * theta_dot - b0 * b1 * np.exp(-b1 * t_all))
     speed = np.hypot(*sc.velocity(np.vstack([vx, vy])))
-    v_hold = rates[:2, -1]
-    held = ts[k:] - t_law[-1]
-    pos = np.concatenate([law[:2], law[:2, -1:] + v_hold[:, None] * held], axis=1)
-    vel = np.concatenate([rates[:2], np.repeat(v_hold[:, None], held.size, axis=1)], axis=1)
     return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
 
 
-def _pass_rk4(sc, n):
-    """The pass of an RK4 flight of n steps per segment (scaled)."""
+def _pass_rk4(sc, n, inner=True):
+    """The pass of an RK4 flight of n steps per segment (scaled). Without ``inner`` the
+    peaks and speeds are those of the nodes alone: a flight only compared with a finer one
+    (its separation and node overloads are the same either way)."""
     stops = _stops(sc.uavs)
     grids = [rk4.cosine_grid(a, b, n) for a, b in zip(stops[:-1], stops[1:], strict=True)]
     ts = np.concatenate([np.array([0.0])] + [g[1:] for g in grids])
-    tracks = [_track(sc, i, grids, ts) for i in range(2)]
+    tracks = [_track(sc, i, grids, ts, inner) for i in range(2)]
     r = tracks[0][0] - tracks[1][0]
     r_dot = tracks[0][1] - tracks[1][1]
     sep, t_min = _closest(ts, r, r_dot)
