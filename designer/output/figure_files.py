@@ -1,10 +1,36 @@
-"""Writing a set of figures: each drawn, saved atomically, closed (fleets, 3D)."""
+"""Writing figures: each saved atomically (a reader sees the old file or the new one,
+whole), with an ordinary file's permissions, and closed."""
 
+import os
+import tempfile
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 
-from designer.output.plots import save_atomic
+
+def readable(path):
+    """Give ``path`` the permissions of an ordinary new file (mkstemp makes it 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+
+
+def save_atomic(fig, path, *, fmt=None):
+    """Save a figure so that a reader sees the old file or the new one, whole."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fmt = fmt or path.suffix.lstrip(".")
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=f".{fmt}", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, format=fmt, dpi=120)
+        readable(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
 
 
 def write_each(makers, out_dir, *, fmt="png"):

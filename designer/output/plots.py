@@ -11,9 +11,6 @@ References: paper Figs. 4 and 7 (sight angles), 5 and 8 (direction angles), 6 (o
 9 (the tangent pass), 10 (the whole mission to the targets).
 """
 
-import os
-import tempfile
-from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -23,6 +20,7 @@ from designer.flight.phase2 import fly_phase2
 from designer.flight.tracks import SAMPLES_PER_S, fly_phase1
 from designer.gains.result import DesignResult, as_result
 from designer.inputs.checks import ScenarioError
+from designer.output.figure_files import save_atomic, write_each
 
 FORMATS = ("png", "svg", "pdf")
 COLORS = ("tab:blue", "tab:red")
@@ -396,31 +394,6 @@ def plot_feasibility(sweep, *, name="scenario", ax=None):
 
 
 # ---------------------------------------------------------------- writing
-def readable(path):
-    """Give ``path`` the permissions of an ordinary new file (mkstemp makes it 0600)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
-
-
-def save_atomic(fig, path, *, fmt=None):
-    """Save a figure so that a reader sees the old file or the new one, whole."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fmt = fmt or path.suffix.lstrip(".")
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=f".{fmt}", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format=fmt, dpi=120)
-        readable(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 def write_figures(result: DesignResult, out_dir, *, fmt="png"):
     """Draw every figure of :data:`FIGURES` for a result and write them to ``out_dir``.
 
@@ -440,14 +413,7 @@ def write_figures(result: DesignResult, out_dir, *, fmt="png"):
         "trajectories": lambda: plot_trajectories(result, tracks=tracks),
         "mission": lambda: plot_mission(result, tracks=tracks),
     }
-    written = {}
-    for name, make in makers.items():
-        fig, _ = make()
-        try:
-            written[name] = save_atomic(fig, Path(out_dir) / f"{name}.{fmt}", fmt=fmt)
-        finally:
-            plt.close(fig)
-    return written
+    return write_each(makers, out_dir, fmt=fmt)
 
 
 __all__ = ["FIGURES", "FORMATS", "plot_feasibility", "plot_headings", "plot_mission",
