@@ -97,7 +97,7 @@ class Refinement:
             self.correction += (REFINE_TARGET - err) / self.slope
 
 
-def _round(program, scenario, conflict, share, correction, starts):
+def _round(program, scenario, conflict, share, correction, starts, reaim=False):
     """One round: velocity change, aim points, both solves. (designs, side, tangent)."""
     ua, ub = scenario.uavs
     st = scenario.design
@@ -105,7 +105,7 @@ def _round(program, scenario, conflict, share, correction, starts):
                                         aim_correction_rad=correction)
     geoms = aim_geometry(ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps,
                          conflict, dv, share, st.aim_distance_m)
-    designs = [design_uav(program, g, u, sh, st, start=s0)
+    designs = [design_uav(program, g, u, sh, st, start=s0, reaim=reaim)
                for g, u, sh, s0 in zip(geoms, (ua, ub), (share, 1.0 - share), starts,
                                        strict=True)]
     return designs, side, tangent
@@ -132,8 +132,9 @@ def _refine(program, scenario, conflict, share, warm, timings):
             side0 = velocity_change(conflict, scenario.allocation.side)[1]
             if warm.side != side0:
                 starts = (None, None)  # the neighbour turned the other way: no help here
+        # rounds after the first start from the last round (the same encounter re-aimed)
         designs, side, tangent = _round(program, scenario, conflict, share, ref.correction,
-                                        starts)
+                                        starts, reaim=k > 0)
         timings["solves"] += [(d.solution.solve_time_s, d.solution.iterations) for d in designs]
         alloc = AllocationRecord(rule=scenario.allocation.rule, share=share, side=side,
                                  tangent_rad=tangent, aim_correction_rad=ref.correction,

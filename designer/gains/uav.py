@@ -77,12 +77,13 @@ def needs_text(name, share, peak, max_overload_g):
             f"{max_overload_g:g} g (designs keep {100 * OVERLOAD_MARGIN:g}% under it)")
 
 
-def _solve(program, prob, start):
-    """Solve, from a neighbour's solution when given; a warm start that fails is redone cold."""
+def _solve(program, prob, start, reaim=False):
+    """Solve, from a neighbour's solution (or the last re-aiming round's, ``reaim``) when
+    given; a warm start that fails is redone cold."""
     warm = start is not None and start.success and start.x is not None
     if not warm:
         return program.solve(prob)
-    sol = program.solve(prob, x0=start.x, lam_x0=start.lam_x, lam_g0=start.lam_g)
+    sol = program.solve(prob, x0=start.x, lam_x0=start.lam_x, lam_g0=start.lam_g, reaim=reaim)
     if not sol.success:
         cold = program.solve(prob)
         cold.iterations += sol.iterations
@@ -109,11 +110,12 @@ def _why_failed(program, geom, uav, share, settings, sol):
     return f"UAV {uav.name}: {sol.message} (IPOPT status {sol.status})", None
 
 
-def design_uav(program, geom, uav, share, settings, *, start=None):
+def design_uav(program, geom, uav, share, settings, *, start=None, reaim=False):
     """Design one UAV's gains; explain the binding constraint when it cannot.
 
     ``start``: a :class:`GainSolution` of a nearby problem to warm-start IPOPT from (its
-    primal values and multipliers); when that solve fails, it is solved afresh.
+    primal values and multipliers); when that solve fails, it is solved afresh. ``reaim``:
+    ``start`` is the last re-aiming round of the same encounter (a closer start).
     """
     if abs(geom.theta0_rad - geom.psi0_rad) < STRAIGHT_EPS_RAD:
         straight = straight_solution(geom, settings)
@@ -124,7 +126,7 @@ def design_uav(program, geom, uav, share, settings, *, start=None):
     minimax = settings.objective == "min_peak_overload"
     # min-peak: solve without the limit, then compare (the peak found *is* the g needed)
     prob = gain_problem(geom, uav.max_overload_g, settings, limit=not minimax)
-    sol = _solve(program, prob, start)
+    sol = _solve(program, prob, start, reaim)
     explanation, needed = "", None
     if sol.success and minimax and sol.peak_overload_g > design_limit_g(uav.max_overload_g):
         needed = sol.peak_overload_g

@@ -102,6 +102,7 @@ class GainProgram:
         self._options = {}  # IPOPT options of each solver built, by name
         self._ipopt_solver = None  # built on the first problem Newton does not answer
         self._warm_solver = None  # built on the first warm start (tables, sweeps)
+        self._reaim_solver = None  # built on the first re-aiming round of a free problem
         self._near_solver = None  # built on the first free problem
         self._full = {}  # the whole NLP's solvers, by the lean solver's name (built on need)
         self.build_time_s = time.perf_counter() - t0
@@ -130,16 +131,33 @@ class GainProgram:
 
     @property
     def warm_solver(self):
-        """The same NLP with IPOPT started from given primal *and* dual values.
+        """The same NLP with IPOPT started from given primal *and* dual values (a
+        neighbouring encounter's: tables, sweeps).
 
         Without ``warm_start_init_point`` IPOPT ignores the multipliers it is passed; with it,
-        the bound pushes are made small so that a start next to the solution stays there,
-        and the barrier starts small (mu_init 1e-8): measured on the paper's free UAV A
-        re-aimed by 2.4e-4 rad, 3 iterations (4.3 ms) against 7 (8.3 ms) at mu_init 1e-4 and
-        pushes 1e-6, the same optimum to 2e-13; the free feasibility sweep 3.85 s -> 2.99 s.
+        the bound pushes are made small so that a start next to the solution stays there.
         """
         if self._warm_solver is None:
             self._warm_solver = self._nlpsol("gains_warm", {
+                **self._ipopt,
+                "warm_start_init_point": "yes",
+                "warm_start_bound_push": 1e-6,
+                "warm_start_slack_bound_push": 1e-6,
+                "warm_start_mult_bound_push": 1e-6,
+                "mu_init": 1e-4,
+            })
+        return self._warm_solver
+
+    @property
+    def reaim_solver(self):
+        """The warm solver for the next re-aiming round of the same encounter (the problem
+        moved only by the aim correction): the barrier starts small (mu_init 1e-8, pushes
+        1e-10). Measured on the paper's free UAV A re-aimed by 2.4e-4 rad: 3 iterations
+        (4.3 ms) against 7 (8.3 ms) with :attr:`warm_solver`, the same optimum to 2e-13. Not
+        for a neighbour's start: on the free 500-row grid's rows that made 200 ms a row
+        against 25 ms (measured), the barrier too small for a start that far."""
+        if self._reaim_solver is None:
+            self._reaim_solver = self._nlpsol("gains_reaim", {
                 **self._ipopt,
                 "warm_start_init_point": "yes",
                 "warm_start_bound_push": 1e-10,
@@ -147,7 +165,7 @@ class GainProgram:
                 "warm_start_mult_bound_push": 1e-10,
                 "mu_init": 1e-8,
             })
-        return self._warm_solver
+        return self._reaim_solver
 
     @property
     def near_solver(self):
@@ -216,8 +234,11 @@ class GainProgram:
         return [k, 0.0, prob.psi0_rad - prob.theta0_rad, prob.terminal_fraction,
                 prob.speed_mps / G0, *w, *self._scales(prob)]
 
-    def solve(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None):
+    def solve(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None, reaim=False):
         """Solve one UAV's problem, with continuation when N or b1 is free.
+
+        ``reaim``: the start (with multipliers) is the last re-aiming round of the same
+        encounter (:attr:`reaim_solver`), not a neighbour's (:attr:`warm_solver`).
 
         With N and b1 both fixed the problem is square (b0, c, t_reach from eqs. (5), (6)
         and the terminal radius) and is solved directly. With N or b1 free and no ``x0``, the
@@ -235,7 +256,7 @@ class GainProgram:
         if not prob.free:
             return self._solve_square(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
         if x0 is not None:
-            return self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
+            return self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0, reaim=reaim)
         iters, elapsed, last = 0, 0.0, None
         # first: from the square solution at the least b1 (where the min-peak optimum of
         # these problems lies: the slowest decay spreads the turn), with the near solver
@@ -355,7 +376,7 @@ class GainProgram:
         return sol, ok
 
     def _solve_once(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None,
-                    solver=None):
+                    solver=None, reaim=False):
         """One IPOPT solve; never raises for a failed solve.
 
         Returns
@@ -386,7 +407,7 @@ class GainProgram:
         solver = solver or self._solver
         if lam_x0 is not None and lam_g0 is not None:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
-            solver = self.warm_solver
+            solver = self.reaim_solver if reaim else self.warm_solver
         t0 = time.perf_counter()
         out = self._ipopt_call(solver, args)
         if out[0] is not None and out[1] and not self._closes(out[0], P):
