@@ -55,3 +55,24 @@ def test_warm_start_takes_multipliers_of_either_nlp(program):
         sol = program.solve(near, x0=start.x, lam_x0=start.lam_x, lam_g0=start.lam_g)
         assert sol.success
         assert sol.lam_g.size == 3 + program._n_nodes
+
+
+def test_reaiming_rounds_and_neighbours_start_different_solvers(program, monkeypatch):
+    """A re-aiming round (the same encounter, the aim moved) starts the small-barrier solver;
+    a neighbour's solution the ordinary warm solver (a small barrier from a far start had
+    made the free 500-row grid 8 times slower, measured)."""
+    start = program._solve_once(PAPER_A)
+    near = replace(PAPER_A, theta0_rad=0.0503)
+    calls = []
+    real = program._ipopt_call
+
+    def spy(solver, args):
+        calls.append(solver.name())
+        return real(solver, args)
+
+    monkeypatch.setattr(program, "_ipopt_call", spy)
+    a = program.solve(near, x0=start.x, lam_x0=start.lam_x, lam_g0=start.lam_g, reaim=True)
+    b = program.solve(near, x0=start.x, lam_x0=start.lam_x, lam_g0=start.lam_g)
+    assert calls == ["gains_reaim", "gains_warm"]
+    assert a.success and b.success
+    np.testing.assert_allclose(a.x, b.x, rtol=1e-9, atol=1e-9)
