@@ -4,7 +4,7 @@ Each run of ``designer design``, ``feasibility`` or ``table`` (one worker, in th
 process, or two worker processes) gets SIGINT, SIGTERM or SIGKILL at a random moment, and:
 
 - SIGINT and SIGTERM end it with exit code 130 and one line on stderr that says what was
-  kept (``designer: interrupted; 96 of 250 rows saved in t.csv.partial.jsonl; run the same
+  kept (``designer: interrupted; 96 of 1000 rows saved in t.csv.partial.jsonl; run the same
   command with --resume to continue``), no traceback and no CasADi warning; a run the signal
   reached after its work was done exits with its own code (0) and whole outputs;
 - no output file is written by an interrupted run, and none is ever half written;
@@ -40,13 +40,17 @@ TAG = "DESIGNER_TEST_RUN"
 #: Rough durations (s) of an uninterrupted run on 2 idle cores: the random moments are drawn
 #: in [0.5, T] (before 0.2 s or so the interpreter itself is starting, with Python's own
 #: handlers); a run the signal reaches after its work is "completed" (and checked so).
-DURATION = {"design": 1.6, "feasibility": 2.6, "table1": 2.0, "table2": 2.6}
+#: (Measured after the speed work of issue 11: design 0.8 s, feasibility 1.6 s, the table
+#: 3.0 s on one worker and 2.1 s on two.)
+DURATION = {"design": 0.8, "feasibility": 1.6, "table1": 3.0, "table2": 2.1}
 
 
 def grid_text():
-    """grid_500.toml with two shares: 250 rows, about 1.2 s in one process."""
+    """grid_500.toml with ten ranges: 1000 rows, about 3 s in one process (a table must
+    still be running when the signal comes)."""
     text = (EXAMPLES / "grid_500.toml").read_text()
-    return text.replace("share = [0.2, 0.35, 0.5, 0.65]", "share = [0.35, 0.5]")
+    return text.replace("range_m = {start = 20000.0, stop = 32000.0, num = 5}",
+                        "range_m = {start = 20000.0, stop = 32000.0, num = 10}")
 
 
 @pytest.fixture(scope="module")
@@ -213,9 +217,9 @@ def resume(run, grid, reference):
 def test_interrupt_campaign(campaign_dir, reference, capsys):
     grid = campaign_dir / "grid.toml"
     rng = random.Random(10)
-    cases = [("design", signal.SIGINT, 1.0), ("design", signal.SIGTERM, 1.2),
-             ("feasibility", signal.SIGINT, 1.5), ("table1", signal.SIGINT, 1.2),
-             ("table2", signal.SIGTERM, 1.8), ("table2", signal.SIGKILL, 1.8),
+    cases = [("design", signal.SIGINT, 0.4), ("design", signal.SIGTERM, 0.5),
+             ("feasibility", signal.SIGINT, 1.0), ("table1", signal.SIGINT, 1.2),
+             ("table2", signal.SIGTERM, 1.2), ("table2", signal.SIGKILL, 1.4),
              ("table1", signal.SIGKILL, 1.0 + rng.random())]
     counts = campaign(cases, campaign_dir, grid, reference, parallel=4)
     with capsys.disabled():
