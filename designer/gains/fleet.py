@@ -28,8 +28,9 @@ from designer.flight.fleet import fly_fleet, verdict
 from designer.flight.space import SpaceUav
 from designer.gains.fleet_result import PLANE_2D, FleetResult, FleetUav, PairRecord
 from designer.gains.pair import REFINE_TARGET, REFINE_WINDOW
+from designer.gains.phase2 import mission_summary
 from designer.gains.result import SolverRecord, Status
-from designer.gains.space_phase2 import mission_summary, phase2_from, phase2_uav
+from designer.gains.space_phase2 import phase2_from, phase2_uav
 from designer.gains.uav import design_uav
 from designer.solver.allocation import allocate, pairs_of
 from designer.solver.program import GainProgram

@@ -145,17 +145,21 @@ def add_phase2(result: DesignResult, scenario, *, program=None):
     return out
 
 
-def mission_summary(result: DesignResult):
-    """Arrival, total time, extra path and time against the straight flight, per UAV."""
+def mission_summary(result, peaks=None):
+    """Arrival, total time, extra path and time against the straight flight, per UAV, in any
+    dimension (a pair's, a 3D pair's, a fleet's). ``peaks``: each UAV's phase-1 peak
+    (default: the pair validation's)."""
     out = []
-    v = result.validation
-    phase1_peaks = v.peak_overload_g if v is not None else [0.0] * len(result.uavs)
+    v = getattr(result, "validation", None)
+    if peaks is None:
+        peaks = v.peak_overload_g if v is not None else [0.0] * len(result.uavs)
+    phase1_peaks = peaks
     for k, u in enumerate(result.uavs):
         p2 = u.phase2
         if p2 is None:
             continue
-        straight = float(np.hypot(*(p2.target_m - u.initial_position_m)))
-        s0 = float(np.hypot(*u.initial_velocity_mps))
+        straight = float(np.linalg.norm(p2.target_m - u.initial_position_m))
+        s0 = float(np.linalg.norm(u.initial_velocity_mps))
         base = dict(name=u.name, target_m=[float(x) for x in p2.target_m],
                     straight_length_m=straight, straight_time_s=straight / s0)
         if p2.error is not None:

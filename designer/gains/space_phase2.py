@@ -14,17 +14,13 @@ from dataclasses import replace
 import numpy as np
 
 from designer.flight.space import SpaceUav, fly_leg
-from designer.gains.result import Mission, MissionUav, Phase2Record, SolverRecord
+from designer.gains.phase2 import CAPTURE_RADIUS_M, mission_summary
+from designer.gains.result import Phase2Record, SolverRecord
 from designer.gains.uav import needed_overload
 from designer.solver.problem import GainProblem
 from models.angles import branch
 from models.law import design_limit_g
 from models.space import in_plane_angle, plane_basis
-
-#: Phase 2 cannot start this close to the target (m).
-CAPTURE_RADIUS_M = 1.0
-#: Arrived: the miss at the target is at most this fraction of the straight distance to it.
-ARRIVAL_FRACTION = 0.01
 
 
 def design_phase2(u, uav, flown, result, settings, program):
@@ -114,30 +110,3 @@ def add_phase2(result, scenario, flown, program):
     out = replace(out, mission=mission_summary(out))
     out.warm = result.warm
     return out
-
-
-def mission_summary(result, peaks=None):
-    """Arrival, total time, extra path and time against the straight flight, per UAV
-    (``peaks``: each UAV's phase-1 peak; default the pair validation's)."""
-    rows = []
-    peaks = result.validation.peak_overload_g if peaks is None else peaks
-    for k, u in enumerate(result.uavs):
-        p2 = u.phase2
-        if p2 is None:
-            continue
-        straight = float(np.linalg.norm(p2.target_m - u.initial_position_m))
-        s0 = float(np.linalg.norm(u.initial_velocity_mps))
-        base = dict(name=u.name, target_m=[float(x) for x in p2.target_m],
-                    straight_length_m=straight, straight_time_s=straight / s0)
-        if p2.error is not None:
-            rows.append(MissionUav(**base, arrived=False, message=p2.error))
-            continue
-        rows.append(MissionUav(
-            **base, arrived=bool(p2.miss_at_target_m <= ARRIVAL_FRACTION * straight),
-            miss_at_target_m=p2.miss_at_target_m, total_time_s=p2.closest_time_s,
-            path_length_m=p2.path_length_m, extra_path_m=p2.path_length_m - straight,
-            extra_time_s=p2.closest_time_s - straight / s0,
-            peak_overload_g=max(p2.peak_overload_g, peaks[k] or 0.0),
-            max_overload_g=u.max_overload_g))
-    return Mission(uavs=tuple(rows), all_arrived=all(m.arrived for m in rows),
-                   arrival_fraction=ARRIVAL_FRACTION)
