@@ -16,8 +16,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Circle
 
-from designer.flight.phase2 import fly_phase2
-from designer.flight.tracks import SAMPLES_PER_S, fly_phase1
+from designer.flight.tracks import SAMPLES_PER_S
+from designer.gains.mission import fly_mission as fly_whole_mission
 from designer.gains.result import DesignResult, as_result
 from designer.inputs.checks import ScenarioError
 from designer.output.figure_files import save_atomic, write_each
@@ -64,34 +64,11 @@ def samples_per_s(result, *, max_samples=MAX_SAMPLES):
 
 
 def fly_mission(result, *, max_samples=MAX_SAMPLES):
-    """Re-fly every UAV of ``result`` for its figures, at :func:`samples_per_s`.
-
-    As :func:`designer.gains.mission.fly_mission` (phase 1, the hold, phase 2; UAVs without a
-    phase 2 to the closest approach plus a quarter), with the number of samples capped.
-    """
+    """Re-fly every UAV of ``result`` for its figures, at :func:`samples_per_s`:
+    :func:`designer.gains.mission.fly_mission` with the number of samples capped."""
     result = as_result(result)
-    rate = samples_per_s(result, max_samples=max_samples)
-    v = result.validation
-    t_ca = v.time_of_closest_approach_s if v is not None and v.success else None
-    if t_ca is None:  # not flown (a failed design): the unavoided closest approach
-        t_ca = None if result.conflict is None else result.conflict.time_to_closest_approach_s
-    tracks = {}
-    for u in result.uavs:
-        p2 = u.phase2
-        if p2 is not None and p2.designed:
-            tr = fly_phase1(u.flown(), p2.switch_time_s, name=u.name, samples_per_s=rate)
-            fl = fly_phase2(tr.position_m[:, -1], p2.speed_mps, p2.gains, p2.theta0_rad,
-                            p2.target_m, p2.switch_time_s, path0_m=float(tr.path_m[-1]),
-                            terminal_fraction=p2.terminal_fraction or 0.01, name=u.name,
-                            samples_per_s=rate)
-            tr = tr.extend(fl.track)
-        else:
-            t_end = max(u.t_reach_s or 0.0, 1.25 * (t_ca or 0.0))
-            if t_end <= 0.0:
-                t_end = 1.0
-            tr = fly_phase1(u.flown(), t_end, name=u.name, samples_per_s=rate)
-        tracks[u.name] = tr
-    return tracks
+    return fly_whole_mission(result,
+                             samples_per_s=samples_per_s(result, max_samples=max_samples))
 
 
 # ---------------------------------------------------------------- helpers
