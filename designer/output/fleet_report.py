@@ -10,7 +10,7 @@ from pathlib import Path
 from designer.files import dumps, write_atomic
 from designer.gains.fleet_result import FleetResult
 from designer.output.fleet_plots import FLEET_FIGURES, write_fleet_figures
-from designer.output.report import CSS, _f, _table
+from designer.output.report import CSS, _f, _table, figures_section
 
 
 def verdict(result: FleetResult):
@@ -52,11 +52,7 @@ def render(result: FleetResult, figures):
             for p in result.pairs if p.in_conflict or p.binding]
     h.append(_table(["pair", "in conflict at t0", "binding", "min separation (m)",
                      "required (m)", "error", "at t (s)"], rows))
-    h.append("<h2>Figures</h2>")
-    for name, rel in figures.items():
-        cap = FLEET_FIGURES.get(name, name)
-        h.append(f'<figure><img src="{escape(rel)}" alt="{escape(cap)}">'
-                 f"<figcaption>{escape(cap)}</figcaption></figure>")
+    h += figures_section(figures, FLEET_FIGURES)
     h.append('<p><a href="result.json">result.json</a> holds every number of this page.</p>')
     h.append("</body></html>")
     return "\n".join(h) + "\n"

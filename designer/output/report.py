@@ -205,12 +205,13 @@ def _mission_section(result):
             "conflict.</p>"]
 
 
-def _figures_section(figures):
+def figures_section(figures, captions=FIGURES):
+    """The figures of a report (name -> relative path) with their captions."""
     out = ["<h2>Figures</h2>"]
     if not figures:
         return out + ["<p>No figures: nothing was designed to draw.</p>"]
     for fig_name, rel in figures.items():
-        cap = FIGURES.get(fig_name, fig_name)
+        cap = captions.get(fig_name, fig_name)
         out.append(f'<figure><img src="{escape(rel)}" alt="{escape(cap)}">'
                    f"<figcaption>{escape(cap)}</figcaption></figure>")
     return out
@@ -241,7 +242,7 @@ def render(result: DesignResult, figures, *, scenario=None):
     h += _allocation_section(result)
     h += ["<h2>Gains and figures of merit</h2>"]
     h += _phase1_section(result) + _phase2_section(result) + _mission_section(result)
-    h += _figures_section(figures)
+    h += figures_section(figures)
     h.append("<p><a href=\"result.json\">result.json</a> holds every number of this page.</p>")
     h.append("</body></html>")
     return "\n".join(h) + "\n"

@@ -5,7 +5,7 @@ from pathlib import Path
 
 from designer.files import dumps, write_atomic
 from designer.gains.result import DesignResult
-from designer.output.report import CSS, _f, _table
+from designer.output.report import CSS, _f, _table, figures_section
 from designer.output.space_plots import SPACE_FIGURES, write_space_figures
 
 
@@ -60,11 +60,7 @@ def render(result: DesignResult, figures):
               _f(m.total_time_s, ".2f"), _f(m.extra_path_m, "+.1f")]
              for m, u in zip(result.mission.uavs, [u for u in result.uavs if u.phase2],
                              strict=True)])]
-    h.append("<h2>Figures</h2>")
-    for name, rel in figures.items():
-        cap = SPACE_FIGURES.get(name, name)
-        h.append(f'<figure><img src="{escape(rel)}" alt="{escape(cap)}">'
-                 f"<figcaption>{escape(cap)}</figcaption></figure>")
+    h += figures_section(figures, SPACE_FIGURES)
     h.append('<p><a href="result.json">result.json</a> holds every number of this page.</p>')
     h.append("</body></html>")
     return "\n".join(h) + "\n"
