@@ -213,3 +213,24 @@ def _assert_one_line_error(captured, key):
     assert err.endswith("\n") and err.count("\n") == 1, repr(err)
     assert re.search(key, err), err
     assert captured.out == ""
+
+
+def test_validate_precise_gives_the_same_design(tmp_path):
+    """`--validate precise` flies DOP853 near double precision instead of the adaptive RK4:
+    the same pass to 1e-6 of r_A + r_B (the RK4 is within 3.4e-5 m of it on this encounter,
+    benchmarks/bench_design.py) and the same gains to 1e-6 (re-aiming may stop one ulp-level
+    secant step apart)."""
+    import json
+
+    out = {}
+    for how in ("rk4", "precise"):
+        path = tmp_path / f"{how}.json"
+        assert main(["design", str(example_path("paper_table1")), "--out", str(path),
+                     "--validate", how]) == 0
+        out[how] = json.loads(path.read_text())
+    a, b = out["rk4"]["validation"], out["precise"]["validation"]
+    assert a["tangency_error"] == pytest.approx(b["tangency_error"], abs=1e-6)
+    for ua, ub in zip(out["rk4"]["uavs"], out["precise"]["uavs"], strict=True):
+        for k in ("N", "b0", "b1", "c"):
+            assert ua["gains"][k] == pytest.approx(ub["gains"][k], rel=1e-6, abs=1e-9)
+    assert main(["design", str(example_path("paper_table1")), "--validate", "exact"]) == 2

@@ -14,7 +14,7 @@ def run(args):
 
     scenario = Scenario.from_toml(args.scenario)
     check_output_file(args.out, suffixes=(".json",), inputs=(args.scenario,))
-    result = design(scenario, exact_needs=True)
+    result = design(scenario, exact_needs=True, validate=args.validate)
     interrupts.check()
     text = dumps(result.to_dict(reproducible=args.reproducible))
     with interrupts.final():  # once written, the work is done: its exit code stands
@@ -35,6 +35,9 @@ def register(sub):
     p.add_argument("--out", metavar="FILE.json",
                    help="write the result JSON here (atomically; docs/results.md)")
     p.add_argument("--json", action="store_true", help="print the JSON instead of the summary")
+    p.add_argument("--validate", choices=("rk4", "precise"), default="rk4",
+                   help="the validation flight of a planar pair: the adaptive RK4 (default) "
+                        "or scipy's DOP853 near double precision (slower)")
     p.add_argument("--reproducible", action="store_true",
                    help="write the solver's wall-clock times as null, so that the same input "
                         "gives byte-identical JSON")

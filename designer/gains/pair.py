@@ -111,7 +111,7 @@ def _round(program, scenario, conflict, share, correction, starts, reaim=False):
     return designs, side, tangent
 
 
-def _refine(program, scenario, conflict, share, warm, timings):
+def _refine(program, scenario, conflict, share, warm, timings, method="rk4"):
     """Rounds of solve + flight until the pass is in the window (or the rounds run out).
 
     Returns (allocation, designs, validation or None); validation None: a UAV failed.
@@ -146,7 +146,7 @@ def _refine(program, scenario, conflict, share, warm, timings):
         # screened: the first round of the paper's construction (no correction yet), whose
         # pass is systematically ~0.1 % too close; later rounds, and a neighbour's
         # correction, usually land in the window, where a screen would be a flight wasted
-        if st.refine_aim and k == 0 and ref.correction == 0.0:
+        if st.refine_aim and k == 0 and ref.correction == 0.0 and method == "rk4":
             quick = screen(flown, conflict.required_separation_m)
             if quick is not None and not (REFINE_WINDOW[0] - SCREEN_MARGIN <= quick
                                           <= REFINE_WINDOW[1] + SCREEN_MARGIN):
@@ -154,7 +154,7 @@ def _refine(program, scenario, conflict, share, warm, timings):
                 ref.step(quick)  # far outside the window: re-aim without validating
                 starts = tuple(d.solution for d in designs)
                 continue
-        val = fly(flown, conflict.required_separation_m)
+        val = fly(flown, conflict.required_separation_m, method=method)
         timings["validations"].append(time.perf_counter() - tv)
         cand = (alloc, designs, val)
         if not val.resolved:  # no flight, or one that cannot see the pass: re-aiming is blind
@@ -201,7 +201,8 @@ def _result(scenario, status, message, timings, t_start, **parts):
                         message=message, timings=timings, **parts)
 
 
-def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=None):
+def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=None,
+           validate="rk4"):
     """Design and validate the gains of both UAVs for a given share.
 
     Parameters
@@ -218,6 +219,9 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=No
         Start from a neighbouring design (``DesignResult.warm``): its aim correction and its
         solutions with multipliers. The answer is again a validated design inside the band,
         not necessarily bit-identical to a cold one.
+    validate : {"rk4", "precise"}
+        The validation flight: the adaptive RK4 (default) or scipy's DOP853 at tolerances
+        near double precision (slower; what the tests compare the RK4 with).
 
     Returns
     -------
@@ -232,7 +236,10 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=No
     conflict, done = _judged(scenario, share, timings, t_start)
     if done is not None:
         return done
-    alloc, designs, val = _refine(program, scenario, conflict, share, warm, timings)
+    if validate not in ("rk4", "precise"):
+        raise ValueError(f"`validate` must be 'rk4' or 'precise', got {validate!r}")
+    alloc, designs, val = _refine(program, scenario, conflict, share, warm, timings,
+                                  method=validate)
     uavs = tuple(uav_record(u, d) for u, d in zip(scenario.uavs, designs, strict=True))
     parts = dict(conflict=conflict, allocation=alloc, uavs=uavs, validation=val)
     if val is None:

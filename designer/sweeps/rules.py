@@ -36,7 +36,8 @@ RULE_GRID_STEP = 0.05
 PENALTY = 1e6
 
 
-def design(scenario, *, program=None, share=None, phase2=True, warm=None, exact_needs=False):
+def design(scenario, *, program=None, share=None, phase2=True, warm=None, exact_needs=False,
+           validate="rk4"):
     """Design and validate the gains of both UAVs (the scenario's allocation rule applied).
 
     As :func:`designer.gains.pair.design`; with ``[allocation] rule`` "importance" or
@@ -47,10 +48,13 @@ def design(scenario, *, program=None, share=None, phase2=True, warm=None, exact_
     With ``exact_needs`` (the command line), a UAV of a pair stopped by its overload limit
     is given the least limit at which the designer then accepts its share, re-aiming
     included (:func:`designer.sweeps.feasibility.accepted_needs`), in
-    ``needed_overload_g`` and the message. Raises ``KeyboardInterrupt`` rather than return
+    ``needed_overload_g`` and the message. ``validate`` ("rk4" or "precise") is the planar
+    pair's validation flight (3D pairs and fleets always fly DOP853 at tight tolerances).
+    Raises ``KeyboardInterrupt`` rather than return
     a design run while an interrupt was pending (:mod:`designer.sweeps.interrupts`).
     """
-    result = _design(scenario, program=program, share=share, phase2=phase2, warm=warm)
+    result = _design(scenario, program=program, share=share, phase2=phase2, warm=warm,
+                     validate=validate)
     interrupts.check()
     if (exact_needs and not scenario.is_fleet and result.status is Status.INFEASIBLE
             and result.uavs):
@@ -58,13 +62,14 @@ def design(scenario, *, program=None, share=None, phase2=True, warm=None, exact_
     return result
 
 
-def _design(scenario, *, program, share, phase2, warm):
+def _design(scenario, *, program, share, phase2, warm, validate="rk4"):
     if scenario.is_fleet:  # more than two UAVs, or an intruder: every conflict jointly
         return design_fleet(scenario, program=program)
     if scenario.dimension == 3:  # a pair in space: each UAV in its own manoeuvre plane
         return design_space(scenario, program=program, share=share, phase2=phase2)
     if share is not None or scenario.allocation.rule == "share":
-        return design_pair(scenario, program=program, share=share, phase2=phase2, warm=warm)
+        return design_pair(scenario, program=program, share=share, phase2=phase2, warm=warm,
+                           validate=validate)
     t_start = time.perf_counter()
     program = program or GainProgram.shared()
     chosen, choice = choose_share(scenario, program=program)
@@ -74,7 +79,8 @@ def _design(scenario, *, program, share, phase2, warm):
         return DesignResult(name=scenario.name, settings=scenario.design,
                             status=Status.INFEASIBLE, message=choice.message, allocation=alloc,
                             timings={"total_s": time.perf_counter() - t_start})
-    result = design_pair(scenario, program=program, share=chosen, phase2=phase2, warm=warm)
+    result = design_pair(scenario, program=program, share=chosen, phase2=phase2, warm=warm,
+                         validate=validate)
     alloc = replace(result.allocation, choice=choice)
     out = replace(result, allocation=alloc)
     out.warm = result.warm
