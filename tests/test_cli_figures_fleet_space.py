@@ -90,3 +90,9 @@ def test_cli_plot_and_report(name, figures, tmp_path, capsys):
     html = (tmp_path / "rep" / "index.html").read_text()
     assert 'class="verdict pass"' in html and html.count("<figure>") == len(figures)
     assert "PASS" in capsys.readouterr().out
+
+
+def test_fleet_report_with_targets(tmp_path):
+    result = design(Scenario.from_toml(example_path("fleet_four_to_targets")))
+    html = write_fleet_report(result, tmp_path).read_text()
+    assert "Phase 2 and mission" in html and html.count("<tr>") >= 1 + 4 + 1 + 4

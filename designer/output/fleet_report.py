@@ -52,6 +52,20 @@ def render(result: FleetResult, figures):
             for p in result.pairs if p.in_conflict or p.binding]
     h.append(_table(["pair", "in conflict at t0", "binding", "min separation (m)",
                      "required (m)", "error", "at t (s)"], rows))
+    if result.mission is not None:
+        rows = []
+        for u in result.uavs:
+            p2 = u.phase2
+            if p2 is None:
+                continue
+            m = next(x for x in result.mission.uavs if x.name == u.name)
+            rows.append([u.name, _f(p2.switch_time_s, ".2f"), _f(p2.arrival_time_s, ".2f"),
+                         _f(p2.closest_time_s, ".2f"), _f(m.miss_at_target_m, ".3g"),
+                         _f(p2.peak_overload_g, ".3f"), _f(m.arrived), p2.error or ""])
+        h += ["<h2>Phase 2 and mission</h2>",
+              _table(["UAV", "switch (s)", "law ends (s)", "closest to the target (s)",
+                      "miss (m)", "peak (g)", "arrived", "note"], rows),
+              "<p>Every pair is checked over the whole flight, phase 2 included.</p>"]
     h += figures_section(figures, FLEET_FIGURES)
     h.append('<p><a href="result.json">result.json</a> holds every number of this page.</p>')
     h.append("</body></html>")
