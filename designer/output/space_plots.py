@@ -3,7 +3,8 @@
 - ``space_view``: both trajectories in 3D, the unavoided straight lines dashed, the closest
   approach marked with both safety spheres;
 - ``space_plan``: the plan view (x-y) with the safety circles at the closest approach;
-- ``space_side``: the side view, altitude against the distance flown over the ground;
+- ``space_side``: the side view, altitude against the distance along the initial horizontal
+  line of sight (one axis for both UAVs);
 - ``space_angles``: each UAV's sight angle theta and commanded direction psi in its plane;
 - ``space_overload``: each UAV's overload with its limit.
 
@@ -23,7 +24,7 @@ COLORS = ("tab:blue", "tab:red")
 SPACE_FIGURES = {
     "space_view": "both trajectories in 3D, safety spheres at the closest approach",
     "space_plan": "plan view (x-y), safety circles at the closest approach",
-    "space_side": "side view: altitude against the distance flown over the ground",
+    "space_side": "side view: altitude against the distance along the initial line of sight",
     "space_angles": "sight angle and commanded direction of each UAV in its own plane",
     "space_overload": "overload of each UAV with its limit",
 }
@@ -133,16 +134,20 @@ def plot_space_side(result, *, history=None, ax=None):
     fig, ax = plt.subplots(figsize=(8.0, 4.0), layout="constrained") if ax is None \
         else (ax.figure, ax)
     t_ca = _t_ca(result)
+    # one horizontal axis for both: the distance along the initial horizontal line of sight
+    a0, b0 = (u.initial_position_m for u in result.uavs)
+    los = np.array([b0[0] - a0[0], b0[1] - a0[1], 0.0])
+    los = los / (np.linalg.norm(los) or 1.0) if np.linalg.norm(los) > 0 else np.array([1., 0, 0])
     for i, (u, c) in enumerate(zip(result.uavs, COLORS, strict=True)):
         p = h.position_m[i]
-        ground = np.r_[0.0, np.cumsum(np.hypot(np.diff(p[0]), np.diff(p[1])))]
-        ax.plot(ground / 1000.0, p[2], color=c, label=f"UAV {u.name}")
+        along = (p - a0[:, None]).T @ los
+        ax.plot(along / 1000.0, p[2], color=c, label=f"UAV {u.name}")
         if t_ca is not None:
-            k = int(np.searchsorted(h.t_s, t_ca))
-            k = min(k, len(ground) - 1)
-            ax.plot(ground[k] / 1000.0, p[2, k], "o", color=c)
-            ax.errorbar(ground[k] / 1000.0, p[2, k], yerr=u.radius_m, color=c, capsize=3)
-    ax.set_xlabel("distance flown over the ground (km)")
+            q = _at(h, i, t_ca)
+            x = (q - a0) @ los
+            ax.plot(x / 1000.0, q[2], "o", color=c)
+            ax.errorbar(x / 1000.0, q[2], yerr=u.radius_m, color=c, capsize=3)
+    ax.set_xlabel("distance along the initial horizontal line of sight A→B (km)")
     ax.set_ylabel("altitude z (m)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
