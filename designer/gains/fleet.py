@@ -32,7 +32,7 @@ from designer.gains.phase2 import mission_summary
 from designer.gains.result import SolverRecord, Status
 from designer.gains.space_phase2 import phase2_from, phase2_uav
 from designer.gains.uav import design_uav
-from designer.solver.allocation import allocate, pairs_of
+from designer.solver.allocation import Allocator, pairs_of
 from designer.solver.program import GainProgram
 from models.allocation import AimGeometry
 from models.angles import branch
@@ -258,10 +258,10 @@ def design_fleet(scenario, *, program=None):
     if early is not None:
         return early
     widen = _Widening(fl)
+    allocator = Allocator(fl.p, fl.v, fl.r, weights=fl.w, cooperative=fl.coop)  # built once
     best = None
     for rnd in range(1, MAX_ROUNDS + 1):
-        alloc = allocate(fl.p, fl.v, fl.r, weights=fl.w, cooperative=fl.coop,
-                         widening=widen.delta)
+        alloc = allocator.solve(widen.delta)
         info = {"rule": "importance", "frame": "ground", "refine_rounds": rnd,
                 "allocation_status": alloc.status, "binding_pairs":
                 [[fl.names[i], fl.names[j]] for i, j in alloc.binding]}

@@ -96,36 +96,33 @@ def _judge(p_a, v_a, p_b, v_b, r_a, r_b):
     return judge(p_a, v_a, p_b, v_b, r_a, r_b)
 
 
-def _transcribe(p, v, r, w, coop, widening, frame, idx, scale):
-    """The NLP in velocities scaled by ``scale``: (x, f, [cone rows..., speed rows...],
-    pairs of the cone rows). A cone row is <= 0, a speed row = 0."""
+def _transcribe(p, v, w, coop, frame, idx, scale, rows):
+    """The NLP in velocities scaled by ``scale``, with the cones' cosines as parameters:
+    (x, c, f, [cone rows..., speed rows...]). A cone row is <= 0, a speed row = 0."""
     n, dim = v.shape
     x = ca.SX.sym("x", dim * len(idx))
+    c = ca.SX.sym("c", len(rows))  # cos(alpha_ij + delta_ij) of every constrained pair
     vel = [ca.DM(v[i] / scale) for i in range(n)]
     for k, i in enumerate(idx):
         vel[i] = x[dim * k : dim * (k + 1)]
     f = sum(w[i] * ca.sumsqr(vel[i] - v[i] / scale) for i in idx)
-    g, rows = [], []
-    for i, j in pairs_of(n):
-        if not (coop[i] or coop[j]):
-            continue
+    g = []
+    for k, (i, j) in enumerate(rows):
         d = p[j] - p[i]
-        rng = float(np.linalg.norm(d))
-        alpha = float(np.arcsin(min((r[i] + r[j]) / rng, 1.0)))
-        cos_a = float(np.cos(min(alpha + widening.get((i, j), 0.0), np.pi / 2)))
         u = vel[i] - vel[j]
         # the cone: the angle between u and the line of sight is at least alpha (+ delta)
-        g.append(ca.dot(u, ca.DM(d / rng)) - cos_a * ca.sqrt(ca.sumsqr(u) + 1e-12))
-        rows.append((i, j))
+        g.append(ca.dot(u, ca.DM(d / np.linalg.norm(d))) - c[k] * ca.sqrt(ca.sumsqr(u) + 1e-12))
     if frame == "ground":  # each UAV keeps its own speed
         g += [ca.sumsqr(vel[i]) - float(v[i] @ v[i]) / scale**2 for i in idx]
     else:  # the pair keeps its relative speed (the paper's frame)
         g.append(ca.sumsqr(vel[0] - vel[1]) - float((v[0] - v[1]) @ (v[0] - v[1])) / scale**2)
-    return x, f, g, rows
+    return x, c, f, g
 
 
-def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="ground"):
-    """Choose every cooperative UAV's new velocity (see the module's notes).
+class Allocator:
+    """The joint allocation of one fleet, built once and solved for any widening (the
+    re-aiming rounds of a fleet design change only the cones' widenings, parameters of the
+    NLP, so the solver and the three starts are made once).
 
     Parameters
     ----------
@@ -137,65 +134,84 @@ def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="g
         Importance of each UAV (default 1): the more important turns less.
     cooperative : array_like of bool, shape (n,), optional
         False: keeps its velocity (default: all cooperate).
-    widening : dict, optional
-        (i, j) -> delta_ij (rad) added to the pair's cone half-angle (re-aiming).
     frame : {"ground", "pair"}
         What each UAV keeps: its own speed, or (two UAVs only) the pair's relative speed.
-
-    Returns
-    -------
-    FleetAllocation
-        Never raises for an infeasible problem: ``success`` is False with IPOPT's status.
     """
-    p, v = np.asarray(p, dtype=float), np.asarray(v, dtype=float)
-    r = np.asarray(r, dtype=float)
-    n = len(p)
-    w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
-    coop = np.ones(n, bool) if cooperative is None else np.asarray(cooperative, bool)
-    widening = widening or {}
-    if frame == "pair" and n != 2:
-        raise ValueError(f"`frame` 'pair' is for two UAVs, got {n}")
-    if frame not in ("ground", "pair"):
-        raise ValueError(f"`frame` must be 'ground' or 'pair', got {frame!r}")
-    scale = float(max(np.max(np.linalg.norm(v, axis=1)), 1e-12))
-    dim = v.shape[1]  # 2 in the plane, 3 in space
-    idx = np.flatnonzero(coop)
-    x, f, g, rows = _transcribe(p, v, r, w, coop, widening, frame, idx, scale)
-    n_pairs = len(rows)
-    lbg = [-np.inf] * n_pairs + [0.0] * (len(g) - n_pairs)
-    ubg = [0.0] * len(g)
-    t0 = time.perf_counter()
-    if len(idx) == 0 or not g:
-        return FleetAllocation(success=True, status="Nothing_To_Allocate", message="no "
-                               "cooperative UAV in any pair", velocities_mps=v.copy(),
-                               binding=(), iterations=0, solve_time_s=0.0)
-    solver = ca.nlpsol("fleet", "ipopt", {"x": x, "f": f, "g": ca.vertcat(*g)},
-                       {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes",
-                                                       "tol": 1e-12, "max_iter": 500,
-                                                       "bound_relax_factor": 0.0}})
-    # the problem is not convex (each cone is a non-convex set): three starts -- each
-    # conflict's own split, everybody keeping left, everybody keeping right -- and the best
-    # optimum of those that converge (the first on a tie, so the answer is deterministic)
-    best, iters = None, 0
-    for start in (_start(p, v, r, w, coop), _turned(p, v, r, coop, 1.0),
-                  _turned(p, v, r, coop, -1.0)):
-        sol = solver(x0=start[idx].ravel() / scale, lbg=lbg, ubg=ubg)
-        stats = solver.stats()
-        iters += int(stats.get("iter_count", 0))
-        status = stats.get("return_status", "unknown")
-        ok = bool(stats.get("success")) and status in ("Solve_Succeeded",
-                                                        "Solved_To_Acceptable_Level")
-        cost = float(sol["f"])
-        if best is None or (ok and (not best[0] or cost < best[1] * (1.0 - 1e-9))):
-            best = (ok, cost, status, sol)
-    ok, _, status, sol = best
-    xs = np.asarray(sol["x"]).ravel() * scale
-    new = v.copy()
-    new[idx] = xs.reshape(-1, dim)
-    gv = np.asarray(sol["g"]).ravel()[:n_pairs]
-    binding = tuple(rows[k] for k in range(n_pairs) if gv[k] > -ACTIVE_TOL)
-    return FleetAllocation(success=ok and bool(np.all(np.isfinite(new))), status=status,
-                           message="converged" if ok else f"IPOPT did not converge ({status})",
-                           velocities_mps=new, binding=binding,
-                           iterations=iters,
-                           solve_time_s=time.perf_counter() - t0)
+
+    def __init__(self, p, v, r, *, weights=None, cooperative=None, frame="ground"):
+        p, v = np.asarray(p, dtype=float), np.asarray(v, dtype=float)
+        r = np.asarray(r, dtype=float)
+        n = len(p)
+        w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
+        coop = np.ones(n, bool) if cooperative is None else np.asarray(cooperative, bool)
+        if frame == "pair" and n != 2:
+            raise ValueError(f"`frame` 'pair' is for two UAVs, got {n}")
+        if frame not in ("ground", "pair"):
+            raise ValueError(f"`frame` must be 'ground' or 'pair', got {frame!r}")
+        self.v = v
+        self.scale = float(max(np.max(np.linalg.norm(v, axis=1)), 1e-12))
+        self.idx = np.flatnonzero(coop)
+        self.rows = [(i, j) for i, j in pairs_of(n) if coop[i] or coop[j]]
+        self.alpha = [float(np.arcsin(min((r[i] + r[j]) / np.linalg.norm(p[j] - p[i]), 1.0)))
+                      for i, j in self.rows]
+        self.solver = None
+        if len(self.idx) == 0 or not self.rows:
+            return
+        x, c, f, g = _transcribe(p, v, w, coop, frame, self.idx, self.scale, self.rows)
+        self.lbg = [-np.inf] * len(self.rows) + [0.0] * (len(g) - len(self.rows))
+        self.ubg = [0.0] * len(g)
+        self.solver = ca.nlpsol("fleet", "ipopt", {"x": x, "p": c, "f": f, "g": ca.vertcat(*g)},
+                                {"print_time": False,
+                                 "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12,
+                                           "max_iter": 500, "bound_relax_factor": 0.0}})
+        # the problem is not convex (each cone is a non-convex set): three starts -- each
+        # conflict's own split, everybody keeping left, everybody keeping right
+        self.starts = [s[self.idx].ravel() / self.scale
+                       for s in (_start(p, v, r, w, coop), _turned(p, v, r, coop, 1.0),
+                                 _turned(p, v, r, coop, -1.0))]
+
+    def solve(self, widening=None):
+        """The new velocities for the widenings ``widening`` ((i, j) -> delta_ij, rad).
+
+        Returns
+        -------
+        FleetAllocation
+            Never raises for an infeasible problem: ``success`` is False with IPOPT's status.
+        """
+        if self.solver is None:
+            return FleetAllocation(success=True, status="Nothing_To_Allocate", message="no "
+                                   "cooperative UAV in any pair", velocities_mps=self.v.copy(),
+                                   binding=(), iterations=0, solve_time_s=0.0)
+        widening = widening or {}
+        cos_a = [float(np.cos(min(a + widening.get(k, 0.0), np.pi / 2)))
+                 for a, k in zip(self.alpha, self.rows, strict=True)]
+        t0 = time.perf_counter()
+        # the best optimum of the starts that converge (the first on a tie: deterministic)
+        best, iters = None, 0
+        for x0 in self.starts:
+            sol = self.solver(x0=x0, p=cos_a, lbg=self.lbg, ubg=self.ubg)
+            stats = self.solver.stats()
+            iters += int(stats.get("iter_count", 0))
+            status = stats.get("return_status", "unknown")
+            ok = bool(stats.get("success")) and status in ("Solve_Succeeded",
+                                                            "Solved_To_Acceptable_Level")
+            cost = float(sol["f"])
+            if best is None or (ok and (not best[0] or cost < best[1] * (1.0 - 1e-9))):
+                best = (ok, cost, status, sol)
+        ok, _, status, sol = best
+        new = self.v.copy()
+        new[self.idx] = (np.asarray(sol["x"]).ravel() * self.scale).reshape(-1, self.v.shape[1])
+        gv = np.asarray(sol["g"]).ravel()[: len(self.rows)]
+        binding = tuple(k for k, gk in zip(self.rows, gv, strict=True) if gk > -ACTIVE_TOL)
+        return FleetAllocation(success=ok and bool(np.all(np.isfinite(new))), status=status,
+                               message="converged" if ok
+                               else f"IPOPT did not converge ({status})",
+                               velocities_mps=new, binding=binding, iterations=iters,
+                               solve_time_s=time.perf_counter() - t0)
+
+
+def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="ground"):
+    """Choose every cooperative UAV's new velocity once (see the module's notes and
+    :class:`Allocator`, which a design re-solving for other widenings keeps)."""
+    return Allocator(p, v, r, weights=weights, cooperative=cooperative,
+                     frame=frame).solve(widening)
