@@ -20,9 +20,8 @@ import io
 import math
 from dataclasses import replace
 
-from designer.gains.pair import design
+from designer.gains.encounter import design_pair
 from designer.gains.result import DesignResult, Status
-from designer.gains.space import design_space
 from designer.solver.program import GainProgram
 from designer.sweeps import interrupts
 from models.law import OVERLOAD_MARGIN
@@ -38,8 +37,8 @@ ROW_FIELDS = ("share", "success", "status", "peak_A_g", "limit_A_g", "peak_B_g",
 # ---------------------------------------------------------------- one share
 def design_at(scenario, share, program, warm=None):
     """The avoidance design (no phase 2) at one share."""
-    run = design_space if scenario.dimension == 3 else design
-    result = run(scenario, share=float(share), program=program, phase2=False, warm=warm)
+    result = design_pair(scenario, share=float(share), program=program, phase2=False,
+                         warm=warm)
     interrupts.check()  # a design run while an interrupt was pending is not kept
     return result
 

@@ -16,10 +16,9 @@ import math
 import time
 from dataclasses import replace
 
+from designer.gains.encounter import design_pair
 from designer.gains.fleet import design_fleet
-from designer.gains.pair import design as design_pair
 from designer.gains.result import AllocationRecord, DesignResult, RuleChoice, Status
-from designer.gains.space import design_space
 from designer.solver.program import GainProgram
 from designer.sweeps import interrupts
 from designer.sweeps.feasibility import (
@@ -65,8 +64,6 @@ def design(scenario, *, program=None, share=None, phase2=True, warm=None, exact_
 def _design(scenario, *, program, share, phase2, warm, validate="rk4"):
     if scenario.is_fleet:  # more than two UAVs, or an intruder: every conflict jointly
         return design_fleet(scenario, program=program)
-    if scenario.dimension == 3:  # a pair in space: each UAV in its own manoeuvre plane
-        return design_space(scenario, program=program, share=share, phase2=phase2)
     if share is not None or scenario.allocation.rule == "share":
         return design_pair(scenario, program=program, share=share, phase2=phase2, warm=warm,
                            validate=validate)
