@@ -43,3 +43,10 @@ def write_each(makers, out_dir, *, fmt="png"):
         finally:
             plt.close(fig)
     return written
+
+
+def axes_for(ax, figsize):
+    """(fig, ax): a new figure of ``figsize`` when ``ax`` is None, else ``ax``'s own."""
+    if ax is None:
+        return plt.subplots(figsize=figsize, layout="constrained")
+    return ax.figure, ax

@@ -15,7 +15,7 @@ from matplotlib.patches import Circle
 
 from designer.flight.fleet import fly_history
 from designer.gains.fleet_result import FleetResult
-from designer.output.figure_files import write_each
+from designer.output.figure_files import axes_for, write_each
 
 #: Pairs drawn in the separation figure: those within this many required separations.
 NEAR_FACTOR = 3.0
@@ -30,12 +30,6 @@ FLEET_FIGURES = {
 
 def _typed(result):
     return result if isinstance(result, FleetResult) else FleetResult.from_dict(result)
-
-
-def _new(ax, figsize=(7.0, 6.0)):
-    if ax is None:
-        return plt.subplots(figsize=figsize, layout="constrained")
-    return ax.figure, ax
 
 
 def _history(result):
@@ -62,7 +56,7 @@ def plot_fleet_trajectories(result, *, history=None, ax=None):
     """Paths (km), straight lines dashed, binding pairs' circles at their closest approach."""
     result = _typed(result)
     h = history or _history(result)
-    fig, ax = _new(ax)
+    fig, ax = axes_for(ax, (7.0, 6.0))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     index = {u.name: i for i, u in enumerate(result.uavs)}
     for i, u in enumerate(result.uavs):
@@ -95,7 +89,7 @@ def plot_fleet_separations(result, *, history=None, ax=None):
     """Separation / required of every pair that comes within NEAR_FACTOR of required."""
     result = _typed(result)
     h = history or _history(result)
-    fig, ax = _new(ax, (8.0, 4.5))
+    fig, ax = axes_for(ax, (8.0, 4.5))
     index = {u.name: i for i, u in enumerate(result.uavs)}
     others = 0
     for p in result.pairs:
@@ -125,7 +119,7 @@ def plot_fleet_overload(result, *, history=None, ax=None):
     """Each manoeuvring UAV's overload against time, its limit dashed."""
     result = _typed(result)
     h = history or _history(result)
-    fig, ax = _new(ax, (8.0, 4.5))
+    fig, ax = axes_for(ax, (8.0, 4.5))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, u in enumerate(result.uavs):
         if u.gains is None:

@@ -18,7 +18,7 @@ from matplotlib.patches import Circle
 
 from designer.flight.space import SpaceUav, fly_history
 from designer.gains.result import as_result
-from designer.output.figure_files import write_each
+from designer.output.figure_files import axes_for, write_each
 
 COLORS = ("tab:blue", "tab:red")
 SPACE_FIGURES = {
@@ -109,8 +109,7 @@ def plot_space_view(result, *, history=None, ax=None):
 def plot_space_plan(result, *, history=None, ax=None):
     result = as_result(result)
     h = history or _history(result)
-    fig, ax = plt.subplots(figsize=(7.0, 6.0), layout="constrained") if ax is None \
-        else (ax.figure, ax)
+    fig, ax = axes_for(ax, (7.0, 6.0))
     t_ca = _t_ca(result)
     for i, (u, c) in enumerate(zip(result.uavs, COLORS, strict=True)):
         ax.plot(*(h.position_m[i, :2] / 1000.0), color=c, label=f"UAV {u.name}")
@@ -131,8 +130,7 @@ def plot_space_plan(result, *, history=None, ax=None):
 def plot_space_side(result, *, history=None, ax=None):
     result = as_result(result)
     h = history or _history(result)
-    fig, ax = plt.subplots(figsize=(8.0, 4.0), layout="constrained") if ax is None \
-        else (ax.figure, ax)
+    fig, ax = axes_for(ax, (8.0, 4.0))
     t_ca = _t_ca(result)
     # one horizontal axis for both: the distance along the initial horizontal line of sight
     a0, b0 = (u.initial_position_m for u in result.uavs)
@@ -177,8 +175,7 @@ def plot_space_angles(result, *, history=None, axes=None):
 def plot_space_overload(result, *, history=None, ax=None):
     result = as_result(result)
     h = history or _history(result)
-    fig, ax = plt.subplots(figsize=(7.0, 4.0), layout="constrained") if ax is None \
-        else (ax.figure, ax)
+    fig, ax = axes_for(ax, (7.0, 4.0))
     for i, (u, c) in enumerate(zip(result.uavs, COLORS, strict=True)):
         ax.plot(h.t_s, h.overload_g[i], color=c, label=f"UAV {u.name}")
         ax.axhline(u.max_overload_g, color=c, ls="--", lw=0.8)
