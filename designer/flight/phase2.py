@@ -341,17 +341,8 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
     v_end = vel[:, -1]
     if last.status == 1 and last.t_events[1].size:
         why = f"law flown to the terminal radius {law.r_T:.1f} m, then the velocity held"
-        t_star = max(0.0, float(d @ v_end) / (law.s * law.s))
-        miss = float(np.hypot(*(d - v_end * t_star)))
-        if t_star > 0.0:  # the held straight line to its closest point (phase code 3)
-            th = np.linspace(0.0, t_star, 5)[1:]
-            track = track.extend(Track(
-                name=name, t_s=t_end + th + switch_time_s,
-                position_m=y_end[0:2, None] + v_end[:, None] * th,
-                velocity_mps=np.repeat(v_end[:, None], th.size, axis=1),
-                sight_rad=np.full(th.size, np.nan), psi_rad=np.full(th.size, chi[-1]),
-                overload_g=np.zeros(th.size), phase=np.full(th.size, 3, dtype=int),
-                path_m=y_end[3] + law.s * th))
+        track, t_star, miss = _held(law, track, t_end, y_end, v_end, chi[-1], switch_time_s,
+                                    name)
     elif last.status == 1:
         why = "closest approach to the target before the terminal radius"
         t_star, miss = 0.0, float(np.hypot(*d))
@@ -362,6 +353,24 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
                         closest_time_s=t_end + t_star + switch_time_s, miss_at_target_m=miss,
                         peak_overload_g=float(np.max(n_g)), terminal_radius_m=law.r_T,
                         message=why)
+
+
+def _held(law, track, t_end, y_end, v_end, chi_end, switch_time_s, name):
+    """After the terminal radius the velocity is held: the straight line's closest point to
+    the target (closed form) appended to the track (phase code 3). (track, t_star, miss)."""
+    d = law.target - y_end[0:2]
+    t_star = max(0.0, float(d @ v_end) / (law.s * law.s))
+    miss = float(np.hypot(*(d - v_end * t_star)))
+    if t_star > 0.0:
+        th = np.linspace(0.0, t_star, 5)[1:]
+        track = track.extend(Track(
+            name=name, t_s=t_end + th + switch_time_s,
+            position_m=y_end[0:2, None] + v_end[:, None] * th,
+            velocity_mps=np.repeat(v_end[:, None], th.size, axis=1),
+            sight_rad=np.full(th.size, np.nan), psi_rad=np.full(th.size, chi_end),
+            overload_g=np.zeros(th.size), phase=np.full(th.size, 3, dtype=int),
+            path_m=y_end[3] + law.s * th))
+    return track, t_star, miss
 
 
 def _result(law, flown, switch_time_s, name):
@@ -375,17 +384,8 @@ def _result(law, flown, switch_time_s, name):
     v_end = vel[:, -1]
     if kind == "terminal":
         why = f"law flown to the terminal radius {law.r_T:.1f} m, then the velocity held"
-        t_star = max(0.0, float(d @ v_end) / (law.s * law.s))
-        miss = float(np.hypot(*(d - v_end * t_star)))
-        if t_star > 0.0:  # the held straight line to its closest point (phase code 3)
-            th = np.linspace(0.0, t_star, 5)[1:]
-            track = track.extend(Track(
-                name=name, t_s=t_end + th + switch_time_s,
-                position_m=y_end[0:2, None] + v_end[:, None] * th,
-                velocity_mps=np.repeat(v_end[:, None], th.size, axis=1),
-                sight_rad=np.full(th.size, np.nan), psi_rad=np.full(th.size, chi[-1]),
-                overload_g=np.zeros(th.size), phase=np.full(th.size, 3, dtype=int),
-                path_m=y_end[3] + law.s * th))
+        track, t_star, miss = _held(law, track, t_end, y_end, v_end, chi[-1], switch_time_s,
+                                    name)
     else:
         why = "closest approach to the target before the terminal radius"
         t_star, miss = 0.0, float(np.hypot(*d))
