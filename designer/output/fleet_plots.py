@@ -36,13 +36,14 @@ def _history(result):
     t_ca = [p.time_of_closest_approach_s for p in result.pairs
             if p.time_of_closest_approach_s is not None
             and np.isfinite(p.time_of_closest_approach_s)]
-    flown = result.flown()
-    t_end = max([1.2 * max(t_ca)] if t_ca else [0.0]
-                + [1.25 * (u.t_reach_s or 0.0) for u in result.uavs] + [1.0])
     legs2 = result.legs2()
-    if any(leg is not None for leg in legs2):  # with phase 2: the whole mission
-        return fly_history(flown, [u.radius_m for u in result.uavs], legs2=legs2)
-    return fly_history(flown, [u.radius_m for u in result.uavs], t_end_s=t_end)
+    if any(leg is not None for leg in legs2):
+        t_end = None  # with phase 2: the whole mission, to the end of the last law
+    else:
+        t_end = max([1.2 * max(t_ca)] if t_ca else [0.0]
+                    + [1.25 * (u.t_reach_s or 0.0) for u in result.uavs] + [1.0])
+    return fly_history(result.flown(), [u.radius_m for u in result.uavs], t_end_s=t_end,
+                       legs2=legs2)
 
 
 def _title(result, what):

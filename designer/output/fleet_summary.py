@@ -2,9 +2,6 @@
 
 from designer.gains.fleet_result import FleetResult
 
-#: Pairs are listed when in conflict at t0, binding, or within this many required separations.
-NEAR_FACTOR = 3.0
-
 
 def _fmt(x, spec):
     return "-" if x is None else format(x, spec)
