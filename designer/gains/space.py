@@ -89,7 +89,7 @@ def _records(scenario, designs, bases):
     return tuple(out)
 
 
-def _refine(program, scenario, conflict, share, warm, timings, base_alloc):
+def _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0):
     """Rounds of resolution, solves and 3D flight until the pass is in the window: the best
     (allocation, designs, bases, validation), or the failed :class:`DesignResult`."""
     st = scenario.design
@@ -103,7 +103,7 @@ def _refine(program, scenario, conflict, share, warm, timings, base_alloc):
             designs, bases, side, v_new = _round(program, scenario, conflict, share,
                                                  ref.correction, starts)
         except ResolutionError as exc:
-            return _result(scenario, Status.INFEASIBLE, str(exc), timings, time.perf_counter(),
+            return _result(scenario, Status.INFEASIBLE, str(exc), timings, t0,
                            conflict=conflict, allocation=AllocationRecord(**base_alloc),
                            uavs=tuple(uav_record(u, message=f"not designed: {exc}")
                                       for u in scenario.uavs))
@@ -115,7 +115,7 @@ def _refine(program, scenario, conflict, share, warm, timings, base_alloc):
             status = (Status.INFEASIBLE if any(d.infeasible for d in failed)
                       else Status.SOLVER_FAILED)
             return _result(scenario, status, "; ".join(d.explanation for d in failed), timings,
-                           time.perf_counter(), conflict=conflict, allocation=alloc,
+                           t0, conflict=conflict, allocation=alloc,
                            uavs=_records(scenario, designs, bases))
         val = fly_space([_flown(d, u, b) for d, u, b in zip(designs, scenario.uavs, bases,
                                                               strict=True)],
@@ -165,9 +165,8 @@ def design_space(scenario, *, program=None, share=None, phase2=True, warm=None):
                        allocation=AllocationRecord(**base_alloc),
                        uavs=tuple(uav_record(u) for u in scenario.uavs),
                        validation=fly_space(flown, conflict.required_separation_m))
-    best = _refine(program, scenario, conflict, share, warm, timings, base_alloc)
+    best = _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0)
     if isinstance(best, DesignResult):  # a resolution, or a UAV, that cannot be designed
-        best.timings["total_s"] = time.perf_counter() - t0
         return best
     alloc, designs, bases, val = best
     parts = dict(conflict=conflict, allocation=alloc, uavs=_records(scenario, designs, bases),
