@@ -18,6 +18,7 @@ of the encounter, and the accuracy of a flight is a fraction of the range.
 import casadi as ca
 import numpy as np
 
+from designer.calls import Evaluator
 from models.law import offset_heading
 
 try:  # numpy ufuncs on CasADi symbols return CasADi expressions (models/ is written so)
@@ -88,7 +89,8 @@ def flight_function(n, *, path=False):
     -> the state and parameters after each step (built once per n and process). With
     ``path`` the state carries the path length flown as a fourth entry."""
     if (n, path) not in _FLIGHTS:
-        _FLIGHTS[n, path] = _step_function(path).mapaccum(f"rk4_{n}_{int(path)}", n)
+        f = _step_function(path).mapaccum(f"rk4_{n}_{int(path)}", n)
+        _FLIGHTS[n, path] = Evaluator(f)  # called on numpy arrays, through its buffer
     return _FLIGHTS[n, path]
 
 
@@ -111,8 +113,8 @@ def fly_law(prm, state0, ts):
     if n == 0:
         return out
     th = np.vstack([ts[:-1], np.diff(ts)])
-    res = flight_function(n, path=m == 4)(np.concatenate([state0, prm]), th)
-    out[:, 1:] = np.asarray(res)[:m]
+    res = flight_function(n, path=m == 4)(np.concatenate([state0, prm]), th)[0]
+    out[:, 1:] = res[:m]
     return out
 
 

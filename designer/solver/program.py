@@ -23,6 +23,7 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 
+from designer.calls import Evaluator
 from designer.inputs.scenario import OBJECTIVES
 from designer.solver.problem import (
     CONVERGED,
@@ -87,7 +88,7 @@ class GainProgram:
         tr = transcribe(steps)
         self._nlp = tr.lean()  # what IPOPT solves: the closing rows are checked after
         self._nlp_full = tr.nlp  # ... and this solved when one is violated
-        self._metrics = tr.metrics
+        self._metrics = Evaluator(tr.metrics)  # called on numpy, through its buffer
         self._closing = tr.closing
         self._n_nodes = tr.n_nodes
         self._ipopt = {
@@ -98,7 +99,7 @@ class GainProgram:
             "acceptable_tol": 1e-7,
             **(ipopt_options or {}),
         }
-        self._square = tr.square
+        self._square = Evaluator(tr.square)
         self._options = {}  # IPOPT options of each solver built, by name
         self._ipopt_solver = None  # built on the first problem Newton does not answer
         self._warm_solver = None  # built on the first warm start (tables, sweeps)
@@ -214,12 +215,12 @@ class GainProgram:
         S = self._scales(prob)
         T = t_min
         for _ in range(t_rounds):  # t_reach of the first guess: when its flight reaches rho_T
-            T = float(self._metrics(start(T) / S, P)[2])
+            T = float(self._metrics(start(T) / S, P)[2][0])
         x0 = start(T)
         if not peak:
             return x0
-        n_nodes, _, _ = self._metrics(x0 / S, P)
-        x0[I_P] = 1.05 * float(np.max(np.abs(np.asarray(n_nodes)))) + 1e-3 * S[I_P]
+        n_nodes = self._metrics(x0 / S, P)[0]
+        x0[I_P] = 1.05 * float(np.max(np.abs(n_nodes))) + 1e-3 * S[I_P]
         return x0
 
     def _scales(self, prob):
@@ -332,20 +333,20 @@ class GainProgram:
             return None
         try:
             out = self._square(z, P)
-            r = np.asarray(out[0]).ravel()
+            r = out[0]
             norm = float(np.max(np.abs(r)))
             it = 0
             while not norm <= NEWTON_TOL:
                 if it >= NEWTON_MAX_ITER or not np.isfinite(norm):
                     return None
                 it += 1
-                step = np.linalg.solve(np.asarray(out[1]), -r)
+                step = np.linalg.solve(out[1], -r)
                 lam = 1.0
                 while lam >= 1e-6:  # halve the step until the residual falls
                     z_try = z.copy()
                     z_try[SQUARE] += lam * step
                     out_try = self._square(z_try, P)
-                    r_try = np.asarray(out_try[0]).ravel()
+                    r_try = out_try[0]
                     n_try = float(np.max(np.abs(r_try)))
                     if n_try < norm:
                         break
@@ -358,8 +359,7 @@ class GainProgram:
         except (RuntimeError, np.linalg.LinAlgError):
             return None
         xs = z * S
-        n_nodes = np.asarray(out[2]).ravel()
-        close = np.asarray(out[4]).ravel()
+        n_nodes, close = out[2], out[4]
         if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(n_nodes))):
             return None
         peak = float(np.max(np.abs(n_nodes)))
@@ -371,7 +371,7 @@ class GainProgram:
             True, SOLVED, "converged", it, 0.0,
             gains=OffsetGains(N=N, b0=xs[I_B0], b1=b1,
                               c=rotate_offset(xs[I_C], N, prob.theta0_rad)),
-            t_reach_s=float(xs[I_T]), peak_overload_g=peak, energy_g2s=float(out[3]), x=xs,
+            t_reach_s=float(xs[I_T]), peak_overload_g=peak, energy_g2s=float(out[3][0]), x=xs,
             method="newton")
         return sol, ok
 
@@ -458,7 +458,6 @@ class GainProgram:
         if not ok:
             return GainSolution(False, status, explain(status), iters, elapsed)
         n_nodes, energy, _ = self._metrics(zs, P)
-        n_nodes = np.asarray(n_nodes).ravel()
         return GainSolution(
             True, status, "converged", iters, elapsed,
             # the model is solved in the frame rotated by -theta0: back to the world's
@@ -466,7 +465,7 @@ class GainProgram:
                               c=rotate_offset(xs[I_C], xs[I_N], prob.theta0_rad)),
             t_reach_s=float(xs[I_T]),
             peak_overload_g=float(np.max(np.abs(n_nodes))),
-            energy_g2s=float(energy),
+            energy_g2s=float(energy[0]),
             x=xs,
             lam_x=np.asarray(sol["lam_x"]).ravel(),  # multipliers of the scaled problem
             lam_g=np.asarray(sol["lam_g"]).ravel(),

@@ -146,8 +146,8 @@ def transcribe(steps=STEPS):
     )
     f = w_peak * p / S[I_P] + w_energy * energy / (S[I_P] ** 2 * S[I_T]) + w_time * T / S[I_T]
     residual = g[:N_EQ]  # eqs. (5), (6) and the reach time: square in (b0, c, t_reach)
-    square = ca.Function("square", [z, P], [residual, ca.jacobian(residual, z[SQUARE]),
-                                            n_nodes, energy, close_nodes])
+    jac = ca.densify(ca.jacobian(residual, z[SQUARE]))  # dense: called through a buffer
+    square = ca.Function("square", [z, P], [residual, jac, n_nodes, energy, close_nodes])
     return Transcription(nlp={"x": z, "p": P, "f": f, "g": g},
                          metrics=ca.Function("metrics", [z, P], [n_nodes, energy, t]),
                          closing=ca.Function("closing", [z, P], [close_nodes]),
