@@ -16,6 +16,7 @@ shared: timings are noisy, ratios less so) and printed as a ratio:
 """
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -130,16 +131,24 @@ def main():
     print(f"\nfree UAV A alone: {1e3 * t:.1f} ms = {t / ref:.2f} bare solves, "
           f"{s.iterations} iterations, peak {s.peak_overload_g:.4f} g")
 
-    procs, bases = [], []
-    for _ in range(10):
-        bases.append(timed(lambda: subprocess.run(
-            [sys.executable, "-c", "import numpy, casadi"], check=True))[0])
-        procs.append(timed(lambda: subprocess.run(
-            [sys.executable, "-m", "designer", "design", str(ROOT / "examples/paper_table1.toml")],
-            check=True, capture_output=True, cwd=ROOT))[0])
-    b, p = statistics.median(bases), statistics.median(procs)
-    print(f"\n`designer design paper_table1.toml` process: {p:.2f} s = {p / b:.2f} x "
-          f"`python -c 'import numpy, casadi'` ({b:.2f} s)   target <= 2.5")
+    # the process, twice: with bytecode cached (Python's default, and what `pip install .`
+    # leaves: the modules are compiled once), and as this shell has it (this machine sets
+    # PYTHONDONTWRITEBYTECODE=1: every run compiles the designer's modules from source)
+    env_cached = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    cmd = [sys.executable, "-m", "designer", "design", str(ROOT / "examples/paper_table1.toml")]
+    subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=env_cached)
+    for label, env in (("bytecode cached", env_cached), ("as this shell runs it", None)):
+        procs, bases = [], []
+        for _ in range(10):
+            bases.append(timed(lambda env=env: subprocess.run(
+                [sys.executable, "-c", "import numpy, casadi"], check=True, env=env))[0])
+            procs.append(timed(lambda env=env: subprocess.run(
+                cmd, check=True, capture_output=True, cwd=ROOT, env=env))[0])
+        b, p = statistics.median(bases), statistics.median(procs)
+        flag = (env or os.environ).get("PYTHONDONTWRITEBYTECODE")
+        print(f"`designer design paper_table1.toml` process, {label} "
+              f"(PYTHONDONTWRITEBYTECODE={flag}): {p:.2f} s = {p / b:.2f} x "
+              f"`python -c 'import numpy, casadi'` ({b:.2f} s)   target <= 2.5")
     print(f"load: {Path('/proc/loadavg').read_text().split()[:3]}")
 
 

@@ -169,7 +169,7 @@ class _Rk4Leg:
         t0, y_prev = ts[j - 1], st[:, j - 1]
 
         def g(h):
-            y = rk4.rk4_step(t0, h, y_prev, prm)
+            y = rk4.one_step(t0, h, y_prev, prm)
             if self.kind == "terminal":
                 return float(np.hypot(y[0], y[1]) - r_T), y
             vx_, vy_, _ = rk4.law_rates(t0 + h, y[0], y[1], y[2], prm)

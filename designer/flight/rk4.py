@@ -84,6 +84,14 @@ def _step_function(path=False):
     return _STEPS[path]
 
 
+def one_step(t, h, state, prm):
+    """:func:`rk4_step` of :func:`law_rates` from t to t + h, evaluated by CasADi (the same
+    step as one of a :func:`fly_law` flight; a fifth of the numpy step's cost): (3,) array."""
+    if "one" not in _FLIGHTS:
+        _FLIGHTS["one"] = Evaluator(_step_function(False))
+    return _FLIGHTS["one"](np.concatenate([state, prm]), (t, h))[0][:3]
+
+
 def flight_function(n, *, path=False):
     """The CasADi function of an n-step flight: (state and parameters, (t, h) of each step)
     -> the state and parameters after each step (built once per n and process). With

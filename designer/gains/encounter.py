@@ -1,7 +1,6 @@
 """One pair at one share, in the plane or in space: the design a sweep or a rule runs."""
 
 from designer.gains.pair import design as design_plane
-from designer.gains.space import design_space
 
 
 def design_pair(scenario, *, program=None, share=None, phase2=True, warm=None,
@@ -10,6 +9,8 @@ def design_pair(scenario, *, program=None, share=None, phase2=True, warm=None,
     (3D), by the scenario's dimension. ``validate`` chooses the planar validation flight (a
     3D pair always flies DOP853 at tight tolerances)."""
     if scenario.dimension == 3:
+        from designer.gains.space import design_space  # a 2D pair's does not load 3D
+
         return design_space(scenario, program=program, share=share, phase2=phase2, warm=warm)
     return design_plane(scenario, program=program, share=share, phase2=phase2, warm=warm,
                         validate=validate)

@@ -1,9 +1,7 @@
 """The short human summary of a design that ``designer design`` prints (README: "Reading
 the output")."""
 
-from designer.gains.fleet_result import FleetResult
 from designer.gains.result import DesignResult, Status
-from designer.output.fleet_summary import fleet_summary
 
 
 def _fmt(x, spec):
@@ -91,7 +89,9 @@ def _phase2_lines(result):
 
 def summary(result: DesignResult):
     """A short human summary of a design result (what ``designer design`` prints)."""
-    if isinstance(result, FleetResult):
+    if not isinstance(result, DesignResult):  # a fleet (loaded only for fleets)
+        from designer.output.fleet_summary import fleet_summary
+
         return fleet_summary(result)
     lines = [f"scenario {result.name}: {result.message}"]
     c = result.conflict

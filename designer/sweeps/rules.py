@@ -17,7 +17,6 @@ import time
 from dataclasses import replace
 
 from designer.gains.encounter import design_pair
-from designer.gains.fleet import design_fleet
 from designer.gains.result import AllocationRecord, DesignResult, RuleChoice, Status
 from designer.solver.program import GainProgram
 from designer.sweeps import interrupts
@@ -63,6 +62,8 @@ def design(scenario, *, program=None, share=None, phase2=True, warm=None, exact_
 
 def _design(scenario, *, program, share, phase2, warm, validate="rk4"):
     if scenario.is_fleet:  # more than two UAVs, or an intruder: every conflict jointly
+        from designer.gains.fleet import design_fleet  # a pair's design does not load fleets
+
         return design_fleet(scenario, program=program)
     if share is not None or scenario.allocation.rule == "share":
         return design_pair(scenario, program=program, share=share, phase2=phase2, warm=warm,
