@@ -1,15 +1,21 @@
 """Table throughput: rows per second per core on a 500-row grid, 1 worker against 2.
 
-    python benchmarks/bench_table.py [--workers 1 2] [--free] [--dask]
+    python benchmarks/bench_table.py [--workers 1 2] [--free] [--dask] [--process-runs 5]
 
 Prints what it measured; not a test. Targets: (issue 3) >= 17 rows/s on this 2-core machine;
-(issue 11) the 500-row table on 2 workers within 60 bare IPOPT solves (the paper's UAV A, as in
-bench_design.py, measured before and after in the same run), 100 000 rows in minutes.
+(issue 11) the 500-row table on 2 workers, whole process (``python -m designer table
+examples/grid_500.toml --workers 2``: interpreter, imports, worker start and exit included),
+within 60 bare IPOPT solves (the paper's UAV A, as in bench_design.py, measured just before and
+after each run in the same run), 100 000 rows in minutes; and the Dask path scaling the same
+way (``--dask``: rows/s per worker flat from 1 to 2 workers). The in-process ``build_table``
+figures are printed too (the command's process without its start).
 """
 
 import argparse
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -22,13 +28,21 @@ from designer.inputs.grid import Grid
 from designer.sweeps.tables import build_table
 from designer.sweeps.tables.writers import table_csv
 
-GRID_500 = Path(__file__).resolve().parents[1] / "examples" / "grid_500.toml"
+ROOT = Path(__file__).resolve().parents[1]
+GRID_500 = ROOT / "examples" / "grid_500.toml"
+
+
+def load():
+    return " ".join(Path("/proc/loadavg").read_text().split()[:3])
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--free", action="store_true", help="N and b1 free instead of fixed")
+    ap.add_argument("--process-runs", type=int, default=5,
+                    help="runs of the whole `designer table` process per worker count "
+                         "(0: none; the median is printed)")
     ap.add_argument("--dask", action="store_true",
                     help="also through a Dask LocalCluster of 1 and 2 single-threaded workers "
                          "(the cluster's start is not timed; rows/s per worker should stay flat)")
@@ -37,6 +51,7 @@ def main():
     if args.free:
         spec["design"] = {}
     grid = Grid.from_dict(spec)
+    print(f"load: {load()}")
     print(f"grid: {grid.n_rows} rows, design {spec['design'] or 'N, b1 free'}; "
           f"{os.cpu_count()} cores")
     texts = {}
@@ -69,11 +84,39 @@ def main():
               f"10 000 rows would take {10000 / rate / 60:.1f} min, 100 000 "
               f"{100000 / rate / 60:.0f} min; = {dt / ref:.0f} bare solves "
               f"({1e3 * ref:.2f} ms){'   target <= 60' if n == 2 else ''}")
+    if args.process_runs and not args.free:
+        texts.update(process_runs(args.workers, args.process_runs, bare))
     if args.dask:
         texts.update(dask_runs(grid, args.workers, base))
     if len(texts) > 1:
         same = len(set(texts.values())) == 1
-        print(f"tables identical across worker counts{' and Dask' if args.dask else ''}: {same}")
+        print(f"tables identical across worker counts, in and out of process"
+              f"{' and Dask' if args.dask else ''}: {same}")
+    print(f"load: {load()}")
+
+
+def process_runs(workers, runs, bare):
+    """The whole ``designer table`` process on grid_500.toml per worker count, ``runs`` times,
+    each between two measurements of the bare solve; prints the medians as bare solves."""
+    texts = {}
+    for n in workers:
+        times, refs = [], [bare()]
+        for _ in range(runs):
+            with tempfile.TemporaryDirectory() as tmp:
+                out = os.path.join(tmp, "t.csv")
+                cmd = [sys.executable, "-m", "designer", "table", str(GRID_500), "--workers",
+                       str(n), "--out", out, "--quiet"]
+                t0 = time.perf_counter()
+                subprocess.run(cmd, check=True, cwd=ROOT)
+                times.append(time.perf_counter() - t0)
+                text = Path(out).read_text()
+            refs.append(bare())
+        texts[f"process{n}"] = text
+        dt, ref = statistics.median(times), statistics.median(refs)
+        print(f"process `designer table grid_500.toml --workers {n}`: {dt:.2f} s (median of "
+              f"{runs}; {min(times):.2f}-{max(times):.2f}) = {dt / ref:.0f} bare solves "
+              f"({1e3 * ref:.2f} ms){'   target <= 60' if n == 2 else ''}")
+    return texts
 
 
 def dask_runs(grid, workers, base):
