@@ -248,10 +248,7 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
         ys = _hermite(tn, sn, rates, ts)
     else:  # no history wanted (a design): the track is the flight's own nodes
         ts, ys = tn, sn
-    h = np.diff(tn)
-    t_in = (tn[:-1] + np.asarray(SUBSTEPS)[:, None] * h).T.ravel()
-    t_pk = np.sort(np.r_[tn, t_in])
-    y_pk = _hermite(tn, sn, rates, t_pk)
+    t_pk, y_pk = rk4.with_substeps(tn, sn, rates, SUBSTEPS)
     vx, vy, th_dot = rk4.law_rates(ts, ys[0], ys[1], ys[2], prm)
     chi = offset_heading(ys[2], ts, *prm[:4])
     N, b0, b1 = prm[:3]

@@ -126,6 +126,22 @@ def fly_law(prm, state0, ts):
     return out
 
 
+def with_substeps(tn, states, rates, substeps):
+    """The nodes ``tn`` and, inside each step, the points at the fractions ``substeps`` of it,
+    in time order: (times, states) with the states inside the steps on each step's cubic
+    Hermite interpolant of the node states and their rates (``states``, ``rates``: (m, k))."""
+    h = np.diff(tn)
+    s_ = np.asarray(substeps)[:, None]
+    h00, h10 = 2 * s_**3 - 3 * s_**2 + 1, s_**3 - 2 * s_**2 + s_
+    h01, h11 = -2 * s_**3 + 3 * s_**2, s_**3 - s_**2
+    inner = (h00 * states[:, None, :-1] + h10 * h * rates[:, None, :-1]
+             + h01 * states[:, None, 1:] + h11 * h * rates[:, None, 1:])  # (m, sub, steps)
+    t_all = np.r_[np.concatenate([tn[None, :-1], tn[:-1] + s_ * h]).T.ravel(), tn[-1]]
+    st_all = np.concatenate([states[:, None, :-1], inner], axis=1).transpose(0, 2, 1)
+    st_all = np.concatenate([st_all.reshape(states.shape[0], -1), states[:, -1:]], axis=1)
+    return t_all, st_all
+
+
 def richardson(gap, ratio):
     """The error of the finer of two RK4 flights whose step counts differ by ``ratio`` (an
     integer, the grids nested), from the gap between them: gap / (ratio**4 - 1)."""
