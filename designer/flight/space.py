@@ -6,21 +6,53 @@ For UAV i with plane basis (e1, e2), aim point P(tau) = P0 + W*tau and d = P - x
     psi   = N*theta + c + b0*exp(-b1*tau)
     v     = W + V*(cos psi e1 + sin psi e2)        for tau <= t_reach, held afterwards
 
-Both UAVs are integrated together with scipy's DOP853 in scaled variables (lengths by the
-range, times by range / relative speed, tolerances near the double-precision floor), the
-closest approach located by events on the range rate and, after the last t_reach, in closed
-form. The overload is n = V |dpsi/dtau| / g0.
+The overload is n = V |dpsi/dtau| / g0. Two flights (``fly(..., method=...)``):
+
+- ``"rk4"`` (the default): the planar flight of each UAV in its own plane. With E = [e1 e2]
+  (orthonormal) and q = E^T (x - x0 - W tau), dq/dtau = V (cos psi, sin psi) and the
+  in-plane part of d is E^T (P0 - x0) - q: the law of :mod:`designer.flight.rk4` with frame
+  velocity 0 and aim point E^T (P0 - x0), exactly (a component of P0 - x0 along the plane's
+  normal is constant in the frame moving with W and never enters theta). So each UAV's
+  track is x0 + W tau + E q(tau), q flown by the fixed-step RK4 of the planar validation
+  (held straight after t_reach), and the pass is measured on the two 3D tracks as
+  :mod:`designer.flight.validate` measures a planar one: steps multiplied from 64 until two
+  flights agree to :data:`~designer.flight.validate.TARGET_ACCURACY` of r_A + r_B and the
+  peaks to :data:`~designer.flight.validate.PEAK_ACCURACY` (Richardson), the closest
+  approach on each step's cubic Hermite interpolant and in closed form after the last
+  t_reach, a pass claimed only when the tangency error is known to
+  :data:`~designer.flight.validate.MAX_UNCERTAINTY`.
+- ``"precise"``: both UAVs integrated together with scipy's DOP853 in 3D (rtol 1e-12, atol
+  1e-13 of the range), the closest approach located by events on the range rate and, after
+  the last t_reach, in closed form; for the tests and ``validate="precise"``.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from designer.flight.validate import BAND, Validation
-from models.law import heading_rate, offset_heading, overload_g
+from designer.flight import rk4
+from designer.flight.kinematics import FlownUav
+from designer.flight.validate import (
+    BAND,
+    PEAK_ACCURACY,
+    RK4_MAX,
+    RK4_START,
+    ROUNDING_ULPS,
+    SUBSTEPS,
+    TARGET_ACCURACY,
+    Validation,
+    _peak,
+)
+from designer.flight.validate import _verdict as _verdict_rk4
+from models.law import G0, heading_rate, offset_heading, overload_g
 
 RTOL = 1e-12
 SAMPLES = 4000
+METHODS = ("rk4", "precise")
+#: The RK4 flight needs an orthonormal plane basis (|E^T E - I| at most this); a basis that
+#: is not (none the designer writes) is flown by the precise flight, exact for any basis.
+ORTHONORMAL_TOL = 1e-12
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -98,20 +130,278 @@ def _rhs(uavs):
     return f
 
 
-def fly(uavs, required_separation_m):
+def fly(uavs, required_separation_m, *, method="rk4", rtol=RTOL, samples=SAMPLES):
     """Fly both UAVs of a 3D pair and measure the pass.
+
+    Parameters
+    ----------
+    uavs : sequence of two SpaceUav
+    required_separation_m : float
+        r_A + r_B.
+    method : {"rk4", "precise"}
+        Each UAV's plane flown by the adaptive fixed-step RK4 of the planar validation (the
+        default), or both integrated in 3D by scipy's DOP853 at tight tolerances (module
+        docstring).
+    rtol, samples : float, int
+        The precise flight's relative tolerance and its evenly spaced samples a segment for
+        the peaks and speeds (the tests tighten them).
 
     Returns
     -------
     Validation
-        As the planar validation's (:class:`designer.flight.validate.Validation`).
+        As the planar validation's (:class:`designer.flight.validate.Validation`); the RK4
+        flight's carries ``tangency_uncertainty`` and ``steps``.
     """
-    from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)
-
+    if method not in METHODS:
+        raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
     for name, u in zip("AB", uavs, strict=True):
         if not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0:
             return Validation.failed(f"the forward simulation cannot fly UAV {name}: its design "
                                      "has numbers that are not finite", required_separation_m)
+    if method == "precise" or not all(_orthonormal(u) for u in uavs):
+        return _fly_precise(uavs, required_separation_m, rtol, samples)
+    sc = _Scale(uavs)
+    required = float(required_separation_m)
+    r_s = required / sc.length
+    try:
+        with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
+            flown, unc = _fly_rk4(sc, r_s)
+    except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError) as exc:
+        return Validation.failed(f"the forward simulation failed: {exc}", required)
+    except RuntimeError as exc:  # CasADi raises when an evaluation fails outright
+        return Validation.failed(f"the forward simulation failed: {str(exc).splitlines()[0]}",
+                                 required)
+    if not np.isfinite(flown.separation):
+        return Validation.failed("the forward simulation failed: the flown separation is not "
+                                 "finite", required)
+    peaks = [p * sc.overload for p in flown.peaks]
+    speeds = [[a * sc.speed, b * sc.speed] for a, b in flown.speeds]
+    return _verdict_rk4(uavs, flown.separation * sc.length, flown.time * sc.time, peaks,
+                        speeds, required, unc, flown.steps, sc.length)
+
+
+def _orthonormal(u: SpaceUav):
+    if u.gains is None:
+        return True
+    E = np.column_stack([np.asarray(e, dtype=float) for e in u.plane_basis])
+    return E.shape == (3, 2) and bool(np.max(np.abs(E.T @ E - np.eye(2))) <= ORTHONORMAL_TOL)
+
+
+# ------------------------------------------------------------------------------- rk4
+@dataclass(frozen=True)
+class _Plane:
+    """One UAV in scaled variables: its start X0 and velocity (3,) in the pair's frame, and
+    that frame's velocity (``world``: a scaled velocity plus it is the world velocity); with
+    gains, the frame velocity W (3,) in the pair's frame, the basis E (3, 2) and the planar
+    UAV (:class:`~designer.flight.kinematics.FlownUav`) flown in its plane coordinates q."""
+
+    start: np.ndarray
+    velocity: np.ndarray
+    world: np.ndarray
+    frame: np.ndarray | None = None
+    basis: np.ndarray | None = None
+    planar: FlownUav | None = None
+
+    @property
+    def gains(self):
+        return None if self.planar is None else self.planar.gains
+
+    @property
+    def t_reach_s(self):
+        return 0.0 if self.planar is None else self.planar.t_reach_s
+
+
+class _Scale:
+    """Scaled variables of a 3D pair, as the planar validation's
+    (:class:`designer.flight.validate._Scale`): lengths by the range from the pair's midpoint,
+    times by range / (the largest relative speed), velocities in the frame of the pair's mean
+    initial velocity."""
+
+    def __init__(self, uavs):
+        p = [np.asarray(u.position_m, dtype=float) for u in uavs]
+        v = [np.asarray(u.initial_velocity_mps, dtype=float) for u in uavs]
+        self.origin = (p[0] + p[1]) / 2.0
+        self.frame = (v[0] + v[1]) / 2.0
+        self.length = float(np.linalg.norm(p[1] - p[0])) or 1.0
+        speed = max([float(np.linalg.norm(v[1] - v[0]))]
+                    + [u.relative_speed_mps for u in uavs if u.gains is not None])
+        self.time = self.length / speed if speed > 0.0 else 1.0
+        self.speed = self.length / self.time  # a scaled velocity of 1, in m/s
+        self.uavs = [self._plane(u, p_i, v_i) for u, p_i, v_i in zip(uavs, p, v, strict=True)]
+
+    def _plane(self, u, p_i, v_i):
+        start = (p_i - self.origin) / self.length
+        vel = (v_i - self.frame) / self.speed
+        world = self.frame / self.speed
+        if u.gains is None:
+            return _Plane(start=start, velocity=vel, world=world)
+        E = np.column_stack([np.asarray(e, dtype=float) for e in u.plane_basis])
+        W = np.asarray(u.frame_velocity_mps, dtype=float)
+        # the planar UAV in its plane coordinates q = E^T (x - x0 - W tau): it starts at 0,
+        # its frame is at rest, its aim point is E^T (P0 - x0)
+        planar = FlownUav(position_m=np.zeros(2), initial_velocity_mps=E.T @ (v_i - W),
+                          max_overload_g=u.max_overload_g, gains=tuple(u.gains),
+                          aim_point_m=E.T @ (np.asarray(u.aim_point_m, dtype=float) - p_i),
+                          frame_velocity_mps=np.zeros(2),
+                          relative_speed_mps=u.relative_speed_mps, theta0_rad=u.theta0_rad,
+                          t_reach_s=u.t_reach_s)
+        return _Plane(start=start, velocity=vel, world=world, frame=(W - self.frame) / self.speed,
+                      basis=E,
+                      planar=planar.scaled(np.zeros(2), np.zeros(2), self.length, self.time))
+
+    @property
+    def overload(self):
+        """Overload (g) per scaled unit of V * |dpsi/dt|."""
+        return self.length / (self.time**2 * G0)
+
+
+@dataclass
+class _Flown:
+    """The pass as one flight measured it (scaled units)."""
+
+    separation: float
+    time: float
+    peaks: list
+    speeds: list  # per UAV: [min, max] of the world speed, in scaled units
+    steps: int = 0
+    node_overloads: tuple = ()  # per UAV: at the nodes flown under the law
+
+
+def _stops(planes):
+    """Segment ends in scaled time: t0 and each t_reach of a UAV under the law."""
+    return sorted({0.0, *(u.t_reach_s for u in planes if u.gains is not None)})
+
+
+def _fly_rk4(sc, r_s):
+    """Multiply the steps (by 2 or 4, as the error predicts) until two flights agree, as
+    :func:`designer.flight.validate._fly_rk4` does: (the finer _Flown, uncertainty)."""
+    n_prev = RK4_START // 2
+    n = RK4_START
+    prev = _pass_rk4(sc, n_prev, inner=False)  # only compared: never the answer
+    n_seg = max(len(_stops(sc.uavs)) - 1, 1)
+    while True:
+        cur = _pass_rk4(sc, n)
+        k = n // n_prev  # the grids are nested: every k-th node of the finer is the coarser's
+        rounding = ROUNDING_ULPS * np.finfo(float).eps * math.sqrt(n * n_seg) / r_s
+        truncation = rk4.richardson(abs(cur.separation - prev.separation), k) / r_s
+        top = max(max(cur.peaks), 1e-300)  # relative to the larger peak
+        peaks = max(rk4.richardson(float(np.max(np.abs(f[::k] - c), initial=0.0)), k) / top
+                    for f, c in zip(cur.node_overloads, prev.node_overloads, strict=True))
+        if ((truncation <= TARGET_ACCURACY and peaks <= PEAK_ACCURACY) or n >= RK4_MAX
+                or rounding > TARGET_ACCURACY):
+            return cur, truncation + rounding
+        q = max(rk4.steps_factor(truncation, TARGET_ACCURACY),
+                rk4.steps_factor(peaks, PEAK_ACCURACY))
+        prev, n_prev, n = cur, n, min(q * n, RK4_MAX)
+
+
+def _track(u: _Plane, grids, ts, inner=True):
+    """UAV u on the nodes ts: scaled 3D positions and velocities (3, k); and on the nodes
+    and the interior points of each step (``inner``; else on the nodes alone): times,
+    overloads (scaled V |dpsi/dt|) and world speeds (scaled); and the overloads at the
+    nodes. (:func:`designer.flight.validate._track`, mapped to 3D: x0 + W t + E q.)"""
+    if u.gains is None:
+        pos = u.start[:, None] + u.velocity[:, None] * ts
+        vel = np.repeat(u.velocity[:, None], ts.size, axis=1)
+        sp = float(np.linalg.norm(u.velocity + u.world))
+        return pos, vel, ts, np.zeros(ts.size), np.full(ts.size, sp), np.zeros(0)
+    pl = u.planar
+    prm = pl.law_params()
+    state = np.array([0.0, 0.0, pl.theta0_rad])
+    k_seg = sum(1 for g in grids if g[0] < pl.t_reach_s)
+    law = rk4.fly_law(prm, state, ts[:sum(g.size - 1 for g in grids[:k_seg]) + 1])
+    k = law.shape[1]  # nodes flown under the law (the last at t_reach)
+    t_law = ts[:k]
+    rates = np.array(rk4.law_rates(t_law, law[0], law[1], law[2], prm))
+    N, b0, b1, _ = pl.gains
+    V = pl.relative_speed_mps
+    q_hold = rates[:2, -1]
+    held = ts[k:] - t_law[-1]
+    q = np.concatenate([law[:2], law[:2, -1:] + q_hold[:, None] * held], axis=1)
+    q_dot = np.concatenate([rates[:2], np.repeat(q_hold[:, None], held.size, axis=1)], axis=1)
+    E, W = u.basis, u.frame[:, None]
+    pos = u.start[:, None] + W * ts + E @ q
+    vel = W + E @ q_dot
+    if not inner:  # the nodes alone: what a coarser flight is compared on
+        n_s = V * np.abs(N * rates[2] - b0 * b1 * np.exp(-b1 * t_law))
+        speed = np.linalg.norm(vel[:, :k] + u.world[:, None], axis=0)
+        return pos, vel, t_law, n_s, speed, n_s
+    # the states inside each step, on its cubic Hermite interpolant
+    h = np.diff(t_law)
+    s_ = np.asarray(SUBSTEPS)[:, None]
+    h00, h10 = 2 * s_**3 - 3 * s_**2 + 1, s_**3 - 2 * s_**2 + s_
+    h01, h11 = -2 * s_**3 + 3 * s_**2, s_**3 - s_**2
+    mid = (h00 * law[:, None, :-1] + h10 * h * rates[:, None, :-1]
+           + h01 * law[:, None, 1:] + h11 * h * rates[:, None, 1:])  # (3, sub, steps)
+    t_in = t_law[:-1] + s_ * h
+    t_all = np.r_[np.concatenate([t_law[None, :-1], t_in]).T.ravel(), t_law[-1]]
+    st_all = np.concatenate([law[:, None, :-1], mid], axis=1).transpose(0, 2, 1)
+    st_all = np.concatenate([st_all.reshape(3, -1), law[:, -1:]], axis=1)
+    qx, qy, theta_dot = rk4.law_rates(t_all, st_all[0], st_all[1], st_all[2], prm)
+    n_s = V * np.abs(N * theta_dot - b0 * b1 * np.exp(-b1 * t_all))
+    speed = np.linalg.norm(W + u.world[:, None] + E @ np.vstack([qx, qy]), axis=0)
+    return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
+
+
+def _pass_rk4(sc, n, inner=True):
+    """The pass of an RK4 flight of n steps per segment (scaled), as
+    :func:`designer.flight.validate._pass_rk4` measures it."""
+    stops = _stops(sc.uavs)
+    grids = [rk4.cosine_grid(a, b, n) for a, b in zip(stops[:-1], stops[1:], strict=True)]
+    ts = np.concatenate([np.array([0.0])] + [g[1:] for g in grids])
+    tracks = [_track(u, grids, ts, inner) for u in sc.uavs]
+    r = tracks[0][0] - tracks[1][0]
+    r_dot = tracks[0][1] - tracks[1][1]
+    sep, t_min = _closest(ts, r, r_dot)
+    peaks = [_peak(tr[2], tr[3]) for tr in tracks]
+    speeds = [[-_peak(tr[2], -tr[4]), _peak(tr[2], tr[4])] for tr in tracks]
+    return _Flown(separation=sep, time=t_min, peaks=peaks, speeds=speeds, steps=n,
+                  node_overloads=tuple(tr[5] for tr in tracks))
+
+
+def _closest(ts, r, r_dot):
+    """Least |r| (and when) over the nodes, each step's cubic interpolant where the range
+    rate turns from - to +, and the straight tail after the last node (closed form); r and
+    r_dot of shape (dim, k), any dimension."""
+    sep = np.sqrt(np.sum(r * r, axis=0))
+    k = int(np.argmin(sep))
+    best = (float(sep[k]), float(ts[k]))
+    g = np.sum(r * r_dot, axis=0)  # d(|r|^2 / 2)/dt
+    for j in np.flatnonzero((g[:-1] < 0.0) & (g[1:] >= 0.0)):
+        s, t = _cubic_min(ts[j], ts[j + 1], r[:, j], r[:, j + 1], r_dot[:, j], r_dot[:, j + 1])
+        if s < best[0]:
+            best = (s, t)
+    d, w = r[:, -1], r_dot[:, -1]  # after the last t_reach both fly straight
+    ww = float(w @ w)
+    t_star = max(0.0, -float(d @ w) / ww) if ww > 0.0 else 0.0
+    s = float(np.linalg.norm(d + w * t_star))
+    if s < best[0]:
+        best = (s, float(ts[-1]) + t_star)
+    return best
+
+
+def _cubic_min(t0, t1, r0, r1, v0, v1):
+    """Least |r| on [t0, t1] of the cubic Hermite interpolant of r (values and rates), any
+    dimension."""
+    h = t1 - t0
+    # r(s) = a + b s + c s^2 + d s^3 on s in [0, 1], per component
+    a, b = r0, h * v0
+    c = 3 * (r1 - r0) - h * (2 * v0 + v1)
+    d = 2 * (r0 - r1) + h * (v0 + v1)
+    sq = sum(np.polynomial.Polynomial([a[i], b[i], c[i], d[i]]) ** 2 for i in range(len(r0)))
+    roots = sq.deriv().roots()
+    cands = [0.0, 1.0] + [float(z.real) for z in roots
+                          if abs(z.imag) <= 1e-9 and 0.0 <= z.real <= 1.0]
+    vals = [float(sq(s)) for s in cands]
+    j = int(np.argmin(vals))
+    return math.sqrt(max(vals[j], 0.0)), float(t0 + h * cands[j])
+
+
+# --------------------------------------------------------------------------- precise
+def _fly_precise(uavs, required_separation_m, rtol=RTOL, samples=SAMPLES):
+    """Both UAVs in 3D by DOP853 (rtol 1e-12 unless told), events on the range rate."""
+    from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)
+
     f = _rhs(uavs)
     y = np.concatenate([np.r_[u.position_m, u.theta0_rad] for u in uavs])
     length = float(np.linalg.norm(uavs[1].position_m - uavs[0].position_m)) or 1.0
@@ -126,7 +416,7 @@ def fly(uavs, required_separation_m):
     best = (float(np.linalg.norm(y[0:3] - y[4:7])), 0.0)
     peaks, speeds = [0.0, 0.0], [[np.inf, -np.inf], [np.inf, -np.inf]]
     for t_a, t_b in zip(stops[:-1], stops[1:], strict=True):
-        sol = solve_ivp(f, (t_a, t_b), y, method="DOP853", rtol=RTOL, atol=atol,
+        sol = solve_ivp(f, (t_a, t_b), y, method="DOP853", rtol=rtol, atol=atol,
                         events=sep_rate, dense_output=True)
         if sol.status < 0:
             return Validation.failed(f"the forward simulation failed: {sol.message}",
@@ -134,7 +424,7 @@ def fly(uavs, required_separation_m):
         for te, ye in zip(sol.t_events[0], sol.y_events[0], strict=True):
             s = float(np.linalg.norm(ye[0:3] - ye[4:7]))
             best = min(best, (s, float(te)))
-        ts = np.unique(np.r_[np.linspace(t_a, t_b, SAMPLES + 1), sol.t])
+        ts = np.unique(np.r_[np.linspace(t_a, t_b, samples + 1), sol.t])
         ys = sol.sol(ts)
         for i, u in enumerate(uavs):
             if u.gains is None:

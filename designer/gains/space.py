@@ -9,8 +9,9 @@
 4. each UAV's initial and virtual relative velocities span its manoeuvre plane
    (:func:`models.space.plane_basis`); in that plane its problem *is* the paper's planar one,
    so its gains come from the same per-UAV model (:func:`designer.gains.uav.design_uav`);
-5. fly both in 3D (:mod:`designer.flight.space`) and re-aim by the secant iteration of the
-   planar design until the pass is inside the band;
+5. fly both in 3D (:mod:`designer.flight.space`: each UAV's plane by the planar validation's
+   adaptive RK4, or with ``validate="precise"`` both by DOP853 in 3D) and re-aim by the secant
+   iteration of the planar design until the pass is inside the band;
 6. phase 2 to the targets (:mod:`designer.gains.space_phase2`).
 """
 
@@ -18,7 +19,7 @@ import time
 
 import numpy as np
 
-from designer.flight.space import SpaceUav
+from designer.flight.space import METHODS, SpaceUav
 from designer.flight.space import fly as fly_space
 from designer.gains.pair import (
     REFINE_MAX_ROUNDS,
@@ -89,7 +90,7 @@ def _records(scenario, designs, bases):
     return tuple(out)
 
 
-def _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0):
+def _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0, method):
     """Rounds of resolution, solves and 3D flight until the pass is in the window: the best
     (allocation, designs, bases, validation), or the failed :class:`DesignResult`."""
     st = scenario.design
@@ -117,11 +118,13 @@ def _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0):
             return _result(scenario, status, "; ".join(d.explanation for d in failed), timings,
                            t0, conflict=conflict, allocation=alloc,
                            uavs=_records(scenario, designs, bases))
+        tv = time.perf_counter()
         val = fly_space([_flown(d, u, b) for d, u, b in zip(designs, scenario.uavs, bases,
                                                               strict=True)],
-                        conflict.required_separation_m)
+                        conflict.required_separation_m, method=method)
+        timings["validations"].append(time.perf_counter() - tv)
         cand = (alloc, designs, bases, val)
-        if not val.success:
+        if not val.resolved:  # no flight, or one that cannot see the pass: re-aiming is blind
             return cand
         err = val.tangency_error
         if not st.refine_aim or REFINE_WINDOW[0] <= err <= REFINE_WINDOW[1]:
@@ -133,13 +136,19 @@ def _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0):
     return best
 
 
-def design_space(scenario, *, program=None, share=None, phase2=True, warm=None):
+def design_space(scenario, *, program=None, share=None, phase2=True, warm=None,
+                 validate="rk4"):
     """Design and validate a 3D pair (module notes); never raises for a failed design.
 
     ``warm``: a neighbouring design's :class:`WarmStart` (sweeps): the re-aiming starts from
     its correction, and with N or b1 free IPOPT from its solutions (same side only).
+    ``validate``: the validation flight, ``"rk4"`` (each UAV's plane by the planar
+    validation's adaptive RK4, the default) or ``"precise"`` (both by DOP853 in 3D at tight
+    tolerances, slower), as :func:`designer.gains.pair.design`'s.
     """
     t0 = time.perf_counter()
+    if validate not in METHODS:
+        raise ValueError(f"`validate` must be one of {METHODS}, got {validate!r}")
     program = program or GainProgram.shared()
     timings = {"solves": [], "validations": [], "rounds": 0}
     ua, ub = scenario.uavs
@@ -164,8 +173,10 @@ def design_space(scenario, *, program=None, share=None, phase2=True, warm=None):
                        "to do", timings, t0, conflict=conflict,
                        allocation=AllocationRecord(**base_alloc),
                        uavs=tuple(uav_record(u) for u in scenario.uavs),
-                       validation=fly_space(flown, conflict.required_separation_m))
-    best = _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0)
+                       validation=fly_space(flown, conflict.required_separation_m,
+                                            method=validate))
+    best = _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0,
+                   validate)
     if isinstance(best, DesignResult):  # a resolution, or a UAV, that cannot be designed
         return best
     alloc, designs, bases, val = best
