@@ -327,16 +327,7 @@ def _track(u: _Plane, grids, ts, inner=True):
         speed = np.linalg.norm(vel[:, :k] + u.world[:, None], axis=0)
         return pos, vel, t_law, n_s, speed, n_s
     # the states inside each step, on its cubic Hermite interpolant
-    h = np.diff(t_law)
-    s_ = np.asarray(SUBSTEPS)[:, None]
-    h00, h10 = 2 * s_**3 - 3 * s_**2 + 1, s_**3 - 2 * s_**2 + s_
-    h01, h11 = -2 * s_**3 + 3 * s_**2, s_**3 - s_**2
-    mid = (h00 * law[:, None, :-1] + h10 * h * rates[:, None, :-1]
-           + h01 * law[:, None, 1:] + h11 * h * rates[:, None, 1:])  # (3, sub, steps)
-    t_in = t_law[:-1] + s_ * h
-    t_all = np.r_[np.concatenate([t_law[None, :-1], t_in]).T.ravel(), t_law[-1]]
-    st_all = np.concatenate([law[:, None, :-1], mid], axis=1).transpose(0, 2, 1)
-    st_all = np.concatenate([st_all.reshape(3, -1), law[:, -1:]], axis=1)
+    t_all, st_all = rk4.with_substeps(t_law, law, rates, SUBSTEPS)
     qx, qy, theta_dot = rk4.law_rates(t_all, st_all[0], st_all[1], st_all[2], prm)
     n_s = V * np.abs(N * theta_dot - b0 * b1 * np.exp(-b1 * t_all))
     speed = np.linalg.norm(W + u.world[:, None] + E @ np.vstack([qx, qy]), axis=0)
