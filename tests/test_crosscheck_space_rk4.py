@@ -187,3 +187,23 @@ def test_unknown_method_is_refused(designs):
         fly(flown_of(r), 1000.0, method="euler")
     with pytest.raises(ValueError, match="validate"):
         design_space(case("space_climb_through"), validate="euler")
+
+
+def test_cli_validate_reaches_3d_pairs(tmp_path):
+    """``designer design --validate precise`` flies a 3D pair by DOP853 (before, the option
+    reached only planar pairs): the same status and pass as the RK4 default to 1e-7 of
+    r_A + r_B."""
+    import json
+
+    from designer.cli import main
+
+    out = {}
+    for method in ("rk4", "precise"):
+        path = tmp_path / f"{method}.json"
+        code = main(["design", str(ROOT / "examples" / "space_climb_through.toml"),
+                     "--out", str(path), "--validate", method])
+        assert code == 0
+        out[method] = json.loads(path.read_text())["validation"]
+    assert out["precise"]["tangency_error"] == pytest.approx(out["rk4"]["tangency_error"],
+                                                              abs=1e-7)
+    assert out["rk4"]["tangency_error"] == pytest.approx(0.0015, abs=2e-5)

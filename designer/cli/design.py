@@ -36,8 +36,8 @@ def register(sub):
                    help="write the result JSON here (atomically; docs/results.md)")
     p.add_argument("--json", action="store_true", help="print the JSON instead of the summary")
     p.add_argument("--validate", choices=("rk4", "precise"), default="rk4",
-                   help="the validation flight of a planar pair: the adaptive RK4 (default) "
-                        "or scipy's DOP853 near double precision (slower)")
+                   help="the validation flight of a pair (planar or 3D): the adaptive RK4 "
+                        "(default) or scipy's DOP853 near double precision (slower)")
     p.add_argument("--reproducible", action="store_true",
                    help="write the solver's wall-clock times as null, so that the same input "
                         "gives byte-identical JSON")
