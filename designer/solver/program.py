@@ -5,12 +5,13 @@ enters through the NLP's parameters and bounds, so no solver is rebuilt per prob
 
 With N and b1 fixed the problem is square: b0, c and t_reach are the root of the model's own
 three equalities (eqs. (5), (6) and the reach time), found by Newton's method on the same
-transcription (its residual and Jacobian are one CasADi function), and the peak overload is
-then one evaluation. IPOPT (built lazily, on the first problem that needs it) is called only
-when that root is not the answer: an overload limit or a t_reach bound that the root
-violates (IPOPT then reports the infeasibility), a closing guard violated, or Newton not
-converging. With N or b1 free, the square problem at a starting (N, b1) is solved first and
-starts IPOPT (continuation).
+transcription: eq. (5) gives c from b0 and the flight gives t_reach, so Newton runs on b0
+alone (residual of eq. (6) and its derivative are one CasADi function), and the peak
+overload comes with the same evaluation. IPOPT (built lazily, on the first problem that
+needs it) is called only when that root is not the answer: an overload limit or a t_reach
+bound that the root violates (IPOPT then reports the infeasibility), a closing guard
+violated, or Newton not converging. With N or b1 free, the square problem at a starting
+(N, b1) is solved first and starts IPOPT (continuation).
 
 IPOPT solves the lean NLP (:meth:`~designer.solver.transcription.Transcription.lean`: no
 closing rows, ~18 % faster); a solution that violates one of them is solved again on the whole
@@ -44,7 +45,6 @@ from designer.solver.transcription import (
     I_P,
     I_T,
     N_EQ,
-    SQUARE,
     STEPS,
     transcribe,
 )
@@ -329,25 +329,26 @@ class GainProgram:
             x0 = self.first_guess(prob, peak=False, t_rounds=NEWTON_T_ROUNDS)
         z = np.asarray(x0, dtype=float) / S
         z[I_N], z[I_B1] = N / S[I_N], b1 / S[I_B1]
-        if not np.all(np.isfinite(z[SQUARE])):
+        if not np.isfinite(z[I_B0]):
             return None
-        try:
+        try:  # on the scaled b0 alone: c and t_reach follow from it (transcription.square)
             out = self._square(z, P)
-            r = out[0]
-            norm = float(np.max(np.abs(r)))
+            norm = abs(float(out[0][0]))
             it = 0
             while not norm <= NEWTON_TOL:
                 if it >= NEWTON_MAX_ITER or not np.isfinite(norm):
                     return None
                 it += 1
-                step = np.linalg.solve(out[1], -r)
+                slope = float(out[1][0])
+                if not (np.isfinite(slope) and slope != 0.0):
+                    return None
+                step = -float(out[0][0]) / slope
                 lam = 1.0
                 while lam >= 1e-6:  # halve the step until the residual falls
                     z_try = z.copy()
-                    z_try[SQUARE] += lam * step
+                    z_try[I_B0] += lam * step
                     out_try = self._square(z_try, P)
-                    r_try = out_try[0]
-                    n_try = float(np.max(np.abs(r_try)))
+                    n_try = abs(float(out_try[0][0]))
                     if n_try < norm:
                         break
                     lam *= 0.5
@@ -355,11 +356,13 @@ class GainProgram:
                     if norm <= 1e3 * NEWTON_TOL:
                         break
                     return None
-                z, out, r, norm = z_try, out_try, r_try, n_try
-        except (RuntimeError, np.linalg.LinAlgError):
+                z, out, norm = z_try, out_try, n_try
+        except RuntimeError:
             return None
+        z = z.copy()
+        z[I_C], z[I_T] = out[2][0], out[3][0]
         xs = z * S
-        n_nodes, close = out[2], out[4]
+        n_nodes, close = out[4], out[6]
         if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(n_nodes))):
             return None
         peak = float(np.max(np.abs(n_nodes)))
@@ -371,7 +374,7 @@ class GainProgram:
             True, SOLVED, "converged", it, 0.0,
             gains=OffsetGains(N=N, b0=xs[I_B0], b1=b1,
                               c=rotate_offset(xs[I_C], N, prob.theta0_rad)),
-            t_reach_s=float(xs[I_T]), peak_overload_g=peak, energy_g2s=float(out[3][0]), x=xs,
+            t_reach_s=float(xs[I_T]), peak_overload_g=peak, energy_g2s=float(out[5][0]), x=xs,
             method="newton")
         return sol, ok
 
