@@ -58,9 +58,9 @@ REGULARISATION = 1e-4
 CONTINUATION_STARTS = ((3.0, 0.3), (2.0, 0.05), (5.0, 1.0))
 SLOW_B1_T = 50.0
 
-#: Newton on the square problem: converged when the scaled residual of eqs. (5), (6) and the
-#: reach time is at most NEWTON_TOL (the residuals are O(1) by the scaling: 1e-13 is a few
-#: hundred roundings); at most NEWTON_MAX_ITER steps, each halved until the residual falls.
+#: Newton on the square problem: converged when the scaled residual of eq. (6) (eq. (5) and
+#: the reach time hold by construction) is at most NEWTON_TOL (it is O(1) by the scaling:
+#: 1e-13 is a few hundred roundings); at most NEWTON_MAX_ITER steps, each halved until the residual falls.
 NEWTON_TOL = 1e-13
 NEWTON_MAX_ITER = 40
 #: Flights of Newton's first guess that set its t_reach (IPOPT's takes 3): measured on the
