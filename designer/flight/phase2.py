@@ -150,7 +150,7 @@ class _Rk4Leg:
             ts, st = np.concatenate(grids), np.concatenate(parts, axis=1)
             # nodes after the first where the range is down to r_T, or is rising (d . v < 0)
             r = np.hypot(st[0], st[1])
-            vx, vy, _ = rk4.law_rates(ts, st[0], st[1], st[2], prm)
+            vx, vy, th = rk4.law_rates(ts, st[0], st[1], st[2], prm)
             closing = -(st[0] * vx + st[1] * vy)
             hit = np.flatnonzero((r[1:] <= r_T) | (closing[1:] < 0.0))
             if hit.size:
@@ -162,7 +162,7 @@ class _Rk4Leg:
             t_a = ts[-1]
             t_b = min(t_a + max(2.0 * (r[-1] - r_T), 1e-3), t_max)
             grids.append(rk4.cosine_grid(t_a, t_b, 16)[1:])
-            parts.append(rk4.fly_law(prm, st[:, -1], np.r_[t_a, grids[-1]])[:, 1:])
+            parts.append(rk4.fly_law(prm, st[:, -1], np.concatenate([[t_a], grids[-1]]))[:, 1:])
         else:
             return
         # the event inside step j-1 -> j, by a secant (Illinois) on one RK4 step from j - 1
@@ -193,11 +193,14 @@ class _Rk4Leg:
                 if side == 1:
                     fa /= 2.0
                 side = 1
-        self.ts = np.r_[ts[:j], t0 + b]
+        self.ts = np.concatenate([ts[:j], [t0 + b]])
         self.states = np.concatenate([st[:, :j], np.asarray(yb, dtype=float)[:, None]], axis=1)
         self.t_end, self.y_end = float(self.ts[-1]), self.states[:, -1]
-        vx, vy, _ = rk4.law_rates(self.t_end, *self.y_end, prm)
-        self.chi_end = float(np.arctan2(vy, vx))
+        end = rk4.law_rates(self.t_end, *self.y_end, prm)
+        self.chi_end = float(np.arctan2(end[1], end[0]))
+        # the rates at the nodes (those before the event, from the search above)
+        self.rates = np.concatenate([np.vstack([vx[:j], vy[:j], th[:j]]),
+                                     np.array(end, dtype=float)[:, None]], axis=1)
 
     def gap(self, other):
         """How far two flights' arrivals are apart (scaled)."""
@@ -215,7 +218,7 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
     L = max(float(np.hypot(*(law.target - y0[0:2]))), 1e-300)
     T_u = L / law.s
     prm = np.array([law.N, law.b0, law.b1 * T_u, law.c, 1.0, 0.0, 0.0, 0.0, 0.0])
-    ys0 = np.r_[(y0[0:2] - law.target) / L, y0[2]]
+    ys0 = np.array([(y0[0] - law.target[0]) / L, (y0[1] - law.target[1]) / L, y0[2]])
     r_T, tm = law.r_T / L, t_max / T_u
     T = min(t_reach_s / T_u if t_reach_s else (1.0 - r_T), tm)
     if not T > 0.0:
@@ -236,8 +239,7 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
         prev, n = leg, q * n
     # samples as the precise flight has them (cosine grid at samples_per_s and the nodes),
     # states on each step's cubic Hermite interpolant; the peak on the nodes and inside steps
-    tn, sn = leg.ts, leg.states
-    rates = np.array(rk4.law_rates(tn, sn[0], sn[1], sn[2], prm))
+    tn, sn, rates = leg.ts, leg.states, leg.rates
     t_end = leg.t_end
     if samples_per_s > 0.0:
         k = max(int(t_end * T_u * samples_per_s), 8)
@@ -246,10 +248,11 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
         ts = ts[ts <= t_end]
         ts[-1] = t_end
         ys = _hermite(tn, sn, rates, ts)
+        vx, vy, th_dot = rk4.law_rates(ts, ys[0], ys[1], ys[2], prm)
     else:  # no history wanted (a design): the track is the flight's own nodes
         ts, ys = tn, sn
+        vx, vy, th_dot = rates
     t_pk, y_pk = rk4.with_substeps(tn, sn, rates, SUBSTEPS)
-    vx, vy, th_dot = rk4.law_rates(ts, ys[0], ys[1], ys[2], prm)
     chi = offset_heading(ys[2], ts, *prm[:4])
     N, b0, b1 = prm[:3]
     to_g = law.s / T_u / G0
@@ -317,7 +320,7 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
     R0 = float(np.hypot(*(np.asarray(target_m, dtype=float) - p0)))
     law = _HeadingLaw(gains, speed_mps, target_m, terminal_fraction * R0)
     t_max = TIME_FACTOR * max(R0, 1.0) / law.s
-    y0 = np.r_[p0, theta0_rad, path0_m]
+    y0 = np.array([p0[0], p0[1], theta0_rad, path0_m], dtype=float)
     flown = None
     if method == "rk4":
         with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):

@@ -136,7 +136,7 @@ def with_substeps(tn, states, rates, substeps):
     h01, h11 = -2 * s_**3 + 3 * s_**2, s_**3 - s_**2
     inner = (h00 * states[:, None, :-1] + h10 * h * rates[:, None, :-1]
              + h01 * states[:, None, 1:] + h11 * h * rates[:, None, 1:])  # (m, sub, steps)
-    t_all = np.r_[np.concatenate([tn[None, :-1], tn[:-1] + s_ * h]).T.ravel(), tn[-1]]
+    t_all = np.concatenate([np.concatenate([tn[None, :-1], tn[:-1] + s_ * h]).T.ravel(), tn[-1:]])
     st_all = np.concatenate([states[:, None, :-1], inner], axis=1).transpose(0, 2, 1)
     st_all = np.concatenate([st_all.reshape(states.shape[0], -1), states[:, -1:]], axis=1)
     return t_all, st_all

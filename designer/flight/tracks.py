@@ -144,7 +144,7 @@ def state_at(u: FlownUav, t_s):
     su = u.scaled(p0, np.zeros(2), L, T_u)
     prm = su.law_params()
     t_law = min(t_s, u.t_reach_s) / T_u
-    y0 = np.r_[su.position_m, su.theta0_rad, 0.0]
+    y0 = np.array([su.position_m[0], su.position_m[1], su.theta0_rad, 0.0])
     end, n, q, prev = y0, RK4_FIRST, 4, None  # 64 then 256 steps first (measured: 256 needed)
     if t_law > 0.0:
         while True:
