@@ -92,13 +92,42 @@ def one_step(t, h, state, prm):
     return _FLIGHTS["one"](np.concatenate([state, prm]), (t, h))[0][:3]
 
 
+#: An n-step flight is evaluated by CasADi's mapaccum of the one-step function (built in a
+#: fraction of a millisecond); from its EXPAND_AFTER-th use in a process (tables, sweeps,
+#: benchmarks) by the same flight expanded into one SX function, which takes 3-15 ms to
+#: build for 64-256 steps and is then ~40 % faster an evaluation (measured: 256 steps 137 ->
+#: 85 us, with the path length 173 -> 96 us). The same operations in the same order: the
+#: same numbers bit for bit (tested). One pair design uses each of its flights at most 4
+#: times, so that a single ``designer design`` builds no expansion. Flights of more than
+#: EXPAND_MOST steps are never expanded (the build grows with the steps).
+EXPAND_AFTER = 8
+EXPAND_MOST = 1024
+
+
+class _Flight:
+    """One n-step flight function, called on numpy arrays through its buffer."""
+
+    def __init__(self, n, path):
+        self.n = n
+        self.mapaccum = _step_function(path).mapaccum(f"rk4_{n}_{int(path)}", n)
+        self.expanded = False
+        self.uses = 0
+        self._call = Evaluator(self.mapaccum)
+
+    def __call__(self, *args):
+        self.uses += 1
+        if self.uses == EXPAND_AFTER and self.n <= EXPAND_MOST:
+            self._call = Evaluator(self.mapaccum.expand())
+            self.expanded = True
+        return self._call(*args)
+
+
 def flight_function(n, *, path=False):
-    """The CasADi function of an n-step flight: (state and parameters, (t, h) of each step)
-    -> the state and parameters after each step (built once per n and process). With
+    """The n-step flight: (state and parameters, (t, h) of each step) -> [the state and
+    parameters after each step] (built once per n and process; :data:`EXPAND_AFTER`). With
     ``path`` the state carries the path length flown as a fourth entry."""
     if (n, path) not in _FLIGHTS:
-        f = _step_function(path).mapaccum(f"rk4_{n}_{int(path)}", n)
-        _FLIGHTS[n, path] = Evaluator(f)  # called on numpy arrays, through its buffer
+        _FLIGHTS[n, path] = _Flight(n, path)
     return _FLIGHTS[n, path]
 
 
