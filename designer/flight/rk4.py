@@ -97,8 +97,9 @@ def one_step(t, h, state, prm):
 #: benchmarks) by the same flight expanded into one SX function, which takes 3-15 ms to
 #: build for 64-256 steps and is then ~40 % faster an evaluation (measured: 256 steps 137 ->
 #: 85 us, with the path length 173 -> 96 us). The same operations in the same order: the
-#: same numbers bit for bit (tested). One pair design uses each of its flights at most 4
-#: times, so that a single ``designer design`` builds no expansion. Flights of more than
+#: same numbers bit for bit (tested). A pair design of the examples, phase 2 included, uses
+#: each of its flights at most 4 times (measured), so a single ``designer design`` builds
+#: none. Flights of more than
 #: EXPAND_MOST steps are never expanded (the build grows with the steps).
 EXPAND_AFTER = 8
 EXPAND_MOST = 1024
