@@ -56,6 +56,7 @@ class Evaluator:
             raise RuntimeError(f"the evaluation of {self.function.name()} failed")
         res = []
         for o, (m, n) in zip(outs, self._shapes, strict=True):
-            res.append(o.copy() if n == 1 else o.reshape((n, m)).T.copy())
+            # a matrix comes back as the (m, n) view of a copy in CasADi's column-major order
+            res.append(o.copy() if n == 1 else o.copy().reshape((n, m)).T)
         return res
 
