@@ -24,6 +24,11 @@ The overload is n = V |dpsi/dtau| / g0. Two flights (``fly(..., method=...)``):
 - ``"precise"``: both UAVs integrated together with scipy's DOP853 in 3D (rtol 1e-12, atol
   1e-13 of the range), the closest approach located by events on the range rate and, after
   the last t_reach, in closed form; for the tests and ``validate="precise"``.
+
+One UAV alone (:func:`fly_leg`: the state at the switch to phase 2, and a phase-2 leg, whose
+law is this one with frame velocity 0 and the target as a fixed aim point) is flown the same
+two ways: by default its plane coordinates by RK4 with the path length as a fourth state
+(:func:`_leg_rk4`), else by DOP853 in its own dimension.
 """
 
 import math
@@ -31,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from designer.calls import Evaluator
 from designer.flight import rk4
 from designer.flight.kinematics import FlownUav
 from designer.flight.validate import (
@@ -184,7 +190,8 @@ def _orthonormal(u: SpaceUav):
     if u.gains is None:
         return True
     E = np.column_stack([np.asarray(e, dtype=float) for e in u.plane_basis])
-    return E.shape == (3, 2) and bool(np.max(np.abs(E.T @ E - np.eye(2))) <= ORTHONORMAL_TOL)
+    return (E.shape == (len(u.position_m), 2)
+            and bool(np.max(np.abs(E.T @ E - np.eye(2))) <= ORTHONORMAL_TOL))
 
 
 # ------------------------------------------------------------------------------- rk4
@@ -507,10 +514,145 @@ def fly_history(uavs, t_end_s, *, samples=1500):
                         psi_rad=psi, overload_g=n_g)
 
 
-def fly_leg(u: SpaceUav, t_end_s, *, target_m=None, samples=2000):
+def fly_leg(u: SpaceUav, t_end_s, *, target_m=None, method="rk4", rtol=RTOL, samples=2000,
+            peak=True):
     """Fly one UAV alone from its start to ``t_end_s``: (position, velocity, path length,
     peak overload) at the end. (The law of each UAV depends on its own entry alone.) Any
-    dimension: 2 in the plane, 3 in space."""
+    dimension: 2 in the plane, 3 in space.
+
+    ``method``: ``"rk4"`` (the default) flies the UAV's plane coordinates by the planar RK4
+    (:func:`_leg_rk4`: the law to min(t_end_s, t_reach), the held velocity in closed form);
+    ``"precise"`` integrates it in its own dimension by DOP853 (``rtol``, and ``samples``
+    evenly spaced samples a segment for the peak; the tests tighten them), which also flies
+    what the RK4 cannot (a basis that is not orthonormal, a flight that fails). ``peak``
+    False: the RK4 flight skips the peak (0.0; the start of phase 2 needs none).
+    ``target_m`` is not used (the aim point is the UAV's own).
+    """
+    if method not in METHODS:
+        raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
+    if method == "rk4" and _orthonormal(u) and np.all(np.isfinite(u.numbers())):
+        try:
+            with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
+                out = _leg_rk4(u, float(t_end_s), peak)
+        except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError, RuntimeError):
+            out = None
+        if out is not None:
+            return out
+    return _leg_precise(u, t_end_s, rtol, samples)
+
+
+#: The RK4 leg doubles its steps (64, then 256, then by 2 or 4 as the error predicts, to at
+#: most LEG_MOST) until two flights' ends agree to this, in scaled units: fractions of the
+#: distance to the aim point in position and path length, radians in the bearing (what the
+#: planar state at the switch, designer.flight.tracks.SWITCH_ACCURACY, and the planar
+#: phase 2, designer.flight.phase2.RK4_ACCURACY, ask); and the overloads at the coarser
+#: flight's nodes to LEG_PEAK_ACCURACY of the peak (when the peak is wanted).
+LEG_ACCURACY = 1e-11
+LEG_PEAK_ACCURACY = 1e-8
+LEG_FIRST, LEG_MOST = 64, 2**14
+
+
+def _leg_rk4(u: SpaceUav, t_end_s, want_peak=True):
+    """One UAV by the planar RK4 in its plane (module docstring, ``"rk4"``), with the path
+    length as a fourth state; None when it cannot be flown so (then DOP853 flies it).
+
+    With E = [e1 e2], the frame velocity W = E w + W_n (w = E^T W in the plane, W_n along
+    its normal) and q = E^T (x - x0 - W_n tau): q is the planar law with frame velocity w
+    and aim point E^T (P0 - x0) (moving with w), x = x0 + W_n tau + E q, and the world speed
+    is sqrt(|dq/dtau|^2 + |W_n|^2), the rate of the path state. Scaled by L = |E^T (P0 - x0)|
+    and L / V.
+    """
+    p0 = np.asarray(u.position_m, dtype=float)
+    v0 = np.asarray(u.initial_velocity_mps, dtype=float)
+    if u.gains is None:
+        return p0 + v0 * max(t_end_s, 0.0), v0.copy(), float(np.linalg.norm(v0)) * max(
+            t_end_s, 0.0), 0.0
+    if t_end_s <= 0.0:
+        return p0.copy(), velocity(u, 0.0, p0, u.theta0_rad)[0], 0.0, 0.0
+    E = np.column_stack([np.asarray(e, dtype=float) for e in u.plane_basis])
+    W = np.asarray(u.frame_velocity_mps, dtype=float)
+    w = E.T @ W
+    W_n = W - E @ w
+    aim = E.T @ (np.asarray(u.aim_point_m, dtype=float) - p0)
+    L = float(np.hypot(*aim))
+    V = float(u.relative_speed_mps)
+    if not (L > 0.0 and V > 0.0):
+        return None
+    T_u = L / V
+    N, b0, b1, c = (float(g) for g in u.gains)
+    prm = np.array([N, b0, b1 * T_u, c, 1.0, *(w / V), *(aim / L),
+                    float(np.linalg.norm(W_n)) / V])
+    t_law = min(t_end_s, u.t_reach_s) / T_u
+    y0 = np.array([0.0, 0.0, float(u.theta0_rad), 0.0])
+    end, peak = y0, 0.0
+    if t_law > 0.0:
+        n, q, prev = LEG_FIRST, 4, None
+        while True:
+            ts = rk4.cosine_grid(0.0, t_law, n)
+            st = _fly_leg_states(prm, y0, ts)
+            end = st[:, -1]
+            rates = nodes = None
+            if want_peak:
+                rates = np.array(rk4.law_rates(ts, st[0], st[1], st[2], prm))
+                nodes = np.abs(N * rates[2] - b0 * prm[2] * np.exp(-prm[2] * ts))
+            if prev is not None:
+                err = rk4.richardson(float(np.max(np.abs(end - prev[0]))), q)
+                err_pk = 0.0
+                if want_peak:
+                    err_pk = rk4.richardson(float(np.max(np.abs(nodes[::q] - prev[1]))), q) / max(
+                        float(np.max(nodes)), 1e-300)
+                if (err <= LEG_ACCURACY and err_pk <= LEG_PEAK_ACCURACY) or n >= LEG_MOST:
+                    break
+                q = max(rk4.steps_factor(err, LEG_ACCURACY),
+                        rk4.steps_factor(err_pk, LEG_PEAK_ACCURACY))
+                q = min(q, LEG_MOST // n)
+            prev, n = (end, nodes), q * n
+        if want_peak:  # on the nodes and inside each step (its cubic Hermite interpolant)
+            t_all, s_all = rk4.with_substeps(ts, st[:3], rates, SUBSTEPS)
+            _, _, th_all = rk4.law_rates(t_all, s_all[0], s_all[1], s_all[2], prm)
+            n_all = np.abs(N * th_all - b0 * prm[2] * np.exp(-prm[2] * t_all))
+            peak = overload_g(V, 1.0 / T_u) * max(_peak(t_all, n_all), float(np.max(nodes)))
+    vx, vy, _ = rk4.law_rates(t_law, end[0], end[1], end[2], prm)
+    v = W_n + E @ (np.array([vx, vy]) * V)
+    held = t_end_s - t_law * T_u
+    pos = p0 + W_n * (t_law * T_u) + E @ (end[:2] * L) + v * held
+    return pos, v, float(end[3] * L + np.linalg.norm(v) * held), float(peak)
+
+
+_LEG_FLIGHTS = {}
+
+
+def _fly_leg_states(prm, state0, ts):
+    """States (4, len(ts)) of (q, theta, path) flown by RK4 on the nodes ts: the planar law
+    (:func:`designer.flight.rk4.law_rates`) and the path rate sqrt(|dq/dt|^2 + w_n^2), with
+    w_n = prm[9] (as :func:`designer.flight.rk4.fly_law`, one CasADi mapaccum per n)."""
+    n = len(ts) - 1
+    if n not in _LEG_FLIGHTS:
+        import casadi as ca
+
+        m = 4
+        acc = ca.SX.sym("y", m + len(rk4.PARAMS) + 1)
+        th = ca.SX.sym("th", 2)
+        nxt = rk4.rk4_step(th[0], th[1], [acc[i] for i in range(m)], acc[m:],
+                           rates=_leg_rates)
+        step = ca.Function("rk4_leg_step", [acc, th], [ca.vertcat(*nxt, acc[m:])])
+        _LEG_FLIGHTS[n] = Evaluator(step.mapaccum(f"rk4_leg_{n}", n))
+    out = np.empty((4, n + 1))
+    out[:, 0] = state0
+    res = _LEG_FLIGHTS[n](np.concatenate([state0, prm]), np.vstack([ts[:-1], np.diff(ts)]))[0]
+    out[:, 1:] = res[:4]
+    return out
+
+
+def _leg_rates(t, x, y, theta, prm):
+    """Rates of (q, theta, path): the planar law and the world speed (w_n = prm[9])."""
+    vx, vy, theta_dot = rk4.law_rates(t, x, y, theta, prm)
+    wn = prm[len(rk4.PARAMS)]
+    return vx, vy, theta_dot, np.sqrt(vx * vx + vy * vy + wn * wn)
+
+
+def _leg_precise(u: SpaceUav, t_end_s, rtol=RTOL, samples=2000):
+    """:func:`fly_leg` by DOP853 (rtol 1e-12 unless told) in the UAV's own dimension."""
     from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)
 
     k = len(u.position_m)
@@ -528,7 +670,7 @@ def fly_leg(u: SpaceUav, t_end_s, *, target_m=None, samples=2000):
     for t_a, t_b in zip(stops[:-1], stops[1:], strict=True):
         if t_b <= t_a:
             continue
-        sol = solve_ivp(rhs, (t_a, t_b), y, method="DOP853", rtol=RTOL,
+        sol = solve_ivp(rhs, (t_a, t_b), y, method="DOP853", rtol=rtol,
                         atol=[1e-13 * scale] * k + [1e-13, 1e-13 * scale], dense_output=True)
         if u.gains is not None and t_a < u.t_reach_s:
             ts = np.unique(np.r_[np.linspace(t_a, t_b, samples + 1), sol.t])

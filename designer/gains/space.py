@@ -12,7 +12,8 @@
 5. fly both in 3D (:mod:`designer.flight.space`: each UAV's plane by the planar validation's
    adaptive RK4, or with ``validate="precise"`` both by DOP853 in 3D) and re-aim by the secant
    iteration of the planar design until the pass is inside the band;
-6. phase 2 to the targets (:mod:`designer.gains.space_phase2`).
+6. phase 2 to the targets (:mod:`designer.gains.space_phase2`), its legs flown as the
+   validation is (``"rk4"`` in each UAV's plane, or ``"precise"`` by DOP853).
 """
 
 import time
@@ -144,7 +145,8 @@ def design_space(scenario, *, program=None, share=None, phase2=True, warm=None,
     its correction, and with N or b1 free IPOPT from its solutions (same side only).
     ``validate``: the validation flight, ``"rk4"`` (each UAV's plane by the planar
     validation's adaptive RK4, the default) or ``"precise"`` (both by DOP853 in 3D at tight
-    tolerances, slower), as :func:`designer.gains.pair.design`'s.
+    tolerances, slower), as :func:`designer.gains.pair.design`'s; phase 2's legs are flown
+    the same way.
     """
     t0 = time.perf_counter()
     if validate not in METHODS:
@@ -190,6 +192,6 @@ def design_space(scenario, *, program=None, share=None, phase2=True, warm=None,
                          side=alloc.side)
     if phase2 and any(u.target_m is not None for u in scenario.uavs):
         flown = [_flown(d, u, b) for d, u, b in zip(designs, scenario.uavs, bases, strict=True)]
-        out = add_phase2(out, scenario, flown, program)
+        out = add_phase2(out, scenario, flown, program, validate)
         out.timings["total_s"] = time.perf_counter() - t0
     return out

@@ -5,8 +5,11 @@ steers its own velocity, at the speed it has, with the heading law of the plane 
 (docs/law.md §6) in the plane spanned by its velocity and the line to its target
 (:func:`models.space.plane_basis`): the phase-1 law with the target as a fixed aim point,
 frame velocity 0 and V its own speed. So the gains come from the same model and solver, and
-the flight is :mod:`designer.flight.space`'s: the law to the designed t_reach (the terminal
-radius), then the velocity held to the closest point to the target.
+the flight is :func:`designer.flight.space.fly_leg`: the law to the designed t_reach (the
+terminal radius), then the velocity held to the closest point to the target. ``method``
+``"rk4"`` (the default) flies the leg in its plane by the planar RK4 (steps multiplied until
+two flights' ends agree to 1e-11 of the distance at the switch), ``"precise"`` by DOP853 in
+3D (a 3D design with ``validate="precise"``, and the tests).
 """
 
 from dataclasses import replace
@@ -23,18 +26,19 @@ from models.law import design_limit_g
 from models.space import in_plane_angle, plane_basis
 
 
-def design_phase2(u, uav, flown, result, settings, program):
+def design_phase2(u, uav, flown, result, settings, program, method="rk4"):
     """Design and fly one UAV's phase 2 of a 3D pair (``flown``: its phase-1 SpaceUav);
     the switch is after its t_reach and after the pair's closest approach."""
     t_sw = float(max(u.t_reach_s or 0.0, result.validation.time_of_closest_approach_s))
-    return phase2_from(u.name, uav, flown, t_sw, settings, program)
+    return phase2_from(u.name, uav, flown, t_sw, settings, program, method=method)
 
 
-def phase2_from(name, uav, flown, t_sw, settings, program):
+def phase2_from(name, uav, flown, t_sw, settings, program, *, method="rk4"):
     """Design and fly the phase 2 of UAV ``name`` (its scenario entry ``uav``, its phase-1
     :class:`SpaceUav` ``flown``) switching at ``t_sw``: the heading law in the plane of its
-    velocity and the line to its target (x-y in a planar design)."""
-    p, v, path, _ = fly_leg(flown, t_sw)
+    velocity and the line to its target (x-y in a planar design); the leg flown by
+    ``method`` (module docstring)."""
+    p, v, path, _ = fly_leg(flown, t_sw, method="precise")
     target = np.asarray(uav.target_m, dtype=float)
     d = target - p
     s, R = float(np.linalg.norm(v)), float(np.linalg.norm(d))
@@ -64,7 +68,7 @@ def phase2_from(name, uav, flown, t_sw, settings, program):
                             error=f"UAV {name}: phase 2 cannot be designed: {why}")
     g = sol.gains
     leg = fly_leg(phase2_uav(at, g, sol.t_reach_s, uav.max_overload_g), float(sol.t_reach_s),
-                  target_m=target)
+                  target_m=target, method=method)
     p_end, v_end, path_end, peak = leg
     w = target - p_end
     t_star = max(0.0, float(w @ v_end) / max(float(v_end @ v_end), 1e-300))
@@ -94,14 +98,15 @@ def phase2_uav(at, gains, t_reach_s, max_overload_g):
                     plane_basis=at["plane_basis"])
 
 
-def add_phase2(result, scenario, flown, program):
-    """The result with each targeted UAV's 3D phase 2 and the mission summary."""
+def add_phase2(result, scenario, flown, program, method="rk4"):
+    """The result with each targeted UAV's 3D phase 2 (flown by ``method``) and the mission
+    summary."""
     uavs = []
     for u, uav, fu in zip(result.uavs, scenario.uavs, flown, strict=True):
         if uav.target_m is not None:
             try:
                 u = replace(u, phase2=design_phase2(u, uav, fu, result, scenario.design,
-                                                    program))
+                                                    program, method))
             except Exception as exc:  # recorded, not raised: phase 1 stays a valid design
                 u = replace(u, phase2=Phase2Record(target_m=np.asarray(uav.target_m, float),
                                                    error=f"UAV {u.name}: phase 2 failed: {exc}"))
