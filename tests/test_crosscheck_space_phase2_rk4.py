@@ -18,9 +18,9 @@ Tolerances (those of the planar phase 2, tests/test_crosscheck_speed_phase2.py):
 the target to 1e-6 m, the closest time (arrival + the held time to the closest point) to
 1e-8 s, the path to 1e-6 m, the peak overload to 1e-6 of itself; the state at the switch to
 1e-5 m, 1e-6 m/s and 1e-5 m of path. Measured (this commit, the largest over the cases and
-UAVs): the miss to 8.7e-11 m, the closest time to 1.6e-9 s and the path to 4.1e-7 m (both
+UAVs): the miss to 6.4e-11 m, the closest time to 1.6e-9 s and the path to 4.1e-7 m (both
 the held time to the closest point: 1.6e-9 s at 250 m/s, from 4.1e-7 m of the leg's end
-along a 70 km leg, 6e-12 of it), peaks to 2.7e-10 of themselves (2e-16 where the peak is at
+along a 70 km leg, 6e-12 of it), peaks to 1.5e-10 of themselves (2e-16 where the peak is at
 the switch, a node of both); at the switch 1.5e-7 m, 5e-8 m/s, 1.1e-7 m of path (the
 DOP853 at the design's rtol 1e-12 was 6.6e-7 m off the tight flight). The arrival time is
 the switch plus the designed t_reach in both flights (the leg is flown to the designed
@@ -146,7 +146,7 @@ def _end(p2, leg):
     w = p2.target_m - p
     t_star = max(0.0, float(w @ v) / float(v @ v))
     return (float(np.linalg.norm(w - v * t_star)), p2.switch_time_s + p2.t_reach_s + t_star,
-            p2.path_at_switch_m + path + float(np.linalg.norm(v)) * t_star)
+            p2.path_at_switch_m + path + p2.speed_mps * t_star)
 
 
 @pytest.mark.parametrize("name", CASES)
@@ -178,6 +178,9 @@ def test_state_at_switch_rk4_equals_tight_dop853(name, designs):
         assert np.max(np.abs(p - p_t)) < SWITCH_POSITION_M
         assert np.max(np.abs(v - v_t)) < SWITCH_VELOCITY_MPS
         assert path == pytest.approx(path_t, rel=0, abs=SWITCH_PATH_M)
+        # what the design recorded is this flight
+        np.testing.assert_array_equal(p, p2.position_at_switch_m)
+        assert p2.path_at_switch_m == path and p2.speed_mps == float(np.linalg.norm(v))
 
 
 def test_oblique_case_leaves_the_planes(designs):

@@ -7,9 +7,10 @@ steers its own velocity, at the speed it has, with the heading law of the plane 
 frame velocity 0 and V its own speed. So the gains come from the same model and solver, and
 the flight is :func:`designer.flight.space.fly_leg`: the law to the designed t_reach (the
 terminal radius), then the velocity held to the closest point to the target. ``method``
-``"rk4"`` (the default) flies the leg in its plane by the planar RK4 (steps multiplied until
-two flights' ends agree to 1e-11 of the distance at the switch), ``"precise"`` by DOP853 in
-3D (a 3D design with ``validate="precise"``, and the tests).
+``"rk4"`` (the default) flies phase 1 to the switch and the leg each in its plane by the
+planar RK4 (steps multiplied until two flights' ends agree to 1e-11 of the distance to the
+aim point), ``"precise"`` by DOP853 in 3D (a 3D design with ``validate="precise"``, and the
+tests).
 """
 
 from dataclasses import replace
@@ -38,7 +39,7 @@ def phase2_from(name, uav, flown, t_sw, settings, program, *, method="rk4"):
     :class:`SpaceUav` ``flown``) switching at ``t_sw``: the heading law in the plane of its
     velocity and the line to its target (x-y in a planar design); the leg flown by
     ``method`` (module docstring)."""
-    p, v, path, _ = fly_leg(flown, t_sw, method="precise")
+    p, v, path, _ = fly_leg(flown, t_sw, method=method, peak=False)  # the state at the switch
     target = np.asarray(uav.target_m, dtype=float)
     d = target - p
     s, R = float(np.linalg.norm(v)), float(np.linalg.norm(d))
