@@ -18,16 +18,21 @@ Tolerances (those of the planar phase 2, tests/test_crosscheck_speed_phase2.py):
 the target to 1e-6 m, the closest time (arrival + the held time to the closest point) to
 1e-8 s, the path to 1e-6 m, the peak overload to 1e-6 of itself; the state at the switch to
 1e-5 m, 1e-6 m/s and 1e-5 m of path. Measured (this commit, the largest over the cases and
-UAVs): the miss to 6.4e-11 m, the closest time to 1.6e-9 s and the path to 4.1e-7 m (both
+UAVs): the miss to 6.8e-11 m, the closest time to 1.6e-9 s and the path to 4.1e-7 m (both
 the held time to the closest point: 1.6e-9 s at 250 m/s, from 4.1e-7 m of the leg's end
-along a 70 km leg, 6e-12 of it), peaks to 1.5e-10 of themselves (2e-16 where the peak is at
+along a 70 km leg, 6e-12 of it), peaks to 1.8e-11 of themselves (2e-16 where the peak is at
 the switch, a node of both); at the switch 1.5e-7 m, 5e-8 m/s, 1.1e-7 m of path (the
 DOP853 at the design's rtol 1e-12 was 6.6e-7 m off the tight flight). The arrival time is
 the switch plus the designed t_reach in both flights (the leg is flown to the designed
 t_reach, as before). The designs validated and flown by RK4 against the same designs by
-DOP853 (``validate="precise"``) differ as their validations do: switch times to 2.5e-8 s
-(hence positions at the switch to 3e-5 m at 700 m/s), arrival to 4e-8 s, miss to 1e-8 m,
-path to 1.5e-6 m, peaks to 1.3e-8 of themselves.
+DOP853 (``validate="precise"``) are not the same designs to these tolerances: the RK4 design
+takes its first re-aiming step from a screening flight (within 1.1e-7 of r_A + r_B of the
+validated pass) and stops the secant up to 1.2e-8 rad of correction from the precise one
+(tests/test_crosscheck_space_rk4.py). Measured: switch times to 2.9e-8 s, arrival to
+4.3e-7 s, miss to 5.2e-8 m, path to 1.9e-5 m, peaks to 1.4e-7 of themselves, positions at
+the switch to 1.9e-4 m (all on the free design, whose gains move most with the correction;
+elsewhere arrival to 4e-8 s, path to 1.5e-6 m, positions to 3e-5 m); checked to 1e-7 s,
+1e-6 s, 1e-6 m, 1e-4 m, 1e-6 and 1e-3 m.
 """
 
 import math
@@ -197,17 +202,17 @@ def test_oblique_case_leaves_the_planes(designs):
 @pytest.mark.parametrize("name", CASES)
 def test_designs_flown_by_rk4_as_by_dop853(name, designs):
     """The whole design with ``validate="precise"`` (its validation and phase 2 by DOP853):
-    the same phase 2 to what the validations' own difference moves (the switch time)."""
+    the same phase 2 to what the two designs' re-aiming moves (module docstring)."""
     fast, slow = designs[name], design_space(case(name), validate="precise")
     assert slow.success and fast.timings["rounds"] == slow.timings["rounds"]
     for a, b in zip(fast.uavs, slow.uavs, strict=True):
         pa, pb = a.phase2, b.phase2
         assert pa.switch_time_s == pytest.approx(pb.switch_time_s, rel=0, abs=1e-7)
-        assert pa.arrival_time_s == pytest.approx(pb.arrival_time_s, rel=0, abs=1e-7)
+        assert pa.arrival_time_s == pytest.approx(pb.arrival_time_s, rel=0, abs=1e-6)
         assert pa.miss_at_target_m == pytest.approx(pb.miss_at_target_m, rel=0, abs=1e-6)
         assert pa.path_length_m == pytest.approx(pb.path_length_m, rel=0, abs=1e-4)
         assert pa.peak_overload_g == pytest.approx(pb.peak_overload_g, rel=1e-6)
-        assert np.allclose(pa.position_at_switch_m, pb.position_at_switch_m, rtol=0, atol=1e-4)
+        assert np.allclose(pa.position_at_switch_m, pb.position_at_switch_m, rtol=0, atol=1e-3)
 
 
 def test_straight_and_unflyable_legs():

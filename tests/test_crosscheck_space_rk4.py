@@ -18,11 +18,20 @@ tests/test_crosscheck_space.py (re-aimed at 5 km; the construction as printed, o
   256 steps), 3e-16 elsewhere (peaks at t = 0, a node of both); speeds at most 1.2e-5 m/s
   (2e-8 of 700 m/s); 64 steps a segment except the free design;
 - the designs validated by RK4 against the same designs validated by the precise flight:
-  the same status, rounds and tangency error to 1e-7, +0.150 % to 2e-5 where re-aimed; N
-  and b1 equal to 1e-9, b0 and c to 1e-8, t_reach to 1e-9 (measured: tangency errors to
-  1.1e-8 as printed (the flights' own difference), 7e-11 re-aimed; +0.1490 % paper, +0.1493 %
-  free, +0.1499 % .. +0.1500 % examples; b0 and c to 1.7e-9, t_reach to 3e-12; the two
-  flights stop the secant at corrections up to 1.1e-9 rad apart);
+  the same status, rounds and tangency error to 3e-7, +0.150 % to 2e-5 where re-aimed; N
+  and b1 equal to 1e-9, b0 and c to 1e-7, t_reach to 1e-9. The RK4 design screens the
+  first round of the construction (one RK4 flight of 128 steps, as the planar pair's) and
+  takes its first secant step from the screened error, within 1.1e-7 of the validated one
+  (below): the secant then stops at a correction that far from the precise design's, and the
+  answers differ by it, not by the flights (measured: tangency errors to 1.1e-8 as printed
+  (the flights' own difference), to 1.1e-7 re-aimed on the free design (the screen's error),
+  1.1e-8 on the paper pair, 9e-10 on the examples; +0.1490 % paper, +0.1493 % free,
+  +0.1499 % .. +0.1500 % examples; b0 to 2.7e-8 and c to 1.2e-8 (free design; 1e-10
+  elsewhere), t_reach to 5e-11; corrections up to 1.2e-8 rad apart);
+- the screening flight of the construction's round (refine_aim off) within 5e-7 of r_A + r_B
+  of its validated pass (measured 1.1e-7 on the free design, 1.1e-8 on the paper pair, 9e-10
+  on the examples; the re-aiming's SCREEN_MARGIN is 2e-4), and a re-aimed design validates
+  one round only: the screened one is never flown by the validation, never an answer;
 - a component of the aim point off the UAV's plane is constant in the frame moving with
   W and never enters the law: RK4 and DOP853 agree on it as on the designs;
 - a plane basis that is not orthonormal is flown by the precise flight (exact for any
@@ -38,7 +47,7 @@ import pytest
 from test_crosscheck_space import table1
 
 from designer import Scenario
-from designer.flight.space import SpaceUav, fly
+from designer.flight.space import SpaceUav, fly, screen
 from designer.flight.validate import MAX_UNCERTAINTY
 from designer.gains.space import design_space
 
@@ -131,17 +140,47 @@ def test_designs_validated_by_rk4_as_by_dop853(name, designs):
     assert fast.status == slow.status
     assert fast.timings["rounds"] == slow.timings["rounds"]
     assert fast.validation.tangency_error == pytest.approx(slow.validation.tangency_error,
-                                                           abs=1e-7)
+                                                           abs=3e-7)
     if name != "paper_lifted_as_printed":
         assert fast.success and str(fast.status) == "designed"
         assert fast.validation.tangency_error == pytest.approx(0.0015, abs=2e-5)
     for a, b in zip(fast.uavs, slow.uavs, strict=True):
         assert a.gains.N == pytest.approx(b.gains.N, abs=1e-9)
         assert a.gains.b1 == pytest.approx(b.gains.b1, abs=1e-9)
-        assert a.gains.b0 == pytest.approx(b.gains.b0, abs=1e-8)
+        assert a.gains.b0 == pytest.approx(b.gains.b0, abs=1e-7)
         assert math.remainder(a.gains.c - b.gains.c,
-                              2 * math.pi * (a.gains.N - 1.0)) == pytest.approx(0.0, abs=1e-8)
+                              2 * math.pi * (a.gains.N - 1.0)) == pytest.approx(0.0, abs=1e-7)
         assert a.t_reach_s == pytest.approx(b.t_reach_s, rel=1e-9)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_screening_flight_of_the_first_round(name, monkeypatch):
+    """The construction's round screened as validated (within 5e-7 of r_A + r_B), and a
+    re-aimed design flies the validation once: on the round it answers with."""
+    from dataclasses import replace
+
+    import designer.gains.space as gains_space
+
+    sc = case(name)
+    one = design_space(replace(sc, design=replace(sc.design, refine_aim=False)), phase2=False)
+    quick = screen(flown_of(one), one.validation.required_separation_m)
+    assert quick == pytest.approx(one.validation.tangency_error, abs=5e-7)
+    flights = []
+    real = gains_space.fly_space
+
+    def counted(*args, **kw):
+        flights.append(kw.get("method"))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(gains_space, "fly_space", counted)
+    r = design_space(sc, phase2=False)
+    # re-aimed: the first round's pass is -0.12 % .. -0.005 %, screened; as printed: one
+    # round, validated
+    assert r.timings["rounds"] == (2 if sc.design.refine_aim else 1) and flights == ["rk4"]
+    assert len(r.timings["validations"]) == r.timings["rounds"]  # the screen's time too
+    flights.clear()
+    slow = design_space(sc, phase2=False, validate="precise")  # never screened
+    assert flights == ["precise"] * slow.timings["rounds"]
 
 
 def test_aim_point_off_the_plane_is_flown_exactly(designs):

@@ -45,6 +45,7 @@ from designer.flight.validate import (
     RK4_MAX,
     RK4_START,
     ROUNDING_ULPS,
+    SCREEN_STEPS,
     SUBSTEPS,
     TARGET_ACCURACY,
     Validation,
@@ -184,6 +185,25 @@ def fly(uavs, required_separation_m, *, method="rk4", rtol=RTOL, samples=SAMPLES
     speeds = [[a * sc.speed, b * sc.speed] for a, b in flown.speeds]
     return _verdict_rk4(uavs, flown.separation * sc.length, flown.time * sc.time, peaks,
                         speeds, required, unc, flown.steps, sc.length)
+
+
+def screen(uavs, required_separation_m):
+    """The tangency error of one RK4 flight of :data:`~designer.flight.validate.SCREEN_STEPS`
+    steps a segment, unverified (no second flight, no error estimate), as the planar
+    :func:`designer.flight.validate.screen`: what the re-aiming needs of a round whose pass
+    is far outside its window (it only steps the correction); None when it cannot be flown
+    so. A validation is never made of it: :func:`fly` is."""
+    if any(not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0 or not _orthonormal(u)
+           for u in uavs):
+        return None
+    sc = _Scale(uavs)
+    try:
+        with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
+            flown = _pass_rk4(sc, SCREEN_STEPS, inner=False)
+    except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError, RuntimeError):
+        return None
+    err = flown.separation * sc.length / float(required_separation_m) - 1.0
+    return float(err) if np.isfinite(err) else None
 
 
 def _orthonormal(u: SpaceUav):

@@ -11,7 +11,9 @@
    so its gains come from the same per-UAV model (:func:`designer.gains.uav.design_uav`);
 5. fly both in 3D (:mod:`designer.flight.space`: each UAV's plane by the planar validation's
    adaptive RK4, or with ``validate="precise"`` both by DOP853 in 3D) and re-aim by the secant
-   iteration of the planar design until the pass is inside the band;
+   iteration of the planar design until the pass is inside the band (the first round of the
+   construction screened by one RK4 flight, as the planar pair's: far outside the window it
+   only steps the correction, and only validated rounds are answers);
 6. phase 2 to the targets (:mod:`designer.gains.space_phase2`), its legs flown as the
    validation is (``"rk4"`` in each UAV's plane, or ``"precise"`` by DOP853).
 """
@@ -22,10 +24,12 @@ import numpy as np
 
 from designer.flight.space import METHODS, SpaceUav
 from designer.flight.space import fly as fly_space
+from designer.flight.space import screen as screen_space
 from designer.gains.pair import (
     REFINE_MAX_ROUNDS,
     REFINE_TARGET,
     REFINE_WINDOW,
+    SCREEN_MARGIN,
     Refinement,
     uav_record,
 )
@@ -99,7 +103,7 @@ def _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0, m
     ref = Refinement(conflict, 0.0 if warm is None else float(warm.aim_correction_rad))
     starts = tuple(warm.solutions) if warm is not None and free else (None, None)
     best = None
-    for _ in range(REFINE_MAX_ROUNDS if st.refine_aim else 1):
+    for k in range(REFINE_MAX_ROUNDS if st.refine_aim else 1):
         timings["rounds"] += 1
         try:
             designs, bases, side, v_new = _round(program, scenario, conflict, share,
@@ -120,9 +124,19 @@ def _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0, m
                            t0, conflict=conflict, allocation=alloc,
                            uavs=_records(scenario, designs, bases))
         tv = time.perf_counter()
-        val = fly_space([_flown(d, u, b) for d, u, b in zip(designs, scenario.uavs, bases,
-                                                              strict=True)],
-                        conflict.required_separation_m, method=method)
+        flown = [_flown(d, u, b) for d, u, b in zip(designs, scenario.uavs, bases, strict=True)]
+        # screened, as the planar pair's (designer.gains.pair._refine): only the first round of
+        # the paper's construction (no correction yet), whose pass is systematically ~0.1 %
+        # too close; a round far outside the window only steps the correction
+        if st.refine_aim and k == 0 and ref.correction == 0.0 and method == "rk4":
+            quick = screen_space(flown, conflict.required_separation_m)
+            if quick is not None and not (REFINE_WINDOW[0] - SCREEN_MARGIN <= quick
+                                          <= REFINE_WINDOW[1] + SCREEN_MARGIN):
+                timings["validations"].append(time.perf_counter() - tv)
+                ref.step(quick)  # re-aimed without validating: never an answer
+                starts = tuple(d.solution for d in designs)
+                continue
+        val = fly_space(flown, conflict.required_separation_m, method=method)
         timings["validations"].append(time.perf_counter() - tv)
         cand = (alloc, designs, bases, val)
         if not val.resolved:  # no flight, or one that cannot see the pass: re-aiming is blind
