@@ -2,10 +2,14 @@
 
 Rows go to the workers in chunks of :data:`CHUNK` consecutive indices, aligned to multiples
 of CHUNK whatever the backend or resume point; inside a chunk each row starts from the
-nearest row solved before it, so every row's bits are the same in every run.
+nearest row solved before it, so every row's bits are the same in every run. Locally the
+calling process designs chunks too, beside ``workers - 1`` spawned ones (:func:`_run_local`).
 """
 
+import atexit
+import contextlib
 import os
+import sys
 
 import numpy as np
 
@@ -26,15 +30,35 @@ CHUNK = 16
 
 
 _LOCK = None
+#: In a local pool worker: the build's chunk claims, shared with the parent (see _run_local).
+_CLAIMS = None
 
 
-def _init_worker(parent_pid=None):
+def _init_worker(parent_pid=None, claims=None):
     """Process-pool initializer: one BLAS thread, one solver built once per process; the
-    worker dies with its parent and leaves Ctrl-C to it (:func:`interrupts.worker_setup`)."""
+    worker dies with its parent and leaves Ctrl-C to it (:func:`interrupts.worker_setup`).
+    ``claims`` are the build's chunk claims (:func:`_run_local`).
+
+    A worker leaves as a forked one does, by ``os._exit`` once multiprocessing's own exit
+    has run (:func:`_leave`), not through the interpreter's teardown of NumPy and CasADi:
+    30-40 ms that the parent waited for at the end of every build (grid_500). It writes
+    nothing but its results, all sent before it exits; no one reads its exit code."""
+    global _CLAIMS
     if parent_pid is not None:
         interrupts.worker_setup(parent_pid)
+        atexit.register(_leave)
     os.environ["OMP_NUM_THREADS"] = "1"
+    _CLAIMS = claims
     GainProgram.shared()
+
+
+def _leave():
+    """A pool worker's exit handler (atexit: multiprocessing's exit has run by then, and the
+    handlers registered before this one are skipped): flush the streams and leave at once."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(0)
 
 
 def run_chunk(grid_def, items):
@@ -75,6 +99,26 @@ def run_chunk(grid_def, items):
     return out
 
 
+def _claim(claims, slot):
+    """Claim chunk ``slot`` for this process; False when another has claimed it.
+
+    Not atomic: a worker and the parent that test the byte at the same instant both design
+    the chunk. That costs the time of a chunk and nothing else: its rows depend only on the
+    chunk, and the parent takes each chunk's rows once. Whoever tests first finds it free, so
+    every chunk is designed."""
+    if claims[slot]:
+        return False
+    claims[slot] = 1
+    return True
+
+
+def _pool_chunk(slot, grid_def, items):
+    """A local pool worker's task: chunk ``slot`` unless the parent has claimed it; returns
+    (this worker's pid, the rows or None)."""
+    rows = run_chunk(grid_def, items) if _claim(_CLAIMS, slot) else None
+    return os.getpid(), rows
+
+
 def _nearest(solved, here):
     """The WarmStart of the solved row fewest grid steps from ``here`` (latest on a tie)."""
     best, best_d = None, None
@@ -101,7 +145,8 @@ def build_table(grid, *, workers=None, dask_address=None, journal=None, resume=F
     ----------
     grid : Grid
     workers : int, optional
-        Local processes (default: all cores); 1 runs in this process.
+        Processes that design rows (default: all cores): this one and ``workers - 1``
+        spawned worker processes; 1 (or a single chunk to do) runs in this process only.
     dask_address : str, optional
         Send the rows to this Dask distributed scheduler instead.
     journal : str, optional
@@ -147,7 +192,7 @@ def build_table(grid, *, workers=None, dask_address=None, journal=None, resume=F
             _run_dask(dask_address, grid_def, todo, take)
         else:
             n = workers or os.cpu_count() or 1
-            if n <= 1:
+            if n <= 1 or len(todo) == 1:
                 for items in todo:
                     take(run_chunk(grid_def, items))
             else:
@@ -160,24 +205,71 @@ def build_table(grid, *, workers=None, dask_address=None, journal=None, resume=F
 
 
 def _run_local(n, grid_def, todo, take):
-    """Rows over ``n`` fresh processes ("spawn": no solver or BLAS state copied by fork).
+    """Rows over this process and ``n - 1`` fresh worker processes ("spawn": no solver or BLAS
+    state copied by fork); returns (chunks designed here, chunks designed by the workers).
+
+    Every chunk is queued for the pool, whose workers take them from the front; meanwhile this
+    process, which has everything imported and built already, designs chunks from the back,
+    collecting the workers' rows between two of its chunks. Each chunk is claimed in a byte
+    array shared with the workers (:func:`_claim`): a worker skips a chunk the parent has
+    claimed, and the parent passes over the chunks the workers hold and waits for them at the
+    end. Once every chunk's rows are in, the chunks still queued (claimed: the workers would
+    skip them) are cancelled; workers still starting (a table done before they were up) are
+    killed, having nothing left to do.
 
     OMP_NUM_THREADS=1 is in the environment the workers start with, so their BLAS reads it
     at import; the initializer then builds each worker's solver once.
     """
     import multiprocessing as mp
+    import queue
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
+    ctx = mp.get_context("spawn")
+    claims = ctx.RawArray("b", len(todo))
     old = os.environ.get("OMP_NUM_THREADS")
     os.environ["OMP_NUM_THREADS"] = "1"
     pool = None
+    taken = bytearray(len(todo))  # the chunks whose rows are in
+    count = {"here": 0, "workers": 0}
+    answered = set()  # pids of the workers that have answered (started, solver built)
+    finished = queue.SimpleQueue()
+
+    def collect(f):
+        pid, rows = f.result()
+        answered.add(pid)
+        slot = slots[f]
+        if rows is not None and not taken[slot]:
+            taken[slot] = 1
+            count["workers"] += 1
+            take(rows)
+
     try:
-        pool = ProcessPoolExecutor(max_workers=n, initializer=_init_worker,
-                                   initargs=(os.getpid(),), mp_context=mp.get_context("spawn"))
-        futs = [pool.submit(run_chunk, grid_def, items) for items in todo]
-        for f in as_completed(futs):
-            take(f.result())
-        pool.shutdown(wait=True)
+        pool = ProcessPoolExecutor(max_workers=n - 1, initializer=_init_worker,
+                                   initargs=(os.getpid(), claims), mp_context=ctx)
+        futs = [pool.submit(_pool_chunk, slot, grid_def, items)
+                for slot, items in enumerate(todo)]
+        slots = {f: slot for slot, f in enumerate(futs)}
+        for f in futs:
+            f.add_done_callback(finished.put)
+        for slot in range(len(todo) - 1, -1, -1):
+            while True:  # the workers' rows so far
+                try:
+                    f = finished.get_nowait()
+                except queue.Empty:
+                    break
+                collect(f)
+            if _claim(claims, slot):  # (a worker's rows for it come later if at all)
+                rows = run_chunk(grid_def, todo[slot])
+                taken[slot] = 1
+                count["here"] += 1
+                take(rows)
+        for f in as_completed([futs[s] for s in range(len(todo)) if not taken[s]]):
+            collect(f)
+        if len(answered) < n - 1:
+            with interrupts.deferred():
+                _kill_pool(pool)
+        else:  # the chunks still queued are claimed: skipped at once by the workers
+            pool.shutdown(wait=True, cancel_futures=True)
     except BaseException:
         # interrupted (or a worker lost): no draining of the queue, the workers are killed
         if pool is not None:
@@ -189,6 +281,7 @@ def _run_local(n, grid_def, todo, take):
             os.environ.pop("OMP_NUM_THREADS", None)
         else:
             os.environ["OMP_NUM_THREADS"] = old
+    return count["here"], count["workers"]
 
 
 def _kill_pool(pool):

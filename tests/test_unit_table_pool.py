@@ -1,0 +1,136 @@
+"""The local build of a table: the parent designs chunks beside its worker processes (issue 11).
+
+With ``workers = n`` the parent process designs chunks from the back of the table while
+``n - 1`` spawned workers take them from the front (designer.sweeps.tables.build._run_local).
+Checked here: the parent really designs chunks, the workers take the chunks a busy parent
+leaves them, every chunk is taken once, the rows are those of one process bit for bit, and no
+worker process outlives the build, an interrupted one included. Nothing here is timed.
+"""
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from designer.inputs.grid import Grid
+from designer.sweeps.tables import build as B
+from designer.sweeps.tables.writers import table_csv
+
+ROOT = Path(__file__).resolve().parents[1]
+GRID_500 = ROOT / "examples" / "grid_500.toml"
+
+
+def children():
+    """Live (not zombie) child processes of this one, multiprocessing's resource tracker
+    aside (one per process, kept until it exits)."""
+    out = set()
+    me = os.getpid()
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat", "rb") as fh:
+                fields = fh.read().rsplit(b")", 1)[1].split()
+            with open(f"/proc/{entry}/cmdline", "rb") as fh:
+                cmdline = fh.read()
+        except OSError:
+            continue
+        if int(fields[1]) == me and fields[0] != b"Z" and b"resource_tracker" not in cmdline:
+            out.add(int(entry))
+    return out
+
+
+def left_after(before, wait_s=10.0):
+    """The children started since ``before`` still alive after up to ``wait_s`` s."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        new = children() - before
+        if not new or time.monotonic() > deadline:
+            return new
+        time.sleep(0.05)
+
+
+@pytest.fixture(scope="module")
+def chunks():
+    """grid_500.toml cut to its first 6 chunks (96 rows), and their rows designed in this
+    process one chunk after another (as ``workers = 1`` does)."""
+    grid = Grid.from_toml(GRID_500)
+    todo = B._chunks([(i, p) for i, p in grid.points() if i < 6 * B.CHUNK], B.CHUNK)
+    assert len(todo) == 6
+    grid_def = grid.definition()
+    return grid_def, todo, table_csv([r for items in todo for r in B.run_chunk(grid_def, items)])
+
+
+def run_local(grid_def, todo):
+    taken = []
+    here, workers = B._run_local(2, grid_def, todo, taken.append)
+    return here, workers, taken
+
+
+def check_rows(taken, todo, expected):
+    # every chunk taken once, whole, and the rows those of one process bit for bit
+    assert sorted(r[0]["index"] // B.CHUNK for r in taken) == list(range(len(todo)))
+    assert all(len(chunk) == len(todo[chunk[0]["index"] // B.CHUNK]) for chunk in taken)
+    rows = sorted((r for chunk in taken for r in chunk), key=lambda r: r["index"])
+    assert table_csv(rows) == expected
+
+
+def test_the_parent_designs_chunks_beside_its_worker(chunks):
+    grid_def, todo, expected = chunks
+    before = children()
+    here, workers, taken = run_local(grid_def, todo)
+    # the parent starts at the last chunk at once, long before a spawned worker is up
+    assert here >= 1
+    assert here + workers == len(todo) == len(taken)
+    check_rows(taken, todo, expected)
+    assert not left_after(before)
+
+
+def test_the_worker_takes_the_chunks_a_busy_parent_leaves(chunks, monkeypatch):
+    """The parent's chunks slowed by 0.5 s each (in this process only: the spawned worker
+    imports its own run_chunk): the worker designs the chunks from the front, the parent
+    stops where they meet."""
+    grid_def, todo, expected = chunks
+    real = B.run_chunk
+    here_slots = []
+
+    def slow(grid_def, items):
+        here_slots.append(items[0][0] // B.CHUNK)
+        time.sleep(0.5)
+        return real(grid_def, items)
+
+    monkeypatch.setattr(B, "run_chunk", slow)
+    before = children()
+    here, workers, taken = run_local(grid_def, todo)
+    assert here == len(here_slots) >= 1 and workers >= 1
+    assert here + workers == len(todo)
+    # the parent took chunks from the back, one after another down to where it met the worker
+    assert here_slots == list(range(len(todo) - 1, len(todo) - 1 - here, -1))
+    check_rows(taken, todo, expected)
+    assert not left_after(before)
+
+
+class _Stop(BaseException):
+    """An interrupt reaching the parent in the middle of its second chunk."""
+
+
+def test_an_interrupted_parent_kills_its_worker(chunks, monkeypatch):
+    grid_def, todo, _ = chunks
+    real = B.run_chunk
+    calls = []
+
+    def stopping(grid_def, items):
+        calls.append(1)
+        if len(calls) == 2:
+            raise _Stop
+        return real(grid_def, items)
+
+    monkeypatch.setattr(B, "run_chunk", stopping)
+    before = children()
+    taken = []
+    with pytest.raises(_Stop):
+        B._run_local(2, grid_def, todo, taken.append)
+    assert [r[0]["index"] // B.CHUNK for r in taken][:1] == [len(todo) - 1]
+    # the worker is killed and joined by _run_local itself: gone at once, not drained
+    assert not left_after(before, wait_s=0.0)
