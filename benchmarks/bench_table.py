@@ -40,7 +40,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--free", action="store_true", help="N and b1 free instead of fixed")
-    ap.add_argument("--process-runs", type=int, default=5,
+    ap.add_argument("--process-runs", type=int, default=7,
                     help="runs of the whole `designer table` process per worker count "
                          "(0: none; the median is printed)")
     ap.add_argument("--dask", action="store_true",
@@ -53,7 +53,7 @@ def main():
     grid = Grid.from_dict(spec)
     print(f"load: {load()}")
     print(f"grid: {grid.n_rows} rows, design {spec['design'] or 'N, b1 free'}; "
-          f"{os.cpu_count()} cores")
+          f"{os.cpu_count()} cores; workers n = this process and n - 1 spawned ones")
     texts = {}
     base = None
     program = GainProgram.shared()
@@ -79,11 +79,10 @@ def main():
         rate = len(rows) / dt
         base = base or rate
         texts[n] = table_csv(rows)
-        print(f"workers {n}: {len(rows)} rows ({ok} succeeded) in {dt:.1f} s = {rate:.2f} rows/s, "
-              f"{rate / n:.2f} rows/s per worker, speed-up {rate / base:.2f}x; "
-              f"10 000 rows would take {10000 / rate / 60:.1f} min, 100 000 "
-              f"{100000 / rate / 60:.0f} min; = {dt / ref:.0f} bare solves "
-              f"({1e3 * ref:.2f} ms){'   target <= 60' if n == 2 else ''}")
+        print(f"build_table, workers {n}: {len(rows)} rows ({ok} succeeded) in {dt:.2f} s = "
+              f"{rate:.2f} rows/s, {rate / n:.2f} rows/s per worker, speed-up "
+              f"{rate / base:.2f}x; 10 000 rows would take {10000 / rate / 60:.1f} min, 100 000 "
+              f"{100000 / rate / 60:.0f} min; = {dt / ref:.0f} bare solves ({1e3 * ref:.2f} ms)")
     if args.process_runs and not args.free:
         texts.update(process_runs(args.workers, args.process_runs, bare))
     if args.dask:
@@ -97,33 +96,56 @@ def main():
 
 def process_runs(workers, runs, bare):
     """The whole ``designer table`` process on grid_500.toml per worker count, ``runs`` times,
-    each between two measurements of the bare solve; prints the medians as bare solves."""
+    round-robin over the worker counts, each run followed by a measurement of the bare solve;
+    prints the medians as bare solves.
+
+    Twice, as bench_design.py times ``designer design``: with bytecode cached (Python's default,
+    and what ``pip install .`` leaves), and as this shell runs it (this machine sets
+    PYTHONDONTWRITEBYTECODE=1: a module edited since its bytecode was written is compiled
+    from source by every process, each spawned worker included).
+    """
     texts = {}
-    for n in workers:
-        times, refs = [], [bare()]
-        for _ in range(runs):
+    env_cached = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    envs = {"bytecode cached": env_cached}
+    if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        envs["as this shell runs it"] = None
+    with tempfile.TemporaryDirectory() as tmp:  # the warm-up writes the bytecode
+        subprocess.run(command(1, os.path.join(tmp, "t.csv")), check=True, cwd=ROOT,
+                       env=env_cached)
+    times = {(label, n): [] for label in envs for n in workers}
+    refs = [bare()]
+    for _ in range(runs):
+        for label, n in times:
             with tempfile.TemporaryDirectory() as tmp:
                 out = os.path.join(tmp, "t.csv")
-                cmd = [sys.executable, "-m", "designer", "table", str(GRID_500), "--workers",
-                       str(n), "--out", out, "--quiet"]
                 t0 = time.perf_counter()
-                subprocess.run(cmd, check=True, cwd=ROOT)
-                times.append(time.perf_counter() - t0)
-                text = Path(out).read_text()
+                subprocess.run(command(n, out), check=True, cwd=ROOT, env=envs[label])
+                times[label, n].append(time.perf_counter() - t0)
+                texts[f"process{n}"] = Path(out).read_text()
             refs.append(bare())
-        texts[f"process{n}"] = text
-        dt, ref = statistics.median(times), statistics.median(refs)
-        print(f"process `designer table grid_500.toml --workers {n}`: {dt:.2f} s (median of "
-              f"{runs}; {min(times):.2f}-{max(times):.2f}) = {dt / ref:.0f} bare solves "
-              f"({1e3 * ref:.2f} ms){'   target <= 60' if n == 2 else ''}")
+    ref = statistics.median(refs)
+    print(f"bare solve between the process runs: {1e3 * ref:.2f} ms (median of {len(refs)}, "
+          f"{1e3 * min(refs):.2f}-{1e3 * max(refs):.2f})")
+    for (label, n), ts in times.items():
+        flag = (envs[label] or os.environ).get("PYTHONDONTWRITEBYTECODE")
+        dt = statistics.median(ts)
+        print(f"process `designer table grid_500.toml --workers {n}`, {label} "
+              f"(PYTHONDONTWRITEBYTECODE={flag}): {dt:.2f} s (median of {runs}; "
+              f"{min(ts):.2f}-{max(ts):.2f}) = {dt / ref:.0f} bare solves"
+              f"{'   target <= 60' if n == 2 else ''}")
     return texts
+
+
+def command(n, out):
+    return [sys.executable, "-m", "designer", "table", str(GRID_500), "--workers", str(n),
+            "--out", out, "--quiet"]
 
 
 def dask_runs(grid, workers, base):
     """The same table through a Dask scheduler, per worker count; prints rows/s per worker."""
     from distributed import LocalCluster
 
-    texts = {}
+    texts, per_worker = {}, {}
     for n in workers:
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                           dashboard_address=None, host="127.0.0.1") as cluster:
@@ -133,8 +155,13 @@ def dask_runs(grid, workers, base):
             dt = time.perf_counter() - t0
         rate = len(rows) / dt
         texts[f"dask{n}"] = table_csv(rows)
+        per_worker[n] = rate / n
         print(f"dask {n} worker(s): {rate:.2f} rows/s, {rate / n:.2f} rows/s per worker "
               f"({rate / base:.2f}x the local single worker)")
+    if len(per_worker) > 1:
+        lo, hi = min(per_worker), max(per_worker)
+        print(f"dask rows/s per worker, {hi} workers against {lo}: "
+              f"{per_worker[hi] / per_worker[lo]:.2f}   target: flat (1.0)")
     return texts
 
 
