@@ -1,6 +1,7 @@
 """Table throughput: rows per second per core on a 500-row grid, 1 worker against 2.
 
-    python benchmarks/bench_table.py [--workers 1 2] [--free] [--dask] [--process-runs 5]
+    python benchmarks/bench_table.py [--workers 1 2] [--free] [--dask] [--runs 3]
+                                     [--process-runs 7]
 
 Prints what it measured; not a test. Targets: (issue 3) >= 17 rows/s on this 2-core machine;
 (issue 11) the 500-row table on 2 workers, whole process (``python -m designer table
@@ -40,6 +41,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--free", action="store_true", help="N and b1 free instead of fixed")
+    ap.add_argument("--runs", type=int, default=3,
+                    help="in-process build_table runs per worker count (the median is printed)")
     ap.add_argument("--process-runs", type=int, default=7,
                     help="runs of the whole `designer table` process per worker count "
                          "(0: none; the median is printed)")
@@ -68,18 +71,23 @@ def main():
         return statistics.median(ts)
 
     bare()
+    times = {n: [] for n in args.workers}
+    refs = [bare()]
+    for _ in range(args.runs):  # round-robin over the worker counts, the reference after each
+        for n in args.workers:
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                rows = build_table(grid, workers=n, journal=os.path.join(tmp, "j.jsonl"))
+                times[n].append(time.perf_counter() - t0)
+            texts[n], n_ok = table_csv(rows), sum(r["success"] for r in rows)
+            refs.append(bare())
+    ref = statistics.median(refs)
     for n in args.workers:
-        ref_before = bare()
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            rows = build_table(grid, workers=n, journal=os.path.join(tmp, "j.jsonl"))
-            dt = time.perf_counter() - t0
-        ref = (ref_before + bare()) / 2  # the reference just before and just after
-        ok = sum(r["success"] for r in rows)
+        dt = statistics.median(times[n])
         rate = len(rows) / dt
         base = base or rate
-        texts[n] = table_csv(rows)
-        print(f"build_table, workers {n}: {len(rows)} rows ({ok} succeeded) in {dt:.2f} s = "
+        print(f"build_table, workers {n}: {len(rows)} rows ({n_ok} succeeded) in {dt:.2f} s "
+              f"(median of {args.runs}; {min(times[n]):.2f}-{max(times[n]):.2f}) = "
               f"{rate:.2f} rows/s, {rate / n:.2f} rows/s per worker, speed-up "
               f"{rate / base:.2f}x; 10 000 rows would take {10000 / rate / 60:.1f} min, 100 000 "
               f"{100000 / rate / 60:.0f} min; = {dt / ref:.0f} bare solves ({1e3 * ref:.2f} ms)")

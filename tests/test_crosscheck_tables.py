@@ -148,6 +148,8 @@ def test_infeasible_rows_are_kept_with_their_reason(tmp_path):
 
 
 def test_local_workers_give_the_same_bytes(tmp_path, small_table):
+    # (2 chunks: the command's process may design both before its worker is up; rows
+    # designed by a worker are matched in test_unit_table_pool.py and test_cli_table_500.py)
     out = tmp_path / "t2.csv"
     assert main(["table", str(SMALL), "--out", str(out), "--workers", "2", "--quiet"]) == 0
     assert out.read_bytes() == small_table.read_bytes()
