@@ -20,16 +20,20 @@ import numpy as np
 
 
 class Evaluator:
-    """``f`` (every output dense) called through its buffer; one buffer per thread.
+    """``f`` (every input and output dense) called through its buffer; one buffer a thread.
 
-    Raises RuntimeError, as an ordinary call does, when the evaluation reports a failure.
+    Raises ValueError for an argument of the wrong shape, and RuntimeError, as an ordinary
+    call does, when the evaluation reports a failure.
     """
 
     def __init__(self, f: ca.Function):
-        for i in range(f.n_out()):
-            if f.nnz_out(i) != f.numel_out(i):
-                raise ValueError(f"output {i} of {f.name()} is sparse: densify it first")
+        for kind, n, nnz, numel in (("input", f.n_in(), f.nnz_in, f.numel_in),
+                                    ("output", f.n_out(), f.nnz_out, f.numel_out)):
+            for i in range(n):
+                if nnz(i) != numel(i):
+                    raise ValueError(f"{kind} {i} of {f.name()} is sparse: densify it first")
         self.function = f
+        self._in_shapes = [(f.size1_in(i), f.size2_in(i)) for i in range(f.n_in())]
         self._shapes = [(f.size1_out(i), f.size2_out(i)) for i in range(f.n_out())]
         self._local = threading.local()
 
@@ -49,8 +53,14 @@ class Evaluator:
 
     def __call__(self, *args):
         buf, ev, ins, outs = self._buffer()
-        for a, x in zip(ins, args, strict=True):
-            a[:] = np.ravel(np.asarray(x, dtype=float), order="F")
+        for i, (a, x) in enumerate(zip(ins, args, strict=True)):
+            x = np.asarray(x, dtype=float)
+            m, n = self._in_shapes[i]
+            # an (m, n) array, or its m*n entries in column-major order
+            if not (x.shape == (m, n) or x.shape == (m * n,) or (n == 1 and x.shape == (m,))):
+                raise ValueError(f"input {i} of {self.function.name()} must be ({m}, {n}) "
+                                 f"or flat with {m * n} entries, got shape {x.shape}")
+            a[:] = np.ravel(x, order="F")
         ev()
         if buf.ret() != 0:
             raise RuntimeError(f"the evaluation of {self.function.name()} failed")

@@ -44,3 +44,18 @@ def test_flight_function_expands_after_its_uses_and_keeps_the_numbers():
     assert flight.expanded
     for o in outs[1:]:
         assert np.array_equal(o, outs[0])
+
+
+def test_evaluator_refuses_a_transposed_or_misshaped_argument():
+    """An (m, n) input takes (m, n) or m*n column-major entries; the (n, m) transpose has the
+    same number of entries and would silently fly another flight: it is refused, as an
+    ordinary CasADi call refuses it."""
+    n = 16
+    f = Evaluator(rk4._step_function(False).mapaccum("m", n))
+    acc, th = _inputs(n, False, 3)
+    f(acc, th)
+    f(acc, np.ravel(th, order="F"))
+    with pytest.raises(ValueError, match="must be"):
+        f(acc, th.T)
+    with pytest.raises(ValueError, match="must be"):
+        f(acc[:-1], th)

@@ -60,7 +60,8 @@ SLOW_B1_T = 50.0
 
 #: Newton on the square problem: converged when the scaled residual of eq. (6) (eq. (5) and
 #: the reach time hold by construction) is at most NEWTON_TOL (it is O(1) by the scaling:
-#: 1e-13 is a few hundred roundings); at most NEWTON_MAX_ITER steps, each halved until the residual falls.
+#: 1e-13 is a few hundred roundings); at most NEWTON_MAX_ITER steps, each halved until the
+#: residual falls.
 NEWTON_TOL = 1e-13
 NEWTON_MAX_ITER = 40
 #: Flights of Newton's first guess that set its t_reach (IPOPT's takes 3): measured on the

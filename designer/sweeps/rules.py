@@ -46,8 +46,8 @@ def design(scenario, *, program=None, share=None, phase2=True, warm=None, exact_
     With ``exact_needs`` (the command line), a UAV of a pair stopped by its overload limit
     is given the least limit at which the designer then accepts its share, re-aiming
     included (:func:`designer.sweeps.feasibility.accepted_needs`), in
-    ``needed_overload_g`` and the message. ``validate`` ("rk4" or "precise") is the planar
-    pair's validation flight (3D pairs and fleets always fly DOP853 at tight tolerances).
+    ``needed_overload_g`` and the message. ``validate`` ("rk4" or "precise") is a pair's
+    validation flight, planar or 3D (a fleet's joint flight is always DOP853's).
     Raises ``KeyboardInterrupt`` rather than return
     a design run while an interrupt was pending (:mod:`designer.sweeps.interrupts`).
     """
