@@ -263,3 +263,37 @@ def test_fleet_phase2_arrives_and_every_pair_holds_over_the_whole_flight(fleet_r
         assert np.allclose(at, p2["position_at_switch_m"], atol=1e-3)
         assert p2["miss_at_target_m"] < 0.01 * np.linalg.norm(
             np.array(p2["target_m"]) - u["initial_position_m"])
+
+
+def test_fleet_phase2_rk4_against_dop853(monkeypatch):
+    """A fleet's phase 2 (state at the switch and the leg) is flown by the planar RK4 in each
+    UAV's plane, as a pair's is (designer/gains/space_phase2.py); against the same design with
+    both flown by DOP853 (``method="precise"``) it agrees within the planar phase 2's stated
+    tolerances: switch position 1e-5 m and path there 1e-5 m, miss 1e-6 m, closest time
+    1e-8 s, path 1e-6 m, peak 1e-6 of itself (measured on the four UAVs: switch position
+    1.9e-7 m, path there 9e-12 m, miss 2.8e-10 m, closest time 3.0e-10 s, path 6.0e-8 m,
+    peak 1.1e-9 of itself)."""
+    import designer.gains.fleet as fleet_mod
+    from designer.gains import space_phase2
+
+    sc = Scenario.from_toml(ROOT / "examples" / "fleet_four_to_targets.toml")
+    fast = design_fleet(sc)
+    methods = []
+
+    def precise(*args, **kwargs):
+        methods.append("precise")
+        return space_phase2.phase2_from(*args, **{**kwargs, "method": "precise"})
+
+    monkeypatch.setattr(fleet_mod, "phase2_from", precise)
+    slow = design_fleet(sc)
+    assert methods and len(methods) == sum(u.phase2 is not None for u in slow.uavs)
+    assert fast.exit_code == slow.exit_code == 0
+    for a, b in zip(fast.uavs, slow.uavs, strict=True):
+        pa, pb = a.phase2, b.phase2
+        assert pa.switch_time_s == pb.switch_time_s
+        assert np.max(np.abs(pa.position_at_switch_m - pb.position_at_switch_m)) < 1e-5
+        assert pa.path_at_switch_m == pytest.approx(pb.path_at_switch_m, rel=0, abs=1e-5)
+        assert pa.miss_at_target_m == pytest.approx(pb.miss_at_target_m, rel=0, abs=1e-6)
+        assert pa.closest_time_s == pytest.approx(pb.closest_time_s, rel=0, abs=1e-8)
+        assert pa.path_length_m == pytest.approx(pb.path_length_m, rel=0, abs=1e-6)
+        assert pa.peak_overload_g == pytest.approx(pb.peak_overload_g, rel=1e-6)
