@@ -228,20 +228,31 @@ def test_unknown_method_is_refused(designs):
         design_space(case("space_climb_through"), validate="euler")
 
 
-def test_cli_validate_reaches_3d_pairs(tmp_path):
-    """``designer design --validate precise`` flies a 3D pair by DOP853 (before, the option
-    reached only planar pairs): the same status and pass as the RK4 default to 1e-7 of
-    r_A + r_B."""
+def test_cli_validate_reaches_3d_pairs(tmp_path, monkeypatch):
+    """``designer design --validate precise`` flies a 3D pair's validation by DOP853 (before,
+    the option reached only planar pairs): the validation flights the command makes are
+    recorded, and the two results agree to 1e-7 of r_A + r_B."""
     import json
 
+    import designer.gains.space as gains_space
     from designer.cli import main
 
+    flights = []
+    real = gains_space.fly_space
+
+    def recorded(*args, **kw):
+        flights.append(kw.get("method"))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(gains_space, "fly_space", recorded)
     out = {}
     for method in ("rk4", "precise"):
+        flights.clear()
         path = tmp_path / f"{method}.json"
         code = main(["design", str(ROOT / "examples" / "space_climb_through.toml"),
                      "--out", str(path), "--validate", method])
         assert code == 0
+        assert flights and set(flights) == {method}, (method, flights)
         out[method] = json.loads(path.read_text())["validation"]
     assert out["precise"]["tangency_error"] == pytest.approx(out["rk4"]["tangency_error"],
                                                               abs=1e-7)
