@@ -216,8 +216,7 @@ def test_designs_flown_by_rk4_as_by_dop853(name, designs):
 
 
 def test_straight_and_unflyable_legs():
-    """A UAV without gains flies straight (closed form); a basis that is not orthonormal is
-    flown by DOP853 (exact for any basis); unknown methods are refused."""
+    """A UAV without gains flies straight (closed form); unknown methods are refused."""
     u = SpaceUav(position_m=np.array([1.0, 2.0, 3.0]),
                  initial_velocity_mps=np.array([100.0, 0.0, 10.0]), max_overload_g=3.0)
     p, v, path, peak = fly_leg(u, 10.0)
@@ -225,3 +224,32 @@ def test_straight_and_unflyable_legs():
     assert path == pytest.approx(10.0 * math.hypot(100.0, 10.0))
     with pytest.raises(ValueError, match="method"):
         fly_leg(u, 1.0, method="euler")
+
+
+def test_a_leg_the_rk4_cannot_fly_is_flown_by_dop853(designs, monkeypatch):
+    """A plane basis that is not orthonormal, and an RK4 leg whose ends do not agree within
+    its most steps, are flown by DOP853 (the precise leg is called, and its answer kept)."""
+    import designer.flight.space as space
+
+    calls = []
+    real = space._leg_precise
+
+    def recorded(*args, **kw):
+        calls.append(args[0])
+        return real(*args, **kw)
+
+    monkeypatch.setattr(space, "_leg_precise", recorded)
+    r = designs["space_climb_through"]
+    u = phase1_of(r.uavs[0])
+    t = float(u.t_reach_s)
+    fly_leg(u, t)
+    assert calls == []  # an orthonormal basis: the RK4 leg
+    e1, e2 = u.plane_basis
+    bent = SpaceUav(**{**u.__dict__, "plane_basis": (e1, e2 + 1e-6 * e1)})
+    out = fly_leg(bent, t)
+    assert calls == [bent] and np.all(np.isfinite(out[0]))
+    monkeypatch.setattr(space, "LEG_ACCURACY", 0.0)  # no flight of at most 1024 steps
+    monkeypatch.setattr(space, "LEG_MOST", 1024)  # agrees with the last to 0
+    calls.clear()
+    fly_leg(u, t)
+    assert calls == [u]

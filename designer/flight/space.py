@@ -621,8 +621,10 @@ def _leg_rk4(u: SpaceUav, t_end_s, want_peak=True):
                 if want_peak:
                     err_pk = rk4.richardson(float(np.max(np.abs(nodes[::q] - prev[1]))), q) / max(
                         float(np.max(nodes)), 1e-300)
-                if (err <= LEG_ACCURACY and err_pk <= LEG_PEAK_ACCURACY) or n >= LEG_MOST:
+                if err <= LEG_ACCURACY and err_pk <= LEG_PEAK_ACCURACY:
                     break
+                if n >= LEG_MOST:  # not converged: the caller flies it by DOP853
+                    return None
                 q = max(rk4.steps_factor(err, LEG_ACCURACY),
                         rk4.steps_factor(err_pk, LEG_PEAK_ACCURACY))
                 q = min(q, LEG_MOST // n)
