@@ -31,7 +31,6 @@ two ways: by default its plane coordinates by RK4 with the path length as a four
 (:func:`_leg_rk4`), else by DOP853 in its own dimension.
 """
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,14 +40,11 @@ from designer.flight import rk4
 from designer.flight.kinematics import FlownUav
 from designer.flight.validate import (
     BAND,
-    PEAK_ACCURACY,
-    RK4_MAX,
-    RK4_START,
-    ROUNDING_ULPS,
     SCREEN_STEPS,
     SUBSTEPS,
-    TARGET_ACCURACY,
     Validation,
+    _fly_rk4,
+    _pass_rk4,
     _peak,
 )
 from designer.flight.validate import _verdict as _verdict_rk4
@@ -172,7 +168,7 @@ def fly(uavs, required_separation_m, *, method="rk4", rtol=RTOL, samples=SAMPLES
     r_s = required / sc.length
     try:
         with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
-            flown, unc = _fly_rk4(sc, r_s)
+            flown, unc = _fly_rk4(sc, r_s, track=_track)
     except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError) as exc:
         return Validation.failed(f"the forward simulation failed: {exc}", required)
     except RuntimeError as exc:  # CasADi raises when an evaluation fails outright
@@ -199,7 +195,7 @@ def screen(uavs, required_separation_m):
     sc = _Scale(uavs)
     try:
         with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
-            flown = _pass_rk4(sc, SCREEN_STEPS, inner=False)
+            flown = _pass_rk4(sc, SCREEN_STEPS, inner=False, track=_track)
     except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError, RuntimeError):
         return None
     err = flown.separation * sc.length / float(required_separation_m) - 1.0
@@ -282,51 +278,13 @@ class _Scale:
         return self.length / (self.time**2 * G0)
 
 
-@dataclass
-class _Flown:
-    """The pass as one flight measured it (scaled units)."""
-
-    separation: float
-    time: float
-    peaks: list
-    speeds: list  # per UAV: [min, max] of the world speed, in scaled units
-    steps: int = 0
-    node_overloads: tuple = ()  # per UAV: at the nodes flown under the law
-
-
-def _stops(planes):
-    """Segment ends in scaled time: t0 and each t_reach of a UAV under the law."""
-    return sorted({0.0, *(u.t_reach_s for u in planes if u.gains is not None)})
-
-
-def _fly_rk4(sc, r_s):
-    """Multiply the steps (by 2 or 4, as the error predicts) until two flights agree, as
-    :func:`designer.flight.validate._fly_rk4` does: (the finer _Flown, uncertainty)."""
-    n_prev = RK4_START // 2
-    n = RK4_START
-    prev = _pass_rk4(sc, n_prev, inner=False)  # only compared: never the answer
-    n_seg = max(len(_stops(sc.uavs)) - 1, 1)
-    while True:
-        cur = _pass_rk4(sc, n)
-        k = n // n_prev  # the grids are nested: every k-th node of the finer is the coarser's
-        rounding = ROUNDING_ULPS * np.finfo(float).eps * math.sqrt(n * n_seg) / r_s
-        truncation = rk4.richardson(abs(cur.separation - prev.separation), k) / r_s
-        top = max(max(cur.peaks), 1e-300)  # relative to the larger peak
-        peaks = max(rk4.richardson(float(np.max(np.abs(f[::k] - c), initial=0.0)), k) / top
-                    for f, c in zip(cur.node_overloads, prev.node_overloads, strict=True))
-        if ((truncation <= TARGET_ACCURACY and peaks <= PEAK_ACCURACY) or n >= RK4_MAX
-                or rounding > TARGET_ACCURACY):
-            return cur, truncation + rounding
-        q = max(rk4.steps_factor(truncation, TARGET_ACCURACY),
-                rk4.steps_factor(peaks, PEAK_ACCURACY))
-        prev, n_prev, n = cur, n, min(q * n, RK4_MAX)
-
-
-def _track(u: _Plane, grids, ts, inner=True):
-    """UAV u on the nodes ts: scaled 3D positions and velocities (3, k); and on the nodes
-    and the interior points of each step (``inner``; else on the nodes alone): times,
+def _track(sc, i, grids, ts, inner=True):
+    """UAV i (a :class:`_Plane`) on the nodes ts: scaled 3D positions and velocities (3, k);
+    and on the nodes and the interior points of each step (``inner``; else on the nodes
+    alone): times,
     overloads (scaled V |dpsi/dt|) and world speeds (scaled); and the overloads at the
     nodes. (:func:`designer.flight.validate._track`, mapped to 3D: x0 + W t + E q.)"""
+    u = sc.uavs[i]
     if u.gains is None:
         pos = u.start[:, None] + u.velocity[:, None] * ts
         vel = np.repeat(u.velocity[:, None], ts.size, axis=1)
@@ -359,60 +317,6 @@ def _track(u: _Plane, grids, ts, inner=True):
     n_s = V * np.abs(N * theta_dot - b0 * b1 * np.exp(-b1 * t_all))
     speed = np.linalg.norm(W + u.world[:, None] + E @ np.vstack([qx, qy]), axis=0)
     return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
-
-
-def _pass_rk4(sc, n, inner=True):
-    """The pass of an RK4 flight of n steps per segment (scaled), as
-    :func:`designer.flight.validate._pass_rk4` measures it."""
-    stops = _stops(sc.uavs)
-    grids = [rk4.cosine_grid(a, b, n) for a, b in zip(stops[:-1], stops[1:], strict=True)]
-    ts = np.concatenate([np.array([0.0])] + [g[1:] for g in grids])
-    tracks = [_track(u, grids, ts, inner) for u in sc.uavs]
-    r = tracks[0][0] - tracks[1][0]
-    r_dot = tracks[0][1] - tracks[1][1]
-    sep, t_min = _closest(ts, r, r_dot)
-    peaks = [_peak(tr[2], tr[3]) for tr in tracks]
-    speeds = [[-_peak(tr[2], -tr[4]), _peak(tr[2], tr[4])] for tr in tracks]
-    return _Flown(separation=sep, time=t_min, peaks=peaks, speeds=speeds, steps=n,
-                  node_overloads=tuple(tr[5] for tr in tracks))
-
-
-def _closest(ts, r, r_dot):
-    """Least |r| (and when) over the nodes, each step's cubic interpolant where the range
-    rate turns from - to +, and the straight tail after the last node (closed form); r and
-    r_dot of shape (dim, k), any dimension."""
-    sep = np.sqrt(np.sum(r * r, axis=0))
-    k = int(np.argmin(sep))
-    best = (float(sep[k]), float(ts[k]))
-    g = np.sum(r * r_dot, axis=0)  # d(|r|^2 / 2)/dt
-    for j in np.flatnonzero((g[:-1] < 0.0) & (g[1:] >= 0.0)):
-        s, t = _cubic_min(ts[j], ts[j + 1], r[:, j], r[:, j + 1], r_dot[:, j], r_dot[:, j + 1])
-        if s < best[0]:
-            best = (s, t)
-    d, w = r[:, -1], r_dot[:, -1]  # after the last t_reach both fly straight
-    ww = float(w @ w)
-    t_star = max(0.0, -float(d @ w) / ww) if ww > 0.0 else 0.0
-    s = float(np.linalg.norm(d + w * t_star))
-    if s < best[0]:
-        best = (s, float(ts[-1]) + t_star)
-    return best
-
-
-def _cubic_min(t0, t1, r0, r1, v0, v1):
-    """Least |r| on [t0, t1] of the cubic Hermite interpolant of r (values and rates), any
-    dimension."""
-    h = t1 - t0
-    # r(s) = a + b s + c s^2 + d s^3 on s in [0, 1], per component
-    a, b = r0, h * v0
-    c = 3 * (r1 - r0) - h * (2 * v0 + v1)
-    d = 2 * (r0 - r1) + h * (v0 + v1)
-    sq = sum(np.polynomial.Polynomial([a[i], b[i], c[i], d[i]]) ** 2 for i in range(len(r0)))
-    roots = sq.deriv().roots()
-    cands = [0.0, 1.0] + [float(z.real) for z in roots
-                          if abs(z.imag) <= 1e-9 and 0.0 <= z.real <= 1.0]
-    vals = [float(sq(s)) for s in cands]
-    j = int(np.argmin(vals))
-    return math.sqrt(max(vals[j], 0.0)), float(t0 + h * cands[j])
 
 
 # --------------------------------------------------------------------------- precise

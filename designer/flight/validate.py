@@ -206,14 +206,15 @@ def _stops(su):
     return sorted({0.0, *(u.t_reach_s for u in su if u.gains is not None)})
 
 
-def _fly_rk4(sc, r_s):
+def _fly_rk4(sc, r_s, track=None):
     """Multiply the steps (by 2 or 4, as the error predicts) until two flights agree; (the
-    finer _Flown, uncertainty)."""
+    finer _Flown, uncertainty). ``track``: how a UAV is flown (:func:`_track`, the plane's;
+    :mod:`designer.flight.space` passes its own, mapped to 3D)."""
     n_prev = RK4_START // 2
     n = RK4_START
-    prev = _pass_rk4(sc, n_prev, inner=False)  # only compared: never the answer
+    prev = _pass_rk4(sc, n_prev, inner=False, track=track)  # only compared: never the answer
     while True:
-        cur = _pass_rk4(sc, n)
+        cur = _pass_rk4(sc, n, track=track)
         k = n // n_prev  # the grids are nested: every k-th node of the finer is the coarser's
         n_seg = max(len(_stops(sc.uavs)) - 1, 1)
         rounding = ROUNDING_ULPS * np.finfo(float).eps * math.sqrt(n * n_seg) / r_s
@@ -272,14 +273,16 @@ def _track(sc, i, grids, ts, inner=True):
     return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
 
 
-def _pass_rk4(sc, n, inner=True):
+def _pass_rk4(sc, n, inner=True, track=None):
     """The pass of an RK4 flight of n steps per segment (scaled). Without ``inner`` the
     peaks and speeds are those of the nodes alone: a flight only compared with a finer one
-    (its separation and node overloads are the same either way)."""
+    (its separation and node overloads are the same either way). ``track(sc, i, grids, ts,
+    inner)`` flies UAV i (default :func:`_track`); positions of any dimension."""
+    track = track or _track
     stops = _stops(sc.uavs)
     grids = [rk4.cosine_grid(a, b, n) for a, b in zip(stops[:-1], stops[1:], strict=True)]
     ts = np.concatenate([np.array([0.0])] + [g[1:] for g in grids])
-    tracks = [_track(sc, i, grids, ts, inner) for i in range(2)]
+    tracks = [track(sc, i, grids, ts, inner) for i in range(2)]
     r = tracks[0][0] - tracks[1][0]
     r_dot = tracks[0][1] - tracks[1][1]
     sep, t_min = _closest(ts, r, r_dot)
@@ -291,8 +294,9 @@ def _pass_rk4(sc, n, inner=True):
 
 def _closest(ts, r, r_dot):
     """Least |r| (and when) over the nodes, each step's cubic interpolant where the range
-    rate turns from - to +, and the straight tail after the last node (closed form)."""
-    sep = np.hypot(r[0], r[1])
+    rate turns from - to +, and the straight tail after the last node (closed form); r and
+    r_dot of shape (dim, k), any dimension."""
+    sep = np.sqrt(np.sum(r * r, axis=0))
     k = int(np.argmin(sep))
     best = (float(sep[k]), float(ts[k]))
     g = np.sum(r * r_dot, axis=0)  # d(|r|^2 / 2)/dt
@@ -303,21 +307,21 @@ def _closest(ts, r, r_dot):
     d, w = r[:, -1], r_dot[:, -1]  # after the last t_reach both fly straight
     ww = float(w @ w)
     t_star = max(0.0, -float(d @ w) / ww) if ww > 0.0 else 0.0
-    s = float(np.hypot(*(d + w * t_star)))
+    s = float(np.linalg.norm(d + w * t_star))
     if s < best[0]:
         best = (s, float(ts[-1]) + t_star)
     return best
 
 
 def _cubic_min(t0, t1, r0, r1, v0, v1):
-    """Least |r| on [t0, t1] of the cubic Hermite interpolant of r (values and rates)."""
+    """Least |r| on [t0, t1] of the cubic Hermite interpolant of r (values and rates), any
+    dimension."""
     h = t1 - t0
     # r(s) = a + b s + c s^2 + d s^3 on s in [0, 1], per component
     a, b = r0, h * v0
     c = 3 * (r1 - r0) - h * (2 * v0 + v1)
     d = 2 * (r0 - r1) + h * (v0 + v1)
-    poly = [np.polynomial.Polynomial([a[i], b[i], c[i], d[i]]) for i in range(2)]
-    sq = poly[0] ** 2 + poly[1] ** 2
+    sq = sum(np.polynomial.Polynomial([a[i], b[i], c[i], d[i]]) ** 2 for i in range(len(r0)))
     roots = sq.deriv().roots()
     cands = [0.0, 1.0] + [float(z.real) for z in roots
                           if abs(z.imag) <= 1e-9 and 0.0 <= z.real <= 1.0]
