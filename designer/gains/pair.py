@@ -96,6 +96,24 @@ class Refinement:
         else:  # first step: d(error)/d(correction) ~ range cos(alpha) / (r_A + r_B)
             self.correction += (REFINE_TARGET - err) / self.slope
 
+    def screens(self, settings, round_index, method):
+        """Whether this round is screened: only the first round of the paper's construction
+        (no correction yet), whose pass is systematically ~0.1 % too close, and only with
+        RK4 flights; later rounds, and a neighbour's correction, usually land in the window,
+        where a screen would be a flight wasted."""
+        return (settings.refine_aim and round_index == 0 and self.correction == 0.0
+                and method == "rk4")
+
+    def stepped_by_screen(self, quick):
+        """A screened tangency error ``quick`` (None: the screen could not fly) far outside
+        the window only steps the correction: True, and the round is not validated (it is
+        never an answer); False: validate the round."""
+        lo, hi = REFINE_WINDOW[0] - SCREEN_MARGIN, REFINE_WINDOW[1] + SCREEN_MARGIN
+        if quick is None or lo <= quick <= hi:
+            return False
+        self.step(quick)
+        return True
+
 
 def _round(program, scenario, conflict, share, correction, starts, reaim=False):
     """One round: velocity change, aim points, both solves. (designs, side, tangent)."""
@@ -143,17 +161,11 @@ def _refine(program, scenario, conflict, share, warm, timings, method="rk4"):
             return alloc, designs, None
         tv = time.perf_counter()
         flown = [_flown(designs[0], ua), _flown(designs[1], ub)]
-        # screened: the first round of the paper's construction (no correction yet), whose
-        # pass is systematically ~0.1 % too close; later rounds, and a neighbour's
-        # correction, usually land in the window, where a screen would be a flight wasted
-        if st.refine_aim and k == 0 and ref.correction == 0.0 and method == "rk4":
-            quick = screen(flown, conflict.required_separation_m)
-            if quick is not None and not (REFINE_WINDOW[0] - SCREEN_MARGIN <= quick
-                                          <= REFINE_WINDOW[1] + SCREEN_MARGIN):
-                timings["validations"].append(time.perf_counter() - tv)
-                ref.step(quick)  # far outside the window: re-aim without validating
-                starts = tuple(d.solution for d in designs)
-                continue
+        if ref.screens(st, k, method) and ref.stepped_by_screen(
+                screen(flown, conflict.required_separation_m)):
+            timings["validations"].append(time.perf_counter() - tv)
+            starts = tuple(d.solution for d in designs)
+            continue
         val = fly(flown, conflict.required_separation_m, method=method)
         timings["validations"].append(time.perf_counter() - tv)
         cand = (alloc, designs, val)

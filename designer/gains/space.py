@@ -29,7 +29,6 @@ from designer.gains.pair import (
     REFINE_MAX_ROUNDS,
     REFINE_TARGET,
     REFINE_WINDOW,
-    SCREEN_MARGIN,
     Refinement,
     uav_record,
 )
@@ -125,17 +124,11 @@ def _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0, m
                            uavs=_records(scenario, designs, bases))
         tv = time.perf_counter()
         flown = [_flown(d, u, b) for d, u, b in zip(designs, scenario.uavs, bases, strict=True)]
-        # screened, as the planar pair's (designer.gains.pair._refine): only the first round of
-        # the paper's construction (no correction yet), whose pass is systematically ~0.1 %
-        # too close; a round far outside the window only steps the correction
-        if st.refine_aim and k == 0 and ref.correction == 0.0 and method == "rk4":
-            quick = screen_space(flown, conflict.required_separation_m)
-            if quick is not None and not (REFINE_WINDOW[0] - SCREEN_MARGIN <= quick
-                                          <= REFINE_WINDOW[1] + SCREEN_MARGIN):
-                timings["validations"].append(time.perf_counter() - tv)
-                ref.step(quick)  # re-aimed without validating: never an answer
-                starts = tuple(d.solution for d in designs)
-                continue
+        if ref.screens(st, k, method) and ref.stepped_by_screen(  # as the planar pair's
+                screen_space(flown, conflict.required_separation_m)):
+            timings["validations"].append(time.perf_counter() - tv)
+            starts = tuple(d.solution for d in designs)
+            continue
         val = fly_space(flown, conflict.required_separation_m, method=method)
         timings["validations"].append(time.perf_counter() - tv)
         cand = (alloc, designs, bases, val)
