@@ -9,7 +9,8 @@ shared: timings are noisy, ratios less so) and printed as a ratio:
 - the validation flight: RK4 (the default) and the precise DOP853, each against a DOP853 at
   rtol = atol = 1e-13 (scaled);
 - the validated pair design, N and b1 fixed (paper_table1, no phase 2) and free
-  (paper_free_gains), and with phase 2;
+  (paper_free_gains), and with phase 2; a 3D pair (space_climb_through), without and with
+  phase 2;
 - the ``designer design`` process against ``python -c "import numpy, casadi"``.
 
     python benchmarks/bench_design.py [--runs 20]
@@ -40,9 +41,12 @@ PAPER_A = GainProblem(speed_mps=989.95, aim_distance_m=27000.0, theta0_rad=0.050
 
 
 def reference(program):
-    """The reference of every ratio: one bare IPOPT solve of PAPER_A from the first guess,
-    on the whole NLP (closing rows included) with the default options, as issue 11 measured
-    it (the designer itself solves the lean NLP: designer.solver.transcription)."""
+    """The reference of every ratio: one bare IPOPT solve of PAPER_A from the designer's
+    first guess, on the whole NLP (closing rows included) with the default options (the
+    designer itself solves the lean NLP: designer.solver.transcription). It takes 9
+    iterations; issue 11 quotes 25 iterations and ~50 ms for "the same NLP shape", which the
+    code as it stood when the issue was filed does not reproduce (commit 98869b0: the same
+    9 iterations, 11.6 ms, measured in this session)."""
     solver = program.full_solver(program._solver)
     return lambda: program._solve_once(PAPER_A, solver=solver)
 
@@ -82,11 +86,13 @@ def main():
 
     table1 = Scenario.from_toml(ROOT / "examples/paper_table1.toml")
     free = Scenario.from_toml(ROOT / "examples/paper_free_gains.toml")
+    climb = Scenario.from_toml(ROOT / "examples/space_climb_through.toml")  # 3D, with targets
     r1 = design(table1, program=program, phase2=False)
     rf = design(free, program=program, phase2=False)
     uavs = [u.flown() for u in r1.uavs]
     req = r1.validation.required_separation_m
     design(table1, program=program)  # warm-up of phase 2
+    design(climb, program=program)  # ... and of the 3D flights
 
     med = interleaved(args.runs, bare, {
         "newton": lambda: program.solve(PAPER_A),
@@ -94,6 +100,8 @@ def main():
         "pair fixed": lambda: design(table1, program=program, phase2=False),
         "pair fixed + phase 2": lambda: design(table1, program=program),
         "pair free": lambda: design(free, program=program, phase2=False),
+        "3D pair fixed": lambda: design(climb, program=program, phase2=False),
+        "3D pair fixed + phase 2": lambda: design(climb, program=program),
     })
     ref = med["ref"]
     print(f"\nbare IPOPT solve: {1e3 * ref:.2f} ms (median of {args.runs})")
