@@ -315,18 +315,29 @@ def _closest(ts, r, r_dot):
 
 def _cubic_min(t0, t1, r0, r1, v0, v1):
     """Least |r| on [t0, t1] of the cubic Hermite interpolant of r (values and rates), any
-    dimension."""
+    dimension: the endpoints and every real root in [0, 1] of the quintic d|r|^2/ds (its
+    coefficients summed in floats, the roots by numpy's companion matrix)."""
     h = t1 - t0
-    # r(s) = a + b s + c s^2 + d s^3 on s in [0, 1], per component
-    a, b = r0, h * v0
-    c = 3 * (r1 - r0) - h * (2 * v0 + v1)
-    d = 2 * (r0 - r1) + h * (v0 + v1)
-    sq = sum(np.polynomial.Polynomial([a[i], b[i], c[i], d[i]]) ** 2 for i in range(len(r0)))
-    roots = sq.deriv().roots()
+    sq = [0.0] * 7  # |r(s)|^2, ascending powers of s in [0, 1]
+    for i in range(len(r0)):
+        a, b = float(r0[i]), h * float(v0[i])
+        e, w = float(r1[i]), h * float(v1[i])
+        p = (a, b, 3.0 * (e - a) - (2.0 * b + w), 2.0 * (a - e) + (b + w))
+        for j, pj in enumerate(p):
+            for k, pk in enumerate(p):
+                sq[j + k] += pj * pk
+    roots = np.roots([m * sq[m] for m in range(6, 0, -1)])  # d|r|^2/ds, highest power first
     cands = [0.0, 1.0] + [float(z.real) for z in roots
                           if abs(z.imag) <= 1e-9 and 0.0 <= z.real <= 1.0]
-    vals = [float(sq(s)) for s in cands]
-    j = int(np.argmin(vals))
+
+    def value(s):
+        acc = 0.0
+        for c in reversed(sq):
+            acc = acc * s + c
+        return acc
+
+    vals = [value(s) for s in cands]
+    j = min(range(len(vals)), key=vals.__getitem__)
     return math.sqrt(max(vals[j], 0.0)), float(t0 + h * cands[j])
 
 
