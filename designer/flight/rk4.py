@@ -93,15 +93,16 @@ def one_step(t, h, state, prm):
 
 
 #: An n-step flight is evaluated by CasADi's mapaccum of the one-step function (built in a
-#: fraction of a millisecond); from its EXPAND_AFTER-th use in a process (tables, sweeps,
-#: benchmarks) by the same flight expanded into one SX function, which takes 3-22 ms to
-#: build for 64-256 steps and is then ~40 % faster an evaluation (measured: 256 steps 137 ->
-#: 85 us, with the path length 173 -> 96 us). The same operations in the same order: the
-#: same numbers bit for bit (tested). A pair design of the examples, phase 2 included, uses
-#: each of its flights at most 4 times (measured), so a single ``designer design`` builds
-#: none. Flights of more than EXPAND_MOST steps are never expanded: the build grows with
-#: the steps (76 ms for 1024, against 0.32 ms saved a use).
-EXPAND_AFTER = 8
+#: fraction of a millisecond); from its EXPAND_AFTER-th use in a process (long tables and
+#: sweeps) by the same flight expanded into one SX function, which takes 3-22 ms to build for
+#: 64-256 steps and is then ~40 % faster an evaluation (measured: 256 steps 137 -> 85 us,
+#: with the path length 173 -> 96 us), so that it pays for itself after ~300 uses; expanding
+#: once a flight has been used that often costs at most twice the best choice made knowing
+#: the future (the ski-rental rule). The same operations in the same order: the same numbers
+#: bit for bit (tested). A pair design of the examples, phase 2 included, uses each of its
+#: flights at most 4 times (measured). Flights of more than EXPAND_MOST steps are never
+#: expanded: the build grows with the steps (76 ms for 1024).
+EXPAND_AFTER = 300
 EXPAND_MOST = 256
 
 
