@@ -46,6 +46,7 @@ from designer.flight.validate import (
     _fly_rk4,
     _pass_rk4,
     _peak,
+    guarded,
 )
 from designer.flight.validate import _verdict as _verdict_rk4
 from models.law import G0, heading_rate, offset_heading, overload_g
@@ -166,17 +167,9 @@ def fly(uavs, required_separation_m, *, method="rk4", rtol=RTOL, samples=SAMPLES
     sc = _Scale(uavs)
     required = float(required_separation_m)
     r_s = required / sc.length
-    try:
-        with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
-            flown, unc = _fly_rk4(sc, r_s, track=_track)
-    except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError) as exc:
-        return Validation.failed(f"the forward simulation failed: {exc}", required)
-    except RuntimeError as exc:  # CasADi raises when an evaluation fails outright
-        return Validation.failed(f"the forward simulation failed: {str(exc).splitlines()[0]}",
-                                 required)
-    if not np.isfinite(flown.separation):
-        return Validation.failed("the forward simulation failed: the flown separation is not "
-                                 "finite", required)
+    flown, unc, failed = guarded(lambda: _fly_rk4(sc, r_s, track=_track), required)
+    if failed is not None:
+        return failed
     peaks = [p * sc.overload for p in flown.peaks]
     speeds = [[a * sc.speed, b * sc.speed] for a, b in flown.speeds]
     return _verdict_rk4(uavs, flown.separation * sc.length, flown.time * sc.time, peaks,

@@ -164,23 +164,31 @@ def fly(uavs, required_separation_m, *, samples_per_s=20.0, method="rk4"):
     sc = _Scale(uavs)
     required = float(required_separation_m)
     r_s = required / sc.length
-    try:
-        with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
-            if method == "rk4":
-                flown, unc = _fly_rk4(sc, r_s)
-            else:
-                flown, unc = _fly_precise(sc, samples_per_s, r_s)
-    except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError) as exc:
-        return Validation.failed(f"the forward simulation failed: {exc}", required)
-    except RuntimeError as exc:  # CasADi raises when an evaluation fails outright
-        return Validation.failed(f"the forward simulation failed: {str(exc).splitlines()[0]}",
-                                 required)
-    if not np.isfinite(flown.separation):
-        return Validation.failed("the forward simulation failed: the flown separation is not "
-                                 "finite", required)
+    flown, unc, failed = guarded(lambda: _fly_rk4(sc, r_s) if method == "rk4"
+                                 else _fly_precise(sc, samples_per_s, r_s), required)
+    if failed is not None:
+        return failed
     peaks = [p * sc.overload for p in flown.peaks]
     return _verdict(uavs, flown.separation * sc.length, flown.time * sc.time, peaks,
                     flown.speeds, required, unc, flown.steps, sc.length)
+
+
+def guarded(flight, required):
+    """``flight()`` -> (_Flown, uncertainty) with floating-point errors raised: (flown,
+    uncertainty, None), or (None, None, a failed Validation saying why) when it raised or
+    its separation is not finite."""
+    try:
+        with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
+            flown, unc = flight()
+    except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError) as exc:
+        return None, None, Validation.failed(f"the forward simulation failed: {exc}", required)
+    except RuntimeError as exc:  # CasADi raises when an evaluation fails outright
+        return None, None, Validation.failed(
+            f"the forward simulation failed: {str(exc).splitlines()[0]}", required)
+    if not np.isfinite(flown.separation):
+        return None, None, Validation.failed("the forward simulation failed: the flown "
+                                             "separation is not finite", required)
+    return flown, unc, None
 
 
 def screen(uavs, required_separation_m):
