@@ -106,7 +106,8 @@ def register(subparsers):
                    help="table file: .csv (+ .meta.json), .json or .parquet (+ .meta.json)")
     p.add_argument("--format", choices=("csv", "json", "parquet"),
                    help="the format; must match the --out suffix (which is the default)")
-    p.add_argument("--workers", type=int, help="local processes (default: all cores)")
+    p.add_argument("--workers", type=int,
+                   help="processes designing rows, this one included (default: all cores)")
     p.add_argument("--dask", metavar="ADDRESS",
                    help="use a running Dask scheduler at [tcp://]HOST:PORT instead")
     p.add_argument("--resume", action="store_true",
