@@ -92,14 +92,23 @@ def test_the_worker_takes_the_chunks_a_busy_parent_leaves(chunks, monkeypatch):
     imports its own run_chunk): the worker designs the chunks from the front, the parent
     stops where they meet."""
     grid_def, todo, expected = chunks
-    real = B.run_chunk
-    here_slots = []
+    real, real_claim = B.run_chunk, B._claim
+    here_slots, shared = [], []
+
+    def claim(claims, slot):  # the parent's claims; the array is the workers' too
+        shared.append(claims)
+        return real_claim(claims, slot)
 
     def slow(grid_def, items):
+        if not here_slots:  # before its first chunk: wait for the worker's first claim
+            deadline = time.monotonic() + 120.0
+            while not shared[0][0] and time.monotonic() < deadline:
+                time.sleep(0.01)
         here_slots.append(items[0][0] // B.CHUNK)
         time.sleep(0.5)
         return real(grid_def, items)
 
+    monkeypatch.setattr(B, "_claim", claim)
     monkeypatch.setattr(B, "run_chunk", slow)
     before = children()
     here, workers, taken = run_local(grid_def, todo)

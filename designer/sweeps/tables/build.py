@@ -243,8 +243,9 @@ def _run_local(n, grid_def, todo, take):
             count["workers"] += 1
             take(rows)
 
+    spawned = min(n - 1, len(todo) - 1)  # the parent does a chunk at least: no idle worker
     try:
-        pool = ProcessPoolExecutor(max_workers=n - 1, initializer=_init_worker,
+        pool = ProcessPoolExecutor(max_workers=spawned, initializer=_init_worker,
                                    initargs=(os.getpid(), claims), mp_context=ctx)
         futs = [pool.submit(_pool_chunk, slot, grid_def, items)
                 for slot, items in enumerate(todo)]
@@ -265,7 +266,7 @@ def _run_local(n, grid_def, todo, take):
                 take(rows)
         for f in as_completed([futs[s] for s in range(len(todo)) if not taken[s]]):
             collect(f)
-        if len(answered) < n - 1:
+        if len(answered) < spawned:
             with interrupts.deferred():
                 _kill_pool(pool)
         else:  # the chunks still queued are claimed: skipped at once by the workers
