@@ -68,3 +68,16 @@ def test_scenario_refuses_degrees_in_heading_rad():
     data["uav"][0]["heading_rad"] = -45.0
     with pytest.raises(ScenarioError, match="heading_deg = -45.0"):
         Scenario.from_dict(data)
+
+
+@pytest.mark.parametrize("value", [[], {}, 3, True])
+def test_a_3d_resolution_that_is_not_a_string_is_refused(value):
+    """Found by the slow fuzzing campaign (tests/test_property_inputs.py): ``resolution = []``
+    in a 3D scenario raised a TypeError (an unhashable key) instead of the one-line refusal
+    every bad input gets (exit 2)."""
+    from designer import Scenario
+
+    data = read_toml(ROOT / "examples" / "space_climb_through.toml")
+    data["design"]["resolution"] = value
+    with pytest.raises(ScenarioError, match="resolution"):
+        Scenario.from_dict(data)

@@ -282,8 +282,8 @@ class Scenario:
         side = table(data, "allocation", "").get("side", "auto")
         if dims == {3}:
             _check_3d(parsed, fleet)
-            res = design.get("resolution", "minimal")
-            if res in SIDES and side not in SIDES[res]:
+            res = design.get("resolution", "minimal")  # its type is checked by parse_design
+            if isinstance(res, str) and res in SIDES and side not in SIDES[res]:
                 raise ScenarioError(f"allocation.side: with resolution {res!r} the side is one "
                                     f"of {', '.join(map(repr, SIDES[res]))}, got {side!r}")
         else:
