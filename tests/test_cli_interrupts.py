@@ -4,7 +4,7 @@ Each run of ``designer design``, ``feasibility`` or ``table`` (one worker, in th
 process, or two worker processes) gets SIGINT, SIGTERM or SIGKILL at a random moment, and:
 
 - SIGINT and SIGTERM end it with exit code 130 and one line on stderr that says what was
-  kept (``designer: interrupted; 96 of 1000 rows saved in t.csv.partial.jsonl; run the same
+  kept (``designer: interrupted; 96 of 2000 rows saved in t.csv.partial.jsonl; run the same
   command with --resume to continue``), no traceback and no CasADi warning; a run the signal
   reached after its work was done exits with its own code (0) and whole outputs;
 - no output file is written by an interrupted run, and none is ever half written;
@@ -15,8 +15,9 @@ process, or two worker processes) gets SIGINT, SIGTERM or SIGKILL at a random mo
   resource tracker included; found by a marker in their environment) is gone within a few
   seconds, SIGKILL of the parent included.
 
-The default campaign runs 7 cases (about 10 s, 2 cores); ``-m slow`` runs 40 more with
-seeded random commands, signals and moments, and prints the counts.
+The default campaign runs 7 cases (about 18 s with its reference table, 2 cores); ``-m slow``
+runs 40 more with seeded random commands, signals and moments, and prints the counts
+(measured: all 7 stopped by their signal; 39 of the 40, one table finished first).
 """
 
 import json
@@ -40,23 +41,34 @@ TAG = "DESIGNER_TEST_RUN"
 #: Rough durations (s) of an uninterrupted run on 2 idle cores: the random moments are drawn
 #: in [0.5, T] (before 0.2 s or so the interpreter itself is starting, with Python's own
 #: handlers); a run the signal reaches after its work is "completed" (and checked so).
-#: (Measured after the speed work of issue 11: design 0.8 s, feasibility 1.6 s, the table
-#: 3.0 s on one worker and 2.1 s on two.)
-DURATION = {"design": 0.8, "feasibility": 1.6, "table1": 3.0, "table2": 2.1}
+#: The commands are chosen to outlast 0.5 s now that designs take milliseconds (measured,
+#: issue 11's second round: the free-gain pair validated by the precise flight 0.6-1.0 s,
+#: the free-gain feasibility sweep 2.5-3 s, the 2000-row table 3.0-3.4 s on one process
+#: and 1.9-2.7 s on two).
+DURATION = {"design": 0.8, "feasibility": 2.8, "table1": 3.2, "table2": 2.2}
 
 
 def grid_text():
-    """grid_500.toml with ten ranges: 1000 rows, about 3 s in one process (a table must
+    """grid_500.toml with twenty ranges: 2000 rows, about 3 s in one process (a table must
     still be running when the signal comes)."""
     text = (EXAMPLES / "grid_500.toml").read_text()
     return text.replace("range_m = {start = 20000.0, stop = 32000.0, num = 5}",
-                        "range_m = {start = 20000.0, stop = 32000.0, num = 10}")
+                        "range_m = {start = 20000.0, stop = 32000.0, num = 20}")
+
+
+def free_feasibility_text():
+    """examples/feasibility_paper.toml with N and b1 free: a sweep of IPOPT solves, ~2.5 s."""
+    text = (EXAMPLES / "feasibility_paper.toml").read_text()
+    kept = [line for line in text.splitlines()
+            if not line.replace(" ", "").startswith(("N=", "b1="))]
+    return "\n".join(kept) + "\n"
 
 
 @pytest.fixture(scope="module")
 def campaign_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("interrupts")
     (d / "grid.toml").write_text(grid_text())
+    (d / "feasibility_free.toml").write_text(free_feasibility_text())
     return d
 
 
@@ -73,11 +85,11 @@ def reference(campaign_dir):
 
 def command(kind, folder, grid):
     if kind == "design":
-        return ["design", str(EXAMPLES / "paper_free_gains.toml"), "--out",
-                str(folder / "r.json")], folder / "r.json"
+        return ["design", str(EXAMPLES / "paper_free_gains.toml"), "--validate", "precise",
+                "--out", str(folder / "r.json")], folder / "r.json"
     if kind == "feasibility":
-        return ["feasibility", str(EXAMPLES / "feasibility_paper.toml"), "--shares",
-                "0:1:0.002", "--quiet", "--out", str(folder / "f.json")], folder / "f.json"
+        return ["feasibility", str(grid.parent / "feasibility_free.toml"), "--quiet",
+                "--out", str(folder / "f.json")], folder / "f.json"
     workers = kind[-1]
     return ["table", str(grid), "--out", str(folder / "t.csv"), "--workers", workers,
             "--quiet"], folder / "t.csv"
