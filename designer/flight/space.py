@@ -47,6 +47,7 @@ from designer.flight.validate import (
     _pass_rk4,
     _peak,
     guarded,
+    law_then_held,
 )
 from designer.flight.validate import _verdict as _verdict_rk4
 from models.law import G0, heading_rate, offset_heading, overload_g
@@ -286,17 +287,10 @@ def _track(sc, i, grids, ts, inner=True):
     pl = u.planar
     prm = pl.law_params()
     state = np.array([0.0, 0.0, pl.theta0_rad])
-    k_seg = sum(1 for g in grids if g[0] < pl.t_reach_s)
-    law = rk4.fly_law(prm, state, ts[:sum(g.size - 1 for g in grids[:k_seg]) + 1])
-    k = law.shape[1]  # nodes flown under the law (the last at t_reach)
-    t_law = ts[:k]
-    rates = np.array(rk4.law_rates(t_law, law[0], law[1], law[2], prm))
+    law, t_law, rates, q, q_dot = law_then_held(prm, state, grids, ts, pl.t_reach_s)
+    k = t_law.size
     N, b0, b1, _ = pl.gains
     V = pl.relative_speed_mps
-    q_hold = rates[:2, -1]
-    held = ts[k:] - t_law[-1]
-    q = np.concatenate([law[:2], law[:2, -1:] + q_hold[:, None] * held], axis=1)
-    q_dot = np.concatenate([rates[:2], np.repeat(q_hold[:, None], held.size, axis=1)], axis=1)
     E, W = u.basis, u.frame[:, None]
     pos = u.start[:, None] + W * ts + E @ q
     vel = W + E @ q_dot

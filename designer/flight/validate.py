@@ -257,18 +257,8 @@ def _track(sc, i, grids, ts, inner=True):
         return pos, vel, ts, np.zeros(ts.size), np.full(ts.size, sp), np.zeros(0)
     prm = u.law_params()
     state = np.array([u.position_m[0], u.position_m[1], u.theta0_rad])
-    # every segment the UAV flies under the law, in one call: the steps run in sequence
-    # either way (the same flight as segment by segment, one CasADi call fewer)
-    k_seg = sum(1 for g in grids if g[0] < u.t_reach_s)
-    law = rk4.fly_law(prm, state, ts[:sum(g.size - 1 for g in grids[:k_seg]) + 1])
-    k = law.shape[1]  # nodes flown under the law (the last at t_reach)
-    t_law = ts[:k]
-    rates = np.array(rk4.law_rates(t_law, law[0], law[1], law[2], prm))
+    law, t_law, rates, pos, vel = law_then_held(prm, state, grids, ts, u.t_reach_s)
     N, b0, b1, _ = u.gains
-    v_hold = rates[:2, -1]
-    held = ts[k:] - t_law[-1]
-    pos = np.concatenate([law[:2], law[:2, -1:] + v_hold[:, None] * held], axis=1)
-    vel = np.concatenate([rates[:2], np.repeat(v_hold[:, None], held.size, axis=1)], axis=1)
     if not inner:  # the nodes alone: what a coarser flight is compared on
         n_s = u.relative_speed_mps * np.abs(N * rates[2] - b0 * b1 * np.exp(-b1 * t_law))
         speed = np.hypot(*sc.velocity(rates[:2]))
@@ -279,6 +269,25 @@ def _track(sc, i, grids, ts, inner=True):
     n_s = u.relative_speed_mps * np.abs(N * theta_dot - b0 * b1 * np.exp(-b1 * t_all))
     speed = np.hypot(*sc.velocity(np.vstack([vx, vy])))
     return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
+
+
+def law_then_held(prm, state, grids, ts, t_reach):
+    """A UAV under the law (:func:`designer.flight.rk4.fly_law`, parameters ``prm``, from
+    ``state``) over the segments of ``grids`` that end by ``t_reach``, then its velocity
+    held: (states (3, k) and times (k,) of the nodes flown under the law, the last at
+    t_reach; their rates (3, k); positions and velocities (2, len(ts)) on every node)."""
+    # every segment the UAV flies under the law, in one call: the steps run in sequence
+    # either way (the same flight as segment by segment, one CasADi call fewer)
+    k_seg = sum(1 for g in grids if g[0] < t_reach)
+    law = rk4.fly_law(prm, state, ts[:sum(g.size - 1 for g in grids[:k_seg]) + 1])
+    k = law.shape[1]
+    t_law = ts[:k]
+    rates = np.array(rk4.law_rates(t_law, law[0], law[1], law[2], prm))
+    hold = rates[:2, -1]
+    held = ts[k:] - t_law[-1]
+    pos = np.concatenate([law[:2], law[:2, -1:] + hold[:, None] * held], axis=1)
+    vel = np.concatenate([rates[:2], np.repeat(hold[:, None], held.size, axis=1)], axis=1)
+    return law, t_law, rates, pos, vel
 
 
 def _pass_rk4(sc, n, inner=True, track=None):
