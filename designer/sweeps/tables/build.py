@@ -301,6 +301,22 @@ def _kill_pool(pool):
             pass
 
 
+#: Dask tasks per worker thread: consecutive chunks go to a worker in one task (each chunk
+#: keeps its own warm-start chain: the same rows), so that the ~9 ms a task costs in Dask's
+#: scheduling (measured on 16-row chunks of ~25 ms) is paid a few times per worker, not per
+#: chunk; a few tasks per thread keep the load balanced, and a task holds at most
+#: DASK_MOST_CHUNKS chunks (~0.2 s of rows), so that progress and the journal keep up and
+#: an interruption loses little. Measured on grid_500 (LocalCluster, 2 cores): 1 worker
+#: 354-376 -> 497-525 rows/s, 2 workers 625-717 -> 684-789 rows/s.
+DASK_TASKS_PER_THREAD = 4
+DASK_MOST_CHUNKS = 8
+
+
+def run_chunks(grid_def, chunks):
+    """:func:`run_chunk` of each chunk in turn (one Dask task): the rows of all of them."""
+    return [row for items in chunks for row in run_chunk(grid_def, items)]
+
+
 def _run_dask(address, grid_def, todo, take):
     try:
         from distributed import Client, as_completed
@@ -311,7 +327,11 @@ def _run_dask(address, grid_def, todo, take):
     except OSError as exc:
         raise ScenarioError(f"--dask: cannot reach the scheduler at {address} ({exc})") from None
     try:
-        futs = [client.submit(run_chunk, grid_def, items, pure=False) for items in todo]
+        threads = max(sum(client.nthreads().values()), 1)
+        per = min(DASK_MOST_CHUNKS,
+                  max(1, -(-len(todo) // (DASK_TASKS_PER_THREAD * threads))))
+        futs = [client.submit(run_chunks, grid_def, todo[k:k + per], pure=False)
+                for k in range(0, len(todo), per)]
         for f in as_completed(futs):
             take(f.result())
     finally:
