@@ -258,3 +258,35 @@ def test_interrupt_campaign_random(campaign_dir, reference, capsys):
         print(f"\nrandom interrupt campaign (40 runs): {dict(sorted(counts.items()))}")
     assert sum(counts.values()) == 40
     assert sum(n for (_, _, what), n in counts.items() if what != "completed") >= 20
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_command_starts(sig):
+    """Before the command line takes over the signals (its imports take 0.2 s or more on a
+    busy machine), SIGINT or SIGTERM ends ``designer`` at once with exit code 130 and one
+    line, no traceback: the signal is sent as the command line's import begins."""
+    code = ("import builtins, os\n"
+            "real = builtins.__import__\n"
+            "def hook(name, *a, **k):\n"
+            "    if name == 'designer.cli':\n"
+            f"        os.kill(os.getpid(), {int(sig)})\n"
+            "    return real(name, *a, **k)\n"
+            "builtins.__import__ = hook\n"
+            "import designer.__main__ as entry\n"
+            "raise SystemExit(entry.entry())\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=60)
+    assert p.returncode == 130, (p.returncode, p.stderr)
+    assert p.stderr.count("\n") == 1 and p.stderr.startswith("designer: interrupted; ")
+    assert "Traceback" not in p.stderr
+
+
+def test_importing_the_package_keeps_pythons_signal_handling():
+    """``import designer`` (and its command-line module) installs no handler: a library
+    caller keeps Python's default SIGINT handling."""
+    code = ("import signal, designer, designer.__main__\n"
+            "print(signal.getsignal(signal.SIGINT) is signal.default_int_handler,"
+            " signal.getsignal(signal.SIGTERM) == signal.SIG_DFL)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=60)
+    assert p.stdout.split() == ["True", "True"], p.stdout + p.stderr
