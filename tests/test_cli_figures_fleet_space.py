@@ -57,6 +57,22 @@ def test_fleet_separations_touch_the_required_line(fleet):
     plt.close(fig)
 
 
+@pytest.mark.parametrize("name", ["fleet_roundabout_four", "fleet_space_four"])
+def test_fleet_separations_are_the_pairs_claims(name):
+    """Each binding pair's curve reaches the least separation its result claims (to the
+    figure's sampling, 2e-3 of required), in the plane and in 3D (where the separation has a
+    vertical part: the figure once drew the horizontal distance alone)."""
+    result = design(Scenario.from_toml(example_path(name)))
+    fig, ax = plot_fleet_separations(result)
+    curves = {ln.get_label().split(" ")[0]: ln for ln in ax.get_lines()
+              if "binding" in (ln.get_label() or "")}
+    for p in result.pairs:
+        if p.binding:
+            ratio = p.min_separation_m / p.required_separation_m
+            assert min(curves["-".join(p.uavs)].get_ydata()) == pytest.approx(ratio, abs=2e-3)
+    plt.close(fig)
+
+
 def test_fleet_report(fleet, tmp_path):
     index = write_fleet_report(fleet, tmp_path)
     html = index.read_text()

@@ -96,7 +96,7 @@ def plot_fleet_separations(result, *, history=None, ax=None):
     for p in result.pairs:
         i, j = (index[n] for n in p.uavs)
         d = h.position_m[i] - h.position_m[j]
-        ratio = np.hypot(d[0], d[1]) / p.required_separation_m
+        ratio = np.linalg.norm(d, axis=0) / p.required_separation_m  # 2D or 3D
         if ratio.min() > NEAR_FACTOR:
             continue
         if p.binding:
