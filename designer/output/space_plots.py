@@ -135,7 +135,8 @@ def plot_space_side(result, *, history=None, ax=None):
     # one horizontal axis for both: the distance along the initial horizontal line of sight
     a0, b0 = (u.initial_position_m for u in result.uavs)
     los = np.array([b0[0] - a0[0], b0[1] - a0[1], 0.0])
-    los = los / (np.linalg.norm(los) or 1.0) if np.linalg.norm(los) > 0 else np.array([1., 0, 0])
+    norm = float(np.linalg.norm(los))
+    los = los / norm if norm > 0.0 else np.array([1.0, 0.0, 0.0])  # one above the other: x
     for i, (u, c) in enumerate(zip(result.uavs, COLORS, strict=True)):
         p = h.position_m[i]
         along = (p - a0[:, None]).T @ los
