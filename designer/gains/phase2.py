@@ -58,6 +58,26 @@ def _state_at_switch(u, result, target_m):
                 path_at_switch_m=float(path))
 
 
+def phase2_gains(program, name, uav, settings, at):
+    """Solve the phase-2 problem of UAV ``name`` from its state at the switch ``at``
+    (speed, distance to the target, psi0 and theta0 in the plane of phase 2; the same problem
+    in the plane and in 3D): (GainSolution, None), or (the failed solve, why it cannot be
+    designed, with the g it would need when its limit binds)."""
+    prob = GainProblem(speed_mps=at["speed_mps"], aim_distance_m=at["distance_at_switch_m"],
+                       theta0_rad=float(at["theta0_rad"]), psi0_rad=float(at["psi0_rad"]),
+                       max_overload_g=design_limit_g(uav.max_overload_g),
+                       N_bounds=tuple(settings.N_range), b1_bounds=tuple(settings.b1_range),
+                       objective=settings.objective, terminal_fraction=settings.terminal_fraction)
+    sol = program.solve(prob)
+    if sol.success:
+        return sol, None
+    needed = needed_overload(program, prob)
+    why = (f"needs {needed:.2f} g to turn back to its target; its limit is "
+           f"{uav.max_overload_g:g} g" if needed is not None
+           else f"{sol.message} (IPOPT status {sol.status})")
+    return sol, f"UAV {name}: phase 2 cannot be designed: {why}"
+
+
 def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None):
     """Design and fly one UAV's phase 2.
 
@@ -89,20 +109,10 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
             f"UAV {u.name}: at the switch its heading is {np.degrees(psi0 - theta0):.1f} deg "
             "off the bearing to its target; the offset law (eqs. (2)-(6)) needs the range to "
             "decrease from the start"))
-    prob = GainProblem(speed_mps=s, aim_distance_m=R, theta0_rad=theta0, psi0_rad=psi0,
-                       max_overload_g=design_limit_g(uav.max_overload_g),
-                       N_bounds=tuple(settings.N_range), b1_bounds=tuple(settings.b1_range),
-                       objective=settings.objective, terminal_fraction=settings.terminal_fraction,
-                       t_reach_max_s=None, limit_overload=True)
-    sol = program.solve(prob)
+    sol, error = phase2_gains(program, u.name, uav, settings, at)
     solver = SolverRecord.of(sol)
-    if not sol.success:
-        needed = needed_overload(program, prob)
-        why = (f"needs {needed:.2f} g to turn back to its target; its limit is "
-               f"{uav.max_overload_g:g} g" if needed is not None
-               else f"{sol.message} (IPOPT status {sol.status})")
-        return Phase2Record(**at, solver=solver,
-                            error=f"UAV {u.name}: phase 2 cannot be designed: {why}")
+    if error is not None:
+        return Phase2Record(**at, solver=solver, error=error)
     fl = fly_phase2(at["position_at_switch_m"], s, sol.gains, theta0, target_m,
                     at["switch_time_s"], path0_m=at["path_at_switch_m"],
                     terminal_fraction=settings.terminal_fraction, name=u.name,

@@ -18,12 +18,9 @@ from dataclasses import replace
 import numpy as np
 
 from designer.flight.space import SpaceUav, fly_leg
-from designer.gains.phase2 import CAPTURE_RADIUS_M, mission_summary
+from designer.gains.phase2 import CAPTURE_RADIUS_M, mission_summary, phase2_gains
 from designer.gains.result import Phase2Record, SolverRecord
-from designer.gains.uav import needed_overload
-from designer.solver.problem import GainProblem
 from models.angles import branch
-from models.law import design_limit_g
 from models.space import in_plane_angle, plane_basis
 
 
@@ -55,18 +52,9 @@ def phase2_from(name, uav, flown, t_sw, settings, program, *, method="rk4"):
         return Phase2Record(**at, error=f"UAV {name}: phase 2 cannot be designed: at the "
                             f"switch it is {R:.1f} m from its target, heading "
                             f"{np.degrees(psi0 - theta0):.1f} deg off the line to it")
-    prob = GainProblem(speed_mps=s, aim_distance_m=R, theta0_rad=float(theta0),
-                       psi0_rad=float(psi0), max_overload_g=design_limit_g(uav.max_overload_g),
-                       N_bounds=tuple(settings.N_range), b1_bounds=tuple(settings.b1_range),
-                       objective=settings.objective, terminal_fraction=settings.terminal_fraction)
-    sol = program.solve(prob)
-    if not sol.success:
-        needed = needed_overload(program, prob)
-        why = (f"needs {needed:.2f} g to turn back to its target (limit "
-               f"{uav.max_overload_g:g} g)" if needed is not None
-               else f"{sol.message} (IPOPT status {sol.status})")
-        return Phase2Record(**at, solver=SolverRecord.of(sol),
-                            error=f"UAV {name}: phase 2 cannot be designed: {why}")
+    sol, error = phase2_gains(program, name, uav, settings, at)
+    if error is not None:
+        return Phase2Record(**at, solver=SolverRecord.of(sol), error=error)
     g = sol.gains
     leg = fly_leg(phase2_uav(at, g, sol.t_reach_s, uav.max_overload_g), float(sol.t_reach_s),
                   target_m=target, method=method)
