@@ -256,9 +256,9 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
     chi = offset_heading(ys[2], ts, *prm[:4])
     N, b0, b1 = prm[:3]
     to_g = law.s / T_u / G0
-    n_g = to_g * np.abs(N * th_dot - b0 * b1 * np.exp(-b1 * ts))
+    n_g = to_g * np.abs(heading_rate(th_dot, ts, N, b0, b1))
     _, _, th_pk = rk4.law_rates(t_pk, y_pk[0], y_pk[1], y_pk[2], prm)
-    peak = to_g * _peak(t_pk, np.abs(N * th_pk - b0 * b1 * np.exp(-b1 * t_pk)))
+    peak = to_g * _peak(t_pk, np.abs(heading_rate(th_pk, t_pk, N, b0, b1)))
     peak = max(peak, float(np.max(n_g)))
     states = np.vstack([ys[0:2] * L + law.target[:, None], ys[2], y0[3] + ts * L])
     vel = np.vstack([vx, vy]) * law.s

@@ -295,13 +295,13 @@ def _track(sc, i, grids, ts, inner=True):
     pos = u.start[:, None] + W * ts + E @ q
     vel = W + E @ q_dot
     if not inner:  # the nodes alone: what a coarser flight is compared on
-        n_s = V * np.abs(N * rates[2] - b0 * b1 * np.exp(-b1 * t_law))
+        n_s = V * np.abs(heading_rate(rates[2], t_law, N, b0, b1))
         speed = np.linalg.norm(vel[:, :k] + u.world[:, None], axis=0)
         return pos, vel, t_law, n_s, speed, n_s
     # the states inside each step, on its cubic Hermite interpolant
     t_all, st_all = rk4.with_substeps(t_law, law, rates, SUBSTEPS)
     qx, qy, theta_dot = rk4.law_rates(t_all, st_all[0], st_all[1], st_all[2], prm)
-    n_s = V * np.abs(N * theta_dot - b0 * b1 * np.exp(-b1 * t_all))
+    n_s = V * np.abs(heading_rate(theta_dot, t_all, N, b0, b1))
     speed = np.linalg.norm(W + u.world[:, None] + E @ np.vstack([qx, qy]), axis=0)
     return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
 
@@ -505,7 +505,7 @@ def _leg_rk4(u: SpaceUav, t_end_s, want_peak=True):
             rates = nodes = None
             if want_peak:
                 rates = np.array(rk4.law_rates(ts, st[0], st[1], st[2], prm))
-                nodes = np.abs(N * rates[2] - b0 * prm[2] * np.exp(-prm[2] * ts))
+                nodes = np.abs(heading_rate(rates[2], ts, N, b0, prm[2]))
             if prev is not None:
                 err = rk4.richardson(float(np.max(np.abs(end - prev[0]))), q)
                 err_pk = 0.0
@@ -523,7 +523,7 @@ def _leg_rk4(u: SpaceUav, t_end_s, want_peak=True):
         if want_peak:  # on the nodes and inside each step (its cubic Hermite interpolant)
             t_all, s_all = rk4.with_substeps(ts, st[:3], rates, SUBSTEPS)
             _, _, th_all = rk4.law_rates(t_all, s_all[0], s_all[1], s_all[2], prm)
-            n_all = np.abs(N * th_all - b0 * prm[2] * np.exp(-prm[2] * t_all))
+            n_all = np.abs(heading_rate(th_all, t_all, N, b0, prm[2]))
             peak = overload_g(V, 1.0 / T_u) * max(_peak(t_all, n_all), float(np.max(nodes)))
     vx, vy, _ = rk4.law_rates(t_law, end[0], end[1], end[2], prm)
     v = W_n + E @ (np.array([vx, vy]) * V)

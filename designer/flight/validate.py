@@ -30,7 +30,7 @@ import numpy as np
 
 from designer.flight import rk4
 from designer.flight.kinematics import overload, velocity
-from models.law import G0
+from models.law import G0, heading_rate
 
 #: Tangency band of docs/results.md.
 BAND = (-0.001, 0.005)
@@ -260,13 +260,13 @@ def _track(sc, i, grids, ts, inner=True):
     law, t_law, rates, pos, vel = law_then_held(prm, state, grids, ts, u.t_reach_s)
     N, b0, b1, _ = u.gains
     if not inner:  # the nodes alone: what a coarser flight is compared on
-        n_s = u.relative_speed_mps * np.abs(N * rates[2] - b0 * b1 * np.exp(-b1 * t_law))
+        n_s = u.relative_speed_mps * np.abs(heading_rate(rates[2], t_law, N, b0, b1))
         speed = np.hypot(*sc.velocity(rates[:2]))
         return pos, vel, t_law, n_s, speed, n_s
     # the states inside each step, on its cubic Hermite interpolant
     t_all, st_all = rk4.with_substeps(t_law, law, rates, SUBSTEPS)
     vx, vy, theta_dot = rk4.law_rates(t_all, st_all[0], st_all[1], st_all[2], prm)
-    n_s = u.relative_speed_mps * np.abs(N * theta_dot - b0 * b1 * np.exp(-b1 * t_all))
+    n_s = u.relative_speed_mps * np.abs(heading_rate(theta_dot, t_all, N, b0, b1))
     speed = np.hypot(*sc.velocity(np.vstack([vx, vy])))
     return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
 
