@@ -152,5 +152,9 @@ def test_table_as_before(tmp_path):
                 continue
             assert math.isclose(float(new[k]), x, rel_tol=REL, abs_tol=ABS), (k, new[k], v)
     meta_old = json.loads((BEFORE / "table_small.csv.meta.json").read_text())
+    # the one change since: the angle convention points at the project's docs/law.md, not at
+    # a CONTRACT.md a clone does not have
+    meta_old["angle_convention"] = meta_old["angle_convention"].replace(
+        "(CONTRACT.md section 3)", "(docs/law.md)")
     meta_new = json.loads(Path(f"{out}.meta.json").read_text())
     assert meta_new == meta_old

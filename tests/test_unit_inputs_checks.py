@@ -81,3 +81,14 @@ def test_a_3d_resolution_that_is_not_a_string_is_refused(value):
     data["design"]["resolution"] = value
     with pytest.raises(ScenarioError, match="resolution"):
         Scenario.from_dict(data)
+
+
+def test_a_grid_axis_value_too_large_for_a_float_is_refused(tmp_path):
+    """TOML allows integers beyond a float's range; a grid axis with one gave an OverflowError
+    traceback instead of the one-line refusal (found in review)."""
+    from designer.inputs.grid import Grid
+
+    path = tmp_path / "g.toml"
+    path.write_text('name = "x"\n[axes]\nrange_m = [1' + "0" * 400 + "]\n")
+    with pytest.raises(ScenarioError, match="axes.range_m: must be a finite number"):
+        Grid.from_toml(path)

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from designer.inputs.checks import ScenarioError, read_toml
+from designer.inputs.checks import ScenarioError, _as_float, read_toml
 from designer.inputs.scenario import Scenario, parse_design
 from models.angles import wrap_pi
 
@@ -186,7 +186,7 @@ def _point_text(p):
 
 
 def _number(v, key):
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(_as_float(v)):
         raise ScenarioError(f"{key}: must be a finite number, got {v!r}")
     return float(v)
 

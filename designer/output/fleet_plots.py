@@ -40,7 +40,7 @@ def _history(result):
     if any(leg is not None for leg in legs2):
         t_end = None  # with phase 2: the whole mission, to the end of the last law
     else:
-        t_end = max([1.2 * max(t_ca)] if t_ca else [0.0]
+        t_end = max(([1.2 * max(t_ca)] if t_ca else [0.0])
                     + [1.25 * (u.t_reach_s or 0.0) for u in result.uavs] + [1.0])
     return fly_history(result.flown(), [u.radius_m for u in result.uavs], t_end_s=t_end,
                        legs2=legs2)

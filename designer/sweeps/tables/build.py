@@ -68,7 +68,7 @@ def run_chunk(grid_def, items):
     and a lock keeps a multi-threaded worker from entering it twice (MUMPS is not
     thread-safe). Each row starts from the nearest row of the chunk solved before it (in
     grid steps, the latest on a tie): its aim correction and, with N or b1 free, its IPOPT
-    solution and multipliers (:class:`designer.pipeline.WarmStart`).
+    solution and multipliers (:class:`designer.gains.result.WarmStart`).
     """
     global _LOCK
     import threading

@@ -51,7 +51,7 @@ def metadata(grid, rows):
                              "B's in (0, 2*pi]. To fly: theta0 = theta0_rel + lambda0, "
                              "c = c_rel - (N - 1)*lambda0, aim point = position + "
                              "aim_distance*(cos theta0, sin theta0), moving with the partner's "
-                             "initial velocity (CONTRACT.md section 3)")
+                             "initial velocity (docs/law.md)")
                             + (ANGLES_3D if grid.dimension == 3 else ""),
     }
 
