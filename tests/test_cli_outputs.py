@@ -197,3 +197,19 @@ def test_table_outputs(afile, tmp_path, capsys):
     grid_copy.write_bytes(SMALL.read_bytes())
     assert main(["table", str(grid_copy), "--out", str(grid_copy)]) == 2
     one_line_error(capsys, "input file")
+
+
+@pytest.mark.parametrize("example, figure", [("fleet_roundabout_four", "fleet_trajectories"),
+                                             ("space_climb_through", "space_plan")])
+def test_report_checks_the_figures_of_a_fleet_or_3d_report_first(tmp_path, capsys, example,
+                                                                  figure):
+    """A fleet's or a 3D pair's report writes its own figures; a folder where one of them
+    goes is refused before any design (it was found only after the work)."""
+    from designer.output.fleet_plots import FLEET_FIGURES
+    from designer.output.space_plots import SPACE_FIGURES
+
+    assert figure in {**FLEET_FIGURES, **SPACE_FIGURES}
+    (tmp_path / "rep" / "figs" / f"{figure}.png").mkdir(parents=True)
+    assert main(["report", str(ROOT / "examples" / f"{example}.toml"),
+                 "--out", str(tmp_path / "rep")]) == 2
+    one_line_error(capsys, f"{figure}.png", "not a regular file")

@@ -11,13 +11,18 @@ def run(args):
     matplotlib.use("Agg")  # the command line draws to files only
     from designer.files import OutputError, check_output_folder
     from designer.inputs.scenario import Scenario
+    from designer.output.fleet_plots import FLEET_FIGURES
     from designer.output.plots import FIGURES
     from designer.output.report import REPORT_FILES, write_report
+    from designer.output.space_plots import SPACE_FIGURES
     from designer.sweeps import interrupts
     from designer.sweeps.rules import design
 
     scenario = Scenario.from_toml(args.scenario)
-    inside = [*REPORT_FILES, "figs/", *(f"figs/{name}.png" for name in FIGURES)]
+    # the figures this kind of report writes, checked before any work
+    figures = (FLEET_FIGURES if scenario.is_fleet
+               else SPACE_FIGURES if scenario.dimension == 3 else FIGURES)
+    inside = [*REPORT_FILES, "figs/", *(f"figs/{name}.png" for name in figures)]
     check_output_folder(args.out, inside=inside)
     for name in inside:
         entry = os.path.join(args.out, name)
