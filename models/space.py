@@ -61,8 +61,12 @@ class Conflict3:
     relative_velocity_mps: tuple  # v_AB
 
 
-def judge_conflict(p_a, v_a, p_b, v_b, r_a, r_b):
+def judge_conflict(p_a, v_a, p_b, v_b, r_a, r_b, *, inside_ok=False):
     """Judge a 3D pair: in conflict when v_AB is strictly inside the cone about d.
+
+    ``inside_ok``: for a pair already within r_A + r_B, return its geometry instead of
+    raising (in conflict, time to contact 0, no cone: half-angle NaN), as
+    :func:`models.cone.judge_conflict` does in the plane.
 
     Raises
     ------
@@ -73,6 +77,16 @@ def judge_conflict(p_a, v_a, p_b, v_b, r_a, r_b):
     r_sum = float(r_a + r_b)
     d = p_b - p_a
     rng = float(np.linalg.norm(d))
+    if rng <= r_sum and inside_ok:
+        w = v_a - v_b
+        speed = float(np.linalg.norm(w))
+        t_cpa = max(0.0, float(d @ w) / speed**2) if speed > SPEED_EPS_MPS else 0.0
+        miss = float(np.linalg.norm(-d + w * t_cpa))
+        los = tuple(float(x) for x in d / rng) if rng > 0.0 else (1.0, 0.0, 0.0)
+        off = (float(np.arccos(np.clip(w @ d / (speed * rng), -1.0, 1.0)))
+               if speed > SPEED_EPS_MPS and rng > 0.0 else 0.0)
+        return Conflict3(True, rng, float("nan"), speed, off, t_cpa, miss, 0.0, r_sum, los,
+                         tuple(float(x) for x in w))
     if rng <= r_sum:
         raise ValueError(f"the UAVs are already within r_A + r_B = {r_sum:g} m of each other "
                          f"(range {rng:g} m): too late to avoid")

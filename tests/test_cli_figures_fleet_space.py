@@ -112,3 +112,27 @@ def test_fleet_report_with_targets(tmp_path):
     result = design(Scenario.from_toml(example_path("fleet_four_to_targets")))
     html = write_fleet_report(result, tmp_path).read_text()
     assert "Phase 2 and mission" in html and html.count("<tr>") >= 1 + 4 + 1 + 4
+
+
+def test_a_3d_pair_too_late_is_recorded_and_drawn(tmp_path):
+    """A 3D pair already within r_A + r_B: the result records its geometry (range, no cone),
+    as a planar one does, and ``plot --allow-failed`` draws it (it raised an AttributeError
+    on the missing conflict; found in review)."""
+    import math
+
+    from designer.cli import main
+    from designer.files import dumps
+
+    sc = Scenario.from_dict({"name": "late3d", "design": {"N": 4.0, "b1": 0.4}, "uav": [
+        {"name": "A", "position_m": [0.0, 0.0, 3000.0], "speed_mps": 250.0,
+         "heading_deg": 0.0, "radius_m": 500.0, "max_overload_g": 3.0},
+        {"name": "B", "position_m": [600.0, 0.0, 3000.0], "speed_mps": 230.0,
+         "heading_deg": 180.0, "radius_m": 500.0, "max_overload_g": 3.0}]})
+    r = design(sc)
+    assert str(r.status) == "too_late"
+    assert r.conflict.range_m == pytest.approx(600.0)
+    assert math.isnan(r.conflict.cone_half_angle_rad)
+    path = tmp_path / "r.json"
+    path.write_text(dumps(r.to_dict()))  # as designer design writes it
+    assert main(["plot", str(path), "--out", str(tmp_path / "figs"), "--allow-failed"]) == 0
+    assert {p.stem for p in (tmp_path / "figs").glob("*.png")} == set(SPACE_FIGURES)

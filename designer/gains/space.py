@@ -168,8 +168,10 @@ def design_space(scenario, *, program=None, share=None, phase2=True, warm=None,
     try:
         conflict = judge_conflict(ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps,
                                   ua.radius_m, ub.radius_m)
-    except ValueError as exc:
-        return _result(scenario, Status.TOO_LATE, str(exc), timings, t0,
+    except ValueError as exc:  # too late: the geometry still recorded, as in the plane
+        late = judge_conflict(ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps,
+                              ua.radius_m, ub.radius_m, inside_ok=True)
+        return _result(scenario, Status.TOO_LATE, str(exc), timings, t0, conflict=late,
                        allocation=AllocationRecord(**base_alloc),
                        uavs=tuple(uav_record(u, message=f"not designed: {exc}")
                                   for u in scenario.uavs))
