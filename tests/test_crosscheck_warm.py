@@ -75,3 +75,21 @@ def test_failed_designs_carry_no_warm_start():
     sc = Scenario.from_toml(EXAMPLES / "feasibility_paper.toml")
     r = design(sc, share=0.9, phase2=False)
     assert not r.success and r.warm is None
+
+
+def test_warm_solutions_only_free_and_same_side():
+    """A neighbour lends its IPOPT solutions only with N or b1 free and only when it turned to
+    the side this encounter turns to; now one rule for planar and 3D pairs (the 3D pair had
+    lost the side check)."""
+    from types import SimpleNamespace
+
+    from designer.gains.pair import warm_solutions
+    from designer.gains.result import WarmStart
+
+    free = SimpleNamespace(N_range=(1.5, 10.0), b1_range=(0.01, 5.0))
+    fixed = SimpleNamespace(N_range=(4.0, 4.0), b1_range=(0.4, 0.4))
+    warm = WarmStart(1e-4, ("a", "b"), side="left")
+    assert warm_solutions(free, warm, lambda: "left") == ("a", "b")
+    assert warm_solutions(free, warm, lambda: "right") == (None, None)
+    assert warm_solutions(fixed, warm, lambda: "left") == (None, None)
+    assert warm_solutions(free, None, lambda: "left") == (None, None)

@@ -129,6 +129,19 @@ def _round(program, scenario, conflict, share, correction, starts, reaim=False):
     return designs, side, tangent
 
 
+def warm_solutions(settings, warm, side_of):
+    """The neighbour's solutions (primal and dual) that start this encounter's first round:
+    only with N or b1 free (for N and b1 fixed the analytic first guess, the paper's b0 and c,
+    is closer: measured on the 500-row benchmark grid, 9 against 16 IPOPT iterations a
+    solve), and only when the neighbour turned to the side this encounter turns to
+    (``side_of()``): the other tangent's solutions are no help. (None, None) otherwise."""
+    free = (settings.N_range[0] < settings.N_range[1]
+            or settings.b1_range[0] < settings.b1_range[1])
+    if warm is None or not free or (warm.side is not None and warm.side != side_of()):
+        return (None, None)
+    return tuple(warm.solutions)
+
+
 def _refine(program, scenario, conflict, share, warm, timings, method="rk4"):
     """Rounds of solve + flight until the pass is in the window (or the rounds run out).
 
@@ -137,19 +150,13 @@ def _refine(program, scenario, conflict, share, warm, timings, method="rk4"):
     ua, ub = scenario.uavs
     st = scenario.design
     ref = Refinement(conflict, 0.0 if warm is None else float(warm.aim_correction_rad))
-    # a neighbour's solutions start only free-gain problems: for N and b1 fixed the analytic
-    # first guess (the paper's b0, c) is closer (measured on the 500-row benchmark grid: 9
-    # against 16 IPOPT iterations a solve). The re-aiming rounds below start from the last
-    # round (primal and dual) in both cases: that problem differs only by the correction.
-    free = st.N_range[0] < st.N_range[1] or st.b1_range[0] < st.b1_range[1]
-    starts = tuple(warm.solutions) if warm is not None and free else (None, None)
+    # the re-aiming rounds after the first start from the last round (primal and dual): that
+    # problem differs only by the correction
+    starts = warm_solutions(st, warm,
+                            lambda: velocity_change(conflict, scenario.allocation.side)[1])
     best = None
     for k in range(REFINE_MAX_ROUNDS if st.refine_aim else 1):
         timings["rounds"] += 1
-        if k == 0 and warm is not None and warm.side is not None:
-            side0 = velocity_change(conflict, scenario.allocation.side)[1]
-            if warm.side != side0:
-                starts = (None, None)  # the neighbour turned the other way: no help here
         # rounds after the first start from the last round (the same encounter re-aimed)
         designs, side, tangent = _round(program, scenario, conflict, share, ref.correction,
                                         starts, reaim=k > 0)

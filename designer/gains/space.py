@@ -31,6 +31,7 @@ from designer.gains.pair import (
     REFINE_WINDOW,
     Refinement,
     uav_record,
+    warm_solutions,
 )
 from designer.gains.result import AllocationRecord, DesignResult, Status, WarmStart
 from designer.gains.space_phase2 import add_phase2
@@ -98,9 +99,9 @@ def _refine(program, scenario, conflict, share, warm, timings, base_alloc, t0, m
     """Rounds of resolution, solves and 3D flight until the pass is in the window: the best
     (allocation, designs, bases, validation), or the failed :class:`DesignResult`."""
     st = scenario.design
-    free = st.N_range[0] < st.N_range[1] or st.b1_range[0] < st.b1_range[1]
     ref = Refinement(conflict, 0.0 if warm is None else float(warm.aim_correction_rad))
-    starts = tuple(warm.solutions) if warm is not None and free else (None, None)
+    starts = warm_solutions(st, warm, lambda: resolve(conflict, st.resolution,
+                                                      scenario.allocation.side)[1])
     best = None
     for k in range(REFINE_MAX_ROUNDS if st.refine_aim else 1):
         timings["rounds"] += 1
