@@ -39,12 +39,12 @@ def run(args):
     from designer.sweeps import interrupts
     from designer.sweeps.tables.build import build_table
     from designer.sweeps.tables.journal import TableLock, journal_path, read_journal
-    from designer.sweeps.tables.writers import FORMATS, write_table
+    from designer.sweeps.tables.writers import FORMATS, format_of, write_table
 
     grid = Grid.from_toml(args.grid)
     suffixes = tuple(f".{f}" for f in FORMATS)
     check_output_file(args.out, suffixes=suffixes, inputs=(args.grid,))
-    fmt = args.out.lower().rsplit(".", 1)[-1]
+    fmt = format_of(args.out)
     if args.format is not None and args.format != fmt:
         raise ScenarioError(f"--format: {args.format} does not match --out {args.out!r} "
                             f"(a .{fmt} file); leave --format out, or name the file .{args.format}")

@@ -47,16 +47,15 @@ class _Track:
     """One UAV's dense flight: position(t) for 0 <= t <= t_reach, straight afterwards; with
     a phase-2 leg (``leg2`` = (switch time, its SpaceUav)), that leg from the switch on."""
 
-    def __init__(self, u: SpaceUav, t_end, length_scale, leg2=None):
+    def __init__(self, u: SpaceUav, length_scale, leg2=None):
         self.u = u
-        self.t_end = t_end
         self.sol = None
         self.dim = len(u.position_m)
         k = self.dim
         self.leg2 = None
         if leg2 is not None:  # the phase-2 leg, in its own time from the switch
             self.t_switch = float(leg2[0])
-            self.leg2 = _Track(leg2[1], leg2[1].t_reach_s, length_scale)
+            self.leg2 = _Track(leg2[1], length_scale)
         if u.gains is not None and u.t_reach_s > 0.0:
             from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)
 
@@ -171,7 +170,7 @@ def fly_fleet(uavs, radii, *, legs2=None):
     span = np.ptp(np.array([np.asarray(u.position_m, float) for u in uavs]), axis=0)
     length = float(max(np.max(span), min(radii)))
     legs2 = legs2 or [None] * len(uavs)
-    tracks = [_Track(u, 0.0, length, leg) for u, leg in zip(uavs, legs2, strict=True)]
+    tracks = [_Track(u, length, leg) for u, leg in zip(uavs, legs2, strict=True)]
     if not all(tr.ok and (tr.leg2 is None or tr.leg2.ok) for tr in tracks):
         return FleetFlight(success=False, message="the forward simulation failed",
                            pairs=(), peak_overload_g=())
@@ -233,7 +232,7 @@ def fly_history(uavs, radii, *, t_end_s=None, samples=2000, legs2=None):
     t_reach = max([u.t_reach_s for u in uavs if u.gains is not None] + [0.0])
     t_end = t_end_s if t_end_s is not None else max(1.25 * t_reach, 1.0)
     legs2 = legs2 or [None] * len(uavs)
-    tracks = [_Track(u, t_reach, length, leg) for u, leg in zip(uavs, legs2, strict=True)]
+    tracks = [_Track(u, length, leg) for u, leg in zip(uavs, legs2, strict=True)]
     if t_end_s is None:
         t_end = max([t_end] + [1.05 * tr.end_s for tr in tracks])
     ts = np.linspace(0.0, t_end, samples + 1)

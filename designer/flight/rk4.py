@@ -118,7 +118,7 @@ class _Flight:
 
     def __call__(self, *args):
         self.uses += 1
-        if self.uses == EXPAND_AFTER and self.n <= EXPAND_MOST:
+        if self.uses >= EXPAND_AFTER and not self.expanded and self.n <= EXPAND_MOST:
             self._call = Evaluator(self.mapaccum.expand())
             self.expanded = True
         return self._call(*args)

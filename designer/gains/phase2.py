@@ -163,7 +163,6 @@ def mission_summary(result, peaks=None):
     v = getattr(result, "validation", None)
     if peaks is None:
         peaks = v.peak_overload_g if v is not None else [0.0] * len(result.uavs)
-    phase1_peaks = peaks
     for k, u in enumerate(result.uavs):
         p2 = u.phase2
         if p2 is None:
@@ -180,7 +179,7 @@ def mission_summary(result, peaks=None):
             miss_at_target_m=p2.miss_at_target_m, total_time_s=p2.closest_time_s,
             path_length_m=p2.path_length_m, extra_path_m=p2.path_length_m - straight,
             extra_time_s=p2.closest_time_s - straight / s0,
-            peak_overload_g=max(p2.peak_overload_g, phase1_peaks[k] or 0.0),
+            peak_overload_g=max(p2.peak_overload_g, peaks[k] or 0.0),
             max_overload_g=u.max_overload_g))
     return Mission(uavs=tuple(out), all_arrived=all(m.arrived for m in out),
                    arrival_fraction=ARRIVAL_FRACTION)

@@ -41,17 +41,6 @@ class Status(enum.StrEnum):
         return self in (Status.DESIGNED, Status.NO_CONFLICT)
 
 
-#: One sentence per status (SciPy's way); the result's ``message`` gives the particulars.
-MESSAGES = {
-    Status.DESIGNED: "designed and validated",
-    Status.NO_CONFLICT: "no conflict: nothing to do",
-    Status.TOO_LATE: "the UAVs are already within their required separation: too late to avoid",
-    Status.INFEASIBLE: "no design within the limits (the binding constraint is named)",
-    Status.SOLVER_FAILED: "IPOPT did not converge",
-    Status.VALIDATION_FAILED: "the designed gains did not pass the forward validation",
-}
-
-
 def _vec(v):
     return None if v is None else [float(x) for x in v]
 

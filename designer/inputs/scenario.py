@@ -225,10 +225,6 @@ def parse_design(d, path="design."):
     )
 
 
-def _check_3d(parsed, fleet):
-    """What this version designs in 3D (pairs, and fleets without targets: checked below)."""
-
-
 @dataclass(frozen=True)
 class Scenario:
     """An encounter to design for (docs/scenario.md): a pair, or a fleet."""
@@ -281,7 +277,6 @@ class Scenario:
         fleet = len(parsed) > 2 or not all(u.cooperative for u in parsed)
         side = table(data, "allocation", "").get("side", "auto")
         if dims == {3}:
-            _check_3d(parsed, fleet)
             res = design.get("resolution", "minimal")  # its type is checked by parse_design
             if isinstance(res, str) and res in SIDES and side not in SIDES[res]:
                 raise ScenarioError(f"allocation.side: with resolution {res!r} the side is one "

@@ -84,7 +84,6 @@ class GainProgram:
     _shared = None
 
     def __init__(self, *, steps=STEPS, ipopt_options=None):
-        t0 = time.perf_counter()
         self.steps = steps
         tr = transcribe(steps)
         self._nlp = tr.lean()  # what IPOPT solves: the closing rows are checked after
@@ -107,7 +106,6 @@ class GainProgram:
         self._reaim_solver = None  # built on the first re-aiming round of a free problem
         self._near_solver = None  # built on the first free problem
         self._full = {}  # the whole NLP's solvers, by the lean solver's name (built on need)
-        self.build_time_s = time.perf_counter() - t0
 
     def _nlpsol(self, name, ipopt, *, full=False):
         nlp = self._nlp_full if full else self._nlp
@@ -310,7 +308,7 @@ class GainProgram:
         out = self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
         if sol is not None:
             out.iterations += sol.iterations
-        out.solve_time_s += time.perf_counter() - t0 - out.solve_time_s
+        out.solve_time_s = time.perf_counter() - t0
         return out
 
     def newton(self, prob: GainProblem, *, x0=None):

@@ -51,7 +51,6 @@ class Transcription:
     closing: ca.Function
     square: ca.Function
     n_nodes: int
-    n_g: int
 
     def lean(self):
         """The NLP without the closing rows (the range decreasing at every node): they are
@@ -151,7 +150,7 @@ def transcribe(steps=STEPS):
     return Transcription(nlp={"x": z, "p": P, "f": f, "g": g},
                          metrics=ca.Function("metrics", [z, P], [n_nodes, energy, t]),
                          closing=ca.Function("closing", [z, P], [close_nodes]),
-                         square=square, n_nodes=steps + 1, n_g=int(g.shape[0]))
+                         square=square, n_nodes=steps + 1)
 
 
 def _reduced(steps, z, S, P0):

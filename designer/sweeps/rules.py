@@ -121,12 +121,11 @@ def _minimise(scenario, lo, hi, weights, program, tol):
     if hi - lo <= tol:
         s = 0.5 * (lo + hi)
         return s, f(s), len(cache)
-    res = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": tol})
+    minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": tol})  # fills cache
     best = min(cache.items(), key=lambda kv: (kv[1], kv[0]))
     for end in (lo, hi):  # the bounded method never evaluates the ends themselves
         if f(end) < best[1]:
             best = (end, f(end))
-    del res
     return best[0], best[1], len(cache)
 
 
