@@ -1,35 +1,23 @@
 """Writing figures: each saved atomically (a reader sees the old file or the new one,
 whole), with an ordinary file's permissions, and closed."""
 
-import os
-import tempfile
+import io
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 
-
-def readable(path):
-    """Give ``path`` the permissions of an ordinary new file (mkstemp makes it 0600)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
+from designer.files import write_atomic
 
 
 def save_atomic(fig, path, *, fmt=None):
-    """Save a figure so that a reader sees the old file or the new one, whole."""
+    """Save a figure so that a reader sees the old file or the new one, whole
+    (:func:`designer.files.write_atomic`: an ordinary file's permissions, never over a file
+    that is not a regular one)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fmt = fmt or path.suffix.lstrip(".")
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=f".{fmt}", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format=fmt, dpi=120)
-        readable(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, dpi=120)
+    write_atomic(path, buf.getvalue(), mode="wb")
     return path
 
 
