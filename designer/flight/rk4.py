@@ -46,9 +46,12 @@ def law_rates(t, x, y, theta, prm):
 
 
 def path_rates(t, x, y, theta, prm):
-    """:func:`law_rates` and the ground speed |v|: the rates of (x, y, theta, path length)."""
+    """:func:`law_rates` and the speed, the rates of (x, y, theta, path length): the speed
+    is sqrt(vx^2 + vy^2 + w_n^2), with w_n = prm[len(PARAMS)] the speed along the normal of
+    the plane flown in (0 in the plane; a 3D UAV's plane coordinates: designer.flight.space)."""
     vx, vy, theta_dot = law_rates(t, x, y, theta, prm)
-    return vx, vy, theta_dot, np.sqrt(vx * vx + vy * vy)
+    wn = prm[len(PARAMS)]
+    return vx, vy, theta_dot, np.sqrt(vx * vx + vy * vy + wn * wn)
 
 
 def rk4_step(t, h, state, prm, *, rates=law_rates):
@@ -75,7 +78,8 @@ _FLIGHTS = {}
 def _step_function(path=False):
     if path not in _STEPS:
         m = 4 if path else 3
-        acc = ca.SX.sym("y", m + len(PARAMS))  # state and (unchanged) parameters
+        # state and (unchanged) parameters; a path flight's carry w_n too (path_rates)
+        acc = ca.SX.sym("y", m + len(PARAMS) + (1 if path else 0))
         th = ca.SX.sym("th", 2)  # t, h of the step
         prm = acc[m:]
         nxt = rk4_step(th[0], th[1], [acc[i] for i in range(m)], prm,
@@ -144,8 +148,11 @@ def cosine_grid(t_a, t_b, n):
 
 def fly_law(prm, state0, ts):
     """States (3, len(ts)) of a UAV flown under the law on the nodes ``ts`` (RK4); with a
-    fourth entry in ``state0``, the path length flown is integrated too (4, len(ts))."""
+    fourth entry in ``state0``, the path length flown is integrated too (4, len(ts)), and
+    ``prm`` may carry w_n after the law's parameters (:func:`path_rates`; 0 if left out)."""
     m = len(state0)
+    if m == 4 and len(prm) == len(PARAMS):
+        prm = np.append(prm, 0.0)  # in the plane: no speed along its normal
     n = len(ts) - 1
     out = np.empty((m, n + 1))
     out[:, 0] = state0

@@ -35,7 +35,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from designer.calls import Evaluator
 from designer.flight import rk4
 from designer.flight.kinematics import FlownUav
 from designer.flight.validate import (
@@ -500,7 +499,7 @@ def _leg_rk4(u: SpaceUav, t_end_s, want_peak=True):
         n, q, prev = LEG_FIRST, 4, None
         while True:
             ts = rk4.cosine_grid(0.0, t_law, n)
-            st = _fly_leg_states(prm, y0, ts)
+            st = rk4.fly_law(prm, y0, ts)
             end = st[:, -1]
             rates = nodes = None
             if want_peak:
@@ -530,38 +529,6 @@ def _leg_rk4(u: SpaceUav, t_end_s, want_peak=True):
     held = t_end_s - t_law * T_u
     pos = p0 + W_n * (t_law * T_u) + E @ (end[:2] * L) + v * held
     return pos, v, float(end[3] * L + np.linalg.norm(v) * held), float(peak)
-
-
-_LEG_FLIGHTS = {}
-
-
-def _fly_leg_states(prm, state0, ts):
-    """States (4, len(ts)) of (q, theta, path) flown by RK4 on the nodes ts: the planar law
-    (:func:`designer.flight.rk4.law_rates`) and the path rate sqrt(|dq/dt|^2 + w_n^2), with
-    w_n = prm[9] (as :func:`designer.flight.rk4.fly_law`, one CasADi mapaccum per n)."""
-    n = len(ts) - 1
-    if n not in _LEG_FLIGHTS:
-        import casadi as ca
-
-        m = 4
-        acc = ca.SX.sym("y", m + len(rk4.PARAMS) + 1)
-        th = ca.SX.sym("th", 2)
-        nxt = rk4.rk4_step(th[0], th[1], [acc[i] for i in range(m)], acc[m:],
-                           rates=_leg_rates)
-        step = ca.Function("rk4_leg_step", [acc, th], [ca.vertcat(*nxt, acc[m:])])
-        _LEG_FLIGHTS[n] = Evaluator(step.mapaccum(f"rk4_leg_{n}", n))
-    out = np.empty((4, n + 1))
-    out[:, 0] = state0
-    res = _LEG_FLIGHTS[n](np.concatenate([state0, prm]), np.vstack([ts[:-1], np.diff(ts)]))[0]
-    out[:, 1:] = res[:4]
-    return out
-
-
-def _leg_rates(t, x, y, theta, prm):
-    """Rates of (q, theta, path): the planar law and the world speed (w_n = prm[9])."""
-    vx, vy, theta_dot = rk4.law_rates(t, x, y, theta, prm)
-    wn = prm[len(rk4.PARAMS)]
-    return vx, vy, theta_dot, np.sqrt(vx * vx + vy * vy + wn * wn)
 
 
 def _leg_precise(u: SpaceUav, t_end_s, rtol=RTOL, samples=2000):
