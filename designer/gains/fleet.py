@@ -27,7 +27,7 @@ import numpy as np
 from designer.flight.fleet import fly_fleet, verdict
 from designer.flight.space import SpaceUav
 from designer.gains.fleet_result import PLANE_2D, FleetResult, FleetUav, PairRecord
-from designer.gains.pair import REFINE_TARGET, REFINE_WINDOW
+from designer.gains.pair import REFINE_TARGET, REFINE_WINDOW, Refinement
 from designer.gains.phase2 import mission_summary
 from designer.gains.result import SolverRecord, Status
 from designer.gains.space_phase2 import phase2_from, phase2_uav
@@ -189,26 +189,21 @@ def _pair_records(fl, binding, flight, widening):
 
 
 class _Widening:
-    """One secant iteration per pair on its flown tangency error (cf. the pair's refine_aim)."""
+    """The widening of each pair's cone: one :class:`~designer.gains.pair.Refinement` (the
+    pair design's secant on the flown tangency error) per pair that needed one."""
 
     def __init__(self, fl):
         self.fl = fl
-        self.delta = {}
-        self.history = {}
+        self.refs = {}
 
-    def slope(self, k):
-        c = self.fl.conflicts[k]
-        return c.range_m * np.cos(c.cone_half_angle_rad) / c.required_separation_m
+    @property
+    def delta(self):
+        return {k: r.correction for k, r in self.refs.items()}
 
     def step(self, k, err):
-        h = self.history.setdefault(k, [])
-        d = self.delta.get(k, 0.0)
-        h.append((d, err))
-        if len(h) >= 2 and abs(h[-1][1] - h[-2][1]) > 1e-9:
-            (d0, e0), (d1, e1) = h[-2], h[-1]
-            self.delta[k] = d1 + (REFINE_TARGET - e1) * (d1 - d0) / (e1 - e0)
-        else:
-            self.delta[k] = d + (REFINE_TARGET - err) / self.slope(k)
+        if k not in self.refs:
+            self.refs[k] = Refinement(self.fl.conflicts[k], 0.0)
+        self.refs[k].step(err)
 
 
 def _in_window(e):
