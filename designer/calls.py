@@ -11,22 +11,66 @@ results out: the same numbers as an ordinary call, bit for bit.
 Arrays are exchanged in CasADi's column-major order: an input of shape (m, n) takes any
 array of that shape (or its m*n entries in column-major order); an output of shape (m, n)
 is returned as an (m, n) array (a column vector, m x 1, as a flat array of m).
+
+With ``compiled=True`` an evaluator runs the function from the compiled library when the
+package has one (:mod:`designer.compiled`: the same functions as C, built at install time,
+never at run time): its first call evaluates both the virtual machine's function and the
+library's on the same arguments, and the library's is used from then on only if every
+output is the same bit for bit (a library out of date with the model is never used).
+``DESIGNER_COMPILED=0`` in the environment turns the library off.
 """
 
+import importlib.machinery
+import os
 import threading
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
+
+_LIBRARY = []  # [] until looked for; then [path or None]
+
+
+def library():
+    """Path of the compiled library (``designer/_kernels*.so`` or the platform's suffix),
+    or None when it was not built or ``DESIGNER_COMPILED=0``."""
+    if not _LIBRARY:
+        found = None
+        if os.environ.get("DESIGNER_COMPILED", "1") != "0":
+            here = Path(__file__).parent
+            for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+                if (here / f"_kernels{suffix}").is_file():
+                    found = str(here / f"_kernels{suffix}")
+                    break
+        _LIBRARY.append(found)
+    return _LIBRARY[0]
+
+
+def _external(f):
+    """The library's function of ``f``'s name, if it has one of the same shapes; else None."""
+    lib = library()
+    if lib is None:
+        return None
+    try:
+        ext = ca.external(f.name(), lib)
+    except RuntimeError:  # not in the library
+        return None
+    same = (ext.n_in() == f.n_in() and ext.n_out() == f.n_out()
+            and all(ext.sparsity_in(i) == f.sparsity_in(i) for i in range(f.n_in()))
+            and all(ext.sparsity_out(i) == f.sparsity_out(i) for i in range(f.n_out())))
+    return ext if same else None
 
 
 class Evaluator:
     """``f`` (every input and output dense) called through its buffer; one buffer a thread.
 
     Raises ValueError for an argument of the wrong shape, and RuntimeError, as an ordinary
-    call does, when the evaluation reports a failure.
+    call does, when the evaluation reports a failure. ``compiled``: run the compiled
+    library's function once it has given the same outputs as ``f`` (module docstring);
+    :attr:`kind` says which runs ("vm" or "compiled").
     """
 
-    def __init__(self, f: ca.Function):
+    def __init__(self, f: ca.Function, *, compiled=False):
         for kind, n, nnz, numel in (("input", f.n_in(), f.nnz_in, f.numel_in),
                                     ("output", f.n_out(), f.nnz_out, f.numel_out)):
             for i in range(n):
@@ -36,11 +80,17 @@ class Evaluator:
         self._in_shapes = [(f.size1_in(i), f.size2_in(i)) for i in range(f.n_in())]
         self._shapes = [(f.size1_out(i), f.size2_out(i)) for i in range(f.n_out())]
         self._local = threading.local()
+        self._active = f  # what is evaluated: f, or the library's once it proved the same
+        self._check = compiled  # the library is still to be tried (on the first call)
+        self._lock = threading.Lock()
+        self.kind = "vm"
 
-    def _buffer(self):
-        b = getattr(self._local, "buffer", None)
+    def _buffer(self, f):
+        bufs = getattr(self._local, "buffers", None)
+        if bufs is None:
+            bufs = self._local.buffers = {}
+        b = bufs.get(id(f))
         if b is None:
-            f = self.function
             ins = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
             outs = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
             buf, ev = f.buffer()
@@ -48,11 +98,34 @@ class Evaluator:
                 buf.set_arg(i, memoryview(a))
             for i, a in enumerate(outs):
                 buf.set_res(i, memoryview(a))
-            b = self._local.buffer = (buf, ev, ins, outs)
+            b = bufs[id(f)] = (buf, ev, ins, outs)
         return b
 
     def __call__(self, *args):
-        buf, ev, ins, outs = self._buffer()
+        if self._check:
+            with self._lock:
+                if self._check:
+                    res = self._evaluate(self.function, args)
+                    self._try_library(args, res)  # (not reached when the evaluation raised)
+                    self._check = False
+                    return res
+        return self._evaluate(self._active, args)
+
+    def _try_library(self, args, res):
+        ext = _external(self.function)
+        if ext is None:
+            return
+        try:
+            same = all(np.array_equal(a, b, equal_nan=True)
+                       for a, b in zip(self._evaluate(ext, args), res, strict=True))
+        except RuntimeError:
+            same = False
+        if same:  # else out of date with the model (or failing): the virtual machine it stays
+            self._active = ext
+            self.kind = "compiled"
+
+    def _evaluate(self, f, args):
+        buf, ev, ins, outs = self._buffer(f)
         for i, (a, x) in enumerate(zip(ins, args, strict=True)):
             x = np.asarray(x, dtype=float)
             m, n = self._in_shapes[i]

@@ -36,7 +36,12 @@ def test_expanded_flight_is_the_same_bits(n, path):
     assert np.array_equal(a, c)
 
 
-def test_flight_function_expands_after_its_uses_and_keeps_the_numbers():
+def test_flight_function_expands_after_its_uses_and_keeps_the_numbers(monkeypatch):
+    """(In CasADi's virtual machine: with the compiled library a flight runs compiled and is
+    never expanded; tests/test_unit_compiled.py.)"""
+    from designer import calls
+
+    monkeypatch.setattr(calls, "_LIBRARY", [None])
     n = 48  # a step count no other test flies: a fresh flight function
     acc, th = _inputs(n, False, 7)
     flight = rk4.flight_function(n)
@@ -45,6 +50,7 @@ def test_flight_function_expands_after_its_uses_and_keeps_the_numbers():
     assert flight.expanded
     for o in outs[1:]:
         assert np.array_equal(o, outs[0])
+    rk4._FLIGHTS.pop((n, False))  # not left to later tests as the VM's
 
 
 def test_evaluator_refuses_a_transposed_or_misshaped_argument():

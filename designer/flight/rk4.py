@@ -18,7 +18,7 @@ of the encounter, and the accuracy of a flight is a fraction of the range.
 import casadi as ca
 import numpy as np
 
-from designer.calls import Evaluator
+from designer.calls import Evaluator, library
 from models.law import offset_heading
 
 try:  # numpy ufuncs on CasADi symbols return CasADi expressions (models/ is written so)
@@ -84,20 +84,38 @@ def _step_function(path=False):
         prm = acc[m:]
         nxt = rk4_step(th[0], th[1], [acc[i] for i in range(m)], prm,
                        rates=path_rates if path else law_rates)
-        _STEPS[path] = ca.Function("rk4_step", [acc, th], [ca.vertcat(*nxt, prm)])
+        _STEPS[path] = ca.Function(f"rk4_step_{int(path)}", [acc, th], [ca.vertcat(*nxt, prm)])
     return _STEPS[path]
 
 
 def one_step(t, h, state, prm):
     """:func:`rk4_step` of :func:`law_rates` from t to t + h, evaluated by CasADi (the same
     step as one of a :func:`fly_law` flight; a fifth of the numpy step's cost): (3,) array."""
-    if "one" not in _FLIGHTS:
-        _FLIGHTS["one"] = Evaluator(_step_function(False))
-    return _FLIGHTS["one"](np.concatenate([state, prm]), (t, h))[0][:3]
+    return _chunk(1, False)(np.concatenate([state, prm]), (t, h))[0][:3]
 
 
-#: An n-step flight is evaluated by CasADi's mapaccum of the one-step function (built in a
-#: fraction of a millisecond); from its EXPAND_AFTER-th use in a process (long tables and
+def chunk_function(n, *, path=False):
+    """The n-step flight as CasADi's mapaccum of the one-step function (named
+    ``rk4_{n}_{0 or 1}``): what :func:`flight_function` evaluates, and what the compiled
+    library holds for n = 2**k (:mod:`designer.compiled`)."""
+    return _step_function(path).mapaccum(f"rk4_{n}_{int(path)}", n)
+
+
+_CHUNKS = {}
+
+
+def _chunk(n, path):
+    """The compiled library's n-step flight (n = 2**k) where it has it, through an
+    :class:`~designer.calls.Evaluator`."""
+    if (n, path) not in _CHUNKS:
+        _CHUNKS[n, path] = Evaluator(chunk_function(n, path=path), compiled=True)
+    return _CHUNKS[n, path]
+
+
+#: An n-step flight is evaluated by the compiled library where the package has one (its
+#: 2**k-step flights, for the binary digits of n, one after the other: the same steps in the
+#: same order; designer.compiled), else by CasADi's mapaccum of the one-step function (built
+#: in a fraction of a millisecond); from its EXPAND_AFTER-th use in a process (long tables and
 #: sweeps) by the same flight expanded into one SX function, which takes 3-22 ms to build for
 #: 64-256 steps and is then ~40 % faster an evaluation (measured: 256 steps 137 -> 85 us,
 #: with the path length 173 -> 96 us), so that it pays for itself after ~300 uses; expanding
@@ -108,6 +126,8 @@ def one_step(t, h, state, prm):
 #: expanded: the build grows with the steps (76 ms for 1024).
 EXPAND_AFTER = 300
 EXPAND_MOST = 256
+#: Largest flight of the compiled library (designer.compiled.CHUNK_POWERS).
+CHUNK_MOST = 1024
 
 
 class _Flight:
@@ -115,17 +135,43 @@ class _Flight:
 
     def __init__(self, n, path):
         self.n = n
-        self.mapaccum = _step_function(path).mapaccum(f"rk4_{n}_{int(path)}", n)
+        self.path = path
+        self.mapaccum = chunk_function(n, path=path)
         self.expanded = False
         self.uses = 0
         self._call = Evaluator(self.mapaccum)
+        # the library's chunks (largest first) when it has the first one: the binary digits
+        big = min(CHUNK_MOST, 1 << (n.bit_length() - 1))
+        self._chunks = None
+        if library() is not None:
+            self._chunks = [big] * (n // big) + [1 << k for k in range(big.bit_length() - 2,
+                                                                         -1, -1)
+                                                 if (n % big) >> k & 1]
 
-    def __call__(self, *args):
+    def __call__(self, acc, th):
+        if self._chunks is not None:
+            out = self._chunked(acc, th)
+            if all(_chunk(c, self.path).kind == "compiled" for c in set(self._chunks)):
+                return [out]
+            self._chunks = None  # a chunk is not the library's: one mapaccum is faster
+            return [out]
         self.uses += 1
         if self.uses >= EXPAND_AFTER and not self.expanded and self.n <= EXPAND_MOST:
             self._call = Evaluator(self.mapaccum.expand())
             self.expanded = True
-        return self._call(*args)
+        return self._call(acc, th)
+
+    def _chunked(self, acc, th):
+        th = np.asarray(th, dtype=float)
+        out = np.empty((len(acc), self.n))
+        j = 0
+        for c in self._chunks:
+            ev = _chunk(c, self.path)
+            res = ev(acc, th[:, j:j + c])[0].reshape(len(acc), c)
+            out[:, j:j + c] = res
+            acc = res[:, -1]
+            j += c
+        return out
 
 
 def flight_function(n, *, path=False):

@@ -88,7 +88,7 @@ class GainProgram:
         tr = transcribe(steps)
         self._nlp = tr.lean()  # what IPOPT solves: the closing rows are checked after
         self._nlp_full = tr.nlp  # ... and this solved when one is violated
-        self._metrics = Evaluator(tr.metrics)  # called on numpy, through its buffer
+        self._metrics = Evaluator(tr.metrics, compiled=True)  # on numpy, through its buffer
         self._closing = tr.closing
         self._n_nodes = tr.n_nodes
         self._ipopt = {
@@ -99,7 +99,7 @@ class GainProgram:
             "acceptable_tol": 1e-7,
             **(ipopt_options or {}),
         }
-        self._square = Evaluator(tr.square)
+        self._square = Evaluator(tr.square, compiled=True)
         self._options = {}  # IPOPT options of each solver built, by name
         self._ipopt_solver = None  # built on the first problem Newton does not answer
         self._warm_solver = None  # built on the first warm start (tables, sweeps)

@@ -146,9 +146,9 @@ def transcribe(steps=STEPS):
         close_nodes - CLOSING_GUARD,  # the range decreases all along
     )
     f = w_peak * p / S[I_P] + w_energy * energy / (S[I_P] ** 2 * S[I_T]) + w_time * T / S[I_T]
-    square = ca.Function("square", [z, P], _reduced(steps, z, S, P0))
+    square = ca.Function(f"square_{steps}", [z, P], _reduced(steps, z, S, P0))
     return Transcription(nlp={"x": z, "p": P, "f": f, "g": g},
-                         metrics=ca.Function("metrics", [z, P], [n_nodes, energy, t]),
+                         metrics=ca.Function(f"metrics_{steps}", [z, P], [n_nodes, energy, t]),
                          closing=ca.Function("closing", [z, P], [close_nodes]),
                          square=square, n_nodes=steps + 1)
 
