@@ -63,11 +63,57 @@
 #define casadi_f45 CASADI_PREFIX(f45)
 #define casadi_f46 CASADI_PREFIX(f46)
 #define casadi_f47 CASADI_PREFIX(f47)
+#define casadi_f48 CASADI_PREFIX(f48)
+#define casadi_f49 CASADI_PREFIX(f49)
 #define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_f50 CASADI_PREFIX(f50)
+#define casadi_f51 CASADI_PREFIX(f51)
+#define casadi_f52 CASADI_PREFIX(f52)
+#define casadi_f53 CASADI_PREFIX(f53)
+#define casadi_f54 CASADI_PREFIX(f54)
+#define casadi_f55 CASADI_PREFIX(f55)
+#define casadi_f56 CASADI_PREFIX(f56)
+#define casadi_f57 CASADI_PREFIX(f57)
+#define casadi_f58 CASADI_PREFIX(f58)
+#define casadi_f59 CASADI_PREFIX(f59)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f60 CASADI_PREFIX(f60)
+#define casadi_f61 CASADI_PREFIX(f61)
+#define casadi_f62 CASADI_PREFIX(f62)
+#define casadi_f63 CASADI_PREFIX(f63)
+#define casadi_f64 CASADI_PREFIX(f64)
+#define casadi_f65 CASADI_PREFIX(f65)
+#define casadi_f66 CASADI_PREFIX(f66)
+#define casadi_f67 CASADI_PREFIX(f67)
+#define casadi_f68 CASADI_PREFIX(f68)
+#define casadi_f69 CASADI_PREFIX(f69)
 #define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f70 CASADI_PREFIX(f70)
+#define casadi_f71 CASADI_PREFIX(f71)
+#define casadi_f72 CASADI_PREFIX(f72)
+#define casadi_f73 CASADI_PREFIX(f73)
+#define casadi_f74 CASADI_PREFIX(f74)
+#define casadi_f75 CASADI_PREFIX(f75)
+#define casadi_f76 CASADI_PREFIX(f76)
+#define casadi_f77 CASADI_PREFIX(f77)
+#define casadi_f78 CASADI_PREFIX(f78)
+#define casadi_f79 CASADI_PREFIX(f79)
 #define casadi_f8 CASADI_PREFIX(f8)
+#define casadi_f80 CASADI_PREFIX(f80)
+#define casadi_f81 CASADI_PREFIX(f81)
+#define casadi_f82 CASADI_PREFIX(f82)
+#define casadi_f83 CASADI_PREFIX(f83)
+#define casadi_f84 CASADI_PREFIX(f84)
+#define casadi_f85 CASADI_PREFIX(f85)
+#define casadi_f86 CASADI_PREFIX(f86)
+#define casadi_f87 CASADI_PREFIX(f87)
+#define casadi_f88 CASADI_PREFIX(f88)
+#define casadi_f89 CASADI_PREFIX(f89)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_f90 CASADI_PREFIX(f90)
+#define casadi_f91 CASADI_PREFIX(f91)
+#define casadi_f92 CASADI_PREFIX(f92)
+#define casadi_f93 CASADI_PREFIX(f93)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -99,9 +145,41 @@
 #define casadi_s33 CASADI_PREFIX(s33)
 #define casadi_s34 CASADI_PREFIX(s34)
 #define casadi_s35 CASADI_PREFIX(s35)
+#define casadi_s36 CASADI_PREFIX(s36)
+#define casadi_s37 CASADI_PREFIX(s37)
+#define casadi_s38 CASADI_PREFIX(s38)
+#define casadi_s39 CASADI_PREFIX(s39)
 #define casadi_s4 CASADI_PREFIX(s4)
+#define casadi_s40 CASADI_PREFIX(s40)
+#define casadi_s41 CASADI_PREFIX(s41)
+#define casadi_s42 CASADI_PREFIX(s42)
+#define casadi_s43 CASADI_PREFIX(s43)
+#define casadi_s44 CASADI_PREFIX(s44)
+#define casadi_s45 CASADI_PREFIX(s45)
+#define casadi_s46 CASADI_PREFIX(s46)
+#define casadi_s47 CASADI_PREFIX(s47)
+#define casadi_s48 CASADI_PREFIX(s48)
+#define casadi_s49 CASADI_PREFIX(s49)
 #define casadi_s5 CASADI_PREFIX(s5)
+#define casadi_s50 CASADI_PREFIX(s50)
+#define casadi_s51 CASADI_PREFIX(s51)
+#define casadi_s52 CASADI_PREFIX(s52)
+#define casadi_s53 CASADI_PREFIX(s53)
+#define casadi_s54 CASADI_PREFIX(s54)
+#define casadi_s55 CASADI_PREFIX(s55)
+#define casadi_s56 CASADI_PREFIX(s56)
+#define casadi_s57 CASADI_PREFIX(s57)
+#define casadi_s58 CASADI_PREFIX(s58)
+#define casadi_s59 CASADI_PREFIX(s59)
 #define casadi_s6 CASADI_PREFIX(s6)
+#define casadi_s60 CASADI_PREFIX(s60)
+#define casadi_s61 CASADI_PREFIX(s61)
+#define casadi_s62 CASADI_PREFIX(s62)
+#define casadi_s63 CASADI_PREFIX(s63)
+#define casadi_s64 CASADI_PREFIX(s64)
+#define casadi_s65 CASADI_PREFIX(s65)
+#define casadi_s66 CASADI_PREFIX(s66)
+#define casadi_s67 CASADI_PREFIX(s67)
 #define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_s9 CASADI_PREFIX(s9)
@@ -190,8 +268,40 @@ static const casadi_int casadi_s32[3] = {14, 128, 1};
 static const casadi_int casadi_s33[3] = {14, 256, 1};
 static const casadi_int casadi_s34[3] = {14, 512, 1};
 static const casadi_int casadi_s35[3] = {14, 1024, 1};
+static const casadi_int casadi_s36[3] = {3, 1, 1};
+static const casadi_int casadi_s37[3] = {3, 2, 1};
+static const casadi_int casadi_s38[3] = {6, 2, 1};
+static const casadi_int casadi_s39[3] = {3, 4, 1};
+static const casadi_int casadi_s40[3] = {6, 4, 1};
+static const casadi_int casadi_s41[3] = {3, 8, 1};
+static const casadi_int casadi_s42[3] = {6, 8, 1};
+static const casadi_int casadi_s43[3] = {3, 16, 1};
+static const casadi_int casadi_s44[3] = {6, 16, 1};
+static const casadi_int casadi_s45[3] = {3, 32, 1};
+static const casadi_int casadi_s46[3] = {6, 32, 1};
+static const casadi_int casadi_s47[3] = {3, 64, 1};
+static const casadi_int casadi_s48[3] = {6, 64, 1};
+static const casadi_int casadi_s49[3] = {3, 128, 1};
+static const casadi_int casadi_s50[3] = {6, 128, 1};
+static const casadi_int casadi_s51[3] = {3, 256, 1};
+static const casadi_int casadi_s52[3] = {6, 256, 1};
+static const casadi_int casadi_s53[3] = {3, 512, 1};
+static const casadi_int casadi_s54[3] = {6, 512, 1};
+static const casadi_int casadi_s55[3] = {3, 1024, 1};
+static const casadi_int casadi_s56[3] = {6, 1024, 1};
+static const casadi_int casadi_s57[3] = {15, 1, 1};
+static const casadi_int casadi_s58[3] = {15, 2, 1};
+static const casadi_int casadi_s59[3] = {15, 4, 1};
+static const casadi_int casadi_s60[3] = {15, 8, 1};
+static const casadi_int casadi_s61[3] = {15, 16, 1};
+static const casadi_int casadi_s62[3] = {15, 32, 1};
+static const casadi_int casadi_s63[3] = {15, 64, 1};
+static const casadi_int casadi_s64[3] = {15, 128, 1};
+static const casadi_int casadi_s65[3] = {15, 256, 1};
+static const casadi_int casadi_s66[3] = {15, 512, 1};
+static const casadi_int casadi_s67[3] = {15, 1024, 1};
 
-static const casadi_real casadi_zeros[2000] = 
+static const casadi_real casadi_zeros[3000] = 
   {0.};
 
 /* square_60:(i0[6],i1[14])->(o0,o1,o2,o3,o4[61],o5,o6[61]) */
@@ -31218,6 +31328,5925 @@ CASADI_SYMBOL_EXPORT int rk4_1024_1_work_bytes(casadi_int *sz_arg, casadi_int* s
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 16018*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_0:(i0[12],i1[3])->(o0[12],o1[6]) */
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=6.;
+  a03=(a01/a02);
+  a04=arg[0]? arg[0][8] : 0;
+  a05=arg[0]? arg[0][7] : 0;
+  a06=arg[0]? arg[0][3] : 0;
+  a07=arg[0]? arg[0][2] : 0;
+  a08=(a06*a07);
+  a09=arg[0]? arg[0][6] : 0;
+  a08=(a08+a09);
+  a10=arg[0]? arg[0][4] : 0;
+  a11=arg[0]? arg[0][5] : 0;
+  a12=arg[1]? arg[1][0] : 0;
+  a13=(a11*a12);
+  a13=(-a13);
+  a13=exp(a13);
+  a13=(a10*a13);
+  a08=(a08+a13);
+  a13=cos(a08);
+  a13=(a05*a13);
+  a14=(a04+a13);
+  a15=2.;
+  a16=(a01/a15);
+  a17=arg[0]? arg[0][11] : 0;
+  a18=arg[0]? arg[0][9] : 0;
+  a19=(a18*a12);
+  a19=(a17+a19);
+  a20=arg[0]? arg[0][1] : 0;
+  a19=(a19-a20);
+  a13=(a19*a13);
+  a21=arg[0]? arg[0][10] : 0;
+  a22=(a04*a12);
+  a22=(a21+a22);
+  a22=(a22-a00);
+  a08=sin(a08);
+  a08=(a05*a08);
+  a23=(a22*a08);
+  a13=(a13-a23);
+  a22=casadi_sq(a22);
+  a19=casadi_sq(a19);
+  a22=(a22+a19);
+  a13=(a13/a22);
+  a22=(a16*a13);
+  a22=(a07+a22);
+  a22=(a06*a22);
+  a22=(a22+a09);
+  a19=(a01/a15);
+  a19=(a12+a19);
+  a23=(a11*a19);
+  a23=(-a23);
+  a23=exp(a23);
+  a23=(a10*a23);
+  a22=(a22+a23);
+  a23=cos(a22);
+  a23=(a05*a23);
+  a24=(a04+a23);
+  a25=(2.*a24);
+  a25=(a14+a25);
+  a26=(a01/a15);
+  a27=(a18*a19);
+  a27=(a17+a27);
+  a08=(a18+a08);
+  a28=(a16*a08);
+  a28=(a20+a28);
+  a27=(a27-a28);
+  a23=(a27*a23);
+  a19=(a04*a19);
+  a19=(a21+a19);
+  a16=(a16*a14);
+  a16=(a00+a16);
+  a19=(a19-a16);
+  a22=sin(a22);
+  a22=(a05*a22);
+  a16=(a19*a22);
+  a23=(a23-a16);
+  a19=casadi_sq(a19);
+  a27=casadi_sq(a27);
+  a19=(a19+a27);
+  a23=(a23/a19);
+  a19=(a26*a23);
+  a19=(a07+a19);
+  a19=(a06*a19);
+  a19=(a19+a09);
+  a15=(a01/a15);
+  a15=(a12+a15);
+  a27=(a11*a15);
+  a27=(-a27);
+  a27=exp(a27);
+  a27=(a10*a27);
+  a19=(a19+a27);
+  a27=cos(a19);
+  a27=(a05*a27);
+  a16=(a04+a27);
+  a28=(2.*a16);
+  a25=(a25+a28);
+  a28=(a18*a15);
+  a28=(a17+a28);
+  a22=(a18+a22);
+  a29=(a26*a22);
+  a29=(a20+a29);
+  a28=(a28-a29);
+  a27=(a28*a27);
+  a15=(a04*a15);
+  a15=(a21+a15);
+  a26=(a26*a24);
+  a26=(a00+a26);
+  a15=(a15-a26);
+  a19=sin(a19);
+  a19=(a05*a19);
+  a26=(a15*a19);
+  a27=(a27-a26);
+  a15=casadi_sq(a15);
+  a28=casadi_sq(a28);
+  a15=(a15+a28);
+  a27=(a27/a15);
+  a15=(a01*a27);
+  a15=(a07+a15);
+  a15=(a06*a15);
+  a15=(a15+a09);
+  a12=(a12+a01);
+  a28=(a11*a12);
+  a28=(-a28);
+  a28=exp(a28);
+  a28=(a10*a28);
+  a15=(a15+a28);
+  a28=cos(a15);
+  a28=(a05*a28);
+  a26=(a04+a28);
+  a25=(a25+a26);
+  a03=(a03*a25);
+  a03=(a00+a03);
+  if (res[0]!=0) res[0][0]=a03;
+  a25=(a01/a02);
+  a22=(2.*a22);
+  a22=(a08+a22);
+  a19=(a18+a19);
+  a26=(2.*a19);
+  a22=(a22+a26);
+  a15=sin(a15);
+  a15=(a05*a15);
+  a26=(a18+a15);
+  a22=(a22+a26);
+  a25=(a25*a22);
+  a25=(a20+a25);
+  if (res[0]!=0) res[0][1]=a25;
+  a02=(a01/a02);
+  a23=(2.*a23);
+  a23=(a13+a23);
+  a27=(2.*a27);
+  a23=(a23+a27);
+  a27=(a18*a12);
+  a27=(a17+a27);
+  a19=(a01*a19);
+  a20=(a20+a19);
+  a27=(a27-a20);
+  a28=(a27*a28);
+  a12=(a04*a12);
+  a12=(a21+a12);
+  a01=(a01*a16);
+  a00=(a00+a01);
+  a12=(a12-a00);
+  a15=(a12*a15);
+  a28=(a28-a15);
+  a12=casadi_sq(a12);
+  a27=casadi_sq(a27);
+  a12=(a12+a27);
+  a28=(a28/a12);
+  a23=(a23+a28);
+  a02=(a02*a23);
+  a07=(a07+a02);
+  if (res[0]!=0) res[0][2]=a07;
+  if (res[0]!=0) res[0][3]=a06;
+  if (res[0]!=0) res[0][4]=a10;
+  if (res[0]!=0) res[0][5]=a11;
+  if (res[0]!=0) res[0][6]=a09;
+  if (res[0]!=0) res[0][7]=a05;
+  if (res[0]!=0) res[0][8]=a04;
+  if (res[0]!=0) res[0][9]=a18;
+  if (res[0]!=0) res[0][10]=a21;
+  if (res[0]!=0) res[0][11]=a17;
+  if (res[1]!=0) res[1][0]=a14;
+  if (res[1]!=0) res[1][1]=a08;
+  if (res[1]!=0) res[1][2]=a13;
+  a06=(a06*a07);
+  a06=(a06+a09);
+  a09=arg[1]? arg[1][2] : 0;
+  a11=(a11*a09);
+  a11=(-a11);
+  a11=exp(a11);
+  a10=(a10*a11);
+  a06=(a06+a10);
+  a10=cos(a06);
+  a10=(a05*a10);
+  a11=(a04+a10);
+  if (res[1]!=0) res[1][3]=a11;
+  a06=sin(a06);
+  a05=(a05*a06);
+  a06=(a18+a05);
+  if (res[1]!=0) res[1][4]=a06;
+  a18=(a18*a09);
+  a17=(a17+a18);
+  a17=(a17-a25);
+  a10=(a17*a10);
+  a04=(a04*a09);
+  a21=(a21+a04);
+  a21=(a21-a03);
+  a05=(a21*a05);
+  a10=(a10-a05);
+  a21=casadi_sq(a21);
+  a17=casadi_sq(a17);
+  a21=(a21+a17);
+  a10=(a10/a21);
+  if (res[1]!=0) res[1][5]=a10;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_step_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f48(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_step_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_step_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_step_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_step_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_step_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_step_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_step_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_step_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_step_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_step_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s36;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_step_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_step_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_step_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_2_0:(i0[12],i1[3x2])->(o0[12x2],o1[6x2]) */
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w0=w+30, *w1=w+42, *w2=w+45, *w3=w+57, *w4=w+63;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  res1[1]=w3;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  res1[1]=w4;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 12, res[0]+12);
+  casadi_copy(w3, 6, res[1]);
+  if (res[1]) casadi_copy(w4, 6, res[1]+6);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_2_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f49(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_2_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_2_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_2_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_2_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_2_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_2_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_2_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_2_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_2_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_2_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s37;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_2_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    case 1: return casadi_s38;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_2_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 69;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_2_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 69*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_4_0:(i0[12],i1[3x4])->(o0[12x4],o1[6x4]) */
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w0=w+30, *w1=w+42, *w2=w+45, *w3=w+57, *w4=w+63, *w5=w+69, *w6=w+75;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  res1[1]=w3;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  res1[1]=w4;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  res1[1]=w5;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  res1[1]=w6;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 12, res[0]+36);
+  casadi_copy(w3, 6, res[1]);
+  if (res[1]) casadi_copy(w4, 6, res[1]+6);
+  if (res[1]) casadi_copy(w5, 6, res[1]+12);
+  if (res[1]) casadi_copy(w6, 6, res[1]+18);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_4_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f50(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_4_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_4_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_4_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_4_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_4_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_4_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_4_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_4_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_4_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_4_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s39;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_4_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    case 1: return casadi_s40;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_4_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 81;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_4_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 81*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_8_0:(i0[12],i1[3x8])->(o0[12x8],o1[6x8]) */
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+30, *w01=w+42, *w02=w+45, *w03=w+57, *w04=w+63, *w05=w+69, *w06=w+75, *w07=w+81, *w08=w+87, *w09=w+93, *w10=w+99;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w07, 6, res[1]+24);
+  if (res[1]) casadi_copy(w08, 6, res[1]+30);
+  if (res[1]) casadi_copy(w09, 6, res[1]+36);
+  if (res[1]) casadi_copy(w10, 6, res[1]+42);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_8_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f51(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_8_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_8_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_8_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_8_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_8_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_8_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_8_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_8_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_8_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_8_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s41;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_8_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    case 1: return casadi_s42;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_8_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 105;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_8_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 105*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[6x10]) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+30, *w01=w+42, *w02=w+45, *w03=w+57, *w04=w+63, *w05=w+69, *w06=w+75, *w07=w+81, *w08=w+87, *w09=w+93, *w10=w+99;
+  casadi_real *w11=w+105, *w12=w+111;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w07, 6, res[1]+24);
+  if (res[1]) casadi_copy(w08, 6, res[1]+30);
+  if (res[1]) casadi_copy(w09, 6, res[1]+36);
+  if (res[1]) casadi_copy(w10, 6, res[1]+42);
+  if (res[1]) casadi_copy(w11, 6, res[1]+48);
+  if (res[1]) casadi_copy(w12, 6, res[1]+54);
+  return 0;
+}
+
+/* rk4_track_16_0:(i0[12],i1[3x16])->(o0[12x16],o1[6x16]) */
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+117, *w01=w+129, *w02=w+132, *w03=w+144, *w04=w+150, *w05=w+156, *w06=w+162, *w07=w+168, *w08=w+174, *w10=w+180, *w11=w+300;
+  const casadi_real **arg1=arg+2, *wr00, *wr09;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  wr09 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w11;
+  if (casadi_f53(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+72);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w07, 6, res[1]+24);
+  if (res[1]) casadi_copy(w08, 6, res[1]+30);
+  if (res[1]) casadi_copy(w11, 60, res[1]+36);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_16_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f52(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_16_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_16_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_16_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_16_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_16_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_16_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_16_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_16_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_16_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_16_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s43;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_16_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s13;
+    case 1: return casadi_s44;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_16_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 360;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_16_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 360*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[6x10]) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+30, *w01=w+42, *w02=w+45, *w03=w+57, *w04=w+63, *w05=w+69, *w06=w+75, *w07=w+81, *w08=w+87, *w09=w+93, *w10=w+99;
+  casadi_real *w11=w+105, *w12=w+111;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w07, 6, res[1]+24);
+  if (res[1]) casadi_copy(w08, 6, res[1]+30);
+  if (res[1]) casadi_copy(w09, 6, res[1]+36);
+  if (res[1]) casadi_copy(w10, 6, res[1]+42);
+  if (res[1]) casadi_copy(w11, 6, res[1]+48);
+  if (res[1]) casadi_copy(w12, 6, res[1]+54);
+  return 0;
+}
+
+/* rk4_track_32_0:(i0[12],i1[3x32])->(o0[12x32],o1[6x32]) */
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w0=w+117, *w1=w+129, *w2=w+132, *w3=w+144, *w4=w+150, *w6=w+156, *w7=w+276, *w8=w+336, *w9=w+396;
+  const casadi_real **arg1=arg+2, *wr0, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  res1[1]=w3;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  res1[1]=w4;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 12, res[0]+12);
+  wr5 = arg[1] ? arg[1]+6 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  res1[1]=w7;
+  if (casadi_f55(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 120, res[0]+24);
+  casadi_copy(w6+108, 12, w0);
+  wr5 = arg[1] ? arg[1]+36 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  res1[1]=w8;
+  if (casadi_f55(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 120, res[0]+144);
+  casadi_copy(w6+108, 12, w0);
+  wr5 = arg[1] ? arg[1]+66 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  res1[1]=w9;
+  if (casadi_f55(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 120, res[0]+264);
+  casadi_copy(w3, 6, res[1]);
+  if (res[1]) casadi_copy(w4, 6, res[1]+6);
+  if (res[1]) casadi_copy(w7, 60, res[1]+12);
+  if (res[1]) casadi_copy(w8, 60, res[1]+72);
+  if (res[1]) casadi_copy(w9, 60, res[1]+132);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_32_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f54(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_32_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_32_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_32_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_32_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_32_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_32_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_32_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_32_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_32_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_32_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s45;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_32_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    case 1: return casadi_s46;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_32_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 456;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_32_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 456*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[6x10]) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+30, *w01=w+42, *w02=w+45, *w03=w+57, *w04=w+63, *w05=w+69, *w06=w+75, *w07=w+81, *w08=w+87, *w09=w+93, *w10=w+99;
+  casadi_real *w11=w+105, *w12=w+111;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w07, 6, res[1]+24);
+  if (res[1]) casadi_copy(w08, 6, res[1]+30);
+  if (res[1]) casadi_copy(w09, 6, res[1]+36);
+  if (res[1]) casadi_copy(w10, 6, res[1]+42);
+  if (res[1]) casadi_copy(w11, 6, res[1]+48);
+  if (res[1]) casadi_copy(w12, 6, res[1]+54);
+  return 0;
+}
+
+/* rk4_track_64_0:(i0[12],i1[3x64])->(o0[12x64],o1[6x64]) */
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+117, *w01=w+129, *w02=w+132, *w03=w+144, *w04=w+150, *w05=w+156, *w06=w+162, *w08=w+168, *w09=w+288, *w10=w+348, *w11=w+408;
+  casadi_real *w12=w+468, *w13=w+528, *w14=w+588;
+  const casadi_real **arg1=arg+2, *wr00, *wr07;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  wr07 = arg[1] ? arg[1]+12 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w09;
+  if (casadi_f57(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+48);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+42 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w10;
+  if (casadi_f57(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+168);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+72 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w11;
+  if (casadi_f57(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+288);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+102 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w12;
+  if (casadi_f57(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+408);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+132 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w13;
+  if (casadi_f57(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+528);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+162 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w14;
+  if (casadi_f57(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+648);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w09, 60, res[1]+24);
+  if (res[1]) casadi_copy(w10, 60, res[1]+84);
+  if (res[1]) casadi_copy(w11, 60, res[1]+144);
+  if (res[1]) casadi_copy(w12, 60, res[1]+204);
+  if (res[1]) casadi_copy(w13, 60, res[1]+264);
+  if (res[1]) casadi_copy(w14, 60, res[1]+324);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_64_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f56(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_64_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_64_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_64_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_64_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_64_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_64_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_64_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_64_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_64_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_64_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s47;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_64_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s17;
+    case 1: return casadi_s48;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_64_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 648;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_64_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 648*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[6x10]) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+30, *w01=w+42, *w02=w+45, *w03=w+57, *w04=w+63, *w05=w+69, *w06=w+75, *w07=w+81, *w08=w+87, *w09=w+93, *w10=w+99;
+  casadi_real *w11=w+105, *w12=w+111;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w07, 6, res[1]+24);
+  if (res[1]) casadi_copy(w08, 6, res[1]+30);
+  if (res[1]) casadi_copy(w09, 6, res[1]+36);
+  if (res[1]) casadi_copy(w10, 6, res[1]+42);
+  if (res[1]) casadi_copy(w11, 6, res[1]+48);
+  if (res[1]) casadi_copy(w12, 6, res[1]+54);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10_acc10:(i0[12],i1[3x100])->(o0[12x100],o1[6x100]) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+117, *w02=w+129, *w03=w+249, *w04=w+309, *w05=w+369, *w06=w+429, *w07=w+489, *w08=w+549, *w09=w+609, *w10=w+669, *w11=w+729;
+  casadi_real *w12=w+789;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 120, res[0]);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w04;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+120);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+240);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w06;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+360);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+480);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w08;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+600);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+720);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w10;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+840);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+960);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w12;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+1080);
+  casadi_copy(w03, 60, res[1]);
+  if (res[1]) casadi_copy(w04, 60, res[1]+60);
+  if (res[1]) casadi_copy(w05, 60, res[1]+120);
+  if (res[1]) casadi_copy(w06, 60, res[1]+180);
+  if (res[1]) casadi_copy(w07, 60, res[1]+240);
+  if (res[1]) casadi_copy(w08, 60, res[1]+300);
+  if (res[1]) casadi_copy(w09, 60, res[1]+360);
+  if (res[1]) casadi_copy(w10, 60, res[1]+420);
+  if (res[1]) casadi_copy(w11, 60, res[1]+480);
+  if (res[1]) casadi_copy(w12, 60, res[1]+540);
+  return 0;
+}
+
+/* rk4_track_128_0:(i0[12],i1[3x128])->(o0[12x128],o1[6x128]) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+879, *w01=w+891, *w02=w+894, *w03=w+906, *w04=w+912, *w05=w+918, *w06=w+924, *w07=w+930, *w08=w+936, *w09=w+942, *w10=w+948;
+  casadi_real *w12=w+954, *w13=w+1074, *w14=w+1134, *w16=w+1194, *w17=w+2394;
+  const casadi_real **arg1=arg+2, *wr00, *wr11, *wr15;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  wr11 = arg[1] ? arg[1]+24 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr11;
+  res1[0]=w12;
+  res1[1]=w13;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w12, 120, res[0]+96);
+  casadi_copy(w12+108, 12, w00);
+  wr11 = arg[1] ? arg[1]+54 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr11;
+  res1[0]=w12;
+  res1[1]=w14;
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w12, 120, res[0]+216);
+  casadi_copy(w12+108, 12, w00);
+  wr15 = arg[1] ? arg[1]+84 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr15;
+  res1[0]=w16;
+  res1[1]=w17;
+  if (casadi_f60(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w16, 1200, res[0]+336);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w07, 6, res[1]+24);
+  if (res[1]) casadi_copy(w08, 6, res[1]+30);
+  if (res[1]) casadi_copy(w09, 6, res[1]+36);
+  if (res[1]) casadi_copy(w10, 6, res[1]+42);
+  if (res[1]) casadi_copy(w13, 60, res[1]+48);
+  if (res[1]) casadi_copy(w14, 60, res[1]+108);
+  if (res[1]) casadi_copy(w17, 600, res[1]+168);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_128_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f58(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_128_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_128_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_128_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_128_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_128_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_128_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_128_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_128_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_128_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_128_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s49;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_128_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s19;
+    case 1: return casadi_s50;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_128_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 2994;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_128_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 2994*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[6x10]) */
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+30, *w01=w+42, *w02=w+45, *w03=w+57, *w04=w+63, *w05=w+69, *w06=w+75, *w07=w+81, *w08=w+87, *w09=w+93, *w10=w+99;
+  casadi_real *w11=w+105, *w12=w+111;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w07, 6, res[1]+24);
+  if (res[1]) casadi_copy(w08, 6, res[1]+30);
+  if (res[1]) casadi_copy(w09, 6, res[1]+36);
+  if (res[1]) casadi_copy(w10, 6, res[1]+42);
+  if (res[1]) casadi_copy(w11, 6, res[1]+48);
+  if (res[1]) casadi_copy(w12, 6, res[1]+54);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10_acc10:(i0[12],i1[3x100])->(o0[12x100],o1[6x100]) */
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+117, *w02=w+129, *w03=w+249, *w04=w+309, *w05=w+369, *w06=w+429, *w07=w+489, *w08=w+549, *w09=w+609, *w10=w+669, *w11=w+729;
+  casadi_real *w12=w+789;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 120, res[0]);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w04;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+120);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+240);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w06;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+360);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+480);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w08;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+600);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+720);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w10;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+840);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+960);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w12;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+1080);
+  casadi_copy(w03, 60, res[1]);
+  if (res[1]) casadi_copy(w04, 60, res[1]+60);
+  if (res[1]) casadi_copy(w05, 60, res[1]+120);
+  if (res[1]) casadi_copy(w06, 60, res[1]+180);
+  if (res[1]) casadi_copy(w07, 60, res[1]+240);
+  if (res[1]) casadi_copy(w08, 60, res[1]+300);
+  if (res[1]) casadi_copy(w09, 60, res[1]+360);
+  if (res[1]) casadi_copy(w10, 60, res[1]+420);
+  if (res[1]) casadi_copy(w11, 60, res[1]+480);
+  if (res[1]) casadi_copy(w12, 60, res[1]+540);
+  return 0;
+}
+
+/* rk4_track_256_0:(i0[12],i1[3x256])->(o0[12x256],o1[6x256]) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+879, *w01=w+891, *w02=w+894, *w03=w+906, *w04=w+912, *w05=w+918, *w06=w+924, *w07=w+930, *w08=w+936, *w10=w+942, *w11=w+1062;
+  casadi_real *w12=w+1122, *w13=w+1182, *w14=w+1242, *w15=w+1302, *w17=w+1362, *w18=w+2562, *w19=w+3162;
+  const casadi_real **arg1=arg+2, *wr00, *wr09, *wr16;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  wr09 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w11;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+72);
+  casadi_copy(w10+108, 12, w00);
+  wr09 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w12;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+192);
+  casadi_copy(w10+108, 12, w00);
+  wr09 = arg[1] ? arg[1]+78 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w13;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+312);
+  casadi_copy(w10+108, 12, w00);
+  wr09 = arg[1] ? arg[1]+108 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w14;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+432);
+  casadi_copy(w10+108, 12, w00);
+  wr09 = arg[1] ? arg[1]+138 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w15;
+  if (casadi_f62(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+552);
+  casadi_copy(w10+108, 12, w00);
+  wr16 = arg[1] ? arg[1]+168 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr16;
+  res1[0]=w17;
+  res1[1]=w18;
+  if (casadi_f63(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w17, 1200, res[0]+672);
+  casadi_copy(w17+1188, 12, w00);
+  wr16 = arg[1] ? arg[1]+468 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr16;
+  res1[0]=w17;
+  res1[1]=w19;
+  if (casadi_f63(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w17, 1200, res[0]+1872);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w07, 6, res[1]+24);
+  if (res[1]) casadi_copy(w08, 6, res[1]+30);
+  if (res[1]) casadi_copy(w11, 60, res[1]+36);
+  if (res[1]) casadi_copy(w12, 60, res[1]+96);
+  if (res[1]) casadi_copy(w13, 60, res[1]+156);
+  if (res[1]) casadi_copy(w14, 60, res[1]+216);
+  if (res[1]) casadi_copy(w15, 60, res[1]+276);
+  if (res[1]) casadi_copy(w18, 600, res[1]+336);
+  if (res[1]) casadi_copy(w19, 600, res[1]+936);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_256_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f61(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_256_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_256_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_256_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_256_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_256_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_256_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_256_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_256_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_256_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_256_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s51;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_256_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s21;
+    case 1: return casadi_s52;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_256_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 3762;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_256_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 3762*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[6x10]) */
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+30, *w01=w+42, *w02=w+45, *w03=w+57, *w04=w+63, *w05=w+69, *w06=w+75, *w07=w+81, *w08=w+87, *w09=w+93, *w10=w+99;
+  casadi_real *w11=w+105, *w12=w+111;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w07, 6, res[1]+24);
+  if (res[1]) casadi_copy(w08, 6, res[1]+30);
+  if (res[1]) casadi_copy(w09, 6, res[1]+36);
+  if (res[1]) casadi_copy(w10, 6, res[1]+42);
+  if (res[1]) casadi_copy(w11, 6, res[1]+48);
+  if (res[1]) casadi_copy(w12, 6, res[1]+54);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10_acc10:(i0[12],i1[3x100])->(o0[12x100],o1[6x100]) */
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+117, *w02=w+129, *w03=w+249, *w04=w+309, *w05=w+369, *w06=w+429, *w07=w+489, *w08=w+549, *w09=w+609, *w10=w+669, *w11=w+729;
+  casadi_real *w12=w+789;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 120, res[0]);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w04;
+  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+120);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+240);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w06;
+  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+360);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+480);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w08;
+  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+600);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+720);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w10;
+  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+840);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+960);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w12;
+  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+1080);
+  casadi_copy(w03, 60, res[1]);
+  if (res[1]) casadi_copy(w04, 60, res[1]+60);
+  if (res[1]) casadi_copy(w05, 60, res[1]+120);
+  if (res[1]) casadi_copy(w06, 60, res[1]+180);
+  if (res[1]) casadi_copy(w07, 60, res[1]+240);
+  if (res[1]) casadi_copy(w08, 60, res[1]+300);
+  if (res[1]) casadi_copy(w09, 60, res[1]+360);
+  if (res[1]) casadi_copy(w10, 60, res[1]+420);
+  if (res[1]) casadi_copy(w11, 60, res[1]+480);
+  if (res[1]) casadi_copy(w12, 60, res[1]+540);
+  return 0;
+}
+
+/* rk4_track_512_0:(i0[12],i1[3x512])->(o0[12x512],o1[6x512]) */
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+879, *w01=w+891, *w02=w+894, *w03=w+906, *w04=w+912, *w06=w+918, *w07=w+1038, *w09=w+1098, *w10=w+2298, *w11=w+2898, *w12=w+3498;
+  casadi_real *w13=w+4098, *w14=w+4698;
+  const casadi_real **arg1=arg+2, *wr00, *wr05, *wr08;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  wr05 = arg[1] ? arg[1]+6 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr05;
+  res1[0]=w06;
+  res1[1]=w07;
+  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w06, 120, res[0]+24);
+  casadi_copy(w06+108, 12, w00);
+  wr08 = arg[1] ? arg[1]+36 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr08;
+  res1[0]=w09;
+  res1[1]=w10;
+  if (casadi_f66(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w09, 1200, res[0]+144);
+  casadi_copy(w09+1188, 12, w00);
+  wr08 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr08;
+  res1[0]=w09;
+  res1[1]=w11;
+  if (casadi_f66(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w09, 1200, res[0]+1344);
+  casadi_copy(w09+1188, 12, w00);
+  wr08 = arg[1] ? arg[1]+636 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr08;
+  res1[0]=w09;
+  res1[1]=w12;
+  if (casadi_f66(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w09, 1200, res[0]+2544);
+  casadi_copy(w09+1188, 12, w00);
+  wr08 = arg[1] ? arg[1]+936 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr08;
+  res1[0]=w09;
+  res1[1]=w13;
+  if (casadi_f66(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w09, 1200, res[0]+3744);
+  casadi_copy(w09+1188, 12, w00);
+  wr08 = arg[1] ? arg[1]+1236 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr08;
+  res1[0]=w09;
+  res1[1]=w14;
+  if (casadi_f66(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w09, 1200, res[0]+4944);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w07, 60, res[1]+12);
+  if (res[1]) casadi_copy(w10, 600, res[1]+72);
+  if (res[1]) casadi_copy(w11, 600, res[1]+672);
+  if (res[1]) casadi_copy(w12, 600, res[1]+1272);
+  if (res[1]) casadi_copy(w13, 600, res[1]+1872);
+  if (res[1]) casadi_copy(w14, 600, res[1]+2472);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_512_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f64(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_512_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_512_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_512_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_512_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_512_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_512_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_512_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_512_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_512_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_512_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s53;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_512_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s23;
+    case 1: return casadi_s54;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_512_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 5298;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_512_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 5298*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[6x10]) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+30, *w01=w+42, *w02=w+45, *w03=w+57, *w04=w+63, *w05=w+69, *w06=w+75, *w07=w+81, *w08=w+87, *w09=w+93, *w10=w+99;
+  casadi_real *w11=w+105, *w12=w+111;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w07, 6, res[1]+24);
+  if (res[1]) casadi_copy(w08, 6, res[1]+30);
+  if (res[1]) casadi_copy(w09, 6, res[1]+36);
+  if (res[1]) casadi_copy(w10, 6, res[1]+42);
+  if (res[1]) casadi_copy(w11, 6, res[1]+48);
+  if (res[1]) casadi_copy(w12, 6, res[1]+54);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10_acc10:(i0[12],i1[3x100])->(o0[12x100],o1[6x100]) */
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+117, *w02=w+129, *w03=w+249, *w04=w+309, *w05=w+369, *w06=w+429, *w07=w+489, *w08=w+549, *w09=w+609, *w10=w+669, *w11=w+729;
+  casadi_real *w12=w+789;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 120, res[0]);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w04;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+120);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+240);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w06;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+360);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+480);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w08;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+600);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+720);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w10;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+840);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+960);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w12;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+1080);
+  casadi_copy(w03, 60, res[1]);
+  if (res[1]) casadi_copy(w04, 60, res[1]+60);
+  if (res[1]) casadi_copy(w05, 60, res[1]+120);
+  if (res[1]) casadi_copy(w06, 60, res[1]+180);
+  if (res[1]) casadi_copy(w07, 60, res[1]+240);
+  if (res[1]) casadi_copy(w08, 60, res[1]+300);
+  if (res[1]) casadi_copy(w09, 60, res[1]+360);
+  if (res[1]) casadi_copy(w10, 60, res[1]+420);
+  if (res[1]) casadi_copy(w11, 60, res[1]+480);
+  if (res[1]) casadi_copy(w12, 60, res[1]+540);
+  return 0;
+}
+
+/* rk4_track_step_0_acc10_acc10_acc10:(i0[12],i1[3x1000])->(o0[12x1000],o1[6x1000]) */
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+879, *w02=w+891, *w03=w+2091, *w04=w+2691, *w05=w+3291, *w06=w+3891, *w07=w+4491, *w08=w+5091, *w09=w+5691, *w10=w+6291, *w11=w+6891;
+  casadi_real *w12=w+7491;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f70(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 1200, res[0]);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+300 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w04;
+  if (casadi_f70(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+1200);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+600 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f70(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+2400);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+900 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w06;
+  if (casadi_f70(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+3600);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+1200 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f70(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+4800);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+1500 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w08;
+  if (casadi_f70(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+6000);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+1800 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f70(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+7200);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+2100 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w10;
+  if (casadi_f70(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+8400);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+2400 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f70(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+9600);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+2700 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w12;
+  if (casadi_f70(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+10800);
+  casadi_copy(w03, 600, res[1]);
+  if (res[1]) casadi_copy(w04, 600, res[1]+600);
+  if (res[1]) casadi_copy(w05, 600, res[1]+1200);
+  if (res[1]) casadi_copy(w06, 600, res[1]+1800);
+  if (res[1]) casadi_copy(w07, 600, res[1]+2400);
+  if (res[1]) casadi_copy(w08, 600, res[1]+3000);
+  if (res[1]) casadi_copy(w09, 600, res[1]+3600);
+  if (res[1]) casadi_copy(w10, 600, res[1]+4200);
+  if (res[1]) casadi_copy(w11, 600, res[1]+4800);
+  if (res[1]) casadi_copy(w12, 600, res[1]+5400);
+  return 0;
+}
+
+/* rk4_track_1024_0:(i0[12],i1[3x1024])->(o0[12x1024],o1[6x1024]) */
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+8391, *w01=w+8403, *w02=w+8406, *w03=w+8418, *w04=w+8424, *w05=w+8430, *w06=w+8436, *w08=w+8442, *w09=w+8562, *w10=w+8622, *w12=w+8682;
+  casadi_real *w13=w+20682;
+  const casadi_real **arg1=arg+2, *wr00, *wr07, *wr11;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  wr07 = arg[1] ? arg[1]+12 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w09;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+48);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+42 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w10;
+  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+168);
+  casadi_copy(w08+108, 12, w00);
+  wr11 = arg[1] ? arg[1]+72 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr11;
+  res1[0]=w12;
+  res1[1]=w13;
+  if (casadi_f69(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w12, 12000, res[0]+288);
+  casadi_copy(w03, 6, res[1]);
+  if (res[1]) casadi_copy(w04, 6, res[1]+6);
+  if (res[1]) casadi_copy(w05, 6, res[1]+12);
+  if (res[1]) casadi_copy(w06, 6, res[1]+18);
+  if (res[1]) casadi_copy(w09, 60, res[1]+24);
+  if (res[1]) casadi_copy(w10, 60, res[1]+84);
+  if (res[1]) casadi_copy(w13, 6000, res[1]+144);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_1024_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f67(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_1024_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_1024_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_1024_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_1024_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_1024_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_1024_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_1024_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_1024_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_1024_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_1024_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s55;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_1024_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s25;
+    case 1: return casadi_s56;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_1024_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 10;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 26682;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_1024_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 10*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 26682*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_1:(i0[12],i1[3])->(o0[12],o1[15]) */
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=6.;
+  a03=(a01/a02);
+  a04=arg[0]? arg[0][8] : 0;
+  a05=arg[0]? arg[0][7] : 0;
+  a06=arg[0]? arg[0][3] : 0;
+  a07=arg[0]? arg[0][2] : 0;
+  a08=(a06*a07);
+  a09=arg[0]? arg[0][6] : 0;
+  a08=(a08+a09);
+  a10=arg[0]? arg[0][4] : 0;
+  a11=arg[0]? arg[0][5] : 0;
+  a12=arg[1]? arg[1][0] : 0;
+  a13=(a11*a12);
+  a13=(-a13);
+  a13=exp(a13);
+  a13=(a10*a13);
+  a08=(a08+a13);
+  a13=cos(a08);
+  a13=(a05*a13);
+  a14=(a04+a13);
+  a15=2.;
+  a16=(a01/a15);
+  a17=arg[0]? arg[0][11] : 0;
+  a18=arg[0]? arg[0][9] : 0;
+  a19=(a18*a12);
+  a19=(a17+a19);
+  a20=arg[0]? arg[0][1] : 0;
+  a19=(a19-a20);
+  a13=(a19*a13);
+  a21=arg[0]? arg[0][10] : 0;
+  a22=(a04*a12);
+  a22=(a21+a22);
+  a22=(a22-a00);
+  a08=sin(a08);
+  a08=(a05*a08);
+  a23=(a22*a08);
+  a13=(a13-a23);
+  a22=casadi_sq(a22);
+  a19=casadi_sq(a19);
+  a22=(a22+a19);
+  a13=(a13/a22);
+  a22=(a16*a13);
+  a22=(a07+a22);
+  a22=(a06*a22);
+  a22=(a22+a09);
+  a19=(a01/a15);
+  a19=(a12+a19);
+  a23=(a11*a19);
+  a23=(-a23);
+  a23=exp(a23);
+  a23=(a10*a23);
+  a22=(a22+a23);
+  a23=cos(a22);
+  a23=(a05*a23);
+  a24=(a04+a23);
+  a25=(2.*a24);
+  a25=(a14+a25);
+  a26=(a01/a15);
+  a27=(a18*a19);
+  a27=(a17+a27);
+  a08=(a18+a08);
+  a28=(a16*a08);
+  a28=(a20+a28);
+  a27=(a27-a28);
+  a23=(a27*a23);
+  a19=(a04*a19);
+  a19=(a21+a19);
+  a16=(a16*a14);
+  a16=(a00+a16);
+  a19=(a19-a16);
+  a22=sin(a22);
+  a22=(a05*a22);
+  a16=(a19*a22);
+  a23=(a23-a16);
+  a19=casadi_sq(a19);
+  a27=casadi_sq(a27);
+  a19=(a19+a27);
+  a23=(a23/a19);
+  a19=(a26*a23);
+  a19=(a07+a19);
+  a19=(a06*a19);
+  a19=(a19+a09);
+  a15=(a01/a15);
+  a15=(a12+a15);
+  a27=(a11*a15);
+  a27=(-a27);
+  a27=exp(a27);
+  a27=(a10*a27);
+  a19=(a19+a27);
+  a27=cos(a19);
+  a27=(a05*a27);
+  a16=(a04+a27);
+  a28=(2.*a16);
+  a25=(a25+a28);
+  a28=(a18*a15);
+  a28=(a17+a28);
+  a22=(a18+a22);
+  a29=(a26*a22);
+  a29=(a20+a29);
+  a28=(a28-a29);
+  a27=(a28*a27);
+  a15=(a04*a15);
+  a15=(a21+a15);
+  a26=(a26*a24);
+  a26=(a00+a26);
+  a15=(a15-a26);
+  a19=sin(a19);
+  a19=(a05*a19);
+  a26=(a15*a19);
+  a27=(a27-a26);
+  a15=casadi_sq(a15);
+  a28=casadi_sq(a28);
+  a15=(a15+a28);
+  a27=(a27/a15);
+  a15=(a01*a27);
+  a15=(a07+a15);
+  a15=(a06*a15);
+  a15=(a15+a09);
+  a28=(a12+a01);
+  a26=(a11*a28);
+  a26=(-a26);
+  a26=exp(a26);
+  a26=(a10*a26);
+  a15=(a15+a26);
+  a26=cos(a15);
+  a26=(a05*a26);
+  a24=(a04+a26);
+  a25=(a25+a24);
+  a03=(a03*a25);
+  a03=(a00+a03);
+  if (res[0]!=0) res[0][0]=a03;
+  a25=(a01/a02);
+  a22=(2.*a22);
+  a22=(a08+a22);
+  a19=(a18+a19);
+  a24=(2.*a19);
+  a22=(a22+a24);
+  a15=sin(a15);
+  a15=(a05*a15);
+  a24=(a18+a15);
+  a22=(a22+a24);
+  a25=(a25*a22);
+  a25=(a20+a25);
+  if (res[0]!=0) res[0][1]=a25;
+  a02=(a01/a02);
+  a23=(2.*a23);
+  a23=(a13+a23);
+  a27=(2.*a27);
+  a23=(a23+a27);
+  a27=(a18*a28);
+  a27=(a17+a27);
+  a19=(a01*a19);
+  a19=(a20+a19);
+  a27=(a27-a19);
+  a26=(a27*a26);
+  a28=(a04*a28);
+  a28=(a21+a28);
+  a16=(a01*a16);
+  a16=(a00+a16);
+  a28=(a28-a16);
+  a15=(a28*a15);
+  a26=(a26-a15);
+  a28=casadi_sq(a28);
+  a27=casadi_sq(a27);
+  a28=(a28+a27);
+  a26=(a26/a28);
+  a23=(a23+a26);
+  a02=(a02*a23);
+  a02=(a07+a02);
+  if (res[0]!=0) res[0][2]=a02;
+  if (res[0]!=0) res[0][3]=a06;
+  if (res[0]!=0) res[0][4]=a10;
+  if (res[0]!=0) res[0][5]=a11;
+  if (res[0]!=0) res[0][6]=a09;
+  if (res[0]!=0) res[0][7]=a05;
+  if (res[0]!=0) res[0][8]=a04;
+  if (res[0]!=0) res[0][9]=a18;
+  if (res[0]!=0) res[0][10]=a21;
+  if (res[0]!=0) res[0][11]=a17;
+  if (res[1]!=0) res[1][0]=a14;
+  if (res[1]!=0) res[1][1]=a08;
+  if (res[1]!=0) res[1][2]=a13;
+  a23=(a06*a02);
+  a23=(a23+a09);
+  a26=arg[1]? arg[1][2] : 0;
+  a28=(a11*a26);
+  a28=(-a28);
+  a28=exp(a28);
+  a28=(a10*a28);
+  a23=(a23+a28);
+  a28=cos(a23);
+  a28=(a05*a28);
+  a27=(a04+a28);
+  if (res[1]!=0) res[1][3]=a27;
+  a23=sin(a23);
+  a23=(a05*a23);
+  a15=(a18+a23);
+  if (res[1]!=0) res[1][4]=a15;
+  a16=(a18*a26);
+  a16=(a17+a16);
+  a16=(a16-a25);
+  a28=(a16*a28);
+  a26=(a04*a26);
+  a26=(a21+a26);
+  a26=(a26-a03);
+  a23=(a26*a23);
+  a28=(a28-a23);
+  a26=casadi_sq(a26);
+  a16=casadi_sq(a16);
+  a26=(a26+a16);
+  a28=(a28/a26);
+  if (res[1]!=0) res[1][5]=a28;
+  a26=8.4375000000000000e-01;
+  a16=(a26*a07);
+  a23=1.4062500000000000e-01;
+  a19=(a23*a01);
+  a19=(a19*a13);
+  a16=(a16+a19);
+  a19=1.5625000000000000e-01;
+  a22=(a19*a02);
+  a16=(a16+a22);
+  a22=-4.6875000000000000e-02;
+  a24=(a22*a01);
+  a24=(a24*a28);
+  a16=(a16+a24);
+  a16=(a06*a16);
+  a16=(a16+a09);
+  a24=2.5000000000000000e-01;
+  a24=(a24*a01);
+  a24=(a12+a24);
+  a29=(a11*a24);
+  a29=(-a29);
+  a29=exp(a29);
+  a29=(a10*a29);
+  a16=(a16+a29);
+  a29=cos(a16);
+  a29=(a05*a29);
+  a30=(a04+a29);
+  if (res[1]!=0) res[1][6]=a30;
+  a16=sin(a16);
+  a16=(a05*a16);
+  a30=(a18+a16);
+  if (res[1]!=0) res[1][7]=a30;
+  a30=(a18*a24);
+  a30=(a17+a30);
+  a31=(a26*a20);
+  a32=(a23*a01);
+  a32=(a32*a08);
+  a31=(a31+a32);
+  a32=(a19*a25);
+  a31=(a31+a32);
+  a32=(a22*a01);
+  a32=(a32*a15);
+  a31=(a31+a32);
+  a30=(a30-a31);
+  a29=(a30*a29);
+  a24=(a04*a24);
+  a24=(a21+a24);
+  a31=(a26*a00);
+  a23=(a23*a01);
+  a23=(a23*a14);
+  a31=(a31+a23);
+  a23=(a19*a03);
+  a31=(a31+a23);
+  a22=(a22*a01);
+  a22=(a22*a27);
+  a31=(a31+a22);
+  a24=(a24-a31);
+  a16=(a24*a16);
+  a29=(a29-a16);
+  a24=casadi_sq(a24);
+  a30=casadi_sq(a30);
+  a24=(a24+a30);
+  a29=(a29/a24);
+  if (res[1]!=0) res[1][8]=a29;
+  a29=5.0000000000000000e-01;
+  a24=(a29*a07);
+  a30=1.2500000000000000e-01;
+  a16=(a30*a01);
+  a16=(a16*a13);
+  a24=(a24+a16);
+  a16=(a29*a02);
+  a24=(a24+a16);
+  a16=-1.2500000000000000e-01;
+  a31=(a16*a01);
+  a31=(a31*a28);
+  a24=(a24+a31);
+  a24=(a06*a24);
+  a24=(a24+a09);
+  a31=(a29*a01);
+  a31=(a12+a31);
+  a22=(a11*a31);
+  a22=(-a22);
+  a22=exp(a22);
+  a22=(a10*a22);
+  a24=(a24+a22);
+  a22=cos(a24);
+  a22=(a05*a22);
+  a23=(a04+a22);
+  if (res[1]!=0) res[1][9]=a23;
+  a24=sin(a24);
+  a24=(a05*a24);
+  a23=(a18+a24);
+  if (res[1]!=0) res[1][10]=a23;
+  a23=(a18*a31);
+  a23=(a17+a23);
+  a32=(a29*a20);
+  a33=(a30*a01);
+  a33=(a33*a08);
+  a32=(a32+a33);
+  a33=(a29*a25);
+  a32=(a32+a33);
+  a33=(a16*a01);
+  a33=(a33*a15);
+  a32=(a32+a33);
+  a23=(a23-a32);
+  a22=(a23*a22);
+  a31=(a04*a31);
+  a31=(a21+a31);
+  a32=(a29*a00);
+  a30=(a30*a01);
+  a30=(a30*a14);
+  a32=(a32+a30);
+  a29=(a29*a03);
+  a32=(a32+a29);
+  a16=(a16*a01);
+  a16=(a16*a27);
+  a32=(a32+a16);
+  a31=(a31-a32);
+  a24=(a31*a24);
+  a22=(a22-a24);
+  a31=casadi_sq(a31);
+  a23=casadi_sq(a23);
+  a31=(a31+a23);
+  a22=(a22/a31);
+  if (res[1]!=0) res[1][11]=a22;
+  a07=(a19*a07);
+  a22=4.6875000000000000e-02;
+  a31=(a22*a01);
+  a31=(a31*a13);
+  a07=(a07+a31);
+  a02=(a26*a02);
+  a07=(a07+a02);
+  a02=-1.4062500000000000e-01;
+  a31=(a02*a01);
+  a31=(a31*a28);
+  a07=(a07+a31);
+  a06=(a06*a07);
+  a06=(a06+a09);
+  a09=7.5000000000000000e-01;
+  a09=(a09*a01);
+  a12=(a12+a09);
+  a11=(a11*a12);
+  a11=(-a11);
+  a11=exp(a11);
+  a10=(a10*a11);
+  a06=(a06+a10);
+  a10=cos(a06);
+  a10=(a05*a10);
+  a11=(a04+a10);
+  if (res[1]!=0) res[1][12]=a11;
+  a06=sin(a06);
+  a05=(a05*a06);
+  a06=(a18+a05);
+  if (res[1]!=0) res[1][13]=a06;
+  a18=(a18*a12);
+  a17=(a17+a18);
+  a20=(a19*a20);
+  a18=(a22*a01);
+  a18=(a18*a08);
+  a20=(a20+a18);
+  a25=(a26*a25);
+  a20=(a20+a25);
+  a25=(a02*a01);
+  a25=(a25*a15);
+  a20=(a20+a25);
+  a17=(a17-a20);
+  a10=(a17*a10);
+  a04=(a04*a12);
+  a21=(a21+a04);
+  a19=(a19*a00);
+  a22=(a22*a01);
+  a22=(a22*a14);
+  a19=(a19+a22);
+  a26=(a26*a03);
+  a19=(a19+a26);
+  a02=(a02*a01);
+  a02=(a02*a27);
+  a19=(a19+a02);
+  a21=(a21-a19);
+  a05=(a21*a05);
+  a10=(a10-a05);
+  a21=casadi_sq(a21);
+  a17=casadi_sq(a17);
+  a21=(a21+a17);
+  a10=(a10/a21);
+  if (res[1]!=0) res[1][14]=a10;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_step_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f71(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_step_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_step_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_step_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_step_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_step_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_step_1_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_step_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_step_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_step_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_step_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s36;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_step_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s57;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_step_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_step_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_2_1:(i0[12],i1[3x2])->(o0[12x2],o1[15x2]) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w0=w+34, *w1=w+46, *w2=w+49, *w3=w+61, *w4=w+76;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  res1[1]=w3;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  res1[1]=w4;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 12, res[0]+12);
+  casadi_copy(w3, 15, res[1]);
+  if (res[1]) casadi_copy(w4, 15, res[1]+15);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_2_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f72(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_2_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_2_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_2_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_2_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_2_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_2_1_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_2_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_2_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_2_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_2_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s37;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_2_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    case 1: return casadi_s58;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_2_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 91;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_2_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 91*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_4_1:(i0[12],i1[3x4])->(o0[12x4],o1[15x4]) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w0=w+34, *w1=w+46, *w2=w+49, *w3=w+61, *w4=w+76, *w5=w+91, *w6=w+106;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  res1[1]=w3;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  res1[1]=w4;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  res1[1]=w5;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  res1[1]=w6;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 12, res[0]+36);
+  casadi_copy(w3, 15, res[1]);
+  if (res[1]) casadi_copy(w4, 15, res[1]+15);
+  if (res[1]) casadi_copy(w5, 15, res[1]+30);
+  if (res[1]) casadi_copy(w6, 15, res[1]+45);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_4_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f73(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_4_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_4_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_4_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_4_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_4_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_4_1_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_4_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_4_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_4_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_4_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s39;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_4_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    case 1: return casadi_s59;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_4_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 121;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_4_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 121*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_8_1:(i0[12],i1[3x8])->(o0[12x8],o1[15x8]) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+34, *w01=w+46, *w02=w+49, *w03=w+61, *w04=w+76, *w05=w+91, *w06=w+106, *w07=w+121, *w08=w+136, *w09=w+151, *w10=w+166;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w07, 15, res[1]+60);
+  if (res[1]) casadi_copy(w08, 15, res[1]+75);
+  if (res[1]) casadi_copy(w09, 15, res[1]+90);
+  if (res[1]) casadi_copy(w10, 15, res[1]+105);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_8_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f74(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_8_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_8_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_8_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_8_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_8_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_8_1_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_8_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_8_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_8_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_8_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s41;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_8_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    case 1: return casadi_s60;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_8_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 181;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_8_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 181*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[15x10]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+34, *w01=w+46, *w02=w+49, *w03=w+61, *w04=w+76, *w05=w+91, *w06=w+106, *w07=w+121, *w08=w+136, *w09=w+151, *w10=w+166;
+  casadi_real *w11=w+181, *w12=w+196;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w07, 15, res[1]+60);
+  if (res[1]) casadi_copy(w08, 15, res[1]+75);
+  if (res[1]) casadi_copy(w09, 15, res[1]+90);
+  if (res[1]) casadi_copy(w10, 15, res[1]+105);
+  if (res[1]) casadi_copy(w11, 15, res[1]+120);
+  if (res[1]) casadi_copy(w12, 15, res[1]+135);
+  return 0;
+}
+
+/* rk4_track_16_1:(i0[12],i1[3x16])->(o0[12x16],o1[15x16]) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+211, *w01=w+223, *w02=w+226, *w03=w+238, *w04=w+253, *w05=w+268, *w06=w+283, *w07=w+298, *w08=w+313, *w10=w+328, *w11=w+448;
+  const casadi_real **arg1=arg+2, *wr00, *wr09;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  wr09 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w11;
+  if (casadi_f76(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+72);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w07, 15, res[1]+60);
+  if (res[1]) casadi_copy(w08, 15, res[1]+75);
+  if (res[1]) casadi_copy(w11, 150, res[1]+90);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_16_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f75(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_16_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_16_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_16_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_16_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_16_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_16_1_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_16_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_16_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_16_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_16_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s43;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_16_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s13;
+    case 1: return casadi_s61;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_16_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 598;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_16_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 598*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[15x10]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+34, *w01=w+46, *w02=w+49, *w03=w+61, *w04=w+76, *w05=w+91, *w06=w+106, *w07=w+121, *w08=w+136, *w09=w+151, *w10=w+166;
+  casadi_real *w11=w+181, *w12=w+196;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w07, 15, res[1]+60);
+  if (res[1]) casadi_copy(w08, 15, res[1]+75);
+  if (res[1]) casadi_copy(w09, 15, res[1]+90);
+  if (res[1]) casadi_copy(w10, 15, res[1]+105);
+  if (res[1]) casadi_copy(w11, 15, res[1]+120);
+  if (res[1]) casadi_copy(w12, 15, res[1]+135);
+  return 0;
+}
+
+/* rk4_track_32_1:(i0[12],i1[3x32])->(o0[12x32],o1[15x32]) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w0=w+211, *w1=w+223, *w2=w+226, *w3=w+238, *w4=w+253, *w6=w+268, *w7=w+388, *w8=w+538, *w9=w+688;
+  const casadi_real **arg1=arg+2, *wr0, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  res1[1]=w3;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  res1[1]=w4;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 12, res[0]+12);
+  wr5 = arg[1] ? arg[1]+6 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  res1[1]=w7;
+  if (casadi_f78(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 120, res[0]+24);
+  casadi_copy(w6+108, 12, w0);
+  wr5 = arg[1] ? arg[1]+36 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  res1[1]=w8;
+  if (casadi_f78(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 120, res[0]+144);
+  casadi_copy(w6+108, 12, w0);
+  wr5 = arg[1] ? arg[1]+66 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  res1[1]=w9;
+  if (casadi_f78(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 120, res[0]+264);
+  casadi_copy(w3, 15, res[1]);
+  if (res[1]) casadi_copy(w4, 15, res[1]+15);
+  if (res[1]) casadi_copy(w7, 150, res[1]+30);
+  if (res[1]) casadi_copy(w8, 150, res[1]+180);
+  if (res[1]) casadi_copy(w9, 150, res[1]+330);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_32_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f77(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_32_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_32_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_32_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_32_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_32_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_32_1_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_32_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_32_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_32_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_32_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s45;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_32_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    case 1: return casadi_s62;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_32_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 838;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_32_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 838*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[15x10]) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+34, *w01=w+46, *w02=w+49, *w03=w+61, *w04=w+76, *w05=w+91, *w06=w+106, *w07=w+121, *w08=w+136, *w09=w+151, *w10=w+166;
+  casadi_real *w11=w+181, *w12=w+196;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w07, 15, res[1]+60);
+  if (res[1]) casadi_copy(w08, 15, res[1]+75);
+  if (res[1]) casadi_copy(w09, 15, res[1]+90);
+  if (res[1]) casadi_copy(w10, 15, res[1]+105);
+  if (res[1]) casadi_copy(w11, 15, res[1]+120);
+  if (res[1]) casadi_copy(w12, 15, res[1]+135);
+  return 0;
+}
+
+/* rk4_track_64_1:(i0[12],i1[3x64])->(o0[12x64],o1[15x64]) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+211, *w01=w+223, *w02=w+226, *w03=w+238, *w04=w+253, *w05=w+268, *w06=w+283, *w08=w+298, *w09=w+418, *w10=w+568, *w11=w+718;
+  casadi_real *w12=w+868, *w13=w+1018, *w14=w+1168;
+  const casadi_real **arg1=arg+2, *wr00, *wr07;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  wr07 = arg[1] ? arg[1]+12 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w09;
+  if (casadi_f80(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+48);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+42 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w10;
+  if (casadi_f80(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+168);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+72 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w11;
+  if (casadi_f80(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+288);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+102 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w12;
+  if (casadi_f80(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+408);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+132 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w13;
+  if (casadi_f80(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+528);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+162 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w14;
+  if (casadi_f80(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+648);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w09, 150, res[1]+60);
+  if (res[1]) casadi_copy(w10, 150, res[1]+210);
+  if (res[1]) casadi_copy(w11, 150, res[1]+360);
+  if (res[1]) casadi_copy(w12, 150, res[1]+510);
+  if (res[1]) casadi_copy(w13, 150, res[1]+660);
+  if (res[1]) casadi_copy(w14, 150, res[1]+810);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_64_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f79(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_64_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_64_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_64_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_64_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_64_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_64_1_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_64_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_64_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_64_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_64_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s47;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_64_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s17;
+    case 1: return casadi_s63;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_64_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 1318;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_64_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 1318*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[15x10]) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+34, *w01=w+46, *w02=w+49, *w03=w+61, *w04=w+76, *w05=w+91, *w06=w+106, *w07=w+121, *w08=w+136, *w09=w+151, *w10=w+166;
+  casadi_real *w11=w+181, *w12=w+196;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w07, 15, res[1]+60);
+  if (res[1]) casadi_copy(w08, 15, res[1]+75);
+  if (res[1]) casadi_copy(w09, 15, res[1]+90);
+  if (res[1]) casadi_copy(w10, 15, res[1]+105);
+  if (res[1]) casadi_copy(w11, 15, res[1]+120);
+  if (res[1]) casadi_copy(w12, 15, res[1]+135);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10_acc10:(i0[12],i1[3x100])->(o0[12x100],o1[15x100]) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+211, *w02=w+223, *w03=w+343, *w04=w+493, *w05=w+643, *w06=w+793, *w07=w+943, *w08=w+1093, *w09=w+1243, *w10=w+1393, *w11=w+1543;
+  casadi_real *w12=w+1693;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 120, res[0]);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w04;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+120);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+240);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w06;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+360);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+480);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w08;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+600);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+720);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w10;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+840);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+960);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w12;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+1080);
+  casadi_copy(w03, 150, res[1]);
+  if (res[1]) casadi_copy(w04, 150, res[1]+150);
+  if (res[1]) casadi_copy(w05, 150, res[1]+300);
+  if (res[1]) casadi_copy(w06, 150, res[1]+450);
+  if (res[1]) casadi_copy(w07, 150, res[1]+600);
+  if (res[1]) casadi_copy(w08, 150, res[1]+750);
+  if (res[1]) casadi_copy(w09, 150, res[1]+900);
+  if (res[1]) casadi_copy(w10, 150, res[1]+1050);
+  if (res[1]) casadi_copy(w11, 150, res[1]+1200);
+  if (res[1]) casadi_copy(w12, 150, res[1]+1350);
+  return 0;
+}
+
+/* rk4_track_128_1:(i0[12],i1[3x128])->(o0[12x128],o1[15x128]) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+1873, *w01=w+1885, *w02=w+1888, *w03=w+1900, *w04=w+1915, *w05=w+1930, *w06=w+1945, *w07=w+1960, *w08=w+1975, *w09=w+1990, *w10=w+2005;
+  casadi_real *w12=w+2020, *w13=w+2140, *w14=w+2290, *w16=w+2440, *w17=w+3640;
+  const casadi_real **arg1=arg+2, *wr00, *wr11, *wr15;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  wr11 = arg[1] ? arg[1]+24 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr11;
+  res1[0]=w12;
+  res1[1]=w13;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w12, 120, res[0]+96);
+  casadi_copy(w12+108, 12, w00);
+  wr11 = arg[1] ? arg[1]+54 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr11;
+  res1[0]=w12;
+  res1[1]=w14;
+  if (casadi_f82(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w12, 120, res[0]+216);
+  casadi_copy(w12+108, 12, w00);
+  wr15 = arg[1] ? arg[1]+84 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr15;
+  res1[0]=w16;
+  res1[1]=w17;
+  if (casadi_f83(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w16, 1200, res[0]+336);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w07, 15, res[1]+60);
+  if (res[1]) casadi_copy(w08, 15, res[1]+75);
+  if (res[1]) casadi_copy(w09, 15, res[1]+90);
+  if (res[1]) casadi_copy(w10, 15, res[1]+105);
+  if (res[1]) casadi_copy(w13, 150, res[1]+120);
+  if (res[1]) casadi_copy(w14, 150, res[1]+270);
+  if (res[1]) casadi_copy(w17, 1500, res[1]+420);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_128_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f81(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_128_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_128_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_128_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_128_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_128_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_128_1_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_128_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_128_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_128_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_128_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s49;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_128_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s19;
+    case 1: return casadi_s64;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_128_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 5140;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_128_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 5140*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[15x10]) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+34, *w01=w+46, *w02=w+49, *w03=w+61, *w04=w+76, *w05=w+91, *w06=w+106, *w07=w+121, *w08=w+136, *w09=w+151, *w10=w+166;
+  casadi_real *w11=w+181, *w12=w+196;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w07, 15, res[1]+60);
+  if (res[1]) casadi_copy(w08, 15, res[1]+75);
+  if (res[1]) casadi_copy(w09, 15, res[1]+90);
+  if (res[1]) casadi_copy(w10, 15, res[1]+105);
+  if (res[1]) casadi_copy(w11, 15, res[1]+120);
+  if (res[1]) casadi_copy(w12, 15, res[1]+135);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10_acc10:(i0[12],i1[3x100])->(o0[12x100],o1[15x100]) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+211, *w02=w+223, *w03=w+343, *w04=w+493, *w05=w+643, *w06=w+793, *w07=w+943, *w08=w+1093, *w09=w+1243, *w10=w+1393, *w11=w+1543;
+  casadi_real *w12=w+1693;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 120, res[0]);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w04;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+120);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+240);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w06;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+360);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+480);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w08;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+600);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+720);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w10;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+840);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+960);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w12;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+1080);
+  casadi_copy(w03, 150, res[1]);
+  if (res[1]) casadi_copy(w04, 150, res[1]+150);
+  if (res[1]) casadi_copy(w05, 150, res[1]+300);
+  if (res[1]) casadi_copy(w06, 150, res[1]+450);
+  if (res[1]) casadi_copy(w07, 150, res[1]+600);
+  if (res[1]) casadi_copy(w08, 150, res[1]+750);
+  if (res[1]) casadi_copy(w09, 150, res[1]+900);
+  if (res[1]) casadi_copy(w10, 150, res[1]+1050);
+  if (res[1]) casadi_copy(w11, 150, res[1]+1200);
+  if (res[1]) casadi_copy(w12, 150, res[1]+1350);
+  return 0;
+}
+
+/* rk4_track_256_1:(i0[12],i1[3x256])->(o0[12x256],o1[15x256]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+1873, *w01=w+1885, *w02=w+1888, *w03=w+1900, *w04=w+1915, *w05=w+1930, *w06=w+1945, *w07=w+1960, *w08=w+1975, *w10=w+1990, *w11=w+2110;
+  casadi_real *w12=w+2260, *w13=w+2410, *w14=w+2560, *w15=w+2710, *w17=w+2860, *w18=w+4060, *w19=w+5560;
+  const casadi_real **arg1=arg+2, *wr00, *wr09, *wr16;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  wr09 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w11;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+72);
+  casadi_copy(w10+108, 12, w00);
+  wr09 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w12;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+192);
+  casadi_copy(w10+108, 12, w00);
+  wr09 = arg[1] ? arg[1]+78 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w13;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+312);
+  casadi_copy(w10+108, 12, w00);
+  wr09 = arg[1] ? arg[1]+108 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w14;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+432);
+  casadi_copy(w10+108, 12, w00);
+  wr09 = arg[1] ? arg[1]+138 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w15;
+  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 120, res[0]+552);
+  casadi_copy(w10+108, 12, w00);
+  wr16 = arg[1] ? arg[1]+168 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr16;
+  res1[0]=w17;
+  res1[1]=w18;
+  if (casadi_f86(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w17, 1200, res[0]+672);
+  casadi_copy(w17+1188, 12, w00);
+  wr16 = arg[1] ? arg[1]+468 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr16;
+  res1[0]=w17;
+  res1[1]=w19;
+  if (casadi_f86(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w17, 1200, res[0]+1872);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w07, 15, res[1]+60);
+  if (res[1]) casadi_copy(w08, 15, res[1]+75);
+  if (res[1]) casadi_copy(w11, 150, res[1]+90);
+  if (res[1]) casadi_copy(w12, 150, res[1]+240);
+  if (res[1]) casadi_copy(w13, 150, res[1]+390);
+  if (res[1]) casadi_copy(w14, 150, res[1]+540);
+  if (res[1]) casadi_copy(w15, 150, res[1]+690);
+  if (res[1]) casadi_copy(w18, 1500, res[1]+840);
+  if (res[1]) casadi_copy(w19, 1500, res[1]+2340);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_256_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f84(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_256_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_256_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_256_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_256_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_256_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_256_1_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_256_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_256_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_256_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_256_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s51;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_256_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s21;
+    case 1: return casadi_s65;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_256_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 7060;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_256_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 7060*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[15x10]) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+34, *w01=w+46, *w02=w+49, *w03=w+61, *w04=w+76, *w05=w+91, *w06=w+106, *w07=w+121, *w08=w+136, *w09=w+151, *w10=w+166;
+  casadi_real *w11=w+181, *w12=w+196;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w07, 15, res[1]+60);
+  if (res[1]) casadi_copy(w08, 15, res[1]+75);
+  if (res[1]) casadi_copy(w09, 15, res[1]+90);
+  if (res[1]) casadi_copy(w10, 15, res[1]+105);
+  if (res[1]) casadi_copy(w11, 15, res[1]+120);
+  if (res[1]) casadi_copy(w12, 15, res[1]+135);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10_acc10:(i0[12],i1[3x100])->(o0[12x100],o1[15x100]) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+211, *w02=w+223, *w03=w+343, *w04=w+493, *w05=w+643, *w06=w+793, *w07=w+943, *w08=w+1093, *w09=w+1243, *w10=w+1393, *w11=w+1543;
+  casadi_real *w12=w+1693;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f88(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 120, res[0]);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w04;
+  if (casadi_f88(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+120);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f88(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+240);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w06;
+  if (casadi_f88(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+360);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f88(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+480);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w08;
+  if (casadi_f88(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+600);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f88(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+720);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w10;
+  if (casadi_f88(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+840);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f88(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+960);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w12;
+  if (casadi_f88(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+1080);
+  casadi_copy(w03, 150, res[1]);
+  if (res[1]) casadi_copy(w04, 150, res[1]+150);
+  if (res[1]) casadi_copy(w05, 150, res[1]+300);
+  if (res[1]) casadi_copy(w06, 150, res[1]+450);
+  if (res[1]) casadi_copy(w07, 150, res[1]+600);
+  if (res[1]) casadi_copy(w08, 150, res[1]+750);
+  if (res[1]) casadi_copy(w09, 150, res[1]+900);
+  if (res[1]) casadi_copy(w10, 150, res[1]+1050);
+  if (res[1]) casadi_copy(w11, 150, res[1]+1200);
+  if (res[1]) casadi_copy(w12, 150, res[1]+1350);
+  return 0;
+}
+
+/* rk4_track_512_1:(i0[12],i1[3x512])->(o0[12x512],o1[15x512]) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+1873, *w01=w+1885, *w02=w+1888, *w03=w+1900, *w04=w+1915, *w06=w+1930, *w07=w+2050, *w09=w+2200, *w10=w+3400, *w11=w+4900, *w12=w+6400;
+  casadi_real *w13=w+7900, *w14=w+9400;
+  const casadi_real **arg1=arg+2, *wr00, *wr05, *wr08;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  wr05 = arg[1] ? arg[1]+6 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr05;
+  res1[0]=w06;
+  res1[1]=w07;
+  if (casadi_f88(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w06, 120, res[0]+24);
+  casadi_copy(w06+108, 12, w00);
+  wr08 = arg[1] ? arg[1]+36 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr08;
+  res1[0]=w09;
+  res1[1]=w10;
+  if (casadi_f89(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w09, 1200, res[0]+144);
+  casadi_copy(w09+1188, 12, w00);
+  wr08 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr08;
+  res1[0]=w09;
+  res1[1]=w11;
+  if (casadi_f89(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w09, 1200, res[0]+1344);
+  casadi_copy(w09+1188, 12, w00);
+  wr08 = arg[1] ? arg[1]+636 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr08;
+  res1[0]=w09;
+  res1[1]=w12;
+  if (casadi_f89(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w09, 1200, res[0]+2544);
+  casadi_copy(w09+1188, 12, w00);
+  wr08 = arg[1] ? arg[1]+936 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr08;
+  res1[0]=w09;
+  res1[1]=w13;
+  if (casadi_f89(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w09, 1200, res[0]+3744);
+  casadi_copy(w09+1188, 12, w00);
+  wr08 = arg[1] ? arg[1]+1236 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr08;
+  res1[0]=w09;
+  res1[1]=w14;
+  if (casadi_f89(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w09, 1200, res[0]+4944);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w07, 150, res[1]+30);
+  if (res[1]) casadi_copy(w10, 1500, res[1]+180);
+  if (res[1]) casadi_copy(w11, 1500, res[1]+1680);
+  if (res[1]) casadi_copy(w12, 1500, res[1]+3180);
+  if (res[1]) casadi_copy(w13, 1500, res[1]+4680);
+  if (res[1]) casadi_copy(w14, 1500, res[1]+6180);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_512_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f87(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_512_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_512_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_512_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_512_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_512_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_512_1_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_512_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_512_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_512_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_512_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s53;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_512_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s23;
+    case 1: return casadi_s66;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_512_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 10900;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_512_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 10900*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10:(i0[12],i1[3x10])->(o0[12x10],o1[15x10]) */
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+34, *w01=w+46, *w02=w+49, *w03=w+61, *w04=w+76, *w05=w+91, *w06=w+106, *w07=w+121, *w08=w+136, *w09=w+151, *w10=w+166;
+  casadi_real *w11=w+181, *w12=w+196;
+  const casadi_real **arg1=arg+2, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+108);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w07, 15, res[1]+60);
+  if (res[1]) casadi_copy(w08, 15, res[1]+75);
+  if (res[1]) casadi_copy(w09, 15, res[1]+90);
+  if (res[1]) casadi_copy(w10, 15, res[1]+105);
+  if (res[1]) casadi_copy(w11, 15, res[1]+120);
+  if (res[1]) casadi_copy(w12, 15, res[1]+135);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10_acc10:(i0[12],i1[3x100])->(o0[12x100],o1[15x100]) */
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+211, *w02=w+223, *w03=w+343, *w04=w+493, *w05=w+643, *w06=w+793, *w07=w+943, *w08=w+1093, *w09=w+1243, *w10=w+1393, *w11=w+1543;
+  casadi_real *w12=w+1693;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 120, res[0]);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w04;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+120);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+240);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w06;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+360);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+480);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w08;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+600);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+720);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w10;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+840);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+960);
+  casadi_copy(w02+108, 12, w00);
+  wr01 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w12;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 120, res[0]+1080);
+  casadi_copy(w03, 150, res[1]);
+  if (res[1]) casadi_copy(w04, 150, res[1]+150);
+  if (res[1]) casadi_copy(w05, 150, res[1]+300);
+  if (res[1]) casadi_copy(w06, 150, res[1]+450);
+  if (res[1]) casadi_copy(w07, 150, res[1]+600);
+  if (res[1]) casadi_copy(w08, 150, res[1]+750);
+  if (res[1]) casadi_copy(w09, 150, res[1]+900);
+  if (res[1]) casadi_copy(w10, 150, res[1]+1050);
+  if (res[1]) casadi_copy(w11, 150, res[1]+1200);
+  if (res[1]) casadi_copy(w12, 150, res[1]+1350);
+  return 0;
+}
+
+/* rk4_track_step_1_acc10_acc10_acc10:(i0[12],i1[3x1000])->(o0[12x1000],o1[15x1000]) */
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+1873, *w02=w+1885, *w03=w+3085, *w04=w+4585, *w05=w+6085, *w06=w+7585, *w07=w+9085, *w08=w+10585, *w09=w+12085, *w10=w+13585, *w11=w+15085;
+  casadi_real *w12=w+16585;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f93(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 1200, res[0]);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+300 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w04;
+  if (casadi_f93(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+1200);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+600 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f93(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+2400);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+900 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w06;
+  if (casadi_f93(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+3600);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+1200 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f93(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+4800);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+1500 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w08;
+  if (casadi_f93(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+6000);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+1800 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f93(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+7200);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+2100 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w10;
+  if (casadi_f93(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+8400);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+2400 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f93(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+9600);
+  casadi_copy(w02+1188, 12, w00);
+  wr01 = arg[1] ? arg[1]+2700 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w12;
+  if (casadi_f93(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 1200, res[0]+10800);
+  casadi_copy(w03, 1500, res[1]);
+  if (res[1]) casadi_copy(w04, 1500, res[1]+1500);
+  if (res[1]) casadi_copy(w05, 1500, res[1]+3000);
+  if (res[1]) casadi_copy(w06, 1500, res[1]+4500);
+  if (res[1]) casadi_copy(w07, 1500, res[1]+6000);
+  if (res[1]) casadi_copy(w08, 1500, res[1]+7500);
+  if (res[1]) casadi_copy(w09, 1500, res[1]+9000);
+  if (res[1]) casadi_copy(w10, 1500, res[1]+10500);
+  if (res[1]) casadi_copy(w11, 1500, res[1]+12000);
+  if (res[1]) casadi_copy(w12, 1500, res[1]+13500);
+  return 0;
+}
+
+/* rk4_track_1024_1:(i0[12],i1[3x1024])->(o0[12x1024],o1[15x1024]) */
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+18385, *w01=w+18397, *w02=w+18400, *w03=w+18412, *w04=w+18427, *w05=w+18442, *w06=w+18457, *w08=w+18472, *w09=w+18592, *w10=w+18742, *w12=w+18892;
+  casadi_real *w13=w+30892;
+  const casadi_real **arg1=arg+2, *wr00, *wr07, *wr11;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w01);
+  arg1[0]=wr00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 12, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+12);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
+  arg1[0]=w00;
+  arg1[1]=w01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 12, res[0]+24);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f71(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 12, res[0]+36);
+  wr07 = arg[1] ? arg[1]+12 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w09;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+48);
+  casadi_copy(w08+108, 12, w00);
+  wr07 = arg[1] ? arg[1]+42 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr07;
+  res1[0]=w08;
+  res1[1]=w10;
+  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w08, 120, res[0]+168);
+  casadi_copy(w08+108, 12, w00);
+  wr11 = arg[1] ? arg[1]+72 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr11;
+  res1[0]=w12;
+  res1[1]=w13;
+  if (casadi_f92(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w12, 12000, res[0]+288);
+  casadi_copy(w03, 15, res[1]);
+  if (res[1]) casadi_copy(w04, 15, res[1]+15);
+  if (res[1]) casadi_copy(w05, 15, res[1]+30);
+  if (res[1]) casadi_copy(w06, 15, res[1]+45);
+  if (res[1]) casadi_copy(w09, 150, res[1]+60);
+  if (res[1]) casadi_copy(w10, 150, res[1]+210);
+  if (res[1]) casadi_copy(w13, 15000, res[1]+360);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_1024_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f90(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_1024_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_1024_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_1024_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_track_1024_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_1024_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_track_1024_1_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_track_1024_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_1024_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_track_1024_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_1024_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s55;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_track_1024_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s25;
+    case 1: return casadi_s67;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_1024_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 10;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 45892;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_track_1024_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 10*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 45892*sizeof(casadi_real);
   return 0;
 }
 

@@ -98,7 +98,9 @@ class Evaluator:
                 buf.set_arg(i, memoryview(a))
             for i, a in enumerate(outs):
                 buf.set_res(i, memoryview(a))
-            b = bufs[id(f)] = (buf, ev, ins, outs)
+            # each input as its (m, n) view in CasADi's column-major order
+            views = [a.reshape((n, m)).T for a, (m, n) in zip(ins, self._in_shapes, strict=True)]
+            b = bufs[id(f)] = (buf, ev, ins, views, outs)
         return b
 
     def __call__(self, *args):
@@ -125,15 +127,18 @@ class Evaluator:
             self.kind = "compiled"
 
     def _evaluate(self, f, args):
-        buf, ev, ins, outs = self._buffer(f)
-        for i, (a, x) in enumerate(zip(ins, args, strict=True)):
-            x = np.asarray(x, dtype=float)
+        buf, ev, ins, views, outs = self._buffer(f)
+        for i, (a, v, x) in enumerate(zip(ins, views, args, strict=True)):
             m, n = self._in_shapes[i]
+            x = np.asarray(x, dtype=float)
             # an (m, n) array, or its m*n entries in column-major order
-            if not (x.shape == (m, n) or x.shape == (m * n,) or (n == 1 and x.shape == (m,))):
+            if x.shape == (m, n):
+                v[...] = x
+            elif x.shape == (m * n,) or (n == 1 and x.shape == (m,)):
+                a[:] = x
+            else:
                 raise ValueError(f"input {i} of {self.function.name()} must be ({m}, {n}) "
                                  f"or flat with {m * n} entries, got shape {x.shape}")
-            a[:] = np.ravel(x, order="F")
         ev()
         if buf.ret() != 0:
             raise RuntimeError(f"the evaluation of {self.function.name()} failed")
@@ -142,4 +147,3 @@ class Evaluator:
             # a matrix comes back as the (m, n) view of a copy in CasADi's column-major order
             res.append(o.copy() if n == 1 else o.copy().reshape((n, m)).T)
         return res
-

@@ -47,6 +47,8 @@ def functions():
     out = [tr.square, tr.metrics]
     for path in (False, True):
         out += [rk4.chunk_function(2**k, path=path) for k in CHUNK_POWERS]
+    for inner in (False, True):
+        out += [rk4.track_chunk_function(2**k, inner=inner) for k in CHUNK_POWERS]
     return out
 
 

@@ -57,6 +57,11 @@ def path_rates(t, x, y, theta, prm):
 def rk4_step(t, h, state, prm, *, rates=law_rates):
     """One classical RK4 step of ``rates`` from t to t + h: ``state`` is (x, y, theta) for
     :func:`law_rates`, (x, y, theta, path length) for :func:`path_rates`."""
+    return _rk4(t, h, state, prm, rates)[0]
+
+
+def _rk4(t, h, state, prm, rates):
+    """(the state after the step, k1: the rates at its start)."""
     s0 = tuple(state)
 
     def at(tt, k=None, w=0.0):
@@ -68,7 +73,21 @@ def rk4_step(t, h, state, prm, *, rates=law_rates):
     k3 = at(t + h / 2, k2, h / 2)
     k4 = at(t + h, k3, h)
     return tuple(s + h / 6 * (a + 2 * b + 2 * c + d)
-                 for s, a, b, c, d in zip(s0, k1, k2, k3, k4, strict=True))
+                 for s, a, b, c, d in zip(s0, k1, k2, k3, k4, strict=True)), k1
+
+
+#: Interior points of each step (fractions of it) where a track also gives the rates (on the
+#: step's cubic Hermite interpolant of the node states and rates): the extremes of the
+#: overload and the speed fall between the nodes.
+SUBSTEPS = (0.25, 0.5, 0.75)
+
+
+def _hermite(s, h, y0, r0, y1, r1):
+    """The cubic Hermite interpolant at the fraction s of a step of length h (values y, rates
+    r at both ends): the same operations as :func:`with_substeps`."""
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    return h00 * y0 + h10 * h * r0 + h01 * y1 + h11 * h * r1
 
 
 _STEPS = {}
@@ -86,6 +105,75 @@ def _step_function(path=False):
                        rates=path_rates if path else law_rates)
         _STEPS[path] = ca.Function(f"rk4_step_{int(path)}", [acc, th], [ca.vertcat(*nxt, prm)])
     return _STEPS[path]
+
+
+_TRACK_STEPS = {}
+
+
+def _track_step(inner):
+    """One RK4 step of :func:`law_rates` that also gives the rates: at the step's start (k1)
+    and at its end node (at the grid's next time, as a flight evaluated at that node has
+    them), and with ``inner`` at the :data:`SUBSTEPS` of the step, on its cubic Hermite
+    interpolant: (state and parameters after the step, [k1, end rates, interior rates])."""
+    if inner not in _TRACK_STEPS:
+        acc = ca.SX.sym("y", 3 + len(PARAMS))
+        th = ca.SX.sym("th", 3)  # t, h of the step, and the next node's time
+        prm = acc[3:]
+        s0 = [acc[i] for i in range(3)]
+        nxt, k1 = _rk4(th[0], th[1], s0, prm, law_rates)
+        k_end = law_rates(th[2], nxt[0], nxt[1], nxt[2], prm)
+        out = [*k1, *k_end]
+        if inner:
+            for s in SUBSTEPS:
+                y_s = [_hermite(s, th[1], a, b, c, d)
+                       for a, b, c, d in zip(s0, k1, nxt, k_end, strict=True)]
+                out += law_rates(th[0] + s * th[1], y_s[0], y_s[1], y_s[2], prm)
+        _TRACK_STEPS[inner] = ca.Function(f"rk4_track_step_{int(inner)}", [acc, th],
+                                          [ca.vertcat(*nxt, prm), ca.vertcat(*out)])
+    return _TRACK_STEPS[inner]
+
+
+def track_chunk_function(n, *, inner=False):
+    """The n-step track (:func:`_track_step`) as one mapaccum, named
+    ``rk4_track_{n}_{0 or 1}``: (state and parameters, (t, h, t + h) of each step) ->
+    [the state and parameters after each step, the rates of each step]."""
+    return _track_step(inner).mapaccum(f"rk4_track_{n}_{int(inner)}", n, 1)
+
+
+def fly_track(prm, state0, ts, *, inner=False):
+    """The law's flight on the nodes ``ts`` (RK4, the same states as :func:`fly_law`) with the
+    rates (vx, vy, theta_dot) at every node and, with ``inner``, at the :data:`SUBSTEPS` of
+    every step: (states (3, k), times, rates (3, len(times))), the times those of the nodes
+    or of :func:`with_substeps` (each node followed by its step's interior points)."""
+    n = len(ts) - 1
+    if n == 0:
+        st = np.asarray(state0, dtype=float)[:, None]
+        return st, ts, np.array(law_rates(ts, st[0], st[1], st[2], prm))
+    th = np.empty((3, n))
+    th[0] = ts[:-1]
+    np.subtract(ts[1:], ts[:-1], out=th[1])
+    th[2] = ts[1:]
+    traj, rts = _tracks(n, inner)(np.concatenate([state0, prm]), th)
+    states = np.empty((3, n + 1))
+    states[:, 0] = state0
+    states[:, 1:] = traj[:3]
+    if not inner:
+        rates = np.empty((3, n + 1))
+        rates[:, :-1] = rts[:3]
+        rates[:, -1] = rts[3:6, -1]
+        return states, ts, rates
+    k = len(SUBSTEPS) + 1
+    rates = np.empty((3, k * n + 1))
+    rates[:, 0:k * n:k] = rts[:3]
+    for i in range(1, k):
+        rates[:, i::k] = rts[3 + 3 * i:6 + 3 * i]
+    rates[:, -1] = rts[3:6, -1]
+    t_all = np.empty(k * n + 1)
+    t_all[0:k * n:k] = ts[:-1]
+    for i, s in enumerate(SUBSTEPS, 1):
+        t_all[i::k] = ts[:-1] + s * th[1]
+    t_all[-1] = ts[-1]
+    return states, t_all, rates
 
 
 def one_step(t, h, state, prm):
@@ -140,13 +228,8 @@ class _Flight:
         self.expanded = False
         self.uses = 0
         self._call = Evaluator(self.mapaccum)
-        # the library's chunks (largest first) when it has the first one: the binary digits
-        big = min(CHUNK_MOST, 1 << (n.bit_length() - 1))
-        self._chunks = None
-        if library() is not None:
-            self._chunks = [big] * (n // big) + [1 << k for k in range(big.bit_length() - 2,
-                                                                         -1, -1)
-                                                 if (n % big) >> k & 1]
+        # the library's chunks (largest first), the binary digits of n
+        self._chunks = _binary(n) if library() is not None else None
 
     def __call__(self, acc, th):
         if self._chunks is not None:
@@ -172,6 +255,58 @@ class _Flight:
             acc = res[:, -1]
             j += c
         return out
+
+
+class _Tracks:
+    """An n-step track (:func:`track_chunk_function`): the compiled library's 2**k-step
+    chunks where it has them, else one mapaccum in the virtual machine."""
+
+    def __init__(self, n, inner):
+        self.n, self.inner = n, inner
+        self._one = None
+        self._chunks = _binary(n) if library() is not None else None
+
+    def __call__(self, acc, th):
+        if self._chunks is not None:
+            trajs, rates, j = [], [], 0
+            for c in self._chunks:
+                ev = _track_chunk(c, self.inner)
+                a, r = ev(acc, th[:, j:j + c])
+                trajs.append(a.reshape(len(acc), c))
+                rates.append(r.reshape(-1, c))
+                acc = trajs[-1][:, -1]
+                j += c
+            if all(_track_chunk(c, self.inner).kind == "compiled" for c in set(self._chunks)):
+                return np.concatenate(trajs, axis=1), np.concatenate(rates, axis=1)
+            self._chunks = None  # not the library's: one mapaccum is faster
+            return np.concatenate(trajs, axis=1), np.concatenate(rates, axis=1)
+        if self._one is None:
+            self._one = Evaluator(track_chunk_function(self.n, inner=self.inner))
+        a, r = self._one(acc, th)
+        return a.reshape(len(acc), self.n), r.reshape(-1, self.n)
+
+
+_TRACKS = {}
+
+
+def _tracks(n, inner):
+    if (n, inner) not in _TRACKS:
+        _TRACKS[n, inner] = _Tracks(n, inner)
+    return _TRACKS[n, inner]
+
+
+def _track_chunk(n, inner):
+    if ("track", n, inner) not in _CHUNKS:
+        _CHUNKS["track", n, inner] = Evaluator(track_chunk_function(n, inner=inner),
+                                               compiled=True)
+    return _CHUNKS["track", n, inner]
+
+
+def _binary(n):
+    """n as chunks of 2**k steps, largest first (at most CHUNK_MOST each)."""
+    big = min(CHUNK_MOST, 1 << (n.bit_length() - 1))
+    return [big] * (n // big) + [1 << k for k in range(big.bit_length() - 2, -1, -1)
+                                 if (n % big) >> k & 1]
 
 
 def flight_function(n, *, path=False):

@@ -286,23 +286,15 @@ def _track(sc, i, grids, ts, inner=True):
     pl = u.planar
     prm = pl.law_params()
     state = np.array([0.0, 0.0, pl.theta0_rad])
-    law, t_law, rates, q, q_dot = law_then_held(prm, state, grids, ts, pl.t_reach_s)
-    k = t_law.size
+    _, t_all, rates, q, q_dot = law_then_held(prm, state, grids, ts, pl.t_reach_s,
+                                              inner=inner)
     N, b0, b1, _ = pl.gains
-    V = pl.relative_speed_mps
     E, W = u.basis, u.frame[:, None]
     pos = u.start[:, None] + W * ts + E @ q
     vel = W + E @ q_dot
-    if not inner:  # the nodes alone: what a coarser flight is compared on
-        n_s = V * np.abs(heading_rate(rates[2], t_law, N, b0, b1))
-        speed = np.linalg.norm(vel[:, :k] + u.world[:, None], axis=0)
-        return pos, vel, t_law, n_s, speed, n_s
-    # the states inside each step, on its cubic Hermite interpolant
-    t_all, st_all = rk4.with_substeps(t_law, law, rates, SUBSTEPS)
-    qx, qy, theta_dot = rk4.law_rates(t_all, st_all[0], st_all[1], st_all[2], prm)
-    n_s = V * np.abs(heading_rate(theta_dot, t_all, N, b0, b1))
-    speed = np.linalg.norm(W + u.world[:, None] + E @ np.vstack([qx, qy]), axis=0)
-    return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
+    n_s = pl.relative_speed_mps * np.abs(heading_rate(rates[2], t_all, N, b0, b1))
+    speed = np.linalg.norm(W + u.world[:, None] + E @ rates[:2], axis=0)
+    return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1] if inner else n_s
 
 
 # --------------------------------------------------------------------------- precise

@@ -242,7 +242,7 @@ def _fly_rk4(sc, r_s, track=None):
 
 #: Interior points of each step where the overload and the speed are also evaluated (on the
 #: step's cubic Hermite interpolant of the state): their extremes fall between the nodes.
-SUBSTEPS = (0.25, 0.5, 0.75)
+SUBSTEPS = rk4.SUBSTEPS
 
 
 def _track(sc, i, grids, ts, inner=True):
@@ -257,37 +257,34 @@ def _track(sc, i, grids, ts, inner=True):
         return pos, vel, ts, np.zeros(ts.size), np.full(ts.size, sp), np.zeros(0)
     prm = u.law_params()
     state = np.array([u.position_m[0], u.position_m[1], u.theta0_rad])
-    law, t_law, rates, pos, vel = law_then_held(prm, state, grids, ts, u.t_reach_s)
+    _, t_all, rates, pos, vel = law_then_held(prm, state, grids, ts, u.t_reach_s, inner=inner)
     N, b0, b1, _ = u.gains
-    if not inner:  # the nodes alone: what a coarser flight is compared on
-        n_s = u.relative_speed_mps * np.abs(heading_rate(rates[2], t_law, N, b0, b1))
-        speed = np.hypot(*sc.velocity(rates[:2]))
-        return pos, vel, t_law, n_s, speed, n_s
-    # the states inside each step, on its cubic Hermite interpolant
-    t_all, st_all = rk4.with_substeps(t_law, law, rates, SUBSTEPS)
-    vx, vy, theta_dot = rk4.law_rates(t_all, st_all[0], st_all[1], st_all[2], prm)
-    n_s = u.relative_speed_mps * np.abs(heading_rate(theta_dot, t_all, N, b0, b1))
-    speed = np.hypot(*sc.velocity(np.vstack([vx, vy])))
-    return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
+    n_s = u.relative_speed_mps * np.abs(heading_rate(rates[2], t_all, N, b0, b1))
+    speed = np.hypot(*sc.velocity(rates[:2]))
+    return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1] if inner else n_s
 
 
-def law_then_held(prm, state, grids, ts, t_reach):
-    """A UAV under the law (:func:`designer.flight.rk4.fly_law`, parameters ``prm``, from
+def law_then_held(prm, state, grids, ts, t_reach, *, inner=False):
+    """A UAV under the law (:func:`designer.flight.rk4.fly_track`, parameters ``prm``, from
     ``state``) over the segments of ``grids`` that end by ``t_reach``, then its velocity
-    held: (states (3, k) and times (k,) of the nodes flown under the law, the last at
-    t_reach; their rates (3, k); positions and velocities (2, len(ts)) on every node)."""
+    held: (states (3, k) of the nodes flown under the law, the last at t_reach; the times of
+    those nodes, and with ``inner`` of the interior points of their steps too; the rates
+    (3, ...) there; positions and velocities (2, len(ts)) on every node)."""
     # every segment the UAV flies under the law, in one call: the steps run in sequence
     # either way (the same flight as segment by segment, one CasADi call fewer)
     k_seg = sum(1 for g in grids if g[0] < t_reach)
-    law = rk4.fly_law(prm, state, ts[:sum(g.size - 1 for g in grids[:k_seg]) + 1])
-    k = law.shape[1]
-    t_law = ts[:k]
-    rates = np.array(rk4.law_rates(t_law, law[0], law[1], law[2], prm))
+    k = sum(g.size - 1 for g in grids[:k_seg]) + 1
+    law, t_all, rates = rk4.fly_track(prm, state, ts[:k], inner=inner)
+    at_nodes = rates[:, ::len(SUBSTEPS) + 1] if inner else rates
     hold = rates[:2, -1]
-    held = ts[k:] - t_law[-1]
-    pos = np.concatenate([law[:2], law[:2, -1:] + hold[:, None] * held], axis=1)
-    vel = np.concatenate([rates[:2], np.repeat(hold[:, None], held.size, axis=1)], axis=1)
-    return law, t_law, rates, pos, vel
+    held = ts[k:] - ts[k - 1]
+    pos = np.empty((2, ts.size))
+    vel = np.empty((2, ts.size))
+    pos[:, :k] = law[:2]
+    pos[:, k:] = law[:2, -1:] + hold[:, None] * held
+    vel[:, :k] = at_nodes[:2]
+    vel[:, k:] = hold[:, None]
+    return law, t_all, rates, pos, vel
 
 
 def _pass_rk4(sc, n, inner=True, track=None):
