@@ -12,6 +12,7 @@ theta_dot follows from the geometry of the line to the moving aim point,
 theta_dot = (d x d_dot) / |d|^2 with d = P - x.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,6 +70,14 @@ class FlownUav:
         w, a = self.frame_velocity_mps, self.aim_point_m
         return np.array([*self.gains, self.relative_speed_mps, w[0], w[1], a[0], a[1]],
                         dtype=float)
+
+    def finite(self):
+        """Whether every number of the design is finite (:meth:`numbers`, without the array)."""
+        vals = [*self.position_m, *self.initial_velocity_mps]
+        if self.gains is not None:
+            vals += [*self.aim_point_m, *self.frame_velocity_mps, *self.gains,
+                     self.relative_speed_mps, self.theta0_rad, self.t_reach_s]
+        return all(map(math.isfinite, vals))
 
     def numbers(self):
         """Every number of the design (to refuse non-finite ones before flying)."""

@@ -267,6 +267,9 @@ class _Tracks:
         self._chunks = _binary(n) if library() is not None else None
 
     def __call__(self, acc, th):
+        if self._chunks is not None and len(self._chunks) == 1:  # n = 2**k: one call
+            a, r = _track_chunk(self.n, self.inner)(acc, th)
+            return a.reshape(len(acc), self.n), r.reshape(-1, self.n)
         if self._chunks is not None:
             trajs, rates, j = [], [], 0
             for c in self._chunks:

@@ -156,7 +156,7 @@ def fly(uavs, required_separation_m, *, samples_per_s=20.0, method="rk4"):
     if method not in METHODS:
         raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
     for name, u in zip("AB", uavs, strict=True):
-        if not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0:
+        if not u.finite() or u.t_reach_s < 0:
             # a flight would step forever on NaN: refuse to fly what cannot be flown
             return Validation.failed(f"the forward simulation cannot fly UAV {name}: its design "
                                      f"has numbers that are not finite (or a negative t_reach)",
@@ -197,7 +197,7 @@ def screen(uavs, required_separation_m):
     outside its window (it only steps the correction); None when it cannot be flown. A
     validation is never made of it: :func:`fly` is.
     """
-    if any(not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0 for u in uavs):
+    if any(not u.finite() or u.t_reach_s < 0 for u in uavs):
         return None
     sc = _Scale(uavs)
     try:
@@ -310,18 +310,21 @@ def _closest(ts, r, r_dot):
     """Least |r| (and when) over the nodes, each step's cubic interpolant where the range
     rate turns from - to +, and the straight tail after the last node (closed form); r and
     r_dot of shape (dim, k), any dimension."""
-    sep = np.sqrt(np.sum(r * r, axis=0))
-    k = int(np.argmin(sep))
-    best = (float(sep[k]), float(ts[k]))
-    g = np.sum(r * r_dot, axis=0)  # d(|r|^2 / 2)/dt
+    sq, g = r[0] * r[0], r[0] * r_dot[0]  # |r|^2 and d(|r|^2 / 2)/dt
+    for i in range(1, r.shape[0]):
+        sq = sq + r[i] * r[i]
+        g = g + r[i] * r_dot[i]
+    k = int(np.argmin(sq))
+    best = (math.sqrt(sq[k]), float(ts[k]))
     for j in np.flatnonzero((g[:-1] < 0.0) & (g[1:] >= 0.0)):
         s, t = _cubic_min(ts[j], ts[j + 1], r[:, j], r[:, j + 1], r_dot[:, j], r_dot[:, j + 1])
         if s < best[0]:
             best = (s, t)
-    d, w = r[:, -1], r_dot[:, -1]  # after the last t_reach both fly straight
-    ww = float(w @ w)
-    t_star = max(0.0, -float(d @ w) / ww) if ww > 0.0 else 0.0
-    s = float(np.linalg.norm(d + w * t_star))
+    d, w = r[:, -1].tolist(), r_dot[:, -1].tolist()  # after the last t_reach both fly straight
+    ww = math.fsum(x * x for x in w)
+    t_star = max(0.0, -math.fsum(a * b for a, b in zip(d, w, strict=True)) / ww) if ww > 0.0 \
+        else 0.0
+    s = math.sqrt(math.fsum((a + b * t_star) ** 2 for a, b in zip(d, w, strict=True)))
     if s < best[0]:
         best = (s, float(ts[-1]) + t_star)
     return best
