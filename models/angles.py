@@ -5,12 +5,22 @@ import numpy as np
 TWO_PI = 2.0 * np.pi
 
 
+def _scalar(a):
+    """Whether ``a`` is one real number (a Python or numpy float or int): then the branches
+    are taken with Python's float arithmetic, whose % and round() are numpy's np.mod and
+    np.round for one float (the same result, without the array machinery)."""
+    return type(a) in (float, int, np.float64)
+
+
 def _out(a):
     return float(a) if np.ndim(a) == 0 else a
 
 
 def wrap_2pi(angle):
     """Return ``angle`` on the branch [0, 2*pi)."""
+    if _scalar(angle):
+        a = float(angle) % TWO_PI
+        return 0.0 if a >= TWO_PI else a
     a = np.mod(np.asarray(angle, dtype=float), TWO_PI)
     # np.mod returns exactly 2*pi for tiny negative inputs
     return _out(np.where(a >= TWO_PI, 0.0, a))
@@ -18,18 +28,25 @@ def wrap_2pi(angle):
 
 def wrap_pi(angle):
     """Return ``angle`` on the branch (-pi, pi]."""
+    if _scalar(angle):
+        return np.pi - (np.pi - float(angle)) % TWO_PI
     return _out(np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), TWO_PI))
 
 
 def unwrap_near(angle, reference):
     """Return ``angle + 2*pi*k`` that lies within pi of ``reference`` (k = the nearest
     integer to (reference - angle) / 2*pi)."""
+    if _scalar(angle) and _scalar(reference):
+        a = float(angle)
+        return a + TWO_PI * round((float(reference) - a) / TWO_PI)
     a = np.asarray(angle, dtype=float)
     return _out(a + TWO_PI * np.round((np.asarray(reference, dtype=float) - a) / TWO_PI))
 
 
 def heading(vector):
     """Direction of a planar vector on [0, 2*pi), measured from +x counter-clockwise."""
+    if type(vector) is np.ndarray and vector.shape == (2,):
+        return wrap_2pi(float(np.arctan2(vector[1], vector[0])))
     v = np.asarray(vector, dtype=float)
     return wrap_2pi(np.arctan2(v[1], v[0]))
 

@@ -274,9 +274,9 @@ class _Scale:
 def _track(sc, i, grids, ts, inner=True):
     """UAV i (a :class:`_Plane`) on the nodes ts: scaled 3D positions and velocities (3, k);
     and on the nodes and the interior points of each step (``inner``; else on the nodes
-    alone): times,
-    overloads (scaled V |dpsi/dt|) and world speeds (scaled); and the overloads at the
-    nodes. (:func:`designer.flight.validate._track`, mapped to 3D: x0 + W t + E q.)"""
+    alone): times, overloads (scaled V |dpsi/dt|) and world speeds (scaled; None without
+    ``inner`` for a UAV under the law); and the overloads at the nodes.
+    (:func:`designer.flight.validate._track`, mapped to 3D: x0 + W t + E q.)"""
     u = sc.uavs[i]
     if u.gains is None:
         pos = u.start[:, None] + u.velocity[:, None] * ts
@@ -293,8 +293,10 @@ def _track(sc, i, grids, ts, inner=True):
     pos = u.start[:, None] + W * ts + E @ q
     vel = W + E @ q_dot
     n_s = pl.relative_speed_mps * np.abs(heading_rate(rates[2], t_all, N, b0, b1))
+    if not inner:  # the nodes alone: what a coarser flight is compared on (no speeds)
+        return pos, vel, t_all, n_s, None, n_s
     speed = np.linalg.norm(W + u.world[:, None] + E @ rates[:2], axis=0)
-    return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1] if inner else n_s
+    return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
 
 
 # --------------------------------------------------------------------------- precise

@@ -248,7 +248,8 @@ SUBSTEPS = rk4.SUBSTEPS
 def _track(sc, i, grids, ts, inner=True):
     """UAV i on the nodes ts: scaled positions and velocities (2, k); and on the nodes and
     the interior points of each step (``inner``; else on the nodes alone): times, overloads
-    (scaled V |dpsi/dt|) and world speeds; and the overloads at the nodes."""
+    (scaled V |dpsi/dt|) and world speeds (None without ``inner`` for a UAV under the law);
+    and the overloads at the nodes."""
     u = sc.uavs[i]
     if u.gains is None:
         pos = u.position_m[:, None] + u.initial_velocity_mps[:, None] * ts
@@ -260,8 +261,10 @@ def _track(sc, i, grids, ts, inner=True):
     _, t_all, rates, pos, vel = law_then_held(prm, state, grids, ts, u.t_reach_s, inner=inner)
     N, b0, b1, _ = u.gains
     n_s = u.relative_speed_mps * np.abs(heading_rate(rates[2], t_all, N, b0, b1))
+    if not inner:  # the nodes alone: what a coarser flight is compared on (no speeds)
+        return pos, vel, t_all, n_s, None, n_s
     speed = np.hypot(*sc.velocity(rates[:2]))
-    return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1] if inner else n_s
+    return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
 
 
 def law_then_held(prm, state, grids, ts, t_reach, *, inner=False):
@@ -288,9 +291,9 @@ def law_then_held(prm, state, grids, ts, t_reach, *, inner=False):
 
 
 def _pass_rk4(sc, n, inner=True, track=None):
-    """The pass of an RK4 flight of n steps per segment (scaled). Without ``inner`` the
-    peaks and speeds are those of the nodes alone: a flight only compared with a finer one
-    (its separation and node overloads are the same either way). ``track(sc, i, grids, ts,
+    """The pass of an RK4 flight of n steps per segment (scaled). Without ``inner`` a flight
+    only compared with a finer one: its separation and node overloads (the same either
+    way), no peaks or speeds (None). ``track(sc, i, grids, ts,
     inner)`` flies UAV i (default :func:`_track`); positions of any dimension."""
     track = track or _track
     stops = _stops(sc.uavs)
@@ -300,8 +303,10 @@ def _pass_rk4(sc, n, inner=True, track=None):
     r = tracks[0][0] - tracks[1][0]
     r_dot = tracks[0][1] - tracks[1][1]
     sep, t_min = _closest(ts, r, r_dot)
-    peaks = [_peak(tr[2], tr[3]) for tr in tracks]
-    speeds = [[-_peak(tr[2], -tr[4]), _peak(tr[2], tr[4])] for tr in tracks]
+    peaks = speeds = None  # a flight only compared with a finer one needs neither
+    if inner:
+        peaks = [_peak(tr[2], tr[3]) for tr in tracks]
+        speeds = [[-_peak(tr[2], -tr[4]), _peak(tr[2], tr[4])] for tr in tracks]
     return _Flown(separation=sep, time=t_min, peaks=peaks, speeds=speeds, steps=n,
                   node_overloads=tuple(tr[5] for tr in tracks))
 

@@ -196,22 +196,21 @@ class GainProgram:
             return 0.0, REGULARISATION, 1.0
         raise ValueError(f"`objective` must be one of {OBJECTIVES}, got {objective!r}")
 
-    def first_guess(self, prob: GainProblem, *, peak=True, t_rounds=3):
+    def first_guess(self, prob: GainProblem, *, peak=True, t_rounds=3, scales=None):
         """Analytic start: mid-range N and b1 (or the fixed ones), the paper's b0 and c.
 
         ``t_rounds`` flights of the start set its t_reach; ``peak`` its peak (IPOPT's start
         needs one; Newton's square problem does not, and takes one round: its own iterations
-        move t_reach with b0 and c)."""
+        move t_reach with b0 and c). ``scales``: the problem's (P, S), when known."""
         N = _pick(prob.N_bounds, 3.0)
         b1 = _pick(prob.b1_bounds, 0.3)
-        P = self._params(prob)
+        P, S = scales or self._params_scales(prob)
         t_min = prob.t_min_s
 
         def start(T):
             g = paper_gains(0.0, prob.psi0_rad - prob.theta0_rad, N, b1, T)
             return np.array([N, g.b0, b1, g.c, T, 0.0])
 
-        S = self._scales(prob)
         T = t_min
         for _ in range(t_rounds):  # t_reach of the first guess: when its flight reaches rho_T
             T = float(self._metrics(start(T) / S, P)[2][0])
@@ -229,10 +228,15 @@ class GainProgram:
         return np.array([1.0, turn, 1.0, turn, t_min, p])
 
     def _params(self, prob):
+        return self._params_scales(prob)[0]
+
+    def _params_scales(self, prob):
+        """(P, S): the NLP's parameters and the problem's typical sizes."""
         w = self._weights(prob.objective)
         k = prob.speed_mps / prob.aim_distance_m
+        S = self._scales(prob)
         return [k, 0.0, prob.psi0_rad - prob.theta0_rad, prob.terminal_fraction,
-                prob.speed_mps / G0, *w, *self._scales(prob)]
+                prob.speed_mps / G0, *w, *S], S
 
     def solve(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None, reaim=False):
         """Solve one UAV's problem, with continuation when N or b1 is free.
@@ -322,10 +326,9 @@ class GainProgram:
         """
         N = float(prob.N_bounds[0])
         b1 = float(prob.b1_bounds[0])
-        P = self._params(prob)
-        S = self._scales(prob)
+        P, S = self._params_scales(prob)
         if x0 is None:
-            x0 = self.first_guess(prob, peak=False, t_rounds=NEWTON_T_ROUNDS)
+            x0 = self.first_guess(prob, peak=False, t_rounds=NEWTON_T_ROUNDS, scales=(P, S))
         z = np.asarray(x0, dtype=float) / S
         z[I_N], z[I_B1] = N / S[I_N], b1 / S[I_B1]
         if not np.isfinite(z[I_B0]):
@@ -362,12 +365,12 @@ class GainProgram:
         z[I_C], z[I_T] = out[2][0], out[3][0]
         xs = z * S
         n_nodes, close = out[4], out[6]
-        if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(n_nodes))):
+        if not (np.isfinite(xs).all() and np.isfinite(n_nodes).all()):
             return None
-        peak = float(np.max(np.abs(n_nodes)))
+        peak = float(np.abs(n_nodes).max())
         xs[I_P] = peak
         t_max = np.inf if prob.t_reach_max_s is None else float(prob.t_reach_max_s)
-        ok = (bool(np.all(close >= CLOSING_GUARD)) and prob.t_min_s * (1 - 1e-12) <= xs[I_T]
+        ok = (bool((close >= CLOSING_GUARD).all()) and prob.t_min_s * (1 - 1e-12) <= xs[I_T]
               <= t_max and (not prob.limit_overload or peak <= prob.max_overload_g))
         sol = GainSolution(
             True, SOLVED, "converged", it, 0.0,
