@@ -321,10 +321,15 @@ def flight_function(n, *, path=False):
     return _FLIGHTS[n, path]
 
 
+_COSINE = {}  # the grid's fractions of [t_a, t_b], by n
+
+
 def cosine_grid(t_a, t_b, n):
     """n steps on [t_a, t_b], fine at both ends (the law turns hardest at the start, and
     the bearing moves fastest near the aim point at t_reach). Grids of n and 2n are nested."""
-    w = (1.0 - np.cos(np.pi * np.arange(n + 1) / n)) / 2.0
+    w = _COSINE.get(n)
+    if w is None:
+        w = _COSINE[n] = (1.0 - np.cos(np.pi * np.arange(n + 1) / n)) / 2.0
     ts = t_a + (t_b - t_a) * w
     ts[0], ts[-1] = t_a, t_b
     return ts

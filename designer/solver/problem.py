@@ -1,5 +1,6 @@
 """One UAV's gain problem and what a solve of it found (SciPy's vocabulary)."""
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,7 +86,7 @@ def explain(status):
 def bad_numbers(prob):
     """A failed GainSolution when the problem's numbers cannot be solved for, else None."""
     values = (prob.speed_mps, prob.aim_distance_m, prob.theta0_rad, prob.psi0_rad)
-    if all(np.isfinite(values)) and prob.speed_mps > 0 and prob.aim_distance_m > 0:
+    if all(map(math.isfinite, values)) and prob.speed_mps > 0 and prob.aim_distance_m > 0:
         return None
     return GainSolution(False, INVALID_NUMBER,
                         f"the problem's numbers cannot be solved for (relative speed "

@@ -18,6 +18,7 @@ closing rows, ~18 % faster); a solution that violates one of them is solved agai
 NLP (its solvers built on that need), so the answer is the whole NLP's.
 """
 
+import math
 import time
 from dataclasses import replace
 
@@ -331,18 +332,18 @@ class GainProgram:
             x0 = self.first_guess(prob, peak=False, t_rounds=NEWTON_T_ROUNDS, scales=(P, S))
         z = np.asarray(x0, dtype=float) / S
         z[I_N], z[I_B1] = N / S[I_N], b1 / S[I_B1]
-        if not np.isfinite(z[I_B0]):
+        if not math.isfinite(z[I_B0]):
             return None
         try:  # on the scaled b0 alone: c and t_reach follow from it (transcription.square)
             out = self._square(z, P)
             norm = abs(float(out[0][0]))
             it = 0
             while not norm <= NEWTON_TOL:
-                if it >= NEWTON_MAX_ITER or not np.isfinite(norm):
+                if it >= NEWTON_MAX_ITER or not math.isfinite(norm):
                     return None
                 it += 1
                 slope = float(out[1][0])
-                if not (np.isfinite(slope) and slope != 0.0):
+                if not (math.isfinite(slope) and slope != 0.0):
                     return None
                 step = -float(out[0][0]) / slope
                 lam = 1.0
