@@ -98,9 +98,13 @@ class Evaluator:
                 buf.set_arg(i, memoryview(a))
             for i, a in enumerate(outs):
                 buf.set_res(i, memoryview(a))
-            # each input as its (m, n) view in CasADi's column-major order
-            views = [a.reshape((n, m)).T for a, (m, n) in zip(ins, self._in_shapes, strict=True)]
-            b = bufs[id(f)] = (buf, ev, ins, views, outs)
+            # each input with its (m, n) view in CasADi's column-major order and the shapes
+            # it is taken in; each output with the shape it is returned in
+            slots = [(a, a.reshape((n, m)).T, (m, n), (m * n,), (m,) if n == 1 else None)
+                     for a, (m, n) in zip(ins, self._in_shapes, strict=True)]
+            plan = [(o, None if n == 1 else (n, m))
+                    for o, (m, n) in zip(outs, self._shapes, strict=True)]
+            b = bufs[id(f)] = (buf, ev, slots, plan)
         return b
 
     def __call__(self, *args):
@@ -127,23 +131,24 @@ class Evaluator:
             self.kind = "compiled"
 
     def _evaluate(self, f, args):
-        buf, ev, ins, views, outs = self._buffer(f)
-        for i, (a, v, x) in enumerate(zip(ins, views, args, strict=True)):
-            m, n = self._in_shapes[i]
+        buf, ev, slots, plan = self._buffer(f)
+        if len(args) != len(slots):
+            raise TypeError(f"{self.function.name()} takes {len(slots)} inputs, "
+                            f"got {len(args)}")
+        for (a, v, full, flat, col), x in zip(slots, args):
             x = np.asarray(x, dtype=float)
             # an (m, n) array, or its m*n entries in column-major order
-            if x.shape == (m, n):
+            shape = x.shape
+            if shape == full:
                 v[...] = x
-            elif x.shape == (m * n,) or (n == 1 and x.shape == (m,)):
+            elif shape == flat or shape == col:
                 a[:] = x
             else:
-                raise ValueError(f"input {i} of {self.function.name()} must be ({m}, {n}) "
-                                 f"or flat with {m * n} entries, got shape {x.shape}")
+                i = next(j for j, sl in enumerate(slots) if sl[0] is a)
+                raise ValueError(f"input {i} of {self.function.name()} must be {full} "
+                                 f"or flat with {flat[0]} entries, got shape {shape}")
         ev()
         if buf.ret() != 0:
             raise RuntimeError(f"the evaluation of {self.function.name()} failed")
-        res = []
-        for o, (m, n) in zip(outs, self._shapes, strict=True):
-            # a matrix comes back as the (m, n) view of a copy in CasADi's column-major order
-            res.append(o.copy() if n == 1 else o.copy().reshape((n, m)).T)
-        return res
+        # a matrix comes back as the (m, n) view of a copy in CasADi's column-major order
+        return [o.copy() if t is None else o.copy().reshape(t).T for o, t in plan]
