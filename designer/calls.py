@@ -135,7 +135,7 @@ class Evaluator:
         if len(args) != len(slots):
             raise TypeError(f"{self.function.name()} takes {len(slots)} inputs, "
                             f"got {len(args)}")
-        for (a, v, full, flat, col), x in zip(slots, args):
+        for (a, v, full, flat, col), x in zip(slots, args, strict=True):
             x = np.asarray(x, dtype=float)
             # an (m, n) array, or its m*n entries in column-major order
             shape = x.shape
