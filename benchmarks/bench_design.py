@@ -11,9 +11,12 @@ shared: timings are noisy, ratios less so) and printed as a ratio:
 - the validated pair design, N and b1 fixed (paper_table1, no phase 2) and free
   (paper_free_gains), and with phase 2; a 3D pair (space_climb_through), without and with
   phase 2;
-- the ``designer design`` process against ``python -c "import numpy, casadi"``.
+- the ``designer design`` process against ``python -c "import numpy, casadi"``;
+- which kernels ran (the compiled library or CasADi's virtual machine, docs/speed.md), and
+  the pair designs again with the library off (``DESIGNER_COMPILED=0``, in a second process
+  running ``--pair-only``, with its own reference).
 
-    python benchmarks/bench_design.py [--runs 20]
+    python benchmarks/bench_design.py [--runs 20] [--pair-only]
 """
 
 import argparse
@@ -30,7 +33,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from designer import GainProgram, Scenario, design  # noqa: E402
+from designer import GainProgram, Scenario, calls, design  # noqa: E402
 from designer.flight import fly  # noqa: E402
 from designer.flight import validate as V  # noqa: E402
 from designer.solver.problem import GainProblem  # noqa: E402
@@ -70,11 +73,16 @@ def interleaved(runs, ref, cands):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=20)
+    ap.add_argument("--pair-only", action="store_true",
+                    help="only the reference and the pair designs (N and b1 fixed, with and "
+                         "without phase 2)")
     args = ap.parse_args()
     print(f"load: {Path('/proc/loadavg').read_text().split()[:3]}")
     program = GainProgram.shared()
     bare = reference(program)
     ip = bare()
+    if args.pair_only:
+        return pair_only(args.runs, program, bare)
     print(f"reference: bare IPOPT solve of paper UAV A (N=4, b1=0.4): {ip.iterations} "
           f"iterations")
 
@@ -157,7 +165,31 @@ def main():
         print(f"`designer design paper_table1.toml` process, {label} "
               f"(PYTHONDONTWRITEBYTECODE={flag}): {p:.2f} s = {p / b:.2f} x "
               f"`python -c 'import numpy, casadi'` ({b:.2f} s)   target <= 2.5")
+    kinds = sorted({f"{f.kind}" for f in (program._square, program._metrics)})
+    print(f"kernels: {calls.library() or 'no compiled library'}; the Newton residual ran "
+          f"{'/'.join(kinds)}")
+    env_vm = dict(os.environ, DESIGNER_COMPILED="0")
+    out = subprocess.run([sys.executable, __file__, "--pair-only", "--runs", str(args.runs)],
+                         check=True, capture_output=True, text=True, env=env_vm).stdout
+    print("the same with the compiled library off (DESIGNER_COMPILED=0, another process):")
+    print("\n".join("  " + line for line in out.splitlines() if "load" not in line))
     print(f"load: {Path('/proc/loadavg').read_text().split()[:3]}")
+
+
+def pair_only(runs, program, bare):
+    """The pair designs of paper_table1 against the reference (for the run with the library
+    off)."""
+    table1 = Scenario.from_toml(ROOT / "examples/paper_table1.toml")
+    design(table1, program=program)
+    med = interleaved(runs, bare, {
+        "pair fixed": lambda: design(table1, program=program, phase2=False),
+        "pair fixed + phase 2": lambda: design(table1, program=program),
+    })
+    ref = med["ref"]
+    kind = program._square.kind
+    print(f"bare IPOPT solve: {1e3 * ref:.2f} ms; kernels: {kind}")
+    for k in ("pair fixed", "pair fixed + phase 2"):
+        print(f"{k:24s} {1e3 * med[k]:8.2f} ms = {med[k] / ref:6.3f} bare solves")
 
 
 if __name__ == "__main__":
