@@ -49,6 +49,7 @@ def functions():
         out += [rk4.chunk_function(2**k, path=path) for k in CHUNK_POWERS]
     for inner in (False, True):
         out += [rk4.track_chunk_function(2**k, inner=inner) for k in CHUNK_POWERS]
+    out.append(rk4.event_function())  # phase 2's end (designer.flight.phase2)
     return out
 
 

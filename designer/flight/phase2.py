@@ -14,7 +14,9 @@ velocity of zero and the target as the aim point -- in variables scaled by the d
 switch, on cosine-spaced steps to the designed t_reach (extended when the terminal radius is
 further), the steps multiplied by 2 (or 4, when the last error says so) until two flights
 agree to :data:`RK4_ACCURACY`; the terminal
-radius (or the range minimum) is located by a secant on the last step. ``"precise"`` is
+radius (or the range minimum) is located by a secant on the last step (compiled:
+:func:`designer.flight.rk4.event_function`). The rates at the nodes and inside the steps (the
+peak's) are the flight's own (:func:`designer.flight.rk4.fly_track`). ``"precise"`` is
 scipy's DOP853 with events (what the tests compare it with); it is also the fall-back of
 a flight the RK4 cannot finish (no terminal radius within its extensions).
 """
@@ -43,13 +45,14 @@ METHODS = ("rk4", "precise")
 class Phase2Flight:
     """Phase 2 flown from the switch (times are mission times, from t0)."""
 
-    track: Track
+    track: Track | None  # None when not wanted (fly_phase2(track=False))
     arrival_time_s: float  # the law ends: the range is down to the terminal radius
     closest_time_s: float  # the closest point to the target (of the held straight line)
     miss_at_target_m: float
     peak_overload_g: float
     terminal_radius_m: float
     message: str
+    path_length_m: float  # flown since t0, at the closest point (the track's last path_m)
 
 
 class _HeadingLaw:
@@ -139,18 +142,19 @@ def _sampled(law, legs, samples_per_s):
 
 
 class _Rk4Leg:
-    """One RK4 phase-2 flight of n steps (scaled): its nodes and how it ended."""
+    """One RK4 phase-2 flight of n steps (scaled): its nodes and how it ended. With
+    ``inner`` (a flight that may be kept) also the rates at the :data:`SUBSTEPS` of every
+    step, as the flight gives them (:func:`designer.flight.rk4.fly_track`): the peak's."""
 
-    def __init__(self, prm, y0, r_T, T, n, t_max):
+    def __init__(self, prm, y0, r_T, T, n, t_max, *, inner=False):
         self.prm, self.r_T = prm, r_T
-        grids = [rk4.cosine_grid(0.0, T, n)]
-        parts = [rk4.fly_law(prm, y0, grids[0])]
+        k = len(SUBSTEPS) + 1 if inner else 1  # the nodes' stride in t_all and rates
+        st, t_all, rates = rk4.fly_track(prm, y0, rk4.cosine_grid(0.0, T, n), inner=inner)
         self.kind = None
         for _ in range(64):  # the terminal radius further than the designed t_reach: extend
-            ts, st = np.concatenate(grids), np.concatenate(parts, axis=1)
+            ts, vx, vy = t_all[::k], rates[0, ::k], rates[1, ::k]
             # nodes after the first where the range is down to r_T, or is rising (d . v < 0)
             r = np.hypot(st[0], st[1])
-            vx, vy, th = rk4.law_rates(ts, st[0], st[1], st[2], prm)
             closing = -(st[0] * vx + st[1] * vy)
             hit = np.flatnonzero((r[1:] <= r_T) | (closing[1:] < 0.0))
             if hit.size:
@@ -161,46 +165,43 @@ class _Rk4Leg:
                 return
             t_a = ts[-1]
             t_b = min(t_a + max(2.0 * (r[-1] - r_T), 1e-3), t_max)
-            grids.append(rk4.cosine_grid(t_a, t_b, 16)[1:])
-            parts.append(rk4.fly_law(prm, st[:, -1], np.concatenate([[t_a], grids[-1]]))[:, 1:])
+            s2, t2, r2 = rk4.fly_track(prm, st[:, -1], rk4.cosine_grid(t_a, t_b, 16),
+                                       inner=inner)
+            st = np.concatenate([st, s2[:, 1:]], axis=1)
+            t_all = np.concatenate([t_all, t2[1:]])
+            rates = np.concatenate([rates, r2[:, 1:]], axis=1)
         else:
             return
-        # the event inside step j-1 -> j, by a secant (Illinois) on one RK4 step from j - 1
-        t0, y_prev = ts[j - 1], st[:, j - 1]
-
-        def g(h):
-            y = rk4.one_step(t0, h, y_prev, prm)
-            if self.kind == "terminal":
-                return float(np.hypot(y[0], y[1]) - r_T), y
-            vx_, vy_, _ = rk4.law_rates(t0 + h, y[0], y[1], y[2], prm)
-            return float(-(y[0] * vx_ + y[1] * vy_)), y
-
-        a, fa = 0.0, g(0.0)[0]
-        b, (fb, yb) = ts[j] - t0, g(ts[j] - t0)
-        side = 0
-        for _ in range(60):
-            if fb == 0.0 or abs(b - a) <= 4 * np.finfo(float).eps * max(ts[j], 1.0):
-                break
-            m = b - fb * (b - a) / (fb - fa)
-            fm, ym = g(m)
-            if (fm > 0.0) == (fa > 0.0):
-                a, fa = m, fm
-                if side == -1:
-                    fb /= 2.0
-                side = -1
-            else:
-                b, fb, yb = m, fm, ym
-                if side == 1:
-                    fa /= 2.0
-                side = 1
-        self.ts = np.concatenate([ts[:j], [t0 + b]])
-        self.states = np.concatenate([st[:, :j], np.asarray(yb, dtype=float)[:, None]], axis=1)
-        self.t_end, self.y_end = float(self.ts[-1]), self.states[:, -1]
-        end = rk4.law_rates(self.t_end, *self.y_end, prm)
+        # the event inside step j-1 -> j: the secant on one RK4 step from node j - 1
+        t0 = float(ts[j - 1])
+        done, h, y_end, end, inside = rk4.locate_event(t0, float(ts[j]), st[:, j - 1], prm,
+                                                       r_T, self.kind == "terminal")
+        if not done:  # not within the compiled iterations: finished here
+            h, y_end = _secant(prm, t0, float(ts[j]), st[:, j - 1], r_T, self.kind)
+            end = np.array(rk4.law_rates(t0 + h, *y_end, prm), dtype=float)
+            inside = _inside(prm, t0, t0 + h, st[:, j - 1], rates[:, k * (j - 1)], y_end, end)
+        self.t_end = float(t0 + h)
+        self.y_end = np.asarray(y_end, dtype=float)
+        self.ts = np.empty(j + 1)
+        self.ts[:j] = ts[:j]
+        self.ts[j] = self.t_end
+        self.states = np.empty((3, j + 1))
+        self.states[:, :j] = st[:, :j]
+        self.states[:, j] = self.y_end
+        self.rates = np.empty((3, j + 1))  # the rates at the nodes
+        self.rates[:, :j] = rates[:, :k * (j - 1) + 1:k]
+        self.rates[:, j] = end
         self.chi_end = float(np.arctan2(end[1], end[0]))
-        # the rates at the nodes (those before the event, from the search above)
-        self.rates = np.concatenate([np.vstack([vx[:j], vy[:j], th[:j]]),
-                                     np.array(end, dtype=float)[:, None]], axis=1)
+        if inner:  # every node and inner point to node j - 1, the last step's, its end
+            m = k * (j - 1) + 1
+            self.t_pk = np.empty(m + k)
+            self.t_pk[:m] = t_all[:m]
+            self.t_pk[m:m + k - 1] = [t0 + s * (self.t_end - t0) for s in SUBSTEPS]
+            self.t_pk[-1] = self.t_end
+            self.r_pk = np.empty((3, m + k))
+            self.r_pk[:, :m] = rates[:, :m]
+            self.r_pk[:, m:m + k - 1] = inside
+            self.r_pk[:, -1] = end
 
     def gap(self, other):
         """How far two flights' arrivals are apart (scaled)."""
@@ -209,11 +210,59 @@ class _Rk4Leg:
                    self.r_T * abs(dchi))
 
 
+def _event_value(prm, t, y, r_T, kind):
+    """The event function of :func:`designer.flight.rk4.event_function`, in numpy."""
+    if kind == "terminal":
+        return float(np.sqrt(y[0] * y[0] + y[1] * y[1]) - r_T)
+    vx, vy, _ = rk4.law_rates(t, y[0], y[1], y[2], prm)
+    return float(-(y[0] * vx + y[1] * vy))
+
+
+def _secant(prm, t0, t1, y_prev, r_T, kind):
+    """The event inside the step t0 -> t1 by the secant (Illinois) on one RK4 step from
+    (t0, y_prev), to the end (what :func:`designer.flight.rk4.event_function` does for its
+    first iterations, compiled): (h*, the state at t0 + h*)."""
+    def g(h):
+        y = rk4.one_step(t0, h, y_prev, prm)
+        return _event_value(prm, t0 + h, y, r_T, kind), y
+
+    a, fa = 0.0, _event_value(prm, t0, y_prev, r_T, kind)
+    b, (fb, yb) = t1 - t0, g(t1 - t0)
+    side = 0
+    for _ in range(60):
+        if fb == 0.0 or abs(b - a) <= 4 * np.finfo(float).eps * max(t1, 1.0):
+            break
+        m = b - fb * (b - a) / (fb - fa)
+        fm, ym = g(m)
+        if (fm > 0.0) == (fa > 0.0):
+            a, fa = m, fm
+            if side == -1:
+                fb /= 2.0
+            side = -1
+        else:
+            b, fb, yb = m, fm, ym
+            if side == 1:
+                fa /= 2.0
+            side = 1
+    return b, np.asarray(yb, dtype=float)
+
+
+def _inside(prm, t0, t1, y0, r0, y1, r1):
+    """The rates (3, len(SUBSTEPS)) at the SUBSTEPS of the step t0 -> t1 on its cubic
+    Hermite interpolant (what the compiled event gives)."""
+    h = t1 - t0
+    s = np.asarray(SUBSTEPS)
+    y = [rk4._hermite(s, h, a, b, c, d) for a, b, c, d in zip(y0, r0, y1, r1, strict=True)]
+    return np.array(rk4.law_rates(t0 + s * h, y[0], y[1], y[2], prm), dtype=float)
+
+
 def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
     """The RK4 phase 2 (module docstring); None when it cannot finish (then DOP853 flies it).
 
-    Returns (ts, states (4, k), velocities, chi, overloads, end kind, peak) in world units,
-    times from the switch; end kind "terminal" or "closest".
+    Returns (ts, states (4, k), velocities, chi, overloads, end kind, peak, end) in world
+    units, times from the switch (``ts`` None with ``samples_per_s`` None: no track); end
+    kind "terminal" or "closest"; end: (time, state (4,), velocity (2,), chi) at the end of
+    the law, the flight's own (the same whatever the samples).
     """
     L = max(float(np.hypot(*(law.target - y0[0:2]))), 1e-300)
     T_u = L / law.s
@@ -225,8 +274,8 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
         return None
     # 64 then 256 steps first: a flight to 1 % of the distance is never done in fewer
     n, q, prev = RK4_FIRST, 4, None
-    while True:
-        leg = _Rk4Leg(prm, ys0, r_T, T, n, tm)
+    while True:  # the first flight is only compared: its inner rates are not wanted
+        leg = _Rk4Leg(prm, ys0, r_T, T, n, tm, inner=prev is not None)
         if leg.kind is None:
             return None
         if prev is not None and prev.kind == leg.kind:
@@ -237,10 +286,19 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
         if n >= RK4_MOST:
             return None
         prev, n = leg, q * n
+    # the peak on the nodes and inside the steps (the flight's own rates)
+    N, b0, b1 = prm[:3]
+    to_g = law.s / T_u / G0
+    peak = to_g * _peak(leg.t_pk, np.abs(heading_rate(leg.r_pk[2], leg.t_pk, N, b0, b1)))
+    t_end, y_end = leg.t_end, leg.y_end
+    end = (t_end * T_u, np.array([y_end[0] * L + law.target[0], y_end[1] * L + law.target[1],
+                                  y_end[2], y0[3] + t_end * L]),
+           leg.rates[:2, -1] * law.s, float(offset_heading(y_end[2], t_end, *prm[:4])))
+    if samples_per_s is None:
+        return None, None, None, None, None, leg.kind, peak, end
     # samples as the precise flight has them (cosine grid at samples_per_s and the nodes),
-    # states on each step's cubic Hermite interpolant; the peak on the nodes and inside steps
+    # states on each step's cubic Hermite interpolant; the last the end node's own
     tn, sn, rates = leg.ts, leg.states, leg.rates
-    t_end = leg.t_end
     if samples_per_s > 0.0:
         k = max(int(t_end * T_u * samples_per_s), 8)
         w = np.linspace(0.0, 1.0, k + 1)
@@ -248,21 +306,19 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
         ts = ts[ts <= t_end]
         ts[-1] = t_end
         ys = _hermite(tn, sn, rates, ts)
-        vx, vy, th_dot = rk4.law_rates(ts, ys[0], ys[1], ys[2], prm)
-    else:  # no history wanted (a design): the track is the flight's own nodes
+        ys[:, -1] = sn[:, -1]
+        vx, vy, th_dot = (np.asarray(a, dtype=float)
+                          for a in rk4.law_rates(ts, ys[0], ys[1], ys[2], prm))
+        vx[-1], vy[-1], th_dot[-1] = rates[:, -1]
+    else:  # the flight's own nodes
         ts, ys = tn, sn
         vx, vy, th_dot = rates
-    t_pk, y_pk = rk4.with_substeps(tn, sn, rates, SUBSTEPS)
     chi = offset_heading(ys[2], ts, *prm[:4])
-    N, b0, b1 = prm[:3]
-    to_g = law.s / T_u / G0
     n_g = to_g * np.abs(heading_rate(th_dot, ts, N, b0, b1))
-    _, _, th_pk = rk4.law_rates(t_pk, y_pk[0], y_pk[1], y_pk[2], prm)
-    peak = to_g * _peak(t_pk, np.abs(heading_rate(th_pk, t_pk, N, b0, b1)))
     peak = max(peak, float(np.max(n_g)))
     states = np.vstack([ys[0:2] * L + law.target[:, None], ys[2], y0[3] + ts * L])
     vel = np.vstack([vx, vy]) * law.s
-    return ts * T_u, states, vel, chi, n_g, leg.kind, peak
+    return ts * T_u, states, vel, chi, n_g, leg.kind, peak, end
 
 
 def _hermite(tn, sn, rates, ts):
@@ -278,7 +334,7 @@ def _hermite(tn, sn, rates, ts):
 
 def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s, *,
                terminal_fraction=0.01, path0_m=0.0, name="", samples_per_s=SAMPLES_PER_S,
-               t_reach_s=None, method="rk4"):
+               t_reach_s=None, method="rk4", track=True):
     """Fly phase 2 (docs/law.md, phase 2) from the switch to the closest point to the target.
 
     The law is flown until the range falls to the terminal radius ``terminal_fraction * R``
@@ -309,6 +365,9 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
         steps are laid out; without it, the least time (R - r_T)/s).
     method : {"rk4", "precise"}
         The adaptive RK4 (the default) or DOP853 with events (module docstring).
+    track : bool
+        False: no track (``track`` None; what a design records, the numbers alone: the
+        same numbers as with a track, whatever its samples).
 
     Returns
     -------
@@ -325,42 +384,47 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
     if method == "rk4":
         with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
             try:
-                flown = _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s)
+                flown = _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s if track else None)
             except (FloatingPointError, ZeroDivisionError, RuntimeError):
                 flown = None
     if flown is not None:
         return _result(law, flown, switch_time_s, name)
     legs = _legs(law, y0, t_max, name)
     ts, ys, vel, chi, n_g = _sampled(law, legs, samples_per_s)
-    track = Track(name=name, t_s=ts + switch_time_s, position_m=ys[0:2], velocity_mps=vel,
-                  sight_rad=ys[2], psi_rad=chi, overload_g=n_g,
-                  phase=np.full(ts.size, 2, dtype=int), path_m=ys[3])
+    tr = Track(name=name, t_s=ts + switch_time_s, position_m=ys[0:2], velocity_mps=vel,
+               sight_rad=ys[2], psi_rad=chi, overload_g=n_g,
+               phase=np.full(ts.size, 2, dtype=int), path_m=ys[3])
     last = legs[-1]
     t_end, y_end = float(last.t[-1]), last.y[:, -1]
     d = law.target - y_end[0:2]
     v_end = vel[:, -1]
     if last.status == 1 and last.t_events[1].size:
         why = f"law flown to the terminal radius {law.r_T:.1f} m, then the velocity held"
-        track, t_star, miss = _held(law, track, t_end, y_end, v_end, chi[-1], switch_time_s,
-                                    name)
+        t_star, miss = _closest(law, y_end, v_end)
+        tr = _held(law, tr, t_end, y_end, v_end, chi[-1], t_star, switch_time_s, name)
     elif last.status == 1:
         why = "closest approach to the target before the terminal radius"
         t_star, miss = 0.0, float(np.hypot(*d))
     else:
         why = f"did not reach the target within {t_max:.1f} s"
         t_star, miss = 0.0, float(np.hypot(*d))
-    return Phase2Flight(track=track, arrival_time_s=t_end + switch_time_s,
+    return Phase2Flight(track=tr if track else None, arrival_time_s=t_end + switch_time_s,
                         closest_time_s=t_end + t_star + switch_time_s, miss_at_target_m=miss,
                         peak_overload_g=float(np.max(n_g)), terminal_radius_m=law.r_T,
-                        message=why)
+                        message=why, path_length_m=float(tr.path_m[-1]))
 
 
-def _held(law, track, t_end, y_end, v_end, chi_end, switch_time_s, name):
-    """After the terminal radius the velocity is held: the straight line's closest point to
-    the target (closed form) appended to the track (phase code 3). (track, t_star, miss)."""
+def _closest(law, y_end, v_end):
+    """After the terminal radius the velocity is held: (the time from there to the straight
+    line's closest point to the target, the miss there), in closed form."""
     d = law.target - y_end[0:2]
     t_star = max(0.0, float(d @ v_end) / (law.s * law.s))
-    miss = float(np.hypot(*(d - v_end * t_star)))
+    return t_star, float(np.hypot(*(d - v_end * t_star)))
+
+
+def _held(law, track, t_end, y_end, v_end, chi_end, t_star, switch_time_s, name):
+    """The track with the held straight line to its closest point to the target appended
+    (phase code 3)."""
     if t_star > 0.0:
         th = np.linspace(0.0, t_star, 5)[1:]
         track = track.extend(Track(
@@ -370,25 +434,28 @@ def _held(law, track, t_end, y_end, v_end, chi_end, switch_time_s, name):
             sight_rad=np.full(th.size, np.nan), psi_rad=np.full(th.size, chi_end),
             overload_g=np.zeros(th.size), phase=np.full(th.size, 3, dtype=int),
             path_m=y_end[3] + law.s * th))
-    return track, t_star, miss
+    return track
 
 
 def _result(law, flown, switch_time_s, name):
-    """The Phase2Flight of an RK4 flight (the same ends as the precise one's)."""
-    ts, ys, vel, chi, n_g, kind, peak = flown
-    track = Track(name=name, t_s=ts + switch_time_s, position_m=ys[0:2], velocity_mps=vel,
-                  sight_rad=ys[2], psi_rad=chi, overload_g=n_g,
-                  phase=np.full(ts.size, 2, dtype=int), path_m=ys[3])
-    t_end, y_end = float(ts[-1]), ys[:, -1]
-    d = law.target - y_end[0:2]
-    v_end = vel[:, -1]
+    """The Phase2Flight of an RK4 flight (the same ends as the precise one's), its numbers
+    from the flight's end (the same with any samples, or without a track)."""
+    ts, ys, vel, chi, n_g, kind, peak, (t_end, y_end, v_end, chi_end) = flown
+    track = None
+    if ts is not None:
+        track = Track(name=name, t_s=ts + switch_time_s, position_m=ys[0:2], velocity_mps=vel,
+                      sight_rad=ys[2], psi_rad=chi, overload_g=n_g,
+                      phase=np.full(ts.size, 2, dtype=int), path_m=ys[3])
     if kind == "terminal":
         why = f"law flown to the terminal radius {law.r_T:.1f} m, then the velocity held"
-        track, t_star, miss = _held(law, track, t_end, y_end, v_end, chi[-1], switch_time_s,
-                                    name)
+        t_star, miss = _closest(law, y_end, v_end)
+        if track is not None:
+            track = _held(law, track, t_end, y_end, v_end, chi_end, t_star, switch_time_s,
+                          name)
     else:
         why = "closest approach to the target before the terminal radius"
-        t_star, miss = 0.0, float(np.hypot(*d))
+        t_star, miss = 0.0, float(np.hypot(*(law.target - y_end[0:2])))
     return Phase2Flight(track=track, arrival_time_s=t_end + switch_time_s,
                         closest_time_s=t_end + t_star + switch_time_s, miss_at_target_m=miss,
-                        peak_overload_g=float(peak), terminal_radius_m=law.r_T, message=why)
+                        peak_overload_g=float(peak), terminal_radius_m=law.r_T, message=why,
+                        path_length_m=float(y_end[3] + law.s * t_star))

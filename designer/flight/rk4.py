@@ -381,3 +381,100 @@ def steps_factor(error, target):
     one per doubling."""
     need = (2.0 * error / target) ** 0.25 if target > 0.0 else np.inf
     return 4 if need > 2.0 else 2
+
+
+# ------------------------------------------------------------------ events (phase 2's end)
+#: Secant iterations of :func:`event_function` (unrolled): the phase-2 flights of the
+#: examples need one, their last steps being short; a crossing in the middle of a 64-step
+#: flight's step 4 to 6 (measured); a search not done within them is finished by the caller.
+EVENT_ITERATIONS = 8
+
+
+def _event_g(t, state, rates, r_T, terminal):
+    """The event function: the range less r_T (``terminal``), else d . v (the closing
+    speed: positive while closing, it crosses to negative at the range minimum)."""
+    r = np.sqrt(state[0] * state[0] + state[1] * state[1])
+    return ca.if_else(terminal, r - r_T, -(state[0] * rates[0] + state[1] * rates[1]))
+
+
+_EVENTS = {}
+
+
+def event_function(iterations=EVENT_ITERATIONS):
+    """The crossing of an event inside one RK4 step of :func:`law_rates`, by the secant
+    (Illinois) on the step's length, ``iterations`` of it unrolled (named
+    ``rk4_event_{iterations}``): (state and parameters at the step's start, (t0, h, t1, r_T,
+    terminal)) -> [done, the length h* found, the state at t0 + h*, its rates (vx, vy,
+    theta_dot), then the rates at the :data:`SUBSTEPS` of the step [t0, t0 + h*] on its
+    cubic Hermite interpolant]. ``t1`` is the next node's time (the stopping rule's scale),
+    ``terminal`` 1 for the range down to r_T, 0 for the range minimum (:func:`_event_g`).
+
+    The secant starts from the bracket [0, h] and stops, as :class:`designer.flight.phase2`'s
+    did in Python, once g(b) = 0 or the bracket is 4 eps * max(t1, 1) wide; ``done`` is 0
+    when it had not stopped within ``iterations``. Where it stopped, later iterations leave
+    every number as it was (the same numbers as the Python loop)."""
+    if iterations not in _EVENTS:
+        acc = ca.SX.sym("y", 3 + len(PARAMS))
+        ev = ca.SX.sym("ev", 5)
+        t0, hb, t1, r_T, terminal = (ev[i] for i in range(5))
+        prm = acc[3:]
+        y0 = [acc[i] for i in range(3)]
+        k1 = law_rates(t0, y0[0], y0[1], y0[2], prm)
+
+        def g(h):
+            y = rk4_step(t0, h, y0, prm)
+            return _event_g(t0 + h, y, law_rates(t0 + h, y[0], y[1], y[2], prm), r_T,
+                            terminal), y
+
+        a, fa = 0.0, _event_g(t0, y0, k1, r_T, terminal)
+        b = hb
+        fb, yb = g(hb)
+        side = 0.0
+        tol = 4 * np.finfo(float).eps * ca.fmax(t1, 1.0)
+
+        def stopped(a, b, fb):
+            return ca.logic_or(fb == 0.0, ca.fabs(b - a) <= tol)
+
+        for _ in range(iterations):
+            go = ca.logic_not(stopped(a, b, fb))
+            m = b - fb * (b - a) / (fb - fa)
+            fm, ym = g(m)
+            left = (fm > 0.0) == (fa > 0.0)  # the new point replaces a
+            sel = ca.if_else
+            a_n = sel(left, m, a)
+            fa_n = sel(left, fm, sel(side == 1.0, fa / 2.0, fa))
+            b_n = sel(left, b, m)
+            fb_n = sel(left, sel(side == -1.0, fb / 2.0, fb), fm)
+            yb_n = [sel(left, p, q) for p, q in zip(yb, ym, strict=True)]
+            side_n = sel(left, -1.0, 1.0)
+            a, fa, b, fb = (sel(go, n, o) for n, o in ((a_n, a), (fa_n, fa), (b_n, b),
+                                                       (fb_n, fb)))
+            yb = [sel(go, n, o) for n, o in zip(yb_n, yb, strict=True)]
+            side = sel(go, side_n, side)
+        done = stopped(a, b, fb)
+        t_end = t0 + b
+        r_end = law_rates(t_end, yb[0], yb[1], yb[2], prm)
+        h = t_end - t0
+        inner = []
+        for s in SUBSTEPS:
+            y_s = [_hermite(s, h, p, q, u, w) for p, q, u, w in zip(y0, k1, yb, r_end,
+                                                                      strict=True)]
+            inner += law_rates(t0 + s * h, y_s[0], y_s[1], y_s[2], prm)
+        out = ca.vertcat(done, b, *yb, *r_end, *inner)
+        _EVENTS[iterations] = ca.Function(f"rk4_event_{iterations}", [acc, ev], [out])
+    return _EVENTS[iterations]
+
+
+def locate_event(t0, t1, state, prm, r_T, terminal, *, iterations=EVENT_ITERATIONS):
+    """The event (:func:`event_function`) inside the RK4 step from (t0, ``state``) to the
+    node at t1: (done, h*, the state at t0 + h* (3,), its rates (3,), the rates at the
+    step's :data:`SUBSTEPS` (3, len(SUBSTEPS))). Compiled where the library has it."""
+    key = ("event", iterations)
+    if key not in _CHUNKS:
+        _CHUNKS[key] = Evaluator(event_function(iterations), compiled=True)
+    acc = np.empty(3 + len(PARAMS))
+    acc[:3] = state
+    acc[3:] = prm
+    out = _CHUNKS[key](acc, (t0, t1 - t0, t1, r_T, 1.0 if terminal else 0.0))[0]
+    return (bool(out[0]), float(out[1]), out[2:5], out[5:8],
+            out[8:].reshape(len(SUBSTEPS), 3).T)

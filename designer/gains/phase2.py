@@ -116,7 +116,7 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
     fl = fly_phase2(at["position_at_switch_m"], s, sol.gains, theta0, target_m,
                     at["switch_time_s"], path0_m=at["path_at_switch_m"],
                     terminal_fraction=settings.terminal_fraction, name=u.name,
-                    t_reach_s=float(sol.t_reach_s), samples_per_s=0.0)  # no history kept
+                    t_reach_s=float(sol.t_reach_s), track=False)  # no history kept
     return Phase2Record(
         **at, solver=solver, gains=sol.gains, arrival_time_s=fl.arrival_time_s,
         miss_at_target_m=fl.miss_at_target_m, peak_overload_g=fl.peak_overload_g,
@@ -124,7 +124,7 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
         design_peak_overload_g=float(sol.peak_overload_g),
         terminal_fraction=float(settings.terminal_fraction),
         terminal_radius_m=fl.terminal_radius_m, closest_time_s=fl.closest_time_s,
-        path_length_m=float(fl.track.path_m[-1]), end=fl.message)
+        path_length_m=fl.path_length_m, end=fl.message)
 
 
 def add_phase2(result: DesignResult, scenario, *, program=None):

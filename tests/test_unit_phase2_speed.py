@@ -1,0 +1,237 @@
+"""The fast paths of phase 2 (issue 11, "phase 2 at the speed of phase 1") against the
+computation they replace.
+
+- The leg's event, located by the compiled secant (rk4.event_function), against the same
+  secant run in Python on rk4.one_step (what designer.flight.phase2 did), and its fall-back
+  when the compiled iterations do not suffice.
+- The whole RK4 leg (rates and inner rates from the flight itself, rk4.fly_track; the event
+  compiled) against the leg as it was computed before: rk4.fly_law, then numpy's law_rates
+  on the nodes, rk4.with_substeps and law_rates inside the steps, the secant in Python.
+- A design's numbers (fly_phase2(track=False)) are the numbers of the flight with a track,
+  whatever its samples, bit for bit.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from designer import Scenario, design
+from designer.flight import phase2 as P
+from designer.flight import rk4
+from designer.flight.validate import _peak
+from models.law import G0, heading_rate
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+NAMES = ("paper_table1", "paper_free_gains", "crossing_unequal", "paper_two_thirds")
+
+
+@pytest.fixture(scope="module", params=NAMES)
+def designed(request):
+    result = design(Scenario.from_toml(EXAMPLES / f"{request.param}.toml"))
+    assert result.success, result.message
+    return result
+
+
+def _args(p2):
+    return ((p2.position_at_switch_m, p2.speed_mps, p2.gains, p2.theta0_rad, p2.target_m,
+             p2.switch_time_s),
+            dict(path0_m=p2.path_at_switch_m, terminal_fraction=p2.terminal_fraction,
+                 t_reach_s=p2.t_reach_s))
+
+
+def _scaled(p2):
+    """The scaled leg of a designed phase 2, as _fly_rk4 sets it up: (prm, y0, r_T, T,
+    t_max, L, T_u, law)."""
+    (pos, s, gains, theta0, target, _), kw = _args(p2)
+    law = P._HeadingLaw(gains, s, target, kw["terminal_fraction"] * float(
+        np.hypot(*(np.asarray(target) - pos))))
+    L = float(np.hypot(*(law.target - pos)))
+    T_u = L / law.s
+    prm = np.array([law.N, law.b0, law.b1 * T_u, law.c, 1.0, 0.0, 0.0, 0.0, 0.0])
+    y0 = np.array([(pos[0] - law.target[0]) / L, (pos[1] - law.target[1]) / L, theta0])
+    t_max = P.TIME_FACTOR * max(L, 1.0) / law.s / T_u
+    return prm, y0, law.r_T / L, min(kw["t_reach_s"] / T_u, t_max), t_max, L, T_u, law
+
+
+def _old_leg(prm, y0, r_T, T, n, t_max):
+    """The leg as computed before the fast paths (numpy rates, Python secant): (t_end,
+    y_end, end rates, kind, the peak's times and theta_dot on the nodes and inside the
+    steps)."""
+    grids = [rk4.cosine_grid(0.0, T, n)]
+    parts = [rk4.fly_law(prm, y0, grids[0])]
+    for _ in range(64):
+        ts, st = np.concatenate(grids), np.concatenate(parts, axis=1)
+        r = np.hypot(st[0], st[1])
+        vx, vy, th = rk4.law_rates(ts, st[0], st[1], st[2], prm)
+        closing = -(st[0] * vx + st[1] * vy)
+        hit = np.flatnonzero((r[1:] <= r_T) | (closing[1:] < 0.0))
+        if hit.size:
+            j = int(hit[0]) + 1
+            kind = "terminal" if r[j] <= r_T else "closest"
+            break
+        t_a = ts[-1]
+        t_b = min(t_a + max(2.0 * (r[-1] - r_T), 1e-3), t_max)
+        grids.append(rk4.cosine_grid(t_a, t_b, 16)[1:])
+        parts.append(rk4.fly_law(prm, st[:, -1], np.concatenate([[t_a], grids[-1]]))[:, 1:])
+    else:
+        raise AssertionError("no end")
+    t0 = ts[j - 1]
+    h, y_end = P._secant(prm, t0, ts[j], st[:, j - 1], r_T, kind)
+    t_end = t0 + h
+    end = np.array(rk4.law_rates(t_end, *y_end, prm))
+    tn = np.r_[ts[:j], t_end]
+    sn = np.concatenate([st[:, :j], y_end[:, None]], axis=1)
+    rates = np.concatenate([np.vstack([vx[:j], vy[:j], th[:j]]), end[:, None]], axis=1)
+    t_pk, y_pk = rk4.with_substeps(tn, sn, rates, rk4.SUBSTEPS)
+    _, _, th_pk = rk4.law_rates(t_pk, y_pk[0], y_pk[1], y_pk[2], prm)
+    return t_end, y_end, end, kind, t_pk, th_pk
+
+
+@pytest.mark.parametrize("n", [64, 256])
+def test_leg_with_its_own_rates_is_the_old_leg(designed, n):
+    """Rates from the flight (C) instead of numpy's afterwards, the event by the compiled
+    secant: the end to 1e-14 (scaled: fractions of the distance at the switch; the flights'
+    accuracy is 1e-11; measured: the same bits), the overloads on the nodes and inside the
+    steps to 1e-11 of the largest (measured 2.9e-13: numpy's sine and cosine and C's differ
+    in their last bits, and theta_dot near the terminal radius divides by r^2 ~ 1e-4), the
+    peak to 1e-12 of itself (measured: the same bits)."""
+    for u in designed.uavs:
+        prm, y0, r_T, T, t_max, *_ = _scaled(u.phase2)
+        leg = P._Rk4Leg(prm, y0, r_T, T, n, t_max, inner=True)
+        t_end, y_end, end, kind, t_pk, th_pk = _old_leg(prm, y0, r_T, T, n, t_max)
+        assert leg.kind == kind
+        assert abs(leg.t_end - t_end) <= 1e-14
+        np.testing.assert_allclose(leg.y_end, y_end, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(leg.rates[:, -1], end, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(leg.t_pk, t_pk, rtol=0, atol=1e-14)
+        N, b0, b1 = prm[:3]
+        new = np.abs(heading_rate(leg.r_pk[2], leg.t_pk, N, b0, b1))
+        old = np.abs(heading_rate(th_pk, t_pk, N, b0, b1))
+        assert np.max(np.abs(new - old)) <= 1e-11 * np.max(old)
+        assert _peak(leg.t_pk, new) == pytest.approx(_peak(t_pk, old), rel=1e-12)
+
+
+def _event_cases(designed):
+    """Steps with an event: each designed leg's last (the terminal radius, on 256 steps);
+    a crossing of a radius in the middle of a long step; a range minimum (a law aimed
+    beside the target: N = 0, c = 0.5), each (t0, t1, state at t0, prm, r_T, terminal)."""
+    out = []
+    for u in designed.uavs:
+        prm, y0, r_T, T, *_ = _scaled(u.phase2)
+        ts = rk4.cosine_grid(0.0, T, 256)
+        st = rk4.fly_law(prm, y0, ts)
+        j = int(np.flatnonzero(np.hypot(st[0], st[1])[1:] <= r_T)[0]) + 1
+        out.append((ts[j - 1], ts[j], st[:, j - 1], prm, r_T, True))
+    y0 = np.array([-1.0, 0.05, 0.05])
+    for prm, terminal in ((np.array([3.0, 0.4, 1.0, 0.3, 1.0, 0.0, 0.0, 0.0, 0.0]), True),
+                          (np.array([0.0, 0.4, 1.0, 0.5, 1.0, 0.0, 0.0, 0.0, 0.0]), False)):
+        ts = rk4.cosine_grid(0.0, 2.0, 64)
+        st = rk4.fly_law(prm, y0, ts)
+        vx, vy, _ = rk4.law_rates(ts, st[0], st[1], st[2], prm)
+        r = np.hypot(st[0], st[1])
+        if terminal:
+            out.append((ts[30], ts[31], st[:, 30], prm, 0.5 * (r[30] + r[31]), True))
+        else:
+            j = int(np.flatnonzero(-(st[0] * vx + st[1] * vy) < 0.0)[0])
+            out.append((ts[j - 1], ts[j], st[:, j - 1], prm, 0.0, False))
+    return out
+
+
+def test_compiled_event_is_the_python_secant(designed):
+    """The compiled secant against the same secant in Python on one RK4 step (h* to 1e-15
+    of the step's time, the state at it to 1e-15: the same iterations; sqrt(x^2 + y^2) for
+    the range instead of hypot could move the last bits; measured: the same bits), for both
+    kinds of event; its end rates and inner rates are numpy's to 1e-13 (measured: the same
+    bits and 8.7e-15)."""
+    for t0, t1, y, prm, rT, terminal in _event_cases(designed):
+        done, h, y_end, end, inside = rk4.locate_event(t0, t1, y, prm, rT, terminal)
+        hp, yp = P._secant(prm, t0, t1, y, rT, "terminal" if terminal else "closest")
+        assert done
+        assert 0.0 < h <= t1 - t0
+        assert abs(h - hp) <= 1e-15 * max(t1, 1.0)
+        np.testing.assert_allclose(y_end, yp, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(end, rk4.law_rates(t0 + h, *y_end, prm), rtol=0,
+                                   atol=1e-13)
+        ref = P._inside(prm, t0, t0 + h, y, np.array(rk4.law_rates(t0, *y, prm)), y_end, end)
+        np.testing.assert_allclose(inside, ref, rtol=0, atol=1e-13)
+
+
+def test_event_not_done_in_its_iterations_is_finished_in_python(monkeypatch):
+    """With one iteration the compiled secant of a crossing in the middle of a long step is
+    not done; the leg then finishes it in Python: the same end (to 1e-15)."""
+    prm = np.array([3.0, 0.4, 1.0, -0.2, 1.0, 0.0, 0.0, 0.0, 0.0])
+    y0 = np.array([-1.0, 0.05, 0.05])
+    ts = rk4.cosine_grid(0.0, 1.0, 8)
+    st = rk4.fly_law(prm, y0, ts)
+    r = np.hypot(st[0], st[1])
+    rT = 0.5 * (r[4] + r[5])
+    done, *_ = rk4.locate_event(ts[4], ts[5], st[:, 4], prm, rT, True, iterations=1)
+    assert not done
+    full = rk4.locate_event(ts[4], ts[5], st[:, 4], prm, rT, True)
+    assert full[0]
+    hp, yp = P._secant(prm, ts[4], ts[5], st[:, 4], rT, "terminal")
+    assert abs(full[1] - hp) <= 1e-15
+    np.testing.assert_allclose(full[2], yp, rtol=0, atol=1e-15)
+    # a leg whose compiled secant never suffices: the Python secant ends it
+    a = P._Rk4Leg(prm, y0, 0.02, 0.97, 64, 4.0, inner=True)
+    real, calls = rk4.locate_event, []
+
+    def none_done(*args, **kw):  # no compiled iteration: never done
+        calls.append(1)
+        return real(*args, iterations=0)
+
+    monkeypatch.setattr(rk4, "locate_event", none_done)
+    b = P._Rk4Leg(prm, y0, 0.02, 0.97, 64, 4.0, inner=True)
+    assert calls and a.kind is not None
+    assert a.kind == b.kind and abs(a.t_end - b.t_end) <= 1e-15
+    np.testing.assert_allclose(a.y_end, b.y_end, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(a.r_pk, b.r_pk, rtol=0, atol=1e-13)
+
+
+def test_design_numbers_are_the_tracked_flights(designed):
+    """What a design records (no track) is what the flight with a track gives, at its
+    nodes and at 20 samples a second, bit for bit; the path is the track's last."""
+    for u in designed.uavs:
+        p2 = u.phase2
+        args, kw = _args(p2)
+        bare = P.fly_phase2(*args, **kw, track=False)
+        assert bare.track is None
+        for samples in (0.0, 20.0):
+            fl = P.fly_phase2(*args, **kw, samples_per_s=samples)
+            for k in ("arrival_time_s", "closest_time_s", "miss_at_target_m",
+                      "terminal_radius_m", "message", "path_length_m"):
+                assert getattr(fl, k) == getattr(bare, k), k
+            assert fl.path_length_m == fl.track.path_m[-1]
+            assert fl.peak_overload_g >= bare.peak_overload_g
+            assert fl.peak_overload_g == pytest.approx(bare.peak_overload_g, rel=1e-12)
+        assert bare.peak_overload_g == p2.peak_overload_g
+        assert bare.miss_at_target_m == p2.miss_at_target_m
+
+
+def test_peak_of_the_whole_flight_is_the_old_computation(designed):
+    """The peak of fly_phase2 (the flight's own rates) against the old one (numpy's rates on
+    the kept flight's nodes and inside its steps), to 1e-12 of itself."""
+    for u in designed.uavs:
+        p2 = u.phase2
+        args, kw = _args(p2)
+        fl = P.fly_phase2(*args, **kw, track=False)
+        prm, y0, r_T, T, t_max, L, T_u, law = _scaled(p2)
+        n, prev, q = P.RK4_FIRST, None, 4
+        while True:
+            cur = _old_leg(prm, y0, r_T, T, n, t_max)
+            if prev is not None:
+                dchi = np.angle(np.exp(1j * (np.arctan2(cur[2][1], cur[2][0])
+                                             - np.arctan2(prev[2][1], prev[2][0]))))
+                gap = max(abs(cur[0] - prev[0]), *np.abs(cur[1][:2] - prev[1][:2]),
+                          r_T * abs(dchi))
+                err = rk4.richardson(gap, q)
+                if err <= P.RK4_ACCURACY:
+                    break
+                q = rk4.steps_factor(err, P.RK4_ACCURACY)
+            prev, n = cur, q * n
+        t_end, y_end, end, kind, t_pk, th_pk = cur
+        old = law.s / T_u / G0 * _peak(t_pk, np.abs(heading_rate(th_pk, t_pk, *prm[:3])))
+        assert fl.peak_overload_g == pytest.approx(old, rel=1e-12)
+        assert fl.arrival_time_s == pytest.approx(t_end * T_u + p2.switch_time_s, rel=0,
+                                                  abs=1e-12 * T_u)
