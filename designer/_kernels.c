@@ -23,7 +23,25 @@
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f100 CASADI_PREFIX(f100)
+#define casadi_f101 CASADI_PREFIX(f101)
+#define casadi_f102 CASADI_PREFIX(f102)
+#define casadi_f103 CASADI_PREFIX(f103)
+#define casadi_f104 CASADI_PREFIX(f104)
+#define casadi_f105 CASADI_PREFIX(f105)
+#define casadi_f106 CASADI_PREFIX(f106)
+#define casadi_f107 CASADI_PREFIX(f107)
+#define casadi_f108 CASADI_PREFIX(f108)
+#define casadi_f109 CASADI_PREFIX(f109)
 #define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f110 CASADI_PREFIX(f110)
+#define casadi_f111 CASADI_PREFIX(f111)
+#define casadi_f112 CASADI_PREFIX(f112)
+#define casadi_f113 CASADI_PREFIX(f113)
+#define casadi_f114 CASADI_PREFIX(f114)
+#define casadi_f115 CASADI_PREFIX(f115)
+#define casadi_f116 CASADI_PREFIX(f116)
+#define casadi_f117 CASADI_PREFIX(f117)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
@@ -115,6 +133,11 @@
 #define casadi_f92 CASADI_PREFIX(f92)
 #define casadi_f93 CASADI_PREFIX(f93)
 #define casadi_f94 CASADI_PREFIX(f94)
+#define casadi_f95 CASADI_PREFIX(f95)
+#define casadi_f96 CASADI_PREFIX(f96)
+#define casadi_f97 CASADI_PREFIX(f97)
+#define casadi_f98 CASADI_PREFIX(f98)
+#define casadi_f99 CASADI_PREFIX(f99)
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_fmin CASADI_PREFIX(fmin)
@@ -39882,6 +39905,3112 @@ CASADI_SYMBOL_EXPORT int rk4_event_8_work_bytes(casadi_int *sz_arg, casadi_int* 
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk8_step_1:(i0[14],i1[2])->(o0[14]) */
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=5.4293734116568765e-02;
+  a03=arg[0]? arg[0][9] : 0;
+  a04=arg[0]? arg[0][8] : 0;
+  a05=arg[0]? arg[0][4] : 0;
+  a06=arg[0]? arg[0][2] : 0;
+  a07=(a05*a06);
+  a08=arg[0]? arg[0][7] : 0;
+  a07=(a07+a08);
+  a09=arg[0]? arg[0][5] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=arg[1]? arg[1][0] : 0;
+  a12=(a10*a11);
+  a12=(-a12);
+  a12=exp(a12);
+  a12=(a09*a12);
+  a07=(a07+a12);
+  a12=cos(a07);
+  a12=(a04*a12);
+  a13=(a03+a12);
+  a14=(a02*a13);
+  a15=4.4503128927524092e+00;
+  a16=3.7037037037037035e-02;
+  a17=arg[0]? arg[0][12] : 0;
+  a18=arg[0]? arg[0][10] : 0;
+  a19=(a18*a11);
+  a19=(a17+a19);
+  a20=arg[0]? arg[0][1] : 0;
+  a19=(a19-a20);
+  a12=(a19*a12);
+  a21=arg[0]? arg[0][11] : 0;
+  a22=(a03*a11);
+  a22=(a21+a22);
+  a22=(a22-a00);
+  a07=sin(a07);
+  a07=(a04*a07);
+  a23=(a22*a07);
+  a12=(a12-a23);
+  a22=casadi_sq(a22);
+  a19=casadi_sq(a19);
+  a22=(a22+a19);
+  a12=(a12/a22);
+  a22=(a16*a12);
+  a19=1.7082860872947386e-01;
+  a23=1.1835034190722740e-01;
+  a23=(a23*a01);
+  a23=(a11+a23);
+  a24=(a18*a23);
+  a24=(a17+a24);
+  a25=2.9587585476806851e-02;
+  a07=(a18+a07);
+  a26=(a25*a07);
+  a27=8.8762756430420545e-02;
+  a28=1.9725056984537900e-02;
+  a29=(a28*a12);
+  a30=5.9175170953613701e-02;
+  a31=5.2600151958767730e-02;
+  a32=(a31*a01);
+  a32=(a11+a32);
+  a33=(a18*a32);
+  a33=(a17+a33);
+  a34=(a31*a07);
+  a34=(a01*a34);
+  a34=(a20+a34);
+  a33=(a33-a34);
+  a34=(a31*a12);
+  a34=(a01*a34);
+  a34=(a06+a34);
+  a34=(a05*a34);
+  a34=(a34+a08);
+  a35=(a10*a32);
+  a35=(-a35);
+  a35=exp(a35);
+  a35=(a09*a35);
+  a34=(a34+a35);
+  a35=cos(a34);
+  a35=(a04*a35);
+  a36=(a33*a35);
+  a32=(a03*a32);
+  a32=(a21+a32);
+  a31=(a31*a13);
+  a31=(a01*a31);
+  a31=(a00+a31);
+  a32=(a32-a31);
+  a34=sin(a34);
+  a34=(a04*a34);
+  a31=(a32*a34);
+  a36=(a36-a31);
+  a32=casadi_sq(a32);
+  a33=casadi_sq(a33);
+  a32=(a32+a33);
+  a36=(a36/a32);
+  a36=(a30*a36);
+  a29=(a29+a36);
+  a29=(a01*a29);
+  a29=(a06+a29);
+  a29=(a05*a29);
+  a29=(a29+a08);
+  a36=7.8900227938151601e-02;
+  a36=(a36*a01);
+  a36=(a11+a36);
+  a32=(a10*a36);
+  a32=(-a32);
+  a32=exp(a32);
+  a32=(a09*a32);
+  a29=(a29+a32);
+  a32=sin(a29);
+  a32=(a04*a32);
+  a33=(a18+a32);
+  a31=(a27*a33);
+  a26=(a26+a31);
+  a26=(a01*a26);
+  a26=(a20+a26);
+  a24=(a24-a26);
+  a26=(a25*a12);
+  a31=(a18*a36);
+  a31=(a17+a31);
+  a37=(a28*a07);
+  a34=(a18+a34);
+  a34=(a30*a34);
+  a37=(a37+a34);
+  a37=(a01*a37);
+  a37=(a20+a37);
+  a31=(a31-a37);
+  a29=cos(a29);
+  a29=(a04*a29);
+  a37=(a31*a29);
+  a36=(a03*a36);
+  a36=(a21+a36);
+  a28=(a28*a13);
+  a35=(a03+a35);
+  a30=(a30*a35);
+  a28=(a28+a30);
+  a28=(a01*a28);
+  a28=(a00+a28);
+  a36=(a36-a28);
+  a32=(a36*a32);
+  a37=(a37-a32);
+  a36=casadi_sq(a36);
+  a31=casadi_sq(a31);
+  a36=(a36+a31);
+  a37=(a37/a36);
+  a36=(a27*a37);
+  a26=(a26+a36);
+  a26=(a01*a26);
+  a26=(a06+a26);
+  a26=(a05*a26);
+  a26=(a26+a08);
+  a36=(a10*a23);
+  a36=(-a36);
+  a36=exp(a36);
+  a36=(a09*a36);
+  a26=(a26+a36);
+  a36=cos(a26);
+  a36=(a04*a36);
+  a31=(a24*a36);
+  a23=(a03*a23);
+  a23=(a21+a23);
+  a25=(a25*a13);
+  a29=(a03+a29);
+  a27=(a27*a29);
+  a25=(a25+a27);
+  a25=(a01*a25);
+  a25=(a00+a25);
+  a23=(a23-a25);
+  a26=sin(a26);
+  a26=(a04*a26);
+  a25=(a23*a26);
+  a31=(a31-a25);
+  a23=casadi_sq(a23);
+  a24=casadi_sq(a24);
+  a23=(a23+a24);
+  a31=(a31/a23);
+  a23=(a19*a31);
+  a22=(a22+a23);
+  a23=1.2546768756682242e-01;
+  a24=2.8164965809277259e-01;
+  a24=(a24*a01);
+  a24=(a11+a24);
+  a25=(a18*a24);
+  a25=(a17+a25);
+  a27=2.4136513415926669e-01;
+  a32=(a27*a07);
+  a28=-8.8454947932828609e-01;
+  a33=(a28*a33);
+  a32=(a32+a33);
+  a33=9.2483400326179199e-01;
+  a26=(a18+a26);
+  a30=(a33*a26);
+  a32=(a32+a30);
+  a32=(a01*a32);
+  a32=(a20+a32);
+  a25=(a25-a32);
+  a32=(a27*a12);
+  a37=(a28*a37);
+  a32=(a32+a37);
+  a37=(a33*a31);
+  a32=(a32+a37);
+  a32=(a01*a32);
+  a32=(a06+a32);
+  a32=(a05*a32);
+  a32=(a32+a08);
+  a37=(a10*a24);
+  a37=(-a37);
+  a37=exp(a37);
+  a37=(a09*a37);
+  a32=(a32+a37);
+  a37=cos(a32);
+  a37=(a04*a37);
+  a30=(a25*a37);
+  a24=(a03*a24);
+  a24=(a21+a24);
+  a27=(a27*a13);
+  a28=(a28*a29);
+  a27=(a27+a28);
+  a36=(a03+a36);
+  a33=(a33*a36);
+  a27=(a27+a33);
+  a27=(a01*a27);
+  a27=(a00+a27);
+  a24=(a24-a27);
+  a32=sin(a32);
+  a32=(a04*a32);
+  a27=(a24*a32);
+  a30=(a30-a27);
+  a24=casadi_sq(a24);
+  a25=casadi_sq(a25);
+  a24=(a24+a25);
+  a30=(a30/a24);
+  a24=(a23*a30);
+  a22=(a22+a24);
+  a22=(a01*a22);
+  a22=(a06+a22);
+  a22=(a05*a22);
+  a22=(a22+a08);
+  a24=3.3333333333333331e-01;
+  a24=(a24*a01);
+  a24=(a11+a24);
+  a25=(a10*a24);
+  a25=(-a25);
+  a25=exp(a25);
+  a25=(a09*a25);
+  a22=(a22+a25);
+  a25=cos(a22);
+  a25=(a04*a25);
+  a27=(a03+a25);
+  a33=(a15*a27);
+  a14=(a14+a33);
+  a33=1.8915178993145003e+00;
+  a28=3.7109375000000000e-02;
+  a29=(a28*a12);
+  a35=1.7025221101954405e-01;
+  a34=(a35*a31);
+  a29=(a29+a34);
+  a34=6.0216538980455959e-02;
+  a38=(a34*a30);
+  a29=(a29+a38);
+  a38=-1.7578125000000000e-02;
+  a39=(a18*a24);
+  a39=(a17+a39);
+  a40=(a16*a07);
+  a41=(a19*a26);
+  a40=(a40+a41);
+  a32=(a18+a32);
+  a41=(a23*a32);
+  a40=(a40+a41);
+  a40=(a01*a40);
+  a40=(a20+a40);
+  a39=(a39-a40);
+  a25=(a39*a25);
+  a24=(a03*a24);
+  a24=(a21+a24);
+  a16=(a16*a13);
+  a19=(a19*a36);
+  a16=(a16+a19);
+  a37=(a03+a37);
+  a23=(a23*a37);
+  a16=(a16+a23);
+  a16=(a01*a16);
+  a16=(a00+a16);
+  a24=(a24-a16);
+  a22=sin(a22);
+  a22=(a04*a22);
+  a16=(a24*a22);
+  a25=(a25-a16);
+  a24=casadi_sq(a24);
+  a39=casadi_sq(a39);
+  a24=(a24+a39);
+  a25=(a25/a24);
+  a24=(a38*a25);
+  a29=(a29+a24);
+  a29=(a01*a29);
+  a29=(a06+a29);
+  a29=(a05*a29);
+  a29=(a29+a08);
+  a24=2.5000000000000000e-01;
+  a24=(a24*a01);
+  a24=(a11+a24);
+  a39=(a10*a24);
+  a39=(-a39);
+  a39=exp(a39);
+  a39=(a09*a39);
+  a29=(a29+a39);
+  a39=cos(a29);
+  a39=(a04*a39);
+  a16=(a03+a39);
+  a23=(a33*a16);
+  a14=(a14+a23);
+  a23=-5.8012039600105849e+00;
+  a19=3.7092000118504789e-02;
+  a40=(a19*a12);
+  a41=1.7038392571223998e-01;
+  a42=(a41*a31);
+  a40=(a40+a42);
+  a42=1.0726203044637328e-01;
+  a43=(a42*a30);
+  a40=(a40+a43);
+  a43=-1.5319437748624402e-02;
+  a44=(a43*a25);
+  a40=(a40+a44);
+  a44=8.2737891638140233e-03;
+  a45=(a18*a24);
+  a45=(a17+a45);
+  a46=(a28*a07);
+  a47=(a35*a26);
+  a46=(a46+a47);
+  a47=(a34*a32);
+  a46=(a46+a47);
+  a22=(a18+a22);
+  a47=(a38*a22);
+  a46=(a46+a47);
+  a46=(a01*a46);
+  a46=(a20+a46);
+  a45=(a45-a46);
+  a39=(a45*a39);
+  a24=(a03*a24);
+  a24=(a21+a24);
+  a28=(a28*a13);
+  a35=(a35*a36);
+  a28=(a28+a35);
+  a34=(a34*a37);
+  a28=(a28+a34);
+  a38=(a38*a27);
+  a28=(a28+a38);
+  a28=(a01*a28);
+  a28=(a00+a28);
+  a24=(a24-a28);
+  a29=sin(a29);
+  a29=(a04*a29);
+  a28=(a24*a29);
+  a39=(a39-a28);
+  a24=casadi_sq(a24);
+  a45=casadi_sq(a45);
+  a24=(a24+a45);
+  a39=(a39/a24);
+  a24=(a44*a39);
+  a40=(a40+a24);
+  a40=(a01*a40);
+  a40=(a06+a40);
+  a40=(a05*a40);
+  a40=(a40+a08);
+  a24=3.0769230769230771e-01;
+  a24=(a24*a01);
+  a24=(a11+a24);
+  a45=(a10*a24);
+  a45=(-a45);
+  a45=exp(a45);
+  a45=(a09*a45);
+  a40=(a40+a45);
+  a45=cos(a40);
+  a45=(a04*a45);
+  a28=(a03+a45);
+  a38=(a23*a28);
+  a14=(a14+a38);
+  a38=3.1116436695781990e-01;
+  a34=6.2411095871607569e-01;
+  a35=(a34*a12);
+  a46=-3.3608926294469414e+00;
+  a47=(a46*a31);
+  a35=(a35+a47);
+  a47=-8.6821934684172597e-01;
+  a48=(a47*a30);
+  a35=(a35+a48);
+  a48=2.7592099699446710e+01;
+  a49=(a48*a25);
+  a35=(a35+a49);
+  a49=2.0154067550477894e+01;
+  a50=(a49*a39);
+  a35=(a35+a50);
+  a50=-4.3489884181069961e+01;
+  a51=(a18*a24);
+  a51=(a17+a51);
+  a52=(a19*a07);
+  a53=(a41*a26);
+  a52=(a52+a53);
+  a53=(a42*a32);
+  a52=(a52+a53);
+  a53=(a43*a22);
+  a52=(a52+a53);
+  a29=(a18+a29);
+  a53=(a44*a29);
+  a52=(a52+a53);
+  a52=(a01*a52);
+  a52=(a20+a52);
+  a51=(a51-a52);
+  a45=(a51*a45);
+  a24=(a03*a24);
+  a24=(a21+a24);
+  a19=(a19*a13);
+  a41=(a41*a36);
+  a19=(a19+a41);
+  a42=(a42*a37);
+  a19=(a19+a42);
+  a43=(a43*a27);
+  a19=(a19+a43);
+  a44=(a44*a16);
+  a19=(a19+a44);
+  a19=(a01*a19);
+  a19=(a00+a19);
+  a24=(a24-a19);
+  a40=sin(a40);
+  a40=(a04*a40);
+  a19=(a24*a40);
+  a45=(a45-a19);
+  a24=casadi_sq(a24);
+  a51=casadi_sq(a51);
+  a24=(a24+a51);
+  a45=(a45/a24);
+  a24=(a50*a45);
+  a35=(a35+a24);
+  a35=(a01*a35);
+  a35=(a06+a35);
+  a35=(a05*a35);
+  a35=(a35+a08);
+  a24=6.5128205128205130e-01;
+  a24=(a24*a01);
+  a24=(a11+a24);
+  a51=(a10*a24);
+  a51=(-a51);
+  a51=exp(a51);
+  a51=(a09*a51);
+  a35=(a35+a51);
+  a51=cos(a35);
+  a51=(a04*a51);
+  a19=(a03+a51);
+  a44=(a38*a19);
+  a14=(a14+a44);
+  a44=-1.5216094966251609e-01;
+  a43=4.7766253643826434e-01;
+  a42=(a43*a12);
+  a41=-2.4881146199716677e+00;
+  a52=(a41*a31);
+  a42=(a42+a52);
+  a52=-5.9029082683684297e-01;
+  a53=(a52*a30);
+  a42=(a42+a53);
+  a53=2.1230051448181193e+01;
+  a54=(a53*a25);
+  a42=(a42+a54);
+  a54=1.5279233632882423e+01;
+  a55=(a54*a39);
+  a42=(a42+a55);
+  a55=-3.3288210968984863e+01;
+  a56=(a55*a45);
+  a42=(a42+a56);
+  a56=-2.0331201708508627e-02;
+  a57=(a18*a24);
+  a57=(a17+a57);
+  a58=(a34*a07);
+  a59=(a46*a26);
+  a58=(a58+a59);
+  a59=(a47*a32);
+  a58=(a58+a59);
+  a59=(a48*a22);
+  a58=(a58+a59);
+  a59=(a49*a29);
+  a58=(a58+a59);
+  a40=(a18+a40);
+  a59=(a50*a40);
+  a58=(a58+a59);
+  a58=(a01*a58);
+  a58=(a20+a58);
+  a57=(a57-a58);
+  a51=(a57*a51);
+  a24=(a03*a24);
+  a24=(a21+a24);
+  a34=(a34*a13);
+  a46=(a46*a36);
+  a34=(a34+a46);
+  a47=(a47*a37);
+  a34=(a34+a47);
+  a48=(a48*a27);
+  a34=(a34+a48);
+  a49=(a49*a16);
+  a34=(a34+a49);
+  a50=(a50*a28);
+  a34=(a34+a50);
+  a34=(a01*a34);
+  a34=(a00+a34);
+  a24=(a24-a34);
+  a35=sin(a35);
+  a35=(a04*a35);
+  a34=(a24*a35);
+  a51=(a51-a34);
+  a24=casadi_sq(a24);
+  a57=casadi_sq(a57);
+  a24=(a24+a57);
+  a51=(a51/a24);
+  a24=(a56*a51);
+  a42=(a42+a24);
+  a42=(a01*a42);
+  a42=(a06+a42);
+  a42=(a05*a42);
+  a42=(a42+a08);
+  a24=5.9999999999999998e-01;
+  a24=(a24*a01);
+  a24=(a11+a24);
+  a57=(a10*a24);
+  a57=(-a57);
+  a57=exp(a57);
+  a57=(a09*a57);
+  a42=(a42+a57);
+  a57=cos(a42);
+  a57=(a04*a57);
+  a34=(a03+a57);
+  a50=(a44*a34);
+  a14=(a14+a50);
+  a50=2.0136540080403034e-01;
+  a49=-9.3714243008598730e-01;
+  a48=(a49*a12);
+  a47=5.1863724288440638e+00;
+  a46=(a47*a31);
+  a48=(a48+a46);
+  a46=1.0914373489967295e+00;
+  a58=(a46*a30);
+  a48=(a48+a58);
+  a58=-8.1497870107469268e+00;
+  a59=(a58*a25);
+  a48=(a48+a59);
+  a59=-1.8520065659996959e+01;
+  a60=(a59*a39);
+  a48=(a48+a60);
+  a60=2.2739487099350505e+01;
+  a61=(a60*a45);
+  a48=(a48+a61);
+  a61=2.4936055526796523e+00;
+  a62=(a61*a51);
+  a48=(a48+a62);
+  a62=-3.0467644718982196e+00;
+  a63=(a18*a24);
+  a63=(a17+a63);
+  a64=(a43*a07);
+  a65=(a41*a26);
+  a64=(a64+a65);
+  a65=(a52*a32);
+  a64=(a64+a65);
+  a65=(a53*a22);
+  a64=(a64+a65);
+  a65=(a54*a29);
+  a64=(a64+a65);
+  a65=(a55*a40);
+  a64=(a64+a65);
+  a35=(a18+a35);
+  a65=(a56*a35);
+  a64=(a64+a65);
+  a64=(a01*a64);
+  a64=(a20+a64);
+  a63=(a63-a64);
+  a57=(a63*a57);
+  a24=(a03*a24);
+  a24=(a21+a24);
+  a43=(a43*a13);
+  a41=(a41*a36);
+  a43=(a43+a41);
+  a52=(a52*a37);
+  a43=(a43+a52);
+  a53=(a53*a27);
+  a43=(a43+a53);
+  a54=(a54*a16);
+  a43=(a43+a54);
+  a55=(a55*a28);
+  a43=(a43+a55);
+  a56=(a56*a19);
+  a43=(a43+a56);
+  a43=(a01*a43);
+  a43=(a00+a43);
+  a24=(a24-a43);
+  a42=sin(a42);
+  a42=(a04*a42);
+  a43=(a24*a42);
+  a57=(a57-a43);
+  a24=casadi_sq(a24);
+  a63=casadi_sq(a63);
+  a24=(a24+a63);
+  a57=(a57/a24);
+  a24=(a62*a57);
+  a48=(a48+a24);
+  a48=(a01*a48);
+  a48=(a06+a48);
+  a48=(a05*a48);
+  a48=(a48+a08);
+  a24=8.5714285714285710e-01;
+  a24=(a24*a01);
+  a24=(a11+a24);
+  a63=(a10*a24);
+  a63=(-a63);
+  a63=exp(a63);
+  a63=(a09*a63);
+  a48=(a48+a63);
+  a63=cos(a48);
+  a63=(a04*a63);
+  a43=(a03+a63);
+  a56=(a50*a43);
+  a14=(a14+a56);
+  a56=4.4710615727772587e-02;
+  a55=2.2733101475165380e+00;
+  a54=(a55*a12);
+  a53=-1.0534495466737249e+01;
+  a31=(a53*a31);
+  a54=(a54+a31);
+  a31=-2.0008720582248625e+00;
+  a30=(a31*a30);
+  a54=(a54+a30);
+  a30=-1.7958931863118799e+01;
+  a52=(a30*a25);
+  a54=(a54+a52);
+  a52=2.7948884529419960e+01;
+  a41=(a52*a39);
+  a54=(a54+a41);
+  a41=-2.8589982771350235e+00;
+  a64=(a41*a45);
+  a54=(a54+a64);
+  a64=-8.8728569335306293e+00;
+  a65=(a64*a51);
+  a54=(a54+a65);
+  a65=1.2360567175794303e+01;
+  a66=(a65*a57);
+  a54=(a54+a66);
+  a66=6.4339274601576357e-01;
+  a67=(a18*a24);
+  a67=(a17+a67);
+  a68=(a49*a07);
+  a69=(a47*a26);
+  a68=(a68+a69);
+  a69=(a46*a32);
+  a68=(a68+a69);
+  a69=(a58*a22);
+  a68=(a68+a69);
+  a69=(a59*a29);
+  a68=(a68+a69);
+  a69=(a60*a40);
+  a68=(a68+a69);
+  a69=(a61*a35);
+  a68=(a68+a69);
+  a42=(a18+a42);
+  a69=(a62*a42);
+  a68=(a68+a69);
+  a68=(a01*a68);
+  a68=(a20+a68);
+  a67=(a67-a68);
+  a63=(a67*a63);
+  a24=(a03*a24);
+  a24=(a21+a24);
+  a49=(a49*a13);
+  a47=(a47*a36);
+  a49=(a49+a47);
+  a46=(a46*a37);
+  a49=(a49+a46);
+  a58=(a58*a27);
+  a49=(a49+a58);
+  a59=(a59*a16);
+  a49=(a49+a59);
+  a60=(a60*a28);
+  a49=(a49+a60);
+  a61=(a61*a19);
+  a49=(a49+a61);
+  a62=(a62*a34);
+  a49=(a49+a62);
+  a49=(a01*a49);
+  a49=(a00+a49);
+  a24=(a24-a49);
+  a48=sin(a48);
+  a48=(a04*a48);
+  a49=(a24*a48);
+  a63=(a63-a49);
+  a24=casadi_sq(a24);
+  a67=casadi_sq(a67);
+  a24=(a24+a67);
+  a63=(a63/a24);
+  a24=(a66*a63);
+  a54=(a54+a24);
+  a54=(a01*a54);
+  a54=(a06+a54);
+  a54=(a05*a54);
+  a54=(a54+a08);
+  a11=(a11+a01);
+  a24=(a10*a11);
+  a24=(-a24);
+  a24=exp(a24);
+  a24=(a09*a24);
+  a54=(a54+a24);
+  a24=cos(a54);
+  a24=(a04*a24);
+  a67=(a03+a24);
+  a49=(a56*a67);
+  a14=(a14+a49);
+  a14=(a01*a14);
+  a14=(a00+a14);
+  if (res[0]!=0) res[0][0]=a14;
+  a14=(a02*a07);
+  a49=(a15*a22);
+  a14=(a14+a49);
+  a49=(a33*a29);
+  a14=(a14+a49);
+  a49=(a23*a40);
+  a14=(a14+a49);
+  a49=(a38*a35);
+  a14=(a14+a49);
+  a49=(a44*a42);
+  a14=(a14+a49);
+  a48=(a18+a48);
+  a49=(a50*a48);
+  a14=(a14+a49);
+  a54=sin(a54);
+  a54=(a04*a54);
+  a49=(a18+a54);
+  a62=(a56*a49);
+  a14=(a14+a62);
+  a14=(a01*a14);
+  a14=(a20+a14);
+  if (res[0]!=0) res[0][1]=a14;
+  a12=(a02*a12);
+  a25=(a15*a25);
+  a12=(a12+a25);
+  a39=(a33*a39);
+  a12=(a12+a39);
+  a45=(a23*a45);
+  a12=(a12+a45);
+  a51=(a38*a51);
+  a12=(a12+a51);
+  a57=(a44*a57);
+  a12=(a12+a57);
+  a63=(a50*a63);
+  a12=(a12+a63);
+  a63=(a18*a11);
+  a63=(a17+a63);
+  a57=(a55*a07);
+  a26=(a53*a26);
+  a57=(a57+a26);
+  a32=(a31*a32);
+  a57=(a57+a32);
+  a32=(a30*a22);
+  a57=(a57+a32);
+  a32=(a52*a29);
+  a57=(a57+a32);
+  a32=(a41*a40);
+  a57=(a57+a32);
+  a32=(a64*a35);
+  a57=(a57+a32);
+  a32=(a65*a42);
+  a57=(a57+a32);
+  a32=(a66*a48);
+  a57=(a57+a32);
+  a57=(a01*a57);
+  a20=(a20+a57);
+  a63=(a63-a20);
+  a24=(a63*a24);
+  a11=(a03*a11);
+  a11=(a21+a11);
+  a55=(a55*a13);
+  a53=(a53*a36);
+  a55=(a55+a53);
+  a31=(a31*a37);
+  a55=(a55+a31);
+  a30=(a30*a27);
+  a55=(a55+a30);
+  a52=(a52*a16);
+  a55=(a55+a52);
+  a41=(a41*a28);
+  a55=(a55+a41);
+  a64=(a64*a19);
+  a55=(a55+a64);
+  a65=(a65*a34);
+  a55=(a55+a65);
+  a66=(a66*a43);
+  a55=(a55+a66);
+  a55=(a01*a55);
+  a00=(a00+a55);
+  a11=(a11-a00);
+  a54=(a11*a54);
+  a24=(a24-a54);
+  a11=casadi_sq(a11);
+  a63=casadi_sq(a63);
+  a11=(a11+a63);
+  a24=(a24/a11);
+  a24=(a56*a24);
+  a12=(a12+a24);
+  a12=(a01*a12);
+  a06=(a06+a12);
+  if (res[0]!=0) res[0][2]=a06;
+  a06=arg[0]? arg[0][3] : 0;
+  a13=casadi_sq(a13);
+  a07=casadi_sq(a07);
+  a13=(a13+a07);
+  a07=arg[0]? arg[0][13] : 0;
+  a12=casadi_sq(a07);
+  a13=(a13+a12);
+  a13=sqrt(a13);
+  a02=(a02*a13);
+  a27=casadi_sq(a27);
+  a22=casadi_sq(a22);
+  a27=(a27+a22);
+  a22=casadi_sq(a07);
+  a27=(a27+a22);
+  a27=sqrt(a27);
+  a15=(a15*a27);
+  a02=(a02+a15);
+  a16=casadi_sq(a16);
+  a29=casadi_sq(a29);
+  a16=(a16+a29);
+  a29=casadi_sq(a07);
+  a16=(a16+a29);
+  a16=sqrt(a16);
+  a33=(a33*a16);
+  a02=(a02+a33);
+  a28=casadi_sq(a28);
+  a40=casadi_sq(a40);
+  a28=(a28+a40);
+  a40=casadi_sq(a07);
+  a28=(a28+a40);
+  a28=sqrt(a28);
+  a23=(a23*a28);
+  a02=(a02+a23);
+  a19=casadi_sq(a19);
+  a35=casadi_sq(a35);
+  a19=(a19+a35);
+  a35=casadi_sq(a07);
+  a19=(a19+a35);
+  a19=sqrt(a19);
+  a38=(a38*a19);
+  a02=(a02+a38);
+  a34=casadi_sq(a34);
+  a42=casadi_sq(a42);
+  a34=(a34+a42);
+  a42=casadi_sq(a07);
+  a34=(a34+a42);
+  a34=sqrt(a34);
+  a44=(a44*a34);
+  a02=(a02+a44);
+  a43=casadi_sq(a43);
+  a48=casadi_sq(a48);
+  a43=(a43+a48);
+  a48=casadi_sq(a07);
+  a43=(a43+a48);
+  a43=sqrt(a43);
+  a50=(a50*a43);
+  a02=(a02+a50);
+  a67=casadi_sq(a67);
+  a49=casadi_sq(a49);
+  a67=(a67+a49);
+  a49=casadi_sq(a07);
+  a67=(a67+a49);
+  a67=sqrt(a67);
+  a56=(a56*a67);
+  a02=(a02+a56);
+  a01=(a01*a02);
+  a06=(a06+a01);
+  if (res[0]!=0) res[0][3]=a06;
+  if (res[0]!=0) res[0][4]=a05;
+  if (res[0]!=0) res[0][5]=a09;
+  if (res[0]!=0) res[0][6]=a10;
+  if (res[0]!=0) res[0][7]=a08;
+  if (res[0]!=0) res[0][8]=a04;
+  if (res[0]!=0) res[0][9]=a03;
+  if (res[0]!=0) res[0][10]=a18;
+  if (res[0]!=0) res[0][11]=a21;
+  if (res[0]!=0) res[0][12]=a17;
+  if (res[0]!=0) res[0][13]=a07;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_step_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f95(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk8_step_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk8_step_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_step_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_step_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_step_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_step_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk8_step_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_step_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_step_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_step_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_step_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk8_step_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_step_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk8_2_1:(i0[14],i1[2x2])->(o0[14x2]) */
+static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+70, *w1=w+84, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_2_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f96(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk8_2_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk8_2_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_2_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_2_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_2_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_2_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk8_2_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_2_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_2_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_2_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_2_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s26;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk8_2_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 100;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_2_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 100*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk8_4_1:(i0[14],i1[2x4])->(o0[14x4]) */
+static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+70, *w1=w+84, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_4_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f97(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk8_4_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk8_4_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_4_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_4_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_4_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_4_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk8_4_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_4_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_4_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_4_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_4_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s27;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk8_4_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 100;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_4_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 100*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk8_8_1:(i0[14],i1[2x8])->(o0[14x8]) */
+static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+70, *w1=w+84, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  casadi_copy(arg[1] ? arg[1]+8 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+56);
+  casadi_copy(arg[1] ? arg[1]+10 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+70);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+14 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+98);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_8_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f98(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk8_8_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk8_8_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_8_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_8_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_8_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_8_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk8_8_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_8_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_8_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_8_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_8_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s28;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk8_8_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 100;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_8_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 100*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk8_step_1_acc10:(i0[14],i1[2x10])->(o0[14x10]) */
+static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+70, *w1=w+84, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  casadi_copy(arg[1] ? arg[1]+8 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+56);
+  casadi_copy(arg[1] ? arg[1]+10 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+70);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+14 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+98);
+  casadi_copy(arg[1] ? arg[1]+16 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+112);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+126);
+  return 0;
+}
+
+/* rk8_16_1:(i0[14],i1[2x16])->(o0[14x16]) */
+static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+100, *w1=w+114, *w2=w+116, *w4=w+130;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  casadi_copy(arg[1] ? arg[1]+8 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+56);
+  casadi_copy(arg[1] ? arg[1]+10 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+70);
+  wr3 = arg[1] ? arg[1]+12 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f100(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+84);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_16_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f99(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk8_16_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk8_16_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_16_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_16_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_16_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_16_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk8_16_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_16_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_16_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_16_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_16_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s29;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk8_16_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 270;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_16_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 270*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk8_step_1_acc10:(i0[14],i1[2x10])->(o0[14x10]) */
+static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+70, *w1=w+84, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  casadi_copy(arg[1] ? arg[1]+8 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+56);
+  casadi_copy(arg[1] ? arg[1]+10 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+70);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+14 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+98);
+  casadi_copy(arg[1] ? arg[1]+16 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+112);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+126);
+  return 0;
+}
+
+/* rk8_32_1:(i0[14],i1[2x32])->(o0[14x32]) */
+static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+100, *w1=w+114, *w2=w+116, *w4=w+130;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  wr3 = arg[1] ? arg[1]+4 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f102(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+28);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+24 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f102(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+168);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+44 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f102(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+308);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_32_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f101(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk8_32_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk8_32_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_32_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_32_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_32_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_32_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk8_32_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_32_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_32_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_32_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_32_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s30;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk8_32_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 270;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_32_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 270*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk8_step_1_acc10:(i0[14],i1[2x10])->(o0[14x10]) */
+static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+70, *w1=w+84, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  casadi_copy(arg[1] ? arg[1]+8 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+56);
+  casadi_copy(arg[1] ? arg[1]+10 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+70);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+14 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+98);
+  casadi_copy(arg[1] ? arg[1]+16 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+112);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+126);
+  return 0;
+}
+
+/* rk8_64_1:(i0[14],i1[2x64])->(o0[14x64]) */
+static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+100, *w1=w+114, *w2=w+116, *w4=w+130;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  wr3 = arg[1] ? arg[1]+8 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f104(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+56);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+28 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f104(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+196);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f104(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+336);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+68 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f104(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+476);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+88 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f104(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+616);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+108 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f104(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+756);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_64_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f103(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk8_64_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk8_64_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_64_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_64_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_64_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_64_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk8_64_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_64_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_64_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_64_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s16;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_64_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s31;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk8_64_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 270;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_64_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 270*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk8_step_1_acc10:(i0[14],i1[2x10])->(o0[14x10]) */
+static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+70, *w1=w+84, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  casadi_copy(arg[1] ? arg[1]+8 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+56);
+  casadi_copy(arg[1] ? arg[1]+10 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+70);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+14 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+98);
+  casadi_copy(arg[1] ? arg[1]+16 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+112);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+126);
+  return 0;
+}
+
+/* rk8_step_1_acc10_acc10:(i0[14],i1[2x100])->(o0[14x100]) */
+static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+100, *w2=w+114;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 140, res[0]);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+20 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+140);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+40 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+280);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+420);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+80 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+560);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+100 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+700);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+840);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+140 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+980);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+160 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+1120);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+1260);
+  return 0;
+}
+
+/* rk8_128_1:(i0[14],i1[2x128])->(o0[14x128]) */
+static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+274, *w1=w+288, *w2=w+290, *w4=w+304, *w6=w+444;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  casadi_copy(arg[1] ? arg[1]+8 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+56);
+  casadi_copy(arg[1] ? arg[1]+10 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+70);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+14 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+98);
+  wr3 = arg[1] ? arg[1]+16 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+112);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+36 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f106(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+252);
+  casadi_copy(w4+126, 14, w0);
+  wr5 = arg[1] ? arg[1]+56 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f107(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 1400, res[0]+392);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_128_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f105(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk8_128_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk8_128_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_128_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_128_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_128_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_128_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk8_128_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_128_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_128_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_128_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_128_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s32;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk8_128_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 1844;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_128_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 1844*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk8_step_1_acc10:(i0[14],i1[2x10])->(o0[14x10]) */
+static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+70, *w1=w+84, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  casadi_copy(arg[1] ? arg[1]+8 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+56);
+  casadi_copy(arg[1] ? arg[1]+10 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+70);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+14 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+98);
+  casadi_copy(arg[1] ? arg[1]+16 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+112);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+126);
+  return 0;
+}
+
+/* rk8_step_1_acc10_acc10:(i0[14],i1[2x100])->(o0[14x100]) */
+static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+100, *w2=w+114;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 140, res[0]);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+20 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+140);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+40 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+280);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+420);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+80 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+560);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+100 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+700);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+840);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+140 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+980);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+160 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+1120);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+1260);
+  return 0;
+}
+
+/* rk8_256_1:(i0[14],i1[2x256])->(o0[14x256]) */
+static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+274, *w1=w+288, *w2=w+290, *w4=w+304, *w6=w+444;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  casadi_copy(arg[1] ? arg[1]+8 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+56);
+  casadi_copy(arg[1] ? arg[1]+10 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+70);
+  wr3 = arg[1] ? arg[1]+12 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+84);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+32 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+224);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+52 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+364);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+72 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+504);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+92 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f109(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+644);
+  casadi_copy(w4+126, 14, w0);
+  wr5 = arg[1] ? arg[1]+112 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f110(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 1400, res[0]+784);
+  casadi_copy(w6+1386, 14, w0);
+  wr5 = arg[1] ? arg[1]+312 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f110(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 1400, res[0]+2184);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_256_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f108(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk8_256_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk8_256_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_256_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_256_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_256_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_256_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk8_256_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_256_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_256_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_256_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s20;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_256_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s33;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk8_256_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 1844;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_256_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 1844*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk8_step_1_acc10:(i0[14],i1[2x10])->(o0[14x10]) */
+static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+70, *w1=w+84, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  casadi_copy(arg[1] ? arg[1]+8 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+56);
+  casadi_copy(arg[1] ? arg[1]+10 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+70);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+14 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+98);
+  casadi_copy(arg[1] ? arg[1]+16 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+112);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+126);
+  return 0;
+}
+
+/* rk8_step_1_acc10_acc10:(i0[14],i1[2x100])->(o0[14x100]) */
+static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+100, *w2=w+114;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f112(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 140, res[0]);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+20 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f112(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+140);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+40 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f112(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+280);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f112(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+420);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+80 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f112(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+560);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+100 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f112(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+700);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f112(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+840);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+140 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f112(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+980);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+160 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f112(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+1120);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f112(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+1260);
+  return 0;
+}
+
+/* rk8_512_1:(i0[14],i1[2x512])->(o0[14x512]) */
+static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+274, *w1=w+288, *w2=w+290, *w4=w+304, *w6=w+444;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  wr3 = arg[1] ? arg[1]+4 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f112(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+28);
+  casadi_copy(w4+126, 14, w0);
+  wr5 = arg[1] ? arg[1]+24 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f113(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 1400, res[0]+168);
+  casadi_copy(w6+1386, 14, w0);
+  wr5 = arg[1] ? arg[1]+224 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f113(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 1400, res[0]+1568);
+  casadi_copy(w6+1386, 14, w0);
+  wr5 = arg[1] ? arg[1]+424 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f113(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 1400, res[0]+2968);
+  casadi_copy(w6+1386, 14, w0);
+  wr5 = arg[1] ? arg[1]+624 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f113(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 1400, res[0]+4368);
+  casadi_copy(w6+1386, 14, w0);
+  wr5 = arg[1] ? arg[1]+824 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f113(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 1400, res[0]+5768);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_512_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f111(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk8_512_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk8_512_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_512_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_512_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_512_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_512_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk8_512_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_512_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_512_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_512_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s22;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_512_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s34;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk8_512_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 1844;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_512_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 1844*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk8_step_1_acc10:(i0[14],i1[2x10])->(o0[14x10]) */
+static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+70, *w1=w+84, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  casadi_copy(arg[1] ? arg[1]+8 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+56);
+  casadi_copy(arg[1] ? arg[1]+10 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+70);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+84);
+  casadi_copy(arg[1] ? arg[1]+14 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+98);
+  casadi_copy(arg[1] ? arg[1]+16 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+112);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+126);
+  return 0;
+}
+
+/* rk8_step_1_acc10_acc10:(i0[14],i1[2x100])->(o0[14x100]) */
+static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+100, *w2=w+114;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 140, res[0]);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+20 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+140);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+40 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+280);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+420);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+80 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+560);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+100 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+700);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+840);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+140 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+980);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+160 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+1120);
+  casadi_copy(w2+126, 14, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 140, res[0]+1260);
+  return 0;
+}
+
+/* rk8_step_1_acc10_acc10_acc10:(i0[14],i1[2x1000])->(o0[14x1000]) */
+static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+274, *w2=w+288;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f117(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 1400, res[0]);
+  casadi_copy(w2+1386, 14, w0);
+  wr1 = arg[1] ? arg[1]+200 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f117(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 1400, res[0]+1400);
+  casadi_copy(w2+1386, 14, w0);
+  wr1 = arg[1] ? arg[1]+400 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f117(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 1400, res[0]+2800);
+  casadi_copy(w2+1386, 14, w0);
+  wr1 = arg[1] ? arg[1]+600 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f117(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 1400, res[0]+4200);
+  casadi_copy(w2+1386, 14, w0);
+  wr1 = arg[1] ? arg[1]+800 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f117(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 1400, res[0]+5600);
+  casadi_copy(w2+1386, 14, w0);
+  wr1 = arg[1] ? arg[1]+1000 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f117(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 1400, res[0]+7000);
+  casadi_copy(w2+1386, 14, w0);
+  wr1 = arg[1] ? arg[1]+1200 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f117(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 1400, res[0]+8400);
+  casadi_copy(w2+1386, 14, w0);
+  wr1 = arg[1] ? arg[1]+1400 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f117(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 1400, res[0]+9800);
+  casadi_copy(w2+1386, 14, w0);
+  wr1 = arg[1] ? arg[1]+1600 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f117(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 1400, res[0]+11200);
+  casadi_copy(w2+1386, 14, w0);
+  wr1 = arg[1] ? arg[1]+1800 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f117(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 1400, res[0]+12600);
+  return 0;
+}
+
+/* rk8_1024_1:(i0[14],i1[2x1024])->(o0[14x1024]) */
+static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+1888, *w1=w+1902, *w2=w+1904, *w4=w+1918, *w6=w+2058;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 2, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 14, res[0]);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+14);
+  casadi_copy(arg[1] ? arg[1]+4 : 0, 2, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 14, res[0]+28);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 2, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 14, res[0]+42);
+  wr3 = arg[1] ? arg[1]+8 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+56);
+  casadi_copy(w4+126, 14, w0);
+  wr3 = arg[1] ? arg[1]+28 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f115(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 140, res[0]+196);
+  casadi_copy(w4+126, 14, w0);
+  wr5 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f116(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 14000, res[0]+336);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_1024_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f114(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk8_1024_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk8_1024_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_1024_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk8_1024_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_1024_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk8_1024_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk8_1024_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_1024_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk8_1024_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_1024_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s24;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk8_1024_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s35;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk8_1024_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 5;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 16058;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk8_1024_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 16058*sizeof(casadi_real);
   return 0;
 }
 

@@ -50,6 +50,8 @@ def functions():
     for inner in (False, True):
         out += [rk4.track_chunk_function(2**k, inner=inner) for k in CHUNK_POWERS]
     out.append(rk4.event_function())  # phase 2's end (designer.flight.phase2)
+    # the eighth-order flights to the switch (designer.flight.tracks.state_at)
+    out += [rk4.rk8_chunk_function(2**k, path=True) for k in CHUNK_POWERS]
     return out
 
 

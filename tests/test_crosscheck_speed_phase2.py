@@ -3,11 +3,15 @@
 ``fly_phase2(..., method="rk4")`` (the default) and ``state_at`` (the start of phase 2) are
 checked against the precise DOP853 flights of the same law, tightened to rtol 1e-13, on every
 example with targets. Tolerances are what the numbers are used for: the miss at the target to
-1e-6 m absolute (the result files print it to the micrometre; measured agreement 5e-8 m), the
-arrival time to 1e-8 s (measured 3e-10 s), the peak overload to 1e-6 of itself (measured
-1.4e-7), the path to 1e-6 m (measured 1e-7 m); the position at the switch to 1e-5 m and the
-velocity to 1e-6 m/s (measured 1e-7 m and 3e-8 m/s against DOP853 at rtol 1e-13, atol
-1e-12 m; at atol 1e-10 the reference itself was 9e-6 m and 3e-6 m/s off).
+1e-6 m absolute (the result files print it to the micrometre; measured agreement 5e-8 m, and
+2.3e-9 m since the leg's rates are the flight's own), the arrival time to 1e-8 s (measured
+3e-10 s, now 1.5e-10 s), the peak overload to 1e-6 of itself (measured 1.4e-7, now 7.5e-9),
+the path to 1e-6 m (measured 1e-7 m); the position at the switch to 1e-5 m and the velocity
+to 1e-6 m/s (measured 1e-7 m and 3e-8 m/s against DOP853 at rtol 1e-13, atol 1e-12 m; at
+atol 1e-10 the reference itself was 9e-6 m and 3e-6 m/s off. Measured again when the flight
+to the switch became eighth order (designer.flight.tracks.state_at): 2.5e-7 m and 8.2e-8
+m/s, where the RK4 flight it replaced was then 2.9e-7 m and 9.6e-8 m/s off: the two agree
+to 6e-8 m and 3e-8 m/s; the rest is the reference's).
 """
 
 from pathlib import Path

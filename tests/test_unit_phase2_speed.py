@@ -235,3 +235,78 @@ def test_peak_of_the_whole_flight_is_the_old_computation(designed):
         assert fl.peak_overload_g == pytest.approx(old, rel=1e-12)
         assert fl.arrival_time_s == pytest.approx(t_end * T_u + p2.switch_time_s, rel=0,
                                                   abs=1e-12 * T_u)
+
+
+# --------------------------------------------------------------- the state at the switch
+def _old_state_at(u, t_s):
+    """The state at the switch as it was computed before: RK4 (rk4.fly_law), 64 then 256
+    steps and more until two flights agree to 1e-11 (the same scaling and hold)."""
+    p0 = np.asarray(u.position_m, dtype=float)
+    L = float(np.hypot(*(np.asarray(u.aim_point_m, dtype=float) - p0)))
+    T_u = L / u.relative_speed_mps
+    su = u.scaled(p0, np.zeros(2), L, T_u)
+    prm = su.law_params()
+    t_law = min(t_s, u.t_reach_s) / T_u
+    y0 = np.array([su.position_m[0], su.position_m[1], su.theta0_rad, 0.0])
+    n, q, prev = 64, 4, None
+    while True:
+        end = rk4.fly_law(prm, y0, rk4.cosine_grid(0.0, t_law, n))[:, -1]
+        if prev is not None:
+            err = rk4.richardson(float(np.max(np.abs(end - prev))), q)
+            if err <= 1e-11:
+                break
+            q = rk4.steps_factor(err, 1e-11)
+        prev, n = end, q * n
+    vx, vy, _ = rk4.law_rates(t_law, end[0], end[1], end[2], prm)
+    v = np.array([vx, vy]) * (L / T_u)
+    held = t_s - t_law * T_u
+    return p0 + end[:2] * L + v * held, v, float(end[3] * L + np.hypot(*v) * held), L
+
+
+def test_state_at_switch_is_the_old_rk4s(designed):
+    """The eighth-order flight to the switch against the RK4 one it replaced (each accurate
+    to 1e-11 of the aim distance): positions and paths to 1e-10 of it, velocities to 1e-10
+    of the speed (measured: 2.1e-12, 1.5e-12 and 2.8e-11, the old RK4's own error; the
+    velocity is V times the bearing's error)."""
+    from designer.flight.tracks import state_at
+    from designer.gains.phase2 import switch_time
+
+    for u in designed.uavs:
+        fl, t_sw = u.flown(), switch_time(u, designed)
+        p, v, path = state_at(fl, t_sw)
+        po, vo, patho, L = _old_state_at(fl, t_sw)
+        assert np.max(np.abs(p - po)) <= 1e-10 * L
+        assert abs(path - patho) <= 1e-10 * L
+        assert np.max(np.abs(v - vo)) <= 1e-10 * np.hypot(*vo)
+
+
+def test_eighth_order_tableau_and_its_order():
+    """Each row of the matrix sums to its node and the weights to 1 (to 1e-14: entries up to
+    43 in size, rounded to doubles; measured 1.2e-15); a flight's
+    error falls with the steps as steps**-8 (from 8 to 16 steps at least 128 times, 256 in
+    theory, where RK4's falls 16 times; measured 495), against a 4096-step RK4 (2e-15 from
+    8192 steps)."""
+    for c, row in zip(rk4.DP8_C, rk4.DP8_A, strict=True):
+        assert abs(sum(a for _, a in row) - c) <= 1e-14
+    assert abs(sum(a for _, a in rk4.DP8_B) - 1.0) <= 1e-14
+    prm = np.array([3.0, 0.4, 1.0, -0.2, 1.0, 0.1, -0.05, 0.0, 0.0])
+    y0 = np.array([-1.0, 0.05, 0.05, 0.0])
+    ref = rk4.fly_law(prm, y0, rk4.cosine_grid(0.0, 0.9, 4096))[:, -1]
+    err = {n: np.max(np.abs(rk4.fly_rk8(prm, y0, rk4.cosine_grid(0.0, 0.9, n))[:, -1] - ref))
+           for n in (8, 16)}
+    assert err[8] / err[16] >= 128.0, err
+    assert err[16] <= 1e-11
+
+
+def test_rk8_flight_in_chunks_is_one_flight():
+    """A flight of n steps not a power of 2 runs as the chunks of n's binary digits; the
+    same numbers, bit for bit, as the one n-step mapaccum in the virtual machine."""
+    from designer.calls import Evaluator
+
+    prm = np.array([3.0, 0.4, 1.0, -0.2, 1.0, 0.1, -0.05, 0.0, 0.0, 0.0])
+    y0 = np.array([-1.0, 0.05, 0.05, 0.0])
+    ts = rk4.cosine_grid(0.0, 0.9, 24)
+    out = rk4.fly_rk8(prm, y0, ts)
+    th = np.vstack([ts[:-1], np.diff(ts)])
+    one = Evaluator(rk4.rk8_chunk_function(24, path=True))(np.concatenate([y0, prm]), th)[0]
+    assert np.array_equal(out[:, 1:], one[:4])

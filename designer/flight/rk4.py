@@ -478,3 +478,125 @@ def locate_event(t0, t1, state, prm, r_T, terminal, *, iterations=EVENT_ITERATIO
     out = _CHUNKS[key](acc, (t0, t1 - t0, t1, r_T, 1.0 if terminal else 0.0))[0]
     return (bool(out[0]), float(out[1]), out[2:5], out[5:8],
             out[8:].reshape(len(SUBSTEPS), 3).T)
+
+
+# ------------------------------------------------------------- eighth order (the switch)
+#: The eighth-order solution of Dormand and Prince's DOP853 (E. Hairer, S. P. Norsett and
+#: G. Wanner, Solving Ordinary Differential Equations I, 2nd ed., 1993, section II.10; the
+#: coefficients as scipy.integrate's DOP853 has them, to the last bit), 12 stages, flown here
+#: with fixed steps: its nodes, its matrix by rows (the nonzero entries, (column, value)) and
+#: its weights. A flight of n steps is ~n**-8 accurate (measured on the switch's flights of
+#: the examples: from 8 to 16 steps the error falls 260-450 times, from 16 to 32 170-260
+#: times where it is still above the rounding), where RK4's is n**-4: the state at the
+#: switch to 1e-11 takes 16 steps where RK4 took 256.
+DP8_C = (0.0, 0.05260015195876773, 0.0789002279381516, 0.1183503419072274, 0.2816496580927726,
+         0.3333333333333333, 0.25, 0.3076923076923077, 0.6512820512820513, 0.6, 0.8571428571428571,
+         1.0)
+DP8_A = (
+    (),
+    ((0, 0.05260015195876773),),
+    ((0, 0.0197250569845379), (1, 0.0591751709536137)),
+    ((0, 0.02958758547680685), (2, 0.08876275643042054)),
+    ((0, 0.2413651341592667), (2, -0.8845494793282861), (3, 0.924834003261792)),
+    ((0, 0.037037037037037035), (3, 0.17082860872947386), (4, 0.12546768756682242)),
+    ((0, 0.037109375), (3, 0.17025221101954405), (4, 0.06021653898045596), (5, -0.017578125)),
+    ((0, 0.03709200011850479), (3, 0.17038392571223998), (4, 0.10726203044637328),
+     (5, -0.015319437748624402), (6, 0.008273789163814023)),
+    ((0, 0.6241109587160757), (3, -3.3608926294469414), (4, -0.868219346841726),
+     (5, 27.59209969944671), (6, 20.154067550477894), (7, -43.48988418106996)),
+    ((0, 0.47766253643826434), (3, -2.4881146199716677), (4, -0.590290826836843),
+     (5, 21.230051448181193), (6, 15.279233632882423), (7, -33.28821096898486),
+     (8, -0.020331201708508627)),
+    ((0, -0.9371424300859873), (3, 5.186372428844064), (4, 1.0914373489967295),
+     (5, -8.149787010746927), (6, -18.52006565999696), (7, 22.739487099350505),
+     (8, 2.4936055526796523), (9, -3.0467644718982196)),
+    ((0, 2.273310147516538), (3, -10.53449546673725), (4, -2.0008720582248625),
+     (5, -17.9589318631188), (6, 27.94888452941996), (7, -2.8589982771350235),
+     (8, -8.87285693353063), (9, 12.360567175794303), (10, 0.6433927460157636)),
+)
+DP8_B = ((0, 0.054293734116568765), (5, 4.450312892752409), (6, 1.8915178993145003),
+         (7, -5.801203960010585), (8, 0.3111643669578199), (9, -0.1521609496625161),
+         (10, 0.20136540080403034), (11, 0.04471061572777259))
+
+
+def _dot(row, ks, i):
+    """sum of a * ks[j][i] over the (j, a) of ``row``, left to right."""
+    (j, a), *rest = row
+    out = a * ks[j][i]
+    for j, a in rest:
+        out = out + a * ks[j][i]
+    return out
+
+
+def rk8_step(t, h, state, prm, *, rates=path_rates):
+    """One step of the eighth-order Runge-Kutta method of :data:`DP8_A` of ``rates``
+    from t to t + h: ``state`` is (x, y, theta, path length) for :func:`path_rates`,
+    (x, y, theta) for :func:`law_rates` (numpy or CasADi, as :func:`rk4_step`)."""
+    s0 = tuple(state)
+    ks = []
+    for c, row in zip(DP8_C, DP8_A, strict=True):
+        st = tuple(y + h * _dot(row, ks, i) for i, y in enumerate(s0)) if row else s0
+        ks.append(rates(t + c * h, st[0], st[1], st[2], prm))
+    return tuple(y + h * _dot(DP8_B, ks, i) for i, y in enumerate(s0))
+
+
+_STEPS8 = {}
+
+
+def rk8_chunk_function(n, *, path=True):
+    """The n-step :func:`rk8_step` flight as a mapaccum (named ``rk8_{n}_{0 or 1}``), as
+    :func:`chunk_function` for RK4: (state and parameters, (t, h) of each step) -> [the state
+    and parameters after each step]; with ``path`` the state carries the path length and
+    the parameters w_n (:func:`path_rates`)."""
+    if path not in _STEPS8:
+        m = 4 if path else 3
+        acc = ca.SX.sym("y", m + len(PARAMS) + (1 if path else 0))
+        th = ca.SX.sym("th", 2)
+        prm = acc[m:]
+        nxt = rk8_step(th[0], th[1], [acc[i] for i in range(m)], prm,
+                       rates=path_rates if path else law_rates)
+        _STEPS8[path] = ca.Function(f"rk8_step_{int(path)}", [acc, th], [ca.vertcat(*nxt, prm)])
+    return _STEPS8[path].mapaccum(f"rk8_{n}_{int(path)}", n)
+
+
+def _rk8_chunk(n, path):
+    if ("rk8", n, path) not in _CHUNKS:
+        _CHUNKS["rk8", n, path] = Evaluator(rk8_chunk_function(n, path=path), compiled=True)
+    return _CHUNKS["rk8", n, path]
+
+
+def fly_rk8(prm, state0, ts):
+    """:func:`fly_law` by :func:`rk8_step`: the states (m, len(ts)) on the nodes ``ts``,
+    with the path length as a fourth entry of ``state0`` (and w_n after the law's parameters
+    in ``prm``; 0 if left out). Flown as the 2**k-step chunks of n's binary digits, one after
+    the other (compiled where the library has them)."""
+    m = len(state0)
+    if m == 4 and len(prm) == len(PARAMS):
+        prm = np.append(prm, 0.0)
+    n = len(ts) - 1
+    out = np.empty((m, n + 1))
+    out[:, 0] = state0
+    if n == 0:
+        return out
+    th = np.empty((2, n))
+    th[0] = ts[:-1]
+    np.subtract(ts[1:], ts[:-1], out=th[1])
+    acc = np.concatenate([state0, prm])
+    j = 0
+    for c in _binary(n):
+        res = _rk8_chunk(c, m == 4)(acc, th[:, j:j + c])[0].reshape(len(acc), c)
+        out[:, j + 1:j + 1 + c] = res[:m]
+        acc = res[:, -1]
+        j += c
+    return out
+
+
+def richardson_order(gap, ratio, order):
+    """:func:`richardson` for a method of any ``order``: gap / (ratio**order - 1)."""
+    return gap / (ratio**order - 1.0)
+
+
+def steps_factor_order(error, target, order):
+    """:func:`steps_factor` for a method of any ``order`` (error ~ steps**-order)."""
+    need = (2.0 * error / target) ** (1.0 / order) if target > 0.0 else np.inf
+    return 4 if need > 2.0 else 2

@@ -116,21 +116,27 @@ def fly_phase1(u: FlownUav, t_end_s, *, name="", samples_per_s=SAMPLES_PER_S):
 
 
 
-#: The RK4 flight to the switch doubles its steps (from RK4_FIRST) until two flights agree
-#: to this fraction of the distance to the aim point in position and path length, and to
-#: this in the bearing (radians: the velocity at the switch is V times it).
+#: The flight to the switch doubles its steps (from SWITCH_FIRST; by 4 when the error says
+#: so) until two flights agree to this fraction of the distance to the aim point in
+#: position and path length, and to this in the bearing (radians: the velocity at the
+#: switch is V times it); the finer is kept.
 SWITCH_ACCURACY = 1e-11
-RK4_FIRST, RK4_MOST = 64, 2**14
+#: The flight to the switch is eighth order (designer.flight.rk4.fly_rk8), its error
+#: estimated as the gap between two flights / (ratio**8 - 1): 8 then 16 steps first (the
+#: examples: 16 steps, 2e-12 at most; the free-gain example 64 steps, 1e-13; measured).
+SWITCH_ORDER = 8
+SWITCH_FIRST, SWITCH_MOST = 8, 2**12
 
 
 def state_at(u: FlownUav, t_s):
     """Position (m), velocity (m/s) and path length flown (m) of UAV u at time ``t_s``.
 
-    The law flown by the adaptive RK4 of :mod:`designer.flight.rk4` on cosine-spaced steps
-    to min(t_s, t_reach), with the path length as a fourth state (steps doubled until two
-    flights agree to :data:`SWITCH_ACCURACY` of the aim distance; the finer is kept), then
-    the held velocity in closed form. What :func:`fly_phase1` gives at its last sample, at a
-    fraction of its cost (the start of phase 2 needs no history).
+    The law flown by the fixed-step eighth-order Runge-Kutta of :mod:`designer.flight.rk4`
+    (:func:`~designer.flight.rk4.fly_rk8`) on cosine-spaced steps to min(t_s, t_reach),
+    with the path length as a fourth state (steps multiplied until two flights agree to
+    :data:`SWITCH_ACCURACY` of the aim distance; the finer is kept), then the held velocity
+    in closed form. What :func:`fly_phase1` gives at its last sample, at a fraction of its
+    cost (the start of phase 2 needs no history).
     """
     from designer.flight import rk4
 
@@ -145,15 +151,15 @@ def state_at(u: FlownUav, t_s):
     prm = su.law_params()
     t_law = min(t_s, u.t_reach_s) / T_u
     y0 = np.array([su.position_m[0], su.position_m[1], su.theta0_rad, 0.0])
-    end, n, q, prev = y0, RK4_FIRST, 4, None  # 64 then 256 steps first (measured: 256 needed)
+    end, n, q, prev = y0, SWITCH_FIRST, 2, None
     if t_law > 0.0:
         while True:
-            end = rk4.fly_law(prm, y0, rk4.cosine_grid(0.0, t_law, n))[:, -1]
+            end = rk4.fly_rk8(prm, y0, rk4.cosine_grid(0.0, t_law, n))[:, -1]
             if prev is not None:
-                err = rk4.richardson(float(np.max(np.abs(end - prev))), q)
-                if err <= SWITCH_ACCURACY or n >= RK4_MOST:
+                err = rk4.richardson_order(float(np.max(np.abs(end - prev))), q, SWITCH_ORDER)
+                if err <= SWITCH_ACCURACY or n >= SWITCH_MOST:
                     break
-                q = rk4.steps_factor(err, SWITCH_ACCURACY)
+                q = rk4.steps_factor_order(err, SWITCH_ACCURACY, SWITCH_ORDER)
             prev, n = end, q * n
     vx, vy, _ = rk4.law_rates(t_law, end[0], end[1], end[2], prm)
     v = np.array([vx, vy]) * (L / T_u)
