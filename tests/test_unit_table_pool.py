@@ -143,3 +143,42 @@ def test_an_interrupted_parent_kills_its_worker(chunks, monkeypatch):
     assert [r[0]["index"] // B.CHUNK for r in taken][:1] == [len(todo) - 1]
     # the worker is killed and joined by _run_local itself: gone at once, not drained
     assert not left_after(before, wait_s=0.0)
+
+
+def test_workers_started_before_the_build_are_the_ones_it_uses(chunks, monkeypatch):
+    """``designer table`` starts its workers at its first line (prestart.start) and the build
+    takes that pool: no second pool is made, the rows are the same, nothing is left."""
+    from concurrent import futures
+
+    from designer.sweeps.tables import prestart
+
+    grid_def, todo, expected = chunks
+    before = children()
+    prestart.start(1)
+    assert len(children() - before) >= 1  # spawned at once, before any build
+
+    def no_new_pool(*args, **kwargs):
+        raise AssertionError("the build made a pool of its own")
+
+    monkeypatch.setattr(futures, "ProcessPoolExecutor", no_new_pool)
+    here, workers, taken = run_local(grid_def, todo)
+    assert prestart._STARTED == []
+    assert here + workers == len(todo) == len(taken)
+    check_rows(taken, todo, expected)
+    assert not left_after(before)
+
+
+def test_started_workers_that_are_not_used_are_killed(tmp_path):
+    """A command that fails after starting its workers (here: an --out it refuses) leaves
+    no process; so does discard() of a pool nobody took."""
+    from designer.cli import main
+    from designer.sweeps.tables import prestart
+
+    before = children()
+    assert main(["table", str(GRID_500), "--out", str(tmp_path / "t.txt"),
+                 "--workers", "2"]) == 2
+    assert prestart._STARTED == []
+    assert not left_after(before)
+    prestart.start(1)
+    prestart.discard()
+    assert not left_after(before)

@@ -34,6 +34,21 @@ def outputs_of(out, fmt):
 
 
 def run(args):
+    """The command: its ``--workers`` - 1 workers start first, so that their start (a fresh
+    interpreter, NumPy, CasADi, the solver: ~0.2 s) overlaps this process's imports and
+    grid (:mod:`designer.sweeps.tables.prestart`); unused, they are killed on the way out."""
+    from designer.sweeps.tables import prestart
+
+    n = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    if args.dask is None and n > 1:
+        prestart.start(n - 1)
+    try:
+        return _run(args)
+    finally:
+        prestart.discard()
+
+
+def _run(args):
     from designer.files import check_output_file
     from designer.inputs.grid import Grid
     from designer.sweeps import interrupts

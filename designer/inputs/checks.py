@@ -7,8 +7,6 @@ e.g. ``uav[2].radius_m: must be > 0, got -3.0``.
 import math
 import tomllib
 
-import numpy as np
-
 
 class ScenarioError(ValueError):
     """A scenario or grid file is not valid (bad input: exit code 2)."""
@@ -99,6 +97,8 @@ def vec2(d, key, path, *, required=False, bound=MAX_COORD_M):
             raise ScenarioError(f"{path}{key}: coordinates must be in [-{bound:g}, {bound:g}] m, "
                                 f"got {v!r}")
         out.append(float(x))
+    import numpy as np  # here: reading a scenario's words needs no numpy (the CLI's start)
+
     return np.array(out)
 
 

@@ -8,14 +8,34 @@
 - :mod:`~designer.sweeps.tables.writers` -- CSV/JSON/Parquet and the metadata sidecar;
 - :mod:`~designer.sweeps.tables.gaintable` -- :class:`GainTable`, reading and interpolating.
 
-The grid file itself is :mod:`designer.inputs.grid`.
+The grid file itself is :mod:`designer.inputs.grid`; the workers ``designer table`` starts
+before its imports are :mod:`~designer.sweeps.tables.prestart`.
 """
 
-from designer.sweeps.tables.build import CHUNK, build_table
-from designer.sweeps.tables.gaintable import GainTable
-from designer.sweeps.tables.journal import journal_path
-from designer.sweeps.tables.rows import COLUMNS
-from designer.sweeps.tables.writers import FORMATS, write_table
+import importlib
 
-__all__ = ["CHUNK", "COLUMNS", "FORMATS", "GainTable", "build_table", "journal_path",
-           "write_table"]
+#: Public name -> module (loaded on first use, PEP 562: the command line's
+#: :mod:`~designer.sweeps.tables.prestart` imports no NumPy).
+_PUBLIC = {
+    "CHUNK": "designer.sweeps.tables.build",
+    "build_table": "designer.sweeps.tables.build",
+    "GainTable": "designer.sweeps.tables.gaintable",
+    "journal_path": "designer.sweeps.tables.journal",
+    "COLUMNS": "designer.sweeps.tables.rows",
+    "FORMATS": "designer.sweeps.tables.writers",
+    "write_table": "designer.sweeps.tables.writers",
+}
+
+__all__ = sorted(_PUBLIC)
+
+
+def __getattr__(name):
+    if name in _PUBLIC:
+        value = getattr(importlib.import_module(_PUBLIC[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'designer.sweeps.tables' has no attribute {name!r}")
+
+
+def __dir__():
+    return __all__

@@ -19,6 +19,7 @@ from designer.inputs.grid import grid_from_definition, row_scenario
 from designer.solver.program import GainProgram
 from designer.sweeps import interrupts
 from designer.sweeps.rules import design
+from designer.sweeps.tables import prestart
 from designer.sweeps.tables.journal import Progress, journal_head, journal_line, read_journal
 from designer.sweeps.tables.rows import columns_of, error_row, row_of
 
@@ -225,7 +226,7 @@ def _run_local(n, grid_def, todo, take):
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ctx = mp.get_context("spawn")
-    claims = ctx.RawArray("b", len(todo))
+    claims = None
     old = os.environ.get("OMP_NUM_THREADS")
     os.environ["OMP_NUM_THREADS"] = "1"
     pool = None
@@ -245,8 +246,13 @@ def _run_local(n, grid_def, todo, take):
 
     spawned = min(n - 1, len(todo) - 1)  # the parent does a chunk at least: no idle worker
     try:
-        pool = ProcessPoolExecutor(max_workers=spawned, initializer=_init_worker,
-                                   initargs=(os.getpid(), claims), mp_context=ctx)
+        started = prestart.take(len(todo))  # workers the command started at its first line
+        if started is not None:
+            pool, claims, spawned = started
+        else:
+            claims = ctx.RawArray("b", len(todo))
+            pool = ProcessPoolExecutor(max_workers=spawned, initializer=_init_worker,
+                                       initargs=(os.getpid(), claims), mp_context=ctx)
         futs = [pool.submit(_pool_chunk, slot, grid_def, items)
                 for slot, items in enumerate(todo)]
         slots = {f: slot for slot, f in enumerate(futs)}
@@ -286,19 +292,8 @@ def _run_local(n, grid_def, todo, take):
 
 
 def _kill_pool(pool):
-    """Stop a process pool at once: pending chunks cancelled, running workers killed."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        try:
-            p.kill()
-        except (OSError, ValueError, AttributeError):
-            pass
-    for p in procs:
-        try:
-            p.join(timeout=5)
-        except (OSError, ValueError, AssertionError):
-            pass
+    """Stop a process pool at once (:func:`designer.sweeps.tables.prestart.kill`)."""
+    prestart.kill(pool)
 
 
 #: Dask tasks per worker thread: consecutive chunks go to a worker in one task (each chunk
