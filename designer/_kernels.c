@@ -42,12 +42,66 @@
 #define casadi_f115 CASADI_PREFIX(f115)
 #define casadi_f116 CASADI_PREFIX(f116)
 #define casadi_f117 CASADI_PREFIX(f117)
+#define casadi_f118 CASADI_PREFIX(f118)
+#define casadi_f119 CASADI_PREFIX(f119)
 #define casadi_f12 CASADI_PREFIX(f12)
+#define casadi_f120 CASADI_PREFIX(f120)
+#define casadi_f121 CASADI_PREFIX(f121)
+#define casadi_f122 CASADI_PREFIX(f122)
+#define casadi_f123 CASADI_PREFIX(f123)
+#define casadi_f124 CASADI_PREFIX(f124)
+#define casadi_f125 CASADI_PREFIX(f125)
+#define casadi_f126 CASADI_PREFIX(f126)
+#define casadi_f127 CASADI_PREFIX(f127)
+#define casadi_f128 CASADI_PREFIX(f128)
+#define casadi_f129 CASADI_PREFIX(f129)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f130 CASADI_PREFIX(f130)
+#define casadi_f131 CASADI_PREFIX(f131)
+#define casadi_f132 CASADI_PREFIX(f132)
+#define casadi_f133 CASADI_PREFIX(f133)
+#define casadi_f134 CASADI_PREFIX(f134)
+#define casadi_f135 CASADI_PREFIX(f135)
+#define casadi_f136 CASADI_PREFIX(f136)
+#define casadi_f137 CASADI_PREFIX(f137)
+#define casadi_f138 CASADI_PREFIX(f138)
+#define casadi_f139 CASADI_PREFIX(f139)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f140 CASADI_PREFIX(f140)
+#define casadi_f141 CASADI_PREFIX(f141)
+#define casadi_f142 CASADI_PREFIX(f142)
+#define casadi_f143 CASADI_PREFIX(f143)
+#define casadi_f144 CASADI_PREFIX(f144)
+#define casadi_f145 CASADI_PREFIX(f145)
+#define casadi_f146 CASADI_PREFIX(f146)
+#define casadi_f147 CASADI_PREFIX(f147)
+#define casadi_f148 CASADI_PREFIX(f148)
+#define casadi_f149 CASADI_PREFIX(f149)
 #define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f150 CASADI_PREFIX(f150)
+#define casadi_f151 CASADI_PREFIX(f151)
+#define casadi_f152 CASADI_PREFIX(f152)
+#define casadi_f153 CASADI_PREFIX(f153)
+#define casadi_f154 CASADI_PREFIX(f154)
+#define casadi_f155 CASADI_PREFIX(f155)
+#define casadi_f156 CASADI_PREFIX(f156)
+#define casadi_f157 CASADI_PREFIX(f157)
+#define casadi_f158 CASADI_PREFIX(f158)
+#define casadi_f159 CASADI_PREFIX(f159)
 #define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f160 CASADI_PREFIX(f160)
+#define casadi_f161 CASADI_PREFIX(f161)
+#define casadi_f162 CASADI_PREFIX(f162)
+#define casadi_f163 CASADI_PREFIX(f163)
+#define casadi_f164 CASADI_PREFIX(f164)
+#define casadi_f165 CASADI_PREFIX(f165)
+#define casadi_f166 CASADI_PREFIX(f166)
+#define casadi_f167 CASADI_PREFIX(f167)
+#define casadi_f168 CASADI_PREFIX(f168)
+#define casadi_f169 CASADI_PREFIX(f169)
 #define casadi_f17 CASADI_PREFIX(f17)
+#define casadi_f170 CASADI_PREFIX(f170)
+#define casadi_f171 CASADI_PREFIX(f171)
 #define casadi_f18 CASADI_PREFIX(f18)
 #define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
@@ -209,6 +263,8 @@
 #define casadi_s68 CASADI_PREFIX(s68)
 #define casadi_s69 CASADI_PREFIX(s69)
 #define casadi_s7 CASADI_PREFIX(s7)
+#define casadi_s70 CASADI_PREFIX(s70)
+#define casadi_s71 CASADI_PREFIX(s71)
 #define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_s9 CASADI_PREFIX(s9)
 #define casadi_sq CASADI_PREFIX(sq)
@@ -348,8 +404,10 @@ static const casadi_int casadi_s66[3] = {15, 512, 1};
 static const casadi_int casadi_s67[3] = {15, 1024, 1};
 static const casadi_int casadi_s68[3] = {5, 1, 1};
 static const casadi_int casadi_s69[3] = {17, 1, 1};
+static const casadi_int casadi_s70[3] = {13, 1, 1};
+static const casadi_int casadi_s71[3] = {21, 1, 1};
 
-static const casadi_real casadi_zeros[3000] = 
+static const casadi_real casadi_zeros[3072] = 
   {0.};
 
 /* square_60:(i0[6],i1[14])->(o0,o1,o2,o3,o4[61],o5,o6[61]) */
@@ -43011,6 +43069,8091 @@ CASADI_SYMBOL_EXPORT int rk8_1024_1_work_bytes(casadi_int *sz_arg, casadi_int* s
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 16058*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_0:(i0[20],i1[3])->(o0[20]) */
+static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=6.;
+  a03=(a01/a02);
+  a04=arg[0]? arg[0][8] : 0;
+  a05=arg[0]? arg[0][7] : 0;
+  a06=arg[0]? arg[0][3] : 0;
+  a07=arg[0]? arg[0][2] : 0;
+  a08=(a06*a07);
+  a09=arg[0]? arg[0][6] : 0;
+  a08=(a08+a09);
+  a10=arg[0]? arg[0][4] : 0;
+  a11=arg[0]? arg[0][5] : 0;
+  a12=arg[1]? arg[1][0] : 0;
+  a13=(a11*a12);
+  a13=(-a13);
+  a13=exp(a13);
+  a13=(a10*a13);
+  a08=(a08+a13);
+  a13=cos(a08);
+  a13=(a05*a13);
+  a14=(a04+a13);
+  a15=2.;
+  a16=(a01/a15);
+  a17=arg[0]? arg[0][11] : 0;
+  a18=arg[0]? arg[0][9] : 0;
+  a19=(a18*a12);
+  a19=(a17+a19);
+  a20=arg[0]? arg[0][1] : 0;
+  a19=(a19-a20);
+  a13=(a19*a13);
+  a21=arg[0]? arg[0][10] : 0;
+  a22=(a04*a12);
+  a22=(a21+a22);
+  a22=(a22-a00);
+  a08=sin(a08);
+  a08=(a05*a08);
+  a23=(a22*a08);
+  a13=(a13-a23);
+  a22=casadi_sq(a22);
+  a19=casadi_sq(a19);
+  a22=(a22+a19);
+  a13=(a13/a22);
+  a22=(a16*a13);
+  a22=(a07+a22);
+  a22=(a06*a22);
+  a22=(a22+a09);
+  a19=(a01/a15);
+  a19=(a12+a19);
+  a23=(a11*a19);
+  a23=(-a23);
+  a23=exp(a23);
+  a23=(a10*a23);
+  a22=(a22+a23);
+  a23=cos(a22);
+  a23=(a05*a23);
+  a24=(a04+a23);
+  a25=(2.*a24);
+  a25=(a14+a25);
+  a26=(a01/a15);
+  a27=(a18*a19);
+  a27=(a17+a27);
+  a08=(a18+a08);
+  a28=(a16*a08);
+  a28=(a20+a28);
+  a27=(a27-a28);
+  a23=(a27*a23);
+  a19=(a04*a19);
+  a19=(a21+a19);
+  a16=(a16*a14);
+  a16=(a00+a16);
+  a19=(a19-a16);
+  a22=sin(a22);
+  a22=(a05*a22);
+  a16=(a19*a22);
+  a23=(a23-a16);
+  a19=casadi_sq(a19);
+  a27=casadi_sq(a27);
+  a19=(a19+a27);
+  a23=(a23/a19);
+  a19=(a26*a23);
+  a19=(a07+a19);
+  a19=(a06*a19);
+  a19=(a19+a09);
+  a15=(a01/a15);
+  a15=(a12+a15);
+  a27=(a11*a15);
+  a27=(-a27);
+  a27=exp(a27);
+  a27=(a10*a27);
+  a19=(a19+a27);
+  a27=cos(a19);
+  a27=(a05*a27);
+  a16=(a04+a27);
+  a14=(2.*a16);
+  a25=(a25+a14);
+  a14=(a18*a15);
+  a14=(a17+a14);
+  a22=(a18+a22);
+  a28=(a26*a22);
+  a28=(a20+a28);
+  a14=(a14-a28);
+  a27=(a14*a27);
+  a15=(a04*a15);
+  a15=(a21+a15);
+  a26=(a26*a24);
+  a26=(a00+a26);
+  a15=(a15-a26);
+  a19=sin(a19);
+  a19=(a05*a19);
+  a26=(a15*a19);
+  a27=(a27-a26);
+  a15=casadi_sq(a15);
+  a14=casadi_sq(a14);
+  a15=(a15+a14);
+  a27=(a27/a15);
+  a15=(a01*a27);
+  a15=(a07+a15);
+  a15=(a06*a15);
+  a15=(a15+a09);
+  a14=(a12+a01);
+  a26=(a11*a14);
+  a26=(-a26);
+  a26=exp(a26);
+  a26=(a10*a26);
+  a15=(a15+a26);
+  a26=cos(a15);
+  a26=(a05*a26);
+  a24=(a04+a26);
+  a25=(a25+a24);
+  a03=(a03*a25);
+  a03=(a00+a03);
+  if (res[0]!=0) res[0][0]=a03;
+  a25=(a01/a02);
+  a22=(2.*a22);
+  a08=(a08+a22);
+  a19=(a18+a19);
+  a22=(2.*a19);
+  a08=(a08+a22);
+  a15=sin(a15);
+  a15=(a05*a15);
+  a22=(a18+a15);
+  a08=(a08+a22);
+  a25=(a25*a08);
+  a25=(a20+a25);
+  if (res[0]!=0) res[0][1]=a25;
+  a02=(a01/a02);
+  a23=(2.*a23);
+  a13=(a13+a23);
+  a27=(2.*a27);
+  a13=(a13+a27);
+  a27=(a18*a14);
+  a27=(a17+a27);
+  a19=(a01*a19);
+  a19=(a20+a19);
+  a27=(a27-a19);
+  a26=(a27*a26);
+  a14=(a04*a14);
+  a14=(a21+a14);
+  a01=(a01*a16);
+  a01=(a00+a01);
+  a14=(a14-a01);
+  a15=(a14*a15);
+  a26=(a26-a15);
+  a14=casadi_sq(a14);
+  a27=casadi_sq(a27);
+  a14=(a14+a27);
+  a26=(a26/a14);
+  a13=(a13+a26);
+  a02=(a02*a13);
+  a02=(a07+a02);
+  if (res[0]!=0) res[0][2]=a02;
+  if (res[0]!=0) res[0][3]=a06;
+  if (res[0]!=0) res[0][4]=a10;
+  if (res[0]!=0) res[0][5]=a11;
+  if (res[0]!=0) res[0][6]=a09;
+  if (res[0]!=0) res[0][7]=a05;
+  if (res[0]!=0) res[0][8]=a04;
+  if (res[0]!=0) res[0][9]=a18;
+  if (res[0]!=0) res[0][10]=a21;
+  if (res[0]!=0) res[0][11]=a17;
+  a17=arg[0]? arg[0][12] : 0;
+  if (res[0]!=0) res[0][12]=a17;
+  a21=arg[0]? arg[0][13] : 0;
+  a13=casadi_sq(a03);
+  a26=casadi_sq(a25);
+  a13=(a13+a26);
+  a13=sqrt(a13);
+  a13=(a13<=a17);
+  a06=(a06*a02);
+  a06=(a06+a09);
+  a09=arg[1]? arg[1][2] : 0;
+  a11=(a11*a09);
+  a11=(-a11);
+  a11=exp(a11);
+  a10=(a10*a11);
+  a06=(a06+a10);
+  a10=cos(a06);
+  a10=(a05*a10);
+  a04=(a04+a10);
+  a03=(a03*a04);
+  a06=sin(a06);
+  a05=(a05*a06);
+  a18=(a18+a05);
+  a25=(a25*a18);
+  a03=(a03+a25);
+  a03=(-a03);
+  a25=0.;
+  a03=(a03<a25);
+  a03=(a13||a03);
+  a25=(a21||a03);
+  if (res[0]!=0) res[0][13]=a25;
+  a21=(!a21);
+  a21=(a21&&a03);
+  a13=(a21?a13:0);
+  a03=(!a21);
+  a25=arg[0]? arg[0][14] : 0;
+  a03=(a03?a25:0);
+  a13=(a13+a03);
+  if (res[0]!=0) res[0][14]=a13;
+  a12=(a21?a12:0);
+  a13=(!a21);
+  a03=arg[0]? arg[0][15] : 0;
+  a13=(a13?a03:0);
+  a12=(a12+a13);
+  if (res[0]!=0) res[0][15]=a12;
+  a09=(a21?a09:0);
+  a12=(!a21);
+  a13=arg[0]? arg[0][16] : 0;
+  a12=(a12?a13:0);
+  a09=(a09+a12);
+  if (res[0]!=0) res[0][16]=a09;
+  a00=(a21?a00:0);
+  a09=(!a21);
+  a12=arg[0]? arg[0][17] : 0;
+  a09=(a09?a12:0);
+  a00=(a00+a09);
+  if (res[0]!=0) res[0][17]=a00;
+  a20=(a21?a20:0);
+  a00=(!a21);
+  a09=arg[0]? arg[0][18] : 0;
+  a00=(a00?a09:0);
+  a20=(a20+a00);
+  if (res[0]!=0) res[0][18]=a20;
+  a07=(a21?a07:0);
+  a21=(!a21);
+  a20=arg[0]? arg[0][19] : 0;
+  a21=(a21?a20:0);
+  a07=(a07+a21);
+  if (res[0]!=0) res[0][19]=a07;
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10:(i0[20],i1[3x10])->(o0[20x10]) */
+static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+29, *w1=w+49, *w2=w+52;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+80);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+100);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+120);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+140);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+160);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+180);
+  return 0;
+}
+
+/* rk4_leg_scan_16_0:(i0[20],i1[3x16])->(o0[20x16]) */
+static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+72, *w1=w+92, *w2=w+95, *w4=w+115;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+80);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+100);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+120);
+  return 0;
+}
+
+/* rk4_leg_16_0:(i0[13],i1[3x16])->(o0[12]) */
+static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, *w08=w+345, *w10=w+365, *w11=w+685;
+  casadi_real *w12=w+694, *w13=w+706, *w14=w+711;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr09;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  rr=w08;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  wr09 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w08;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  if (casadi_f119(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w10+313; cs!=w10+314; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w01), cs=w10+314; cs!=w10+315; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w01;
+  for (rr=(&w02), cs=w10+317; cs!=w10+318; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+318; cs!=w10+319; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w10+319; cs!=w10+320; cs+=1) *rr++ = *cs;
+  for (rr=w11, cs=w10+303; cs!=w10+312; cs+=1) *rr++ = *cs;
+  rr=w12;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  for (i=0, cs=w11; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w02), cs=w10+315; cs!=w10+316; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+316; cs!=w10+317; cs+=1) *rr++ = *cs;
+  w04  = (w03-w02);
+  for (rr=(&w05), cs=w10+312; cs!=w10+313; cs+=1) *rr++ = *cs;
+  rr=w13;
+  *rr++ = w02;
+  *rr++ = w04;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w01;
+  arg1[0]=w12;
+  arg1[1]=w13;
+  res1[0]=w14;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w04), cs=w14+0; cs!=w14+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w04;
+  for (rr=(&w04), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w04;
+  for (rr=(&w04), cs=w14+2; cs!=w14+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w04;
+  for (rr=(&w04), cs=w14+3; cs!=w14+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w04;
+  for (rr=(&w04), cs=w14+4; cs!=w14+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w04;
+  for (rr=(&w04), cs=w14+5; cs!=w14+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w04;
+  for (rr=(&w04), cs=w14+6; cs!=w14+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w04;
+  for (rr=(&w04), cs=w14+7; cs!=w14+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w04;
+  if (res[0]) res[0][10] = w02;
+  if (res[0]) res[0][11] = w03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_16_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f118(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_16_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_16_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_16_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_16_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_16_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_16_0_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_16_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_16_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_16_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_16_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s43;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_16_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_16_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 728;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_16_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 728*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10:(i0[20],i1[3x10])->(o0[20x10]) */
+static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+29, *w1=w+49, *w2=w+52;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+80);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+100);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+120);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+140);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+160);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+180);
+  return 0;
+}
+
+/* rk4_leg_scan_32_0:(i0[20],i1[3x32])->(o0[20x32]) */
+static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+72, *w1=w+92, *w2=w+95, *w4=w+115;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  wr3 = arg[1] ? arg[1]+6 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f124(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+40);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+36 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f124(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+240);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+66 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f124(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+440);
+  return 0;
+}
+
+/* rk4_leg_32_0:(i0[13],i1[3x32])->(o0[12]) */
+static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, *w08=w+345, *w10=w+365, *w11=w+1005;
+  casadi_real *w12=w+1014, *w13=w+1026, *w14=w+1031;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr09;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  rr=w08;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  wr09 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w08;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w10+633; cs!=w10+634; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w01), cs=w10+634; cs!=w10+635; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w01;
+  for (rr=(&w02), cs=w10+637; cs!=w10+638; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+638; cs!=w10+639; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w10+639; cs!=w10+640; cs+=1) *rr++ = *cs;
+  for (rr=w11, cs=w10+623; cs!=w10+632; cs+=1) *rr++ = *cs;
+  rr=w12;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  for (i=0, cs=w11; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w02), cs=w10+635; cs!=w10+636; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+636; cs!=w10+637; cs+=1) *rr++ = *cs;
+  w04  = (w03-w02);
+  for (rr=(&w05), cs=w10+632; cs!=w10+633; cs+=1) *rr++ = *cs;
+  rr=w13;
+  *rr++ = w02;
+  *rr++ = w04;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w01;
+  arg1[0]=w12;
+  arg1[1]=w13;
+  res1[0]=w14;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w04), cs=w14+0; cs!=w14+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w04;
+  for (rr=(&w04), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w04;
+  for (rr=(&w04), cs=w14+2; cs!=w14+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w04;
+  for (rr=(&w04), cs=w14+3; cs!=w14+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w04;
+  for (rr=(&w04), cs=w14+4; cs!=w14+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w04;
+  for (rr=(&w04), cs=w14+5; cs!=w14+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w04;
+  for (rr=(&w04), cs=w14+6; cs!=w14+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w04;
+  for (rr=(&w04), cs=w14+7; cs!=w14+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w04;
+  if (res[0]) res[0][10] = w02;
+  if (res[0]) res[0][11] = w03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f122(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_32_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_32_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_32_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_0_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_32_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_32_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_32_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s45;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 1048;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 1048*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10:(i0[20],i1[3x10])->(o0[20x10]) */
+static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+29, *w1=w+49, *w2=w+52;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+80);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+100);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+120);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+140);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+160);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+180);
+  return 0;
+}
+
+/* rk4_leg_scan_64_0:(i0[20],i1[3x64])->(o0[20x64]) */
+static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+72, *w1=w+92, *w2=w+95, *w4=w+115;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  wr3 = arg[1] ? arg[1]+12 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f127(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+80);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+42 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f127(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+280);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+72 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f127(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+480);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+102 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f127(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+680);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+132 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f127(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+880);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+162 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f127(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+1080);
+  return 0;
+}
+
+/* rk4_leg_64_0:(i0[13],i1[3x64])->(o0[12]) */
+static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, *w08=w+345, *w10=w+365, *w11=w+1645;
+  casadi_real *w12=w+1654, *w13=w+1666, *w14=w+1671;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr09;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  rr=w08;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  wr09 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w08;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w10+1273; cs!=w10+1274; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w01), cs=w10+1274; cs!=w10+1275; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w01;
+  for (rr=(&w02), cs=w10+1277; cs!=w10+1278; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+1278; cs!=w10+1279; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w10+1279; cs!=w10+1280; cs+=1) *rr++ = *cs;
+  for (rr=w11, cs=w10+1263; cs!=w10+1272; cs+=1) *rr++ = *cs;
+  rr=w12;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  for (i=0, cs=w11; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w02), cs=w10+1275; cs!=w10+1276; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+1276; cs!=w10+1277; cs+=1) *rr++ = *cs;
+  w04  = (w03-w02);
+  for (rr=(&w05), cs=w10+1272; cs!=w10+1273; cs+=1) *rr++ = *cs;
+  rr=w13;
+  *rr++ = w02;
+  *rr++ = w04;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w01;
+  arg1[0]=w12;
+  arg1[1]=w13;
+  res1[0]=w14;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w04), cs=w14+0; cs!=w14+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w04;
+  for (rr=(&w04), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w04;
+  for (rr=(&w04), cs=w14+2; cs!=w14+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w04;
+  for (rr=(&w04), cs=w14+3; cs!=w14+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w04;
+  for (rr=(&w04), cs=w14+4; cs!=w14+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w04;
+  for (rr=(&w04), cs=w14+5; cs!=w14+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w04;
+  for (rr=(&w04), cs=w14+6; cs!=w14+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w04;
+  for (rr=(&w04), cs=w14+7; cs!=w14+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w04;
+  if (res[0]) res[0][10] = w02;
+  if (res[0]) res[0][11] = w03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f125(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_64_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_64_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_64_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_0_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_64_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_64_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_64_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s47;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 1688;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 1688*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10:(i0[20],i1[3x10])->(o0[20x10]) */
+static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+29, *w1=w+49, *w2=w+52;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+80);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+100);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+120);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+140);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+160);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+180);
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10_acc10:(i0[20],i1[3x100])->(o0[20x100]) */
+static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+72, *w2=w+92;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 200, res[0]);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+200);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+400);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+600);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+800);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1000);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1200);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1400);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1600);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1800);
+  return 0;
+}
+
+/* rk4_leg_scan_128_0:(i0[20],i1[3x128])->(o0[20x128]) */
+static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+322, *w1=w+342, *w2=w+345, *w4=w+365, *w6=w+565;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+80);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+100);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+120);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+140);
+  wr3 = arg[1] ? arg[1]+24 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+160);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+54 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+360);
+  casadi_copy(w4+180, 20, w0);
+  wr5 = arg[1] ? arg[1]+84 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 2000, res[0]+560);
+  return 0;
+}
+
+/* rk4_leg_128_0:(i0[13],i1[3x128])->(o0[12]) */
+static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, *w08=w+2895, *w10=w+2915, *w11=w+5475;
+  casadi_real *w12=w+5484, *w13=w+5496, *w14=w+5501;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr09;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  rr=w08;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  wr09 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w08;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  if (casadi_f129(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w10+2553; cs!=w10+2554; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w01), cs=w10+2554; cs!=w10+2555; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w01;
+  for (rr=(&w02), cs=w10+2557; cs!=w10+2558; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+2558; cs!=w10+2559; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w10+2559; cs!=w10+2560; cs+=1) *rr++ = *cs;
+  for (rr=w11, cs=w10+2543; cs!=w10+2552; cs+=1) *rr++ = *cs;
+  rr=w12;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  for (i=0, cs=w11; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w02), cs=w10+2555; cs!=w10+2556; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+2556; cs!=w10+2557; cs+=1) *rr++ = *cs;
+  w04  = (w03-w02);
+  for (rr=(&w05), cs=w10+2552; cs!=w10+2553; cs+=1) *rr++ = *cs;
+  rr=w13;
+  *rr++ = w02;
+  *rr++ = w04;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w01;
+  arg1[0]=w12;
+  arg1[1]=w13;
+  res1[0]=w14;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w04), cs=w14+0; cs!=w14+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w04;
+  for (rr=(&w04), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w04;
+  for (rr=(&w04), cs=w14+2; cs!=w14+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w04;
+  for (rr=(&w04), cs=w14+3; cs!=w14+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w04;
+  for (rr=(&w04), cs=w14+4; cs!=w14+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w04;
+  for (rr=(&w04), cs=w14+5; cs!=w14+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w04;
+  for (rr=(&w04), cs=w14+6; cs!=w14+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w04;
+  for (rr=(&w04), cs=w14+7; cs!=w14+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w04;
+  if (res[0]) res[0][10] = w02;
+  if (res[0]) res[0][11] = w03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f128(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_128_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_128_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_128_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_0_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_128_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_128_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_128_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s49;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 5;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 5518;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 5518*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10:(i0[20],i1[3x10])->(o0[20x10]) */
+static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+29, *w1=w+49, *w2=w+52;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+80);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+100);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+120);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+140);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+160);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+180);
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10_acc10:(i0[20],i1[3x100])->(o0[20x100]) */
+static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+72, *w2=w+92;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 200, res[0]);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+200);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+400);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+600);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+800);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1000);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1200);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1400);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1600);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1800);
+  return 0;
+}
+
+/* rk4_leg_scan_256_0:(i0[20],i1[3x256])->(o0[20x256]) */
+static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+322, *w1=w+342, *w2=w+345, *w4=w+365, *w6=w+565;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+80);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+100);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+120);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+320);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+78 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+520);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+108 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+720);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+138 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+920);
+  casadi_copy(w4+180, 20, w0);
+  wr5 = arg[1] ? arg[1]+168 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 2000, res[0]+1120);
+  casadi_copy(w6+1980, 20, w0);
+  wr5 = arg[1] ? arg[1]+468 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 2000, res[0]+3120);
+  return 0;
+}
+
+/* rk4_leg_256_0:(i0[13],i1[3x256])->(o0[12]) */
+static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, *w08=w+2895, *w10=w+2915, *w11=w+8035;
+  casadi_real *w12=w+8044, *w13=w+8056, *w14=w+8061;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr09;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  rr=w08;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  wr09 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w08;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  if (casadi_f133(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w10+5113; cs!=w10+5114; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w01), cs=w10+5114; cs!=w10+5115; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w01;
+  for (rr=(&w02), cs=w10+5117; cs!=w10+5118; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+5118; cs!=w10+5119; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w10+5119; cs!=w10+5120; cs+=1) *rr++ = *cs;
+  for (rr=w11, cs=w10+5103; cs!=w10+5112; cs+=1) *rr++ = *cs;
+  rr=w12;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  for (i=0, cs=w11; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w02), cs=w10+5115; cs!=w10+5116; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+5116; cs!=w10+5117; cs+=1) *rr++ = *cs;
+  w04  = (w03-w02);
+  for (rr=(&w05), cs=w10+5112; cs!=w10+5113; cs+=1) *rr++ = *cs;
+  rr=w13;
+  *rr++ = w02;
+  *rr++ = w04;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w01;
+  arg1[0]=w12;
+  arg1[1]=w13;
+  res1[0]=w14;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w04), cs=w14+0; cs!=w14+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w04;
+  for (rr=(&w04), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w04;
+  for (rr=(&w04), cs=w14+2; cs!=w14+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w04;
+  for (rr=(&w04), cs=w14+3; cs!=w14+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w04;
+  for (rr=(&w04), cs=w14+4; cs!=w14+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w04;
+  for (rr=(&w04), cs=w14+5; cs!=w14+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w04;
+  for (rr=(&w04), cs=w14+6; cs!=w14+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w04;
+  for (rr=(&w04), cs=w14+7; cs!=w14+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w04;
+  if (res[0]) res[0][10] = w02;
+  if (res[0]) res[0][11] = w03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f132(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_256_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_256_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_256_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_0_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_256_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_256_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_256_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s51;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 5;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 8078;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 8078*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10:(i0[20],i1[3x10])->(o0[20x10]) */
+static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+29, *w1=w+49, *w2=w+52;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+80);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+100);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+120);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+140);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+160);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+180);
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10_acc10:(i0[20],i1[3x100])->(o0[20x100]) */
+static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+72, *w2=w+92;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 200, res[0]);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+200);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+400);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+600);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+800);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1000);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1200);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1400);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1600);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1800);
+  return 0;
+}
+
+/* rk4_leg_scan_512_0:(i0[20],i1[3x512])->(o0[20x512]) */
+static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+322, *w1=w+342, *w2=w+345, *w4=w+365, *w6=w+565;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  wr3 = arg[1] ? arg[1]+6 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+40);
+  casadi_copy(w4+180, 20, w0);
+  wr5 = arg[1] ? arg[1]+36 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 2000, res[0]+240);
+  casadi_copy(w6+1980, 20, w0);
+  wr5 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 2000, res[0]+2240);
+  casadi_copy(w6+1980, 20, w0);
+  wr5 = arg[1] ? arg[1]+636 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 2000, res[0]+4240);
+  casadi_copy(w6+1980, 20, w0);
+  wr5 = arg[1] ? arg[1]+936 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 2000, res[0]+6240);
+  casadi_copy(w6+1980, 20, w0);
+  wr5 = arg[1] ? arg[1]+1236 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 2000, res[0]+8240);
+  return 0;
+}
+
+/* rk4_leg_512_0:(i0[13],i1[3x512])->(o0[12]) */
+static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, *w08=w+2895, *w10=w+2915, *w11=w+13155;
+  casadi_real *w12=w+13164, *w13=w+13176, *w14=w+13181;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr09;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  rr=w08;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  wr09 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w08;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w10+10233; cs!=w10+10234; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w01), cs=w10+10234; cs!=w10+10235; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w01;
+  for (rr=(&w02), cs=w10+10237; cs!=w10+10238; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+10238; cs!=w10+10239; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w10+10239; cs!=w10+10240; cs+=1) *rr++ = *cs;
+  for (rr=w11, cs=w10+10223; cs!=w10+10232; cs+=1) *rr++ = *cs;
+  rr=w12;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  for (i=0, cs=w11; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w02), cs=w10+10235; cs!=w10+10236; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+10236; cs!=w10+10237; cs+=1) *rr++ = *cs;
+  w04  = (w03-w02);
+  for (rr=(&w05), cs=w10+10232; cs!=w10+10233; cs+=1) *rr++ = *cs;
+  rr=w13;
+  *rr++ = w02;
+  *rr++ = w04;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w01;
+  arg1[0]=w12;
+  arg1[1]=w13;
+  res1[0]=w14;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w04), cs=w14+0; cs!=w14+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w04;
+  for (rr=(&w04), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w04;
+  for (rr=(&w04), cs=w14+2; cs!=w14+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w04;
+  for (rr=(&w04), cs=w14+3; cs!=w14+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w04;
+  for (rr=(&w04), cs=w14+4; cs!=w14+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w04;
+  for (rr=(&w04), cs=w14+5; cs!=w14+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w04;
+  for (rr=(&w04), cs=w14+6; cs!=w14+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w04;
+  for (rr=(&w04), cs=w14+7; cs!=w14+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w04;
+  if (res[0]) res[0][10] = w02;
+  if (res[0]) res[0][11] = w03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_512_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f136(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_512_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_512_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_512_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_512_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_512_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_512_0_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_512_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_512_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_512_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s53;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_512_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 5;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 13198;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_512_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 13198*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10:(i0[20],i1[3x10])->(o0[20x10]) */
+static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+29, *w1=w+49, *w2=w+52;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+80);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+100);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+120);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+140);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+160);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+180);
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10_acc10:(i0[20],i1[3x100])->(o0[20x100]) */
+static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+72, *w2=w+92;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 200, res[0]);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+200);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+400);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+600);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+800);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1000);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1200);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1400);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1600);
+  casadi_copy(w2+180, 20, w0);
+  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 200, res[0]+1800);
+  return 0;
+}
+
+/* rk4_leg_step_0_acc10_acc10_acc10:(i0[20],i1[3x1000])->(o0[20x1000]) */
+static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+322, *w2=w+342;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 2000, res[0]);
+  casadi_copy(w2+1980, 20, w0);
+  wr1 = arg[1] ? arg[1]+300 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 2000, res[0]+2000);
+  casadi_copy(w2+1980, 20, w0);
+  wr1 = arg[1] ? arg[1]+600 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 2000, res[0]+4000);
+  casadi_copy(w2+1980, 20, w0);
+  wr1 = arg[1] ? arg[1]+900 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 2000, res[0]+6000);
+  casadi_copy(w2+1980, 20, w0);
+  wr1 = arg[1] ? arg[1]+1200 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 2000, res[0]+8000);
+  casadi_copy(w2+1980, 20, w0);
+  wr1 = arg[1] ? arg[1]+1500 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 2000, res[0]+10000);
+  casadi_copy(w2+1980, 20, w0);
+  wr1 = arg[1] ? arg[1]+1800 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 2000, res[0]+12000);
+  casadi_copy(w2+1980, 20, w0);
+  wr1 = arg[1] ? arg[1]+2100 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 2000, res[0]+14000);
+  casadi_copy(w2+1980, 20, w0);
+  wr1 = arg[1] ? arg[1]+2400 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 2000, res[0]+16000);
+  casadi_copy(w2+1980, 20, w0);
+  wr1 = arg[1] ? arg[1]+2700 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 2000, res[0]+18000);
+  return 0;
+}
+
+/* rk4_leg_scan_1024_0:(i0[20],i1[3x1024])->(o0[20x1024]) */
+static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+2642, *w1=w+2662, *w2=w+2665, *w4=w+2685, *w6=w+2885;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 20, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+20);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 20, res[0]+40);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f120(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 20, res[0]+60);
+  wr3 = arg[1] ? arg[1]+12 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+80);
+  casadi_copy(w4+180, 20, w0);
+  wr3 = arg[1] ? arg[1]+42 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 200, res[0]+280);
+  casadi_copy(w4+180, 20, w0);
+  wr5 = arg[1] ? arg[1]+72 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 20000, res[0]+480);
+  return 0;
+}
+
+/* rk4_leg_1024_0:(i0[13],i1[3x1024])->(o0[12]) */
+static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, *w08=w+25915, *w10=w+25935, *w11=w+46415;
+  casadi_real *w12=w+46424, *w13=w+46436, *w14=w+46441;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr09;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  rr=w08;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  wr09 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w08;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  if (casadi_f141(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w10+20473; cs!=w10+20474; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w01), cs=w10+20474; cs!=w10+20475; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w01;
+  for (rr=(&w02), cs=w10+20477; cs!=w10+20478; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+20478; cs!=w10+20479; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w10+20479; cs!=w10+20480; cs+=1) *rr++ = *cs;
+  for (rr=w11, cs=w10+20463; cs!=w10+20472; cs+=1) *rr++ = *cs;
+  rr=w12;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  for (i=0, cs=w11; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w02), cs=w10+20475; cs!=w10+20476; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w10+20476; cs!=w10+20477; cs+=1) *rr++ = *cs;
+  w04  = (w03-w02);
+  for (rr=(&w05), cs=w10+20472; cs!=w10+20473; cs+=1) *rr++ = *cs;
+  rr=w13;
+  *rr++ = w02;
+  *rr++ = w04;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w01;
+  arg1[0]=w12;
+  arg1[1]=w13;
+  res1[0]=w14;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w04), cs=w14+0; cs!=w14+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w04;
+  for (rr=(&w04), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w04;
+  for (rr=(&w04), cs=w14+2; cs!=w14+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w04;
+  for (rr=(&w04), cs=w14+3; cs!=w14+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w04;
+  for (rr=(&w04), cs=w14+4; cs!=w14+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w04;
+  for (rr=(&w04), cs=w14+5; cs!=w14+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w04;
+  for (rr=(&w04), cs=w14+6; cs!=w14+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w04;
+  for (rr=(&w04), cs=w14+7; cs!=w14+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w04;
+  if (res[0]) res[0][10] = w02;
+  if (res[0]) res[0][11] = w03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_1024_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f140(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_1024_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_1024_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_1024_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_1024_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_1024_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_1024_0_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_1024_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_1024_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_1024_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_1024_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s55;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_1024_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_1024_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 12;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 46458;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_1024_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 46458*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_1:(i0[33],i1[3])->(o0[33]) */
+static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=6.;
+  a03=(a01/a02);
+  a04=arg[0]? arg[0][8] : 0;
+  a05=arg[0]? arg[0][7] : 0;
+  a06=arg[0]? arg[0][3] : 0;
+  a07=arg[0]? arg[0][2] : 0;
+  a08=(a06*a07);
+  a09=arg[0]? arg[0][6] : 0;
+  a08=(a08+a09);
+  a10=arg[0]? arg[0][4] : 0;
+  a11=arg[0]? arg[0][5] : 0;
+  a12=arg[1]? arg[1][0] : 0;
+  a13=(a11*a12);
+  a13=(-a13);
+  a13=exp(a13);
+  a13=(a10*a13);
+  a08=(a08+a13);
+  a13=cos(a08);
+  a13=(a05*a13);
+  a14=(a04+a13);
+  a15=2.;
+  a16=(a01/a15);
+  a17=arg[0]? arg[0][11] : 0;
+  a18=arg[0]? arg[0][9] : 0;
+  a19=(a18*a12);
+  a19=(a17+a19);
+  a20=arg[0]? arg[0][1] : 0;
+  a19=(a19-a20);
+  a13=(a19*a13);
+  a21=arg[0]? arg[0][10] : 0;
+  a22=(a04*a12);
+  a22=(a21+a22);
+  a22=(a22-a00);
+  a08=sin(a08);
+  a08=(a05*a08);
+  a23=(a22*a08);
+  a13=(a13-a23);
+  a22=casadi_sq(a22);
+  a19=casadi_sq(a19);
+  a22=(a22+a19);
+  a13=(a13/a22);
+  a22=(a16*a13);
+  a22=(a07+a22);
+  a22=(a06*a22);
+  a22=(a22+a09);
+  a19=(a01/a15);
+  a19=(a12+a19);
+  a23=(a11*a19);
+  a23=(-a23);
+  a23=exp(a23);
+  a23=(a10*a23);
+  a22=(a22+a23);
+  a23=cos(a22);
+  a23=(a05*a23);
+  a24=(a04+a23);
+  a25=(2.*a24);
+  a25=(a14+a25);
+  a26=(a01/a15);
+  a27=(a18*a19);
+  a27=(a17+a27);
+  a08=(a18+a08);
+  a28=(a16*a08);
+  a28=(a20+a28);
+  a27=(a27-a28);
+  a23=(a27*a23);
+  a19=(a04*a19);
+  a19=(a21+a19);
+  a16=(a16*a14);
+  a16=(a00+a16);
+  a19=(a19-a16);
+  a22=sin(a22);
+  a22=(a05*a22);
+  a16=(a19*a22);
+  a23=(a23-a16);
+  a19=casadi_sq(a19);
+  a27=casadi_sq(a27);
+  a19=(a19+a27);
+  a23=(a23/a19);
+  a19=(a26*a23);
+  a19=(a07+a19);
+  a19=(a06*a19);
+  a19=(a19+a09);
+  a15=(a01/a15);
+  a15=(a12+a15);
+  a27=(a11*a15);
+  a27=(-a27);
+  a27=exp(a27);
+  a27=(a10*a27);
+  a19=(a19+a27);
+  a27=cos(a19);
+  a27=(a05*a27);
+  a16=(a04+a27);
+  a28=(2.*a16);
+  a25=(a25+a28);
+  a28=(a18*a15);
+  a28=(a17+a28);
+  a22=(a18+a22);
+  a29=(a26*a22);
+  a29=(a20+a29);
+  a28=(a28-a29);
+  a27=(a28*a27);
+  a15=(a04*a15);
+  a15=(a21+a15);
+  a26=(a26*a24);
+  a26=(a00+a26);
+  a15=(a15-a26);
+  a19=sin(a19);
+  a19=(a05*a19);
+  a26=(a15*a19);
+  a27=(a27-a26);
+  a15=casadi_sq(a15);
+  a28=casadi_sq(a28);
+  a15=(a15+a28);
+  a27=(a27/a15);
+  a15=(a01*a27);
+  a15=(a07+a15);
+  a15=(a06*a15);
+  a15=(a15+a09);
+  a28=(a12+a01);
+  a26=(a11*a28);
+  a26=(-a26);
+  a26=exp(a26);
+  a26=(a10*a26);
+  a15=(a15+a26);
+  a26=cos(a15);
+  a26=(a05*a26);
+  a24=(a04+a26);
+  a25=(a25+a24);
+  a03=(a03*a25);
+  a03=(a00+a03);
+  if (res[0]!=0) res[0][0]=a03;
+  a25=(a01/a02);
+  a22=(2.*a22);
+  a22=(a08+a22);
+  a19=(a18+a19);
+  a24=(2.*a19);
+  a22=(a22+a24);
+  a15=sin(a15);
+  a15=(a05*a15);
+  a24=(a18+a15);
+  a22=(a22+a24);
+  a25=(a25*a22);
+  a25=(a20+a25);
+  if (res[0]!=0) res[0][1]=a25;
+  a02=(a01/a02);
+  a23=(2.*a23);
+  a23=(a13+a23);
+  a27=(2.*a27);
+  a23=(a23+a27);
+  a27=(a18*a28);
+  a27=(a17+a27);
+  a19=(a01*a19);
+  a19=(a20+a19);
+  a27=(a27-a19);
+  a26=(a27*a26);
+  a28=(a04*a28);
+  a28=(a21+a28);
+  a16=(a01*a16);
+  a16=(a00+a16);
+  a28=(a28-a16);
+  a15=(a28*a15);
+  a26=(a26-a15);
+  a28=casadi_sq(a28);
+  a27=casadi_sq(a27);
+  a28=(a28+a27);
+  a26=(a26/a28);
+  a23=(a23+a26);
+  a02=(a02*a23);
+  a02=(a07+a02);
+  if (res[0]!=0) res[0][2]=a02;
+  if (res[0]!=0) res[0][3]=a06;
+  if (res[0]!=0) res[0][4]=a10;
+  if (res[0]!=0) res[0][5]=a11;
+  if (res[0]!=0) res[0][6]=a09;
+  if (res[0]!=0) res[0][7]=a05;
+  if (res[0]!=0) res[0][8]=a04;
+  if (res[0]!=0) res[0][9]=a18;
+  if (res[0]!=0) res[0][10]=a21;
+  if (res[0]!=0) res[0][11]=a17;
+  a23=arg[0]? arg[0][12] : 0;
+  if (res[0]!=0) res[0][12]=a23;
+  a26=arg[0]? arg[0][13] : 0;
+  a28=casadi_sq(a03);
+  a27=casadi_sq(a25);
+  a28=(a28+a27);
+  a28=sqrt(a28);
+  a28=(a28<=a23);
+  a23=(a06*a02);
+  a23=(a23+a09);
+  a27=arg[1]? arg[1][2] : 0;
+  a15=(a11*a27);
+  a15=(-a15);
+  a15=exp(a15);
+  a15=(a10*a15);
+  a23=(a23+a15);
+  a15=cos(a23);
+  a15=(a05*a15);
+  a16=(a04+a15);
+  a19=(a03*a16);
+  a23=sin(a23);
+  a23=(a05*a23);
+  a22=(a18+a23);
+  a24=(a25*a22);
+  a19=(a19+a24);
+  a19=(-a19);
+  a24=0.;
+  a19=(a19<a24);
+  a19=(a28||a19);
+  a24=(a26||a19);
+  if (res[0]!=0) res[0][13]=a24;
+  a24=(!a26);
+  a24=(a24&&a19);
+  a28=(a24?a28:0);
+  a29=(!a24);
+  a30=arg[0]? arg[0][14] : 0;
+  a29=(a29?a30:0);
+  a28=(a28+a29);
+  if (res[0]!=0) res[0][14]=a28;
+  a28=(a24?a12:0);
+  a29=(!a24);
+  a30=arg[0]? arg[0][15] : 0;
+  a29=(a29?a30:0);
+  a28=(a28+a29);
+  if (res[0]!=0) res[0][15]=a28;
+  a28=(a24?a27:0);
+  a29=(!a24);
+  a30=arg[0]? arg[0][16] : 0;
+  a29=(a29?a30:0);
+  a28=(a28+a29);
+  if (res[0]!=0) res[0][16]=a28;
+  a28=(a24?a00:0);
+  a29=(!a24);
+  a30=arg[0]? arg[0][17] : 0;
+  a29=(a29?a30:0);
+  a28=(a28+a29);
+  if (res[0]!=0) res[0][17]=a28;
+  a28=(a24?a20:0);
+  a29=(!a24);
+  a30=arg[0]? arg[0][18] : 0;
+  a29=(a29?a30:0);
+  a28=(a28+a29);
+  if (res[0]!=0) res[0][18]=a28;
+  a28=(a24?a07:0);
+  a24=(!a24);
+  a29=arg[0]? arg[0][19] : 0;
+  a24=(a24?a29:0);
+  a28=(a28+a24);
+  if (res[0]!=0) res[0][19]=a28;
+  a26=(!a26);
+  a19=(!a19);
+  a19=(a26&&a19);
+  a28=arg[0]? arg[0][21] : 0;
+  a24=(a06*a13);
+  a29=(a10*a11);
+  a30=(a11*a12);
+  a30=(-a30);
+  a30=exp(a30);
+  a29=(a29*a30);
+  a24=(a24-a29);
+  a24=casadi_fabs(a24);
+  a29=(a28<a24);
+  a29=(a26&&a29);
+  a30=(a29?a24:0);
+  a31=(!a29);
+  a31=(a31?a28:0);
+  a30=(a30+a31);
+  a31=2.5000000000000000e-01;
+  a31=(a31*a01);
+  a31=(a12+a31);
+  a28=(a18*a31);
+  a28=(a17+a28);
+  a32=8.4375000000000000e-01;
+  a33=(a32*a20);
+  a34=1.4062500000000000e-01;
+  a35=(a34*a01);
+  a35=(a35*a08);
+  a33=(a33+a35);
+  a35=1.5625000000000000e-01;
+  a36=(a35*a25);
+  a33=(a33+a36);
+  a36=-4.6875000000000000e-02;
+  a37=(a36*a01);
+  a37=(a37*a22);
+  a33=(a33+a37);
+  a28=(a28-a33);
+  a33=(a32*a07);
+  a37=(a34*a01);
+  a37=(a37*a13);
+  a33=(a33+a37);
+  a37=(a35*a02);
+  a33=(a33+a37);
+  a37=(a36*a01);
+  a38=(a18*a27);
+  a38=(a17+a38);
+  a38=(a38-a25);
+  a15=(a38*a15);
+  a27=(a04*a27);
+  a27=(a21+a27);
+  a27=(a27-a03);
+  a23=(a27*a23);
+  a15=(a15-a23);
+  a27=casadi_sq(a27);
+  a38=casadi_sq(a38);
+  a27=(a27+a38);
+  a15=(a15/a27);
+  a37=(a37*a15);
+  a33=(a33+a37);
+  a33=(a06*a33);
+  a33=(a33+a09);
+  a37=(a11*a31);
+  a37=(-a37);
+  a37=exp(a37);
+  a37=(a10*a37);
+  a33=(a33+a37);
+  a37=cos(a33);
+  a37=(a05*a37);
+  a37=(a28*a37);
+  a27=(a04*a31);
+  a27=(a21+a27);
+  a38=(a32*a00);
+  a34=(a34*a01);
+  a34=(a34*a14);
+  a38=(a38+a34);
+  a34=(a35*a03);
+  a38=(a38+a34);
+  a36=(a36*a01);
+  a36=(a36*a16);
+  a38=(a38+a36);
+  a27=(a27-a38);
+  a33=sin(a33);
+  a33=(a05*a33);
+  a33=(a27*a33);
+  a37=(a37-a33);
+  a27=casadi_sq(a27);
+  a28=casadi_sq(a28);
+  a27=(a27+a28);
+  a37=(a37/a27);
+  a37=(a06*a37);
+  a27=(a10*a11);
+  a28=(a11*a31);
+  a28=(-a28);
+  a28=exp(a28);
+  a27=(a27*a28);
+  a37=(a37-a27);
+  a37=casadi_fabs(a37);
+  a27=(a30<a37);
+  a27=(a19&&a27);
+  a28=(a27?a37:0);
+  a33=(!a27);
+  a33=(a33?a30:0);
+  a28=(a28+a33);
+  a33=5.0000000000000000e-01;
+  a30=(a33*a01);
+  a30=(a12+a30);
+  a38=(a18*a30);
+  a38=(a17+a38);
+  a36=(a33*a20);
+  a34=1.2500000000000000e-01;
+  a23=(a34*a01);
+  a23=(a23*a08);
+  a36=(a36+a23);
+  a23=(a33*a25);
+  a36=(a36+a23);
+  a23=-1.2500000000000000e-01;
+  a39=(a23*a01);
+  a39=(a39*a22);
+  a36=(a36+a39);
+  a38=(a38-a36);
+  a36=(a33*a07);
+  a39=(a34*a01);
+  a39=(a39*a13);
+  a36=(a36+a39);
+  a39=(a33*a02);
+  a36=(a36+a39);
+  a39=(a23*a01);
+  a39=(a39*a15);
+  a36=(a36+a39);
+  a36=(a06*a36);
+  a36=(a36+a09);
+  a39=(a11*a30);
+  a39=(-a39);
+  a39=exp(a39);
+  a39=(a10*a39);
+  a36=(a36+a39);
+  a39=cos(a36);
+  a39=(a05*a39);
+  a39=(a38*a39);
+  a40=(a04*a30);
+  a40=(a21+a40);
+  a41=(a33*a00);
+  a34=(a34*a01);
+  a34=(a34*a14);
+  a41=(a41+a34);
+  a33=(a33*a03);
+  a41=(a41+a33);
+  a23=(a23*a01);
+  a23=(a23*a16);
+  a41=(a41+a23);
+  a40=(a40-a41);
+  a36=sin(a36);
+  a36=(a05*a36);
+  a36=(a40*a36);
+  a39=(a39-a36);
+  a40=casadi_sq(a40);
+  a38=casadi_sq(a38);
+  a40=(a40+a38);
+  a39=(a39/a40);
+  a39=(a06*a39);
+  a40=(a10*a11);
+  a38=(a11*a30);
+  a38=(-a38);
+  a38=exp(a38);
+  a40=(a40*a38);
+  a39=(a39-a40);
+  a39=casadi_fabs(a39);
+  a40=(a28<a39);
+  a40=(a19&&a40);
+  a38=(a40?a39:0);
+  a36=(!a40);
+  a36=(a36?a28:0);
+  a38=(a38+a36);
+  a36=7.5000000000000000e-01;
+  a36=(a36*a01);
+  a36=(a12+a36);
+  a18=(a18*a36);
+  a17=(a17+a18);
+  a20=(a35*a20);
+  a18=4.6875000000000000e-02;
+  a28=(a18*a01);
+  a28=(a28*a08);
+  a20=(a20+a28);
+  a25=(a32*a25);
+  a20=(a20+a25);
+  a25=-1.4062500000000000e-01;
+  a28=(a25*a01);
+  a28=(a28*a22);
+  a20=(a20+a28);
+  a17=(a17-a20);
+  a07=(a35*a07);
+  a20=(a18*a01);
+  a20=(a20*a13);
+  a07=(a07+a20);
+  a02=(a32*a02);
+  a07=(a07+a02);
+  a02=(a25*a01);
+  a02=(a02*a15);
+  a07=(a07+a02);
+  a07=(a06*a07);
+  a07=(a07+a09);
+  a09=(a11*a36);
+  a09=(-a09);
+  a09=exp(a09);
+  a09=(a10*a09);
+  a07=(a07+a09);
+  a09=cos(a07);
+  a09=(a05*a09);
+  a09=(a17*a09);
+  a04=(a04*a36);
+  a21=(a21+a04);
+  a35=(a35*a00);
+  a18=(a18*a01);
+  a18=(a18*a14);
+  a35=(a35+a18);
+  a32=(a32*a03);
+  a35=(a35+a32);
+  a25=(a25*a01);
+  a25=(a25*a16);
+  a35=(a35+a25);
+  a21=(a21-a35);
+  a07=sin(a07);
+  a05=(a05*a07);
+  a05=(a21*a05);
+  a09=(a09-a05);
+  a21=casadi_sq(a21);
+  a17=casadi_sq(a17);
+  a21=(a21+a17);
+  a09=(a09/a21);
+  a06=(a06*a09);
+  a10=(a10*a11);
+  a11=(a11*a36);
+  a11=(-a11);
+  a11=exp(a11);
+  a10=(a10*a11);
+  a06=(a06-a10);
+  a06=casadi_fabs(a06);
+  a10=(a38<a06);
+  a10=(a19&&a10);
+  a11=(a10?a36:0);
+  a09=(!a10);
+  a21=(a40?a30:0);
+  a17=(!a40);
+  a05=(a27?a31:0);
+  a07=(!a27);
+  a35=(a29?a12:0);
+  a25=(!a29);
+  a16=arg[0]? arg[0][20] : 0;
+  a25=(a25?a16:0);
+  a35=(a35+a25);
+  a07=(a07?a35:0);
+  a05=(a05+a07);
+  a17=(a17?a05:0);
+  a21=(a21+a17);
+  a09=(a09?a21:0);
+  a11=(a11+a09);
+  if (res[0]!=0) res[0][20]=a11;
+  a11=(a10?a06:0);
+  a09=(!a10);
+  a09=(a09?a38:0);
+  a11=(a11+a09);
+  if (res[0]!=0) res[0][21]=a11;
+  a11=(a19?a30:0);
+  a09=(!a19);
+  a38=(a19?a31:0);
+  a21=(!a19);
+  a17=(a26?a12:0);
+  a05=(!a26);
+  a07=arg[0]? arg[0][28] : 0;
+  a05=(a05?a07:0);
+  a17=(a17+a05);
+  a21=(a21?a17:0);
+  a38=(a38+a21);
+  a09=(a09?a38:0);
+  a11=(a11+a09);
+  a09=(a10?a11:0);
+  a21=(!a10);
+  a38=(a40?a38:0);
+  a05=(!a40);
+  a17=(a27?a17:0);
+  a35=(!a27);
+  a07=(a29?a07:0);
+  a25=(!a29);
+  a16=arg[0]? arg[0][22] : 0;
+  a25=(a25?a16:0);
+  a07=(a07+a25);
+  a35=(a35?a07:0);
+  a17=(a17+a35);
+  a05=(a05?a17:0);
+  a38=(a38+a05);
+  a21=(a21?a38:0);
+  a09=(a09+a21);
+  if (res[0]!=0) res[0][22]=a09;
+  a09=(a19?a39:0);
+  a21=(!a19);
+  a38=(a19?a37:0);
+  a05=(!a19);
+  a17=(a26?a24:0);
+  a35=(!a26);
+  a07=arg[0]? arg[0][29] : 0;
+  a35=(a35?a07:0);
+  a17=(a17+a35);
+  a05=(a05?a17:0);
+  a38=(a38+a05);
+  a21=(a21?a38:0);
+  a09=(a09+a21);
+  a21=(a10?a09:0);
+  a05=(!a10);
+  a38=(a40?a38:0);
+  a35=(!a40);
+  a17=(a27?a17:0);
+  a25=(!a27);
+  a07=(a29?a07:0);
+  a16=(!a29);
+  a01=arg[0]? arg[0][23] : 0;
+  a16=(a16?a01:0);
+  a07=(a07+a16);
+  a25=(a25?a07:0);
+  a17=(a17+a25);
+  a35=(a35?a17:0);
+  a38=(a38+a35);
+  a05=(a05?a38:0);
+  a21=(a21+a05);
+  if (res[0]!=0) res[0][23]=a21;
+  a21=1.;
+  a05=(a19?a21:0);
+  a38=(!a19);
+  a35=(a19?a21:0);
+  a17=(!a19);
+  a25=(a26?a21:0);
+  a07=(!a26);
+  a16=arg[0]? arg[0][30] : 0;
+  a07=(a07?a16:0);
+  a25=(a25+a07);
+  a17=(a17?a25:0);
+  a35=(a35+a17);
+  a38=(a38?a35:0);
+  a05=(a05+a38);
+  a38=(a10?a05:0);
+  a17=(!a10);
+  a35=(a40?a35:0);
+  a07=(!a40);
+  a25=(a27?a25:0);
+  a01=(!a27);
+  a16=(a29?a16:0);
+  a32=(!a29);
+  a03=arg[0]? arg[0][24] : 0;
+  a32=(a32?a03:0);
+  a16=(a16+a32);
+  a01=(a01?a16:0);
+  a25=(a25+a01);
+  a07=(a07?a25:0);
+  a35=(a35+a07);
+  a17=(a17?a35:0);
+  a38=(a38+a17);
+  if (res[0]!=0) res[0][24]=a38;
+  a38=(a40?a21:0);
+  a17=(!a40);
+  a35=(a27?a21:0);
+  a07=(!a27);
+  a25=(a29?a21:0);
+  a01=(!a29);
+  a16=arg[0]? arg[0][31] : 0;
+  a32=(a26&&a16);
+  a03=(!a32);
+  a03=(a03?a16:0);
+  a01=(a01?a03:0);
+  a25=(a25+a01);
+  a01=(a19&&a25);
+  a03=(!a01);
+  a03=(a03?a25:0);
+  a07=(a07?a03:0);
+  a35=(a35+a07);
+  a07=(a19&&a35);
+  a03=(!a07);
+  a03=(a03?a35:0);
+  a17=(a17?a03:0);
+  a38=(a38+a17);
+  a17=(a19&&a38);
+  a03=(a17?a36:0);
+  a35=(!a17);
+  a30=(a07?a30:0);
+  a25=(!a07);
+  a31=(a01?a31:0);
+  a16=(!a01);
+  a12=(a32?a12:0);
+  a18=(!a32);
+  a14=arg[0]? arg[0][25] : 0;
+  a18=(a18?a14:0);
+  a12=(a12+a18);
+  a16=(a16?a12:0);
+  a31=(a31+a16);
+  a25=(a25?a31:0);
+  a30=(a30+a25);
+  a35=(a35?a30:0);
+  a03=(a03+a35);
+  if (res[0]!=0) res[0][25]=a03;
+  a03=(a17?a06:0);
+  a35=(!a17);
+  a30=(a07?a39:0);
+  a25=(!a07);
+  a31=(a01?a37:0);
+  a16=(!a01);
+  a12=(a32?a24:0);
+  a18=(!a32);
+  a14=arg[0]? arg[0][26] : 0;
+  a18=(a18?a14:0);
+  a12=(a12+a18);
+  a16=(a16?a12:0);
+  a31=(a31+a16);
+  a25=(a25?a31:0);
+  a30=(a30+a25);
+  a35=(a35?a30:0);
+  a03=(a03+a35);
+  if (res[0]!=0) res[0][26]=a03;
+  a03=(!a10);
+  a35=(a17?a21:0);
+  a30=(!a17);
+  a40=(!a40);
+  a25=(a07?a21:0);
+  a07=(!a07);
+  a27=(!a27);
+  a31=(a01?a21:0);
+  a01=(!a01);
+  a29=(!a29);
+  a16=(a32?a21:0);
+  a32=(!a32);
+  a12=arg[0]? arg[0][27] : 0;
+  a32=(a32?a12:0);
+  a16=(a16+a32);
+  a29=(a29?a16:0);
+  a01=(a01?a29:0);
+  a31=(a31+a01);
+  a27=(a27?a31:0);
+  a07=(a07?a27:0);
+  a25=(a25+a07);
+  a40=(a40?a25:0);
+  a30=(a30?a40:0);
+  a35=(a35+a30);
+  a03=(a03?a35:0);
+  if (res[0]!=0) res[0][27]=a03;
+  a36=(a19?a36:0);
+  a03=(!a19);
+  a03=(a03?a11:0);
+  a36=(a36+a03);
+  if (res[0]!=0) res[0][28]=a36;
+  a36=(a19?a06:0);
+  a03=(!a19);
+  a03=(a03?a09:0);
+  a36=(a36+a03);
+  if (res[0]!=0) res[0][29]=a36;
+  a36=(a19?a21:0);
+  a03=(!a19);
+  a03=(a03?a05:0);
+  a36=(a36+a03);
+  if (res[0]!=0) res[0][30]=a36;
+  a21=(a10?a21:0);
+  a10=(!a10);
+  a17=(!a17);
+  a17=(a17?a38:0);
+  a10=(a10?a17:0);
+  a21=(a21+a10);
+  if (res[0]!=0) res[0][31]=a21;
+  a21=arg[0]? arg[0][32] : 0;
+  a24=(a21+a24);
+  a24=(a26?a24:0);
+  a26=(!a26);
+  a26=(a26?a21:0);
+  a24=(a24+a26);
+  a37=(a24+a37);
+  a37=(a19?a37:0);
+  a26=(!a19);
+  a26=(a26?a24:0);
+  a37=(a37+a26);
+  a39=(a37+a39);
+  a39=(a19?a39:0);
+  a26=(!a19);
+  a26=(a26?a37:0);
+  a39=(a39+a26);
+  a06=(a39+a06);
+  a06=(a19?a06:0);
+  a19=(!a19);
+  a19=(a19?a39:0);
+  a06=(a06+a19);
+  if (res[0]!=0) res[0][32]=a06;
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10:(i0[33],i1[3x10])->(o0[33x10]) */
+static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+42, *w1=w+75, *w2=w+78;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+132);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+165);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+198);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+231);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+264);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+297);
+  return 0;
+}
+
+/* rk4_leg_scan_16_1:(i0[33],i1[3x16])->(o0[33x16]) */
+static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+111, *w1=w+144, *w2=w+147, *w4=w+180;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+132);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+165);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+198);
+  return 0;
+}
+
+/* rk4_leg_16_1:(i0[13],i1[3x16])->(o0[21]) */
+static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, w08, w09, w10;
+  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, *w21=w+540, *w23=w+573;
+  casadi_real *w24=w+1101, *w25=w+1110, *w26=w+1122, *w27=w+1127, w28, w29, w30;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr22;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  w08 = 0.;
+  w09 = -1.;
+  w10 = 0.;
+  w11 = 0.;
+  w12 = 0.;
+  w13 = 0.;
+  w14 = 0.;
+  w15 = 0.;
+  w16 = 0.;
+  w17 = 0.;
+  w18 = 0.;
+  w19 = 0.;
+  w20 = 0.;
+  rr=w21;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w08;
+  *rr++ = w09;
+  *rr++ = w10;
+  *rr++ = w11;
+  *rr++ = w12;
+  *rr++ = w13;
+  *rr++ = w14;
+  *rr++ = w15;
+  *rr++ = w16;
+  *rr++ = w17;
+  *rr++ = w18;
+  *rr++ = w19;
+  *rr++ = w20;
+  wr22 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w21;
+  arg1[1]=wr22;
+  res1[0]=w23;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w23+508; cs!=w23+509; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w02), cs=w23+509; cs!=w23+510; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w02;
+  for (rr=(&w03), cs=w23+512; cs!=w23+513; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+513; cs!=w23+514; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w23+514; cs!=w23+515; cs+=1) *rr++ = *cs;
+  for (rr=w24, cs=w23+498; cs!=w23+507; cs+=1) *rr++ = *cs;
+  rr=w25;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  for (i=0, cs=w24; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w03), cs=w23+510; cs!=w23+511; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+511; cs!=w23+512; cs+=1) *rr++ = *cs;
+  w05  = (w04-w03);
+  for (rr=(&w06), cs=w23+507; cs!=w23+508; cs+=1) *rr++ = *cs;
+  rr=w26;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w04;
+  *rr++ = w06;
+  *rr++ = w02;
+  arg1[0]=w25;
+  arg1[1]=w26;
+  res1[0]=w27;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w05), cs=w27+0; cs!=w27+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w05;
+  for (rr=(&w05), cs=w27+1; cs!=w27+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w05;
+  for (rr=(&w06), cs=w27+2; cs!=w27+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w06;
+  for (rr=(&w06), cs=w27+3; cs!=w27+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w06;
+  for (rr=(&w06), cs=w27+4; cs!=w27+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w06;
+  for (rr=(&w06), cs=w27+5; cs!=w27+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w06;
+  for (rr=(&w06), cs=w27+6; cs!=w27+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w06;
+  for (rr=(&w06), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w06;
+  if (res[0]) res[0][10] = w03;
+  if (res[0]) res[0][11] = w04;
+  w04 = 5.0000000000000000e-01;
+  w04  = (w04<w01);
+  for (rr=(&w01), cs=w23+516; cs!=w23+517; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w23+498; cs!=w23+499; cs+=1) *rr++ = *cs;
+  for (rr=(&w02), cs=w27+10; cs!=w27+11; cs+=1) *rr++ = *cs;
+  w06 *= w02;
+  for (rr=(&w02), cs=w23+499; cs!=w23+500; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w23+500; cs!=w23+501; cs+=1) *rr++ = *cs;
+  w02 *= w07;
+  w08 = 2.5000000000000000e-01;
+  w08 *= w05;
+  w08  = (w03+w08);
+  w07 *= w08;
+  w07 = (- w07 );
+  w07 = exp( w07 );
+  w02 *= w07;
+  w06 -= w02;
+  w06 = casadi_fabs( w06 );
+  w02  = (w01<w06);
+  w02  = (w04&&w02);
+  w07  = (w02?w06:0);
+  w09 = (! w02 );
+  w09  = (w09?w01:0);
+  w07 += w09;
+  for (rr=(&w09), cs=w23+498; cs!=w23+499; cs+=1) *rr++ = *cs;
+  for (rr=(&w01), cs=w27+13; cs!=w27+14; cs+=1) *rr++ = *cs;
+  w09 *= w01;
+  for (rr=(&w01), cs=w23+499; cs!=w23+500; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w23+500; cs!=w23+501; cs+=1) *rr++ = *cs;
+  w01 *= w10;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w11  = (w03+w11);
+  w10 *= w11;
+  w10 = (- w10 );
+  w10 = exp( w10 );
+  w01 *= w10;
+  w09 -= w01;
+  w09 = casadi_fabs( w09 );
+  w01  = (w07<w09);
+  w01  = (w04&&w01);
+  w10  = (w01?w09:0);
+  w12 = (! w01 );
+  w12  = (w12?w07:0);
+  w10 += w12;
+  for (rr=(&w12), cs=w23+498; cs!=w23+499; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w27+16; cs!=w27+17; cs+=1) *rr++ = *cs;
+  w12 *= w07;
+  for (rr=(&w07), cs=w23+499; cs!=w23+500; cs+=1) *rr++ = *cs;
+  for (rr=(&w13), cs=w23+500; cs!=w23+501; cs+=1) *rr++ = *cs;
+  w07 *= w13;
+  w14 = 7.5000000000000000e-01;
+  w14 *= w05;
+  w14  = (w03+w14);
+  w13 *= w14;
+  w13 = (- w13 );
+  w13 = exp( w13 );
+  w07 *= w13;
+  w12 -= w07;
+  w12 = casadi_fabs( w12 );
+  w07  = (w10<w12);
+  w07  = (w04&&w07);
+  w13  = (w07?w12:0);
+  w15 = (! w07 );
+  w15  = (w15?w10:0);
+  w13 += w15;
+  for (rr=(&w15), cs=w23+498; cs!=w23+499; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  w15 *= w10;
+  for (rr=(&w10), cs=w23+499; cs!=w23+500; cs+=1) *rr++ = *cs;
+  for (rr=(&w16), cs=w23+500; cs!=w23+501; cs+=1) *rr++ = *cs;
+  w10 *= w16;
+  w03 += w05;
+  w16 *= w03;
+  w16 = (- w16 );
+  w16 = exp( w16 );
+  w10 *= w16;
+  w15 -= w10;
+  w15 = casadi_fabs( w15 );
+  w10  = (w13<w15);
+  w10  = (w04&&w10);
+  w16  = (w10?w03:0);
+  w05 = (! w10 );
+  w17  = (w07?w14:0);
+  w18 = (! w07 );
+  w19  = (w01?w11:0);
+  w20 = (! w01 );
+  w28  = (w02?w08:0);
+  w29 = (! w02 );
+  for (rr=(&w30), cs=w23+515; cs!=w23+516; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w20  = (w20?w28:0);
+  w19 += w20;
+  w18  = (w18?w19:0);
+  w17 += w18;
+  w05  = (w05?w17:0);
+  w16 += w05;
+  if (res[0]) res[0][12] = w16;
+  w16  = (w10?w15:0);
+  w05 = (! w10 );
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][13] = w16;
+  w16  = (w04?w14:0);
+  w05 = (! w04 );
+  w13  = (w04?w11:0);
+  w17 = (! w04 );
+  w18  = (w04?w08:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+523; cs!=w23+524; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+517; cs!=w23+518; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][14] = w16;
+  w16  = (w04?w12:0);
+  w05 = (! w04 );
+  w13  = (w04?w09:0);
+  w17 = (! w04 );
+  w18  = (w04?w06:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+524; cs!=w23+525; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+518; cs!=w23+519; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][15] = w16;
+  w16 = 1.;
+  w16  = (w04?w16:0);
+  w05 = (! w04 );
+  w13 = 1.;
+  w13  = (w04?w13:0);
+  w17 = (! w04 );
+  w18 = 1.;
+  w18  = (w04?w18:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+525; cs!=w23+526; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+519; cs!=w23+520; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][16] = w16;
+  w16 = 1.;
+  w16  = (w07?w16:0);
+  w05 = (! w07 );
+  w13 = 1.;
+  w13  = (w01?w13:0);
+  w17 = (! w01 );
+  w18 = 1.;
+  w18  = (w02?w18:0);
+  w19 = (! w02 );
+  for (rr=(&w20), cs=w23+526; cs!=w23+527; cs+=1) *rr++ = *cs;
+  w28  = (w04&&w20);
+  w29 = (! w28 );
+  w29  = (w29?w20:0);
+  w19  = (w19?w29:0);
+  w18 += w19;
+  w19  = (w04&&w18);
+  w29 = (! w19 );
+  w29  = (w29?w18:0);
+  w17  = (w17?w29:0);
+  w13 += w17;
+  w17  = (w04&&w13);
+  w29 = (! w17 );
+  w29  = (w29?w13:0);
+  w05  = (w05?w29:0);
+  w16 += w05;
+  w16  = (w04&&w16);
+  w03  = (w16?w03:0);
+  w05 = (! w16 );
+  w14  = (w17?w14:0);
+  w29 = (! w17 );
+  w11  = (w19?w11:0);
+  w13 = (! w19 );
+  w08  = (w28?w08:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+520; cs!=w23+521; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][17] = w03;
+  w03  = (w16?w15:0);
+  w05 = (! w16 );
+  w14  = (w17?w12:0);
+  w29 = (! w17 );
+  w11  = (w19?w09:0);
+  w13 = (! w19 );
+  w08  = (w28?w06:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+521; cs!=w23+522; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][18] = w03;
+  w10 = (! w10 );
+  w03 = 1.;
+  w03  = (w16?w03:0);
+  w16 = (! w16 );
+  w07 = (! w07 );
+  w05 = 1.;
+  w05  = (w17?w05:0);
+  w17 = (! w17 );
+  w01 = (! w01 );
+  w14 = 1.;
+  w14  = (w19?w14:0);
+  w19 = (! w19 );
+  w02 = (! w02 );
+  w29 = 1.;
+  w29  = (w28?w29:0);
+  w28 = (! w28 );
+  for (rr=(&w11), cs=w23+522; cs!=w23+523; cs+=1) *rr++ = *cs;
+  w28  = (w28?w11:0);
+  w29 += w28;
+  w02  = (w02?w29:0);
+  w19  = (w19?w02:0);
+  w14 += w19;
+  w01  = (w01?w14:0);
+  w17  = (w17?w01:0);
+  w05 += w17;
+  w07  = (w07?w05:0);
+  w16  = (w16?w07:0);
+  w03 += w16;
+  w10  = (w10?w03:0);
+  if (res[0]) res[0][19] = w10;
+  for (rr=(&w10), cs=w23+527; cs!=w23+528; cs+=1) *rr++ = *cs;
+  w06  = (w10+w06);
+  w06  = (w04?w06:0);
+  w03 = (! w04 );
+  w03  = (w03?w10:0);
+  w06 += w03;
+  w09  = (w06+w09);
+  w09  = (w04?w09:0);
+  w03 = (! w04 );
+  w03  = (w03?w06:0);
+  w09 += w03;
+  w12  = (w09+w12);
+  w12  = (w04?w12:0);
+  w03 = (! w04 );
+  w03  = (w03?w09:0);
+  w12 += w03;
+  w15  = (w12+w15);
+  w15  = (w04?w15:0);
+  w04 = (! w04 );
+  w04  = (w04?w12:0);
+  w15 += w04;
+  if (res[0]) res[0][20] = w15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_16_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f145(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_16_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_16_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_16_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_16_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_16_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_16_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_16_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_16_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_16_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_16_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s43;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_16_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_16_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 1144;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_16_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 1144*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10:(i0[33],i1[3x10])->(o0[33x10]) */
+static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+42, *w1=w+75, *w2=w+78;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+132);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+165);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+198);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+231);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+264);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+297);
+  return 0;
+}
+
+/* rk4_leg_scan_32_1:(i0[33],i1[3x32])->(o0[33x32]) */
+static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+111, *w1=w+144, *w2=w+147, *w4=w+180;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  wr3 = arg[1] ? arg[1]+6 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f151(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+66);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+36 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f151(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+396);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+66 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f151(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+726);
+  return 0;
+}
+
+/* rk4_leg_32_1:(i0[13],i1[3x32])->(o0[21]) */
+static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, w08, w09, w10;
+  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, *w21=w+540, *w23=w+573;
+  casadi_real *w24=w+1629, *w25=w+1638, *w26=w+1650, *w27=w+1655, w28, w29, w30;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr22;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  w08 = 0.;
+  w09 = -1.;
+  w10 = 0.;
+  w11 = 0.;
+  w12 = 0.;
+  w13 = 0.;
+  w14 = 0.;
+  w15 = 0.;
+  w16 = 0.;
+  w17 = 0.;
+  w18 = 0.;
+  w19 = 0.;
+  w20 = 0.;
+  rr=w21;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w08;
+  *rr++ = w09;
+  *rr++ = w10;
+  *rr++ = w11;
+  *rr++ = w12;
+  *rr++ = w13;
+  *rr++ = w14;
+  *rr++ = w15;
+  *rr++ = w16;
+  *rr++ = w17;
+  *rr++ = w18;
+  *rr++ = w19;
+  *rr++ = w20;
+  wr22 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w21;
+  arg1[1]=wr22;
+  res1[0]=w23;
+  if (casadi_f150(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w23+1036; cs!=w23+1037; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w02), cs=w23+1037; cs!=w23+1038; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w02;
+  for (rr=(&w03), cs=w23+1040; cs!=w23+1041; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+1041; cs!=w23+1042; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w23+1042; cs!=w23+1043; cs+=1) *rr++ = *cs;
+  for (rr=w24, cs=w23+1026; cs!=w23+1035; cs+=1) *rr++ = *cs;
+  rr=w25;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  for (i=0, cs=w24; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w03), cs=w23+1038; cs!=w23+1039; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+1039; cs!=w23+1040; cs+=1) *rr++ = *cs;
+  w05  = (w04-w03);
+  for (rr=(&w06), cs=w23+1035; cs!=w23+1036; cs+=1) *rr++ = *cs;
+  rr=w26;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w04;
+  *rr++ = w06;
+  *rr++ = w02;
+  arg1[0]=w25;
+  arg1[1]=w26;
+  res1[0]=w27;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w05), cs=w27+0; cs!=w27+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w05;
+  for (rr=(&w05), cs=w27+1; cs!=w27+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w05;
+  for (rr=(&w06), cs=w27+2; cs!=w27+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w06;
+  for (rr=(&w06), cs=w27+3; cs!=w27+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w06;
+  for (rr=(&w06), cs=w27+4; cs!=w27+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w06;
+  for (rr=(&w06), cs=w27+5; cs!=w27+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w06;
+  for (rr=(&w06), cs=w27+6; cs!=w27+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w06;
+  for (rr=(&w06), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w06;
+  if (res[0]) res[0][10] = w03;
+  if (res[0]) res[0][11] = w04;
+  w04 = 5.0000000000000000e-01;
+  w04  = (w04<w01);
+  for (rr=(&w01), cs=w23+1044; cs!=w23+1045; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w23+1026; cs!=w23+1027; cs+=1) *rr++ = *cs;
+  for (rr=(&w02), cs=w27+10; cs!=w27+11; cs+=1) *rr++ = *cs;
+  w06 *= w02;
+  for (rr=(&w02), cs=w23+1027; cs!=w23+1028; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w23+1028; cs!=w23+1029; cs+=1) *rr++ = *cs;
+  w02 *= w07;
+  w08 = 2.5000000000000000e-01;
+  w08 *= w05;
+  w08  = (w03+w08);
+  w07 *= w08;
+  w07 = (- w07 );
+  w07 = exp( w07 );
+  w02 *= w07;
+  w06 -= w02;
+  w06 = casadi_fabs( w06 );
+  w02  = (w01<w06);
+  w02  = (w04&&w02);
+  w07  = (w02?w06:0);
+  w09 = (! w02 );
+  w09  = (w09?w01:0);
+  w07 += w09;
+  for (rr=(&w09), cs=w23+1026; cs!=w23+1027; cs+=1) *rr++ = *cs;
+  for (rr=(&w01), cs=w27+13; cs!=w27+14; cs+=1) *rr++ = *cs;
+  w09 *= w01;
+  for (rr=(&w01), cs=w23+1027; cs!=w23+1028; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w23+1028; cs!=w23+1029; cs+=1) *rr++ = *cs;
+  w01 *= w10;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w11  = (w03+w11);
+  w10 *= w11;
+  w10 = (- w10 );
+  w10 = exp( w10 );
+  w01 *= w10;
+  w09 -= w01;
+  w09 = casadi_fabs( w09 );
+  w01  = (w07<w09);
+  w01  = (w04&&w01);
+  w10  = (w01?w09:0);
+  w12 = (! w01 );
+  w12  = (w12?w07:0);
+  w10 += w12;
+  for (rr=(&w12), cs=w23+1026; cs!=w23+1027; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w27+16; cs!=w27+17; cs+=1) *rr++ = *cs;
+  w12 *= w07;
+  for (rr=(&w07), cs=w23+1027; cs!=w23+1028; cs+=1) *rr++ = *cs;
+  for (rr=(&w13), cs=w23+1028; cs!=w23+1029; cs+=1) *rr++ = *cs;
+  w07 *= w13;
+  w14 = 7.5000000000000000e-01;
+  w14 *= w05;
+  w14  = (w03+w14);
+  w13 *= w14;
+  w13 = (- w13 );
+  w13 = exp( w13 );
+  w07 *= w13;
+  w12 -= w07;
+  w12 = casadi_fabs( w12 );
+  w07  = (w10<w12);
+  w07  = (w04&&w07);
+  w13  = (w07?w12:0);
+  w15 = (! w07 );
+  w15  = (w15?w10:0);
+  w13 += w15;
+  for (rr=(&w15), cs=w23+1026; cs!=w23+1027; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  w15 *= w10;
+  for (rr=(&w10), cs=w23+1027; cs!=w23+1028; cs+=1) *rr++ = *cs;
+  for (rr=(&w16), cs=w23+1028; cs!=w23+1029; cs+=1) *rr++ = *cs;
+  w10 *= w16;
+  w03 += w05;
+  w16 *= w03;
+  w16 = (- w16 );
+  w16 = exp( w16 );
+  w10 *= w16;
+  w15 -= w10;
+  w15 = casadi_fabs( w15 );
+  w10  = (w13<w15);
+  w10  = (w04&&w10);
+  w16  = (w10?w03:0);
+  w05 = (! w10 );
+  w17  = (w07?w14:0);
+  w18 = (! w07 );
+  w19  = (w01?w11:0);
+  w20 = (! w01 );
+  w28  = (w02?w08:0);
+  w29 = (! w02 );
+  for (rr=(&w30), cs=w23+1043; cs!=w23+1044; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w20  = (w20?w28:0);
+  w19 += w20;
+  w18  = (w18?w19:0);
+  w17 += w18;
+  w05  = (w05?w17:0);
+  w16 += w05;
+  if (res[0]) res[0][12] = w16;
+  w16  = (w10?w15:0);
+  w05 = (! w10 );
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][13] = w16;
+  w16  = (w04?w14:0);
+  w05 = (! w04 );
+  w13  = (w04?w11:0);
+  w17 = (! w04 );
+  w18  = (w04?w08:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+1051; cs!=w23+1052; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+1045; cs!=w23+1046; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][14] = w16;
+  w16  = (w04?w12:0);
+  w05 = (! w04 );
+  w13  = (w04?w09:0);
+  w17 = (! w04 );
+  w18  = (w04?w06:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+1052; cs!=w23+1053; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+1046; cs!=w23+1047; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][15] = w16;
+  w16 = 1.;
+  w16  = (w04?w16:0);
+  w05 = (! w04 );
+  w13 = 1.;
+  w13  = (w04?w13:0);
+  w17 = (! w04 );
+  w18 = 1.;
+  w18  = (w04?w18:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+1053; cs!=w23+1054; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+1047; cs!=w23+1048; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][16] = w16;
+  w16 = 1.;
+  w16  = (w07?w16:0);
+  w05 = (! w07 );
+  w13 = 1.;
+  w13  = (w01?w13:0);
+  w17 = (! w01 );
+  w18 = 1.;
+  w18  = (w02?w18:0);
+  w19 = (! w02 );
+  for (rr=(&w20), cs=w23+1054; cs!=w23+1055; cs+=1) *rr++ = *cs;
+  w28  = (w04&&w20);
+  w29 = (! w28 );
+  w29  = (w29?w20:0);
+  w19  = (w19?w29:0);
+  w18 += w19;
+  w19  = (w04&&w18);
+  w29 = (! w19 );
+  w29  = (w29?w18:0);
+  w17  = (w17?w29:0);
+  w13 += w17;
+  w17  = (w04&&w13);
+  w29 = (! w17 );
+  w29  = (w29?w13:0);
+  w05  = (w05?w29:0);
+  w16 += w05;
+  w16  = (w04&&w16);
+  w03  = (w16?w03:0);
+  w05 = (! w16 );
+  w14  = (w17?w14:0);
+  w29 = (! w17 );
+  w11  = (w19?w11:0);
+  w13 = (! w19 );
+  w08  = (w28?w08:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+1048; cs!=w23+1049; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][17] = w03;
+  w03  = (w16?w15:0);
+  w05 = (! w16 );
+  w14  = (w17?w12:0);
+  w29 = (! w17 );
+  w11  = (w19?w09:0);
+  w13 = (! w19 );
+  w08  = (w28?w06:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+1049; cs!=w23+1050; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][18] = w03;
+  w10 = (! w10 );
+  w03 = 1.;
+  w03  = (w16?w03:0);
+  w16 = (! w16 );
+  w07 = (! w07 );
+  w05 = 1.;
+  w05  = (w17?w05:0);
+  w17 = (! w17 );
+  w01 = (! w01 );
+  w14 = 1.;
+  w14  = (w19?w14:0);
+  w19 = (! w19 );
+  w02 = (! w02 );
+  w29 = 1.;
+  w29  = (w28?w29:0);
+  w28 = (! w28 );
+  for (rr=(&w11), cs=w23+1050; cs!=w23+1051; cs+=1) *rr++ = *cs;
+  w28  = (w28?w11:0);
+  w29 += w28;
+  w02  = (w02?w29:0);
+  w19  = (w19?w02:0);
+  w14 += w19;
+  w01  = (w01?w14:0);
+  w17  = (w17?w01:0);
+  w05 += w17;
+  w07  = (w07?w05:0);
+  w16  = (w16?w07:0);
+  w03 += w16;
+  w10  = (w10?w03:0);
+  if (res[0]) res[0][19] = w10;
+  for (rr=(&w10), cs=w23+1055; cs!=w23+1056; cs+=1) *rr++ = *cs;
+  w06  = (w10+w06);
+  w06  = (w04?w06:0);
+  w03 = (! w04 );
+  w03  = (w03?w10:0);
+  w06 += w03;
+  w09  = (w06+w09);
+  w09  = (w04?w09:0);
+  w03 = (! w04 );
+  w03  = (w03?w06:0);
+  w09 += w03;
+  w12  = (w09+w12);
+  w12  = (w04?w12:0);
+  w03 = (! w04 );
+  w03  = (w03?w09:0);
+  w12 += w03;
+  w15  = (w12+w15);
+  w15  = (w04?w15:0);
+  w04 = (! w04 );
+  w04  = (w04?w12:0);
+  w15 += w04;
+  if (res[0]) res[0][20] = w15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f149(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_32_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_32_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_32_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_32_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_32_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_32_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s45;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 1672;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 1672*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10:(i0[33],i1[3x10])->(o0[33x10]) */
+static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+42, *w1=w+75, *w2=w+78;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+132);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+165);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+198);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+231);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+264);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+297);
+  return 0;
+}
+
+/* rk4_leg_scan_64_1:(i0[33],i1[3x64])->(o0[33x64]) */
+static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+111, *w1=w+144, *w2=w+147, *w4=w+180;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  wr3 = arg[1] ? arg[1]+12 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+132);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+42 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+462);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+72 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+792);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+102 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+1122);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+132 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+1452);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+162 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+1782);
+  return 0;
+}
+
+/* rk4_leg_64_1:(i0[13],i1[3x64])->(o0[21]) */
+static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, w08, w09, w10;
+  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, *w21=w+540, *w23=w+573;
+  casadi_real *w24=w+2685, *w25=w+2694, *w26=w+2706, *w27=w+2711, w28, w29, w30;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr22;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  w08 = 0.;
+  w09 = -1.;
+  w10 = 0.;
+  w11 = 0.;
+  w12 = 0.;
+  w13 = 0.;
+  w14 = 0.;
+  w15 = 0.;
+  w16 = 0.;
+  w17 = 0.;
+  w18 = 0.;
+  w19 = 0.;
+  w20 = 0.;
+  rr=w21;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w08;
+  *rr++ = w09;
+  *rr++ = w10;
+  *rr++ = w11;
+  *rr++ = w12;
+  *rr++ = w13;
+  *rr++ = w14;
+  *rr++ = w15;
+  *rr++ = w16;
+  *rr++ = w17;
+  *rr++ = w18;
+  *rr++ = w19;
+  *rr++ = w20;
+  wr22 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w21;
+  arg1[1]=wr22;
+  res1[0]=w23;
+  if (casadi_f153(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w23+2092; cs!=w23+2093; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w02), cs=w23+2093; cs!=w23+2094; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w02;
+  for (rr=(&w03), cs=w23+2096; cs!=w23+2097; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+2097; cs!=w23+2098; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w23+2098; cs!=w23+2099; cs+=1) *rr++ = *cs;
+  for (rr=w24, cs=w23+2082; cs!=w23+2091; cs+=1) *rr++ = *cs;
+  rr=w25;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  for (i=0, cs=w24; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w03), cs=w23+2094; cs!=w23+2095; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+2095; cs!=w23+2096; cs+=1) *rr++ = *cs;
+  w05  = (w04-w03);
+  for (rr=(&w06), cs=w23+2091; cs!=w23+2092; cs+=1) *rr++ = *cs;
+  rr=w26;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w04;
+  *rr++ = w06;
+  *rr++ = w02;
+  arg1[0]=w25;
+  arg1[1]=w26;
+  res1[0]=w27;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w05), cs=w27+0; cs!=w27+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w05;
+  for (rr=(&w05), cs=w27+1; cs!=w27+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w05;
+  for (rr=(&w06), cs=w27+2; cs!=w27+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w06;
+  for (rr=(&w06), cs=w27+3; cs!=w27+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w06;
+  for (rr=(&w06), cs=w27+4; cs!=w27+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w06;
+  for (rr=(&w06), cs=w27+5; cs!=w27+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w06;
+  for (rr=(&w06), cs=w27+6; cs!=w27+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w06;
+  for (rr=(&w06), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w06;
+  if (res[0]) res[0][10] = w03;
+  if (res[0]) res[0][11] = w04;
+  w04 = 5.0000000000000000e-01;
+  w04  = (w04<w01);
+  for (rr=(&w01), cs=w23+2100; cs!=w23+2101; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w23+2082; cs!=w23+2083; cs+=1) *rr++ = *cs;
+  for (rr=(&w02), cs=w27+10; cs!=w27+11; cs+=1) *rr++ = *cs;
+  w06 *= w02;
+  for (rr=(&w02), cs=w23+2083; cs!=w23+2084; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w23+2084; cs!=w23+2085; cs+=1) *rr++ = *cs;
+  w02 *= w07;
+  w08 = 2.5000000000000000e-01;
+  w08 *= w05;
+  w08  = (w03+w08);
+  w07 *= w08;
+  w07 = (- w07 );
+  w07 = exp( w07 );
+  w02 *= w07;
+  w06 -= w02;
+  w06 = casadi_fabs( w06 );
+  w02  = (w01<w06);
+  w02  = (w04&&w02);
+  w07  = (w02?w06:0);
+  w09 = (! w02 );
+  w09  = (w09?w01:0);
+  w07 += w09;
+  for (rr=(&w09), cs=w23+2082; cs!=w23+2083; cs+=1) *rr++ = *cs;
+  for (rr=(&w01), cs=w27+13; cs!=w27+14; cs+=1) *rr++ = *cs;
+  w09 *= w01;
+  for (rr=(&w01), cs=w23+2083; cs!=w23+2084; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w23+2084; cs!=w23+2085; cs+=1) *rr++ = *cs;
+  w01 *= w10;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w11  = (w03+w11);
+  w10 *= w11;
+  w10 = (- w10 );
+  w10 = exp( w10 );
+  w01 *= w10;
+  w09 -= w01;
+  w09 = casadi_fabs( w09 );
+  w01  = (w07<w09);
+  w01  = (w04&&w01);
+  w10  = (w01?w09:0);
+  w12 = (! w01 );
+  w12  = (w12?w07:0);
+  w10 += w12;
+  for (rr=(&w12), cs=w23+2082; cs!=w23+2083; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w27+16; cs!=w27+17; cs+=1) *rr++ = *cs;
+  w12 *= w07;
+  for (rr=(&w07), cs=w23+2083; cs!=w23+2084; cs+=1) *rr++ = *cs;
+  for (rr=(&w13), cs=w23+2084; cs!=w23+2085; cs+=1) *rr++ = *cs;
+  w07 *= w13;
+  w14 = 7.5000000000000000e-01;
+  w14 *= w05;
+  w14  = (w03+w14);
+  w13 *= w14;
+  w13 = (- w13 );
+  w13 = exp( w13 );
+  w07 *= w13;
+  w12 -= w07;
+  w12 = casadi_fabs( w12 );
+  w07  = (w10<w12);
+  w07  = (w04&&w07);
+  w13  = (w07?w12:0);
+  w15 = (! w07 );
+  w15  = (w15?w10:0);
+  w13 += w15;
+  for (rr=(&w15), cs=w23+2082; cs!=w23+2083; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  w15 *= w10;
+  for (rr=(&w10), cs=w23+2083; cs!=w23+2084; cs+=1) *rr++ = *cs;
+  for (rr=(&w16), cs=w23+2084; cs!=w23+2085; cs+=1) *rr++ = *cs;
+  w10 *= w16;
+  w03 += w05;
+  w16 *= w03;
+  w16 = (- w16 );
+  w16 = exp( w16 );
+  w10 *= w16;
+  w15 -= w10;
+  w15 = casadi_fabs( w15 );
+  w10  = (w13<w15);
+  w10  = (w04&&w10);
+  w16  = (w10?w03:0);
+  w05 = (! w10 );
+  w17  = (w07?w14:0);
+  w18 = (! w07 );
+  w19  = (w01?w11:0);
+  w20 = (! w01 );
+  w28  = (w02?w08:0);
+  w29 = (! w02 );
+  for (rr=(&w30), cs=w23+2099; cs!=w23+2100; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w20  = (w20?w28:0);
+  w19 += w20;
+  w18  = (w18?w19:0);
+  w17 += w18;
+  w05  = (w05?w17:0);
+  w16 += w05;
+  if (res[0]) res[0][12] = w16;
+  w16  = (w10?w15:0);
+  w05 = (! w10 );
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][13] = w16;
+  w16  = (w04?w14:0);
+  w05 = (! w04 );
+  w13  = (w04?w11:0);
+  w17 = (! w04 );
+  w18  = (w04?w08:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+2107; cs!=w23+2108; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+2101; cs!=w23+2102; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][14] = w16;
+  w16  = (w04?w12:0);
+  w05 = (! w04 );
+  w13  = (w04?w09:0);
+  w17 = (! w04 );
+  w18  = (w04?w06:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+2108; cs!=w23+2109; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+2102; cs!=w23+2103; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][15] = w16;
+  w16 = 1.;
+  w16  = (w04?w16:0);
+  w05 = (! w04 );
+  w13 = 1.;
+  w13  = (w04?w13:0);
+  w17 = (! w04 );
+  w18 = 1.;
+  w18  = (w04?w18:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+2109; cs!=w23+2110; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+2103; cs!=w23+2104; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][16] = w16;
+  w16 = 1.;
+  w16  = (w07?w16:0);
+  w05 = (! w07 );
+  w13 = 1.;
+  w13  = (w01?w13:0);
+  w17 = (! w01 );
+  w18 = 1.;
+  w18  = (w02?w18:0);
+  w19 = (! w02 );
+  for (rr=(&w20), cs=w23+2110; cs!=w23+2111; cs+=1) *rr++ = *cs;
+  w28  = (w04&&w20);
+  w29 = (! w28 );
+  w29  = (w29?w20:0);
+  w19  = (w19?w29:0);
+  w18 += w19;
+  w19  = (w04&&w18);
+  w29 = (! w19 );
+  w29  = (w29?w18:0);
+  w17  = (w17?w29:0);
+  w13 += w17;
+  w17  = (w04&&w13);
+  w29 = (! w17 );
+  w29  = (w29?w13:0);
+  w05  = (w05?w29:0);
+  w16 += w05;
+  w16  = (w04&&w16);
+  w03  = (w16?w03:0);
+  w05 = (! w16 );
+  w14  = (w17?w14:0);
+  w29 = (! w17 );
+  w11  = (w19?w11:0);
+  w13 = (! w19 );
+  w08  = (w28?w08:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+2104; cs!=w23+2105; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][17] = w03;
+  w03  = (w16?w15:0);
+  w05 = (! w16 );
+  w14  = (w17?w12:0);
+  w29 = (! w17 );
+  w11  = (w19?w09:0);
+  w13 = (! w19 );
+  w08  = (w28?w06:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+2105; cs!=w23+2106; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][18] = w03;
+  w10 = (! w10 );
+  w03 = 1.;
+  w03  = (w16?w03:0);
+  w16 = (! w16 );
+  w07 = (! w07 );
+  w05 = 1.;
+  w05  = (w17?w05:0);
+  w17 = (! w17 );
+  w01 = (! w01 );
+  w14 = 1.;
+  w14  = (w19?w14:0);
+  w19 = (! w19 );
+  w02 = (! w02 );
+  w29 = 1.;
+  w29  = (w28?w29:0);
+  w28 = (! w28 );
+  for (rr=(&w11), cs=w23+2106; cs!=w23+2107; cs+=1) *rr++ = *cs;
+  w28  = (w28?w11:0);
+  w29 += w28;
+  w02  = (w02?w29:0);
+  w19  = (w19?w02:0);
+  w14 += w19;
+  w01  = (w01?w14:0);
+  w17  = (w17?w01:0);
+  w05 += w17;
+  w07  = (w07?w05:0);
+  w16  = (w16?w07:0);
+  w03 += w16;
+  w10  = (w10?w03:0);
+  if (res[0]) res[0][19] = w10;
+  for (rr=(&w10), cs=w23+2111; cs!=w23+2112; cs+=1) *rr++ = *cs;
+  w06  = (w10+w06);
+  w06  = (w04?w06:0);
+  w03 = (! w04 );
+  w03  = (w03?w10:0);
+  w06 += w03;
+  w09  = (w06+w09);
+  w09  = (w04?w09:0);
+  w03 = (! w04 );
+  w03  = (w03?w06:0);
+  w09 += w03;
+  w12  = (w09+w12);
+  w12  = (w04?w12:0);
+  w03 = (! w04 );
+  w03  = (w03?w09:0);
+  w12 += w03;
+  w15  = (w12+w15);
+  w15  = (w04?w15:0);
+  w04 = (! w04 );
+  w04  = (w04?w12:0);
+  w15 += w04;
+  if (res[0]) res[0][20] = w15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f152(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_64_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_64_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_64_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_64_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_64_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_64_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s47;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 2728;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 2728*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10:(i0[33],i1[3x10])->(o0[33x10]) */
+static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+42, *w1=w+75, *w2=w+78;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+132);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+165);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+198);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+231);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+264);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+297);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10_acc10:(i0[33],i1[3x100])->(o0[33x100]) */
+static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+111, *w2=w+144;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 330, res[0]);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+330);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+660);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+990);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1320);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1650);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1980);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2310);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2640);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2970);
+  return 0;
+}
+
+/* rk4_leg_scan_128_1:(i0[33],i1[3x128])->(o0[33x128]) */
+static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+504, *w1=w+537, *w2=w+540, *w4=w+573, *w6=w+903;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+132);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+165);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+198);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+231);
+  wr3 = arg[1] ? arg[1]+24 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+264);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+54 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+594);
+  casadi_copy(w4+297, 33, w0);
+  wr5 = arg[1] ? arg[1]+84 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 3300, res[0]+924);
+  return 0;
+}
+
+/* rk4_leg_128_1:(i0[13],i1[3x128])->(o0[21]) */
+static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, w08, w09, w10;
+  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, *w21=w+4533, *w23=w+4566;
+  casadi_real *w24=w+8790, *w25=w+8799, *w26=w+8811, *w27=w+8816, w28, w29, w30;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr22;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  w08 = 0.;
+  w09 = -1.;
+  w10 = 0.;
+  w11 = 0.;
+  w12 = 0.;
+  w13 = 0.;
+  w14 = 0.;
+  w15 = 0.;
+  w16 = 0.;
+  w17 = 0.;
+  w18 = 0.;
+  w19 = 0.;
+  w20 = 0.;
+  rr=w21;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w08;
+  *rr++ = w09;
+  *rr++ = w10;
+  *rr++ = w11;
+  *rr++ = w12;
+  *rr++ = w13;
+  *rr++ = w14;
+  *rr++ = w15;
+  *rr++ = w16;
+  *rr++ = w17;
+  *rr++ = w18;
+  *rr++ = w19;
+  *rr++ = w20;
+  wr22 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w21;
+  arg1[1]=wr22;
+  res1[0]=w23;
+  if (casadi_f156(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w23+4204; cs!=w23+4205; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w02), cs=w23+4205; cs!=w23+4206; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w02;
+  for (rr=(&w03), cs=w23+4208; cs!=w23+4209; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+4209; cs!=w23+4210; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w23+4210; cs!=w23+4211; cs+=1) *rr++ = *cs;
+  for (rr=w24, cs=w23+4194; cs!=w23+4203; cs+=1) *rr++ = *cs;
+  rr=w25;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  for (i=0, cs=w24; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w03), cs=w23+4206; cs!=w23+4207; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+4207; cs!=w23+4208; cs+=1) *rr++ = *cs;
+  w05  = (w04-w03);
+  for (rr=(&w06), cs=w23+4203; cs!=w23+4204; cs+=1) *rr++ = *cs;
+  rr=w26;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w04;
+  *rr++ = w06;
+  *rr++ = w02;
+  arg1[0]=w25;
+  arg1[1]=w26;
+  res1[0]=w27;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w05), cs=w27+0; cs!=w27+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w05;
+  for (rr=(&w05), cs=w27+1; cs!=w27+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w05;
+  for (rr=(&w06), cs=w27+2; cs!=w27+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w06;
+  for (rr=(&w06), cs=w27+3; cs!=w27+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w06;
+  for (rr=(&w06), cs=w27+4; cs!=w27+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w06;
+  for (rr=(&w06), cs=w27+5; cs!=w27+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w06;
+  for (rr=(&w06), cs=w27+6; cs!=w27+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w06;
+  for (rr=(&w06), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w06;
+  if (res[0]) res[0][10] = w03;
+  if (res[0]) res[0][11] = w04;
+  w04 = 5.0000000000000000e-01;
+  w04  = (w04<w01);
+  for (rr=(&w01), cs=w23+4212; cs!=w23+4213; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w23+4194; cs!=w23+4195; cs+=1) *rr++ = *cs;
+  for (rr=(&w02), cs=w27+10; cs!=w27+11; cs+=1) *rr++ = *cs;
+  w06 *= w02;
+  for (rr=(&w02), cs=w23+4195; cs!=w23+4196; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w23+4196; cs!=w23+4197; cs+=1) *rr++ = *cs;
+  w02 *= w07;
+  w08 = 2.5000000000000000e-01;
+  w08 *= w05;
+  w08  = (w03+w08);
+  w07 *= w08;
+  w07 = (- w07 );
+  w07 = exp( w07 );
+  w02 *= w07;
+  w06 -= w02;
+  w06 = casadi_fabs( w06 );
+  w02  = (w01<w06);
+  w02  = (w04&&w02);
+  w07  = (w02?w06:0);
+  w09 = (! w02 );
+  w09  = (w09?w01:0);
+  w07 += w09;
+  for (rr=(&w09), cs=w23+4194; cs!=w23+4195; cs+=1) *rr++ = *cs;
+  for (rr=(&w01), cs=w27+13; cs!=w27+14; cs+=1) *rr++ = *cs;
+  w09 *= w01;
+  for (rr=(&w01), cs=w23+4195; cs!=w23+4196; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w23+4196; cs!=w23+4197; cs+=1) *rr++ = *cs;
+  w01 *= w10;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w11  = (w03+w11);
+  w10 *= w11;
+  w10 = (- w10 );
+  w10 = exp( w10 );
+  w01 *= w10;
+  w09 -= w01;
+  w09 = casadi_fabs( w09 );
+  w01  = (w07<w09);
+  w01  = (w04&&w01);
+  w10  = (w01?w09:0);
+  w12 = (! w01 );
+  w12  = (w12?w07:0);
+  w10 += w12;
+  for (rr=(&w12), cs=w23+4194; cs!=w23+4195; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w27+16; cs!=w27+17; cs+=1) *rr++ = *cs;
+  w12 *= w07;
+  for (rr=(&w07), cs=w23+4195; cs!=w23+4196; cs+=1) *rr++ = *cs;
+  for (rr=(&w13), cs=w23+4196; cs!=w23+4197; cs+=1) *rr++ = *cs;
+  w07 *= w13;
+  w14 = 7.5000000000000000e-01;
+  w14 *= w05;
+  w14  = (w03+w14);
+  w13 *= w14;
+  w13 = (- w13 );
+  w13 = exp( w13 );
+  w07 *= w13;
+  w12 -= w07;
+  w12 = casadi_fabs( w12 );
+  w07  = (w10<w12);
+  w07  = (w04&&w07);
+  w13  = (w07?w12:0);
+  w15 = (! w07 );
+  w15  = (w15?w10:0);
+  w13 += w15;
+  for (rr=(&w15), cs=w23+4194; cs!=w23+4195; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  w15 *= w10;
+  for (rr=(&w10), cs=w23+4195; cs!=w23+4196; cs+=1) *rr++ = *cs;
+  for (rr=(&w16), cs=w23+4196; cs!=w23+4197; cs+=1) *rr++ = *cs;
+  w10 *= w16;
+  w03 += w05;
+  w16 *= w03;
+  w16 = (- w16 );
+  w16 = exp( w16 );
+  w10 *= w16;
+  w15 -= w10;
+  w15 = casadi_fabs( w15 );
+  w10  = (w13<w15);
+  w10  = (w04&&w10);
+  w16  = (w10?w03:0);
+  w05 = (! w10 );
+  w17  = (w07?w14:0);
+  w18 = (! w07 );
+  w19  = (w01?w11:0);
+  w20 = (! w01 );
+  w28  = (w02?w08:0);
+  w29 = (! w02 );
+  for (rr=(&w30), cs=w23+4211; cs!=w23+4212; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w20  = (w20?w28:0);
+  w19 += w20;
+  w18  = (w18?w19:0);
+  w17 += w18;
+  w05  = (w05?w17:0);
+  w16 += w05;
+  if (res[0]) res[0][12] = w16;
+  w16  = (w10?w15:0);
+  w05 = (! w10 );
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][13] = w16;
+  w16  = (w04?w14:0);
+  w05 = (! w04 );
+  w13  = (w04?w11:0);
+  w17 = (! w04 );
+  w18  = (w04?w08:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+4219; cs!=w23+4220; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+4213; cs!=w23+4214; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][14] = w16;
+  w16  = (w04?w12:0);
+  w05 = (! w04 );
+  w13  = (w04?w09:0);
+  w17 = (! w04 );
+  w18  = (w04?w06:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+4220; cs!=w23+4221; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+4214; cs!=w23+4215; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][15] = w16;
+  w16 = 1.;
+  w16  = (w04?w16:0);
+  w05 = (! w04 );
+  w13 = 1.;
+  w13  = (w04?w13:0);
+  w17 = (! w04 );
+  w18 = 1.;
+  w18  = (w04?w18:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+4221; cs!=w23+4222; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+4215; cs!=w23+4216; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][16] = w16;
+  w16 = 1.;
+  w16  = (w07?w16:0);
+  w05 = (! w07 );
+  w13 = 1.;
+  w13  = (w01?w13:0);
+  w17 = (! w01 );
+  w18 = 1.;
+  w18  = (w02?w18:0);
+  w19 = (! w02 );
+  for (rr=(&w20), cs=w23+4222; cs!=w23+4223; cs+=1) *rr++ = *cs;
+  w28  = (w04&&w20);
+  w29 = (! w28 );
+  w29  = (w29?w20:0);
+  w19  = (w19?w29:0);
+  w18 += w19;
+  w19  = (w04&&w18);
+  w29 = (! w19 );
+  w29  = (w29?w18:0);
+  w17  = (w17?w29:0);
+  w13 += w17;
+  w17  = (w04&&w13);
+  w29 = (! w17 );
+  w29  = (w29?w13:0);
+  w05  = (w05?w29:0);
+  w16 += w05;
+  w16  = (w04&&w16);
+  w03  = (w16?w03:0);
+  w05 = (! w16 );
+  w14  = (w17?w14:0);
+  w29 = (! w17 );
+  w11  = (w19?w11:0);
+  w13 = (! w19 );
+  w08  = (w28?w08:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+4216; cs!=w23+4217; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][17] = w03;
+  w03  = (w16?w15:0);
+  w05 = (! w16 );
+  w14  = (w17?w12:0);
+  w29 = (! w17 );
+  w11  = (w19?w09:0);
+  w13 = (! w19 );
+  w08  = (w28?w06:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+4217; cs!=w23+4218; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][18] = w03;
+  w10 = (! w10 );
+  w03 = 1.;
+  w03  = (w16?w03:0);
+  w16 = (! w16 );
+  w07 = (! w07 );
+  w05 = 1.;
+  w05  = (w17?w05:0);
+  w17 = (! w17 );
+  w01 = (! w01 );
+  w14 = 1.;
+  w14  = (w19?w14:0);
+  w19 = (! w19 );
+  w02 = (! w02 );
+  w29 = 1.;
+  w29  = (w28?w29:0);
+  w28 = (! w28 );
+  for (rr=(&w11), cs=w23+4218; cs!=w23+4219; cs+=1) *rr++ = *cs;
+  w28  = (w28?w11:0);
+  w29 += w28;
+  w02  = (w02?w29:0);
+  w19  = (w19?w02:0);
+  w14 += w19;
+  w01  = (w01?w14:0);
+  w17  = (w17?w01:0);
+  w05 += w17;
+  w07  = (w07?w05:0);
+  w16  = (w16?w07:0);
+  w03 += w16;
+  w10  = (w10?w03:0);
+  if (res[0]) res[0][19] = w10;
+  for (rr=(&w10), cs=w23+4223; cs!=w23+4224; cs+=1) *rr++ = *cs;
+  w06  = (w10+w06);
+  w06  = (w04?w06:0);
+  w03 = (! w04 );
+  w03  = (w03?w10:0);
+  w06 += w03;
+  w09  = (w06+w09);
+  w09  = (w04?w09:0);
+  w03 = (! w04 );
+  w03  = (w03?w06:0);
+  w09 += w03;
+  w12  = (w09+w12);
+  w12  = (w04?w12:0);
+  w03 = (! w04 );
+  w03  = (w03?w09:0);
+  w12 += w03;
+  w15  = (w12+w15);
+  w15  = (w04?w15:0);
+  w04 = (! w04 );
+  w04  = (w04?w12:0);
+  w15 += w04;
+  if (res[0]) res[0][20] = w15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f155(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_128_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_128_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_128_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_128_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_128_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_128_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s49;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23;
+  if (sz_res) *sz_res = 5;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 8833;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 8833*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10:(i0[33],i1[3x10])->(o0[33x10]) */
+static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+42, *w1=w+75, *w2=w+78;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+132);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+165);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+198);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+231);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+264);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+297);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10_acc10:(i0[33],i1[3x100])->(o0[33x100]) */
+static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+111, *w2=w+144;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 330, res[0]);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+330);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+660);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+990);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1320);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1650);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1980);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2310);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2640);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2970);
+  return 0;
+}
+
+/* rk4_leg_scan_256_1:(i0[33],i1[3x256])->(o0[33x256]) */
+static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+504, *w1=w+537, *w2=w+540, *w4=w+573, *w6=w+903;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+132);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+165);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+198);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+528);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+78 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+858);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+108 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+1188);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+138 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+1518);
+  casadi_copy(w4+297, 33, w0);
+  wr5 = arg[1] ? arg[1]+168 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 3300, res[0]+1848);
+  casadi_copy(w6+3267, 33, w0);
+  wr5 = arg[1] ? arg[1]+468 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 3300, res[0]+5148);
+  return 0;
+}
+
+/* rk4_leg_256_1:(i0[13],i1[3x256])->(o0[21]) */
+static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, w08, w09, w10;
+  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, *w21=w+4533, *w23=w+4566;
+  casadi_real *w24=w+13014, *w25=w+13023, *w26=w+13035, *w27=w+13040, w28, w29, w30;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr22;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  w08 = 0.;
+  w09 = -1.;
+  w10 = 0.;
+  w11 = 0.;
+  w12 = 0.;
+  w13 = 0.;
+  w14 = 0.;
+  w15 = 0.;
+  w16 = 0.;
+  w17 = 0.;
+  w18 = 0.;
+  w19 = 0.;
+  w20 = 0.;
+  rr=w21;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w08;
+  *rr++ = w09;
+  *rr++ = w10;
+  *rr++ = w11;
+  *rr++ = w12;
+  *rr++ = w13;
+  *rr++ = w14;
+  *rr++ = w15;
+  *rr++ = w16;
+  *rr++ = w17;
+  *rr++ = w18;
+  *rr++ = w19;
+  *rr++ = w20;
+  wr22 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w21;
+  arg1[1]=wr22;
+  res1[0]=w23;
+  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w23+8428; cs!=w23+8429; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w02), cs=w23+8429; cs!=w23+8430; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w02;
+  for (rr=(&w03), cs=w23+8432; cs!=w23+8433; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+8433; cs!=w23+8434; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w23+8434; cs!=w23+8435; cs+=1) *rr++ = *cs;
+  for (rr=w24, cs=w23+8418; cs!=w23+8427; cs+=1) *rr++ = *cs;
+  rr=w25;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  for (i=0, cs=w24; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w03), cs=w23+8430; cs!=w23+8431; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+8431; cs!=w23+8432; cs+=1) *rr++ = *cs;
+  w05  = (w04-w03);
+  for (rr=(&w06), cs=w23+8427; cs!=w23+8428; cs+=1) *rr++ = *cs;
+  rr=w26;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w04;
+  *rr++ = w06;
+  *rr++ = w02;
+  arg1[0]=w25;
+  arg1[1]=w26;
+  res1[0]=w27;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w05), cs=w27+0; cs!=w27+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w05;
+  for (rr=(&w05), cs=w27+1; cs!=w27+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w05;
+  for (rr=(&w06), cs=w27+2; cs!=w27+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w06;
+  for (rr=(&w06), cs=w27+3; cs!=w27+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w06;
+  for (rr=(&w06), cs=w27+4; cs!=w27+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w06;
+  for (rr=(&w06), cs=w27+5; cs!=w27+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w06;
+  for (rr=(&w06), cs=w27+6; cs!=w27+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w06;
+  for (rr=(&w06), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w06;
+  if (res[0]) res[0][10] = w03;
+  if (res[0]) res[0][11] = w04;
+  w04 = 5.0000000000000000e-01;
+  w04  = (w04<w01);
+  for (rr=(&w01), cs=w23+8436; cs!=w23+8437; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w23+8418; cs!=w23+8419; cs+=1) *rr++ = *cs;
+  for (rr=(&w02), cs=w27+10; cs!=w27+11; cs+=1) *rr++ = *cs;
+  w06 *= w02;
+  for (rr=(&w02), cs=w23+8419; cs!=w23+8420; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w23+8420; cs!=w23+8421; cs+=1) *rr++ = *cs;
+  w02 *= w07;
+  w08 = 2.5000000000000000e-01;
+  w08 *= w05;
+  w08  = (w03+w08);
+  w07 *= w08;
+  w07 = (- w07 );
+  w07 = exp( w07 );
+  w02 *= w07;
+  w06 -= w02;
+  w06 = casadi_fabs( w06 );
+  w02  = (w01<w06);
+  w02  = (w04&&w02);
+  w07  = (w02?w06:0);
+  w09 = (! w02 );
+  w09  = (w09?w01:0);
+  w07 += w09;
+  for (rr=(&w09), cs=w23+8418; cs!=w23+8419; cs+=1) *rr++ = *cs;
+  for (rr=(&w01), cs=w27+13; cs!=w27+14; cs+=1) *rr++ = *cs;
+  w09 *= w01;
+  for (rr=(&w01), cs=w23+8419; cs!=w23+8420; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w23+8420; cs!=w23+8421; cs+=1) *rr++ = *cs;
+  w01 *= w10;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w11  = (w03+w11);
+  w10 *= w11;
+  w10 = (- w10 );
+  w10 = exp( w10 );
+  w01 *= w10;
+  w09 -= w01;
+  w09 = casadi_fabs( w09 );
+  w01  = (w07<w09);
+  w01  = (w04&&w01);
+  w10  = (w01?w09:0);
+  w12 = (! w01 );
+  w12  = (w12?w07:0);
+  w10 += w12;
+  for (rr=(&w12), cs=w23+8418; cs!=w23+8419; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w27+16; cs!=w27+17; cs+=1) *rr++ = *cs;
+  w12 *= w07;
+  for (rr=(&w07), cs=w23+8419; cs!=w23+8420; cs+=1) *rr++ = *cs;
+  for (rr=(&w13), cs=w23+8420; cs!=w23+8421; cs+=1) *rr++ = *cs;
+  w07 *= w13;
+  w14 = 7.5000000000000000e-01;
+  w14 *= w05;
+  w14  = (w03+w14);
+  w13 *= w14;
+  w13 = (- w13 );
+  w13 = exp( w13 );
+  w07 *= w13;
+  w12 -= w07;
+  w12 = casadi_fabs( w12 );
+  w07  = (w10<w12);
+  w07  = (w04&&w07);
+  w13  = (w07?w12:0);
+  w15 = (! w07 );
+  w15  = (w15?w10:0);
+  w13 += w15;
+  for (rr=(&w15), cs=w23+8418; cs!=w23+8419; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  w15 *= w10;
+  for (rr=(&w10), cs=w23+8419; cs!=w23+8420; cs+=1) *rr++ = *cs;
+  for (rr=(&w16), cs=w23+8420; cs!=w23+8421; cs+=1) *rr++ = *cs;
+  w10 *= w16;
+  w03 += w05;
+  w16 *= w03;
+  w16 = (- w16 );
+  w16 = exp( w16 );
+  w10 *= w16;
+  w15 -= w10;
+  w15 = casadi_fabs( w15 );
+  w10  = (w13<w15);
+  w10  = (w04&&w10);
+  w16  = (w10?w03:0);
+  w05 = (! w10 );
+  w17  = (w07?w14:0);
+  w18 = (! w07 );
+  w19  = (w01?w11:0);
+  w20 = (! w01 );
+  w28  = (w02?w08:0);
+  w29 = (! w02 );
+  for (rr=(&w30), cs=w23+8435; cs!=w23+8436; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w20  = (w20?w28:0);
+  w19 += w20;
+  w18  = (w18?w19:0);
+  w17 += w18;
+  w05  = (w05?w17:0);
+  w16 += w05;
+  if (res[0]) res[0][12] = w16;
+  w16  = (w10?w15:0);
+  w05 = (! w10 );
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][13] = w16;
+  w16  = (w04?w14:0);
+  w05 = (! w04 );
+  w13  = (w04?w11:0);
+  w17 = (! w04 );
+  w18  = (w04?w08:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+8443; cs!=w23+8444; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+8437; cs!=w23+8438; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][14] = w16;
+  w16  = (w04?w12:0);
+  w05 = (! w04 );
+  w13  = (w04?w09:0);
+  w17 = (! w04 );
+  w18  = (w04?w06:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+8444; cs!=w23+8445; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+8438; cs!=w23+8439; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][15] = w16;
+  w16 = 1.;
+  w16  = (w04?w16:0);
+  w05 = (! w04 );
+  w13 = 1.;
+  w13  = (w04?w13:0);
+  w17 = (! w04 );
+  w18 = 1.;
+  w18  = (w04?w18:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+8445; cs!=w23+8446; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+8439; cs!=w23+8440; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][16] = w16;
+  w16 = 1.;
+  w16  = (w07?w16:0);
+  w05 = (! w07 );
+  w13 = 1.;
+  w13  = (w01?w13:0);
+  w17 = (! w01 );
+  w18 = 1.;
+  w18  = (w02?w18:0);
+  w19 = (! w02 );
+  for (rr=(&w20), cs=w23+8446; cs!=w23+8447; cs+=1) *rr++ = *cs;
+  w28  = (w04&&w20);
+  w29 = (! w28 );
+  w29  = (w29?w20:0);
+  w19  = (w19?w29:0);
+  w18 += w19;
+  w19  = (w04&&w18);
+  w29 = (! w19 );
+  w29  = (w29?w18:0);
+  w17  = (w17?w29:0);
+  w13 += w17;
+  w17  = (w04&&w13);
+  w29 = (! w17 );
+  w29  = (w29?w13:0);
+  w05  = (w05?w29:0);
+  w16 += w05;
+  w16  = (w04&&w16);
+  w03  = (w16?w03:0);
+  w05 = (! w16 );
+  w14  = (w17?w14:0);
+  w29 = (! w17 );
+  w11  = (w19?w11:0);
+  w13 = (! w19 );
+  w08  = (w28?w08:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+8440; cs!=w23+8441; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][17] = w03;
+  w03  = (w16?w15:0);
+  w05 = (! w16 );
+  w14  = (w17?w12:0);
+  w29 = (! w17 );
+  w11  = (w19?w09:0);
+  w13 = (! w19 );
+  w08  = (w28?w06:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+8441; cs!=w23+8442; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][18] = w03;
+  w10 = (! w10 );
+  w03 = 1.;
+  w03  = (w16?w03:0);
+  w16 = (! w16 );
+  w07 = (! w07 );
+  w05 = 1.;
+  w05  = (w17?w05:0);
+  w17 = (! w17 );
+  w01 = (! w01 );
+  w14 = 1.;
+  w14  = (w19?w14:0);
+  w19 = (! w19 );
+  w02 = (! w02 );
+  w29 = 1.;
+  w29  = (w28?w29:0);
+  w28 = (! w28 );
+  for (rr=(&w11), cs=w23+8442; cs!=w23+8443; cs+=1) *rr++ = *cs;
+  w28  = (w28?w11:0);
+  w29 += w28;
+  w02  = (w02?w29:0);
+  w19  = (w19?w02:0);
+  w14 += w19;
+  w01  = (w01?w14:0);
+  w17  = (w17?w01:0);
+  w05 += w17;
+  w07  = (w07?w05:0);
+  w16  = (w16?w07:0);
+  w03 += w16;
+  w10  = (w10?w03:0);
+  if (res[0]) res[0][19] = w10;
+  for (rr=(&w10), cs=w23+8447; cs!=w23+8448; cs+=1) *rr++ = *cs;
+  w06  = (w10+w06);
+  w06  = (w04?w06:0);
+  w03 = (! w04 );
+  w03  = (w03?w10:0);
+  w06 += w03;
+  w09  = (w06+w09);
+  w09  = (w04?w09:0);
+  w03 = (! w04 );
+  w03  = (w03?w06:0);
+  w09 += w03;
+  w12  = (w09+w12);
+  w12  = (w04?w12:0);
+  w03 = (! w04 );
+  w03  = (w03?w09:0);
+  w12 += w03;
+  w15  = (w12+w15);
+  w15  = (w04?w15:0);
+  w04 = (! w04 );
+  w04  = (w04?w12:0);
+  w15 += w04;
+  if (res[0]) res[0][20] = w15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f159(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_256_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_256_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_256_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_256_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_256_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_256_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s51;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23;
+  if (sz_res) *sz_res = 5;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 13057;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 13057*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10:(i0[33],i1[3x10])->(o0[33x10]) */
+static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+42, *w1=w+75, *w2=w+78;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+132);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+165);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+198);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+231);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+264);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+297);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10_acc10:(i0[33],i1[3x100])->(o0[33x100]) */
+static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+111, *w2=w+144;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 330, res[0]);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+330);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+660);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+990);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1320);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1650);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1980);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2310);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2640);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2970);
+  return 0;
+}
+
+/* rk4_leg_scan_512_1:(i0[33],i1[3x512])->(o0[33x512]) */
+static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+504, *w1=w+537, *w2=w+540, *w4=w+573, *w6=w+903;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  wr3 = arg[1] ? arg[1]+6 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+66);
+  casadi_copy(w4+297, 33, w0);
+  wr5 = arg[1] ? arg[1]+36 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 3300, res[0]+396);
+  casadi_copy(w6+3267, 33, w0);
+  wr5 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 3300, res[0]+3696);
+  casadi_copy(w6+3267, 33, w0);
+  wr5 = arg[1] ? arg[1]+636 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 3300, res[0]+6996);
+  casadi_copy(w6+3267, 33, w0);
+  wr5 = arg[1] ? arg[1]+936 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 3300, res[0]+10296);
+  casadi_copy(w6+3267, 33, w0);
+  wr5 = arg[1] ? arg[1]+1236 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 3300, res[0]+13596);
+  return 0;
+}
+
+/* rk4_leg_512_1:(i0[13],i1[3x512])->(o0[21]) */
+static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, w08, w09, w10;
+  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, *w21=w+4533, *w23=w+4566;
+  casadi_real *w24=w+21462, *w25=w+21471, *w26=w+21483, *w27=w+21488, w28, w29, w30;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr22;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  w08 = 0.;
+  w09 = -1.;
+  w10 = 0.;
+  w11 = 0.;
+  w12 = 0.;
+  w13 = 0.;
+  w14 = 0.;
+  w15 = 0.;
+  w16 = 0.;
+  w17 = 0.;
+  w18 = 0.;
+  w19 = 0.;
+  w20 = 0.;
+  rr=w21;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w08;
+  *rr++ = w09;
+  *rr++ = w10;
+  *rr++ = w11;
+  *rr++ = w12;
+  *rr++ = w13;
+  *rr++ = w14;
+  *rr++ = w15;
+  *rr++ = w16;
+  *rr++ = w17;
+  *rr++ = w18;
+  *rr++ = w19;
+  *rr++ = w20;
+  wr22 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w21;
+  arg1[1]=wr22;
+  res1[0]=w23;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w23+16876; cs!=w23+16877; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w02), cs=w23+16877; cs!=w23+16878; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w02;
+  for (rr=(&w03), cs=w23+16880; cs!=w23+16881; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+16881; cs!=w23+16882; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w23+16882; cs!=w23+16883; cs+=1) *rr++ = *cs;
+  for (rr=w24, cs=w23+16866; cs!=w23+16875; cs+=1) *rr++ = *cs;
+  rr=w25;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  for (i=0, cs=w24; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w03), cs=w23+16878; cs!=w23+16879; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+16879; cs!=w23+16880; cs+=1) *rr++ = *cs;
+  w05  = (w04-w03);
+  for (rr=(&w06), cs=w23+16875; cs!=w23+16876; cs+=1) *rr++ = *cs;
+  rr=w26;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w04;
+  *rr++ = w06;
+  *rr++ = w02;
+  arg1[0]=w25;
+  arg1[1]=w26;
+  res1[0]=w27;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w05), cs=w27+0; cs!=w27+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w05;
+  for (rr=(&w05), cs=w27+1; cs!=w27+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w05;
+  for (rr=(&w06), cs=w27+2; cs!=w27+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w06;
+  for (rr=(&w06), cs=w27+3; cs!=w27+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w06;
+  for (rr=(&w06), cs=w27+4; cs!=w27+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w06;
+  for (rr=(&w06), cs=w27+5; cs!=w27+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w06;
+  for (rr=(&w06), cs=w27+6; cs!=w27+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w06;
+  for (rr=(&w06), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w06;
+  if (res[0]) res[0][10] = w03;
+  if (res[0]) res[0][11] = w04;
+  w04 = 5.0000000000000000e-01;
+  w04  = (w04<w01);
+  for (rr=(&w01), cs=w23+16884; cs!=w23+16885; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w23+16866; cs!=w23+16867; cs+=1) *rr++ = *cs;
+  for (rr=(&w02), cs=w27+10; cs!=w27+11; cs+=1) *rr++ = *cs;
+  w06 *= w02;
+  for (rr=(&w02), cs=w23+16867; cs!=w23+16868; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w23+16868; cs!=w23+16869; cs+=1) *rr++ = *cs;
+  w02 *= w07;
+  w08 = 2.5000000000000000e-01;
+  w08 *= w05;
+  w08  = (w03+w08);
+  w07 *= w08;
+  w07 = (- w07 );
+  w07 = exp( w07 );
+  w02 *= w07;
+  w06 -= w02;
+  w06 = casadi_fabs( w06 );
+  w02  = (w01<w06);
+  w02  = (w04&&w02);
+  w07  = (w02?w06:0);
+  w09 = (! w02 );
+  w09  = (w09?w01:0);
+  w07 += w09;
+  for (rr=(&w09), cs=w23+16866; cs!=w23+16867; cs+=1) *rr++ = *cs;
+  for (rr=(&w01), cs=w27+13; cs!=w27+14; cs+=1) *rr++ = *cs;
+  w09 *= w01;
+  for (rr=(&w01), cs=w23+16867; cs!=w23+16868; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w23+16868; cs!=w23+16869; cs+=1) *rr++ = *cs;
+  w01 *= w10;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w11  = (w03+w11);
+  w10 *= w11;
+  w10 = (- w10 );
+  w10 = exp( w10 );
+  w01 *= w10;
+  w09 -= w01;
+  w09 = casadi_fabs( w09 );
+  w01  = (w07<w09);
+  w01  = (w04&&w01);
+  w10  = (w01?w09:0);
+  w12 = (! w01 );
+  w12  = (w12?w07:0);
+  w10 += w12;
+  for (rr=(&w12), cs=w23+16866; cs!=w23+16867; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w27+16; cs!=w27+17; cs+=1) *rr++ = *cs;
+  w12 *= w07;
+  for (rr=(&w07), cs=w23+16867; cs!=w23+16868; cs+=1) *rr++ = *cs;
+  for (rr=(&w13), cs=w23+16868; cs!=w23+16869; cs+=1) *rr++ = *cs;
+  w07 *= w13;
+  w14 = 7.5000000000000000e-01;
+  w14 *= w05;
+  w14  = (w03+w14);
+  w13 *= w14;
+  w13 = (- w13 );
+  w13 = exp( w13 );
+  w07 *= w13;
+  w12 -= w07;
+  w12 = casadi_fabs( w12 );
+  w07  = (w10<w12);
+  w07  = (w04&&w07);
+  w13  = (w07?w12:0);
+  w15 = (! w07 );
+  w15  = (w15?w10:0);
+  w13 += w15;
+  for (rr=(&w15), cs=w23+16866; cs!=w23+16867; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  w15 *= w10;
+  for (rr=(&w10), cs=w23+16867; cs!=w23+16868; cs+=1) *rr++ = *cs;
+  for (rr=(&w16), cs=w23+16868; cs!=w23+16869; cs+=1) *rr++ = *cs;
+  w10 *= w16;
+  w03 += w05;
+  w16 *= w03;
+  w16 = (- w16 );
+  w16 = exp( w16 );
+  w10 *= w16;
+  w15 -= w10;
+  w15 = casadi_fabs( w15 );
+  w10  = (w13<w15);
+  w10  = (w04&&w10);
+  w16  = (w10?w03:0);
+  w05 = (! w10 );
+  w17  = (w07?w14:0);
+  w18 = (! w07 );
+  w19  = (w01?w11:0);
+  w20 = (! w01 );
+  w28  = (w02?w08:0);
+  w29 = (! w02 );
+  for (rr=(&w30), cs=w23+16883; cs!=w23+16884; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w20  = (w20?w28:0);
+  w19 += w20;
+  w18  = (w18?w19:0);
+  w17 += w18;
+  w05  = (w05?w17:0);
+  w16 += w05;
+  if (res[0]) res[0][12] = w16;
+  w16  = (w10?w15:0);
+  w05 = (! w10 );
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][13] = w16;
+  w16  = (w04?w14:0);
+  w05 = (! w04 );
+  w13  = (w04?w11:0);
+  w17 = (! w04 );
+  w18  = (w04?w08:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+16891; cs!=w23+16892; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+16885; cs!=w23+16886; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][14] = w16;
+  w16  = (w04?w12:0);
+  w05 = (! w04 );
+  w13  = (w04?w09:0);
+  w17 = (! w04 );
+  w18  = (w04?w06:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+16892; cs!=w23+16893; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+16886; cs!=w23+16887; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][15] = w16;
+  w16 = 1.;
+  w16  = (w04?w16:0);
+  w05 = (! w04 );
+  w13 = 1.;
+  w13  = (w04?w13:0);
+  w17 = (! w04 );
+  w18 = 1.;
+  w18  = (w04?w18:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+16893; cs!=w23+16894; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+16887; cs!=w23+16888; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][16] = w16;
+  w16 = 1.;
+  w16  = (w07?w16:0);
+  w05 = (! w07 );
+  w13 = 1.;
+  w13  = (w01?w13:0);
+  w17 = (! w01 );
+  w18 = 1.;
+  w18  = (w02?w18:0);
+  w19 = (! w02 );
+  for (rr=(&w20), cs=w23+16894; cs!=w23+16895; cs+=1) *rr++ = *cs;
+  w28  = (w04&&w20);
+  w29 = (! w28 );
+  w29  = (w29?w20:0);
+  w19  = (w19?w29:0);
+  w18 += w19;
+  w19  = (w04&&w18);
+  w29 = (! w19 );
+  w29  = (w29?w18:0);
+  w17  = (w17?w29:0);
+  w13 += w17;
+  w17  = (w04&&w13);
+  w29 = (! w17 );
+  w29  = (w29?w13:0);
+  w05  = (w05?w29:0);
+  w16 += w05;
+  w16  = (w04&&w16);
+  w03  = (w16?w03:0);
+  w05 = (! w16 );
+  w14  = (w17?w14:0);
+  w29 = (! w17 );
+  w11  = (w19?w11:0);
+  w13 = (! w19 );
+  w08  = (w28?w08:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+16888; cs!=w23+16889; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][17] = w03;
+  w03  = (w16?w15:0);
+  w05 = (! w16 );
+  w14  = (w17?w12:0);
+  w29 = (! w17 );
+  w11  = (w19?w09:0);
+  w13 = (! w19 );
+  w08  = (w28?w06:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+16889; cs!=w23+16890; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][18] = w03;
+  w10 = (! w10 );
+  w03 = 1.;
+  w03  = (w16?w03:0);
+  w16 = (! w16 );
+  w07 = (! w07 );
+  w05 = 1.;
+  w05  = (w17?w05:0);
+  w17 = (! w17 );
+  w01 = (! w01 );
+  w14 = 1.;
+  w14  = (w19?w14:0);
+  w19 = (! w19 );
+  w02 = (! w02 );
+  w29 = 1.;
+  w29  = (w28?w29:0);
+  w28 = (! w28 );
+  for (rr=(&w11), cs=w23+16890; cs!=w23+16891; cs+=1) *rr++ = *cs;
+  w28  = (w28?w11:0);
+  w29 += w28;
+  w02  = (w02?w29:0);
+  w19  = (w19?w02:0);
+  w14 += w19;
+  w01  = (w01?w14:0);
+  w17  = (w17?w01:0);
+  w05 += w17;
+  w07  = (w07?w05:0);
+  w16  = (w16?w07:0);
+  w03 += w16;
+  w10  = (w10?w03:0);
+  if (res[0]) res[0][19] = w10;
+  for (rr=(&w10), cs=w23+16895; cs!=w23+16896; cs+=1) *rr++ = *cs;
+  w06  = (w10+w06);
+  w06  = (w04?w06:0);
+  w03 = (! w04 );
+  w03  = (w03?w10:0);
+  w06 += w03;
+  w09  = (w06+w09);
+  w09  = (w04?w09:0);
+  w03 = (! w04 );
+  w03  = (w03?w06:0);
+  w09 += w03;
+  w12  = (w09+w12);
+  w12  = (w04?w12:0);
+  w03 = (! w04 );
+  w03  = (w03?w09:0);
+  w12 += w03;
+  w15  = (w12+w15);
+  w15  = (w04?w15:0);
+  w04 = (! w04 );
+  w04  = (w04?w12:0);
+  w15 += w04;
+  if (res[0]) res[0][20] = w15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_512_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f163(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_512_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_512_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_512_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_512_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_512_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_512_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_512_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_512_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_512_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s53;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_512_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23;
+  if (sz_res) *sz_res = 5;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 21505;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_512_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 21505*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10:(i0[33],i1[3x10])->(o0[33x10]) */
+static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+42, *w1=w+75, *w2=w+78;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+132);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+165);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+198);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+231);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+264);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+297);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10_acc10:(i0[33],i1[3x100])->(o0[33x100]) */
+static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+111, *w2=w+144;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 330, res[0]);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+330);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+660);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+990);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1320);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1650);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+1980);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2310);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2640);
+  casadi_copy(w2+297, 33, w0);
+  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 330, res[0]+2970);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10_acc10_acc10:(i0[33],i1[3x1000])->(o0[33x1000]) */
+static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+504, *w2=w+537;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 3300, res[0]);
+  casadi_copy(w2+3267, 33, w0);
+  wr1 = arg[1] ? arg[1]+300 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 3300, res[0]+3300);
+  casadi_copy(w2+3267, 33, w0);
+  wr1 = arg[1] ? arg[1]+600 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 3300, res[0]+6600);
+  casadi_copy(w2+3267, 33, w0);
+  wr1 = arg[1] ? arg[1]+900 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 3300, res[0]+9900);
+  casadi_copy(w2+3267, 33, w0);
+  wr1 = arg[1] ? arg[1]+1200 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 3300, res[0]+13200);
+  casadi_copy(w2+3267, 33, w0);
+  wr1 = arg[1] ? arg[1]+1500 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 3300, res[0]+16500);
+  casadi_copy(w2+3267, 33, w0);
+  wr1 = arg[1] ? arg[1]+1800 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 3300, res[0]+19800);
+  casadi_copy(w2+3267, 33, w0);
+  wr1 = arg[1] ? arg[1]+2100 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 3300, res[0]+23100);
+  casadi_copy(w2+3267, 33, w0);
+  wr1 = arg[1] ? arg[1]+2400 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 3300, res[0]+26400);
+  casadi_copy(w2+3267, 33, w0);
+  wr1 = arg[1] ? arg[1]+2700 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 3300, res[0]+29700);
+  return 0;
+}
+
+/* rk4_leg_scan_1024_1:(i0[33],i1[3x1024])->(o0[33x1024]) */
+static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+4137, *w1=w+4170, *w2=w+4173, *w4=w+4206, *w6=w+4536;
+  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 33, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+33);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 33, res[0]+66);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 33, res[0]+99);
+  wr3 = arg[1] ? arg[1]+12 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+132);
+  casadi_copy(w4+297, 33, w0);
+  wr3 = arg[1] ? arg[1]+42 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 330, res[0]+462);
+  casadi_copy(w4+297, 33, w0);
+  wr5 = arg[1] ? arg[1]+72 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr5;
+  res1[0]=w6;
+  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w6, 33000, res[0]+792);
+  return 0;
+}
+
+/* rk4_leg_1024_1:(i0[13],i1[3x1024])->(o0[21]) */
+static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, w01, w02, w03, w04, w05, w06, w07, w08, w09, w10;
+  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, *w21=w+40566, *w23=w+40599;
+  casadi_real *w24=w+74391, *w25=w+74400, *w26=w+74412, *w27=w+74417, w28, w29, w30;
+  const casadi_real **arg1=arg+2, *cs, *wr00, *wr22;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  w01 = 0.;
+  w02 = 0.;
+  w03 = 0.;
+  w04 = 0.;
+  w05 = 0.;
+  w06 = 0.;
+  w07 = 0.;
+  w08 = 0.;
+  w09 = -1.;
+  w10 = 0.;
+  w11 = 0.;
+  w12 = 0.;
+  w13 = 0.;
+  w14 = 0.;
+  w15 = 0.;
+  w16 = 0.;
+  w17 = 0.;
+  w18 = 0.;
+  w19 = 0.;
+  w20 = 0.;
+  rr=w21;
+  for (i=0, cs=wr00; i<13; ++i) *rr++ = *cs++;
+  *rr++ = w01;
+  *rr++ = w02;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w08;
+  *rr++ = w09;
+  *rr++ = w10;
+  *rr++ = w11;
+  *rr++ = w12;
+  *rr++ = w13;
+  *rr++ = w14;
+  *rr++ = w15;
+  *rr++ = w16;
+  *rr++ = w17;
+  *rr++ = w18;
+  *rr++ = w19;
+  *rr++ = w20;
+  wr22 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=w21;
+  arg1[1]=wr22;
+  res1[0]=w23;
+  if (casadi_f168(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w01), cs=w23+33772; cs!=w23+33773; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w01;
+  for (rr=(&w02), cs=w23+33773; cs!=w23+33774; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w02;
+  for (rr=(&w03), cs=w23+33776; cs!=w23+33777; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+33777; cs!=w23+33778; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w23+33778; cs!=w23+33779; cs+=1) *rr++ = *cs;
+  for (rr=w24, cs=w23+33762; cs!=w23+33771; cs+=1) *rr++ = *cs;
+  rr=w25;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  for (i=0, cs=w24; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w03), cs=w23+33774; cs!=w23+33775; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w23+33775; cs!=w23+33776; cs+=1) *rr++ = *cs;
+  w05  = (w04-w03);
+  for (rr=(&w06), cs=w23+33771; cs!=w23+33772; cs+=1) *rr++ = *cs;
+  rr=w26;
+  *rr++ = w03;
+  *rr++ = w05;
+  *rr++ = w04;
+  *rr++ = w06;
+  *rr++ = w02;
+  arg1[0]=w25;
+  arg1[1]=w26;
+  res1[0]=w27;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w05), cs=w27+0; cs!=w27+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w05;
+  for (rr=(&w05), cs=w27+1; cs!=w27+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w05;
+  for (rr=(&w06), cs=w27+2; cs!=w27+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w06;
+  for (rr=(&w06), cs=w27+3; cs!=w27+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w06;
+  for (rr=(&w06), cs=w27+4; cs!=w27+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w06;
+  for (rr=(&w06), cs=w27+5; cs!=w27+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w06;
+  for (rr=(&w06), cs=w27+6; cs!=w27+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w06;
+  for (rr=(&w06), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w06;
+  if (res[0]) res[0][10] = w03;
+  if (res[0]) res[0][11] = w04;
+  w04 = 5.0000000000000000e-01;
+  w04  = (w04<w01);
+  for (rr=(&w01), cs=w23+33780; cs!=w23+33781; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w23+33762; cs!=w23+33763; cs+=1) *rr++ = *cs;
+  for (rr=(&w02), cs=w27+10; cs!=w27+11; cs+=1) *rr++ = *cs;
+  w06 *= w02;
+  for (rr=(&w02), cs=w23+33763; cs!=w23+33764; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w23+33764; cs!=w23+33765; cs+=1) *rr++ = *cs;
+  w02 *= w07;
+  w08 = 2.5000000000000000e-01;
+  w08 *= w05;
+  w08  = (w03+w08);
+  w07 *= w08;
+  w07 = (- w07 );
+  w07 = exp( w07 );
+  w02 *= w07;
+  w06 -= w02;
+  w06 = casadi_fabs( w06 );
+  w02  = (w01<w06);
+  w02  = (w04&&w02);
+  w07  = (w02?w06:0);
+  w09 = (! w02 );
+  w09  = (w09?w01:0);
+  w07 += w09;
+  for (rr=(&w09), cs=w23+33762; cs!=w23+33763; cs+=1) *rr++ = *cs;
+  for (rr=(&w01), cs=w27+13; cs!=w27+14; cs+=1) *rr++ = *cs;
+  w09 *= w01;
+  for (rr=(&w01), cs=w23+33763; cs!=w23+33764; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w23+33764; cs!=w23+33765; cs+=1) *rr++ = *cs;
+  w01 *= w10;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w11  = (w03+w11);
+  w10 *= w11;
+  w10 = (- w10 );
+  w10 = exp( w10 );
+  w01 *= w10;
+  w09 -= w01;
+  w09 = casadi_fabs( w09 );
+  w01  = (w07<w09);
+  w01  = (w04&&w01);
+  w10  = (w01?w09:0);
+  w12 = (! w01 );
+  w12  = (w12?w07:0);
+  w10 += w12;
+  for (rr=(&w12), cs=w23+33762; cs!=w23+33763; cs+=1) *rr++ = *cs;
+  for (rr=(&w07), cs=w27+16; cs!=w27+17; cs+=1) *rr++ = *cs;
+  w12 *= w07;
+  for (rr=(&w07), cs=w23+33763; cs!=w23+33764; cs+=1) *rr++ = *cs;
+  for (rr=(&w13), cs=w23+33764; cs!=w23+33765; cs+=1) *rr++ = *cs;
+  w07 *= w13;
+  w14 = 7.5000000000000000e-01;
+  w14 *= w05;
+  w14  = (w03+w14);
+  w13 *= w14;
+  w13 = (- w13 );
+  w13 = exp( w13 );
+  w07 *= w13;
+  w12 -= w07;
+  w12 = casadi_fabs( w12 );
+  w07  = (w10<w12);
+  w07  = (w04&&w07);
+  w13  = (w07?w12:0);
+  w15 = (! w07 );
+  w15  = (w15?w10:0);
+  w13 += w15;
+  for (rr=(&w15), cs=w23+33762; cs!=w23+33763; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w27+7; cs!=w27+8; cs+=1) *rr++ = *cs;
+  w15 *= w10;
+  for (rr=(&w10), cs=w23+33763; cs!=w23+33764; cs+=1) *rr++ = *cs;
+  for (rr=(&w16), cs=w23+33764; cs!=w23+33765; cs+=1) *rr++ = *cs;
+  w10 *= w16;
+  w03 += w05;
+  w16 *= w03;
+  w16 = (- w16 );
+  w16 = exp( w16 );
+  w10 *= w16;
+  w15 -= w10;
+  w15 = casadi_fabs( w15 );
+  w10  = (w13<w15);
+  w10  = (w04&&w10);
+  w16  = (w10?w03:0);
+  w05 = (! w10 );
+  w17  = (w07?w14:0);
+  w18 = (! w07 );
+  w19  = (w01?w11:0);
+  w20 = (! w01 );
+  w28  = (w02?w08:0);
+  w29 = (! w02 );
+  for (rr=(&w30), cs=w23+33779; cs!=w23+33780; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w20  = (w20?w28:0);
+  w19 += w20;
+  w18  = (w18?w19:0);
+  w17 += w18;
+  w05  = (w05?w17:0);
+  w16 += w05;
+  if (res[0]) res[0][12] = w16;
+  w16  = (w10?w15:0);
+  w05 = (! w10 );
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][13] = w16;
+  w16  = (w04?w14:0);
+  w05 = (! w04 );
+  w13  = (w04?w11:0);
+  w17 = (! w04 );
+  w18  = (w04?w08:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+33787; cs!=w23+33788; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+33781; cs!=w23+33782; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][14] = w16;
+  w16  = (w04?w12:0);
+  w05 = (! w04 );
+  w13  = (w04?w09:0);
+  w17 = (! w04 );
+  w18  = (w04?w06:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+33788; cs!=w23+33789; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+33782; cs!=w23+33783; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][15] = w16;
+  w16 = 1.;
+  w16  = (w04?w16:0);
+  w05 = (! w04 );
+  w13 = 1.;
+  w13  = (w04?w13:0);
+  w17 = (! w04 );
+  w18 = 1.;
+  w18  = (w04?w18:0);
+  w19 = (! w04 );
+  for (rr=(&w20), cs=w23+33789; cs!=w23+33790; cs+=1) *rr++ = *cs;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  w16  = (w10?w16:0);
+  w05 = (! w10 );
+  w13  = (w07?w13:0);
+  w17 = (! w07 );
+  w18  = (w01?w18:0);
+  w19 = (! w01 );
+  w20  = (w02?w20:0);
+  w28 = (! w02 );
+  for (rr=(&w29), cs=w23+33783; cs!=w23+33784; cs+=1) *rr++ = *cs;
+  w28  = (w28?w29:0);
+  w20 += w28;
+  w19  = (w19?w20:0);
+  w18 += w19;
+  w17  = (w17?w18:0);
+  w13 += w17;
+  w05  = (w05?w13:0);
+  w16 += w05;
+  if (res[0]) res[0][16] = w16;
+  w16 = 1.;
+  w16  = (w07?w16:0);
+  w05 = (! w07 );
+  w13 = 1.;
+  w13  = (w01?w13:0);
+  w17 = (! w01 );
+  w18 = 1.;
+  w18  = (w02?w18:0);
+  w19 = (! w02 );
+  for (rr=(&w20), cs=w23+33790; cs!=w23+33791; cs+=1) *rr++ = *cs;
+  w28  = (w04&&w20);
+  w29 = (! w28 );
+  w29  = (w29?w20:0);
+  w19  = (w19?w29:0);
+  w18 += w19;
+  w19  = (w04&&w18);
+  w29 = (! w19 );
+  w29  = (w29?w18:0);
+  w17  = (w17?w29:0);
+  w13 += w17;
+  w17  = (w04&&w13);
+  w29 = (! w17 );
+  w29  = (w29?w13:0);
+  w05  = (w05?w29:0);
+  w16 += w05;
+  w16  = (w04&&w16);
+  w03  = (w16?w03:0);
+  w05 = (! w16 );
+  w14  = (w17?w14:0);
+  w29 = (! w17 );
+  w11  = (w19?w11:0);
+  w13 = (! w19 );
+  w08  = (w28?w08:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+33784; cs!=w23+33785; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][17] = w03;
+  w03  = (w16?w15:0);
+  w05 = (! w16 );
+  w14  = (w17?w12:0);
+  w29 = (! w17 );
+  w11  = (w19?w09:0);
+  w13 = (! w19 );
+  w08  = (w28?w06:0);
+  w18 = (! w28 );
+  for (rr=(&w20), cs=w23+33785; cs!=w23+33786; cs+=1) *rr++ = *cs;
+  w18  = (w18?w20:0);
+  w08 += w18;
+  w13  = (w13?w08:0);
+  w11 += w13;
+  w29  = (w29?w11:0);
+  w14 += w29;
+  w05  = (w05?w14:0);
+  w03 += w05;
+  if (res[0]) res[0][18] = w03;
+  w10 = (! w10 );
+  w03 = 1.;
+  w03  = (w16?w03:0);
+  w16 = (! w16 );
+  w07 = (! w07 );
+  w05 = 1.;
+  w05  = (w17?w05:0);
+  w17 = (! w17 );
+  w01 = (! w01 );
+  w14 = 1.;
+  w14  = (w19?w14:0);
+  w19 = (! w19 );
+  w02 = (! w02 );
+  w29 = 1.;
+  w29  = (w28?w29:0);
+  w28 = (! w28 );
+  for (rr=(&w11), cs=w23+33786; cs!=w23+33787; cs+=1) *rr++ = *cs;
+  w28  = (w28?w11:0);
+  w29 += w28;
+  w02  = (w02?w29:0);
+  w19  = (w19?w02:0);
+  w14 += w19;
+  w01  = (w01?w14:0);
+  w17  = (w17?w01:0);
+  w05 += w17;
+  w07  = (w07?w05:0);
+  w16  = (w16?w07:0);
+  w03 += w16;
+  w10  = (w10?w03:0);
+  if (res[0]) res[0][19] = w10;
+  for (rr=(&w10), cs=w23+33791; cs!=w23+33792; cs+=1) *rr++ = *cs;
+  w06  = (w10+w06);
+  w06  = (w04?w06:0);
+  w03 = (! w04 );
+  w03  = (w03?w10:0);
+  w06 += w03;
+  w09  = (w06+w09);
+  w09  = (w04?w09:0);
+  w03 = (! w04 );
+  w03  = (w03?w06:0);
+  w09 += w03;
+  w12  = (w09+w12);
+  w12  = (w04?w12:0);
+  w03 = (! w04 );
+  w03  = (w03?w09:0);
+  w12 += w03;
+  w15  = (w12+w15);
+  w15  = (w04?w15:0);
+  w04 = (! w04 );
+  w04  = (w04?w12:0);
+  w15 += w04;
+  if (res[0]) res[0][20] = w15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_1024_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f167(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_1024_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_1024_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_1024_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_1024_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_1024_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_1024_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_1024_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_1024_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_1024_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_1024_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s70;
+    case 1: return casadi_s55;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_1024_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_1024_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 74434;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_1024_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 23*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 74434*sizeof(casadi_real);
   return 0;
 }
 

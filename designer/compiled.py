@@ -38,6 +38,8 @@ from designer.solver.transcription import STEPS, transcribe
 SOURCE = Path(__file__).with_name("_kernels.c")
 #: Flights compiled: 2**k steps for k in this range.
 CHUNK_POWERS = range(11)
+#: Phase 2's legs compiled (designer.flight.rk4.leg_function): 2**k steps for k in this range.
+LEG_POWERS = range(4, 11)
 
 
 def functions():
@@ -52,6 +54,9 @@ def functions():
     out.append(rk4.event_function())  # phase 2's end (designer.flight.phase2)
     # the eighth-order flights to the switch (designer.flight.tracks.state_at)
     out += [rk4.rk8_chunk_function(2**k, path=True) for k in CHUNK_POWERS]
+    # phase 2's legs in one call each (designer.flight.phase2: 64 steps and up)
+    for peak in (False, True):
+        out += [rk4.leg_function(2**k, peak=peak) for k in LEG_POWERS]
     return out
 
 

@@ -310,3 +310,59 @@ def test_rk8_flight_in_chunks_is_one_flight():
     th = np.vstack([ts[:-1], np.diff(ts)])
     one = Evaluator(rk4.rk8_chunk_function(24, path=True))(np.concatenate([y0, prm]), th)[0]
     assert np.array_equal(out[:, 1:], one[:4])
+
+
+# ------------------------------------------------------------ the leg in one compiled call
+#: Laws (N, b0, b1, c; scaled) from (-1, 0) to a target at the origin: three whose |heading
+#: rate| peaks inside the flight, one at its start, and one aimed beside the target (its
+#: range has a minimum above r_T: the "closest" end).
+LAWS = ((2.38, -0.244, 3.211, 0.349), (3.442, 0.043, 4.758, -0.106),
+        (3.214, 0.198, 2.331, -0.303), (3.0, 0.4, 1.0, -0.2), (0.0, 0.4, 1.0, 0.5))
+
+
+def _fused_cases(designed):
+    for u in designed.uavs:
+        prm, y0, r_T, T, t_max, *_ = _scaled(u.phase2)
+        for n in (64, 256):
+            yield prm, y0, r_T, T, n, t_max
+    for law in LAWS:
+        prm = np.array([*law, 1.0, 0.0, 0.0, 0.0, 0.0])
+        for T in (1.0, 2.0):  # the event near the last node, and half way (a long step)
+            yield prm, np.array([-1.0, 0.0, 0.0]), 0.01, T, 256, 4.0
+
+
+def test_fused_leg_is_the_leg_in_numpy(designed):
+    """The leg in one call (rk4.fly_leg: flight, first event, secant, peak scan) against
+    _Rk4Leg (the flight's own rates assembled in numpy, itself checked against the old
+    computation above): the same end and kind (to 1e-15, scaled), the same peak with its
+    refinement (to 1e-14 of itself; measured: the same bits in every case). Not ok only
+    for a leg that ends past its nodes (then _Rk4Leg extends it)."""
+    kinds, inside = set(), 0
+    for prm, y0, r_T, T, n, t_max in _fused_cases(designed):
+        a = P._Rk4Leg(prm, y0, r_T, T, n, t_max, inner=True)
+        b = P._FusedLeg(prm, y0, r_T, T, n, peak=True)
+        if not b.ok:  # only when the nodes end before the event (the free-gain example's 64)
+            assert a.t_end > T
+            continue
+        assert a.kind == b.kind
+        kinds.add(b.kind)
+        assert abs(a.t_end - b.t_end) <= 1e-15
+        np.testing.assert_allclose(b.y_end, a.y_end, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(b.end_rates, a.end_rates, rtol=0, atol=1e-13)
+        assert b.chi_end == pytest.approx(a.chi_end, rel=0, abs=1e-15)
+        assert b.peak_rate() == pytest.approx(a.peak_rate(), rel=1e-14)
+        inside += b._scan["has_prev"] == 1.0 and b._scan["has_next"] == 1.0
+        c = P._FusedLeg(prm, y0, r_T, T, n)  # without the peak: the same end
+        assert c.ok and (c.kind, c.t_end) == (b.kind, b.t_end)
+        np.testing.assert_array_equal(c.y_end, b.y_end)
+    assert kinds == {"terminal", "closest"} and inside >= 6
+
+
+def test_fused_leg_without_an_event_on_its_nodes_is_not_used():
+    """A leg whose nodes end before the terminal radius (the flight must be extended) is
+    not ok; the flight is then _Rk4Leg's, extended."""
+    prm = np.array([*LAWS[0], 1.0, 0.0, 0.0, 0.0, 0.0])
+    y0 = np.array([-1.0, 0.0, 0.0])
+    assert not P._FusedLeg(prm, y0, 0.01, 0.9, 256, peak=True).ok
+    leg = P._Rk4Leg(prm, y0, 0.01, 0.9, 256, 4.0, inner=True)
+    assert leg.kind == "terminal" and leg.t_end > 0.9

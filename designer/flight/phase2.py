@@ -16,7 +16,9 @@ further), the steps multiplied by 2 (or 4, when the last error says so) until tw
 agree to :data:`RK4_ACCURACY`; the terminal
 radius (or the range minimum) is located by a secant on the last step (compiled:
 :func:`designer.flight.rk4.event_function`). The rates at the nodes and inside the steps (the
-peak's) are the flight's own (:func:`designer.flight.rk4.fly_track`). ``"precise"`` is
+peak's) are the flight's own (:func:`designer.flight.rk4.fly_track`); a design, which keeps
+no track, flies each leg in one compiled call (:func:`designer.flight.rk4.leg_function`: the
+flight, its end and its peak, the same numbers). ``"precise"`` is
 scipy's DOP853 with events (what the tests compare it with); it is also the fall-back of
 a flight the RK4 cannot finish (no terminal radius within its extensions).
 """
@@ -191,6 +193,7 @@ class _Rk4Leg:
         self.rates = np.empty((3, j + 1))  # the rates at the nodes
         self.rates[:, :j] = rates[:, :k * (j - 1) + 1:k]
         self.rates[:, j] = end
+        self.end_rates = self.rates[:, j]
         self.chi_end = float(np.arctan2(end[1], end[0]))
         if inner:  # every node and inner point to node j - 1, the last step's, its end
             m = k * (j - 1) + 1
@@ -203,11 +206,55 @@ class _Rk4Leg:
             self.r_pk[:, m:m + k - 1] = inside
             self.r_pk[:, -1] = end
 
+    def peak_rate(self):
+        """The largest |heading rate| (scaled) on the nodes and inside the steps."""
+        N, b0, b1 = self.prm[:3]
+        return _peak(self.t_pk, np.abs(heading_rate(self.r_pk[2], self.t_pk, N, b0, b1)))
+
     def gap(self, other):
         """How far two flights' arrivals are apart (scaled)."""
         dchi = np.angle(np.exp(1j * (self.chi_end - other.chi_end)))
         return max(abs(self.t_end - other.t_end), *np.abs(self.y_end[:2] - other.y_end[:2]),
                    self.r_T * abs(dchi))
+
+
+class _FusedLeg:
+    """One RK4 phase-2 flight of n steps in one compiled call (rk4.fly_leg): the flight,
+    its end and (with ``peak``) the largest |heading rate| with its neighbours, the numbers
+    :class:`_Rk4Leg` computes, without its arrays (what a design needs). ``ok`` False when
+    the call cannot stand for it (no event on the nodes, the secant not done, numbers not
+    finite): then _Rk4Leg flies it."""
+
+    def __init__(self, prm, y0, r_T, T, n, *, peak=False):
+        self.prm, self.r_T = prm, r_T
+        out = rk4.fly_leg(prm, y0, rk4.cosine_grid(0.0, T, n), r_T, peak=peak)
+        self.ok = (out["found"] == 1.0 and out["done"] == 1.0
+                   and np.isfinite(sum(out.values())))
+        if not self.ok:
+            return
+        self.kind = "terminal" if out["kind"] == 1.0 else "closest"
+        self.t_end = float(out["t0"] + out["h"])
+        self.y_end = np.array([out["x"], out["y"], out["theta"]])
+        self.end_rates = np.array([out["vx"], out["vy"], out["theta_dot"]])
+        self.chi_end = float(np.arctan2(out["vy"], out["vx"]))
+        self._scan = out if peak else None
+
+    def peak_rate(self):
+        """The largest |heading rate| (scaled), refined as designer.flight.validate._peak
+        refines it (by the parabola through its neighbours, when it has both)."""
+        v = self._scan
+        if v["has_prev"] == 1.0 and v["has_next"] == 1.0:
+            return _peak(np.array([v["pt"], v["bt"], v["nt"]]),
+                         np.array([v["pn"], v["bn"], v["nn"]]))
+        return float(v["bn"])
+
+    gap = _Rk4Leg.gap
+
+
+def _flies_fused(n):
+    """Whether an n-step leg flies in one call (the library's sizes: 2**k, at most
+    rk4.CHUNK_MOST)."""
+    return n <= rk4.CHUNK_MOST and n & (n - 1) == 0
 
 
 def _event_value(prm, t, y, r_T, kind):
@@ -275,7 +322,12 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
     # 64 then 256 steps first: a flight to 1 % of the distance is never done in fewer
     n, q, prev = RK4_FIRST, 4, None
     while True:  # the first flight is only compared: its inner rates are not wanted
-        leg = _Rk4Leg(prm, ys0, r_T, T, n, tm, inner=prev is not None)
+        leg = None
+        if samples_per_s is None and _flies_fused(n):  # a design: the numbers alone
+            leg = _FusedLeg(prm, ys0, r_T, T, n, peak=prev is not None)
+            leg = leg if leg.ok else None
+        if leg is None:
+            leg = _Rk4Leg(prm, ys0, r_T, T, n, tm, inner=prev is not None)
         if leg.kind is None:
             return None
         if prev is not None and prev.kind == leg.kind:
@@ -289,11 +341,11 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
     # the peak on the nodes and inside the steps (the flight's own rates)
     N, b0, b1 = prm[:3]
     to_g = law.s / T_u / G0
-    peak = to_g * _peak(leg.t_pk, np.abs(heading_rate(leg.r_pk[2], leg.t_pk, N, b0, b1)))
+    peak = to_g * leg.peak_rate()
     t_end, y_end = leg.t_end, leg.y_end
     end = (t_end * T_u, np.array([y_end[0] * L + law.target[0], y_end[1] * L + law.target[1],
                                   y_end[2], y0[3] + t_end * L]),
-           leg.rates[:2, -1] * law.s, float(offset_heading(y_end[2], t_end, *prm[:4])))
+           leg.end_rates[:2] * law.s, float(offset_heading(y_end[2], t_end, *prm[:4])))
     if samples_per_s is None:
         return None, None, None, None, None, leg.kind, peak, end
     # samples as the precise flight has them (cosine grid at samples_per_s and the nodes),

@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from designer.calls import Evaluator, library
-from models.law import offset_heading
+from models.law import heading_rate, offset_heading
 
 try:  # numpy ufuncs on CasADi symbols return CasADi expressions (models/ is written so)
     ca.GlobalOptions.setNumpyMode(-1)
@@ -600,3 +600,151 @@ def steps_factor_order(error, target, order):
     """:func:`steps_factor` for a method of any ``order`` (error ~ steps**-order)."""
     need = (2.0 * error / target) ** (1.0 / order) if target > 0.0 else np.inf
     return 4 if need > 2.0 else 2
+
+
+# ------------------------------------------------- phase 2's leg in one call (flight + end)
+#: Entries of the carry of :func:`leg_function` after the state and the parameters: r_T;
+#: found, kind (1 terminal, 0 closest), t0, t1 and the state at t0 of the step with the
+#: first event; then, with the peak, the scan of |heading rate| (best, the samples before
+#: and after it, the last sample, whether the best waits for its next, and a checksum).
+_LEG_HIT = ("r_T", "found", "kind", "t0", "t1", "x0", "y0", "theta0")
+_LEG_SCAN = ("bt", "bn", "pt", "pn", "has_prev", "nt", "nn", "has_next", "lt", "ln",
+             "has_last", "waits", "sum")
+#: What :func:`fly_leg` returns, in order (one vector).
+LEG_OUT = ("found", "kind", "done", "h", "x", "y", "theta", "vx", "vy", "theta_dot", "t0",
+           "t1")
+LEG_PEAK_OUT = ("bt", "bn", "pt", "pn", "has_prev", "nt", "nn", "has_next", "sum")
+
+
+def _scan_push(v, t_s, n_s, active):
+    """The sample (t_s, n_s) into the scan ``v`` (a dict of :data:`_LEG_SCAN`) when
+    ``active``: the first largest sample, with its neighbours (what
+    :func:`designer.flight.validate._peak` refines), as np.argmax picks it."""
+    sel = ca.if_else
+    nxt = ca.logic_and(active, v["waits"])
+    v["nt"], v["nn"] = sel(nxt, t_s, v["nt"]), sel(nxt, n_s, v["nn"])
+    v["has_next"], v["waits"] = sel(nxt, 1.0, v["has_next"]), sel(nxt, 0.0, v["waits"])
+    better = ca.logic_and(active, n_s > v["bn"])
+    v["pt"], v["pn"] = sel(better, v["lt"], v["pt"]), sel(better, v["ln"], v["pn"])
+    v["has_prev"] = sel(better, v["has_last"], v["has_prev"])
+    v["bt"], v["bn"] = sel(better, t_s, v["bt"]), sel(better, n_s, v["bn"])
+    v["has_next"], v["waits"] = sel(better, 0.0, v["has_next"]), sel(better, 1.0, v["waits"])
+    v["lt"], v["ln"] = sel(active, t_s, v["lt"]), sel(active, n_s, v["ln"])
+    v["has_last"] = sel(active, 1.0, v["has_last"])
+    v["sum"] = sel(active, v["sum"] + n_s, v["sum"])
+
+
+def _turn_rate(theta_dot, t, prm):
+    """|N theta_dot - b0 b1 exp(-b1 t)| (models.law.heading_rate)."""
+    return ca.fabs(heading_rate(theta_dot, t, prm[0], prm[1], prm[2]))
+
+
+_LEG_STEPS = {}
+
+
+def _leg_step(peak):
+    """One step of :func:`leg_function`: the RK4 step and its end's rates as
+    :func:`_track_step` has them; the first node after the first where the range is down to
+    r_T or is rising (d . v < 0) recorded with its step; with ``peak`` the step's samples
+    (its start node and, on its cubic Hermite interpolant, its :data:`SUBSTEPS`) scanned
+    while no event was met (the event's own step is scanned after it is located)."""
+    if peak not in _LEG_STEPS:
+        m = 3 + len(PARAMS) + len(_LEG_HIT) + (len(_LEG_SCAN) if peak else 0)
+        acc = ca.SX.sym("y", m)
+        th = ca.SX.sym("th", 3)
+        t, h, t_next = th[0], th[1], th[2]
+        prm = acc[3:3 + len(PARAMS)]
+        s0 = [acc[i] for i in range(3)]
+        hit = dict(zip(_LEG_HIT, (acc[3 + len(PARAMS) + i] for i in range(len(_LEG_HIT))),
+                       strict=True))
+        nxt, k1 = _rk4(t, h, s0, prm, law_rates)
+        k_end = law_rates(t_next, nxt[0], nxt[1], nxt[2], prm)
+        r = np.sqrt(nxt[0] * nxt[0] + nxt[1] * nxt[1])
+        terminal = r <= hit["r_T"]
+        event = ca.logic_or(terminal, -(nxt[0] * k_end[0] + nxt[1] * k_end[1]) < 0.0)
+        new = ca.logic_and(ca.logic_not(hit["found"]), event)
+        sel = ca.if_else
+        out = dict(hit)
+        out["kind"] = sel(new, terminal, hit["kind"])
+        out["t0"], out["t1"] = sel(new, t, hit["t0"]), sel(new, t_next, hit["t1"])
+        for key, a in zip(("x0", "y0", "theta0"), s0, strict=True):
+            out[key] = sel(new, a, hit[key])
+        out["found"] = ca.logic_or(hit["found"], event)
+        carry = [*nxt, prm, *(out[k] for k in _LEG_HIT)]
+        if peak:
+            base = 3 + len(PARAMS) + len(_LEG_HIT)
+            v = {k: acc[base + i] for i, k in enumerate(_LEG_SCAN)}
+            before = ca.logic_not(hit["found"])
+            _scan_push(v, t, _turn_rate(k1[2], t, prm), before)
+            whole = ca.logic_and(before, ca.logic_not(event))  # its step not the event's
+            for s in SUBSTEPS:
+                y_s = [_hermite(s, h, a, b, c, d) for a, b, c, d in zip(s0, k1, nxt, k_end,
+                                                                          strict=True)]
+                t_s = t + s * h
+                _scan_push(v, t_s, _turn_rate(law_rates(t_s, y_s[0], y_s[1], y_s[2], prm)[2],
+                                              t_s, prm), whole)
+            carry += [v[k] for k in _LEG_SCAN]
+        _LEG_STEPS[peak] = ca.Function(f"rk4_leg_step_{int(peak)}", [acc, th],
+                                       [ca.vertcat(*carry)])
+    return _LEG_STEPS[peak]
+
+
+def leg_function(n, *, peak=False):
+    """Phase 2's n-step RK4 leg in one function (named ``rk4_leg_{n}_{0 or 1}``): the flight
+    of :func:`fly_track` on the nodes, its first event after the first node (the range down
+    to r_T, else its minimum) located by :func:`event_function` on that step, and with
+    ``peak`` the largest |heading rate| on the nodes and inside the steps up to the event
+    (and inside the event's own step, and at the event), with its two neighbouring samples:
+    what designer.flight.phase2 computed in numpy from the flight's rates, in one call.
+
+    (state, parameters, r_T, (t, h, t + h) of each step) -> [:data:`LEG_OUT` (and
+    :data:`LEG_PEAK_OUT` with ``peak``)]. ``found`` 0: no event on the nodes (the caller
+    extends the flight); ``done`` 0: the secant did not finish within its iterations."""
+    m = 3 + len(PARAMS) + len(_LEG_HIT) + (len(_LEG_SCAN) if peak else 0)
+    acc0 = ca.MX.sym("y", 3 + len(PARAMS) + 1)
+    th = ca.MX.sym("th", 3, n)
+    init = [0.0] * (m - acc0.numel())
+    if peak:
+        init[len(_LEG_HIT) - 1 + _LEG_SCAN.index("bn")] = -1.0  # below any |rate|
+    traj = _leg_step(peak).mapaccum(f"rk4_leg_scan_{n}_{int(peak)}", n)(
+        ca.vertcat(acc0, *init), th)
+    last = traj[:, n - 1]
+    base = 3 + len(PARAMS)
+    hit = {k: last[base + i] for i, k in enumerate(_LEG_HIT)}
+    prm = last[3:base]
+    ev = event_function()(ca.vertcat(hit["x0"], hit["y0"], hit["theta0"], prm),
+                          ca.vertcat(hit["t0"], hit["t1"] - hit["t0"], hit["t1"], hit["r_T"],
+                                     hit["kind"]))
+    done, b = ev[0], ev[1]
+    out = [hit["found"], hit["kind"], done, b, ev[2], ev[3], ev[4], ev[5], ev[6], ev[7],
+           hit["t0"], hit["t1"]]
+    if peak:
+        v = {k: last[base + len(_LEG_HIT) + i] for i, k in enumerate(_LEG_SCAN)}
+        t0 = hit["t0"]
+        t_end = t0 + b
+        found = hit["found"] > 0.5
+        for i, s in enumerate(SUBSTEPS):
+            t_s = t0 + s * (t_end - t0)
+            _scan_push(v, t_s, _turn_rate(ev[8 + 3 * i + 2], t_s, prm), found)
+        _scan_push(v, t_end, _turn_rate(ev[7], t_end, prm), found)
+        out += [v[k] for k in LEG_PEAK_OUT]
+    return ca.Function(f"rk4_leg_{n}_{int(peak)}", [acc0, th], [ca.vertcat(*out)])
+
+
+def fly_leg(prm, state0, ts, r_T, *, peak=False):
+    """:func:`leg_function` on the nodes ``ts`` (compiled where the library has it): a dict
+    of :data:`LEG_OUT` (and :data:`LEG_PEAK_OUT`), floats."""
+    n = len(ts) - 1
+    key = ("leg", n, peak)
+    if key not in _CHUNKS:
+        _CHUNKS[key] = Evaluator(leg_function(n, peak=peak), compiled=True)
+    acc = np.empty(3 + len(PARAMS) + 1)
+    acc[:3] = state0
+    acc[3:-1] = prm
+    acc[-1] = r_T
+    th = np.empty((3, n))
+    th[0] = ts[:-1]
+    np.subtract(ts[1:], ts[:-1], out=th[1])
+    th[2] = ts[1:]
+    out = _CHUNKS[key](acc, th)[0]
+    return dict(zip(LEG_OUT + (LEG_PEAK_OUT if peak else ()), out.tolist(), strict=True))
