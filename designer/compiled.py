@@ -54,6 +54,7 @@ def functions():
     out.append(rk4.event_function())  # phase 2's end (designer.flight.phase2)
     # the eighth-order flights to the switch (designer.flight.tracks.state_at)
     out += [rk4.rk8_chunk_function(2**k, path=True) for k in CHUNK_POWERS]
+    out.append(rk4.switch_function())  # its first two flights in one call
     # phase 2's legs in one call each (designer.flight.phase2: 64 steps and up)
     for peak in (False, True):
         out += [rk4.leg_function(2**k, peak=peak) for k in LEG_POWERS]

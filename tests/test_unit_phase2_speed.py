@@ -351,7 +351,8 @@ def test_fused_leg_is_the_leg_in_numpy(designed):
         np.testing.assert_allclose(b.end_rates, a.end_rates, rtol=0, atol=1e-13)
         assert b.chi_end == pytest.approx(a.chi_end, rel=0, abs=1e-15)
         assert b.peak_rate() == pytest.approx(a.peak_rate(), rel=1e-14)
-        inside += b._scan["has_prev"] == 1.0 and b._scan["has_next"] == 1.0
+        scan = dict(zip(rk4.LEG_PEAK_OUT, b._scan, strict=True))
+        inside += scan["has_prev"] == 1.0 and scan["has_next"] == 1.0
         c = P._FusedLeg(prm, y0, r_T, T, n)  # without the peak: the same end
         assert c.ok and (c.kind, c.t_end) == (b.kind, b.t_end)
         np.testing.assert_array_equal(c.y_end, b.y_end)
@@ -366,3 +367,27 @@ def test_fused_leg_without_an_event_on_its_nodes_is_not_used():
     assert not P._FusedLeg(prm, y0, 0.01, 0.9, 256, peak=True).ok
     leg = P._Rk4Leg(prm, y0, 0.01, 0.9, 256, 4.0, inner=True)
     assert leg.kind == "terminal" and leg.t_end > 0.9
+
+
+def test_switch_pair_in_one_call_is_two_flights(designed):
+    """rk4.fly_switch (the first two flights to the switch, their grids built inside, and
+    the rates at the second's end) against two rk4.fly_rk8 flights on rk4.cosine_grid and
+    numpy's law_rates: the same ends bit for bit, the rates to 1e-15 (measured: the same
+    bits)."""
+    from designer.gains.phase2 import switch_time
+
+    for u in designed.uavs:
+        fl = u.flown()
+        p0 = np.asarray(fl.position_m, dtype=float)
+        L = float(np.hypot(*(np.asarray(fl.aim_point_m, dtype=float) - p0)))
+        T_u = L / fl.relative_speed_mps
+        su = fl.scaled(p0, np.zeros(2), L, T_u)
+        prm = su.law_params()
+        t_law = min(switch_time(u, designed), fl.t_reach_s) / T_u
+        y0 = np.array([su.position_m[0], su.position_m[1], su.theta0_rad, 0.0])
+        out = rk4.fly_switch(prm, y0, t_law)
+        for i, n in enumerate(rk4.SWITCH_PAIR):
+            end = rk4.fly_rk8(prm, y0, rk4.cosine_grid(0.0, t_law, n))[:, -1]
+            np.testing.assert_array_equal(out[4 * i:4 * i + 4], end)
+        np.testing.assert_allclose(out[8:11], rk4.law_rates(t_law, *out[4:7], prm), rtol=0,
+                                   atol=1e-15)

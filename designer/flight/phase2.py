@@ -23,6 +23,7 @@ scipy's DOP853 with events (what the tests compare it with); it is also the fall
 a flight the RK4 cannot finish (no terminal radius within its extensions).
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -227,26 +228,25 @@ class _FusedLeg:
 
     def __init__(self, prm, y0, r_T, T, n, *, peak=False):
         self.prm, self.r_T = prm, r_T
-        out = rk4.fly_leg(prm, y0, rk4.cosine_grid(0.0, T, n), r_T, peak=peak)
-        self.ok = (out["found"] == 1.0 and out["done"] == 1.0
-                   and np.isfinite(sum(out.values())))
+        out = rk4.fly_leg(prm, y0, T, n, r_T, peak=peak)
+        found, kind, done, h, x, y, theta, vx, vy, theta_dot, t0, _ = out[:len(rk4.LEG_OUT)]
+        self.ok = found == 1.0 and done == 1.0 and math.isfinite(sum(out))
         if not self.ok:
             return
-        self.kind = "terminal" if out["kind"] == 1.0 else "closest"
-        self.t_end = float(out["t0"] + out["h"])
-        self.y_end = np.array([out["x"], out["y"], out["theta"]])
-        self.end_rates = np.array([out["vx"], out["vy"], out["theta_dot"]])
-        self.chi_end = float(np.arctan2(out["vy"], out["vx"]))
-        self._scan = out if peak else None
+        self.kind = "terminal" if kind == 1.0 else "closest"
+        self.t_end = t0 + h
+        self.y_end = np.array([x, y, theta])
+        self.end_rates = np.array([vx, vy, theta_dot])
+        self.chi_end = math.atan2(vy, vx)
+        self._scan = out[len(rk4.LEG_OUT):] if peak else None
 
     def peak_rate(self):
         """The largest |heading rate| (scaled), refined as designer.flight.validate._peak
         refines it (by the parabola through its neighbours, when it has both)."""
-        v = self._scan
-        if v["has_prev"] == 1.0 and v["has_next"] == 1.0:
-            return _peak(np.array([v["pt"], v["bt"], v["nt"]]),
-                         np.array([v["pn"], v["bn"], v["nn"]]))
-        return float(v["bn"])
+        bt, bn, pt, pn, has_prev, nt, nn, has_next, _ = self._scan
+        if has_prev == 1.0 and has_next == 1.0:
+            return _peak(np.array([pt, bt, nt]), np.array([pn, bn, nn]))
+        return bn
 
     gap = _Rk4Leg.gap
 

@@ -556,7 +556,9 @@ def rk8_chunk_function(n, *, path=True):
         nxt = rk8_step(th[0], th[1], [acc[i] for i in range(m)], prm,
                        rates=path_rates if path else law_rates)
         _STEPS8[path] = ca.Function(f"rk8_step_{int(path)}", [acc, th], [ca.vertcat(*nxt, prm)])
-    return _STEPS8[path].mapaccum(f"rk8_{n}_{int(path)}", n)
+    if (n, path) not in _STEPS8:
+        _STEPS8[n, path] = _STEPS8[path].mapaccum(f"rk8_{n}_{int(path)}", n)
+    return _STEPS8[n, path]
 
 
 def _rk8_chunk(n, path):
@@ -589,6 +591,51 @@ def fly_rk8(prm, state0, ts):
         acc = res[:, -1]
         j += c
     return out
+
+
+def _grid_th(T, n):
+    """The (t, h, t + h) rows (3, n) of :func:`cosine_grid` (0, T, n), as CasADi
+    expressions of T: the same numbers (T times the same fractions; the first 0, the last
+    T)."""
+    if n not in _COSINE:
+        cosine_grid(0.0, 1.0, n)
+    ts = T * ca.DM(_COSINE[n])
+    t, t_next = ts[:n], ts[1:]
+    return ca.horzcat(t, t_next - t, t_next).T
+
+
+#: The flights to the switch flown in one call (:func:`switch_function`): their steps.
+SWITCH_PAIR = (8, 16)
+
+
+def switch_function(pair=SWITCH_PAIR):
+    """The two :func:`rk8_step` flights with the path length (:func:`path_rates`) on the
+    cosine grids of ``pair`` steps to T in one function (named ``rk8_switch_{n1}_{n2}``):
+    (state (4) and parameters with w_n, T) -> [the first flight's end (4), the second's
+    (4), the law's rates (vx, vy, theta_dot) there], the numbers of :func:`fly_rk8`."""
+    acc0 = ca.MX.sym("y", 4 + len(PARAMS) + 1)
+    T = ca.MX.sym("T")
+    ends = []
+    for n in pair:
+        traj = rk8_chunk_function(n, path=True)(acc0, _grid_th(T, n)[:2, :])
+        ends.append(traj[:4, n - 1])
+    e, prm = ends[-1], acc0[4:4 + len(PARAMS)]
+    rates = law_rates(T, e[0], e[1], e[2], prm)
+    return ca.Function(f"rk8_switch_{pair[0]}_{pair[1]}", [acc0, T],
+                       [ca.vertcat(*ends, *rates)])
+
+
+def fly_switch(prm, state0, T, *, pair=SWITCH_PAIR):
+    """:func:`switch_function` (compiled where the library has it): an array of the first
+    flight's end (4), the second's (4) and the rates at the second's end (3)."""
+    key = ("switch", pair)
+    if key not in _CHUNKS:
+        _CHUNKS[key] = Evaluator(switch_function(pair), compiled=True)
+    acc = np.empty(4 + len(PARAMS) + 1)
+    acc[:4] = state0
+    acc[4:4 + len(prm)] = prm
+    acc[4 + len(prm):] = 0.0  # in the plane: no speed along its normal
+    return _CHUNKS[key](acc, (T,))[0]
 
 
 def richardson_order(gap, ratio, order):
@@ -643,22 +690,38 @@ _LEG_STEPS = {}
 
 
 def _leg_step(peak):
-    """One step of :func:`leg_function`: the RK4 step and its end's rates as
-    :func:`_track_step` has them; the first node after the first where the range is down to
-    r_T or is rising (d . v < 0) recorded with its step; with ``peak`` the step's samples
-    (its start node and, on its cubic Hermite interpolant, its :data:`SUBSTEPS`) scanned
-    while no event was met (the event's own step is scanned after it is located)."""
+    """One step of :func:`leg_function` from a node whose rates (k1) and |heading rate|
+    come in the carry: the RK4 step (k2 to k4 as :func:`_rk4` has them) and its end's rates
+    and |heading rate| (carried to the next step: the same numbers :func:`_track_step`
+    computes twice, at a step's end and at the next one's start); the first node after the
+    first where the range is down to r_T or is rising (d . v < 0) recorded with its step;
+    with ``peak`` the step's samples (its start node and, on its cubic Hermite interpolant,
+    its :data:`SUBSTEPS`) scanned while no event was met (the event's own step is scanned
+    after it is located). Common subexpressions evaluated once (casadi.cse: the same
+    numbers)."""
     if peak not in _LEG_STEPS:
-        m = 3 + len(PARAMS) + len(_LEG_HIT) + (len(_LEG_SCAN) if peak else 0)
+        m = 7 + len(PARAMS) + len(_LEG_HIT) + (len(_LEG_SCAN) if peak else 0)
         acc = ca.SX.sym("y", m)
         th = ca.SX.sym("th", 3)
         t, h, t_next = th[0], th[1], th[2]
-        prm = acc[3:3 + len(PARAMS)]
         s0 = [acc[i] for i in range(3)]
-        hit = dict(zip(_LEG_HIT, (acc[3 + len(PARAMS) + i] for i in range(len(_LEG_HIT))),
+        k1 = tuple(acc[3 + i] for i in range(3))
+        n0 = acc[6]
+        prm = acc[7:7 + len(PARAMS)]
+        hit = dict(zip(_LEG_HIT, (acc[7 + len(PARAMS) + i] for i in range(len(_LEG_HIT))),
                        strict=True))
-        nxt, k1 = _rk4(t, h, s0, prm, law_rates)
+
+        def at(tt, k, w):
+            st = tuple(a + w * b for a, b in zip(s0, k, strict=True))
+            return law_rates(tt, st[0], st[1], st[2], prm)
+
+        k2 = at(t + h / 2, k1, h / 2)
+        k3 = at(t + h / 2, k2, h / 2)
+        k4 = at(t + h, k3, h)
+        nxt = tuple(y + h / 6 * (a + 2 * b + 2 * c + d)
+                    for y, a, b, c, d in zip(s0, k1, k2, k3, k4, strict=True))
         k_end = law_rates(t_next, nxt[0], nxt[1], nxt[2], prm)
+        n_end = _turn_rate(k_end[2], t_next, prm)
         r = np.sqrt(nxt[0] * nxt[0] + nxt[1] * nxt[1])
         terminal = r <= hit["r_T"]
         event = ca.logic_or(terminal, -(nxt[0] * k_end[0] + nxt[1] * k_end[1]) < 0.0)
@@ -670,12 +733,12 @@ def _leg_step(peak):
         for key, a in zip(("x0", "y0", "theta0"), s0, strict=True):
             out[key] = sel(new, a, hit[key])
         out["found"] = ca.logic_or(hit["found"], event)
-        carry = [*nxt, prm, *(out[k] for k in _LEG_HIT)]
+        carry = [*nxt, *k_end, n_end, prm, *(out[k] for k in _LEG_HIT)]
         if peak:
-            base = 3 + len(PARAMS) + len(_LEG_HIT)
+            base = 7 + len(PARAMS) + len(_LEG_HIT)
             v = {k: acc[base + i] for i, k in enumerate(_LEG_SCAN)}
             before = ca.logic_not(hit["found"])
-            _scan_push(v, t, _turn_rate(k1[2], t, prm), before)
+            _scan_push(v, t, n0, before)
             whole = ca.logic_and(before, ca.logic_not(event))  # its step not the event's
             for s in SUBSTEPS:
                 y_s = [_hermite(s, h, a, b, c, d) for a, b, c, d in zip(s0, k1, nxt, k_end,
@@ -685,7 +748,7 @@ def _leg_step(peak):
                                               t_s, prm), whole)
             carry += [v[k] for k in _LEG_SCAN]
         _LEG_STEPS[peak] = ca.Function(f"rk4_leg_step_{int(peak)}", [acc, th],
-                                       [ca.vertcat(*carry)])
+                                       [ca.cse(ca.vertcat(*carry))])
     return _LEG_STEPS[peak]
 
 
@@ -697,21 +760,24 @@ def leg_function(n, *, peak=False):
     (and inside the event's own step, and at the event), with its two neighbouring samples:
     what designer.flight.phase2 computed in numpy from the flight's rates, in one call.
 
-    (state, parameters, r_T, (t, h, t + h) of each step) -> [:data:`LEG_OUT` (and
-    :data:`LEG_PEAK_OUT` with ``peak``)]. ``found`` 0: no event on the nodes (the caller
-    extends the flight); ``done`` 0: the secant did not finish within its iterations."""
-    m = 3 + len(PARAMS) + len(_LEG_HIT) + (len(_LEG_SCAN) if peak else 0)
+    (state, parameters, r_T; T, the grid's end: :func:`cosine_grid` (0, T, n)) ->
+    [:data:`LEG_OUT` (and :data:`LEG_PEAK_OUT` with ``peak``)]. ``found`` 0: no event on
+    the nodes (the caller extends the flight); ``done`` 0: the secant did not finish within
+    its iterations."""
     acc0 = ca.MX.sym("y", 3 + len(PARAMS) + 1)
-    th = ca.MX.sym("th", 3, n)
-    init = [0.0] * (m - acc0.numel())
+    T = ca.MX.sym("T")
+    th = _grid_th(T, n)
+    init = [0.0] * (len(_LEG_HIT) - 1 + (len(_LEG_SCAN) if peak else 0))
     if peak:
         init[len(_LEG_HIT) - 1 + _LEG_SCAN.index("bn")] = -1.0  # below any |rate|
+    y0, prm0, t0 = acc0[:3], acc0[3:3 + len(PARAMS)], th[0, 0]
+    k1 = law_rates(t0, y0[0], y0[1], y0[2], prm0)  # the first node's rates
     traj = _leg_step(peak).mapaccum(f"rk4_leg_scan_{n}_{int(peak)}", n)(
-        ca.vertcat(acc0, *init), th)
+        ca.vertcat(y0, *k1, _turn_rate(k1[2], t0, prm0), acc0[3:], *init), th)
     last = traj[:, n - 1]
-    base = 3 + len(PARAMS)
+    base = 7 + len(PARAMS)
     hit = {k: last[base + i] for i, k in enumerate(_LEG_HIT)}
-    prm = last[3:base]
+    prm = last[7:base]
     ev = event_function()(ca.vertcat(hit["x0"], hit["y0"], hit["theta0"], prm),
                           ca.vertcat(hit["t0"], hit["t1"] - hit["t0"], hit["t1"], hit["r_T"],
                                      hit["kind"]))
@@ -728,13 +794,12 @@ def leg_function(n, *, peak=False):
             _scan_push(v, t_s, _turn_rate(ev[8 + 3 * i + 2], t_s, prm), found)
         _scan_push(v, t_end, _turn_rate(ev[7], t_end, prm), found)
         out += [v[k] for k in LEG_PEAK_OUT]
-    return ca.Function(f"rk4_leg_{n}_{int(peak)}", [acc0, th], [ca.vertcat(*out)])
+    return ca.Function(f"rk4_leg_{n}_{int(peak)}", [acc0, T], [ca.vertcat(*out)])
 
 
-def fly_leg(prm, state0, ts, r_T, *, peak=False):
-    """:func:`leg_function` on the nodes ``ts`` (compiled where the library has it): a dict
-    of :data:`LEG_OUT` (and :data:`LEG_PEAK_OUT`), floats."""
-    n = len(ts) - 1
+def fly_leg(prm, state0, T, n, r_T, *, peak=False):
+    """:func:`leg_function` on :func:`cosine_grid` (0, T, n) (compiled where the library
+    has it): the list of :data:`LEG_OUT` (and :data:`LEG_PEAK_OUT`), floats."""
     key = ("leg", n, peak)
     if key not in _CHUNKS:
         _CHUNKS[key] = Evaluator(leg_function(n, peak=peak), compiled=True)
@@ -742,9 +807,4 @@ def fly_leg(prm, state0, ts, r_T, *, peak=False):
     acc[:3] = state0
     acc[3:-1] = prm
     acc[-1] = r_T
-    th = np.empty((3, n))
-    th[0] = ts[:-1]
-    np.subtract(ts[1:], ts[:-1], out=th[1])
-    th[2] = ts[1:]
-    out = _CHUNKS[key](acc, th)[0]
-    return dict(zip(LEG_OUT + (LEG_PEAK_OUT if peak else ()), out.tolist(), strict=True))
+    return _CHUNKS[key](acc, (T,))[0].tolist()

@@ -125,7 +125,7 @@ SWITCH_ACCURACY = 1e-11
 #: estimated as the gap between two flights / (ratio**8 - 1): 8 then 16 steps first (the
 #: examples: 16 steps, 2e-12 at most; the free-gain example 64 steps, 1e-13; measured).
 SWITCH_ORDER = 8
-SWITCH_FIRST, SWITCH_MOST = 8, 2**12
+SWITCH_FIRST, SWITCH_MOST = 8, 2**12  # designer.flight.rk4.SWITCH_PAIR: the first two
 
 
 def state_at(u: FlownUav, t_s):
@@ -151,17 +151,22 @@ def state_at(u: FlownUav, t_s):
     prm = su.law_params()
     t_law = min(t_s, u.t_reach_s) / T_u
     y0 = np.array([su.position_m[0], su.position_m[1], su.theta0_rad, 0.0])
-    end, n, q, prev = y0, SWITCH_FIRST, 2, None
+    end, rates = y0, None
     if t_law > 0.0:
+        # the first two flights (SWITCH_FIRST, 2 SWITCH_FIRST steps) and the second's rates
+        # in one call (rk4.switch_function); then, while they do not agree, further flights
+        first = rk4.fly_switch(prm, y0, t_law)
+        prev, end, n, q = first[0:4], first[4:8], 2 * SWITCH_FIRST, 2
         while True:
-            end = rk4.fly_rk8(prm, y0, rk4.cosine_grid(0.0, t_law, n))[:, -1]
-            if prev is not None:
-                err = rk4.richardson_order(float(np.max(np.abs(end - prev))), q, SWITCH_ORDER)
-                if err <= SWITCH_ACCURACY or n >= SWITCH_MOST:
-                    break
-                q = rk4.steps_factor_order(err, SWITCH_ACCURACY, SWITCH_ORDER)
+            err = rk4.richardson_order(float(np.max(np.abs(end - prev))), q, SWITCH_ORDER)
+            if err <= SWITCH_ACCURACY or n >= SWITCH_MOST:
+                break
+            q = rk4.steps_factor_order(err, SWITCH_ACCURACY, SWITCH_ORDER)
             prev, n = end, q * n
-    vx, vy, _ = rk4.law_rates(t_law, end[0], end[1], end[2], prm)
+            end = rk4.fly_rk8(prm, y0, rk4.cosine_grid(0.0, t_law, n))[:, -1]
+        rates = first[8:11] if n == 2 * SWITCH_FIRST else None
+    vx, vy, _ = (rates if rates is not None
+                 else rk4.law_rates(t_law, end[0], end[1], end[2], prm))
     v = np.array([vx, vy]) * (L / T_u)
     held = t_s - t_law * T_u
     pos = p0 + end[:2] * L + v * held
