@@ -111,8 +111,29 @@
 #define casadi_f170 CASADI_PREFIX(f170)
 #define casadi_f171 CASADI_PREFIX(f171)
 #define casadi_f172 CASADI_PREFIX(f172)
+#define casadi_f173 CASADI_PREFIX(f173)
+#define casadi_f174 CASADI_PREFIX(f174)
+#define casadi_f175 CASADI_PREFIX(f175)
+#define casadi_f176 CASADI_PREFIX(f176)
+#define casadi_f177 CASADI_PREFIX(f177)
+#define casadi_f178 CASADI_PREFIX(f178)
+#define casadi_f179 CASADI_PREFIX(f179)
 #define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f180 CASADI_PREFIX(f180)
+#define casadi_f181 CASADI_PREFIX(f181)
+#define casadi_f182 CASADI_PREFIX(f182)
+#define casadi_f183 CASADI_PREFIX(f183)
+#define casadi_f184 CASADI_PREFIX(f184)
+#define casadi_f185 CASADI_PREFIX(f185)
+#define casadi_f186 CASADI_PREFIX(f186)
+#define casadi_f187 CASADI_PREFIX(f187)
+#define casadi_f188 CASADI_PREFIX(f188)
+#define casadi_f189 CASADI_PREFIX(f189)
 #define casadi_f19 CASADI_PREFIX(f19)
+#define casadi_f190 CASADI_PREFIX(f190)
+#define casadi_f191 CASADI_PREFIX(f191)
+#define casadi_f192 CASADI_PREFIX(f192)
+#define casadi_f193 CASADI_PREFIX(f193)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f21 CASADI_PREFIX(f21)
@@ -275,6 +296,7 @@
 #define casadi_s70 CASADI_PREFIX(s70)
 #define casadi_s71 CASADI_PREFIX(s71)
 #define casadi_s72 CASADI_PREFIX(s72)
+#define casadi_s73 CASADI_PREFIX(s73)
 #define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_s9 CASADI_PREFIX(s9)
 #define casadi_sq CASADI_PREFIX(sq)
@@ -417,6 +439,7 @@ static const casadi_int casadi_s69[3] = {17, 1, 1};
 static const casadi_int casadi_s70[3] = {11, 1, 1};
 static const casadi_int casadi_s71[3] = {13, 1, 1};
 static const casadi_int casadi_s72[3] = {21, 1, 1};
+static const casadi_int casadi_s73[3] = {33, 1, 1};
 
 static const casadi_real casadi_c0[9] = 
   {0., 3.8060233744356631e-02, 1.4644660940672621e-01, 3.0865828381745508e-01, 4.9999999999999994e-01, 6.9134171618254481e-01, 8.5355339059327373e-01, 9.6193976625564337e-01,
@@ -44087,7 +44110,7 @@ CASADI_SYMBOL_EXPORT int rk4_leg_16_0_work_bytes(casadi_int *sz_arg, casadi_int*
 }
 
 /* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -44154,8 +44177,8 @@ static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_leg_scan_32_0:(i0[24],i1[3x32])->(o0[24x32]) */
-static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rk4_leg_scan_32_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
+static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
   const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -44171,35 +44194,80 @@ static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* i
   res1[0]=w0;
   if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  wr3 = arg[1] ? arg[1]+6 : casadi_zeros;
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+120);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
+  if (casadi_f127(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+144);
+  return 0;
+}
+
+/* rk4_leg_scan_32_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
+static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 24, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_32_0:(i0[24],i1[3x32])->(o0[24x2]) */
+static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
   if (casadi_f125(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+48);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+36 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
+  casadi_copy(w2, 24, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
   if (casadi_f125(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+288);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+66 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f125(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+528);
+  if (res[0]) casadi_copy(w0, 24, res[0]+24);
   return 0;
 }
 
 /* rk4_leg_32_0:(i0[13],i1)->(o0[12]) */
 static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+400, w08, *w09=w+433, *w10=w+465, *w11=w+497;
-  casadi_real *w12=w+529, *w13=w+625, w14, w15, w17, w18, w19, *w20=w+721, *w21=w+745, *w22=w+1513, *w23=w+1522, *w24=w+1534;
-  casadi_real *w25=w+1539;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+952, w08, *w09=w+985, *w10=w+1017, *w11=w+1049;
+  casadi_real *w12=w+1081, *w13=w+1177, w14, w15, w17, w18, w19, *w20=w+1273, *w21=w+1297, *w22=w+1345, *w23=w+1354, *w24=w+1366;
+  casadi_real *w25=w+1371;
   const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = wr00+0;
@@ -44290,23 +44358,23 @@ static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=w13;
   res1[0]=w21;
   if (casadi_f124(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+761; cs!=w21+762; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w21+41; cs!=w21+42; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+762; cs!=w21+763; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w21+42; cs!=w21+43; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+765; cs!=w21+766; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+766; cs!=w21+767; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+767; cs!=w21+768; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+751; cs!=w21+760; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+45; cs!=w21+46; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+46; cs!=w21+47; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+47; cs!=w21+48; cs+=1) *rr++ = *cs;
+  for (rr=w22, cs=w21+31; cs!=w21+40; cs+=1) *rr++ = *cs;
   rr=w23;
   *rr++ = w04;
   *rr++ = w05;
   *rr++ = w14;
   for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+763; cs!=w21+764; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+764; cs!=w21+765; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+43; cs!=w21+44; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+44; cs!=w21+45; cs+=1) *rr++ = *cs;
   w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+760; cs!=w21+761; cs+=1) *rr++ = *cs;
+  for (rr=(&w15), cs=w21+40; cs!=w21+41; cs+=1) *rr++ = *cs;
   rr=w24;
   *rr++ = w04;
   *rr++ = w14;
@@ -44397,22 +44465,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_0_sparsity_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT int rk4_leg_32_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15;
-  if (sz_res) *sz_res = 4;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 1556;
+  if (sz_w) *sz_w = 1388;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_32_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 1556*sizeof(casadi_real);
+  if (sz_w) *sz_w = 1388*sizeof(casadi_real);
   return 0;
 }
 
 /* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -44479,8 +44547,8 @@ static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_leg_scan_64_0:(i0[24],i1[3x64])->(o0[24x64]) */
-static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rk4_leg_scan_64_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
+static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
   const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -44508,56 +44576,80 @@ static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* i
   res1[0]=w0;
   if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  wr3 = arg[1] ? arg[1]+12 : casadi_zeros;
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+120);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f128(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+96);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+42 : casadi_zeros;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+144);
+  return 0;
+}
+
+/* rk4_leg_scan_64_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
+static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 24, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_64_0:(i0[24],i1[3x64])->(o0[24x4]) */
+static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 24, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+24);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f128(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+336);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+72 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f128(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+576);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+102 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f128(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+816);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+132 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f128(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+1056);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+162 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f128(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+1296);
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+48);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+72);
   return 0;
 }
 
 /* rk4_leg_64_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+400, w08, *w09=w+465, *w10=w+529, *w11=w+593;
-  casadi_real *w12=w+657, *w13=w+849, w14, w15, w17, w18, w19, *w20=w+1041, *w21=w+1065, *w22=w+2601, *w23=w+2610, *w24=w+2622;
-  casadi_real *w25=w+2627;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+952, w08, *w09=w+1017, *w10=w+1081, *w11=w+1145;
+  casadi_real *w12=w+1209, *w13=w+1401, w14, w15, w17, w18, w19, *w20=w+1593, *w21=w+1617, *w22=w+1713, *w23=w+1722, *w24=w+1734;
+  casadi_real *w25=w+1739;
   const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = wr00+0;
@@ -44647,24 +44739,24 @@ static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w20;
   arg1[1]=w13;
   res1[0]=w21;
-  if (casadi_f127(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+1529; cs!=w21+1530; cs+=1) *rr++ = *cs;
+  if (casadi_f129(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w06), cs=w21+89; cs!=w21+90; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+1530; cs!=w21+1531; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w21+90; cs!=w21+91; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+1533; cs!=w21+1534; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+1534; cs!=w21+1535; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+1535; cs!=w21+1536; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+1519; cs!=w21+1528; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+93; cs!=w21+94; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+94; cs!=w21+95; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+95; cs!=w21+96; cs+=1) *rr++ = *cs;
+  for (rr=w22, cs=w21+79; cs!=w21+88; cs+=1) *rr++ = *cs;
   rr=w23;
   *rr++ = w04;
   *rr++ = w05;
   *rr++ = w14;
   for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+1531; cs!=w21+1532; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+1532; cs!=w21+1533; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+91; cs!=w21+92; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+92; cs!=w21+93; cs+=1) *rr++ = *cs;
   w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+1528; cs!=w21+1529; cs+=1) *rr++ = *cs;
+  for (rr=(&w15), cs=w21+88; cs!=w21+89; cs+=1) *rr++ = *cs;
   rr=w24;
   *rr++ = w04;
   *rr++ = w14;
@@ -44697,7 +44789,7 @@ static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_64_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f126(arg, res, iw, w, mem);
+  return casadi_f128(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_64_0_checkout(void) {
@@ -44755,22 +44847,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_0_sparsity_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT int rk4_leg_64_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15;
-  if (sz_res) *sz_res = 4;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 2644;
+  if (sz_w) *sz_w = 1756;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_64_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 2644*sizeof(casadi_real);
+  if (sz_w) *sz_w = 1756*sizeof(casadi_real);
   return 0;
 }
 
 /* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -44837,87 +44929,10 @@ static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_leg_step_0_acc10_acc10:(i0[24],i1[3x100])->(o0[24x100]) */
-static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+79, *w2=w+103;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 240, res[0]);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+240);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+480);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+720);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+960);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1200);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1440);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1680);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1920);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+2160);
-  return 0;
-}
-
-/* rk4_leg_scan_128_0:(i0[24],i1[3x128])->(o0[24x128]) */
-static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+373, *w1=w+397, *w2=w+400, *w4=w+424, *w6=w+664;
-  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+/* rk4_leg_scan_128_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
+static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
   casadi_copy(arg[1], 3, w1);
   arg1[0]=wr0;
@@ -44955,47 +44970,92 @@ static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* i
   res1[0]=w0;
   if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
-  arg1[1]=w1;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+144);
+  return 0;
+}
+
+/* rk4_leg_scan_128_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
+static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+144);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  if (casadi_f136(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 24, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_128_0:(i0[24],i1[3x128])->(o0[24x8]) */
+static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 24, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w2;
-  arg1[1]=w1;
+  arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+24);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+48);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+72);
+  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+96);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+120);
+  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+144);
+  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+168);
-  wr3 = arg[1] ? arg[1]+24 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+192);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+54 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+432);
-  casadi_copy(w4+216, 24, w0);
-  wr5 = arg[1] ? arg[1]+84 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 2400, res[0]+672);
   return 0;
 }
 
 /* rk4_leg_128_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+3394, w08, *w09=w+3523, *w10=w+3651, *w11=w+3779;
-  casadi_real *w12=w+3907, *w13=w+4291, w14, w15, w17, w18, w19, *w20=w+4675, *w21=w+4699, *w22=w+7771, *w23=w+7780, *w24=w+7792;
-  casadi_real *w25=w+7797;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+952, w08, *w09=w+1081, *w10=w+1209, *w11=w+1337;
+  casadi_real *w12=w+1465, *w13=w+1849, w14, w15, w17, w18, w19, *w20=w+2233, *w21=w+2257, *w22=w+2449, *w23=w+2458, *w24=w+2470;
+  casadi_real *w25=w+2475;
   const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = wr00+0;
@@ -45085,24 +45145,24 @@ static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w20;
   arg1[1]=w13;
   res1[0]=w21;
-  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+3065; cs!=w21+3066; cs+=1) *rr++ = *cs;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w06), cs=w21+185; cs!=w21+186; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+3066; cs!=w21+3067; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w21+186; cs!=w21+187; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+3069; cs!=w21+3070; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+3070; cs!=w21+3071; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+3071; cs!=w21+3072; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+3055; cs!=w21+3064; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+189; cs!=w21+190; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+190; cs!=w21+191; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+191; cs!=w21+192; cs+=1) *rr++ = *cs;
+  for (rr=w22, cs=w21+175; cs!=w21+184; cs+=1) *rr++ = *cs;
   rr=w23;
   *rr++ = w04;
   *rr++ = w05;
   *rr++ = w14;
   for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+3067; cs!=w21+3068; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+3068; cs!=w21+3069; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+187; cs!=w21+188; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+188; cs!=w21+189; cs+=1) *rr++ = *cs;
   w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+3064; cs!=w21+3065; cs+=1) *rr++ = *cs;
+  for (rr=(&w15), cs=w21+184; cs!=w21+185; cs+=1) *rr++ = *cs;
   rr=w24;
   *rr++ = w04;
   *rr++ = w14;
@@ -45135,7 +45195,7 @@ static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_128_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f129(arg, res, iw, w, mem);
+  return casadi_f133(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_128_0_checkout(void) {
@@ -45193,22 +45253,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_0_sparsity_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT int rk4_leg_128_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15;
-  if (sz_res) *sz_res = 5;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 7814;
+  if (sz_w) *sz_w = 2492;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_128_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 7814*sizeof(casadi_real);
+  if (sz_w) *sz_w = 2492*sizeof(casadi_real);
   return 0;
 }
 
 /* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -45275,87 +45335,10 @@ static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_leg_step_0_acc10_acc10:(i0[24],i1[3x100])->(o0[24x100]) */
-static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+79, *w2=w+103;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 240, res[0]);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+240);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+480);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+720);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+960);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1200);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1440);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1680);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1920);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+2160);
-  return 0;
-}
-
-/* rk4_leg_scan_256_0:(i0[24],i1[3x256])->(o0[24x256]) */
-static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+373, *w1=w+397, *w2=w+400, *w4=w+424, *w6=w+664;
-  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+/* rk4_leg_scan_256_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
+static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
   casadi_copy(arg[1], 3, w1);
   arg1[0]=wr0;
@@ -45397,59 +45380,150 @@ static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 240, res[0]+144);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+48 : casadi_zeros;
+  return 0;
+}
+
+/* rk4_leg_scan_256_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
+static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f141(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 24, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_256_0_chunk_acc10:(i0[24],i1[3x160])->(o0[24x10]) */
+static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 24, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+24);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+48);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+72);
+  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+96);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+120);
+  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+144);
+  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+168);
+  wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+192);
+  wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+216);
+  return 0;
+}
+
+/* rk4_leg_scan_256_0:(i0[24],i1[3x256])->(o0[24x16]) */
+static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+952, *w2=w+976, *w4=w+1000;
+  const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 24, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+24);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+48);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+72);
+  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+96);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+120);
+  wr3 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+384);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+78 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+624);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+108 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+864);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+138 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f135(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+1104);
-  casadi_copy(w4+216, 24, w0);
-  wr5 = arg[1] ? arg[1]+168 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f136(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 2400, res[0]+1344);
-  casadi_copy(w6+2376, 24, w0);
-  wr5 = arg[1] ? arg[1]+468 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f136(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 2400, res[0]+3744);
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+144);
   return 0;
 }
 
 /* rk4_leg_256_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+3394, w08, *w09=w+3651, *w10=w+3907, *w11=w+4163;
-  casadi_real *w12=w+4419, *w13=w+5187, w14, w15, w17, w18, w19, *w20=w+5955, *w21=w+5979, *w22=w+12123, *w23=w+12132, *w24=w+12144;
-  casadi_real *w25=w+12149;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1768, w08, *w09=w+2025, *w10=w+2281, *w11=w+2537;
+  casadi_real *w12=w+2793, *w13=w+3561, w14, w15, w17, w18, w19, *w20=w+4329, *w21=w+4353, *w22=w+4737, *w23=w+4746, *w24=w+4758;
+  casadi_real *w25=w+4763;
   const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = wr00+0;
@@ -45539,24 +45613,24 @@ static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w20;
   arg1[1]=w13;
   res1[0]=w21;
-  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+6137; cs!=w21+6138; cs+=1) *rr++ = *cs;
+  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w06), cs=w21+377; cs!=w21+378; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+6138; cs!=w21+6139; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w21+378; cs!=w21+379; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+6141; cs!=w21+6142; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+6142; cs!=w21+6143; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+6143; cs!=w21+6144; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+6127; cs!=w21+6136; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+381; cs!=w21+382; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+382; cs!=w21+383; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+383; cs!=w21+384; cs+=1) *rr++ = *cs;
+  for (rr=w22, cs=w21+367; cs!=w21+376; cs+=1) *rr++ = *cs;
   rr=w23;
   *rr++ = w04;
   *rr++ = w05;
   *rr++ = w14;
   for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+6139; cs!=w21+6140; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+6140; cs!=w21+6141; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+379; cs!=w21+380; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+380; cs!=w21+381; cs+=1) *rr++ = *cs;
   w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+6136; cs!=w21+6137; cs+=1) *rr++ = *cs;
+  for (rr=(&w15), cs=w21+376; cs!=w21+377; cs+=1) *rr++ = *cs;
   rr=w24;
   *rr++ = w04;
   *rr++ = w14;
@@ -45589,7 +45663,7 @@ static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_256_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f133(arg, res, iw, w, mem);
+  return casadi_f138(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_256_0_checkout(void) {
@@ -45647,22 +45721,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_0_sparsity_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT int rk4_leg_256_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15;
-  if (sz_res) *sz_res = 5;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 12166;
+  if (sz_w) *sz_w = 4780;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_256_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 12166*sizeof(casadi_real);
+  if (sz_w) *sz_w = 4780*sizeof(casadi_real);
   return 0;
 }
 
 /* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -45729,87 +45803,10 @@ static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_leg_step_0_acc10_acc10:(i0[24],i1[3x100])->(o0[24x100]) */
-static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+79, *w2=w+103;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 240, res[0]);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+240);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+480);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+720);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+960);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1200);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1440);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1680);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1920);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+2160);
-  return 0;
-}
-
-/* rk4_leg_scan_512_0:(i0[24],i1[3x512])->(o0[24x512]) */
-static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+373, *w1=w+397, *w2=w+400, *w4=w+424, *w6=w+664;
-  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+/* rk4_leg_scan_512_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
+static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
   casadi_copy(arg[1], 3, w1);
   arg1[0]=wr0;
@@ -45823,56 +45820,168 @@ static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* i
   res1[0]=w0;
   if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  wr3 = arg[1] ? arg[1]+6 : casadi_zeros;
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+48);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+72);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+120);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+144);
+  return 0;
+}
+
+/* rk4_leg_scan_512_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
+static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 24, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_512_0_chunk_acc10:(i0[24],i1[3x160])->(o0[24x10]) */
+static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 24, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+24);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+48);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+72);
+  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+96);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+120);
+  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+144);
+  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+168);
+  wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+192);
+  wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+216);
+  return 0;
+}
+
+/* rk4_leg_scan_512_0:(i0[24],i1[3x512])->(o0[24x32]) */
+static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+952, *w2=w+976, *w4=w+1000;
+  const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 24, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+24);
+  wr3 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 240, res[0]+48);
   casadi_copy(w4+216, 24, w0);
-  wr5 = arg[1] ? arg[1]+36 : casadi_zeros;
+  wr3 = arg[1] ? arg[1]+576 : casadi_zeros;
   arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 2400, res[0]+288);
-  casadi_copy(w6+2376, 24, w0);
-  wr5 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+288);
+  casadi_copy(w4+216, 24, w0);
+  wr3 = arg[1] ? arg[1]+1056 : casadi_zeros;
   arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 2400, res[0]+2688);
-  casadi_copy(w6+2376, 24, w0);
-  wr5 = arg[1] ? arg[1]+636 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 2400, res[0]+5088);
-  casadi_copy(w6+2376, 24, w0);
-  wr5 = arg[1] ? arg[1]+936 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 2400, res[0]+7488);
-  casadi_copy(w6+2376, 24, w0);
-  wr5 = arg[1] ? arg[1]+1236 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 2400, res[0]+9888);
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+528);
   return 0;
 }
 
 /* rk4_leg_512_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+3394, w08, *w09=w+3907, *w10=w+4419, *w11=w+4931;
-  casadi_real *w12=w+5443, *w13=w+6979, w14, w15, w17, w18, w19, *w20=w+8515, *w21=w+8539, *w22=w+20827, *w23=w+20836, *w24=w+20848;
-  casadi_real *w25=w+20853;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1768, w08, *w09=w+2281, *w10=w+2793, *w11=w+3305;
+  casadi_real *w12=w+3817, *w13=w+5353, w14, w15, w17, w18, w19, *w20=w+6889, *w21=w+6913, *w22=w+7681, *w23=w+7690, *w24=w+7702;
+  casadi_real *w25=w+7707;
   const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = wr00+0;
@@ -45962,24 +46071,24 @@ static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w20;
   arg1[1]=w13;
   res1[0]=w21;
-  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+12281; cs!=w21+12282; cs+=1) *rr++ = *cs;
+  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w06), cs=w21+761; cs!=w21+762; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+12282; cs!=w21+12283; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w21+762; cs!=w21+763; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+12285; cs!=w21+12286; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+12286; cs!=w21+12287; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+12287; cs!=w21+12288; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+12271; cs!=w21+12280; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+765; cs!=w21+766; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+766; cs!=w21+767; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+767; cs!=w21+768; cs+=1) *rr++ = *cs;
+  for (rr=w22, cs=w21+751; cs!=w21+760; cs+=1) *rr++ = *cs;
   rr=w23;
   *rr++ = w04;
   *rr++ = w05;
   *rr++ = w14;
   for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+12283; cs!=w21+12284; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+12284; cs!=w21+12285; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+763; cs!=w21+764; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+764; cs!=w21+765; cs+=1) *rr++ = *cs;
   w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+12280; cs!=w21+12281; cs+=1) *rr++ = *cs;
+  for (rr=(&w15), cs=w21+760; cs!=w21+761; cs+=1) *rr++ = *cs;
   rr=w24;
   *rr++ = w04;
   *rr++ = w14;
@@ -46012,7 +46121,7 @@ static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_512_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f137(arg, res, iw, w, mem);
+  return casadi_f144(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_512_0_checkout(void) {
@@ -46070,22 +46179,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_0_sparsity_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT int rk4_leg_512_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15;
-  if (sz_res) *sz_res = 5;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 20870;
+  if (sz_w) *sz_w = 7724;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_512_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 20870*sizeof(casadi_real);
+  if (sz_w) *sz_w = 7724*sizeof(casadi_real);
   return 0;
 }
 
 /* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -46152,164 +46261,10 @@ static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_leg_step_0_acc10_acc10:(i0[24],i1[3x100])->(o0[24x100]) */
-static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+79, *w2=w+103;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 240, res[0]);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+240);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+480);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+720);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+960);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1200);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1440);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1680);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+1920);
-  casadi_copy(w2+216, 24, w0);
-  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 240, res[0]+2160);
-  return 0;
-}
-
-/* rk4_leg_step_0_acc10_acc10_acc10:(i0[24],i1[3x1000])->(o0[24x1000]) */
-static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+373, *w2=w+397;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 2400, res[0]);
-  casadi_copy(w2+2376, 24, w0);
-  wr1 = arg[1] ? arg[1]+300 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 2400, res[0]+2400);
-  casadi_copy(w2+2376, 24, w0);
-  wr1 = arg[1] ? arg[1]+600 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 2400, res[0]+4800);
-  casadi_copy(w2+2376, 24, w0);
-  wr1 = arg[1] ? arg[1]+900 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 2400, res[0]+7200);
-  casadi_copy(w2+2376, 24, w0);
-  wr1 = arg[1] ? arg[1]+1200 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 2400, res[0]+9600);
-  casadi_copy(w2+2376, 24, w0);
-  wr1 = arg[1] ? arg[1]+1500 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 2400, res[0]+12000);
-  casadi_copy(w2+2376, 24, w0);
-  wr1 = arg[1] ? arg[1]+1800 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 2400, res[0]+14400);
-  casadi_copy(w2+2376, 24, w0);
-  wr1 = arg[1] ? arg[1]+2100 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 2400, res[0]+16800);
-  casadi_copy(w2+2376, 24, w0);
-  wr1 = arg[1] ? arg[1]+2400 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 2400, res[0]+19200);
-  casadi_copy(w2+2376, 24, w0);
-  wr1 = arg[1] ? arg[1]+2700 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 2400, res[0]+21600);
-  return 0;
-}
-
-/* rk4_leg_scan_1024_0:(i0[24],i1[3x1024])->(o0[24x1024]) */
-static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+3097, *w1=w+3121, *w2=w+3124, *w4=w+3148, *w6=w+3388;
-  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
+/* rk4_leg_scan_1024_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
+static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
   casadi_copy(arg[1], 3, w1);
   arg1[0]=wr0;
@@ -46335,35 +46290,189 @@ static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* i
   res1[0]=w0;
   if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  wr3 = arg[1] ? arg[1]+12 : casadi_zeros;
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+96);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f121(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+120);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+144);
+  return 0;
+}
+
+/* rk4_leg_scan_1024_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
+static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f153(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 24, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_1024_0_chunk_acc10:(i0[24],i1[3x160])->(o0[24x10]) */
+static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 24, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+24);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+48);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+72);
+  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+96);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+120);
+  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+144);
+  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+168);
+  wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+192);
+  wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+216);
+  return 0;
+}
+
+/* rk4_leg_scan_1024_0:(i0[24],i1[3x1024])->(o0[24x64]) */
+static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+952, *w2=w+976, *w4=w+1000;
+  const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 24, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+24);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 24, res[0]+48);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 24, res[0]+72);
+  wr3 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 240, res[0]+96);
   casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+42 : casadi_zeros;
+  wr3 = arg[1] ? arg[1]+672 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 240, res[0]+336);
   casadi_copy(w4+216, 24, w0);
-  wr5 = arg[1] ? arg[1]+72 : casadi_zeros;
+  wr3 = arg[1] ? arg[1]+1152 : casadi_zeros;
   arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 24000, res[0]+576);
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+576);
+  casadi_copy(w4+216, 24, w0);
+  wr3 = arg[1] ? arg[1]+1632 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+816);
+  casadi_copy(w4+216, 24, w0);
+  wr3 = arg[1] ? arg[1]+2112 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+1056);
+  casadi_copy(w4+216, 24, w0);
+  wr3 = arg[1] ? arg[1]+2592 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 240, res[0]+1296);
   return 0;
 }
 
 /* rk4_leg_1024_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+30418, w08, *w09=w+31443, *w10=w+32467, *w11=w+33491;
-  casadi_real *w12=w+34515, *w13=w+37587, w14, w15, w17, w18, w19, *w20=w+40659, *w21=w+40683, *w22=w+65259, *w23=w+65268, *w24=w+65280;
-  casadi_real *w25=w+65285;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1768, w08, *w09=w+2793, *w10=w+3817, *w11=w+4841;
+  casadi_real *w12=w+5865, *w13=w+8937, w14, w15, w17, w18, w19, *w20=w+12009, *w21=w+12033, *w22=w+13569, *w23=w+13578, *w24=w+13590;
+  casadi_real *w25=w+13595;
   const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = wr00+0;
@@ -46453,24 +46562,24 @@ static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w20;
   arg1[1]=w13;
   res1[0]=w21;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+24569; cs!=w21+24570; cs+=1) *rr++ = *cs;
+  if (casadi_f151(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w06), cs=w21+1529; cs!=w21+1530; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+24570; cs!=w21+24571; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w21+1530; cs!=w21+1531; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+24573; cs!=w21+24574; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+24574; cs!=w21+24575; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+24575; cs!=w21+24576; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+24559; cs!=w21+24568; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+1533; cs!=w21+1534; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+1534; cs!=w21+1535; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+1535; cs!=w21+1536; cs+=1) *rr++ = *cs;
+  for (rr=w22, cs=w21+1519; cs!=w21+1528; cs+=1) *rr++ = *cs;
   rr=w23;
   *rr++ = w04;
   *rr++ = w05;
   *rr++ = w14;
   for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+24571; cs!=w21+24572; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+24572; cs!=w21+24573; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w21+1531; cs!=w21+1532; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w21+1532; cs!=w21+1533; cs+=1) *rr++ = *cs;
   w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+24568; cs!=w21+24569; cs+=1) *rr++ = *cs;
+  for (rr=(&w15), cs=w21+1528; cs!=w21+1529; cs+=1) *rr++ = *cs;
   rr=w24;
   *rr++ = w04;
   *rr++ = w14;
@@ -46503,7 +46612,7 @@ static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_1024_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f141(arg, res, iw, w, mem);
+  return casadi_f150(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_1024_0_checkout(void) {
@@ -46561,22 +46670,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_1024_0_sparsity_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT int rk4_leg_1024_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 65302;
+  if (sz_w) *sz_w = 13612;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_1024_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 15*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 65302*sizeof(casadi_real);
+  if (sz_w) *sz_w = 13612*sizeof(casadi_real);
   return 0;
 }
 
 /* rk4_leg_step_1:(i0[37],i1[3])->(o0[37]) */
-static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -47203,7 +47312,7 @@ static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 /* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -47211,67 +47320,67 @@ static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+222);
   casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+259);
   casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+296);
   casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+333);
   return 0;
 }
 
 /* rk4_leg_scan_16_1:(i0[37],i1[3x16])->(o0[37x16]) */
-static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
   const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -47279,49 +47388,49 @@ static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f159(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+222);
   return 0;
 }
 
 /* rk4_leg_16_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+600, w08, *w09=w+617, *w10=w+633, *w11=w+649;
   casadi_real *w12=w+665, *w13=w+713, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
@@ -47442,7 +47551,7 @@ static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w33;
   arg1[1]=w13;
   res1[0]=w34;
-  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w06), cs=w34+572; cs!=w34+573; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
   for (rr=(&w04), cs=w34+573; cs!=w34+574; cs+=1) *rr++ = *cs;
@@ -47806,7 +47915,7 @@ static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_16_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f146(arg, res, iw, w, mem);
+  return casadi_f156(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_16_1_checkout(void) {
@@ -47879,7 +47988,7 @@ CASADI_SYMBOL_EXPORT int rk4_leg_16_1_work_bytes(casadi_int *sz_arg, casadi_int*
 }
 
 /* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -47887,67 +47996,67 @@ static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+222);
   casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+259);
   casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+296);
   casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+333);
   return 0;
 }
 
-/* rk4_leg_scan_32_1:(i0[37],i1[3x32])->(o0[37x32]) */
-static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rk4_leg_scan_32_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
+static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
   const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -47955,44 +48064,89 @@ static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  wr3 = arg[1] ? arg[1]+6 : casadi_zeros;
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+74);
-  casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+36 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+444);
-  casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+66 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f152(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+814);
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 370, res[0]+222);
+  return 0;
+}
+
+/* rk4_leg_scan_32_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
+static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f163(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 37, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_32_1:(i0[37],i1[3x32])->(o0[37x2]) */
+static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
   return 0;
 }
 
 /* rk4_leg_32_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+600, w08, *w09=w+633, *w10=w+665, *w11=w+697;
-  casadi_real *w12=w+729, *w13=w+825, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
-  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+921, *w34=w+958, *w35=w+2142, *w36=w+2151;
-  casadi_real *w37=w+2163, *w38=w+2168;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1399, w08, *w09=w+1432, *w10=w+1464, *w11=w+1496;
+  casadi_real *w12=w+1528, *w13=w+1624, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
+  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+1720, *w34=w+1757, *w35=w+1831, *w36=w+1840;
+  casadi_real *w37=w+1852, *w38=w+1857;
   const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = wr00+0;
@@ -48108,7 +48262,3085 @@ static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w33;
   arg1[1]=w13;
   res1[0]=w34;
-  if (casadi_f151(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w06), cs=w34+54; cs!=w34+55; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w06;
+  for (rr=(&w04), cs=w34+55; cs!=w34+56; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w04;
+  for (rr=(&w05), cs=w34+58; cs!=w34+59; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w34+59; cs!=w34+60; cs+=1) *rr++ = *cs;
+  for (rr=(&w15), cs=w34+60; cs!=w34+61; cs+=1) *rr++ = *cs;
+  for (rr=w35, cs=w34+44; cs!=w34+53; cs+=1) *rr++ = *cs;
+  rr=w36;
+  *rr++ = w05;
+  *rr++ = w14;
+  *rr++ = w15;
+  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w05), cs=w34+56; cs!=w34+57; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w34+57; cs!=w34+58; cs+=1) *rr++ = *cs;
+  w15  = (w14-w05);
+  for (rr=(&w03), cs=w34+53; cs!=w34+54; cs+=1) *rr++ = *cs;
+  rr=w37;
+  *rr++ = w05;
+  *rr++ = w15;
+  *rr++ = w14;
+  *rr++ = w03;
+  *rr++ = w04;
+  arg1[0]=w36;
+  arg1[1]=w37;
+  res1[0]=w38;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w15), cs=w38+0; cs!=w38+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w15;
+  for (rr=(&w15), cs=w38+1; cs!=w38+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w15;
+  for (rr=(&w03), cs=w38+2; cs!=w38+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w03;
+  for (rr=(&w03), cs=w38+3; cs!=w38+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w03;
+  for (rr=(&w03), cs=w38+4; cs!=w38+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w03;
+  for (rr=(&w03), cs=w38+5; cs!=w38+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w03;
+  for (rr=(&w03), cs=w38+6; cs!=w38+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w03;
+  for (rr=(&w03), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w03;
+  if (res[0]) res[0][10] = w05;
+  if (res[0]) res[0][11] = w14;
+  w14 = 5.0000000000000000e-01;
+  w14  = (w14<w06);
+  for (rr=(&w06), cs=w34+62; cs!=w34+63; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w34+44; cs!=w34+45; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w38+10; cs!=w38+11; cs+=1) *rr++ = *cs;
+  w03 *= w04;
+  for (rr=(&w04), cs=w34+45; cs!=w34+46; cs+=1) *rr++ = *cs;
+  for (rr=(&w08), cs=w34+46; cs!=w34+47; cs+=1) *rr++ = *cs;
+  w04 *= w08;
+  w02 = 2.5000000000000000e-01;
+  w02 *= w15;
+  w02  = (w05+w02);
+  w08 *= w02;
+  w08 = (- w08 );
+  w08 = exp( w08 );
+  w04 *= w08;
+  w03 -= w04;
+  w03 = casadi_fabs( w03 );
+  w04  = (w06<w03);
+  w04  = (w14&&w04);
+  w08  = (w04?w03:0);
+  w17 = (! w04 );
+  w17  = (w17?w06:0);
+  w08 += w17;
+  for (rr=(&w17), cs=w34+44; cs!=w34+45; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w38+13; cs!=w38+14; cs+=1) *rr++ = *cs;
+  w17 *= w06;
+  for (rr=(&w06), cs=w34+45; cs!=w34+46; cs+=1) *rr++ = *cs;
+  for (rr=(&w18), cs=w34+46; cs!=w34+47; cs+=1) *rr++ = *cs;
+  w06 *= w18;
+  w19 = 5.0000000000000000e-01;
+  w19 *= w15;
+  w19  = (w05+w19);
+  w18 *= w19;
+  w18 = (- w18 );
+  w18 = exp( w18 );
+  w06 *= w18;
+  w17 -= w06;
+  w17 = casadi_fabs( w17 );
+  w06  = (w08<w17);
+  w06  = (w14&&w06);
+  w18  = (w06?w17:0);
+  w20 = (! w06 );
+  w20  = (w20?w08:0);
+  w18 += w20;
+  for (rr=(&w20), cs=w34+44; cs!=w34+45; cs+=1) *rr++ = *cs;
+  for (rr=(&w08), cs=w38+16; cs!=w38+17; cs+=1) *rr++ = *cs;
+  w20 *= w08;
+  for (rr=(&w08), cs=w34+45; cs!=w34+46; cs+=1) *rr++ = *cs;
+  for (rr=(&w21), cs=w34+46; cs!=w34+47; cs+=1) *rr++ = *cs;
+  w08 *= w21;
+  w22 = 7.5000000000000000e-01;
+  w22 *= w15;
+  w22  = (w05+w22);
+  w21 *= w22;
+  w21 = (- w21 );
+  w21 = exp( w21 );
+  w08 *= w21;
+  w20 -= w08;
+  w20 = casadi_fabs( w20 );
+  w08  = (w18<w20);
+  w08  = (w14&&w08);
+  w21  = (w08?w20:0);
+  w23 = (! w08 );
+  w23  = (w23?w18:0);
+  w21 += w23;
+  for (rr=(&w23), cs=w34+44; cs!=w34+45; cs+=1) *rr++ = *cs;
+  for (rr=(&w18), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
+  w23 *= w18;
+  for (rr=(&w18), cs=w34+45; cs!=w34+46; cs+=1) *rr++ = *cs;
+  for (rr=(&w24), cs=w34+46; cs!=w34+47; cs+=1) *rr++ = *cs;
+  w18 *= w24;
+  w05 += w15;
+  w24 *= w05;
+  w24 = (- w24 );
+  w24 = exp( w24 );
+  w18 *= w24;
+  w23 -= w18;
+  w23 = casadi_fabs( w23 );
+  w18  = (w21<w23);
+  w18  = (w14&&w18);
+  w24  = (w18?w05:0);
+  w15 = (! w18 );
+  w25  = (w08?w22:0);
+  w26 = (! w08 );
+  w27  = (w06?w19:0);
+  w28 = (! w06 );
+  w29  = (w04?w02:0);
+  w30 = (! w04 );
+  for (rr=(&w31), cs=w34+61; cs!=w34+62; cs+=1) *rr++ = *cs;
+  w30  = (w30?w31:0);
+  w29 += w30;
+  w28  = (w28?w29:0);
+  w27 += w28;
+  w26  = (w26?w27:0);
+  w25 += w26;
+  w15  = (w15?w25:0);
+  w24 += w15;
+  if (res[0]) res[0][12] = w24;
+  w24  = (w18?w23:0);
+  w15 = (! w18 );
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][13] = w24;
+  w24  = (w14?w22:0);
+  w15 = (! w14 );
+  w21  = (w14?w19:0);
+  w25 = (! w14 );
+  w26  = (w14?w02:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+69; cs!=w34+70; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+63; cs!=w34+64; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][14] = w24;
+  w24  = (w14?w20:0);
+  w15 = (! w14 );
+  w21  = (w14?w17:0);
+  w25 = (! w14 );
+  w26  = (w14?w03:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+70; cs!=w34+71; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+64; cs!=w34+65; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][15] = w24;
+  w24 = 1.;
+  w24  = (w14?w24:0);
+  w15 = (! w14 );
+  w21 = 1.;
+  w21  = (w14?w21:0);
+  w25 = (! w14 );
+  w26 = 1.;
+  w26  = (w14?w26:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+71; cs!=w34+72; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+65; cs!=w34+66; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][16] = w24;
+  w24 = 1.;
+  w24  = (w08?w24:0);
+  w15 = (! w08 );
+  w21 = 1.;
+  w21  = (w06?w21:0);
+  w25 = (! w06 );
+  w26 = 1.;
+  w26  = (w04?w26:0);
+  w27 = (! w04 );
+  for (rr=(&w28), cs=w34+72; cs!=w34+73; cs+=1) *rr++ = *cs;
+  w29  = (w14&&w28);
+  w30 = (! w29 );
+  w30  = (w30?w28:0);
+  w27  = (w27?w30:0);
+  w26 += w27;
+  w27  = (w14&&w26);
+  w30 = (! w27 );
+  w30  = (w30?w26:0);
+  w25  = (w25?w30:0);
+  w21 += w25;
+  w25  = (w14&&w21);
+  w30 = (! w25 );
+  w30  = (w30?w21:0);
+  w15  = (w15?w30:0);
+  w24 += w15;
+  w24  = (w14&&w24);
+  w05  = (w24?w05:0);
+  w15 = (! w24 );
+  w22  = (w25?w22:0);
+  w30 = (! w25 );
+  w19  = (w27?w19:0);
+  w21 = (! w27 );
+  w02  = (w29?w02:0);
+  w26 = (! w29 );
+  for (rr=(&w28), cs=w34+66; cs!=w34+67; cs+=1) *rr++ = *cs;
+  w26  = (w26?w28:0);
+  w02 += w26;
+  w21  = (w21?w02:0);
+  w19 += w21;
+  w30  = (w30?w19:0);
+  w22 += w30;
+  w15  = (w15?w22:0);
+  w05 += w15;
+  if (res[0]) res[0][17] = w05;
+  w05  = (w24?w23:0);
+  w15 = (! w24 );
+  w22  = (w25?w20:0);
+  w30 = (! w25 );
+  w19  = (w27?w17:0);
+  w21 = (! w27 );
+  w02  = (w29?w03:0);
+  w26 = (! w29 );
+  for (rr=(&w28), cs=w34+67; cs!=w34+68; cs+=1) *rr++ = *cs;
+  w26  = (w26?w28:0);
+  w02 += w26;
+  w21  = (w21?w02:0);
+  w19 += w21;
+  w30  = (w30?w19:0);
+  w22 += w30;
+  w15  = (w15?w22:0);
+  w05 += w15;
+  if (res[0]) res[0][18] = w05;
+  w18 = (! w18 );
+  w05 = 1.;
+  w05  = (w24?w05:0);
+  w24 = (! w24 );
+  w08 = (! w08 );
+  w15 = 1.;
+  w15  = (w25?w15:0);
+  w25 = (! w25 );
+  w06 = (! w06 );
+  w22 = 1.;
+  w22  = (w27?w22:0);
+  w27 = (! w27 );
+  w04 = (! w04 );
+  w30 = 1.;
+  w30  = (w29?w30:0);
+  w29 = (! w29 );
+  for (rr=(&w19), cs=w34+68; cs!=w34+69; cs+=1) *rr++ = *cs;
+  w29  = (w29?w19:0);
+  w30 += w29;
+  w04  = (w04?w30:0);
+  w27  = (w27?w04:0);
+  w22 += w27;
+  w06  = (w06?w22:0);
+  w25  = (w25?w06:0);
+  w15 += w25;
+  w08  = (w08?w15:0);
+  w24  = (w24?w08:0);
+  w05 += w24;
+  w18  = (w18?w05:0);
+  if (res[0]) res[0][19] = w18;
+  for (rr=(&w18), cs=w34+73; cs!=w34+74; cs+=1) *rr++ = *cs;
+  w03  = (w18+w03);
+  w03  = (w14?w03:0);
+  w05 = (! w14 );
+  w05  = (w05?w18:0);
+  w03 += w05;
+  w17  = (w03+w17);
+  w17  = (w14?w17:0);
+  w05 = (! w14 );
+  w05  = (w05?w03:0);
+  w17 += w05;
+  w20  = (w17+w20);
+  w20  = (w14?w20:0);
+  w05 = (! w14 );
+  w05  = (w05?w17:0);
+  w20 += w05;
+  w23  = (w20+w23);
+  w23  = (w14?w23:0);
+  w14 = (! w14 );
+  w14  = (w14?w20:0);
+  w23 += w14;
+  if (res[0]) res[0][20] = w23;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f160(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_32_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_32_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_32_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_32_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_32_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_32_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s72;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 28;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 1874;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_32_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 1874*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
+static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+222);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+259);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+296);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+333);
+  return 0;
+}
+
+/* rk4_leg_scan_64_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
+static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 370, res[0]+222);
+  return 0;
+}
+
+/* rk4_leg_scan_64_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
+static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f168(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 37, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_64_1:(i0[37],i1[3x64])->(o0[37x4]) */
+static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f167(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f167(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f167(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f167(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  return 0;
+}
+
+/* rk4_leg_64_1:(i0[13],i1)->(o0[21]) */
+static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i, j;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1399, w08, *w09=w+1464, *w10=w+1528, *w11=w+1592;
+  casadi_real *w12=w+1656, *w13=w+1848, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
+  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+2040, *w34=w+2077, *w35=w+2225, *w36=w+2234;
+  casadi_real *w37=w+2246, *w38=w+2251;
+  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = wr00+0;
+  w02 = wr00[8];
+  w03 = wr00[7];
+  w04 = wr00[3];
+  w05 = wr00[2];
+  w04 *= w05;
+  w05 = wr00[6];
+  w04 += w05;
+  w05 = wr00[4];
+  w06 = wr00[5];
+  wr07 = casadi_c3;
+  w08 = arg[1] ? arg[1][0] : 0;
+  for (i=0, rr=w07, cr=wr07; i<65; ++i) (*rr++)  = ((*cr++)*w08);
+  for (rr=w09, cs=w07+0; cs!=w07+64; cs+=1) *rr++ = *cs;
+  for (rr=w10, cs=w07+1; cs!=w07+65; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w11, cr=w10, cs=w09; i<64; ++i) (*rr++)  = ((*cr++)-(*cs++));
+  rr=w12;
+  for (i=0, cs=w09; i<64; ++i) *rr++ = *cs++;
+  for (i=0, cs=w11; i<64; ++i) *rr++ = *cs++;
+  for (i=0, cs=w10; i<64; ++i) *rr++ = *cs++;
+  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<64; ++j) rr[i+j*3] = *cs++;
+  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
+  w06 *= w08;
+  w06 = (- w06 );
+  w06 = exp( w06 );
+  w05 *= w06;
+  w04 += w05;
+  w05 = cos( w04 );
+  w05  = (w03*w05);
+  w06  = (w02+w05);
+  w14 = wr00[9];
+  w04 = sin( w04 );
+  w03 *= w04;
+  w04  = (w14+w03);
+  w15 = wr00[11];
+  w14 *= w08;
+  w15 += w14;
+  w14 = wr00[1];
+  w15 -= w14;
+  w05  = (w15*w05);
+  w14 = wr00[10];
+  w02 *= w08;
+  w14 += w02;
+  w02 = wr00[0];
+  w14 -= w02;
+  w03  = (w14*w03);
+  w05 -= w03;
+  w14 = casadi_sq( w14 );
+  w15 = casadi_sq( w15 );
+  w14 += w15;
+  w05 /= w14;
+  w14 = wr00[3];
+  w14 *= w05;
+  w15 = wr00[4];
+  w03 = wr00[5];
+  w15 *= w03;
+  w03 *= w08;
+  w03 = (- w03 );
+  w03 = exp( w03 );
+  w15 *= w03;
+  w14 -= w15;
+  w14 = casadi_fabs( w14 );
+  wr16 = wr00+3;
+  w15 = 0.;
+  w03 = 0.;
+  w08 = 0.;
+  w02 = 0.;
+  w17 = 0.;
+  w18 = 0.;
+  w19 = 0.;
+  w20 = 0.;
+  w21 = -1.;
+  w22 = 0.;
+  w23 = 0.;
+  w24 = 0.;
+  w25 = 0.;
+  w26 = 0.;
+  w27 = 0.;
+  w28 = 0.;
+  w29 = 0.;
+  w30 = 0.;
+  w31 = 0.;
+  w32 = 0.;
+  rr=w33;
+  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
+  *rr++ = w06;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w14;
+  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
+  *rr++ = w15;
+  *rr++ = w03;
+  *rr++ = w08;
+  *rr++ = w02;
+  *rr++ = w17;
+  *rr++ = w18;
+  *rr++ = w19;
+  *rr++ = w20;
+  *rr++ = w21;
+  *rr++ = w22;
+  *rr++ = w23;
+  *rr++ = w24;
+  *rr++ = w25;
+  *rr++ = w26;
+  *rr++ = w27;
+  *rr++ = w28;
+  *rr++ = w29;
+  *rr++ = w30;
+  *rr++ = w31;
+  *rr++ = w32;
+  arg1[0]=w33;
+  arg1[1]=w13;
+  res1[0]=w34;
+  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w06), cs=w34+128; cs!=w34+129; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w06;
+  for (rr=(&w04), cs=w34+129; cs!=w34+130; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w04;
+  for (rr=(&w05), cs=w34+132; cs!=w34+133; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w34+133; cs!=w34+134; cs+=1) *rr++ = *cs;
+  for (rr=(&w15), cs=w34+134; cs!=w34+135; cs+=1) *rr++ = *cs;
+  for (rr=w35, cs=w34+118; cs!=w34+127; cs+=1) *rr++ = *cs;
+  rr=w36;
+  *rr++ = w05;
+  *rr++ = w14;
+  *rr++ = w15;
+  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w05), cs=w34+130; cs!=w34+131; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w34+131; cs!=w34+132; cs+=1) *rr++ = *cs;
+  w15  = (w14-w05);
+  for (rr=(&w03), cs=w34+127; cs!=w34+128; cs+=1) *rr++ = *cs;
+  rr=w37;
+  *rr++ = w05;
+  *rr++ = w15;
+  *rr++ = w14;
+  *rr++ = w03;
+  *rr++ = w04;
+  arg1[0]=w36;
+  arg1[1]=w37;
+  res1[0]=w38;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w15), cs=w38+0; cs!=w38+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w15;
+  for (rr=(&w15), cs=w38+1; cs!=w38+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w15;
+  for (rr=(&w03), cs=w38+2; cs!=w38+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w03;
+  for (rr=(&w03), cs=w38+3; cs!=w38+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w03;
+  for (rr=(&w03), cs=w38+4; cs!=w38+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w03;
+  for (rr=(&w03), cs=w38+5; cs!=w38+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w03;
+  for (rr=(&w03), cs=w38+6; cs!=w38+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w03;
+  for (rr=(&w03), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w03;
+  if (res[0]) res[0][10] = w05;
+  if (res[0]) res[0][11] = w14;
+  w14 = 5.0000000000000000e-01;
+  w14  = (w14<w06);
+  for (rr=(&w06), cs=w34+136; cs!=w34+137; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w34+118; cs!=w34+119; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w38+10; cs!=w38+11; cs+=1) *rr++ = *cs;
+  w03 *= w04;
+  for (rr=(&w04), cs=w34+119; cs!=w34+120; cs+=1) *rr++ = *cs;
+  for (rr=(&w08), cs=w34+120; cs!=w34+121; cs+=1) *rr++ = *cs;
+  w04 *= w08;
+  w02 = 2.5000000000000000e-01;
+  w02 *= w15;
+  w02  = (w05+w02);
+  w08 *= w02;
+  w08 = (- w08 );
+  w08 = exp( w08 );
+  w04 *= w08;
+  w03 -= w04;
+  w03 = casadi_fabs( w03 );
+  w04  = (w06<w03);
+  w04  = (w14&&w04);
+  w08  = (w04?w03:0);
+  w17 = (! w04 );
+  w17  = (w17?w06:0);
+  w08 += w17;
+  for (rr=(&w17), cs=w34+118; cs!=w34+119; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w38+13; cs!=w38+14; cs+=1) *rr++ = *cs;
+  w17 *= w06;
+  for (rr=(&w06), cs=w34+119; cs!=w34+120; cs+=1) *rr++ = *cs;
+  for (rr=(&w18), cs=w34+120; cs!=w34+121; cs+=1) *rr++ = *cs;
+  w06 *= w18;
+  w19 = 5.0000000000000000e-01;
+  w19 *= w15;
+  w19  = (w05+w19);
+  w18 *= w19;
+  w18 = (- w18 );
+  w18 = exp( w18 );
+  w06 *= w18;
+  w17 -= w06;
+  w17 = casadi_fabs( w17 );
+  w06  = (w08<w17);
+  w06  = (w14&&w06);
+  w18  = (w06?w17:0);
+  w20 = (! w06 );
+  w20  = (w20?w08:0);
+  w18 += w20;
+  for (rr=(&w20), cs=w34+118; cs!=w34+119; cs+=1) *rr++ = *cs;
+  for (rr=(&w08), cs=w38+16; cs!=w38+17; cs+=1) *rr++ = *cs;
+  w20 *= w08;
+  for (rr=(&w08), cs=w34+119; cs!=w34+120; cs+=1) *rr++ = *cs;
+  for (rr=(&w21), cs=w34+120; cs!=w34+121; cs+=1) *rr++ = *cs;
+  w08 *= w21;
+  w22 = 7.5000000000000000e-01;
+  w22 *= w15;
+  w22  = (w05+w22);
+  w21 *= w22;
+  w21 = (- w21 );
+  w21 = exp( w21 );
+  w08 *= w21;
+  w20 -= w08;
+  w20 = casadi_fabs( w20 );
+  w08  = (w18<w20);
+  w08  = (w14&&w08);
+  w21  = (w08?w20:0);
+  w23 = (! w08 );
+  w23  = (w23?w18:0);
+  w21 += w23;
+  for (rr=(&w23), cs=w34+118; cs!=w34+119; cs+=1) *rr++ = *cs;
+  for (rr=(&w18), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
+  w23 *= w18;
+  for (rr=(&w18), cs=w34+119; cs!=w34+120; cs+=1) *rr++ = *cs;
+  for (rr=(&w24), cs=w34+120; cs!=w34+121; cs+=1) *rr++ = *cs;
+  w18 *= w24;
+  w05 += w15;
+  w24 *= w05;
+  w24 = (- w24 );
+  w24 = exp( w24 );
+  w18 *= w24;
+  w23 -= w18;
+  w23 = casadi_fabs( w23 );
+  w18  = (w21<w23);
+  w18  = (w14&&w18);
+  w24  = (w18?w05:0);
+  w15 = (! w18 );
+  w25  = (w08?w22:0);
+  w26 = (! w08 );
+  w27  = (w06?w19:0);
+  w28 = (! w06 );
+  w29  = (w04?w02:0);
+  w30 = (! w04 );
+  for (rr=(&w31), cs=w34+135; cs!=w34+136; cs+=1) *rr++ = *cs;
+  w30  = (w30?w31:0);
+  w29 += w30;
+  w28  = (w28?w29:0);
+  w27 += w28;
+  w26  = (w26?w27:0);
+  w25 += w26;
+  w15  = (w15?w25:0);
+  w24 += w15;
+  if (res[0]) res[0][12] = w24;
+  w24  = (w18?w23:0);
+  w15 = (! w18 );
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][13] = w24;
+  w24  = (w14?w22:0);
+  w15 = (! w14 );
+  w21  = (w14?w19:0);
+  w25 = (! w14 );
+  w26  = (w14?w02:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+143; cs!=w34+144; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+137; cs!=w34+138; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][14] = w24;
+  w24  = (w14?w20:0);
+  w15 = (! w14 );
+  w21  = (w14?w17:0);
+  w25 = (! w14 );
+  w26  = (w14?w03:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+144; cs!=w34+145; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+138; cs!=w34+139; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][15] = w24;
+  w24 = 1.;
+  w24  = (w14?w24:0);
+  w15 = (! w14 );
+  w21 = 1.;
+  w21  = (w14?w21:0);
+  w25 = (! w14 );
+  w26 = 1.;
+  w26  = (w14?w26:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+145; cs!=w34+146; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+139; cs!=w34+140; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][16] = w24;
+  w24 = 1.;
+  w24  = (w08?w24:0);
+  w15 = (! w08 );
+  w21 = 1.;
+  w21  = (w06?w21:0);
+  w25 = (! w06 );
+  w26 = 1.;
+  w26  = (w04?w26:0);
+  w27 = (! w04 );
+  for (rr=(&w28), cs=w34+146; cs!=w34+147; cs+=1) *rr++ = *cs;
+  w29  = (w14&&w28);
+  w30 = (! w29 );
+  w30  = (w30?w28:0);
+  w27  = (w27?w30:0);
+  w26 += w27;
+  w27  = (w14&&w26);
+  w30 = (! w27 );
+  w30  = (w30?w26:0);
+  w25  = (w25?w30:0);
+  w21 += w25;
+  w25  = (w14&&w21);
+  w30 = (! w25 );
+  w30  = (w30?w21:0);
+  w15  = (w15?w30:0);
+  w24 += w15;
+  w24  = (w14&&w24);
+  w05  = (w24?w05:0);
+  w15 = (! w24 );
+  w22  = (w25?w22:0);
+  w30 = (! w25 );
+  w19  = (w27?w19:0);
+  w21 = (! w27 );
+  w02  = (w29?w02:0);
+  w26 = (! w29 );
+  for (rr=(&w28), cs=w34+140; cs!=w34+141; cs+=1) *rr++ = *cs;
+  w26  = (w26?w28:0);
+  w02 += w26;
+  w21  = (w21?w02:0);
+  w19 += w21;
+  w30  = (w30?w19:0);
+  w22 += w30;
+  w15  = (w15?w22:0);
+  w05 += w15;
+  if (res[0]) res[0][17] = w05;
+  w05  = (w24?w23:0);
+  w15 = (! w24 );
+  w22  = (w25?w20:0);
+  w30 = (! w25 );
+  w19  = (w27?w17:0);
+  w21 = (! w27 );
+  w02  = (w29?w03:0);
+  w26 = (! w29 );
+  for (rr=(&w28), cs=w34+141; cs!=w34+142; cs+=1) *rr++ = *cs;
+  w26  = (w26?w28:0);
+  w02 += w26;
+  w21  = (w21?w02:0);
+  w19 += w21;
+  w30  = (w30?w19:0);
+  w22 += w30;
+  w15  = (w15?w22:0);
+  w05 += w15;
+  if (res[0]) res[0][18] = w05;
+  w18 = (! w18 );
+  w05 = 1.;
+  w05  = (w24?w05:0);
+  w24 = (! w24 );
+  w08 = (! w08 );
+  w15 = 1.;
+  w15  = (w25?w15:0);
+  w25 = (! w25 );
+  w06 = (! w06 );
+  w22 = 1.;
+  w22  = (w27?w22:0);
+  w27 = (! w27 );
+  w04 = (! w04 );
+  w30 = 1.;
+  w30  = (w29?w30:0);
+  w29 = (! w29 );
+  for (rr=(&w19), cs=w34+142; cs!=w34+143; cs+=1) *rr++ = *cs;
+  w29  = (w29?w19:0);
+  w30 += w29;
+  w04  = (w04?w30:0);
+  w27  = (w27?w04:0);
+  w22 += w27;
+  w06  = (w06?w22:0);
+  w25  = (w25?w06:0);
+  w15 += w25;
+  w08  = (w08?w15:0);
+  w24  = (w24?w08:0);
+  w05 += w24;
+  w18  = (w18?w05:0);
+  if (res[0]) res[0][19] = w18;
+  for (rr=(&w18), cs=w34+147; cs!=w34+148; cs+=1) *rr++ = *cs;
+  w03  = (w18+w03);
+  w03  = (w14?w03:0);
+  w05 = (! w14 );
+  w05  = (w05?w18:0);
+  w03 += w05;
+  w17  = (w03+w17);
+  w17  = (w14?w17:0);
+  w05 = (! w14 );
+  w05  = (w05?w03:0);
+  w17 += w05;
+  w20  = (w17+w20);
+  w20  = (w14?w20:0);
+  w05 = (! w14 );
+  w05  = (w05?w17:0);
+  w20 += w05;
+  w23  = (w20+w23);
+  w23  = (w14?w23:0);
+  w14 = (! w14 );
+  w14  = (w14?w20:0);
+  w23 += w14;
+  if (res[0]) res[0][20] = w23;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f165(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_64_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_64_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_64_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_64_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_64_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_64_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s72;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 28;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 2268;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_64_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 2268*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
+static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+222);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+259);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+296);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+333);
+  return 0;
+}
+
+/* rk4_leg_scan_128_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
+static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f174(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 370, res[0]+222);
+  return 0;
+}
+
+/* rk4_leg_scan_128_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
+static int casadi_f172(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f173(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 37, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_128_1:(i0[37],i1[3x128])->(o0[37x8]) */
+static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+222);
+  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+259);
+  return 0;
+}
+
+/* rk4_leg_128_1:(i0[13],i1)->(o0[21]) */
+static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i, j;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1399, w08, *w09=w+1528, *w10=w+1656, *w11=w+1784;
+  casadi_real *w12=w+1912, *w13=w+2296, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
+  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+2680, *w34=w+2717, *w35=w+3013, *w36=w+3022;
+  casadi_real *w37=w+3034, *w38=w+3039;
+  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = wr00+0;
+  w02 = wr00[8];
+  w03 = wr00[7];
+  w04 = wr00[3];
+  w05 = wr00[2];
+  w04 *= w05;
+  w05 = wr00[6];
+  w04 += w05;
+  w05 = wr00[4];
+  w06 = wr00[5];
+  wr07 = casadi_c4;
+  w08 = arg[1] ? arg[1][0] : 0;
+  for (i=0, rr=w07, cr=wr07; i<129; ++i) (*rr++)  = ((*cr++)*w08);
+  for (rr=w09, cs=w07+0; cs!=w07+128; cs+=1) *rr++ = *cs;
+  for (rr=w10, cs=w07+1; cs!=w07+129; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w11, cr=w10, cs=w09; i<128; ++i) (*rr++)  = ((*cr++)-(*cs++));
+  rr=w12;
+  for (i=0, cs=w09; i<128; ++i) *rr++ = *cs++;
+  for (i=0, cs=w11; i<128; ++i) *rr++ = *cs++;
+  for (i=0, cs=w10; i<128; ++i) *rr++ = *cs++;
+  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<128; ++j) rr[i+j*3] = *cs++;
+  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
+  w06 *= w08;
+  w06 = (- w06 );
+  w06 = exp( w06 );
+  w05 *= w06;
+  w04 += w05;
+  w05 = cos( w04 );
+  w05  = (w03*w05);
+  w06  = (w02+w05);
+  w14 = wr00[9];
+  w04 = sin( w04 );
+  w03 *= w04;
+  w04  = (w14+w03);
+  w15 = wr00[11];
+  w14 *= w08;
+  w15 += w14;
+  w14 = wr00[1];
+  w15 -= w14;
+  w05  = (w15*w05);
+  w14 = wr00[10];
+  w02 *= w08;
+  w14 += w02;
+  w02 = wr00[0];
+  w14 -= w02;
+  w03  = (w14*w03);
+  w05 -= w03;
+  w14 = casadi_sq( w14 );
+  w15 = casadi_sq( w15 );
+  w14 += w15;
+  w05 /= w14;
+  w14 = wr00[3];
+  w14 *= w05;
+  w15 = wr00[4];
+  w03 = wr00[5];
+  w15 *= w03;
+  w03 *= w08;
+  w03 = (- w03 );
+  w03 = exp( w03 );
+  w15 *= w03;
+  w14 -= w15;
+  w14 = casadi_fabs( w14 );
+  wr16 = wr00+3;
+  w15 = 0.;
+  w03 = 0.;
+  w08 = 0.;
+  w02 = 0.;
+  w17 = 0.;
+  w18 = 0.;
+  w19 = 0.;
+  w20 = 0.;
+  w21 = -1.;
+  w22 = 0.;
+  w23 = 0.;
+  w24 = 0.;
+  w25 = 0.;
+  w26 = 0.;
+  w27 = 0.;
+  w28 = 0.;
+  w29 = 0.;
+  w30 = 0.;
+  w31 = 0.;
+  w32 = 0.;
+  rr=w33;
+  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
+  *rr++ = w06;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w14;
+  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
+  *rr++ = w15;
+  *rr++ = w03;
+  *rr++ = w08;
+  *rr++ = w02;
+  *rr++ = w17;
+  *rr++ = w18;
+  *rr++ = w19;
+  *rr++ = w20;
+  *rr++ = w21;
+  *rr++ = w22;
+  *rr++ = w23;
+  *rr++ = w24;
+  *rr++ = w25;
+  *rr++ = w26;
+  *rr++ = w27;
+  *rr++ = w28;
+  *rr++ = w29;
+  *rr++ = w30;
+  *rr++ = w31;
+  *rr++ = w32;
+  arg1[0]=w33;
+  arg1[1]=w13;
+  res1[0]=w34;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w06), cs=w34+276; cs!=w34+277; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w06;
+  for (rr=(&w04), cs=w34+277; cs!=w34+278; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w04;
+  for (rr=(&w05), cs=w34+280; cs!=w34+281; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w34+281; cs!=w34+282; cs+=1) *rr++ = *cs;
+  for (rr=(&w15), cs=w34+282; cs!=w34+283; cs+=1) *rr++ = *cs;
+  for (rr=w35, cs=w34+266; cs!=w34+275; cs+=1) *rr++ = *cs;
+  rr=w36;
+  *rr++ = w05;
+  *rr++ = w14;
+  *rr++ = w15;
+  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w05), cs=w34+278; cs!=w34+279; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w34+279; cs!=w34+280; cs+=1) *rr++ = *cs;
+  w15  = (w14-w05);
+  for (rr=(&w03), cs=w34+275; cs!=w34+276; cs+=1) *rr++ = *cs;
+  rr=w37;
+  *rr++ = w05;
+  *rr++ = w15;
+  *rr++ = w14;
+  *rr++ = w03;
+  *rr++ = w04;
+  arg1[0]=w36;
+  arg1[1]=w37;
+  res1[0]=w38;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w15), cs=w38+0; cs!=w38+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w15;
+  for (rr=(&w15), cs=w38+1; cs!=w38+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w15;
+  for (rr=(&w03), cs=w38+2; cs!=w38+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w03;
+  for (rr=(&w03), cs=w38+3; cs!=w38+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w03;
+  for (rr=(&w03), cs=w38+4; cs!=w38+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w03;
+  for (rr=(&w03), cs=w38+5; cs!=w38+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w03;
+  for (rr=(&w03), cs=w38+6; cs!=w38+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w03;
+  for (rr=(&w03), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w03;
+  if (res[0]) res[0][10] = w05;
+  if (res[0]) res[0][11] = w14;
+  w14 = 5.0000000000000000e-01;
+  w14  = (w14<w06);
+  for (rr=(&w06), cs=w34+284; cs!=w34+285; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w34+266; cs!=w34+267; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w38+10; cs!=w38+11; cs+=1) *rr++ = *cs;
+  w03 *= w04;
+  for (rr=(&w04), cs=w34+267; cs!=w34+268; cs+=1) *rr++ = *cs;
+  for (rr=(&w08), cs=w34+268; cs!=w34+269; cs+=1) *rr++ = *cs;
+  w04 *= w08;
+  w02 = 2.5000000000000000e-01;
+  w02 *= w15;
+  w02  = (w05+w02);
+  w08 *= w02;
+  w08 = (- w08 );
+  w08 = exp( w08 );
+  w04 *= w08;
+  w03 -= w04;
+  w03 = casadi_fabs( w03 );
+  w04  = (w06<w03);
+  w04  = (w14&&w04);
+  w08  = (w04?w03:0);
+  w17 = (! w04 );
+  w17  = (w17?w06:0);
+  w08 += w17;
+  for (rr=(&w17), cs=w34+266; cs!=w34+267; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w38+13; cs!=w38+14; cs+=1) *rr++ = *cs;
+  w17 *= w06;
+  for (rr=(&w06), cs=w34+267; cs!=w34+268; cs+=1) *rr++ = *cs;
+  for (rr=(&w18), cs=w34+268; cs!=w34+269; cs+=1) *rr++ = *cs;
+  w06 *= w18;
+  w19 = 5.0000000000000000e-01;
+  w19 *= w15;
+  w19  = (w05+w19);
+  w18 *= w19;
+  w18 = (- w18 );
+  w18 = exp( w18 );
+  w06 *= w18;
+  w17 -= w06;
+  w17 = casadi_fabs( w17 );
+  w06  = (w08<w17);
+  w06  = (w14&&w06);
+  w18  = (w06?w17:0);
+  w20 = (! w06 );
+  w20  = (w20?w08:0);
+  w18 += w20;
+  for (rr=(&w20), cs=w34+266; cs!=w34+267; cs+=1) *rr++ = *cs;
+  for (rr=(&w08), cs=w38+16; cs!=w38+17; cs+=1) *rr++ = *cs;
+  w20 *= w08;
+  for (rr=(&w08), cs=w34+267; cs!=w34+268; cs+=1) *rr++ = *cs;
+  for (rr=(&w21), cs=w34+268; cs!=w34+269; cs+=1) *rr++ = *cs;
+  w08 *= w21;
+  w22 = 7.5000000000000000e-01;
+  w22 *= w15;
+  w22  = (w05+w22);
+  w21 *= w22;
+  w21 = (- w21 );
+  w21 = exp( w21 );
+  w08 *= w21;
+  w20 -= w08;
+  w20 = casadi_fabs( w20 );
+  w08  = (w18<w20);
+  w08  = (w14&&w08);
+  w21  = (w08?w20:0);
+  w23 = (! w08 );
+  w23  = (w23?w18:0);
+  w21 += w23;
+  for (rr=(&w23), cs=w34+266; cs!=w34+267; cs+=1) *rr++ = *cs;
+  for (rr=(&w18), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
+  w23 *= w18;
+  for (rr=(&w18), cs=w34+267; cs!=w34+268; cs+=1) *rr++ = *cs;
+  for (rr=(&w24), cs=w34+268; cs!=w34+269; cs+=1) *rr++ = *cs;
+  w18 *= w24;
+  w05 += w15;
+  w24 *= w05;
+  w24 = (- w24 );
+  w24 = exp( w24 );
+  w18 *= w24;
+  w23 -= w18;
+  w23 = casadi_fabs( w23 );
+  w18  = (w21<w23);
+  w18  = (w14&&w18);
+  w24  = (w18?w05:0);
+  w15 = (! w18 );
+  w25  = (w08?w22:0);
+  w26 = (! w08 );
+  w27  = (w06?w19:0);
+  w28 = (! w06 );
+  w29  = (w04?w02:0);
+  w30 = (! w04 );
+  for (rr=(&w31), cs=w34+283; cs!=w34+284; cs+=1) *rr++ = *cs;
+  w30  = (w30?w31:0);
+  w29 += w30;
+  w28  = (w28?w29:0);
+  w27 += w28;
+  w26  = (w26?w27:0);
+  w25 += w26;
+  w15  = (w15?w25:0);
+  w24 += w15;
+  if (res[0]) res[0][12] = w24;
+  w24  = (w18?w23:0);
+  w15 = (! w18 );
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][13] = w24;
+  w24  = (w14?w22:0);
+  w15 = (! w14 );
+  w21  = (w14?w19:0);
+  w25 = (! w14 );
+  w26  = (w14?w02:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+291; cs!=w34+292; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+285; cs!=w34+286; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][14] = w24;
+  w24  = (w14?w20:0);
+  w15 = (! w14 );
+  w21  = (w14?w17:0);
+  w25 = (! w14 );
+  w26  = (w14?w03:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+292; cs!=w34+293; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+286; cs!=w34+287; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][15] = w24;
+  w24 = 1.;
+  w24  = (w14?w24:0);
+  w15 = (! w14 );
+  w21 = 1.;
+  w21  = (w14?w21:0);
+  w25 = (! w14 );
+  w26 = 1.;
+  w26  = (w14?w26:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+293; cs!=w34+294; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+287; cs!=w34+288; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][16] = w24;
+  w24 = 1.;
+  w24  = (w08?w24:0);
+  w15 = (! w08 );
+  w21 = 1.;
+  w21  = (w06?w21:0);
+  w25 = (! w06 );
+  w26 = 1.;
+  w26  = (w04?w26:0);
+  w27 = (! w04 );
+  for (rr=(&w28), cs=w34+294; cs!=w34+295; cs+=1) *rr++ = *cs;
+  w29  = (w14&&w28);
+  w30 = (! w29 );
+  w30  = (w30?w28:0);
+  w27  = (w27?w30:0);
+  w26 += w27;
+  w27  = (w14&&w26);
+  w30 = (! w27 );
+  w30  = (w30?w26:0);
+  w25  = (w25?w30:0);
+  w21 += w25;
+  w25  = (w14&&w21);
+  w30 = (! w25 );
+  w30  = (w30?w21:0);
+  w15  = (w15?w30:0);
+  w24 += w15;
+  w24  = (w14&&w24);
+  w05  = (w24?w05:0);
+  w15 = (! w24 );
+  w22  = (w25?w22:0);
+  w30 = (! w25 );
+  w19  = (w27?w19:0);
+  w21 = (! w27 );
+  w02  = (w29?w02:0);
+  w26 = (! w29 );
+  for (rr=(&w28), cs=w34+288; cs!=w34+289; cs+=1) *rr++ = *cs;
+  w26  = (w26?w28:0);
+  w02 += w26;
+  w21  = (w21?w02:0);
+  w19 += w21;
+  w30  = (w30?w19:0);
+  w22 += w30;
+  w15  = (w15?w22:0);
+  w05 += w15;
+  if (res[0]) res[0][17] = w05;
+  w05  = (w24?w23:0);
+  w15 = (! w24 );
+  w22  = (w25?w20:0);
+  w30 = (! w25 );
+  w19  = (w27?w17:0);
+  w21 = (! w27 );
+  w02  = (w29?w03:0);
+  w26 = (! w29 );
+  for (rr=(&w28), cs=w34+289; cs!=w34+290; cs+=1) *rr++ = *cs;
+  w26  = (w26?w28:0);
+  w02 += w26;
+  w21  = (w21?w02:0);
+  w19 += w21;
+  w30  = (w30?w19:0);
+  w22 += w30;
+  w15  = (w15?w22:0);
+  w05 += w15;
+  if (res[0]) res[0][18] = w05;
+  w18 = (! w18 );
+  w05 = 1.;
+  w05  = (w24?w05:0);
+  w24 = (! w24 );
+  w08 = (! w08 );
+  w15 = 1.;
+  w15  = (w25?w15:0);
+  w25 = (! w25 );
+  w06 = (! w06 );
+  w22 = 1.;
+  w22  = (w27?w22:0);
+  w27 = (! w27 );
+  w04 = (! w04 );
+  w30 = 1.;
+  w30  = (w29?w30:0);
+  w29 = (! w29 );
+  for (rr=(&w19), cs=w34+290; cs!=w34+291; cs+=1) *rr++ = *cs;
+  w29  = (w29?w19:0);
+  w30 += w29;
+  w04  = (w04?w30:0);
+  w27  = (w27?w04:0);
+  w22 += w27;
+  w06  = (w06?w22:0);
+  w25  = (w25?w06:0);
+  w15 += w25;
+  w08  = (w08?w15:0);
+  w24  = (w24?w08:0);
+  w05 += w24;
+  w18  = (w18?w05:0);
+  if (res[0]) res[0][19] = w18;
+  for (rr=(&w18), cs=w34+295; cs!=w34+296; cs+=1) *rr++ = *cs;
+  w03  = (w18+w03);
+  w03  = (w14?w03:0);
+  w05 = (! w14 );
+  w05  = (w05?w18:0);
+  w03 += w05;
+  w17  = (w03+w17);
+  w17  = (w14?w17:0);
+  w05 = (! w14 );
+  w05  = (w05?w03:0);
+  w17 += w05;
+  w20  = (w17+w20);
+  w20  = (w14?w20:0);
+  w05 = (! w14 );
+  w05  = (w05?w17:0);
+  w20 += w05;
+  w23  = (w20+w23);
+  w23  = (w14?w23:0);
+  w14 = (! w14 );
+  w14  = (w14?w20:0);
+  w23 += w14;
+  if (res[0]) res[0][20] = w23;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f170(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_128_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_128_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_128_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_128_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_128_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_128_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s72;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 28;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 3056;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_128_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 3056*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
+static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+222);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+259);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+296);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+333);
+  return 0;
+}
+
+/* rk4_leg_scan_256_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
+static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 370, res[0]+222);
+  return 0;
+}
+
+/* rk4_leg_scan_256_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
+static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f178(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 37, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_256_1_chunk_acc10:(i0[37],i1[3x160])->(o0[37x10]) */
+static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+222);
+  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+259);
+  wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+296);
+  wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+333);
+  return 0;
+}
+
+/* rk4_leg_scan_256_1:(i0[37],i1[3x256])->(o0[37x16]) */
+static int casadi_f176(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+1399, *w2=w+1436, *w4=w+1473;
+  const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  wr3 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f180(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 370, res[0]+222);
+  return 0;
+}
+
+/* rk4_leg_256_1:(i0[13],i1)->(o0[21]) */
+static int casadi_f175(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i, j;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+2371, w08, *w09=w+2628, *w10=w+2884, *w11=w+3140;
+  casadi_real *w12=w+3396, *w13=w+4164, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
+  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+4932, *w34=w+4969, *w35=w+5561, *w36=w+5570;
+  casadi_real *w37=w+5582, *w38=w+5587;
+  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = wr00+0;
+  w02 = wr00[8];
+  w03 = wr00[7];
+  w04 = wr00[3];
+  w05 = wr00[2];
+  w04 *= w05;
+  w05 = wr00[6];
+  w04 += w05;
+  w05 = wr00[4];
+  w06 = wr00[5];
+  wr07 = casadi_c5;
+  w08 = arg[1] ? arg[1][0] : 0;
+  for (i=0, rr=w07, cr=wr07; i<257; ++i) (*rr++)  = ((*cr++)*w08);
+  for (rr=w09, cs=w07+0; cs!=w07+256; cs+=1) *rr++ = *cs;
+  for (rr=w10, cs=w07+1; cs!=w07+257; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w11, cr=w10, cs=w09; i<256; ++i) (*rr++)  = ((*cr++)-(*cs++));
+  rr=w12;
+  for (i=0, cs=w09; i<256; ++i) *rr++ = *cs++;
+  for (i=0, cs=w11; i<256; ++i) *rr++ = *cs++;
+  for (i=0, cs=w10; i<256; ++i) *rr++ = *cs++;
+  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<256; ++j) rr[i+j*3] = *cs++;
+  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
+  w06 *= w08;
+  w06 = (- w06 );
+  w06 = exp( w06 );
+  w05 *= w06;
+  w04 += w05;
+  w05 = cos( w04 );
+  w05  = (w03*w05);
+  w06  = (w02+w05);
+  w14 = wr00[9];
+  w04 = sin( w04 );
+  w03 *= w04;
+  w04  = (w14+w03);
+  w15 = wr00[11];
+  w14 *= w08;
+  w15 += w14;
+  w14 = wr00[1];
+  w15 -= w14;
+  w05  = (w15*w05);
+  w14 = wr00[10];
+  w02 *= w08;
+  w14 += w02;
+  w02 = wr00[0];
+  w14 -= w02;
+  w03  = (w14*w03);
+  w05 -= w03;
+  w14 = casadi_sq( w14 );
+  w15 = casadi_sq( w15 );
+  w14 += w15;
+  w05 /= w14;
+  w14 = wr00[3];
+  w14 *= w05;
+  w15 = wr00[4];
+  w03 = wr00[5];
+  w15 *= w03;
+  w03 *= w08;
+  w03 = (- w03 );
+  w03 = exp( w03 );
+  w15 *= w03;
+  w14 -= w15;
+  w14 = casadi_fabs( w14 );
+  wr16 = wr00+3;
+  w15 = 0.;
+  w03 = 0.;
+  w08 = 0.;
+  w02 = 0.;
+  w17 = 0.;
+  w18 = 0.;
+  w19 = 0.;
+  w20 = 0.;
+  w21 = -1.;
+  w22 = 0.;
+  w23 = 0.;
+  w24 = 0.;
+  w25 = 0.;
+  w26 = 0.;
+  w27 = 0.;
+  w28 = 0.;
+  w29 = 0.;
+  w30 = 0.;
+  w31 = 0.;
+  w32 = 0.;
+  rr=w33;
+  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
+  *rr++ = w06;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w14;
+  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
+  *rr++ = w15;
+  *rr++ = w03;
+  *rr++ = w08;
+  *rr++ = w02;
+  *rr++ = w17;
+  *rr++ = w18;
+  *rr++ = w19;
+  *rr++ = w20;
+  *rr++ = w21;
+  *rr++ = w22;
+  *rr++ = w23;
+  *rr++ = w24;
+  *rr++ = w25;
+  *rr++ = w26;
+  *rr++ = w27;
+  *rr++ = w28;
+  *rr++ = w29;
+  *rr++ = w30;
+  *rr++ = w31;
+  *rr++ = w32;
+  arg1[0]=w33;
+  arg1[1]=w13;
+  res1[0]=w34;
+  if (casadi_f176(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w06), cs=w34+572; cs!=w34+573; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][0] = w06;
+  for (rr=(&w04), cs=w34+573; cs!=w34+574; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][1] = w04;
+  for (rr=(&w05), cs=w34+576; cs!=w34+577; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w34+577; cs!=w34+578; cs+=1) *rr++ = *cs;
+  for (rr=(&w15), cs=w34+578; cs!=w34+579; cs+=1) *rr++ = *cs;
+  for (rr=w35, cs=w34+562; cs!=w34+571; cs+=1) *rr++ = *cs;
+  rr=w36;
+  *rr++ = w05;
+  *rr++ = w14;
+  *rr++ = w15;
+  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
+  for (rr=(&w05), cs=w34+574; cs!=w34+575; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w34+575; cs!=w34+576; cs+=1) *rr++ = *cs;
+  w15  = (w14-w05);
+  for (rr=(&w03), cs=w34+571; cs!=w34+572; cs+=1) *rr++ = *cs;
+  rr=w37;
+  *rr++ = w05;
+  *rr++ = w15;
+  *rr++ = w14;
+  *rr++ = w03;
+  *rr++ = w04;
+  arg1[0]=w36;
+  arg1[1]=w37;
+  res1[0]=w38;
+  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w15), cs=w38+0; cs!=w38+1; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][2] = w15;
+  for (rr=(&w15), cs=w38+1; cs!=w38+2; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][3] = w15;
+  for (rr=(&w03), cs=w38+2; cs!=w38+3; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][4] = w03;
+  for (rr=(&w03), cs=w38+3; cs!=w38+4; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][5] = w03;
+  for (rr=(&w03), cs=w38+4; cs!=w38+5; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][6] = w03;
+  for (rr=(&w03), cs=w38+5; cs!=w38+6; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][7] = w03;
+  for (rr=(&w03), cs=w38+6; cs!=w38+7; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][8] = w03;
+  for (rr=(&w03), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][9] = w03;
+  if (res[0]) res[0][10] = w05;
+  if (res[0]) res[0][11] = w14;
+  w14 = 5.0000000000000000e-01;
+  w14  = (w14<w06);
+  for (rr=(&w06), cs=w34+580; cs!=w34+581; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w34+562; cs!=w34+563; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w38+10; cs!=w38+11; cs+=1) *rr++ = *cs;
+  w03 *= w04;
+  for (rr=(&w04), cs=w34+563; cs!=w34+564; cs+=1) *rr++ = *cs;
+  for (rr=(&w08), cs=w34+564; cs!=w34+565; cs+=1) *rr++ = *cs;
+  w04 *= w08;
+  w02 = 2.5000000000000000e-01;
+  w02 *= w15;
+  w02  = (w05+w02);
+  w08 *= w02;
+  w08 = (- w08 );
+  w08 = exp( w08 );
+  w04 *= w08;
+  w03 -= w04;
+  w03 = casadi_fabs( w03 );
+  w04  = (w06<w03);
+  w04  = (w14&&w04);
+  w08  = (w04?w03:0);
+  w17 = (! w04 );
+  w17  = (w17?w06:0);
+  w08 += w17;
+  for (rr=(&w17), cs=w34+562; cs!=w34+563; cs+=1) *rr++ = *cs;
+  for (rr=(&w06), cs=w38+13; cs!=w38+14; cs+=1) *rr++ = *cs;
+  w17 *= w06;
+  for (rr=(&w06), cs=w34+563; cs!=w34+564; cs+=1) *rr++ = *cs;
+  for (rr=(&w18), cs=w34+564; cs!=w34+565; cs+=1) *rr++ = *cs;
+  w06 *= w18;
+  w19 = 5.0000000000000000e-01;
+  w19 *= w15;
+  w19  = (w05+w19);
+  w18 *= w19;
+  w18 = (- w18 );
+  w18 = exp( w18 );
+  w06 *= w18;
+  w17 -= w06;
+  w17 = casadi_fabs( w17 );
+  w06  = (w08<w17);
+  w06  = (w14&&w06);
+  w18  = (w06?w17:0);
+  w20 = (! w06 );
+  w20  = (w20?w08:0);
+  w18 += w20;
+  for (rr=(&w20), cs=w34+562; cs!=w34+563; cs+=1) *rr++ = *cs;
+  for (rr=(&w08), cs=w38+16; cs!=w38+17; cs+=1) *rr++ = *cs;
+  w20 *= w08;
+  for (rr=(&w08), cs=w34+563; cs!=w34+564; cs+=1) *rr++ = *cs;
+  for (rr=(&w21), cs=w34+564; cs!=w34+565; cs+=1) *rr++ = *cs;
+  w08 *= w21;
+  w22 = 7.5000000000000000e-01;
+  w22 *= w15;
+  w22  = (w05+w22);
+  w21 *= w22;
+  w21 = (- w21 );
+  w21 = exp( w21 );
+  w08 *= w21;
+  w20 -= w08;
+  w20 = casadi_fabs( w20 );
+  w08  = (w18<w20);
+  w08  = (w14&&w08);
+  w21  = (w08?w20:0);
+  w23 = (! w08 );
+  w23  = (w23?w18:0);
+  w21 += w23;
+  for (rr=(&w23), cs=w34+562; cs!=w34+563; cs+=1) *rr++ = *cs;
+  for (rr=(&w18), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
+  w23 *= w18;
+  for (rr=(&w18), cs=w34+563; cs!=w34+564; cs+=1) *rr++ = *cs;
+  for (rr=(&w24), cs=w34+564; cs!=w34+565; cs+=1) *rr++ = *cs;
+  w18 *= w24;
+  w05 += w15;
+  w24 *= w05;
+  w24 = (- w24 );
+  w24 = exp( w24 );
+  w18 *= w24;
+  w23 -= w18;
+  w23 = casadi_fabs( w23 );
+  w18  = (w21<w23);
+  w18  = (w14&&w18);
+  w24  = (w18?w05:0);
+  w15 = (! w18 );
+  w25  = (w08?w22:0);
+  w26 = (! w08 );
+  w27  = (w06?w19:0);
+  w28 = (! w06 );
+  w29  = (w04?w02:0);
+  w30 = (! w04 );
+  for (rr=(&w31), cs=w34+579; cs!=w34+580; cs+=1) *rr++ = *cs;
+  w30  = (w30?w31:0);
+  w29 += w30;
+  w28  = (w28?w29:0);
+  w27 += w28;
+  w26  = (w26?w27:0);
+  w25 += w26;
+  w15  = (w15?w25:0);
+  w24 += w15;
+  if (res[0]) res[0][12] = w24;
+  w24  = (w18?w23:0);
+  w15 = (! w18 );
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][13] = w24;
+  w24  = (w14?w22:0);
+  w15 = (! w14 );
+  w21  = (w14?w19:0);
+  w25 = (! w14 );
+  w26  = (w14?w02:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+587; cs!=w34+588; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+581; cs!=w34+582; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][14] = w24;
+  w24  = (w14?w20:0);
+  w15 = (! w14 );
+  w21  = (w14?w17:0);
+  w25 = (! w14 );
+  w26  = (w14?w03:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+588; cs!=w34+589; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+582; cs!=w34+583; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][15] = w24;
+  w24 = 1.;
+  w24  = (w14?w24:0);
+  w15 = (! w14 );
+  w21 = 1.;
+  w21  = (w14?w21:0);
+  w25 = (! w14 );
+  w26 = 1.;
+  w26  = (w14?w26:0);
+  w27 = (! w14 );
+  for (rr=(&w28), cs=w34+589; cs!=w34+590; cs+=1) *rr++ = *cs;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  w24  = (w18?w24:0);
+  w15 = (! w18 );
+  w21  = (w08?w21:0);
+  w25 = (! w08 );
+  w26  = (w06?w26:0);
+  w27 = (! w06 );
+  w28  = (w04?w28:0);
+  w29 = (! w04 );
+  for (rr=(&w30), cs=w34+583; cs!=w34+584; cs+=1) *rr++ = *cs;
+  w29  = (w29?w30:0);
+  w28 += w29;
+  w27  = (w27?w28:0);
+  w26 += w27;
+  w25  = (w25?w26:0);
+  w21 += w25;
+  w15  = (w15?w21:0);
+  w24 += w15;
+  if (res[0]) res[0][16] = w24;
+  w24 = 1.;
+  w24  = (w08?w24:0);
+  w15 = (! w08 );
+  w21 = 1.;
+  w21  = (w06?w21:0);
+  w25 = (! w06 );
+  w26 = 1.;
+  w26  = (w04?w26:0);
+  w27 = (! w04 );
+  for (rr=(&w28), cs=w34+590; cs!=w34+591; cs+=1) *rr++ = *cs;
+  w29  = (w14&&w28);
+  w30 = (! w29 );
+  w30  = (w30?w28:0);
+  w27  = (w27?w30:0);
+  w26 += w27;
+  w27  = (w14&&w26);
+  w30 = (! w27 );
+  w30  = (w30?w26:0);
+  w25  = (w25?w30:0);
+  w21 += w25;
+  w25  = (w14&&w21);
+  w30 = (! w25 );
+  w30  = (w30?w21:0);
+  w15  = (w15?w30:0);
+  w24 += w15;
+  w24  = (w14&&w24);
+  w05  = (w24?w05:0);
+  w15 = (! w24 );
+  w22  = (w25?w22:0);
+  w30 = (! w25 );
+  w19  = (w27?w19:0);
+  w21 = (! w27 );
+  w02  = (w29?w02:0);
+  w26 = (! w29 );
+  for (rr=(&w28), cs=w34+584; cs!=w34+585; cs+=1) *rr++ = *cs;
+  w26  = (w26?w28:0);
+  w02 += w26;
+  w21  = (w21?w02:0);
+  w19 += w21;
+  w30  = (w30?w19:0);
+  w22 += w30;
+  w15  = (w15?w22:0);
+  w05 += w15;
+  if (res[0]) res[0][17] = w05;
+  w05  = (w24?w23:0);
+  w15 = (! w24 );
+  w22  = (w25?w20:0);
+  w30 = (! w25 );
+  w19  = (w27?w17:0);
+  w21 = (! w27 );
+  w02  = (w29?w03:0);
+  w26 = (! w29 );
+  for (rr=(&w28), cs=w34+585; cs!=w34+586; cs+=1) *rr++ = *cs;
+  w26  = (w26?w28:0);
+  w02 += w26;
+  w21  = (w21?w02:0);
+  w19 += w21;
+  w30  = (w30?w19:0);
+  w22 += w30;
+  w15  = (w15?w22:0);
+  w05 += w15;
+  if (res[0]) res[0][18] = w05;
+  w18 = (! w18 );
+  w05 = 1.;
+  w05  = (w24?w05:0);
+  w24 = (! w24 );
+  w08 = (! w08 );
+  w15 = 1.;
+  w15  = (w25?w15:0);
+  w25 = (! w25 );
+  w06 = (! w06 );
+  w22 = 1.;
+  w22  = (w27?w22:0);
+  w27 = (! w27 );
+  w04 = (! w04 );
+  w30 = 1.;
+  w30  = (w29?w30:0);
+  w29 = (! w29 );
+  for (rr=(&w19), cs=w34+586; cs!=w34+587; cs+=1) *rr++ = *cs;
+  w29  = (w29?w19:0);
+  w30 += w29;
+  w04  = (w04?w30:0);
+  w27  = (w27?w04:0);
+  w22 += w27;
+  w06  = (w06?w22:0);
+  w25  = (w25?w06:0);
+  w15 += w25;
+  w08  = (w08?w15:0);
+  w24  = (w24?w08:0);
+  w05 += w24;
+  w18  = (w18?w05:0);
+  if (res[0]) res[0][19] = w18;
+  for (rr=(&w18), cs=w34+591; cs!=w34+592; cs+=1) *rr++ = *cs;
+  w03  = (w18+w03);
+  w03  = (w14?w03:0);
+  w05 = (! w14 );
+  w05  = (w05?w18:0);
+  w03 += w05;
+  w17  = (w03+w17);
+  w17  = (w14?w17:0);
+  w05 = (! w14 );
+  w05  = (w05?w03:0);
+  w17 += w05;
+  w20  = (w17+w20);
+  w20  = (w14?w20:0);
+  w05 = (! w14 );
+  w05  = (w05?w17:0);
+  w20 += w05;
+  w23  = (w20+w23);
+  w23  = (w14?w23:0);
+  w14 = (! w14 );
+  w14  = (w14?w20:0);
+  w23 += w14;
+  if (res[0]) res[0][20] = w23;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f175(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_256_1_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_256_1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_leg_256_1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_1_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_1_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_256_1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_256_1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_leg_256_1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s72;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 28;
+  if (sz_res) *sz_res = 7;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 5604;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_leg_256_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 5604*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
+static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+222);
+  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+259);
+  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+296);
+  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+333);
+  return 0;
+}
+
+/* rk4_leg_scan_512_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
+static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
+  const casadi_real **arg1=arg+2, *wr0, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[1], 3, w1);
+  arg1[0]=wr0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 370, res[0]+222);
+  return 0;
+}
+
+/* rk4_leg_scan_512_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
+static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f184(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 37, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_512_1_chunk_acc10:(i0[37],i1[3x160])->(o0[37x10]) */
+static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+222);
+  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+259);
+  wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+296);
+  wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+333);
+  return 0;
+}
+
+/* rk4_leg_scan_512_1:(i0[37],i1[3x512])->(o0[37x32]) */
+static int casadi_f182(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+1399, *w2=w+1436, *w4=w+1473;
+  const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  wr3 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f186(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 370, res[0]+74);
+  casadi_copy(w4+333, 37, w0);
+  wr3 = arg[1] ? arg[1]+576 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f186(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 370, res[0]+444);
+  casadi_copy(w4+333, 37, w0);
+  wr3 = arg[1] ? arg[1]+1056 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f186(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 370, res[0]+814);
+  return 0;
+}
+
+/* rk4_leg_512_1:(i0[13],i1)->(o0[21]) */
+static int casadi_f181(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i, j;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+2371, w08, *w09=w+2884, *w10=w+3396, *w11=w+3908;
+  casadi_real *w12=w+4420, *w13=w+5956, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
+  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+7492, *w34=w+7529, *w35=w+8713, *w36=w+8722;
+  casadi_real *w37=w+8734, *w38=w+8739;
+  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = wr00+0;
+  w02 = wr00[8];
+  w03 = wr00[7];
+  w04 = wr00[3];
+  w05 = wr00[2];
+  w04 *= w05;
+  w05 = wr00[6];
+  w04 += w05;
+  w05 = wr00[4];
+  w06 = wr00[5];
+  wr07 = casadi_c6;
+  w08 = arg[1] ? arg[1][0] : 0;
+  for (i=0, rr=w07, cr=wr07; i<513; ++i) (*rr++)  = ((*cr++)*w08);
+  for (rr=w09, cs=w07+0; cs!=w07+512; cs+=1) *rr++ = *cs;
+  for (rr=w10, cs=w07+1; cs!=w07+513; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w11, cr=w10, cs=w09; i<512; ++i) (*rr++)  = ((*cr++)-(*cs++));
+  rr=w12;
+  for (i=0, cs=w09; i<512; ++i) *rr++ = *cs++;
+  for (i=0, cs=w11; i<512; ++i) *rr++ = *cs++;
+  for (i=0, cs=w10; i<512; ++i) *rr++ = *cs++;
+  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<512; ++j) rr[i+j*3] = *cs++;
+  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
+  w06 *= w08;
+  w06 = (- w06 );
+  w06 = exp( w06 );
+  w05 *= w06;
+  w04 += w05;
+  w05 = cos( w04 );
+  w05  = (w03*w05);
+  w06  = (w02+w05);
+  w14 = wr00[9];
+  w04 = sin( w04 );
+  w03 *= w04;
+  w04  = (w14+w03);
+  w15 = wr00[11];
+  w14 *= w08;
+  w15 += w14;
+  w14 = wr00[1];
+  w15 -= w14;
+  w05  = (w15*w05);
+  w14 = wr00[10];
+  w02 *= w08;
+  w14 += w02;
+  w02 = wr00[0];
+  w14 -= w02;
+  w03  = (w14*w03);
+  w05 -= w03;
+  w14 = casadi_sq( w14 );
+  w15 = casadi_sq( w15 );
+  w14 += w15;
+  w05 /= w14;
+  w14 = wr00[3];
+  w14 *= w05;
+  w15 = wr00[4];
+  w03 = wr00[5];
+  w15 *= w03;
+  w03 *= w08;
+  w03 = (- w03 );
+  w03 = exp( w03 );
+  w15 *= w03;
+  w14 -= w15;
+  w14 = casadi_fabs( w14 );
+  wr16 = wr00+3;
+  w15 = 0.;
+  w03 = 0.;
+  w08 = 0.;
+  w02 = 0.;
+  w17 = 0.;
+  w18 = 0.;
+  w19 = 0.;
+  w20 = 0.;
+  w21 = -1.;
+  w22 = 0.;
+  w23 = 0.;
+  w24 = 0.;
+  w25 = 0.;
+  w26 = 0.;
+  w27 = 0.;
+  w28 = 0.;
+  w29 = 0.;
+  w30 = 0.;
+  w31 = 0.;
+  w32 = 0.;
+  rr=w33;
+  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
+  *rr++ = w06;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w14;
+  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
+  *rr++ = w15;
+  *rr++ = w03;
+  *rr++ = w08;
+  *rr++ = w02;
+  *rr++ = w17;
+  *rr++ = w18;
+  *rr++ = w19;
+  *rr++ = w20;
+  *rr++ = w21;
+  *rr++ = w22;
+  *rr++ = w23;
+  *rr++ = w24;
+  *rr++ = w25;
+  *rr++ = w26;
+  *rr++ = w27;
+  *rr++ = w28;
+  *rr++ = w29;
+  *rr++ = w30;
+  *rr++ = w31;
+  *rr++ = w32;
+  arg1[0]=w33;
+  arg1[1]=w13;
+  res1[0]=w34;
+  if (casadi_f182(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w06), cs=w34+1164; cs!=w34+1165; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
   for (rr=(&w04), cs=w34+1165; cs!=w34+1166; cs+=1) *rr++ = *cs;
@@ -48471,34 +51703,34 @@ static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rk4_leg_32_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f150(arg, res, iw, w, mem);
+CASADI_SYMBOL_EXPORT int rk4_leg_512_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f181(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int rk4_leg_32_1_checkout(void) {
+CASADI_SYMBOL_EXPORT int rk4_leg_512_1_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void rk4_leg_32_1_release(int mem) {
+CASADI_SYMBOL_EXPORT void rk4_leg_512_1_release(int mem) {
 }
 
-CASADI_SYMBOL_EXPORT void rk4_leg_32_1_incref(void) {
+CASADI_SYMBOL_EXPORT void rk4_leg_512_1_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void rk4_leg_32_1_decref(void) {
+CASADI_SYMBOL_EXPORT void rk4_leg_512_1_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_1_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_512_1_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_1_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int rk4_leg_512_1_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_32_1_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real rk4_leg_512_1_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rk4_leg_32_1_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rk4_leg_512_1_name_in(casadi_int i) {
   switch (i) {
     case 0: return "i0";
     case 1: return "i1";
@@ -48506,14 +51738,14 @@ CASADI_SYMBOL_EXPORT const char* rk4_leg_32_1_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rk4_leg_32_1_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rk4_leg_512_1_name_out(casadi_int i) {
   switch (i) {
     case 0: return "o0";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_1_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_1_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s71;
     case 1: return casadi_s2;
@@ -48521,31 +51753,31 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_1_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_1_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_1_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s72;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int rk4_leg_32_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int rk4_leg_512_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 4;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 2185;
+  if (sz_w) *sz_w = 8756;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rk4_leg_32_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int rk4_leg_512_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 2185*sizeof(casadi_real);
+  if (sz_w) *sz_w = 8756*sizeof(casadi_real);
   return 0;
 }
 
 /* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -48553,67 +51785,67 @@ static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+222);
   casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+259);
   casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+296);
   casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+333);
   return 0;
 }
 
-/* rk4_leg_scan_64_1:(i0[37],i1[3x64])->(o0[37x64]) */
-static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rk4_leg_scan_1024_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
+static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
   const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -48621,77 +51853,210 @@ static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  wr3 = arg[1] ? arg[1]+12 : casadi_zeros;
+  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
+  arg1[0]=w0;
+  arg1[1]=w1;
+  res1[0]=w2;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
+  arg1[0]=w2;
+  arg1[1]=w1;
+  res1[0]=w0;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w4, 370, res[0]+222);
+  return 0;
+}
+
+/* rk4_leg_scan_1024_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
+static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
+  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f190(arg1, res1, iw, w, 0)) return 1;
+  for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
+  casadi_copy(w0, 37, res[0]);
+  return 0;
+}
+
+/* rk4_leg_scan_1024_1_chunk_acc10:(i0[37],i1[3x160])->(o0[37x10]) */
+static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+148);
+  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+185);
+  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+222);
+  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+259);
+  wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+296);
+  wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+333);
+  return 0;
+}
+
+/* rk4_leg_scan_1024_1:(i0[37],i1[3x1024])->(o0[37x64]) */
+static int casadi_f188(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+1399, *w2=w+1436, *w4=w+1473;
+  const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 37, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+37);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 37, res[0]+74);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 37, res[0]+111);
+  wr3 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr3;
+  res1[0]=w4;
+  if (casadi_f192(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+148);
   casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+42 : casadi_zeros;
+  wr3 = arg[1] ? arg[1]+672 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f192(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+518);
   casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+72 : casadi_zeros;
+  wr3 = arg[1] ? arg[1]+1152 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f192(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+888);
   casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+102 : casadi_zeros;
+  wr3 = arg[1] ? arg[1]+1632 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f192(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+1258);
   casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+132 : casadi_zeros;
+  wr3 = arg[1] ? arg[1]+2112 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f192(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+1628);
   casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+162 : casadi_zeros;
+  wr3 = arg[1] ? arg[1]+2592 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f192(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+1998);
   return 0;
 }
 
-/* rk4_leg_64_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rk4_leg_1024_1:(i0[13],i1)->(o0[21]) */
+static int casadi_f187(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+600, w08, *w09=w+665, *w10=w+729, *w11=w+793;
-  casadi_real *w12=w+857, *w13=w+1049, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
-  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+1241, *w34=w+1278, *w35=w+3646, *w36=w+3655;
-  casadi_real *w37=w+3667, *w38=w+3672;
+  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+2371, w08, *w09=w+3396, *w10=w+4420, *w11=w+5444;
+  casadi_real *w12=w+6468, *w13=w+9540, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
+  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+12612, *w34=w+12649, *w35=w+15017, *w36=w+15026;
+  casadi_real *w37=w+15038, *w38=w+15043;
   const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = wr00+0;
@@ -48704,17 +52069,17 @@ static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* i
   w04 += w05;
   w05 = wr00[4];
   w06 = wr00[5];
-  wr07 = casadi_c3;
+  wr07 = casadi_c7;
   w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<65; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+64; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+65; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<64; ++i) (*rr++)  = ((*cr++)-(*cs++));
+  for (i=0, rr=w07, cr=wr07; i<1025; ++i) (*rr++)  = ((*cr++)*w08);
+  for (rr=w09, cs=w07+0; cs!=w07+1024; cs+=1) *rr++ = *cs;
+  for (rr=w10, cs=w07+1; cs!=w07+1025; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w11, cr=w10, cs=w09; i<1024; ++i) (*rr++)  = ((*cr++)-(*cs++));
   rr=w12;
-  for (i=0, cs=w09; i<64; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<64; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<64; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<64; ++j) rr[i+j*3] = *cs++;
+  for (i=0, cs=w09; i<1024; ++i) *rr++ = *cs++;
+  for (i=0, cs=w11; i<1024; ++i) *rr++ = *cs++;
+  for (i=0, cs=w10; i<1024; ++i) *rr++ = *cs++;
+  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<1024; ++j) rr[i+j*3] = *cs++;
   for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
   w06 *= w08;
   w06 = (- w06 );
@@ -48807,7 +52172,7 @@ static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w33;
   arg1[1]=w13;
   res1[0]=w34;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f188(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w06), cs=w34+2348; cs!=w34+2349; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
   for (rr=(&w04), cs=w34+2349; cs!=w34+2350; cs+=1) *rr++ = *cs;
@@ -49170,3178 +52535,8 @@ static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rk4_leg_64_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f153(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_64_1_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_64_1_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_64_1_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_64_1_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_1_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_1_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_64_1_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_64_1_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_64_1_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_1_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_1_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s72;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_64_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 4;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 3689;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_64_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 3689*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+222);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+259);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+296);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+333);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10_acc10:(i0[37],i1[3x100])->(o0[37x100]) */
-static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+123, *w2=w+160;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 370, res[0]);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+370);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+740);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1110);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1480);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1850);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2220);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2590);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2960);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+3330);
-  return 0;
-}
-
-/* rk4_leg_scan_128_1:(i0[37],i1[3x128])->(o0[37x128]) */
-static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+560, *w1=w+597, *w2=w+600, *w4=w+637, *w6=w+1007;
-  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+222);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+259);
-  wr3 = arg[1] ? arg[1]+24 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+296);
-  casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+54 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+666);
-  casadi_copy(w4+333, 37, w0);
-  wr5 = arg[1] ? arg[1]+84 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f159(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 3700, res[0]+1036);
-  return 0;
-}
-
-/* rk4_leg_128_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+5037, w08, *w09=w+5166, *w10=w+5294, *w11=w+5422;
-  casadi_real *w12=w+5550, *w13=w+5934, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
-  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+6318, *w34=w+6355, *w35=w+11091, *w36=w+11100;
-  casadi_real *w37=w+11112, *w38=w+11117;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c4;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<129; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+128; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+129; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<128; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<128; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<128; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<128; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<128; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  w20 = 0.;
-  w21 = -1.;
-  w22 = 0.;
-  w23 = 0.;
-  w24 = 0.;
-  w25 = 0.;
-  w26 = 0.;
-  w27 = 0.;
-  w28 = 0.;
-  w29 = 0.;
-  w30 = 0.;
-  w31 = 0.;
-  w32 = 0.;
-  rr=w33;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w23;
-  *rr++ = w24;
-  *rr++ = w25;
-  *rr++ = w26;
-  *rr++ = w27;
-  *rr++ = w28;
-  *rr++ = w29;
-  *rr++ = w30;
-  *rr++ = w31;
-  *rr++ = w32;
-  arg1[0]=w33;
-  arg1[1]=w13;
-  res1[0]=w34;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w34+4716; cs!=w34+4717; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w04), cs=w34+4717; cs!=w34+4718; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w04;
-  for (rr=(&w05), cs=w34+4720; cs!=w34+4721; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+4721; cs!=w34+4722; cs+=1) *rr++ = *cs;
-  for (rr=(&w15), cs=w34+4722; cs!=w34+4723; cs+=1) *rr++ = *cs;
-  for (rr=w35, cs=w34+4706; cs!=w34+4715; cs+=1) *rr++ = *cs;
-  rr=w36;
-  *rr++ = w05;
-  *rr++ = w14;
-  *rr++ = w15;
-  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w05), cs=w34+4718; cs!=w34+4719; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+4719; cs!=w34+4720; cs+=1) *rr++ = *cs;
-  w15  = (w14-w05);
-  for (rr=(&w03), cs=w34+4715; cs!=w34+4716; cs+=1) *rr++ = *cs;
-  rr=w37;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w14;
-  *rr++ = w03;
-  *rr++ = w04;
-  arg1[0]=w36;
-  arg1[1]=w37;
-  res1[0]=w38;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w15), cs=w38+0; cs!=w38+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w15;
-  for (rr=(&w15), cs=w38+1; cs!=w38+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w15;
-  for (rr=(&w03), cs=w38+2; cs!=w38+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w03;
-  for (rr=(&w03), cs=w38+3; cs!=w38+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w03;
-  for (rr=(&w03), cs=w38+4; cs!=w38+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w03;
-  for (rr=(&w03), cs=w38+5; cs!=w38+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w03;
-  for (rr=(&w03), cs=w38+6; cs!=w38+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w03;
-  for (rr=(&w03), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w03;
-  if (res[0]) res[0][10] = w05;
-  if (res[0]) res[0][11] = w14;
-  w14 = 5.0000000000000000e-01;
-  w14  = (w14<w06);
-  for (rr=(&w06), cs=w34+4724; cs!=w34+4725; cs+=1) *rr++ = *cs;
-  for (rr=(&w03), cs=w34+4706; cs!=w34+4707; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w38+10; cs!=w38+11; cs+=1) *rr++ = *cs;
-  w03 *= w04;
-  for (rr=(&w04), cs=w34+4707; cs!=w34+4708; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w34+4708; cs!=w34+4709; cs+=1) *rr++ = *cs;
-  w04 *= w08;
-  w02 = 2.5000000000000000e-01;
-  w02 *= w15;
-  w02  = (w05+w02);
-  w08 *= w02;
-  w08 = (- w08 );
-  w08 = exp( w08 );
-  w04 *= w08;
-  w03 -= w04;
-  w03 = casadi_fabs( w03 );
-  w04  = (w06<w03);
-  w04  = (w14&&w04);
-  w08  = (w04?w03:0);
-  w17 = (! w04 );
-  w17  = (w17?w06:0);
-  w08 += w17;
-  for (rr=(&w17), cs=w34+4706; cs!=w34+4707; cs+=1) *rr++ = *cs;
-  for (rr=(&w06), cs=w38+13; cs!=w38+14; cs+=1) *rr++ = *cs;
-  w17 *= w06;
-  for (rr=(&w06), cs=w34+4707; cs!=w34+4708; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w34+4708; cs!=w34+4709; cs+=1) *rr++ = *cs;
-  w06 *= w18;
-  w19 = 5.0000000000000000e-01;
-  w19 *= w15;
-  w19  = (w05+w19);
-  w18 *= w19;
-  w18 = (- w18 );
-  w18 = exp( w18 );
-  w06 *= w18;
-  w17 -= w06;
-  w17 = casadi_fabs( w17 );
-  w06  = (w08<w17);
-  w06  = (w14&&w06);
-  w18  = (w06?w17:0);
-  w20 = (! w06 );
-  w20  = (w20?w08:0);
-  w18 += w20;
-  for (rr=(&w20), cs=w34+4706; cs!=w34+4707; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w38+16; cs!=w38+17; cs+=1) *rr++ = *cs;
-  w20 *= w08;
-  for (rr=(&w08), cs=w34+4707; cs!=w34+4708; cs+=1) *rr++ = *cs;
-  for (rr=(&w21), cs=w34+4708; cs!=w34+4709; cs+=1) *rr++ = *cs;
-  w08 *= w21;
-  w22 = 7.5000000000000000e-01;
-  w22 *= w15;
-  w22  = (w05+w22);
-  w21 *= w22;
-  w21 = (- w21 );
-  w21 = exp( w21 );
-  w08 *= w21;
-  w20 -= w08;
-  w20 = casadi_fabs( w20 );
-  w08  = (w18<w20);
-  w08  = (w14&&w08);
-  w21  = (w08?w20:0);
-  w23 = (! w08 );
-  w23  = (w23?w18:0);
-  w21 += w23;
-  for (rr=(&w23), cs=w34+4706; cs!=w34+4707; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  w23 *= w18;
-  for (rr=(&w18), cs=w34+4707; cs!=w34+4708; cs+=1) *rr++ = *cs;
-  for (rr=(&w24), cs=w34+4708; cs!=w34+4709; cs+=1) *rr++ = *cs;
-  w18 *= w24;
-  w05 += w15;
-  w24 *= w05;
-  w24 = (- w24 );
-  w24 = exp( w24 );
-  w18 *= w24;
-  w23 -= w18;
-  w23 = casadi_fabs( w23 );
-  w18  = (w21<w23);
-  w18  = (w14&&w18);
-  w24  = (w18?w05:0);
-  w15 = (! w18 );
-  w25  = (w08?w22:0);
-  w26 = (! w08 );
-  w27  = (w06?w19:0);
-  w28 = (! w06 );
-  w29  = (w04?w02:0);
-  w30 = (! w04 );
-  for (rr=(&w31), cs=w34+4723; cs!=w34+4724; cs+=1) *rr++ = *cs;
-  w30  = (w30?w31:0);
-  w29 += w30;
-  w28  = (w28?w29:0);
-  w27 += w28;
-  w26  = (w26?w27:0);
-  w25 += w26;
-  w15  = (w15?w25:0);
-  w24 += w15;
-  if (res[0]) res[0][12] = w24;
-  w24  = (w18?w23:0);
-  w15 = (! w18 );
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][13] = w24;
-  w24  = (w14?w22:0);
-  w15 = (! w14 );
-  w21  = (w14?w19:0);
-  w25 = (! w14 );
-  w26  = (w14?w02:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+4731; cs!=w34+4732; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+4725; cs!=w34+4726; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][14] = w24;
-  w24  = (w14?w20:0);
-  w15 = (! w14 );
-  w21  = (w14?w17:0);
-  w25 = (! w14 );
-  w26  = (w14?w03:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+4732; cs!=w34+4733; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+4726; cs!=w34+4727; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][15] = w24;
-  w24 = 1.;
-  w24  = (w14?w24:0);
-  w15 = (! w14 );
-  w21 = 1.;
-  w21  = (w14?w21:0);
-  w25 = (! w14 );
-  w26 = 1.;
-  w26  = (w14?w26:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+4733; cs!=w34+4734; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+4727; cs!=w34+4728; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][16] = w24;
-  w24 = 1.;
-  w24  = (w08?w24:0);
-  w15 = (! w08 );
-  w21 = 1.;
-  w21  = (w06?w21:0);
-  w25 = (! w06 );
-  w26 = 1.;
-  w26  = (w04?w26:0);
-  w27 = (! w04 );
-  for (rr=(&w28), cs=w34+4734; cs!=w34+4735; cs+=1) *rr++ = *cs;
-  w29  = (w14&&w28);
-  w30 = (! w29 );
-  w30  = (w30?w28:0);
-  w27  = (w27?w30:0);
-  w26 += w27;
-  w27  = (w14&&w26);
-  w30 = (! w27 );
-  w30  = (w30?w26:0);
-  w25  = (w25?w30:0);
-  w21 += w25;
-  w25  = (w14&&w21);
-  w30 = (! w25 );
-  w30  = (w30?w21:0);
-  w15  = (w15?w30:0);
-  w24 += w15;
-  w24  = (w14&&w24);
-  w05  = (w24?w05:0);
-  w15 = (! w24 );
-  w22  = (w25?w22:0);
-  w30 = (! w25 );
-  w19  = (w27?w19:0);
-  w21 = (! w27 );
-  w02  = (w29?w02:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+4728; cs!=w34+4729; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][17] = w05;
-  w05  = (w24?w23:0);
-  w15 = (! w24 );
-  w22  = (w25?w20:0);
-  w30 = (! w25 );
-  w19  = (w27?w17:0);
-  w21 = (! w27 );
-  w02  = (w29?w03:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+4729; cs!=w34+4730; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][18] = w05;
-  w18 = (! w18 );
-  w05 = 1.;
-  w05  = (w24?w05:0);
-  w24 = (! w24 );
-  w08 = (! w08 );
-  w15 = 1.;
-  w15  = (w25?w15:0);
-  w25 = (! w25 );
-  w06 = (! w06 );
-  w22 = 1.;
-  w22  = (w27?w22:0);
-  w27 = (! w27 );
-  w04 = (! w04 );
-  w30 = 1.;
-  w30  = (w29?w30:0);
-  w29 = (! w29 );
-  for (rr=(&w19), cs=w34+4730; cs!=w34+4731; cs+=1) *rr++ = *cs;
-  w29  = (w29?w19:0);
-  w30 += w29;
-  w04  = (w04?w30:0);
-  w27  = (w27?w04:0);
-  w22 += w27;
-  w06  = (w06?w22:0);
-  w25  = (w25?w06:0);
-  w15 += w25;
-  w08  = (w08?w15:0);
-  w24  = (w24?w08:0);
-  w05 += w24;
-  w18  = (w18?w05:0);
-  if (res[0]) res[0][19] = w18;
-  for (rr=(&w18), cs=w34+4735; cs!=w34+4736; cs+=1) *rr++ = *cs;
-  w03  = (w18+w03);
-  w03  = (w14?w03:0);
-  w05 = (! w14 );
-  w05  = (w05?w18:0);
-  w03 += w05;
-  w17  = (w03+w17);
-  w17  = (w14?w17:0);
-  w05 = (! w14 );
-  w05  = (w05?w03:0);
-  w17 += w05;
-  w20  = (w17+w20);
-  w20  = (w14?w20:0);
-  w05 = (! w14 );
-  w05  = (w05?w17:0);
-  w20 += w05;
-  w23  = (w20+w23);
-  w23  = (w14?w23:0);
-  w14 = (! w14 );
-  w14  = (w14?w20:0);
-  w23 += w14;
-  if (res[0]) res[0][20] = w23;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f156(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_1_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_128_1_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_128_1_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_128_1_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_1_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_1_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_128_1_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_128_1_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_128_1_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_1_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_1_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s72;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 5;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 11134;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 11134*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+222);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+259);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+296);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+333);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10_acc10:(i0[37],i1[3x100])->(o0[37x100]) */
-static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+123, *w2=w+160;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 370, res[0]);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+370);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+740);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1110);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1480);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1850);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2220);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2590);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2960);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+3330);
-  return 0;
-}
-
-/* rk4_leg_scan_256_1:(i0[37],i1[3x256])->(o0[37x256]) */
-static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+560, *w1=w+597, *w2=w+600, *w4=w+637, *w6=w+1007;
-  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+222);
-  casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+592);
-  casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+78 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+962);
-  casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+108 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+1332);
-  casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+138 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+1702);
-  casadi_copy(w4+333, 37, w0);
-  wr5 = arg[1] ? arg[1]+168 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f163(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 3700, res[0]+2072);
-  casadi_copy(w6+3663, 37, w0);
-  wr5 = arg[1] ? arg[1]+468 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f163(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 3700, res[0]+5772);
-  return 0;
-}
-
-/* rk4_leg_256_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+5037, w08, *w09=w+5294, *w10=w+5550, *w11=w+5806;
-  casadi_real *w12=w+6062, *w13=w+6830, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
-  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+7598, *w34=w+7635, *w35=w+17107, *w36=w+17116;
-  casadi_real *w37=w+17128, *w38=w+17133;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c5;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<257; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+256; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+257; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<256; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<256; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<256; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<256; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<256; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  w20 = 0.;
-  w21 = -1.;
-  w22 = 0.;
-  w23 = 0.;
-  w24 = 0.;
-  w25 = 0.;
-  w26 = 0.;
-  w27 = 0.;
-  w28 = 0.;
-  w29 = 0.;
-  w30 = 0.;
-  w31 = 0.;
-  w32 = 0.;
-  rr=w33;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w23;
-  *rr++ = w24;
-  *rr++ = w25;
-  *rr++ = w26;
-  *rr++ = w27;
-  *rr++ = w28;
-  *rr++ = w29;
-  *rr++ = w30;
-  *rr++ = w31;
-  *rr++ = w32;
-  arg1[0]=w33;
-  arg1[1]=w13;
-  res1[0]=w34;
-  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w34+9452; cs!=w34+9453; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w04), cs=w34+9453; cs!=w34+9454; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w04;
-  for (rr=(&w05), cs=w34+9456; cs!=w34+9457; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+9457; cs!=w34+9458; cs+=1) *rr++ = *cs;
-  for (rr=(&w15), cs=w34+9458; cs!=w34+9459; cs+=1) *rr++ = *cs;
-  for (rr=w35, cs=w34+9442; cs!=w34+9451; cs+=1) *rr++ = *cs;
-  rr=w36;
-  *rr++ = w05;
-  *rr++ = w14;
-  *rr++ = w15;
-  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w05), cs=w34+9454; cs!=w34+9455; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+9455; cs!=w34+9456; cs+=1) *rr++ = *cs;
-  w15  = (w14-w05);
-  for (rr=(&w03), cs=w34+9451; cs!=w34+9452; cs+=1) *rr++ = *cs;
-  rr=w37;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w14;
-  *rr++ = w03;
-  *rr++ = w04;
-  arg1[0]=w36;
-  arg1[1]=w37;
-  res1[0]=w38;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w15), cs=w38+0; cs!=w38+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w15;
-  for (rr=(&w15), cs=w38+1; cs!=w38+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w15;
-  for (rr=(&w03), cs=w38+2; cs!=w38+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w03;
-  for (rr=(&w03), cs=w38+3; cs!=w38+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w03;
-  for (rr=(&w03), cs=w38+4; cs!=w38+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w03;
-  for (rr=(&w03), cs=w38+5; cs!=w38+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w03;
-  for (rr=(&w03), cs=w38+6; cs!=w38+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w03;
-  for (rr=(&w03), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w03;
-  if (res[0]) res[0][10] = w05;
-  if (res[0]) res[0][11] = w14;
-  w14 = 5.0000000000000000e-01;
-  w14  = (w14<w06);
-  for (rr=(&w06), cs=w34+9460; cs!=w34+9461; cs+=1) *rr++ = *cs;
-  for (rr=(&w03), cs=w34+9442; cs!=w34+9443; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w38+10; cs!=w38+11; cs+=1) *rr++ = *cs;
-  w03 *= w04;
-  for (rr=(&w04), cs=w34+9443; cs!=w34+9444; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w34+9444; cs!=w34+9445; cs+=1) *rr++ = *cs;
-  w04 *= w08;
-  w02 = 2.5000000000000000e-01;
-  w02 *= w15;
-  w02  = (w05+w02);
-  w08 *= w02;
-  w08 = (- w08 );
-  w08 = exp( w08 );
-  w04 *= w08;
-  w03 -= w04;
-  w03 = casadi_fabs( w03 );
-  w04  = (w06<w03);
-  w04  = (w14&&w04);
-  w08  = (w04?w03:0);
-  w17 = (! w04 );
-  w17  = (w17?w06:0);
-  w08 += w17;
-  for (rr=(&w17), cs=w34+9442; cs!=w34+9443; cs+=1) *rr++ = *cs;
-  for (rr=(&w06), cs=w38+13; cs!=w38+14; cs+=1) *rr++ = *cs;
-  w17 *= w06;
-  for (rr=(&w06), cs=w34+9443; cs!=w34+9444; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w34+9444; cs!=w34+9445; cs+=1) *rr++ = *cs;
-  w06 *= w18;
-  w19 = 5.0000000000000000e-01;
-  w19 *= w15;
-  w19  = (w05+w19);
-  w18 *= w19;
-  w18 = (- w18 );
-  w18 = exp( w18 );
-  w06 *= w18;
-  w17 -= w06;
-  w17 = casadi_fabs( w17 );
-  w06  = (w08<w17);
-  w06  = (w14&&w06);
-  w18  = (w06?w17:0);
-  w20 = (! w06 );
-  w20  = (w20?w08:0);
-  w18 += w20;
-  for (rr=(&w20), cs=w34+9442; cs!=w34+9443; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w38+16; cs!=w38+17; cs+=1) *rr++ = *cs;
-  w20 *= w08;
-  for (rr=(&w08), cs=w34+9443; cs!=w34+9444; cs+=1) *rr++ = *cs;
-  for (rr=(&w21), cs=w34+9444; cs!=w34+9445; cs+=1) *rr++ = *cs;
-  w08 *= w21;
-  w22 = 7.5000000000000000e-01;
-  w22 *= w15;
-  w22  = (w05+w22);
-  w21 *= w22;
-  w21 = (- w21 );
-  w21 = exp( w21 );
-  w08 *= w21;
-  w20 -= w08;
-  w20 = casadi_fabs( w20 );
-  w08  = (w18<w20);
-  w08  = (w14&&w08);
-  w21  = (w08?w20:0);
-  w23 = (! w08 );
-  w23  = (w23?w18:0);
-  w21 += w23;
-  for (rr=(&w23), cs=w34+9442; cs!=w34+9443; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  w23 *= w18;
-  for (rr=(&w18), cs=w34+9443; cs!=w34+9444; cs+=1) *rr++ = *cs;
-  for (rr=(&w24), cs=w34+9444; cs!=w34+9445; cs+=1) *rr++ = *cs;
-  w18 *= w24;
-  w05 += w15;
-  w24 *= w05;
-  w24 = (- w24 );
-  w24 = exp( w24 );
-  w18 *= w24;
-  w23 -= w18;
-  w23 = casadi_fabs( w23 );
-  w18  = (w21<w23);
-  w18  = (w14&&w18);
-  w24  = (w18?w05:0);
-  w15 = (! w18 );
-  w25  = (w08?w22:0);
-  w26 = (! w08 );
-  w27  = (w06?w19:0);
-  w28 = (! w06 );
-  w29  = (w04?w02:0);
-  w30 = (! w04 );
-  for (rr=(&w31), cs=w34+9459; cs!=w34+9460; cs+=1) *rr++ = *cs;
-  w30  = (w30?w31:0);
-  w29 += w30;
-  w28  = (w28?w29:0);
-  w27 += w28;
-  w26  = (w26?w27:0);
-  w25 += w26;
-  w15  = (w15?w25:0);
-  w24 += w15;
-  if (res[0]) res[0][12] = w24;
-  w24  = (w18?w23:0);
-  w15 = (! w18 );
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][13] = w24;
-  w24  = (w14?w22:0);
-  w15 = (! w14 );
-  w21  = (w14?w19:0);
-  w25 = (! w14 );
-  w26  = (w14?w02:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+9467; cs!=w34+9468; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+9461; cs!=w34+9462; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][14] = w24;
-  w24  = (w14?w20:0);
-  w15 = (! w14 );
-  w21  = (w14?w17:0);
-  w25 = (! w14 );
-  w26  = (w14?w03:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+9468; cs!=w34+9469; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+9462; cs!=w34+9463; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][15] = w24;
-  w24 = 1.;
-  w24  = (w14?w24:0);
-  w15 = (! w14 );
-  w21 = 1.;
-  w21  = (w14?w21:0);
-  w25 = (! w14 );
-  w26 = 1.;
-  w26  = (w14?w26:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+9469; cs!=w34+9470; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+9463; cs!=w34+9464; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][16] = w24;
-  w24 = 1.;
-  w24  = (w08?w24:0);
-  w15 = (! w08 );
-  w21 = 1.;
-  w21  = (w06?w21:0);
-  w25 = (! w06 );
-  w26 = 1.;
-  w26  = (w04?w26:0);
-  w27 = (! w04 );
-  for (rr=(&w28), cs=w34+9470; cs!=w34+9471; cs+=1) *rr++ = *cs;
-  w29  = (w14&&w28);
-  w30 = (! w29 );
-  w30  = (w30?w28:0);
-  w27  = (w27?w30:0);
-  w26 += w27;
-  w27  = (w14&&w26);
-  w30 = (! w27 );
-  w30  = (w30?w26:0);
-  w25  = (w25?w30:0);
-  w21 += w25;
-  w25  = (w14&&w21);
-  w30 = (! w25 );
-  w30  = (w30?w21:0);
-  w15  = (w15?w30:0);
-  w24 += w15;
-  w24  = (w14&&w24);
-  w05  = (w24?w05:0);
-  w15 = (! w24 );
-  w22  = (w25?w22:0);
-  w30 = (! w25 );
-  w19  = (w27?w19:0);
-  w21 = (! w27 );
-  w02  = (w29?w02:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+9464; cs!=w34+9465; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][17] = w05;
-  w05  = (w24?w23:0);
-  w15 = (! w24 );
-  w22  = (w25?w20:0);
-  w30 = (! w25 );
-  w19  = (w27?w17:0);
-  w21 = (! w27 );
-  w02  = (w29?w03:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+9465; cs!=w34+9466; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][18] = w05;
-  w18 = (! w18 );
-  w05 = 1.;
-  w05  = (w24?w05:0);
-  w24 = (! w24 );
-  w08 = (! w08 );
-  w15 = 1.;
-  w15  = (w25?w15:0);
-  w25 = (! w25 );
-  w06 = (! w06 );
-  w22 = 1.;
-  w22  = (w27?w22:0);
-  w27 = (! w27 );
-  w04 = (! w04 );
-  w30 = 1.;
-  w30  = (w29?w30:0);
-  w29 = (! w29 );
-  for (rr=(&w19), cs=w34+9466; cs!=w34+9467; cs+=1) *rr++ = *cs;
-  w29  = (w29?w19:0);
-  w30 += w29;
-  w04  = (w04?w30:0);
-  w27  = (w27?w04:0);
-  w22 += w27;
-  w06  = (w06?w22:0);
-  w25  = (w25?w06:0);
-  w15 += w25;
-  w08  = (w08?w15:0);
-  w24  = (w24?w08:0);
-  w05 += w24;
-  w18  = (w18?w05:0);
-  if (res[0]) res[0][19] = w18;
-  for (rr=(&w18), cs=w34+9471; cs!=w34+9472; cs+=1) *rr++ = *cs;
-  w03  = (w18+w03);
-  w03  = (w14?w03:0);
-  w05 = (! w14 );
-  w05  = (w05?w18:0);
-  w03 += w05;
-  w17  = (w03+w17);
-  w17  = (w14?w17:0);
-  w05 = (! w14 );
-  w05  = (w05?w03:0);
-  w17 += w05;
-  w20  = (w17+w20);
-  w20  = (w14?w20:0);
-  w05 = (! w14 );
-  w05  = (w05?w17:0);
-  w20 += w05;
-  w23  = (w20+w23);
-  w23  = (w14?w23:0);
-  w14 = (! w14 );
-  w14  = (w14?w20:0);
-  w23 += w14;
-  if (res[0]) res[0][20] = w23;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_256_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f160(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_256_1_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_256_1_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_256_1_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_256_1_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_1_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_1_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_256_1_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_256_1_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_256_1_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_1_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_1_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s72;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_256_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 5;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 17150;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_256_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 17150*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+222);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+259);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+296);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+333);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10_acc10:(i0[37],i1[3x100])->(o0[37x100]) */
-static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+123, *w2=w+160;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 370, res[0]);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+370);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+740);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1110);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1480);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1850);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2220);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2590);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2960);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+3330);
-  return 0;
-}
-
-/* rk4_leg_scan_512_1:(i0[37],i1[3x512])->(o0[37x512]) */
-static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+560, *w1=w+597, *w2=w+600, *w4=w+637, *w6=w+1007;
-  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  wr3 = arg[1] ? arg[1]+6 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+74);
-  casadi_copy(w4+333, 37, w0);
-  wr5 = arg[1] ? arg[1]+36 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f167(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 3700, res[0]+444);
-  casadi_copy(w6+3663, 37, w0);
-  wr5 = arg[1] ? arg[1]+336 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f167(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 3700, res[0]+4144);
-  casadi_copy(w6+3663, 37, w0);
-  wr5 = arg[1] ? arg[1]+636 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f167(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 3700, res[0]+7844);
-  casadi_copy(w6+3663, 37, w0);
-  wr5 = arg[1] ? arg[1]+936 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f167(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 3700, res[0]+11544);
-  casadi_copy(w6+3663, 37, w0);
-  wr5 = arg[1] ? arg[1]+1236 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f167(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 3700, res[0]+15244);
-  return 0;
-}
-
-/* rk4_leg_512_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+5037, w08, *w09=w+5550, *w10=w+6062, *w11=w+6574;
-  casadi_real *w12=w+7086, *w13=w+8622, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
-  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+10158, *w34=w+10195, *w35=w+29139, *w36=w+29148;
-  casadi_real *w37=w+29160, *w38=w+29165;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c6;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<513; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+512; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+513; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<512; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<512; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<512; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<512; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<512; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  w20 = 0.;
-  w21 = -1.;
-  w22 = 0.;
-  w23 = 0.;
-  w24 = 0.;
-  w25 = 0.;
-  w26 = 0.;
-  w27 = 0.;
-  w28 = 0.;
-  w29 = 0.;
-  w30 = 0.;
-  w31 = 0.;
-  w32 = 0.;
-  rr=w33;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w23;
-  *rr++ = w24;
-  *rr++ = w25;
-  *rr++ = w26;
-  *rr++ = w27;
-  *rr++ = w28;
-  *rr++ = w29;
-  *rr++ = w30;
-  *rr++ = w31;
-  *rr++ = w32;
-  arg1[0]=w33;
-  arg1[1]=w13;
-  res1[0]=w34;
-  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w34+18924; cs!=w34+18925; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w04), cs=w34+18925; cs!=w34+18926; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w04;
-  for (rr=(&w05), cs=w34+18928; cs!=w34+18929; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+18929; cs!=w34+18930; cs+=1) *rr++ = *cs;
-  for (rr=(&w15), cs=w34+18930; cs!=w34+18931; cs+=1) *rr++ = *cs;
-  for (rr=w35, cs=w34+18914; cs!=w34+18923; cs+=1) *rr++ = *cs;
-  rr=w36;
-  *rr++ = w05;
-  *rr++ = w14;
-  *rr++ = w15;
-  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w05), cs=w34+18926; cs!=w34+18927; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+18927; cs!=w34+18928; cs+=1) *rr++ = *cs;
-  w15  = (w14-w05);
-  for (rr=(&w03), cs=w34+18923; cs!=w34+18924; cs+=1) *rr++ = *cs;
-  rr=w37;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w14;
-  *rr++ = w03;
-  *rr++ = w04;
-  arg1[0]=w36;
-  arg1[1]=w37;
-  res1[0]=w38;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w15), cs=w38+0; cs!=w38+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w15;
-  for (rr=(&w15), cs=w38+1; cs!=w38+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w15;
-  for (rr=(&w03), cs=w38+2; cs!=w38+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w03;
-  for (rr=(&w03), cs=w38+3; cs!=w38+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w03;
-  for (rr=(&w03), cs=w38+4; cs!=w38+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w03;
-  for (rr=(&w03), cs=w38+5; cs!=w38+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w03;
-  for (rr=(&w03), cs=w38+6; cs!=w38+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w03;
-  for (rr=(&w03), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w03;
-  if (res[0]) res[0][10] = w05;
-  if (res[0]) res[0][11] = w14;
-  w14 = 5.0000000000000000e-01;
-  w14  = (w14<w06);
-  for (rr=(&w06), cs=w34+18932; cs!=w34+18933; cs+=1) *rr++ = *cs;
-  for (rr=(&w03), cs=w34+18914; cs!=w34+18915; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w38+10; cs!=w38+11; cs+=1) *rr++ = *cs;
-  w03 *= w04;
-  for (rr=(&w04), cs=w34+18915; cs!=w34+18916; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w34+18916; cs!=w34+18917; cs+=1) *rr++ = *cs;
-  w04 *= w08;
-  w02 = 2.5000000000000000e-01;
-  w02 *= w15;
-  w02  = (w05+w02);
-  w08 *= w02;
-  w08 = (- w08 );
-  w08 = exp( w08 );
-  w04 *= w08;
-  w03 -= w04;
-  w03 = casadi_fabs( w03 );
-  w04  = (w06<w03);
-  w04  = (w14&&w04);
-  w08  = (w04?w03:0);
-  w17 = (! w04 );
-  w17  = (w17?w06:0);
-  w08 += w17;
-  for (rr=(&w17), cs=w34+18914; cs!=w34+18915; cs+=1) *rr++ = *cs;
-  for (rr=(&w06), cs=w38+13; cs!=w38+14; cs+=1) *rr++ = *cs;
-  w17 *= w06;
-  for (rr=(&w06), cs=w34+18915; cs!=w34+18916; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w34+18916; cs!=w34+18917; cs+=1) *rr++ = *cs;
-  w06 *= w18;
-  w19 = 5.0000000000000000e-01;
-  w19 *= w15;
-  w19  = (w05+w19);
-  w18 *= w19;
-  w18 = (- w18 );
-  w18 = exp( w18 );
-  w06 *= w18;
-  w17 -= w06;
-  w17 = casadi_fabs( w17 );
-  w06  = (w08<w17);
-  w06  = (w14&&w06);
-  w18  = (w06?w17:0);
-  w20 = (! w06 );
-  w20  = (w20?w08:0);
-  w18 += w20;
-  for (rr=(&w20), cs=w34+18914; cs!=w34+18915; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w38+16; cs!=w38+17; cs+=1) *rr++ = *cs;
-  w20 *= w08;
-  for (rr=(&w08), cs=w34+18915; cs!=w34+18916; cs+=1) *rr++ = *cs;
-  for (rr=(&w21), cs=w34+18916; cs!=w34+18917; cs+=1) *rr++ = *cs;
-  w08 *= w21;
-  w22 = 7.5000000000000000e-01;
-  w22 *= w15;
-  w22  = (w05+w22);
-  w21 *= w22;
-  w21 = (- w21 );
-  w21 = exp( w21 );
-  w08 *= w21;
-  w20 -= w08;
-  w20 = casadi_fabs( w20 );
-  w08  = (w18<w20);
-  w08  = (w14&&w08);
-  w21  = (w08?w20:0);
-  w23 = (! w08 );
-  w23  = (w23?w18:0);
-  w21 += w23;
-  for (rr=(&w23), cs=w34+18914; cs!=w34+18915; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  w23 *= w18;
-  for (rr=(&w18), cs=w34+18915; cs!=w34+18916; cs+=1) *rr++ = *cs;
-  for (rr=(&w24), cs=w34+18916; cs!=w34+18917; cs+=1) *rr++ = *cs;
-  w18 *= w24;
-  w05 += w15;
-  w24 *= w05;
-  w24 = (- w24 );
-  w24 = exp( w24 );
-  w18 *= w24;
-  w23 -= w18;
-  w23 = casadi_fabs( w23 );
-  w18  = (w21<w23);
-  w18  = (w14&&w18);
-  w24  = (w18?w05:0);
-  w15 = (! w18 );
-  w25  = (w08?w22:0);
-  w26 = (! w08 );
-  w27  = (w06?w19:0);
-  w28 = (! w06 );
-  w29  = (w04?w02:0);
-  w30 = (! w04 );
-  for (rr=(&w31), cs=w34+18931; cs!=w34+18932; cs+=1) *rr++ = *cs;
-  w30  = (w30?w31:0);
-  w29 += w30;
-  w28  = (w28?w29:0);
-  w27 += w28;
-  w26  = (w26?w27:0);
-  w25 += w26;
-  w15  = (w15?w25:0);
-  w24 += w15;
-  if (res[0]) res[0][12] = w24;
-  w24  = (w18?w23:0);
-  w15 = (! w18 );
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][13] = w24;
-  w24  = (w14?w22:0);
-  w15 = (! w14 );
-  w21  = (w14?w19:0);
-  w25 = (! w14 );
-  w26  = (w14?w02:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+18939; cs!=w34+18940; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+18933; cs!=w34+18934; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][14] = w24;
-  w24  = (w14?w20:0);
-  w15 = (! w14 );
-  w21  = (w14?w17:0);
-  w25 = (! w14 );
-  w26  = (w14?w03:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+18940; cs!=w34+18941; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+18934; cs!=w34+18935; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][15] = w24;
-  w24 = 1.;
-  w24  = (w14?w24:0);
-  w15 = (! w14 );
-  w21 = 1.;
-  w21  = (w14?w21:0);
-  w25 = (! w14 );
-  w26 = 1.;
-  w26  = (w14?w26:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+18941; cs!=w34+18942; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+18935; cs!=w34+18936; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][16] = w24;
-  w24 = 1.;
-  w24  = (w08?w24:0);
-  w15 = (! w08 );
-  w21 = 1.;
-  w21  = (w06?w21:0);
-  w25 = (! w06 );
-  w26 = 1.;
-  w26  = (w04?w26:0);
-  w27 = (! w04 );
-  for (rr=(&w28), cs=w34+18942; cs!=w34+18943; cs+=1) *rr++ = *cs;
-  w29  = (w14&&w28);
-  w30 = (! w29 );
-  w30  = (w30?w28:0);
-  w27  = (w27?w30:0);
-  w26 += w27;
-  w27  = (w14&&w26);
-  w30 = (! w27 );
-  w30  = (w30?w26:0);
-  w25  = (w25?w30:0);
-  w21 += w25;
-  w25  = (w14&&w21);
-  w30 = (! w25 );
-  w30  = (w30?w21:0);
-  w15  = (w15?w30:0);
-  w24 += w15;
-  w24  = (w14&&w24);
-  w05  = (w24?w05:0);
-  w15 = (! w24 );
-  w22  = (w25?w22:0);
-  w30 = (! w25 );
-  w19  = (w27?w19:0);
-  w21 = (! w27 );
-  w02  = (w29?w02:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+18936; cs!=w34+18937; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][17] = w05;
-  w05  = (w24?w23:0);
-  w15 = (! w24 );
-  w22  = (w25?w20:0);
-  w30 = (! w25 );
-  w19  = (w27?w17:0);
-  w21 = (! w27 );
-  w02  = (w29?w03:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+18937; cs!=w34+18938; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][18] = w05;
-  w18 = (! w18 );
-  w05 = 1.;
-  w05  = (w24?w05:0);
-  w24 = (! w24 );
-  w08 = (! w08 );
-  w15 = 1.;
-  w15  = (w25?w15:0);
-  w25 = (! w25 );
-  w06 = (! w06 );
-  w22 = 1.;
-  w22  = (w27?w22:0);
-  w27 = (! w27 );
-  w04 = (! w04 );
-  w30 = 1.;
-  w30  = (w29?w30:0);
-  w29 = (! w29 );
-  for (rr=(&w19), cs=w34+18938; cs!=w34+18939; cs+=1) *rr++ = *cs;
-  w29  = (w29?w19:0);
-  w30 += w29;
-  w04  = (w04?w30:0);
-  w27  = (w27?w04:0);
-  w22 += w27;
-  w06  = (w06?w22:0);
-  w25  = (w25?w06:0);
-  w15 += w25;
-  w08  = (w08?w15:0);
-  w24  = (w24?w08:0);
-  w05 += w24;
-  w18  = (w18?w05:0);
-  if (res[0]) res[0][19] = w18;
-  for (rr=(&w18), cs=w34+18943; cs!=w34+18944; cs+=1) *rr++ = *cs;
-  w03  = (w18+w03);
-  w03  = (w14?w03:0);
-  w05 = (! w14 );
-  w05  = (w05?w18:0);
-  w03 += w05;
-  w17  = (w03+w17);
-  w17  = (w14?w17:0);
-  w05 = (! w14 );
-  w05  = (w05?w03:0);
-  w17 += w05;
-  w20  = (w17+w20);
-  w20  = (w14?w20:0);
-  w05 = (! w14 );
-  w05  = (w05?w17:0);
-  w20 += w05;
-  w23  = (w20+w23);
-  w23  = (w14?w23:0);
-  w14 = (! w14 );
-  w14  = (w14?w20:0);
-  w23 += w14;
-  if (res[0]) res[0][20] = w23;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_512_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f164(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_512_1_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_512_1_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_512_1_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_512_1_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_512_1_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_512_1_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_512_1_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_512_1_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_512_1_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_1_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_1_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s72;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_512_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 5;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 29182;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_512_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 29182*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+222);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+259);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+296);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+333);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10_acc10:(i0[37],i1[3x100])->(o0[37x100]) */
-static int casadi_f172(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+123, *w2=w+160;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 370, res[0]);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+30 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+370);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+60 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+740);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+90 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1110);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+120 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1480);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+150 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+1850);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+180 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2220);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+210 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2590);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+2960);
-  casadi_copy(w2+333, 37, w0);
-  wr1 = arg[1] ? arg[1]+270 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 370, res[0]+3330);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10_acc10_acc10:(i0[37],i1[3x1000])->(o0[37x1000]) */
-static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+560, *w2=w+597;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 3700, res[0]);
-  casadi_copy(w2+3663, 37, w0);
-  wr1 = arg[1] ? arg[1]+300 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 3700, res[0]+3700);
-  casadi_copy(w2+3663, 37, w0);
-  wr1 = arg[1] ? arg[1]+600 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 3700, res[0]+7400);
-  casadi_copy(w2+3663, 37, w0);
-  wr1 = arg[1] ? arg[1]+900 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 3700, res[0]+11100);
-  casadi_copy(w2+3663, 37, w0);
-  wr1 = arg[1] ? arg[1]+1200 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 3700, res[0]+14800);
-  casadi_copy(w2+3663, 37, w0);
-  wr1 = arg[1] ? arg[1]+1500 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 3700, res[0]+18500);
-  casadi_copy(w2+3663, 37, w0);
-  wr1 = arg[1] ? arg[1]+1800 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 3700, res[0]+22200);
-  casadi_copy(w2+3663, 37, w0);
-  wr1 = arg[1] ? arg[1]+2100 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 3700, res[0]+25900);
-  casadi_copy(w2+3663, 37, w0);
-  wr1 = arg[1] ? arg[1]+2400 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 3700, res[0]+29600);
-  casadi_copy(w2+3663, 37, w0);
-  wr1 = arg[1] ? arg[1]+2700 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 3700, res[0]+33300);
-  return 0;
-}
-
-/* rk4_leg_scan_1024_1:(i0[37],i1[3x1024])->(o0[37x1024]) */
-static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+4597, *w1=w+4634, *w2=w+4637, *w4=w+4674, *w6=w+5044;
-  const casadi_real **arg1=arg+2, *wr0, *wr3, *wr5;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  wr3 = arg[1] ? arg[1]+12 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+148);
-  casadi_copy(w4+333, 37, w0);
-  wr3 = arg[1] ? arg[1]+42 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+518);
-  casadi_copy(w4+333, 37, w0);
-  wr5 = arg[1] ? arg[1]+72 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 37000, res[0]+888);
-  return 0;
-}
-
-/* rk4_leg_1024_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+45074, w08, *w09=w+46099, *w10=w+47123, *w11=w+48147;
-  casadi_real *w12=w+49171, *w13=w+52243, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
-  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+55315, *w34=w+55352, *w35=w+93240, *w36=w+93249;
-  casadi_real *w37=w+93261, *w38=w+93266;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c7;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<1025; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+1024; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+1025; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<1024; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<1024; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<1024; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<1024; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<1024; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  w20 = 0.;
-  w21 = -1.;
-  w22 = 0.;
-  w23 = 0.;
-  w24 = 0.;
-  w25 = 0.;
-  w26 = 0.;
-  w27 = 0.;
-  w28 = 0.;
-  w29 = 0.;
-  w30 = 0.;
-  w31 = 0.;
-  w32 = 0.;
-  rr=w33;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w23;
-  *rr++ = w24;
-  *rr++ = w25;
-  *rr++ = w26;
-  *rr++ = w27;
-  *rr++ = w28;
-  *rr++ = w29;
-  *rr++ = w30;
-  *rr++ = w31;
-  *rr++ = w32;
-  arg1[0]=w33;
-  arg1[1]=w13;
-  res1[0]=w34;
-  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w34+37868; cs!=w34+37869; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w04), cs=w34+37869; cs!=w34+37870; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w04;
-  for (rr=(&w05), cs=w34+37872; cs!=w34+37873; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+37873; cs!=w34+37874; cs+=1) *rr++ = *cs;
-  for (rr=(&w15), cs=w34+37874; cs!=w34+37875; cs+=1) *rr++ = *cs;
-  for (rr=w35, cs=w34+37858; cs!=w34+37867; cs+=1) *rr++ = *cs;
-  rr=w36;
-  *rr++ = w05;
-  *rr++ = w14;
-  *rr++ = w15;
-  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w05), cs=w34+37870; cs!=w34+37871; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+37871; cs!=w34+37872; cs+=1) *rr++ = *cs;
-  w15  = (w14-w05);
-  for (rr=(&w03), cs=w34+37867; cs!=w34+37868; cs+=1) *rr++ = *cs;
-  rr=w37;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w14;
-  *rr++ = w03;
-  *rr++ = w04;
-  arg1[0]=w36;
-  arg1[1]=w37;
-  res1[0]=w38;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w15), cs=w38+0; cs!=w38+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w15;
-  for (rr=(&w15), cs=w38+1; cs!=w38+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w15;
-  for (rr=(&w03), cs=w38+2; cs!=w38+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w03;
-  for (rr=(&w03), cs=w38+3; cs!=w38+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w03;
-  for (rr=(&w03), cs=w38+4; cs!=w38+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w03;
-  for (rr=(&w03), cs=w38+5; cs!=w38+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w03;
-  for (rr=(&w03), cs=w38+6; cs!=w38+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w03;
-  for (rr=(&w03), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w03;
-  if (res[0]) res[0][10] = w05;
-  if (res[0]) res[0][11] = w14;
-  w14 = 5.0000000000000000e-01;
-  w14  = (w14<w06);
-  for (rr=(&w06), cs=w34+37876; cs!=w34+37877; cs+=1) *rr++ = *cs;
-  for (rr=(&w03), cs=w34+37858; cs!=w34+37859; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w38+10; cs!=w38+11; cs+=1) *rr++ = *cs;
-  w03 *= w04;
-  for (rr=(&w04), cs=w34+37859; cs!=w34+37860; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w34+37860; cs!=w34+37861; cs+=1) *rr++ = *cs;
-  w04 *= w08;
-  w02 = 2.5000000000000000e-01;
-  w02 *= w15;
-  w02  = (w05+w02);
-  w08 *= w02;
-  w08 = (- w08 );
-  w08 = exp( w08 );
-  w04 *= w08;
-  w03 -= w04;
-  w03 = casadi_fabs( w03 );
-  w04  = (w06<w03);
-  w04  = (w14&&w04);
-  w08  = (w04?w03:0);
-  w17 = (! w04 );
-  w17  = (w17?w06:0);
-  w08 += w17;
-  for (rr=(&w17), cs=w34+37858; cs!=w34+37859; cs+=1) *rr++ = *cs;
-  for (rr=(&w06), cs=w38+13; cs!=w38+14; cs+=1) *rr++ = *cs;
-  w17 *= w06;
-  for (rr=(&w06), cs=w34+37859; cs!=w34+37860; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w34+37860; cs!=w34+37861; cs+=1) *rr++ = *cs;
-  w06 *= w18;
-  w19 = 5.0000000000000000e-01;
-  w19 *= w15;
-  w19  = (w05+w19);
-  w18 *= w19;
-  w18 = (- w18 );
-  w18 = exp( w18 );
-  w06 *= w18;
-  w17 -= w06;
-  w17 = casadi_fabs( w17 );
-  w06  = (w08<w17);
-  w06  = (w14&&w06);
-  w18  = (w06?w17:0);
-  w20 = (! w06 );
-  w20  = (w20?w08:0);
-  w18 += w20;
-  for (rr=(&w20), cs=w34+37858; cs!=w34+37859; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w38+16; cs!=w38+17; cs+=1) *rr++ = *cs;
-  w20 *= w08;
-  for (rr=(&w08), cs=w34+37859; cs!=w34+37860; cs+=1) *rr++ = *cs;
-  for (rr=(&w21), cs=w34+37860; cs!=w34+37861; cs+=1) *rr++ = *cs;
-  w08 *= w21;
-  w22 = 7.5000000000000000e-01;
-  w22 *= w15;
-  w22  = (w05+w22);
-  w21 *= w22;
-  w21 = (- w21 );
-  w21 = exp( w21 );
-  w08 *= w21;
-  w20 -= w08;
-  w20 = casadi_fabs( w20 );
-  w08  = (w18<w20);
-  w08  = (w14&&w08);
-  w21  = (w08?w20:0);
-  w23 = (! w08 );
-  w23  = (w23?w18:0);
-  w21 += w23;
-  for (rr=(&w23), cs=w34+37858; cs!=w34+37859; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  w23 *= w18;
-  for (rr=(&w18), cs=w34+37859; cs!=w34+37860; cs+=1) *rr++ = *cs;
-  for (rr=(&w24), cs=w34+37860; cs!=w34+37861; cs+=1) *rr++ = *cs;
-  w18 *= w24;
-  w05 += w15;
-  w24 *= w05;
-  w24 = (- w24 );
-  w24 = exp( w24 );
-  w18 *= w24;
-  w23 -= w18;
-  w23 = casadi_fabs( w23 );
-  w18  = (w21<w23);
-  w18  = (w14&&w18);
-  w24  = (w18?w05:0);
-  w15 = (! w18 );
-  w25  = (w08?w22:0);
-  w26 = (! w08 );
-  w27  = (w06?w19:0);
-  w28 = (! w06 );
-  w29  = (w04?w02:0);
-  w30 = (! w04 );
-  for (rr=(&w31), cs=w34+37875; cs!=w34+37876; cs+=1) *rr++ = *cs;
-  w30  = (w30?w31:0);
-  w29 += w30;
-  w28  = (w28?w29:0);
-  w27 += w28;
-  w26  = (w26?w27:0);
-  w25 += w26;
-  w15  = (w15?w25:0);
-  w24 += w15;
-  if (res[0]) res[0][12] = w24;
-  w24  = (w18?w23:0);
-  w15 = (! w18 );
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][13] = w24;
-  w24  = (w14?w22:0);
-  w15 = (! w14 );
-  w21  = (w14?w19:0);
-  w25 = (! w14 );
-  w26  = (w14?w02:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+37883; cs!=w34+37884; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+37877; cs!=w34+37878; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][14] = w24;
-  w24  = (w14?w20:0);
-  w15 = (! w14 );
-  w21  = (w14?w17:0);
-  w25 = (! w14 );
-  w26  = (w14?w03:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+37884; cs!=w34+37885; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+37878; cs!=w34+37879; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][15] = w24;
-  w24 = 1.;
-  w24  = (w14?w24:0);
-  w15 = (! w14 );
-  w21 = 1.;
-  w21  = (w14?w21:0);
-  w25 = (! w14 );
-  w26 = 1.;
-  w26  = (w14?w26:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+37885; cs!=w34+37886; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+37879; cs!=w34+37880; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][16] = w24;
-  w24 = 1.;
-  w24  = (w08?w24:0);
-  w15 = (! w08 );
-  w21 = 1.;
-  w21  = (w06?w21:0);
-  w25 = (! w06 );
-  w26 = 1.;
-  w26  = (w04?w26:0);
-  w27 = (! w04 );
-  for (rr=(&w28), cs=w34+37886; cs!=w34+37887; cs+=1) *rr++ = *cs;
-  w29  = (w14&&w28);
-  w30 = (! w29 );
-  w30  = (w30?w28:0);
-  w27  = (w27?w30:0);
-  w26 += w27;
-  w27  = (w14&&w26);
-  w30 = (! w27 );
-  w30  = (w30?w26:0);
-  w25  = (w25?w30:0);
-  w21 += w25;
-  w25  = (w14&&w21);
-  w30 = (! w25 );
-  w30  = (w30?w21:0);
-  w15  = (w15?w30:0);
-  w24 += w15;
-  w24  = (w14&&w24);
-  w05  = (w24?w05:0);
-  w15 = (! w24 );
-  w22  = (w25?w22:0);
-  w30 = (! w25 );
-  w19  = (w27?w19:0);
-  w21 = (! w27 );
-  w02  = (w29?w02:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+37880; cs!=w34+37881; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][17] = w05;
-  w05  = (w24?w23:0);
-  w15 = (! w24 );
-  w22  = (w25?w20:0);
-  w30 = (! w25 );
-  w19  = (w27?w17:0);
-  w21 = (! w27 );
-  w02  = (w29?w03:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+37881; cs!=w34+37882; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][18] = w05;
-  w18 = (! w18 );
-  w05 = 1.;
-  w05  = (w24?w05:0);
-  w24 = (! w24 );
-  w08 = (! w08 );
-  w15 = 1.;
-  w15  = (w25?w15:0);
-  w25 = (! w25 );
-  w06 = (! w06 );
-  w22 = 1.;
-  w22  = (w27?w22:0);
-  w27 = (! w27 );
-  w04 = (! w04 );
-  w30 = 1.;
-  w30  = (w29?w30:0);
-  w29 = (! w29 );
-  for (rr=(&w19), cs=w34+37882; cs!=w34+37883; cs+=1) *rr++ = *cs;
-  w29  = (w29?w19:0);
-  w30 += w29;
-  w04  = (w04?w30:0);
-  w27  = (w27?w04:0);
-  w22 += w27;
-  w06  = (w06?w22:0);
-  w25  = (w25?w06:0);
-  w15 += w25;
-  w08  = (w08?w15:0);
-  w24  = (w24?w08:0);
-  w05 += w24;
-  w18  = (w18?w05:0);
-  if (res[0]) res[0][19] = w18;
-  for (rr=(&w18), cs=w34+37887; cs!=w34+37888; cs+=1) *rr++ = *cs;
-  w03  = (w18+w03);
-  w03  = (w14?w03:0);
-  w05 = (! w14 );
-  w05  = (w05?w18:0);
-  w03 += w05;
-  w17  = (w03+w17);
-  w17  = (w14?w17:0);
-  w05 = (! w14 );
-  w05  = (w05?w03:0);
-  w17 += w05;
-  w20  = (w17+w20);
-  w20  = (w14?w20:0);
-  w05 = (! w14 );
-  w05  = (w05?w17:0);
-  w20 += w05;
-  w23  = (w20+w23);
-  w23  = (w14?w23:0);
-  w14 = (! w14 );
-  w14  = (w14?w20:0);
-  w23 += w14;
-  if (res[0]) res[0][20] = w23;
-  return 0;
-}
-
 CASADI_SYMBOL_EXPORT int rk4_leg_1024_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f168(arg, res, iw, w, mem);
+  return casadi_f187(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_1024_1_checkout(void) {
@@ -52399,17 +52594,109 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_1024_1_sparsity_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT int rk4_leg_1024_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 93283;
+  if (sz_w) *sz_w = 15060;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_1024_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 93283*sizeof(casadi_real);
+  if (sz_w) *sz_w = 15060*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_legs_64_256:(i0[13],i1)->(o0[33]) */
+static int casadi_f193(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, w1, *w2=w+5654, *w3=w+5666;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  w1 = arg[1] ? arg[1][0] : 0;
+  arg1[0]=wr0;
+  arg1[1]=(&w1);
+  res1[0]=w2;
+  if (casadi_f128(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 12, res[0]);
+  arg1[0]=wr0;
+  arg1[1]=(&w1);
+  res1[0]=w3;
+  if (casadi_f175(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w3, 21, res[0]+12);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_legs_64_256(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f193(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_legs_64_256_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_legs_64_256_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_legs_64_256_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_legs_64_256_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_legs_64_256_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_legs_64_256_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_legs_64_256_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_legs_64_256_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_legs_64_256_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_legs_64_256_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s71;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_legs_64_256_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s73;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_legs_64_256_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 30;
+  if (sz_res) *sz_res = 8;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 5687;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_legs_64_256_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 30*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 5687*sizeof(casadi_real);
   return 0;
 }
 

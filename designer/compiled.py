@@ -58,6 +58,7 @@ def functions():
     # phase 2's legs in one call each (designer.flight.phase2: 64 steps and up)
     for peak in (False, True):
         out += [rk4.leg_function(2**k, peak=peak) for k in LEG_POWERS]
+    out.append(rk4.leg_pair_function())  # the first two in one call
     return out
 
 

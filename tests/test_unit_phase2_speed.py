@@ -391,3 +391,15 @@ def test_switch_pair_in_one_call_is_two_flights(designed):
             np.testing.assert_array_equal(out[4 * i:4 * i + 4], end)
         np.testing.assert_allclose(out[8:11], rk4.law_rates(t_law, *out[4:7], prm), rtol=0,
                                    atol=1e-15)
+
+
+def test_peak_of_three_is_validates_peak():
+    """_peak3 (the refinement on floats, of the fused leg's best sample and its neighbours)
+    is designer.flight.validate._peak of the three samples, bit for bit (20 000 triples,
+    the middle the largest, the parabola refining every one)."""
+    rng = np.random.default_rng(5)
+    for _ in range(20000):
+        t = np.sort(rng.uniform(0.0, 1.0, 3)) * 10.0 ** rng.integers(-3, 2)
+        y = rng.uniform(0.0, 1.0, 3)
+        y[1] = y.max() + rng.uniform(0.0, 1e-3)
+        assert P._peak3(*t.tolist(), *y.tolist()) == _peak(t, y)

@@ -213,10 +213,13 @@ class _Rk4Leg:
         return _peak(self.t_pk, np.abs(heading_rate(self.r_pk[2], self.t_pk, N, b0, b1)))
 
     def gap(self, other):
-        """How far two flights' arrivals are apart (scaled)."""
-        dchi = np.angle(np.exp(1j * (self.chi_end - other.chi_end)))
-        return max(abs(self.t_end - other.t_end), *np.abs(self.y_end[:2] - other.y_end[:2]),
-                   self.r_T * abs(dchi))
+        """How far two flights' arrivals are apart (scaled): time, position and r_T times
+        the heading (its difference wrapped to [-pi, pi])."""
+        d = self.chi_end - other.chi_end
+        dchi = math.atan2(math.sin(d), math.cos(d))
+        a, b = self.y_end, other.y_end
+        return max(abs(self.t_end - other.t_end), abs(float(a[0] - b[0])),
+                   abs(float(a[1] - b[1])), self.r_T * abs(dchi))
 
 
 class _FusedLeg:
@@ -226,9 +229,10 @@ class _FusedLeg:
     the call cannot stand for it (no event on the nodes, the secant not done, numbers not
     finite): then _Rk4Leg flies it."""
 
-    def __init__(self, prm, y0, r_T, T, n, *, peak=False):
+    def __init__(self, prm, y0, r_T, T, n, *, peak=False, out=None):
         self.prm, self.r_T = prm, r_T
-        out = rk4.fly_leg(prm, y0, T, n, r_T, peak=peak)
+        if out is None:
+            out = rk4.fly_leg(prm, y0, T, n, r_T, peak=peak)
         found, kind, done, h, x, y, theta, vx, vy, theta_dot, t0, _ = out[:len(rk4.LEG_OUT)]
         self.ok = found == 1.0 and done == 1.0 and math.isfinite(sum(out))
         if not self.ok:
@@ -245,10 +249,32 @@ class _FusedLeg:
         refines it (by the parabola through its neighbours, when it has both)."""
         bt, bn, pt, pn, has_prev, nt, nn, has_next, _ = self._scan
         if has_prev == 1.0 and has_next == 1.0:
-            return _peak(np.array([pt, bt, nt]), np.array([pn, bn, nn]))
+            return _peak3(pt, bt, nt, pn, bn, nn)
         return bn
 
     gap = _Rk4Leg.gap
+
+    @classmethod
+    def pair(cls, prm, y0, r_T, T):
+        """The first two legs (rk4.LEG_PAIR steps; the second with its peak) in one call."""
+        first, second = rk4.fly_leg_pair(prm, y0, T, r_T)
+        return [cls(prm, y0, r_T, T, rk4.LEG_PAIR[0], out=first),
+                cls(prm, y0, r_T, T, rk4.LEG_PAIR[1], peak=True, out=second)]
+
+
+def _peak3(t0, t1, t2, y0, y1, y2):
+    """designer.flight.validate._peak of three samples whose largest is the middle one (the
+    same arithmetic, on floats): y1, refined by the parabola through the three."""
+    peak = y1
+    den = (t0 - t1) * (t0 - t2) * (t1 - t2)
+    if den != 0.0:
+        A = (t2 * (y1 - y0) + t1 * (y0 - y2) + t0 * (y2 - y1)) / den
+        B = (t2 ** 2 * (y0 - y1) + t1 ** 2 * (y2 - y0) + t0 ** 2 * (y1 - y2)) / den
+        if A < 0.0:
+            tv = -B / (2 * A)
+            if t0 <= tv <= t2:
+                peak = max(peak, y1 + A * (tv - t1) ** 2 + (2 * A * t1 + B) * (tv - t1))
+    return peak
 
 
 def _flies_fused(n):
@@ -321,11 +347,17 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
         return None
     # 64 then 256 steps first: a flight to 1 % of the distance is never done in fewer
     n, q, prev = RK4_FIRST, 4, None
+    # a design (the numbers alone): each leg in one call, the first two together
+    fused = samples_per_s is None
+    first = _FusedLeg.pair(prm, ys0, r_T, T) if fused and (n, 4 * n) == rk4.LEG_PAIR else []
     while True:  # the first flight is only compared: its inner rates are not wanted
         leg = None
-        if samples_per_s is None and _flies_fused(n):  # a design: the numbers alone
+        if first:
+            leg = first.pop(0)
+        elif fused and _flies_fused(n):
             leg = _FusedLeg(prm, ys0, r_T, T, n, peak=prev is not None)
-            leg = leg if leg.ok else None
+        if leg is not None and not leg.ok:
+            leg = None
         if leg is None:
             leg = _Rk4Leg(prm, ys0, r_T, T, n, tm, inner=prev is not None)
         if leg.kind is None:
@@ -469,9 +501,10 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
 def _closest(law, y_end, v_end):
     """After the terminal radius the velocity is held: (the time from there to the straight
     line's closest point to the target, the miss there), in closed form."""
-    d = law.target - y_end[0:2]
-    t_star = max(0.0, float(d @ v_end) / (law.s * law.s))
-    return t_star, float(np.hypot(*(d - v_end * t_star)))
+    dx, dy = float(law.target[0] - y_end[0]), float(law.target[1] - y_end[1])
+    vx, vy = float(v_end[0]), float(v_end[1])
+    t_star = max(0.0, (dx * vx + dy * vy) / (law.s * law.s))
+    return t_star, math.hypot(dx - vx * t_star, dy - vy * t_star)
 
 
 def _held(law, track, t_end, y_end, v_end, chi_end, t_star, switch_time_s, name):

@@ -752,6 +752,38 @@ def _leg_step(peak):
     return _LEG_STEPS[peak]
 
 
+#: Steps of the inner chunk of :func:`_fold`.
+FOLD_CHUNK = 16
+
+
+def _fold(step, n, name):
+    """The carry after n steps of ``step`` (a mapaccum's last column), as chunks of
+    :data:`FOLD_CHUNK` steps folded in turn: the same steps in the same order, without the
+    whole n-step trajectory in the work memory (16 columns at a time, not n: the function's
+    memory stays in the cache)."""
+    k = FOLD_CHUNK
+    if n <= k or n % k:
+        return _Last(step.mapaccum(name, n), n)
+    acc = ca.MX.sym("acc", step.size1_in(0))
+    th = ca.MX.sym("th", step.size1_in(1), k)
+    inner = ca.Function(f"{name}_chunk", [acc, th], [step.mapaccum(f"{name}_{k}", k)(acc, th)
+                                                       [:, k - 1]])
+    return _Last(inner.mapaccum(name, n // k), n // k)
+
+
+class _Last:
+    """A mapaccum called for its last column only."""
+
+    def __init__(self, f, n):
+        self.f, self.n = f, n
+
+    def __call__(self, acc, th):
+        return self.f(acc, th)[:, self.n - 1]
+
+
+_LEG_FUNCS = {}
+
+
 def leg_function(n, *, peak=False):
     """Phase 2's n-step RK4 leg in one function (named ``rk4_leg_{n}_{0 or 1}``): the flight
     of :func:`fly_track` on the nodes, its first event after the first node (the range down
@@ -764,6 +796,8 @@ def leg_function(n, *, peak=False):
     [:data:`LEG_OUT` (and :data:`LEG_PEAK_OUT` with ``peak``)]. ``found`` 0: no event on
     the nodes (the caller extends the flight); ``done`` 0: the secant did not finish within
     its iterations."""
+    if (n, peak) in _LEG_FUNCS:
+        return _LEG_FUNCS[n, peak]
     acc0 = ca.MX.sym("y", 3 + len(PARAMS) + 1)
     T = ca.MX.sym("T")
     th = _grid_th(T, n)
@@ -772,9 +806,8 @@ def leg_function(n, *, peak=False):
         init[len(_LEG_HIT) - 1 + _LEG_SCAN.index("bn")] = -1.0  # below any |rate|
     y0, prm0, t0 = acc0[:3], acc0[3:3 + len(PARAMS)], th[0, 0]
     k1 = law_rates(t0, y0[0], y0[1], y0[2], prm0)  # the first node's rates
-    traj = _leg_step(peak).mapaccum(f"rk4_leg_scan_{n}_{int(peak)}", n)(
+    last = _fold(_leg_step(peak), n, f"rk4_leg_scan_{n}_{int(peak)}")(
         ca.vertcat(y0, *k1, _turn_rate(k1[2], t0, prm0), acc0[3:], *init), th)
-    last = traj[:, n - 1]
     base = 7 + len(PARAMS)
     hit = {k: last[base + i] for i, k in enumerate(_LEG_HIT)}
     prm = last[7:base]
@@ -794,7 +827,9 @@ def leg_function(n, *, peak=False):
             _scan_push(v, t_s, _turn_rate(ev[8 + 3 * i + 2], t_s, prm), found)
         _scan_push(v, t_end, _turn_rate(ev[7], t_end, prm), found)
         out += [v[k] for k in LEG_PEAK_OUT]
-    return ca.Function(f"rk4_leg_{n}_{int(peak)}", [acc0, T], [ca.vertcat(*out)])
+    _LEG_FUNCS[n, peak] = ca.Function(f"rk4_leg_{n}_{int(peak)}", [acc0, T],
+                                      [ca.vertcat(*out)])
+    return _LEG_FUNCS[n, peak]
 
 
 def fly_leg(prm, state0, T, n, r_T, *, peak=False):
@@ -808,3 +843,32 @@ def fly_leg(prm, state0, T, n, r_T, *, peak=False):
     acc[3:-1] = prm
     acc[-1] = r_T
     return _CHUNKS[key](acc, (T,))[0].tolist()
+
+
+#: Phase 2's first two legs, flown in one call (:func:`leg_pair_function`): their steps.
+LEG_PAIR = (64, 256)
+
+
+def leg_pair_function(pair=LEG_PAIR):
+    """The legs of :func:`leg_function` of ``pair`` steps, the first without the peak, the
+    second with it, in one function (named ``rk4_legs_{n1}_{n2}``): (state, parameters,
+    r_T; T) -> [the first's :data:`LEG_OUT`, the second's :data:`LEG_OUT` and
+    :data:`LEG_PEAK_OUT`]."""
+    acc0 = ca.MX.sym("y", 3 + len(PARAMS) + 1)
+    T = ca.MX.sym("T")
+    outs = [leg_function(n, peak=i == 1)(acc0, T) for i, n in enumerate(pair)]
+    return ca.Function(f"rk4_legs_{pair[0]}_{pair[1]}", [acc0, T], [ca.vertcat(*outs)])
+
+
+def fly_leg_pair(prm, state0, T, r_T, *, pair=LEG_PAIR):
+    """:func:`leg_pair_function` (compiled where the library has it): the two lists of
+    :func:`fly_leg`."""
+    key = ("legs", pair)
+    if key not in _CHUNKS:
+        _CHUNKS[key] = Evaluator(leg_pair_function(pair), compiled=True)
+    acc = np.empty(3 + len(PARAMS) + 1)
+    acc[:3] = state0
+    acc[3:-1] = prm
+    acc[-1] = r_T
+    out = _CHUNKS[key](acc, (T,))[0].tolist()
+    return out[:len(LEG_OUT)], out[len(LEG_OUT):]
