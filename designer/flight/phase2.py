@@ -334,8 +334,8 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
 
     Returns (ts, states (4, k), velocities, chi, overloads, end kind, peak, end) in world
     units, times from the switch (``ts`` None with ``samples_per_s`` None: no track); end
-    kind "terminal" or "closest"; end: (time, state (4,), velocity (2,), chi) at the end of
-    the law, the flight's own (the same whatever the samples).
+    kind "terminal" or "closest"; end: (time, state (4,), velocity (2,), chi; chi None
+    without a track) at the end of the law, the flight's own (the same whatever the samples).
     """
     L = max(float(np.hypot(*(law.target - y0[0:2]))), 1e-300)
     T_u = L / law.s
@@ -377,9 +377,10 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
     t_end, y_end = leg.t_end, leg.y_end
     end = (t_end * T_u, np.array([y_end[0] * L + law.target[0], y_end[1] * L + law.target[1],
                                   y_end[2], y0[3] + t_end * L]),
-           leg.end_rates[:2] * law.s, float(offset_heading(y_end[2], t_end, *prm[:4])))
-    if samples_per_s is None:
+           leg.end_rates[:2] * law.s, None)
+    if samples_per_s is None:  # no track: its last heading is not wanted
         return None, None, None, None, None, leg.kind, peak, end
+    end = (*end[:3], float(offset_heading(y_end[2], t_end, *prm[:4])))
     # samples as the precise flight has them (cosine grid at samples_per_s and the nodes),
     # states on each step's cubic Hermite interpolant; the last the end node's own
     tn, sn, rates = leg.ts, leg.states, leg.rates

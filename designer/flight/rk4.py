@@ -400,58 +400,69 @@ def _event_g(t, state, rates, r_T, terminal):
 _EVENTS = {}
 
 
+def _secant_iteration():
+    """One iteration of the secant (Illinois) of :func:`event_function`, on its carry: the
+    bracket (a, f(a), b, f(b)), the state at t0 + b, the side last replaced; then, carried
+    unchanged, the step's start (state, parameters, t0), r_T, terminal and the tolerance.
+    Once stopped (f(b) = 0 or the bracket within the tolerance) it leaves every number."""
+    if "iteration" not in _EVENTS:
+        c = ca.SX.sym("c", 8 + 3 + len(PARAMS) + 4)
+        a, fa, b, fb = c[0], c[1], c[2], c[3]
+        yb, side = [c[4], c[5], c[6]], c[7]
+        y0 = [c[8], c[9], c[10]]
+        prm = c[11:11 + len(PARAMS)]
+        t0, r_T, terminal, tol = (c[11 + len(PARAMS) + i] for i in range(4))
+        go = ca.logic_not(ca.logic_or(fb == 0.0, ca.fabs(b - a) <= tol))
+        m = b - fb * (b - a) / (fb - fa)
+        ym = rk4_step(t0, m, y0, prm)
+        fm = _event_g(t0 + m, ym, law_rates(t0 + m, ym[0], ym[1], ym[2], prm), r_T, terminal)
+        left = (fm > 0.0) == (fa > 0.0)  # the new point replaces a
+        sel = ca.if_else
+        a_n = sel(left, m, a)
+        fa_n = sel(left, fm, sel(side == 1.0, fa / 2.0, fa))
+        b_n = sel(left, b, m)
+        fb_n = sel(left, sel(side == -1.0, fb / 2.0, fb), fm)
+        yb_n = [sel(left, p, q) for p, q in zip(yb, ym, strict=True)]
+        side_n = sel(left, -1.0, 1.0)
+        out = [sel(go, n, o) for n, o in zip([a_n, fa_n, b_n, fb_n, *yb_n, side_n],
+                                             [a, fa, b, fb, *yb, side], strict=True)]
+        _EVENTS["iteration"] = ca.Function("rk4_secant_iteration", [c],
+                                           [ca.vertcat(*out, c[8:])])
+    return _EVENTS["iteration"]
+
+
 def event_function(iterations=EVENT_ITERATIONS):
     """The crossing of an event inside one RK4 step of :func:`law_rates`, by the secant
-    (Illinois) on the step's length, ``iterations`` of it unrolled (named
-    ``rk4_event_{iterations}``): (state and parameters at the step's start, (t0, h, t1, r_T,
-    terminal)) -> [done, the length h* found, the state at t0 + h*, its rates (vx, vy,
-    theta_dot), then the rates at the :data:`SUBSTEPS` of the step [t0, t0 + h*] on its
-    cubic Hermite interpolant]. ``t1`` is the next node's time (the stopping rule's scale),
-    ``terminal`` 1 for the range down to r_T, 0 for the range minimum (:func:`_event_g`).
+    (Illinois) on the step's length, ``iterations`` of it (:func:`_secant_iteration`, one
+    after the other; named ``rk4_event_{iterations}``): (state and parameters at the step's
+    start, (t0, h, t1, r_T, terminal)) -> [done, the length h* found, the state at t0 + h*,
+    its rates (vx, vy, theta_dot), then the rates at the :data:`SUBSTEPS` of the step
+    [t0, t0 + h*] on its cubic Hermite interpolant]. ``t1`` is the next node's time (the
+    stopping rule's scale), ``terminal`` 1 for the range down to r_T, 0 for the range
+    minimum (:func:`_event_g`).
 
     The secant starts from the bracket [0, h] and stops, as :class:`designer.flight.phase2`'s
     did in Python, once g(b) = 0 or the bracket is 4 eps * max(t1, 1) wide; ``done`` is 0
     when it had not stopped within ``iterations``. Where it stopped, later iterations leave
     every number as it was (the same numbers as the Python loop)."""
     if iterations not in _EVENTS:
-        acc = ca.SX.sym("y", 3 + len(PARAMS))
-        ev = ca.SX.sym("ev", 5)
+        acc = ca.MX.sym("y", 3 + len(PARAMS))
+        ev = ca.MX.sym("ev", 5)
         t0, hb, t1, r_T, terminal = (ev[i] for i in range(5))
         prm = acc[3:]
         y0 = [acc[i] for i in range(3)]
         k1 = law_rates(t0, y0[0], y0[1], y0[2], prm)
-
-        def g(h):
-            y = rk4_step(t0, h, y0, prm)
-            return _event_g(t0 + h, y, law_rates(t0 + h, y[0], y[1], y[2], prm), r_T,
-                            terminal), y
-
-        a, fa = 0.0, _event_g(t0, y0, k1, r_T, terminal)
-        b = hb
-        fb, yb = g(hb)
-        side = 0.0
+        yb = rk4_step(t0, hb, y0, prm)
+        fb = _event_g(t0 + hb, yb, law_rates(t0 + hb, yb[0], yb[1], yb[2], prm), r_T,
+                      terminal)
+        fa = _event_g(t0, y0, k1, r_T, terminal)
         tol = 4 * np.finfo(float).eps * ca.fmax(t1, 1.0)
-
-        def stopped(a, b, fb):
-            return ca.logic_or(fb == 0.0, ca.fabs(b - a) <= tol)
-
-        for _ in range(iterations):
-            go = ca.logic_not(stopped(a, b, fb))
-            m = b - fb * (b - a) / (fb - fa)
-            fm, ym = g(m)
-            left = (fm > 0.0) == (fa > 0.0)  # the new point replaces a
-            sel = ca.if_else
-            a_n = sel(left, m, a)
-            fa_n = sel(left, fm, sel(side == 1.0, fa / 2.0, fa))
-            b_n = sel(left, b, m)
-            fb_n = sel(left, sel(side == -1.0, fb / 2.0, fb), fm)
-            yb_n = [sel(left, p, q) for p, q in zip(yb, ym, strict=True)]
-            side_n = sel(left, -1.0, 1.0)
-            a, fa, b, fb = (sel(go, n, o) for n, o in ((a_n, a), (fa_n, fa), (b_n, b),
-                                                       (fb_n, fb)))
-            yb = [sel(go, n, o) for n, o in zip(yb_n, yb, strict=True)]
-            side = sel(go, side_n, side)
-        done = stopped(a, b, fb)
+        c = ca.vertcat(0.0, fa, hb, fb, *yb, 0.0, acc, t0, r_T, terminal, tol)
+        if iterations:
+            it = _secant_iteration()
+            c = it.mapaccum(f"rk4_secant_{iterations}", iterations)(c)[:, iterations - 1]
+        a, b, fb, yb = c[0], c[2], c[3], [c[4], c[5], c[6]]
+        done = ca.logic_or(fb == 0.0, ca.fabs(b - a) <= tol)
         t_end = t0 + b
         r_end = law_rates(t_end, yb[0], yb[1], yb[2], prm)
         h = t_end - t0

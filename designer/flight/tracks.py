@@ -158,7 +158,8 @@ def state_at(u: FlownUav, t_s):
         first = rk4.fly_switch(prm, y0, t_law)
         prev, end, n, q = first[0:4], first[4:8], 2 * SWITCH_FIRST, 2
         while True:
-            err = rk4.richardson_order(float(np.max(np.abs(end - prev))), q, SWITCH_ORDER)
+            gap = max(abs(a - b) for a, b in zip(end.tolist(), prev.tolist(), strict=True))
+            err = rk4.richardson_order(gap, q, SWITCH_ORDER)
             if err <= SWITCH_ACCURACY or n >= SWITCH_MOST:
                 break
             q = rk4.steps_factor_order(err, SWITCH_ACCURACY, SWITCH_ORDER)
