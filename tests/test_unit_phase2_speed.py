@@ -93,7 +93,7 @@ def test_leg_with_its_own_rates_is_the_old_leg(designed, n):
     """Rates from the flight (C) instead of numpy's afterwards, the event by the compiled
     secant: the end to 1e-14 (scaled: fractions of the distance at the switch; the flights'
     accuracy is 1e-11; measured: the same bits), the overloads on the nodes and inside the
-    steps to 1e-11 of the largest (measured 2.9e-13: numpy's sine and cosine and C's differ
+    steps to 1e-11 of the largest (measured 1.1e-12: numpy's sine and cosine and C's differ
     in their last bits, and theta_dot near the terminal radius divides by r^2 ~ 1e-4), the
     peak to 1e-12 of itself (measured: the same bits)."""
     for u in designed.uavs:
