@@ -40,7 +40,7 @@ REL, ABS = 1e-6, 1e-6
 FLOWN_PEAK_REL = 1e-4
 #: Phase 2 and the mission (issue 11): the phase-1 state at the switch and phase 2 are flown by
 #: the adaptive RK4 now, within 1.3e-6 m and 3e-7 m/s of a DOP853 at rtol 1e-13 (measured,
-#: tests/test_crosscheck_phase2_rk4.py checks it), where the old DOP853 (rtol 1e-10, atol 1e-6
+#: tests/test_crosscheck_speed_phase2.py checks it), where the old DOP853 (rtol 1e-10, atol 1e-6
 #: on metres and on the bearing) was off by up to 4.1e-3 m and 9.5e-4 m/s at the switch
 #: (paper_two_thirds B, crossing_unequal B). psi0 at the switch moves by up to 3e-6 rad with
 #: it, and the phase-2 gains with psi0: b0 of crossing_unequal B (0.0211 rad) by 1.4e-4 of

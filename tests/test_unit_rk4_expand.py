@@ -42,8 +42,9 @@ def test_flight_function_expands_after_its_uses_and_keeps_the_numbers(monkeypatc
     from designer import calls
 
     monkeypatch.setattr(calls, "_LIBRARY", [None])
-    n = 48  # a step count no other test flies: a fresh flight function
+    n = 48
     acc, th = _inputs(n, False, 7)
+    rk4._FLIGHTS.pop((n, False), None)  # a fresh flight function, whatever flew before
     flight = rk4.flight_function(n)
     assert flight.uses == 0 and not flight.expanded
     outs = [flight(acc, th)[0] for _ in range(rk4.EXPAND_AFTER + 1)]
