@@ -136,6 +136,7 @@
 #define casadi_f193 CASADI_PREFIX(f193)
 #define casadi_f194 CASADI_PREFIX(f194)
 #define casadi_f195 CASADI_PREFIX(f195)
+#define casadi_f196 CASADI_PREFIX(f196)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f21 CASADI_PREFIX(f21)
@@ -299,6 +300,7 @@
 #define casadi_s71 CASADI_PREFIX(s71)
 #define casadi_s72 CASADI_PREFIX(s72)
 #define casadi_s73 CASADI_PREFIX(s73)
+#define casadi_s74 CASADI_PREFIX(s74)
 #define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_s9 CASADI_PREFIX(s9)
 #define casadi_sq CASADI_PREFIX(sq)
@@ -442,6 +444,7 @@ static const casadi_int casadi_s70[3] = {11, 1, 1};
 static const casadi_int casadi_s71[3] = {13, 1, 1};
 static const casadi_int casadi_s72[3] = {21, 1, 1};
 static const casadi_int casadi_s73[3] = {33, 1, 1};
+static const casadi_int casadi_s74[3] = {16, 1, 1};
 
 static const casadi_real casadi_c0[9] = 
   {0., 3.8060233744356631e-02, 1.4644660940672621e-01, 3.0865828381745508e-01, 4.9999999999999994e-01, 6.9134171618254481e-01, 8.5355339059327373e-01, 9.6193976625564337e-01,
@@ -51144,6 +51147,113 @@ CASADI_SYMBOL_EXPORT int rk4_legs_64_256_work_bytes(casadi_int *sz_arg, casadi_i
   if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 5687*sizeof(casadi_real);
+  return 0;
+}
+
+/* kernels_digest:()->(o0[16]) */
+static int casadi_f196(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0;
+  a0=48112.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=54757.;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=30681.;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=30338.;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=46972.;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=59817.;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=957.;
+  if (res[0]!=0) res[0][6]=a0;
+  a0=26381.;
+  if (res[0]!=0) res[0][7]=a0;
+  a0=20590.;
+  if (res[0]!=0) res[0][8]=a0;
+  a0=62958.;
+  if (res[0]!=0) res[0][9]=a0;
+  a0=286.;
+  if (res[0]!=0) res[0][10]=a0;
+  a0=62458.;
+  if (res[0]!=0) res[0][11]=a0;
+  a0=19521.;
+  if (res[0]!=0) res[0][12]=a0;
+  a0=9997.;
+  if (res[0]!=0) res[0][13]=a0;
+  a0=43619.;
+  if (res[0]!=0) res[0][14]=a0;
+  a0=37639.;
+  if (res[0]!=0) res[0][15]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int kernels_digest(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f196(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int kernels_digest_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void kernels_digest_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void kernels_digest_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void kernels_digest_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int kernels_digest_n_in(void) { return 0;}
+
+CASADI_SYMBOL_EXPORT casadi_int kernels_digest_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real kernels_digest_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* kernels_digest_name_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* kernels_digest_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* kernels_digest_sparsity_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* kernels_digest_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s74;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int kernels_digest_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 0;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int kernels_digest_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 0*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 

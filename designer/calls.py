@@ -18,8 +18,16 @@ never at run time): its first call evaluates both the virtual machine's function
 library's on the same arguments, and the library's is used from then on only if every
 output is the same bit for bit (a library out of date with the model is never used).
 ``DESIGNER_COMPILED=0`` in the environment turns the library off.
+
+A library generated from this very model -- the same source files (:data:`MODEL_SOURCES`)
+and CasADi version, whose digest (:func:`model_digest`) the library holds as its
+``kernels_digest`` function -- is used at once (:func:`kernel`): its functions are not built
+in CasADi first nor checked against them (that costs ~0.1 s a process: the transcription
+and phase 2's legs), since the committed source is what this model generates
+(tests/test_unit_compiled.py). A library of another digest gets the first-call check.
 """
 
+import hashlib
 import importlib.machinery
 import os
 import threading
@@ -29,6 +37,59 @@ import casadi as ca
 import numpy as np
 
 _LIBRARY = []  # [] until looked for; then [path or None]
+_TRUSTED = []  # [] until checked; then [True or False]
+
+#: The files the compiled library is generated from, relative to the designer package (a
+#: folder: its .py files): what :func:`model_digest` hashes.
+MODEL_SOURCES = ("compiled.py", "flight/rk4.py", "solver/transcription.py", "../models")
+#: The library's function giving the digest of the model it was generated from.
+DIGEST_FUNCTION = "kernels_digest"
+
+
+def model_digest():
+    """The model's digest: 16 numbers (SHA-256 of the CasADi version and of the source files
+    of :data:`MODEL_SOURCES`, two bytes a number), as :mod:`designer.compiled` stores it."""
+    h = hashlib.sha256(f"casadi {ca.__version__}\n".encode())
+    here = Path(__file__).parent
+    for rel in MODEL_SOURCES:
+        path = (here / rel).resolve()
+        files = sorted(path.glob("*.py")) if path.is_dir() else [path]
+        for f in files:
+            h.update(f"{rel}/{f.name}\n".encode())
+            h.update(f.read_bytes())
+    d = h.digest()
+    return [float(d[i] * 256 + d[i + 1]) for i in range(0, len(d), 2)]
+
+
+def trusted():
+    """Whether the compiled library was generated from this model (:func:`model_digest`)."""
+    if not _TRUSTED:
+        ok = False
+        lib = library()
+        if lib is not None:
+            try:
+                ext = ca.external(DIGEST_FUNCTION, lib)
+                ok = Evaluator(ext)()[0].tolist() == model_digest()
+            except (RuntimeError, OSError, ValueError):
+                ok = False
+        _TRUSTED.append(ok)
+    return _TRUSTED[0]
+
+
+def kernel(name, build):
+    """The :class:`Evaluator` of the kernel ``name``: the compiled library's at once when the
+    library was generated from this model (:func:`trusted`; ``build`` is not called), else
+    ``build()``'s CasADi function, from the library once it gave the same bits."""
+    if trusted():
+        try:
+            ext = ca.external(name, library())
+        except RuntimeError:  # not in the library: the virtual machine's
+            ext = None
+        if ext is not None:
+            ev = Evaluator(ext)
+            ev.kind = "compiled"
+            return ev
+    return Evaluator(build(), compiled=True)
 
 
 def library():

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from designer import calls
 from designer.flight import rk4
 from designer.solver.transcription import STEPS, transcribe
 
@@ -59,6 +60,8 @@ def functions():
     for peak in (False, True):
         out += [rk4.leg_function(2**k, peak=peak) for k in LEG_POWERS]
     out.append(rk4.leg_pair_function())  # the first two in one call
+    # the model this library is of (designer.calls.trusted)
+    out.append(ca.Function(calls.DIGEST_FUNCTION, [], [ca.SX(ca.DM(calls.model_digest()))]))
     return out
 
 

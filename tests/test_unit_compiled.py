@@ -106,3 +106,41 @@ def _design_json(env_extra):
 def test_a_design_is_the_same_bits_compiled_and_in_the_virtual_machine():
     """paper_two_thirds (phase 2 included): every number of the result."""
     assert _design_json({}) == _design_json({"DESIGNER_COMPILED": "0"})
+
+
+@needs_library
+def test_a_library_of_this_model_is_used_without_building_the_model():
+    """The library holds the digest of the sources it was generated from; with this model's
+    digest its kernels are taken at once: a design builds neither the transcription nor a
+    kernel's CasADi function."""
+    from designer import GainProgram, Scenario, design
+
+    _same_casadi()
+    assert calls.trusted()
+    built = []
+
+    def build():
+        built.append(1)
+        raise AssertionError("built")
+
+    ev = calls.kernel("rk4_64_0", build)
+    assert ev.kind == "compiled" and not built
+    program = GainProgram()
+    r = design(Scenario.from_toml(ROOT / "examples" / "paper_table1.toml"), program=program)
+    assert r.success and program._tr is None
+
+
+def test_a_library_of_another_model_is_checked_first(monkeypatch):
+    """Another digest (a source edited since the library was generated): the library is not
+    trusted, and a kernel is built and checked against it on its first call."""
+    monkeypatch.setattr(calls, "_TRUSTED", [])
+    monkeypatch.setattr(calls, "model_digest", lambda: [0.0] * 16)
+    assert not calls.trusted()
+    ev = calls.kernel("rk4_64_0", lambda: rk4.chunk_function(64))
+    assert ev.kind == "vm" and ev._check == (calls.library() is not None)
+    acc = np.r_[-0.8, 0.05, 0.1, 4.0, -0.05, 0.4, 0.01, 1.0, 0.1, -0.1, 0.0, 0.0]
+    ts = rk4.cosine_grid(0.0, 0.9, 64)
+    out = ev(acc, np.vstack([ts[:-1], np.diff(ts)]))[0]
+    assert ev.kind == ("compiled" if calls.library() is not None else "vm")
+    assert np.array_equal(out, Evaluator(rk4.chunk_function(64))(
+        acc, np.vstack([ts[:-1], np.diff(ts)]))[0])

@@ -18,7 +18,7 @@ of the encounter, and the accuracy of a flight is a fraction of the range.
 import casadi as ca
 import numpy as np
 
-from designer.calls import Evaluator, library
+from designer.calls import Evaluator, kernel, library
 from models.law import heading_rate, offset_heading
 
 try:  # numpy ufuncs on CasADi symbols return CasADi expressions (models/ is written so)
@@ -196,7 +196,8 @@ def _chunk(n, path):
     """The compiled library's n-step flight (n = 2**k) where it has it, through an
     :class:`~designer.calls.Evaluator`."""
     if (n, path) not in _CHUNKS:
-        _CHUNKS[n, path] = Evaluator(chunk_function(n, path=path), compiled=True)
+        name = f"rk4_{n}_{int(path)}" if n > 1 else f"rk4_step_{int(path)}"
+        _CHUNKS[n, path] = kernel(name, lambda: chunk_function(n, path=path))
     return _CHUNKS[n, path]
 
 
@@ -300,8 +301,8 @@ def _tracks(n, inner):
 
 def _track_chunk(n, inner):
     if ("track", n, inner) not in _CHUNKS:
-        _CHUNKS["track", n, inner] = Evaluator(track_chunk_function(n, inner=inner),
-                                               compiled=True)
+        name = f"rk4_track_{n}_{int(inner)}" if n > 1 else f"rk4_track_step_{int(inner)}"
+        _CHUNKS["track", n, inner] = kernel(name, lambda: track_chunk_function(n, inner=inner))
     return _CHUNKS["track", n, inner]
 
 
@@ -482,7 +483,7 @@ def locate_event(t0, t1, state, prm, r_T, terminal, *, iterations=EVENT_ITERATIO
     step's :data:`SUBSTEPS` (3, len(SUBSTEPS))). Compiled where the library has it."""
     key = ("event", iterations)
     if key not in _CHUNKS:
-        _CHUNKS[key] = Evaluator(event_function(iterations), compiled=True)
+        _CHUNKS[key] = kernel(f"rk4_event_{iterations}", lambda: event_function(iterations))
     acc = np.empty(3 + len(PARAMS))
     acc[:3] = state
     acc[3:] = prm
@@ -574,7 +575,8 @@ def rk8_chunk_function(n, *, path=True):
 
 def _rk8_chunk(n, path):
     if ("rk8", n, path) not in _CHUNKS:
-        _CHUNKS["rk8", n, path] = Evaluator(rk8_chunk_function(n, path=path), compiled=True)
+        name = f"rk8_{n}_{int(path)}" if n > 1 else f"rk8_step_{int(path)}"
+        _CHUNKS["rk8", n, path] = kernel(name, lambda: rk8_chunk_function(n, path=path))
     return _CHUNKS["rk8", n, path]
 
 
@@ -641,7 +643,7 @@ def fly_switch(prm, state0, T, *, pair=SWITCH_PAIR):
     flight's end (4), the second's (4) and the rates at the second's end (3)."""
     key = ("switch", pair)
     if key not in _CHUNKS:
-        _CHUNKS[key] = Evaluator(switch_function(pair), compiled=True)
+        _CHUNKS[key] = kernel(f"rk8_switch_{pair[0]}_{pair[1]}", lambda: switch_function(pair))
     acc = np.empty(4 + len(PARAMS) + 1)
     acc[:4] = state0
     acc[4:4 + len(prm)] = prm
@@ -848,7 +850,7 @@ def fly_leg(prm, state0, T, n, r_T, *, peak=False):
     has it): the list of :data:`LEG_OUT` (and :data:`LEG_PEAK_OUT`), floats."""
     key = ("leg", n, peak)
     if key not in _CHUNKS:
-        _CHUNKS[key] = Evaluator(leg_function(n, peak=peak), compiled=True)
+        _CHUNKS[key] = kernel(f"rk4_leg_{n}_{int(peak)}", lambda: leg_function(n, peak=peak))
     acc = np.empty(3 + len(PARAMS) + 1)
     acc[:3] = state0
     acc[3:-1] = prm
@@ -876,7 +878,7 @@ def fly_leg_pair(prm, state0, T, r_T, *, pair=LEG_PAIR):
     :func:`fly_leg`."""
     key = ("legs", pair)
     if key not in _CHUNKS:
-        _CHUNKS[key] = Evaluator(leg_pair_function(pair), compiled=True)
+        _CHUNKS[key] = kernel(f"rk4_legs_{pair[0]}_{pair[1]}", lambda: leg_pair_function(pair))
     acc = np.empty(3 + len(PARAMS) + 1)
     acc[:3] = state0
     acc[3:-1] = prm

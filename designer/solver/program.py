@@ -25,7 +25,7 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 
-from designer.calls import Evaluator
+from designer.calls import kernel
 from designer.inputs.scenario import OBJECTIVES
 from designer.solver.problem import (
     CONVERGED,
@@ -86,12 +86,12 @@ class GainProgram:
 
     def __init__(self, *, steps=STEPS, ipopt_options=None):
         self.steps = steps
-        tr = transcribe(steps)
-        self._nlp = tr.lean()  # what IPOPT solves: the closing rows are checked after
-        self._nlp_full = tr.nlp  # ... and this solved when one is violated
-        self._metrics = Evaluator(tr.metrics, compiled=True)  # on numpy, through its buffer
-        self._closing = tr.closing
-        self._n_nodes = tr.n_nodes
+        self._tr = None  # the transcription, built on first need (:meth:`transcription`)
+        # on numpy, through their buffers; from the compiled library when it has them (a
+        # library of this model: without building the transcription at all)
+        self._metrics = kernel(f"metrics_{steps}", lambda: self.transcription.metrics)
+        self._square = kernel(f"square_{steps}", lambda: self.transcription.square)
+        self._n_nodes = steps + 1
         self._ipopt = {
             "print_level": 0,
             "sb": "yes",
@@ -100,13 +100,32 @@ class GainProgram:
             "acceptable_tol": 1e-7,
             **(ipopt_options or {}),
         }
-        self._square = Evaluator(tr.square, compiled=True)
         self._options = {}  # IPOPT options of each solver built, by name
         self._ipopt_solver = None  # built on the first problem Newton does not answer
         self._warm_solver = None  # built on the first warm start (tables, sweeps)
         self._reaim_solver = None  # built on the first re-aiming round of a free problem
         self._near_solver = None  # built on the first free problem
         self._full = {}  # the whole NLP's solvers, by the lean solver's name (built on need)
+
+    @property
+    def transcription(self):
+        """The NLP and its functions (:func:`transcribe`), built on first need: IPOPT's
+        solves, and the kernels when no compiled library of this model has them."""
+        if self._tr is None:
+            self._tr = transcribe(self.steps)
+        return self._tr
+
+    @property
+    def _nlp(self):  # what IPOPT solves: the closing rows are checked after
+        return self.transcription.lean()
+
+    @property
+    def _nlp_full(self):  # ... and this solved when one is violated
+        return self.transcription.nlp
+
+    @property
+    def _closing(self):
+        return self.transcription.closing
 
     def _nlpsol(self, name, ipopt, *, full=False):
         nlp = self._nlp_full if full else self._nlp
