@@ -114,7 +114,8 @@ def _track_step(inner):
     """One RK4 step of :func:`law_rates` that also gives the rates: at the step's start (k1)
     and at its end node (at the grid's next time, as a flight evaluated at that node has
     them), and with ``inner`` at the :data:`SUBSTEPS` of the step, on its cubic Hermite
-    interpolant: (state and parameters after the step, [k1, end rates, interior rates])."""
+    interpolant: (state and parameters after the step, [k1, the interior rates in time
+    order, the end rates]): the rates in the order of :func:`with_substeps`'s points."""
     if inner not in _TRACK_STEPS:
         acc = ca.SX.sym("y", 3 + len(PARAMS))
         th = ca.SX.sym("th", 3)  # t, h of the step, and the next node's time
@@ -122,12 +123,13 @@ def _track_step(inner):
         s0 = [acc[i] for i in range(3)]
         nxt, k1 = _rk4(th[0], th[1], s0, prm, law_rates)
         k_end = law_rates(th[2], nxt[0], nxt[1], nxt[2], prm)
-        out = [*k1, *k_end]
+        out = [*k1]
         if inner:
             for s in SUBSTEPS:
                 y_s = [_hermite(s, th[1], a, b, c, d)
                        for a, b, c, d in zip(s0, k1, nxt, k_end, strict=True)]
                 out += law_rates(th[0] + s * th[1], y_s[0], y_s[1], y_s[2], prm)
+        out += k_end
         _TRACK_STEPS[inner] = ca.Function(f"rk4_track_step_{int(inner)}", [acc, th],
                                           [ca.vertcat(*nxt, prm), ca.vertcat(*out)])
     return _TRACK_STEPS[inner]
@@ -138,6 +140,10 @@ def track_chunk_function(n, *, inner=False):
     ``rk4_track_{n}_{0 or 1}``: (state and parameters, (t, h, t + h) of each step) ->
     [the state and parameters after each step, the rates of each step]."""
     return _track_step(inner).mapaccum(f"rk4_track_{n}_{int(inner)}", n, 1)
+
+
+#: A step's start and its interior points, as fractions of it (0 first: t + 0 * h is t).
+_FRACTIONS = np.array([0.0, *SUBSTEPS])
 
 
 def fly_track(prm, state0, ts, *, inner=False):
@@ -157,21 +163,15 @@ def fly_track(prm, state0, ts, *, inner=False):
     states = np.empty((3, n + 1))
     states[:, 0] = state0
     states[:, 1:] = traj[:3]
-    if not inner:
-        rates = np.empty((3, n + 1))
-        rates[:, :-1] = rts[:3]
-        rates[:, -1] = rts[3:6, -1]
-        return states, ts, rates
-    k = len(SUBSTEPS) + 1
+    k = len(SUBSTEPS) + 1 if inner else 1
     rates = np.empty((3, k * n + 1))
-    rates[:, 0:k * n:k] = rts[:3]
-    for i in range(1, k):
-        rates[:, i::k] = rts[3 + 3 * i:6 + 3 * i]
-    rates[:, -1] = rts[3:6, -1]
+    # each step's k points (its start, then its interior), 3 rates each: (k, 3, n) -> (3, n, k)
+    rates[:, :-1].reshape(3, n, k)[...] = rts[:3 * k].reshape(k, 3, n).transpose(1, 2, 0)
+    rates[:, -1] = rts[3 * k:, -1]
+    if not inner:
+        return states, ts, rates
     t_all = np.empty(k * n + 1)
-    t_all[0:k * n:k] = ts[:-1]
-    for i, s in enumerate(SUBSTEPS, 1):
-        t_all[i::k] = ts[:-1] + s * th[1]
+    t_all[:-1].reshape(n, k)[...] = ts[:-1, None] + _FRACTIONS * th[1][:, None]
     t_all[-1] = ts[-1]
     return states, t_all, rates
 
