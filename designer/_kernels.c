@@ -25,8 +25,6 @@
 #define casadi_c3 CASADI_PREFIX(c3)
 #define casadi_c4 CASADI_PREFIX(c4)
 #define casadi_c5 CASADI_PREFIX(c5)
-#define casadi_c6 CASADI_PREFIX(c6)
-#define casadi_c7 CASADI_PREFIX(c7)
 #define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
@@ -83,60 +81,11 @@
 #define casadi_f145 CASADI_PREFIX(f145)
 #define casadi_f146 CASADI_PREFIX(f146)
 #define casadi_f147 CASADI_PREFIX(f147)
-#define casadi_f148 CASADI_PREFIX(f148)
-#define casadi_f149 CASADI_PREFIX(f149)
 #define casadi_f15 CASADI_PREFIX(f15)
-#define casadi_f150 CASADI_PREFIX(f150)
-#define casadi_f151 CASADI_PREFIX(f151)
-#define casadi_f152 CASADI_PREFIX(f152)
-#define casadi_f153 CASADI_PREFIX(f153)
-#define casadi_f154 CASADI_PREFIX(f154)
-#define casadi_f155 CASADI_PREFIX(f155)
-#define casadi_f156 CASADI_PREFIX(f156)
-#define casadi_f157 CASADI_PREFIX(f157)
-#define casadi_f158 CASADI_PREFIX(f158)
-#define casadi_f159 CASADI_PREFIX(f159)
 #define casadi_f16 CASADI_PREFIX(f16)
-#define casadi_f160 CASADI_PREFIX(f160)
-#define casadi_f161 CASADI_PREFIX(f161)
-#define casadi_f162 CASADI_PREFIX(f162)
-#define casadi_f163 CASADI_PREFIX(f163)
-#define casadi_f164 CASADI_PREFIX(f164)
-#define casadi_f165 CASADI_PREFIX(f165)
-#define casadi_f166 CASADI_PREFIX(f166)
-#define casadi_f167 CASADI_PREFIX(f167)
-#define casadi_f168 CASADI_PREFIX(f168)
-#define casadi_f169 CASADI_PREFIX(f169)
 #define casadi_f17 CASADI_PREFIX(f17)
-#define casadi_f170 CASADI_PREFIX(f170)
-#define casadi_f171 CASADI_PREFIX(f171)
-#define casadi_f172 CASADI_PREFIX(f172)
-#define casadi_f173 CASADI_PREFIX(f173)
-#define casadi_f174 CASADI_PREFIX(f174)
-#define casadi_f175 CASADI_PREFIX(f175)
-#define casadi_f176 CASADI_PREFIX(f176)
-#define casadi_f177 CASADI_PREFIX(f177)
-#define casadi_f178 CASADI_PREFIX(f178)
-#define casadi_f179 CASADI_PREFIX(f179)
 #define casadi_f18 CASADI_PREFIX(f18)
-#define casadi_f180 CASADI_PREFIX(f180)
-#define casadi_f181 CASADI_PREFIX(f181)
-#define casadi_f182 CASADI_PREFIX(f182)
-#define casadi_f183 CASADI_PREFIX(f183)
-#define casadi_f184 CASADI_PREFIX(f184)
-#define casadi_f185 CASADI_PREFIX(f185)
-#define casadi_f186 CASADI_PREFIX(f186)
-#define casadi_f187 CASADI_PREFIX(f187)
-#define casadi_f188 CASADI_PREFIX(f188)
-#define casadi_f189 CASADI_PREFIX(f189)
 #define casadi_f19 CASADI_PREFIX(f19)
-#define casadi_f190 CASADI_PREFIX(f190)
-#define casadi_f191 CASADI_PREFIX(f191)
-#define casadi_f192 CASADI_PREFIX(f192)
-#define casadi_f193 CASADI_PREFIX(f193)
-#define casadi_f194 CASADI_PREFIX(f194)
-#define casadi_f195 CASADI_PREFIX(f195)
-#define casadi_f196 CASADI_PREFIX(f196)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f21 CASADI_PREFIX(f21)
@@ -442,8 +391,8 @@ static const casadi_int casadi_s68[3] = {5, 1, 1};
 static const casadi_int casadi_s69[3] = {17, 1, 1};
 static const casadi_int casadi_s70[3] = {11, 1, 1};
 static const casadi_int casadi_s71[3] = {13, 1, 1};
-static const casadi_int casadi_s72[3] = {21, 1, 1};
-static const casadi_int casadi_s73[3] = {33, 1, 1};
+static const casadi_int casadi_s72[3] = {33, 1, 1};
+static const casadi_int casadi_s73[3] = {21, 1, 1};
 static const casadi_int casadi_s74[3] = {16, 1, 1};
 
 static const casadi_real casadi_c0[9] = 
@@ -453,13 +402,7 @@ static const casadi_real casadi_c1[17] =
   {0., 9.6073597983847847e-03, 3.8060233744356631e-02, 8.4265193848727382e-02, 1.4644660940672621e-01, 2.2221488349019886e-01, 3.0865828381745508e-01, 4.0245483899193585e-01,
   4.9999999999999994e-01, 5.9754516100806410e-01, 6.9134171618254481e-01, 7.7778511650980098e-01, 8.5355339059327373e-01, 9.1573480615127267e-01, 9.6193976625564337e-01, 9.9039264020161522e-01,
   1.};
-static const casadi_real casadi_c2[33] = 
-  {0., 2.4076366639015356e-03, 9.6073597983847847e-03, 2.1529832133895588e-02, 3.8060233744356631e-02, 5.9039367825822475e-02, 8.4265193848727382e-02, 1.1349477331863150e-01,
-  1.4644660940672621e-01, 1.8280335791817726e-01, 2.2221488349019886e-01, 2.6430163158700110e-01, 3.0865828381745508e-01, 3.5485766137276886e-01, 4.0245483899193585e-01, 4.5099142983521961e-01,
-  4.9999999999999994e-01, 5.4900857016478033e-01, 5.9754516100806410e-01, 6.4514233862723103e-01, 6.9134171618254481e-01, 7.3569836841299885e-01, 7.7778511650980098e-01, 8.1719664208182263e-01,
-  8.5355339059327373e-01, 8.8650522668136844e-01, 9.1573480615127267e-01, 9.4096063217417747e-01, 9.6193976625564337e-01, 9.7847016786610441e-01, 9.9039264020161522e-01, 9.9759236333609835e-01,
-  1.};
-static const casadi_real casadi_c3[65] = 
+static const casadi_real casadi_c2[65] = 
   {0., 6.0227189741379750e-04, 2.4076366639015356e-03, 5.4117450176094928e-03, 9.6073597983847847e-03, 1.4984373402728013e-02, 2.1529832133895588e-02, 2.9227967408489597e-02,
   3.8060233744356631e-02, 4.8005353438278331e-02, 5.9039367825822475e-02, 7.1135694999863941e-02, 8.4265193848727382e-02, 9.8396234259677529e-02, 1.1349477331863150e-01, 1.2952443732252045e-01,
   1.4644660940672621e-01, 1.6422052257649083e-01, 1.8280335791817726e-01, 2.0215034775378327e-01, 2.2221488349019886e-01, 2.4294862790338917e-01, 2.6430163158700110e-01, 2.8622245328485890e-01,
@@ -469,25 +412,7 @@ static const casadi_real casadi_c3[65] =
   8.5355339059327373e-01, 8.7047556267747939e-01, 8.8650522668136844e-01, 9.0160376574032242e-01, 9.1573480615127267e-01, 9.2886430500013595e-01, 9.4096063217417747e-01, 9.5199464656172172e-01,
   9.6193976625564337e-01, 9.7077203259151035e-01, 9.7847016786610441e-01, 9.8501562659727204e-01, 9.9039264020161522e-01, 9.9458825498239056e-01, 9.9759236333609835e-01, 9.9939772810258620e-01,
   1.};
-static const casadi_real casadi_c4[129] = 
-  {0., 1.5059065189787502e-04, 6.0227189741379750e-04, 1.3547716606548965e-03, 2.4076366639015356e-03, 3.7602327006450165e-03, 5.4117450176094928e-03, 7.3611788055293892e-03,
-  9.6073597983847847e-03, 1.2148934980735715e-02, 1.4984373402728013e-02, 1.8111967102280080e-02, 2.1529832133895588e-02, 2.5235909703481663e-02, 2.9227967408489597e-02, 3.3503600582630522e-02,
-  3.8060233744356631e-02, 4.2895122148234655e-02, 4.8005353438278331e-02, 5.3387849402242338e-02, 5.9039367825822475e-02, 6.4956504445644270e-02, 7.1135694999863941e-02, 7.7573217375146442e-02,
-  8.4265193848727382e-02, 9.1207593424208144e-02, 9.8396234259677529e-02, 1.0582678618669683e-01, 1.1349477331863150e-01, 1.2139557674675772e-01, 1.2952443732252045e-01, 1.3787645852426650e-01,
-  1.4644660940672621e-01, 1.5522972763146653e-01, 1.6422052257649083e-01, 1.7341357852311162e-01, 1.8280335791817726e-01, 1.9238420470968659e-01, 2.0215034775378327e-01, 2.1209590429107733e-01,
-  2.2221488349019886e-01, 2.3250119005645137e-01, 2.4294862790338917e-01, 2.5355090388510793e-01, 2.6430163158700110e-01, 2.7519433517269670e-01, 2.8622245328485890e-01, 2.9737934299750507e-01,
-  3.0865828381745508e-01, 3.2005248173250589e-01, 3.3155507330389000e-01, 3.4315912980055419e-01, 3.5485766137276886e-01, 3.6664362126255079e-01, 3.7850991004836798e-01, 3.9044937992156514e-01,
-  4.0245483899193585e-01, 4.1451905561984931e-01, 4.2663476277231915e-01, 4.3879466240039189e-01, 4.5099142983521961e-01, 4.6321771820016627e-01, 4.7546616283629095e-01, 4.8772938573854385e-01,
-  4.9999999999999994e-01, 5.1227061426145604e-01, 5.2453383716370905e-01, 5.3678228179983367e-01, 5.4900857016478033e-01, 5.6120533759960811e-01, 5.7336523722768085e-01, 5.8548094438015064e-01,
-  5.9754516100806410e-01, 6.0955062007843486e-01, 6.2149008995163191e-01, 6.3335637873744921e-01, 6.4514233862723103e-01, 6.5684087019944570e-01, 6.6844492669611000e-01, 6.7994751826749411e-01,
-  6.9134171618254481e-01, 7.0262065700249487e-01, 7.1377754671514093e-01, 7.2480566482730335e-01, 7.3569836841299885e-01, 7.4644909611489196e-01, 7.5705137209661078e-01, 7.6749880994354847e-01,
-  7.7778511650980098e-01, 7.8790409570892272e-01, 7.9784965224621662e-01, 8.0761579529031335e-01, 8.1719664208182263e-01, 8.2658642147688832e-01, 8.3577947742350922e-01, 8.4477027236853353e-01,
-  8.5355339059327373e-01, 8.6212354147573333e-01, 8.7047556267747939e-01, 8.7860442325324228e-01, 8.8650522668136844e-01, 8.9417321381330317e-01, 9.0160376574032242e-01, 9.0879240657579174e-01,
-  9.1573480615127267e-01, 9.2242678262485356e-01, 9.2886430500013595e-01, 9.3504349555435562e-01, 9.4096063217417747e-01, 9.4661215059775761e-01, 9.5199464656172172e-01, 9.5710487785176535e-01,
-  9.6193976625564337e-01, 9.6649639941736942e-01, 9.7077203259151035e-01, 9.7476409029651834e-01, 9.7847016786610441e-01, 9.8188803289771998e-01, 9.8501562659727204e-01, 9.8785106501926423e-01,
-  9.9039264020161522e-01, 9.9263882119447056e-01, 9.9458825498239056e-01, 9.9623976729935504e-01, 9.9759236333609835e-01, 9.9864522833934510e-01, 9.9939772810258620e-01, 9.9984940934810207e-01,
-  1.};
-static const casadi_real casadi_c5[257] = 
+static const casadi_real casadi_c3[257] = 
   {0., 3.7649080427748505e-05, 1.5059065189787502e-04, 3.3880770582522812e-04, 6.0227189741379750e-04, 9.4094354992541041e-04, 1.3547716606548965e-03, 1.8436939086109994e-03,
   2.4076366639015356e-03, 3.0465149988219697e-03, 3.7602327006450165e-03, 4.5486822861099951e-03, 5.4117450176094928e-03, 6.3492909210707826e-03, 7.3611788055293892e-03, 8.4472562843918575e-03,
   9.6073597983847847e-03, 1.0841314640186173e-02, 1.2148934980735715e-02, 1.3530023897219912e-02, 1.4984373402728013e-02, 1.6511764477573965e-02, 1.8111967102280080e-02, 1.9784740292217107e-02,
@@ -521,7 +446,7 @@ static const casadi_real casadi_c5[257] =
   9.9039264020161522e-01, 9.9155274371560820e-01, 9.9263882119447056e-01, 9.9365070907892927e-01, 9.9458825498239056e-01, 9.9545131771388995e-01, 9.9623976729935504e-01, 9.9695348500117809e-01,
   9.9759236333609835e-01, 9.9815630609138895e-01, 9.9864522833934510e-01, 9.9905905645007453e-01, 9.9939772810258620e-01, 9.9966119229417472e-01, 9.9984940934810207e-01, 9.9996235091957231e-01,
   1.};
-static const casadi_real casadi_c6[513] = 
+static const casadi_real casadi_c4[513] = 
   {0., 9.4123586994454556e-06, 3.7649080427748505e-05, 8.4709102088298405e-05, 1.5059065189787502e-04, 2.3529124945342872e-04, 3.3880770582522812e-04, 4.6113612367731927e-04,
   6.0227189741379750e-04, 7.6220971335261289e-04, 9.4094354992541041e-04, 1.1384666779041819e-03, 1.3547716606548965e-03, 1.5898503544171660e-03, 1.8436939086109994e-03, 2.1162927661700914e-03,
   2.4076366639015356e-03, 2.7177146328722923e-03, 3.0465149988219697e-03, 3.3940253826027500e-03, 3.7602327006450165e-03, 4.1451231654502374e-03, 4.5486822861099951e-03, 4.9708948688514387e-03,
@@ -587,7 +512,7 @@ static const casadi_real casadi_c6[513] =
   9.9759236333609835e-01, 9.9788370723382991e-01, 9.9815630609138895e-01, 9.9841014964558283e-01, 9.9864522833934510e-01, 9.9886153332209582e-01, 9.9905905645007453e-01, 9.9923779028664739e-01,
   9.9939772810258620e-01, 9.9953886387632274e-01, 9.9966119229417472e-01, 9.9976470875054657e-01, 9.9984940934810207e-01, 9.9991529089791165e-01, 9.9996235091957231e-01, 9.9999058764130055e-01,
   1.};
-static const casadi_real casadi_c7[1025] = 
+static const casadi_real casadi_c5[1025] = 
   {0., 2.3530952119044102e-06, 9.4123586994454556e-06, 2.1177724018051070e-05, 3.7649080427748505e-05, 5.8826272893719445e-05, 8.4709102088298405e-05, 1.1529732439236051e-04,
   1.5059065189787502e-04, 1.9058875241068085e-04, 2.3529124945342872e-04, 2.8469772226913381e-04, 3.3880770582522812e-04, 3.9762069081805684e-04, 4.6113612367731927e-04, 5.2935340657156438e-04,
   6.0227189741379750e-04, 6.7989090986736445e-04, 7.6220971335261289e-04, 8.4922753305355370e-04, 9.4094354992541041e-04, 1.0373569007020023e-03, 1.1384666779041819e-03, 1.2442719298482730e-03,
@@ -41988,7 +41913,7 @@ CASADI_SYMBOL_EXPORT int rk8_switch_8_16_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* rk4_leg_step_0:(i0[24],i1[3])->(o0[24]) */
-static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27;
@@ -42226,711 +42151,7 @@ static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 /* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+144);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+168);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+192);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+216);
-  return 0;
-}
-
-/* rk4_leg_scan_16_0:(i0[24],i1[3x16])->(o0[24x16]) */
-static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
-  const casadi_real **arg1=arg+2, *wr0, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f124(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+144);
-  return 0;
-}
-
-/* rk4_leg_16_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+400, w08, *w09=w+417, *w10=w+433, *w11=w+449;
-  casadi_real *w12=w+465, *w13=w+513, w14, w15, w17, w18, w19, *w20=w+561, *w21=w+585, *w22=w+969, *w23=w+978, *w24=w+990;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c1;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<17; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+16; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+17; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<16; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<16; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<16; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<16; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<16; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  rr=w20;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  arg1[0]=w20;
-  arg1[1]=w13;
-  res1[0]=w21;
-  if (casadi_f122(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+377; cs!=w21+378; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+378; cs!=w21+379; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+381; cs!=w21+382; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+382; cs!=w21+383; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+383; cs!=w21+384; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+367; cs!=w21+376; cs+=1) *rr++ = *cs;
-  rr=w23;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+379; cs!=w21+380; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+380; cs!=w21+381; cs+=1) *rr++ = *cs;
-  w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+376; cs!=w21+377; cs+=1) *rr++ = *cs;
-  rr=w24;
-  *rr++ = w04;
-  *rr++ = w14;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w06;
-  arg1[0]=w23;
-  arg1[1]=w24;
-  res1[0]=w07;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w14), cs=w07+0; cs!=w07+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w14;
-  for (rr=(&w14), cs=w07+1; cs!=w07+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w14;
-  for (rr=(&w14), cs=w07+2; cs!=w07+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w14;
-  for (rr=(&w14), cs=w07+3; cs!=w07+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w14;
-  for (rr=(&w14), cs=w07+4; cs!=w07+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w14;
-  for (rr=(&w14), cs=w07+5; cs!=w07+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w14;
-  for (rr=(&w14), cs=w07+6; cs!=w07+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w14;
-  for (rr=(&w14), cs=w07+7; cs!=w07+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w14;
-  if (res[0]) res[0][10] = w04;
-  if (res[0]) res[0][11] = w05;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_16_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f121(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_16_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_16_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_16_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_16_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_16_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_16_0_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_16_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_16_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_16_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_16_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_16_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s4;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_16_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17;
-  if (sz_res) *sz_res = 4;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 995;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_16_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 995*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+144);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+168);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+192);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+216);
-  return 0;
-}
-
-/* rk4_leg_scan_32_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
-static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
-  const casadi_real **arg1=arg+2, *wr0, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f129(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+144);
-  return 0;
-}
-
-/* rk4_leg_scan_32_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
 static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
-  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f128(arg1, res1, iw, w, 0)) return 1;
-  for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
-  casadi_copy(w0, 24, res[0]);
-  return 0;
-}
-
-/* rk4_leg_scan_32_0:(i0[24],i1[3x32])->(o0[24x2]) */
-static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f127(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f127(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  return 0;
-}
-
-/* rk4_leg_32_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+952, w08, *w09=w+985, *w10=w+1017, *w11=w+1049;
-  casadi_real *w12=w+1081, *w13=w+1177, w14, w15, w17, w18, w19, *w20=w+1273, *w21=w+1297, *w22=w+1345, *w23=w+1354, *w24=w+1366;
-  casadi_real *w25=w+1371;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c2;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<33; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+32; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+33; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<32; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<32; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<32; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<32; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<32; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  rr=w20;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  arg1[0]=w20;
-  arg1[1]=w13;
-  res1[0]=w21;
-  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+41; cs!=w21+42; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+42; cs!=w21+43; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+45; cs!=w21+46; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+46; cs!=w21+47; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+47; cs!=w21+48; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+31; cs!=w21+40; cs+=1) *rr++ = *cs;
-  rr=w23;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+43; cs!=w21+44; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+44; cs!=w21+45; cs+=1) *rr++ = *cs;
-  w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+40; cs!=w21+41; cs+=1) *rr++ = *cs;
-  rr=w24;
-  *rr++ = w04;
-  *rr++ = w14;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w06;
-  arg1[0]=w23;
-  arg1[1]=w24;
-  res1[0]=w25;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w14), cs=w25+0; cs!=w25+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w14;
-  for (rr=(&w14), cs=w25+1; cs!=w25+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w14;
-  for (rr=(&w14), cs=w25+2; cs!=w25+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w14;
-  for (rr=(&w14), cs=w25+3; cs!=w25+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w14;
-  for (rr=(&w14), cs=w25+4; cs!=w25+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w14;
-  for (rr=(&w14), cs=w25+5; cs!=w25+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w14;
-  for (rr=(&w14), cs=w25+6; cs!=w25+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w14;
-  for (rr=(&w14), cs=w25+7; cs!=w25+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w14;
-  if (res[0]) res[0][10] = w04;
-  if (res[0]) res[0][11] = w05;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_32_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f125(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_32_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_32_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_32_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_32_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_0_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_32_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_32_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_32_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s4;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_32_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17;
-  if (sz_res) *sz_res = 6;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 1388;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_32_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 1388*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -42938,67 +42159,67 @@ static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 24, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+24);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 24, res[0]+48);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+72);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 24, res[0]+96);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+120);
   casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 24, res[0]+144);
   casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+168);
   casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 24, res[0]+192);
   casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+216);
   return 0;
 }
 
 /* rk4_leg_scan_64_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
-static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
   const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -43006,49 +42227,49 @@ static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 24, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+24);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 24, res[0]+48);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+72);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 24, res[0]+96);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f126(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+120);
   wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f127(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 240, res[0]+144);
   return 0;
 }
 
 /* rk4_leg_scan_64_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
-static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
   const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -43056,14 +42277,14 @@ static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f133(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f125(arg1, res1, iw, w, 0)) return 1;
   for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
   casadi_copy(w0, 24, res[0]);
   return 0;
 }
 
 /* rk4_leg_scan_64_0:(i0[24],i1[3x64])->(o0[24x4]) */
-static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
   const casadi_real **arg1=arg+2, *wr0, *wr1;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -43071,31 +42292,31 @@ static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f124(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 24, res[0]);
   wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f124(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+24);
   wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f124(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 24, res[0]+48);
   wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f124(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 24, res[0]+72);
   return 0;
 }
 
 /* rk4_leg_64_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+952, w08, *w09=w+1017, *w10=w+1081, *w11=w+1145;
   casadi_real *w12=w+1209, *w13=w+1401, w14, w15, w17, w18, w19, *w20=w+1593, *w21=w+1617, *w22=w+1713, *w23=w+1722, *w24=w+1734;
@@ -43112,7 +42333,7 @@ static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* i
   w04 += w05;
   w05 = wr00[4];
   w06 = wr00[5];
-  wr07 = casadi_c3;
+  wr07 = casadi_c2;
   w08 = arg[1] ? arg[1][0] : 0;
   for (i=0, rr=w07, cr=wr07; i<65; ++i) (*rr++)  = ((*cr++)*w08);
   for (rr=w09, cs=w07+0; cs!=w07+64; cs+=1) *rr++ = *cs;
@@ -43189,7 +42410,7 @@ static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w20;
   arg1[1]=w13;
   res1[0]=w21;
-  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w06), cs=w21+89; cs!=w21+90; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
   for (rr=(&w06), cs=w21+90; cs!=w21+91; cs+=1) *rr++ = *cs;
@@ -43238,1904 +42459,8 @@ static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rk4_leg_64_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f130(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_64_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_64_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_64_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_64_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_0_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_64_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_64_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_64_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s4;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_64_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17;
-  if (sz_res) *sz_res = 6;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 1756;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_64_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 1756*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+144);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+168);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+192);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+216);
-  return 0;
-}
-
-/* rk4_leg_scan_128_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
-static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
-  const casadi_real **arg1=arg+2, *wr0, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+144);
-  return 0;
-}
-
-/* rk4_leg_scan_128_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
-static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
-  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
-  for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
-  casadi_copy(w0, 24, res[0]);
-  return 0;
-}
-
-/* rk4_leg_scan_128_0:(i0[24],i1[3x128])->(o0[24x8]) */
-static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+144);
-  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+168);
-  return 0;
-}
-
-/* rk4_leg_128_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+952, w08, *w09=w+1081, *w10=w+1209, *w11=w+1337;
-  casadi_real *w12=w+1465, *w13=w+1849, w14, w15, w17, w18, w19, *w20=w+2233, *w21=w+2257, *w22=w+2449, *w23=w+2458, *w24=w+2470;
-  casadi_real *w25=w+2475;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c4;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<129; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+128; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+129; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<128; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<128; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<128; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<128; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<128; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  rr=w20;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  arg1[0]=w20;
-  arg1[1]=w13;
-  res1[0]=w21;
-  if (casadi_f136(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+185; cs!=w21+186; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+186; cs!=w21+187; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+189; cs!=w21+190; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+190; cs!=w21+191; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+191; cs!=w21+192; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+175; cs!=w21+184; cs+=1) *rr++ = *cs;
-  rr=w23;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+187; cs!=w21+188; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+188; cs!=w21+189; cs+=1) *rr++ = *cs;
-  w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+184; cs!=w21+185; cs+=1) *rr++ = *cs;
-  rr=w24;
-  *rr++ = w04;
-  *rr++ = w14;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w06;
-  arg1[0]=w23;
-  arg1[1]=w24;
-  res1[0]=w25;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w14), cs=w25+0; cs!=w25+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w14;
-  for (rr=(&w14), cs=w25+1; cs!=w25+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w14;
-  for (rr=(&w14), cs=w25+2; cs!=w25+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w14;
-  for (rr=(&w14), cs=w25+3; cs!=w25+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w14;
-  for (rr=(&w14), cs=w25+4; cs!=w25+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w14;
-  for (rr=(&w14), cs=w25+5; cs!=w25+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w14;
-  for (rr=(&w14), cs=w25+6; cs!=w25+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w14;
-  for (rr=(&w14), cs=w25+7; cs!=w25+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w14;
-  if (res[0]) res[0][10] = w04;
-  if (res[0]) res[0][11] = w05;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f135(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_128_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_128_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_128_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_0_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_128_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_128_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_128_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s4;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17;
-  if (sz_res) *sz_res = 6;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 2492;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 2492*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+144);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+168);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+192);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+216);
-  return 0;
-}
-
-/* rk4_leg_scan_256_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
-static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
-  const casadi_real **arg1=arg+2, *wr0, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+144);
-  return 0;
-}
-
-/* rk4_leg_scan_256_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
-static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
-  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
-  for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
-  casadi_copy(w0, 24, res[0]);
-  return 0;
-}
-
-/* rk4_leg_scan_256_0_chunk_acc10:(i0[24],i1[3x160])->(o0[24x10]) */
-static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+144);
-  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+168);
-  wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+192);
-  wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+216);
-  return 0;
-}
-
-/* rk4_leg_scan_256_0:(i0[24],i1[3x256])->(o0[24x16]) */
-static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+952, *w2=w+976, *w4=w+1000;
-  const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  wr3 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+144);
-  return 0;
-}
-
-/* rk4_leg_256_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1768, w08, *w09=w+2025, *w10=w+2281, *w11=w+2537;
-  casadi_real *w12=w+2793, *w13=w+3561, w14, w15, w17, w18, w19, *w20=w+4329, *w21=w+4353, *w22=w+4737, *w23=w+4746, *w24=w+4758;
-  casadi_real *w25=w+4763;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c5;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<257; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+256; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+257; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<256; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<256; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<256; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<256; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<256; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  rr=w20;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  arg1[0]=w20;
-  arg1[1]=w13;
-  res1[0]=w21;
-  if (casadi_f141(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+377; cs!=w21+378; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+378; cs!=w21+379; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+381; cs!=w21+382; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+382; cs!=w21+383; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+383; cs!=w21+384; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+367; cs!=w21+376; cs+=1) *rr++ = *cs;
-  rr=w23;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+379; cs!=w21+380; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+380; cs!=w21+381; cs+=1) *rr++ = *cs;
-  w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+376; cs!=w21+377; cs+=1) *rr++ = *cs;
-  rr=w24;
-  *rr++ = w04;
-  *rr++ = w14;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w06;
-  arg1[0]=w23;
-  arg1[1]=w24;
-  res1[0]=w25;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w14), cs=w25+0; cs!=w25+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w14;
-  for (rr=(&w14), cs=w25+1; cs!=w25+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w14;
-  for (rr=(&w14), cs=w25+2; cs!=w25+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w14;
-  for (rr=(&w14), cs=w25+3; cs!=w25+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w14;
-  for (rr=(&w14), cs=w25+4; cs!=w25+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w14;
-  for (rr=(&w14), cs=w25+5; cs!=w25+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w14;
-  for (rr=(&w14), cs=w25+6; cs!=w25+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w14;
-  for (rr=(&w14), cs=w25+7; cs!=w25+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w14;
-  if (res[0]) res[0][10] = w04;
-  if (res[0]) res[0][11] = w05;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_256_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f140(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_256_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_256_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_256_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_256_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_0_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_256_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_256_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_256_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s4;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_256_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17;
-  if (sz_res) *sz_res = 7;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 4780;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_256_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 4780*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+144);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+168);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+192);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+216);
-  return 0;
-}
-
-/* rk4_leg_scan_512_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
-static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
-  const casadi_real **arg1=arg+2, *wr0, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f150(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+144);
-  return 0;
-}
-
-/* rk4_leg_scan_512_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
-static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
-  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
-  casadi_copy(w0, 24, res[0]);
-  return 0;
-}
-
-/* rk4_leg_scan_512_0_chunk_acc10:(i0[24],i1[3x160])->(o0[24x10]) */
-static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+144);
-  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+168);
-  wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+192);
-  wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+216);
-  return 0;
-}
-
-/* rk4_leg_scan_512_0:(i0[24],i1[3x512])->(o0[24x32]) */
-static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+952, *w2=w+976, *w4=w+1000;
-  const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f148(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  wr3 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f151(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+48);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+576 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f151(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+288);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+1056 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f151(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+528);
-  return 0;
-}
-
-/* rk4_leg_512_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1768, w08, *w09=w+2281, *w10=w+2793, *w11=w+3305;
-  casadi_real *w12=w+3817, *w13=w+5353, w14, w15, w17, w18, w19, *w20=w+6889, *w21=w+6913, *w22=w+7681, *w23=w+7690, *w24=w+7702;
-  casadi_real *w25=w+7707;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c6;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<513; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+512; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+513; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<512; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<512; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<512; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<512; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<512; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  rr=w20;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  arg1[0]=w20;
-  arg1[1]=w13;
-  res1[0]=w21;
-  if (casadi_f147(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+761; cs!=w21+762; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+762; cs!=w21+763; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+765; cs!=w21+766; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+766; cs!=w21+767; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+767; cs!=w21+768; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+751; cs!=w21+760; cs+=1) *rr++ = *cs;
-  rr=w23;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+763; cs!=w21+764; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+764; cs!=w21+765; cs+=1) *rr++ = *cs;
-  w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+760; cs!=w21+761; cs+=1) *rr++ = *cs;
-  rr=w24;
-  *rr++ = w04;
-  *rr++ = w14;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w06;
-  arg1[0]=w23;
-  arg1[1]=w24;
-  res1[0]=w25;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w14), cs=w25+0; cs!=w25+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w14;
-  for (rr=(&w14), cs=w25+1; cs!=w25+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w14;
-  for (rr=(&w14), cs=w25+2; cs!=w25+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w14;
-  for (rr=(&w14), cs=w25+3; cs!=w25+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w14;
-  for (rr=(&w14), cs=w25+4; cs!=w25+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w14;
-  for (rr=(&w14), cs=w25+5; cs!=w25+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w14;
-  for (rr=(&w14), cs=w25+6; cs!=w25+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w14;
-  for (rr=(&w14), cs=w25+7; cs!=w25+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w14;
-  if (res[0]) res[0][10] = w04;
-  if (res[0]) res[0][11] = w05;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_512_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f146(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_512_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_512_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_512_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_512_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_512_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_512_0_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_512_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_512_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_512_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s4;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_512_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17;
-  if (sz_res) *sz_res = 7;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 7724;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_512_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 7724*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_0_acc10:(i0[24],i1[3x10])->(o0[24x10]) */
-static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+28, *w1=w+52, *w2=w+55;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+144);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+168);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+192);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+216);
-  return 0;
-}
-
-/* rk4_leg_scan_1024_0_16:(i0[24],i1[3x16])->(o0[24x16]) */
-static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+79, *w1=w+103, *w2=w+106, *w4=w+130;
-  const casadi_real **arg1=arg+2, *wr0, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f123(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f156(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+144);
-  return 0;
-}
-
-/* rk4_leg_scan_1024_0_chunk:(i0[24],i1[3x16])->(o0[24]) */
-static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *rr, *w0=w+400, *w2=w+424;
-  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
-  for (rr=w0, cs=w2+360; cs!=w2+384; cs+=1) *rr++ = *cs;
-  casadi_copy(w0, 24, res[0]);
-  return 0;
-}
-
-/* rk4_leg_scan_1024_0_chunk_acc10:(i0[24],i1[3x160])->(o0[24x10]) */
-static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+856, *w2=w+880;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+96);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+120);
-  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+144);
-  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+168);
-  wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+192);
-  wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+216);
-  return 0;
-}
-
-/* rk4_leg_scan_1024_0:(i0[24],i1[3x1024])->(o0[24x64]) */
-static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+952, *w2=w+976, *w4=w+1000;
-  const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 24, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+24);
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 24, res[0]+48);
-  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 24, res[0]+72);
-  wr3 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+96);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+672 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+336);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+1152 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+576);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+1632 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+816);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+2112 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+1056);
-  casadi_copy(w4+216, 24, w0);
-  wr3 = arg[1] ? arg[1]+2592 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 240, res[0]+1296);
-  return 0;
-}
-
-/* rk4_leg_1024_0:(i0[13],i1)->(o0[12]) */
-static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1768, w08, *w09=w+2793, *w10=w+3817, *w11=w+4841;
-  casadi_real *w12=w+5865, *w13=w+8937, w14, w15, w17, w18, w19, *w20=w+12009, *w21=w+12033, *w22=w+13569, *w23=w+13578, *w24=w+13590;
-  casadi_real *w25=w+13595;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c7;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<1025; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+1024; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+1025; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<1024; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<1024; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<1024; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<1024; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<1024; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  rr=w20;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  arg1[0]=w20;
-  arg1[1]=w13;
-  res1[0]=w21;
-  if (casadi_f153(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w21+1529; cs!=w21+1530; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w06), cs=w21+1530; cs!=w21+1531; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w06;
-  for (rr=(&w04), cs=w21+1533; cs!=w21+1534; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+1534; cs!=w21+1535; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w21+1535; cs!=w21+1536; cs+=1) *rr++ = *cs;
-  for (rr=w22, cs=w21+1519; cs!=w21+1528; cs+=1) *rr++ = *cs;
-  rr=w23;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=w22; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w04), cs=w21+1531; cs!=w21+1532; cs+=1) *rr++ = *cs;
-  for (rr=(&w05), cs=w21+1532; cs!=w21+1533; cs+=1) *rr++ = *cs;
-  w14  = (w05-w04);
-  for (rr=(&w15), cs=w21+1528; cs!=w21+1529; cs+=1) *rr++ = *cs;
-  rr=w24;
-  *rr++ = w04;
-  *rr++ = w14;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w06;
-  arg1[0]=w23;
-  arg1[1]=w24;
-  res1[0]=w25;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w14), cs=w25+0; cs!=w25+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w14;
-  for (rr=(&w14), cs=w25+1; cs!=w25+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w14;
-  for (rr=(&w14), cs=w25+2; cs!=w25+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w14;
-  for (rr=(&w14), cs=w25+3; cs!=w25+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w14;
-  for (rr=(&w14), cs=w25+4; cs!=w25+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w14;
-  for (rr=(&w14), cs=w25+5; cs!=w25+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w14;
-  for (rr=(&w14), cs=w25+6; cs!=w25+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w14;
-  for (rr=(&w14), cs=w25+7; cs!=w25+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w14;
-  if (res[0]) res[0][10] = w04;
-  if (res[0]) res[0][11] = w05;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_1024_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f152(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_1024_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_1024_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_1024_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_1024_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_1024_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_1024_0_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_1024_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_1024_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_1024_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_1024_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_1024_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s4;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_1024_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17;
-  if (sz_res) *sz_res = 7;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 13612;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_1024_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 13612*sizeof(casadi_real);
-  return 0;
-}
-
 /* rk4_leg_step_1:(i0[37],i1[3])->(o0[37]) */
-static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -45762,7 +43087,7 @@ static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 /* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -45770,2924 +43095,67 @@ static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+222);
   casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+259);
   casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+296);
   casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+333);
-  return 0;
-}
-
-/* rk4_leg_scan_16_1:(i0[37],i1[3x16])->(o0[37x16]) */
-static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
-  const casadi_real **arg1=arg+2, *wr0, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+222);
-  return 0;
-}
-
-/* rk4_leg_16_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+600, w08, *w09=w+617, *w10=w+633, *w11=w+649;
-  casadi_real *w12=w+665, *w13=w+713, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
-  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+761, *w34=w+798, *w35=w+1390, *w36=w+1399;
-  casadi_real *w37=w+1411;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c1;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<17; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+16; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+17; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<16; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<16; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<16; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<16; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<16; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  w20 = 0.;
-  w21 = -1.;
-  w22 = 0.;
-  w23 = 0.;
-  w24 = 0.;
-  w25 = 0.;
-  w26 = 0.;
-  w27 = 0.;
-  w28 = 0.;
-  w29 = 0.;
-  w30 = 0.;
-  w31 = 0.;
-  w32 = 0.;
-  rr=w33;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w23;
-  *rr++ = w24;
-  *rr++ = w25;
-  *rr++ = w26;
-  *rr++ = w27;
-  *rr++ = w28;
-  *rr++ = w29;
-  *rr++ = w30;
-  *rr++ = w31;
-  *rr++ = w32;
-  arg1[0]=w33;
-  arg1[1]=w13;
-  res1[0]=w34;
-  if (casadi_f159(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w34+572; cs!=w34+573; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w04), cs=w34+573; cs!=w34+574; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w04;
-  for (rr=(&w05), cs=w34+576; cs!=w34+577; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+577; cs!=w34+578; cs+=1) *rr++ = *cs;
-  for (rr=(&w15), cs=w34+578; cs!=w34+579; cs+=1) *rr++ = *cs;
-  for (rr=w35, cs=w34+562; cs!=w34+571; cs+=1) *rr++ = *cs;
-  rr=w36;
-  *rr++ = w05;
-  *rr++ = w14;
-  *rr++ = w15;
-  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w05), cs=w34+574; cs!=w34+575; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+575; cs!=w34+576; cs+=1) *rr++ = *cs;
-  w15  = (w14-w05);
-  for (rr=(&w03), cs=w34+571; cs!=w34+572; cs+=1) *rr++ = *cs;
-  rr=w37;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w14;
-  *rr++ = w03;
-  *rr++ = w04;
-  arg1[0]=w36;
-  arg1[1]=w37;
-  res1[0]=w07;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w15), cs=w07+0; cs!=w07+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w15;
-  for (rr=(&w15), cs=w07+1; cs!=w07+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w15;
-  for (rr=(&w03), cs=w07+2; cs!=w07+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w03;
-  for (rr=(&w03), cs=w07+3; cs!=w07+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w03;
-  for (rr=(&w03), cs=w07+4; cs!=w07+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w03;
-  for (rr=(&w03), cs=w07+5; cs!=w07+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w03;
-  for (rr=(&w03), cs=w07+6; cs!=w07+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w03;
-  for (rr=(&w03), cs=w07+7; cs!=w07+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w03;
-  if (res[0]) res[0][10] = w05;
-  if (res[0]) res[0][11] = w14;
-  w14 = 5.0000000000000000e-01;
-  w14  = (w14<w06);
-  for (rr=(&w06), cs=w34+580; cs!=w34+581; cs+=1) *rr++ = *cs;
-  for (rr=(&w03), cs=w34+562; cs!=w34+563; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w07+10; cs!=w07+11; cs+=1) *rr++ = *cs;
-  w03 *= w04;
-  for (rr=(&w04), cs=w34+563; cs!=w34+564; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w34+564; cs!=w34+565; cs+=1) *rr++ = *cs;
-  w04 *= w08;
-  w02 = 2.5000000000000000e-01;
-  w02 *= w15;
-  w02  = (w05+w02);
-  w08 *= w02;
-  w08 = (- w08 );
-  w08 = exp( w08 );
-  w04 *= w08;
-  w03 -= w04;
-  w03 = casadi_fabs( w03 );
-  w04  = (w06<w03);
-  w04  = (w14&&w04);
-  w08  = (w04?w03:0);
-  w17 = (! w04 );
-  w17  = (w17?w06:0);
-  w08 += w17;
-  for (rr=(&w17), cs=w34+562; cs!=w34+563; cs+=1) *rr++ = *cs;
-  for (rr=(&w06), cs=w07+13; cs!=w07+14; cs+=1) *rr++ = *cs;
-  w17 *= w06;
-  for (rr=(&w06), cs=w34+563; cs!=w34+564; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w34+564; cs!=w34+565; cs+=1) *rr++ = *cs;
-  w06 *= w18;
-  w19 = 5.0000000000000000e-01;
-  w19 *= w15;
-  w19  = (w05+w19);
-  w18 *= w19;
-  w18 = (- w18 );
-  w18 = exp( w18 );
-  w06 *= w18;
-  w17 -= w06;
-  w17 = casadi_fabs( w17 );
-  w06  = (w08<w17);
-  w06  = (w14&&w06);
-  w18  = (w06?w17:0);
-  w20 = (! w06 );
-  w20  = (w20?w08:0);
-  w18 += w20;
-  for (rr=(&w20), cs=w34+562; cs!=w34+563; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w07+16; cs!=w07+17; cs+=1) *rr++ = *cs;
-  w20 *= w08;
-  for (rr=(&w08), cs=w34+563; cs!=w34+564; cs+=1) *rr++ = *cs;
-  for (rr=(&w21), cs=w34+564; cs!=w34+565; cs+=1) *rr++ = *cs;
-  w08 *= w21;
-  w22 = 7.5000000000000000e-01;
-  w22 *= w15;
-  w22  = (w05+w22);
-  w21 *= w22;
-  w21 = (- w21 );
-  w21 = exp( w21 );
-  w08 *= w21;
-  w20 -= w08;
-  w20 = casadi_fabs( w20 );
-  w08  = (w18<w20);
-  w08  = (w14&&w08);
-  w21  = (w08?w20:0);
-  w23 = (! w08 );
-  w23  = (w23?w18:0);
-  w21 += w23;
-  for (rr=(&w23), cs=w34+562; cs!=w34+563; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w07+7; cs!=w07+8; cs+=1) *rr++ = *cs;
-  w23 *= w18;
-  for (rr=(&w18), cs=w34+563; cs!=w34+564; cs+=1) *rr++ = *cs;
-  for (rr=(&w24), cs=w34+564; cs!=w34+565; cs+=1) *rr++ = *cs;
-  w18 *= w24;
-  w05 += w15;
-  w24 *= w05;
-  w24 = (- w24 );
-  w24 = exp( w24 );
-  w18 *= w24;
-  w23 -= w18;
-  w23 = casadi_fabs( w23 );
-  w18  = (w21<w23);
-  w18  = (w14&&w18);
-  w24  = (w18?w05:0);
-  w15 = (! w18 );
-  w25  = (w08?w22:0);
-  w26 = (! w08 );
-  w27  = (w06?w19:0);
-  w28 = (! w06 );
-  w29  = (w04?w02:0);
-  w30 = (! w04 );
-  for (rr=(&w31), cs=w34+579; cs!=w34+580; cs+=1) *rr++ = *cs;
-  w30  = (w30?w31:0);
-  w29 += w30;
-  w28  = (w28?w29:0);
-  w27 += w28;
-  w26  = (w26?w27:0);
-  w25 += w26;
-  w15  = (w15?w25:0);
-  w24 += w15;
-  if (res[0]) res[0][12] = w24;
-  w24  = (w18?w23:0);
-  w15 = (! w18 );
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][13] = w24;
-  w24  = (w14?w22:0);
-  w15 = (! w14 );
-  w21  = (w14?w19:0);
-  w25 = (! w14 );
-  w26  = (w14?w02:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+587; cs!=w34+588; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+581; cs!=w34+582; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][14] = w24;
-  w24  = (w14?w20:0);
-  w15 = (! w14 );
-  w21  = (w14?w17:0);
-  w25 = (! w14 );
-  w26  = (w14?w03:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+588; cs!=w34+589; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+582; cs!=w34+583; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][15] = w24;
-  w24 = 1.;
-  w24  = (w14?w24:0);
-  w15 = (! w14 );
-  w21 = 1.;
-  w21  = (w14?w21:0);
-  w25 = (! w14 );
-  w26 = 1.;
-  w26  = (w14?w26:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+589; cs!=w34+590; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+583; cs!=w34+584; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][16] = w24;
-  w24 = 1.;
-  w24  = (w08?w24:0);
-  w15 = (! w08 );
-  w21 = 1.;
-  w21  = (w06?w21:0);
-  w25 = (! w06 );
-  w26 = 1.;
-  w26  = (w04?w26:0);
-  w27 = (! w04 );
-  for (rr=(&w28), cs=w34+590; cs!=w34+591; cs+=1) *rr++ = *cs;
-  w29  = (w14&&w28);
-  w30 = (! w29 );
-  w30  = (w30?w28:0);
-  w27  = (w27?w30:0);
-  w26 += w27;
-  w27  = (w14&&w26);
-  w30 = (! w27 );
-  w30  = (w30?w26:0);
-  w25  = (w25?w30:0);
-  w21 += w25;
-  w25  = (w14&&w21);
-  w30 = (! w25 );
-  w30  = (w30?w21:0);
-  w15  = (w15?w30:0);
-  w24 += w15;
-  w24  = (w14&&w24);
-  w05  = (w24?w05:0);
-  w15 = (! w24 );
-  w22  = (w25?w22:0);
-  w30 = (! w25 );
-  w19  = (w27?w19:0);
-  w21 = (! w27 );
-  w02  = (w29?w02:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+584; cs!=w34+585; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][17] = w05;
-  w05  = (w24?w23:0);
-  w15 = (! w24 );
-  w22  = (w25?w20:0);
-  w30 = (! w25 );
-  w19  = (w27?w17:0);
-  w21 = (! w27 );
-  w02  = (w29?w03:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+585; cs!=w34+586; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][18] = w05;
-  w18 = (! w18 );
-  w05 = 1.;
-  w05  = (w24?w05:0);
-  w24 = (! w24 );
-  w08 = (! w08 );
-  w15 = 1.;
-  w15  = (w25?w15:0);
-  w25 = (! w25 );
-  w06 = (! w06 );
-  w22 = 1.;
-  w22  = (w27?w22:0);
-  w27 = (! w27 );
-  w04 = (! w04 );
-  w30 = 1.;
-  w30  = (w29?w30:0);
-  w29 = (! w29 );
-  for (rr=(&w19), cs=w34+586; cs!=w34+587; cs+=1) *rr++ = *cs;
-  w29  = (w29?w19:0);
-  w30 += w29;
-  w04  = (w04?w30:0);
-  w27  = (w27?w04:0);
-  w22 += w27;
-  w06  = (w06?w22:0);
-  w25  = (w25?w06:0);
-  w15 += w25;
-  w08  = (w08?w15:0);
-  w24  = (w24?w08:0);
-  w05 += w24;
-  w18  = (w18?w05:0);
-  if (res[0]) res[0][19] = w18;
-  for (rr=(&w18), cs=w34+591; cs!=w34+592; cs+=1) *rr++ = *cs;
-  w03  = (w18+w03);
-  w03  = (w14?w03:0);
-  w05 = (! w14 );
-  w05  = (w05?w18:0);
-  w03 += w05;
-  w17  = (w03+w17);
-  w17  = (w14?w17:0);
-  w05 = (! w14 );
-  w05  = (w05?w03:0);
-  w17 += w05;
-  w20  = (w17+w20);
-  w20  = (w14?w20:0);
-  w05 = (! w14 );
-  w05  = (w05?w17:0);
-  w20 += w05;
-  w23  = (w20+w23);
-  w23  = (w14?w23:0);
-  w14 = (! w14 );
-  w14  = (w14?w20:0);
-  w23 += w14;
-  if (res[0]) res[0][20] = w23;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_16_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f158(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_16_1_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_16_1_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_16_1_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_16_1_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_16_1_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_16_1_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_16_1_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_16_1_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_16_1_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_16_1_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_16_1_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s72;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_16_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 4;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 1416;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_16_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 1416*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+222);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+259);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+296);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+333);
-  return 0;
-}
-
-/* rk4_leg_scan_32_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
-static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
-  const casadi_real **arg1=arg+2, *wr0, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+222);
-  return 0;
-}
-
-/* rk4_leg_scan_32_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
-static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
-  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
-  for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
-  casadi_copy(w0, 37, res[0]);
-  return 0;
-}
-
-/* rk4_leg_scan_32_1:(i0[37],i1[3x32])->(o0[37x2]) */
-static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  return 0;
-}
-
-/* rk4_leg_32_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1399, w08, *w09=w+1432, *w10=w+1464, *w11=w+1496;
-  casadi_real *w12=w+1528, *w13=w+1624, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
-  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+1720, *w34=w+1757, *w35=w+1831, *w36=w+1840;
-  casadi_real *w37=w+1852, *w38=w+1857;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c2;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<33; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+32; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+33; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<32; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<32; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<32; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<32; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<32; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  w20 = 0.;
-  w21 = -1.;
-  w22 = 0.;
-  w23 = 0.;
-  w24 = 0.;
-  w25 = 0.;
-  w26 = 0.;
-  w27 = 0.;
-  w28 = 0.;
-  w29 = 0.;
-  w30 = 0.;
-  w31 = 0.;
-  w32 = 0.;
-  rr=w33;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w23;
-  *rr++ = w24;
-  *rr++ = w25;
-  *rr++ = w26;
-  *rr++ = w27;
-  *rr++ = w28;
-  *rr++ = w29;
-  *rr++ = w30;
-  *rr++ = w31;
-  *rr++ = w32;
-  arg1[0]=w33;
-  arg1[1]=w13;
-  res1[0]=w34;
-  if (casadi_f163(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w34+54; cs!=w34+55; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w04), cs=w34+55; cs!=w34+56; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w04;
-  for (rr=(&w05), cs=w34+58; cs!=w34+59; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+59; cs!=w34+60; cs+=1) *rr++ = *cs;
-  for (rr=(&w15), cs=w34+60; cs!=w34+61; cs+=1) *rr++ = *cs;
-  for (rr=w35, cs=w34+44; cs!=w34+53; cs+=1) *rr++ = *cs;
-  rr=w36;
-  *rr++ = w05;
-  *rr++ = w14;
-  *rr++ = w15;
-  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w05), cs=w34+56; cs!=w34+57; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+57; cs!=w34+58; cs+=1) *rr++ = *cs;
-  w15  = (w14-w05);
-  for (rr=(&w03), cs=w34+53; cs!=w34+54; cs+=1) *rr++ = *cs;
-  rr=w37;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w14;
-  *rr++ = w03;
-  *rr++ = w04;
-  arg1[0]=w36;
-  arg1[1]=w37;
-  res1[0]=w38;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w15), cs=w38+0; cs!=w38+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w15;
-  for (rr=(&w15), cs=w38+1; cs!=w38+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w15;
-  for (rr=(&w03), cs=w38+2; cs!=w38+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w03;
-  for (rr=(&w03), cs=w38+3; cs!=w38+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w03;
-  for (rr=(&w03), cs=w38+4; cs!=w38+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w03;
-  for (rr=(&w03), cs=w38+5; cs!=w38+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w03;
-  for (rr=(&w03), cs=w38+6; cs!=w38+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w03;
-  for (rr=(&w03), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w03;
-  if (res[0]) res[0][10] = w05;
-  if (res[0]) res[0][11] = w14;
-  w14 = 5.0000000000000000e-01;
-  w14  = (w14<w06);
-  for (rr=(&w06), cs=w34+62; cs!=w34+63; cs+=1) *rr++ = *cs;
-  for (rr=(&w03), cs=w34+44; cs!=w34+45; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w38+10; cs!=w38+11; cs+=1) *rr++ = *cs;
-  w03 *= w04;
-  for (rr=(&w04), cs=w34+45; cs!=w34+46; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w34+46; cs!=w34+47; cs+=1) *rr++ = *cs;
-  w04 *= w08;
-  w02 = 2.5000000000000000e-01;
-  w02 *= w15;
-  w02  = (w05+w02);
-  w08 *= w02;
-  w08 = (- w08 );
-  w08 = exp( w08 );
-  w04 *= w08;
-  w03 -= w04;
-  w03 = casadi_fabs( w03 );
-  w04  = (w06<w03);
-  w04  = (w14&&w04);
-  w08  = (w04?w03:0);
-  w17 = (! w04 );
-  w17  = (w17?w06:0);
-  w08 += w17;
-  for (rr=(&w17), cs=w34+44; cs!=w34+45; cs+=1) *rr++ = *cs;
-  for (rr=(&w06), cs=w38+13; cs!=w38+14; cs+=1) *rr++ = *cs;
-  w17 *= w06;
-  for (rr=(&w06), cs=w34+45; cs!=w34+46; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w34+46; cs!=w34+47; cs+=1) *rr++ = *cs;
-  w06 *= w18;
-  w19 = 5.0000000000000000e-01;
-  w19 *= w15;
-  w19  = (w05+w19);
-  w18 *= w19;
-  w18 = (- w18 );
-  w18 = exp( w18 );
-  w06 *= w18;
-  w17 -= w06;
-  w17 = casadi_fabs( w17 );
-  w06  = (w08<w17);
-  w06  = (w14&&w06);
-  w18  = (w06?w17:0);
-  w20 = (! w06 );
-  w20  = (w20?w08:0);
-  w18 += w20;
-  for (rr=(&w20), cs=w34+44; cs!=w34+45; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w38+16; cs!=w38+17; cs+=1) *rr++ = *cs;
-  w20 *= w08;
-  for (rr=(&w08), cs=w34+45; cs!=w34+46; cs+=1) *rr++ = *cs;
-  for (rr=(&w21), cs=w34+46; cs!=w34+47; cs+=1) *rr++ = *cs;
-  w08 *= w21;
-  w22 = 7.5000000000000000e-01;
-  w22 *= w15;
-  w22  = (w05+w22);
-  w21 *= w22;
-  w21 = (- w21 );
-  w21 = exp( w21 );
-  w08 *= w21;
-  w20 -= w08;
-  w20 = casadi_fabs( w20 );
-  w08  = (w18<w20);
-  w08  = (w14&&w08);
-  w21  = (w08?w20:0);
-  w23 = (! w08 );
-  w23  = (w23?w18:0);
-  w21 += w23;
-  for (rr=(&w23), cs=w34+44; cs!=w34+45; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  w23 *= w18;
-  for (rr=(&w18), cs=w34+45; cs!=w34+46; cs+=1) *rr++ = *cs;
-  for (rr=(&w24), cs=w34+46; cs!=w34+47; cs+=1) *rr++ = *cs;
-  w18 *= w24;
-  w05 += w15;
-  w24 *= w05;
-  w24 = (- w24 );
-  w24 = exp( w24 );
-  w18 *= w24;
-  w23 -= w18;
-  w23 = casadi_fabs( w23 );
-  w18  = (w21<w23);
-  w18  = (w14&&w18);
-  w24  = (w18?w05:0);
-  w15 = (! w18 );
-  w25  = (w08?w22:0);
-  w26 = (! w08 );
-  w27  = (w06?w19:0);
-  w28 = (! w06 );
-  w29  = (w04?w02:0);
-  w30 = (! w04 );
-  for (rr=(&w31), cs=w34+61; cs!=w34+62; cs+=1) *rr++ = *cs;
-  w30  = (w30?w31:0);
-  w29 += w30;
-  w28  = (w28?w29:0);
-  w27 += w28;
-  w26  = (w26?w27:0);
-  w25 += w26;
-  w15  = (w15?w25:0);
-  w24 += w15;
-  if (res[0]) res[0][12] = w24;
-  w24  = (w18?w23:0);
-  w15 = (! w18 );
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][13] = w24;
-  w24  = (w14?w22:0);
-  w15 = (! w14 );
-  w21  = (w14?w19:0);
-  w25 = (! w14 );
-  w26  = (w14?w02:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+69; cs!=w34+70; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+63; cs!=w34+64; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][14] = w24;
-  w24  = (w14?w20:0);
-  w15 = (! w14 );
-  w21  = (w14?w17:0);
-  w25 = (! w14 );
-  w26  = (w14?w03:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+70; cs!=w34+71; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+64; cs!=w34+65; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][15] = w24;
-  w24 = 1.;
-  w24  = (w14?w24:0);
-  w15 = (! w14 );
-  w21 = 1.;
-  w21  = (w14?w21:0);
-  w25 = (! w14 );
-  w26 = 1.;
-  w26  = (w14?w26:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+71; cs!=w34+72; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+65; cs!=w34+66; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][16] = w24;
-  w24 = 1.;
-  w24  = (w08?w24:0);
-  w15 = (! w08 );
-  w21 = 1.;
-  w21  = (w06?w21:0);
-  w25 = (! w06 );
-  w26 = 1.;
-  w26  = (w04?w26:0);
-  w27 = (! w04 );
-  for (rr=(&w28), cs=w34+72; cs!=w34+73; cs+=1) *rr++ = *cs;
-  w29  = (w14&&w28);
-  w30 = (! w29 );
-  w30  = (w30?w28:0);
-  w27  = (w27?w30:0);
-  w26 += w27;
-  w27  = (w14&&w26);
-  w30 = (! w27 );
-  w30  = (w30?w26:0);
-  w25  = (w25?w30:0);
-  w21 += w25;
-  w25  = (w14&&w21);
-  w30 = (! w25 );
-  w30  = (w30?w21:0);
-  w15  = (w15?w30:0);
-  w24 += w15;
-  w24  = (w14&&w24);
-  w05  = (w24?w05:0);
-  w15 = (! w24 );
-  w22  = (w25?w22:0);
-  w30 = (! w25 );
-  w19  = (w27?w19:0);
-  w21 = (! w27 );
-  w02  = (w29?w02:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+66; cs!=w34+67; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][17] = w05;
-  w05  = (w24?w23:0);
-  w15 = (! w24 );
-  w22  = (w25?w20:0);
-  w30 = (! w25 );
-  w19  = (w27?w17:0);
-  w21 = (! w27 );
-  w02  = (w29?w03:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+67; cs!=w34+68; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][18] = w05;
-  w18 = (! w18 );
-  w05 = 1.;
-  w05  = (w24?w05:0);
-  w24 = (! w24 );
-  w08 = (! w08 );
-  w15 = 1.;
-  w15  = (w25?w15:0);
-  w25 = (! w25 );
-  w06 = (! w06 );
-  w22 = 1.;
-  w22  = (w27?w22:0);
-  w27 = (! w27 );
-  w04 = (! w04 );
-  w30 = 1.;
-  w30  = (w29?w30:0);
-  w29 = (! w29 );
-  for (rr=(&w19), cs=w34+68; cs!=w34+69; cs+=1) *rr++ = *cs;
-  w29  = (w29?w19:0);
-  w30 += w29;
-  w04  = (w04?w30:0);
-  w27  = (w27?w04:0);
-  w22 += w27;
-  w06  = (w06?w22:0);
-  w25  = (w25?w06:0);
-  w15 += w25;
-  w08  = (w08?w15:0);
-  w24  = (w24?w08:0);
-  w05 += w24;
-  w18  = (w18?w05:0);
-  if (res[0]) res[0][19] = w18;
-  for (rr=(&w18), cs=w34+73; cs!=w34+74; cs+=1) *rr++ = *cs;
-  w03  = (w18+w03);
-  w03  = (w14?w03:0);
-  w05 = (! w14 );
-  w05  = (w05?w18:0);
-  w03 += w05;
-  w17  = (w03+w17);
-  w17  = (w14?w17:0);
-  w05 = (! w14 );
-  w05  = (w05?w03:0);
-  w17 += w05;
-  w20  = (w17+w20);
-  w20  = (w14?w20:0);
-  w05 = (! w14 );
-  w05  = (w05?w17:0);
-  w20 += w05;
-  w23  = (w20+w23);
-  w23  = (w14?w23:0);
-  w14 = (! w14 );
-  w14  = (w14?w20:0);
-  w23 += w14;
-  if (res[0]) res[0][20] = w23;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_32_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f162(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_32_1_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_32_1_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_32_1_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_32_1_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_1_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_32_1_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_32_1_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_32_1_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_32_1_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_1_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_32_1_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s72;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_32_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 6;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 1874;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_32_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 1874*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+222);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+259);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+296);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+333);
-  return 0;
-}
-
-/* rk4_leg_scan_64_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
-static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
-  const casadi_real **arg1=arg+2, *wr0, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+222);
-  return 0;
-}
-
-/* rk4_leg_scan_64_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
-static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
-  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
-  for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
-  casadi_copy(w0, 37, res[0]);
-  return 0;
-}
-
-/* rk4_leg_scan_64_1:(i0[37],i1[3x64])->(o0[37x4]) */
-static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  return 0;
-}
-
-/* rk4_leg_64_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1399, w08, *w09=w+1464, *w10=w+1528, *w11=w+1592;
-  casadi_real *w12=w+1656, *w13=w+1848, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
-  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+2040, *w34=w+2077, *w35=w+2225, *w36=w+2234;
-  casadi_real *w37=w+2246, *w38=w+2251;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c3;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<65; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+64; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+65; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<64; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<64; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<64; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<64; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<64; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  w20 = 0.;
-  w21 = -1.;
-  w22 = 0.;
-  w23 = 0.;
-  w24 = 0.;
-  w25 = 0.;
-  w26 = 0.;
-  w27 = 0.;
-  w28 = 0.;
-  w29 = 0.;
-  w30 = 0.;
-  w31 = 0.;
-  w32 = 0.;
-  rr=w33;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w23;
-  *rr++ = w24;
-  *rr++ = w25;
-  *rr++ = w26;
-  *rr++ = w27;
-  *rr++ = w28;
-  *rr++ = w29;
-  *rr++ = w30;
-  *rr++ = w31;
-  *rr++ = w32;
-  arg1[0]=w33;
-  arg1[1]=w13;
-  res1[0]=w34;
-  if (casadi_f168(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w34+128; cs!=w34+129; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w04), cs=w34+129; cs!=w34+130; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w04;
-  for (rr=(&w05), cs=w34+132; cs!=w34+133; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+133; cs!=w34+134; cs+=1) *rr++ = *cs;
-  for (rr=(&w15), cs=w34+134; cs!=w34+135; cs+=1) *rr++ = *cs;
-  for (rr=w35, cs=w34+118; cs!=w34+127; cs+=1) *rr++ = *cs;
-  rr=w36;
-  *rr++ = w05;
-  *rr++ = w14;
-  *rr++ = w15;
-  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w05), cs=w34+130; cs!=w34+131; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+131; cs!=w34+132; cs+=1) *rr++ = *cs;
-  w15  = (w14-w05);
-  for (rr=(&w03), cs=w34+127; cs!=w34+128; cs+=1) *rr++ = *cs;
-  rr=w37;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w14;
-  *rr++ = w03;
-  *rr++ = w04;
-  arg1[0]=w36;
-  arg1[1]=w37;
-  res1[0]=w38;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w15), cs=w38+0; cs!=w38+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w15;
-  for (rr=(&w15), cs=w38+1; cs!=w38+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w15;
-  for (rr=(&w03), cs=w38+2; cs!=w38+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w03;
-  for (rr=(&w03), cs=w38+3; cs!=w38+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w03;
-  for (rr=(&w03), cs=w38+4; cs!=w38+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w03;
-  for (rr=(&w03), cs=w38+5; cs!=w38+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w03;
-  for (rr=(&w03), cs=w38+6; cs!=w38+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w03;
-  for (rr=(&w03), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w03;
-  if (res[0]) res[0][10] = w05;
-  if (res[0]) res[0][11] = w14;
-  w14 = 5.0000000000000000e-01;
-  w14  = (w14<w06);
-  for (rr=(&w06), cs=w34+136; cs!=w34+137; cs+=1) *rr++ = *cs;
-  for (rr=(&w03), cs=w34+118; cs!=w34+119; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w38+10; cs!=w38+11; cs+=1) *rr++ = *cs;
-  w03 *= w04;
-  for (rr=(&w04), cs=w34+119; cs!=w34+120; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w34+120; cs!=w34+121; cs+=1) *rr++ = *cs;
-  w04 *= w08;
-  w02 = 2.5000000000000000e-01;
-  w02 *= w15;
-  w02  = (w05+w02);
-  w08 *= w02;
-  w08 = (- w08 );
-  w08 = exp( w08 );
-  w04 *= w08;
-  w03 -= w04;
-  w03 = casadi_fabs( w03 );
-  w04  = (w06<w03);
-  w04  = (w14&&w04);
-  w08  = (w04?w03:0);
-  w17 = (! w04 );
-  w17  = (w17?w06:0);
-  w08 += w17;
-  for (rr=(&w17), cs=w34+118; cs!=w34+119; cs+=1) *rr++ = *cs;
-  for (rr=(&w06), cs=w38+13; cs!=w38+14; cs+=1) *rr++ = *cs;
-  w17 *= w06;
-  for (rr=(&w06), cs=w34+119; cs!=w34+120; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w34+120; cs!=w34+121; cs+=1) *rr++ = *cs;
-  w06 *= w18;
-  w19 = 5.0000000000000000e-01;
-  w19 *= w15;
-  w19  = (w05+w19);
-  w18 *= w19;
-  w18 = (- w18 );
-  w18 = exp( w18 );
-  w06 *= w18;
-  w17 -= w06;
-  w17 = casadi_fabs( w17 );
-  w06  = (w08<w17);
-  w06  = (w14&&w06);
-  w18  = (w06?w17:0);
-  w20 = (! w06 );
-  w20  = (w20?w08:0);
-  w18 += w20;
-  for (rr=(&w20), cs=w34+118; cs!=w34+119; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w38+16; cs!=w38+17; cs+=1) *rr++ = *cs;
-  w20 *= w08;
-  for (rr=(&w08), cs=w34+119; cs!=w34+120; cs+=1) *rr++ = *cs;
-  for (rr=(&w21), cs=w34+120; cs!=w34+121; cs+=1) *rr++ = *cs;
-  w08 *= w21;
-  w22 = 7.5000000000000000e-01;
-  w22 *= w15;
-  w22  = (w05+w22);
-  w21 *= w22;
-  w21 = (- w21 );
-  w21 = exp( w21 );
-  w08 *= w21;
-  w20 -= w08;
-  w20 = casadi_fabs( w20 );
-  w08  = (w18<w20);
-  w08  = (w14&&w08);
-  w21  = (w08?w20:0);
-  w23 = (! w08 );
-  w23  = (w23?w18:0);
-  w21 += w23;
-  for (rr=(&w23), cs=w34+118; cs!=w34+119; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  w23 *= w18;
-  for (rr=(&w18), cs=w34+119; cs!=w34+120; cs+=1) *rr++ = *cs;
-  for (rr=(&w24), cs=w34+120; cs!=w34+121; cs+=1) *rr++ = *cs;
-  w18 *= w24;
-  w05 += w15;
-  w24 *= w05;
-  w24 = (- w24 );
-  w24 = exp( w24 );
-  w18 *= w24;
-  w23 -= w18;
-  w23 = casadi_fabs( w23 );
-  w18  = (w21<w23);
-  w18  = (w14&&w18);
-  w24  = (w18?w05:0);
-  w15 = (! w18 );
-  w25  = (w08?w22:0);
-  w26 = (! w08 );
-  w27  = (w06?w19:0);
-  w28 = (! w06 );
-  w29  = (w04?w02:0);
-  w30 = (! w04 );
-  for (rr=(&w31), cs=w34+135; cs!=w34+136; cs+=1) *rr++ = *cs;
-  w30  = (w30?w31:0);
-  w29 += w30;
-  w28  = (w28?w29:0);
-  w27 += w28;
-  w26  = (w26?w27:0);
-  w25 += w26;
-  w15  = (w15?w25:0);
-  w24 += w15;
-  if (res[0]) res[0][12] = w24;
-  w24  = (w18?w23:0);
-  w15 = (! w18 );
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][13] = w24;
-  w24  = (w14?w22:0);
-  w15 = (! w14 );
-  w21  = (w14?w19:0);
-  w25 = (! w14 );
-  w26  = (w14?w02:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+143; cs!=w34+144; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+137; cs!=w34+138; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][14] = w24;
-  w24  = (w14?w20:0);
-  w15 = (! w14 );
-  w21  = (w14?w17:0);
-  w25 = (! w14 );
-  w26  = (w14?w03:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+144; cs!=w34+145; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+138; cs!=w34+139; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][15] = w24;
-  w24 = 1.;
-  w24  = (w14?w24:0);
-  w15 = (! w14 );
-  w21 = 1.;
-  w21  = (w14?w21:0);
-  w25 = (! w14 );
-  w26 = 1.;
-  w26  = (w14?w26:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+145; cs!=w34+146; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+139; cs!=w34+140; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][16] = w24;
-  w24 = 1.;
-  w24  = (w08?w24:0);
-  w15 = (! w08 );
-  w21 = 1.;
-  w21  = (w06?w21:0);
-  w25 = (! w06 );
-  w26 = 1.;
-  w26  = (w04?w26:0);
-  w27 = (! w04 );
-  for (rr=(&w28), cs=w34+146; cs!=w34+147; cs+=1) *rr++ = *cs;
-  w29  = (w14&&w28);
-  w30 = (! w29 );
-  w30  = (w30?w28:0);
-  w27  = (w27?w30:0);
-  w26 += w27;
-  w27  = (w14&&w26);
-  w30 = (! w27 );
-  w30  = (w30?w26:0);
-  w25  = (w25?w30:0);
-  w21 += w25;
-  w25  = (w14&&w21);
-  w30 = (! w25 );
-  w30  = (w30?w21:0);
-  w15  = (w15?w30:0);
-  w24 += w15;
-  w24  = (w14&&w24);
-  w05  = (w24?w05:0);
-  w15 = (! w24 );
-  w22  = (w25?w22:0);
-  w30 = (! w25 );
-  w19  = (w27?w19:0);
-  w21 = (! w27 );
-  w02  = (w29?w02:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+140; cs!=w34+141; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][17] = w05;
-  w05  = (w24?w23:0);
-  w15 = (! w24 );
-  w22  = (w25?w20:0);
-  w30 = (! w25 );
-  w19  = (w27?w17:0);
-  w21 = (! w27 );
-  w02  = (w29?w03:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+141; cs!=w34+142; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][18] = w05;
-  w18 = (! w18 );
-  w05 = 1.;
-  w05  = (w24?w05:0);
-  w24 = (! w24 );
-  w08 = (! w08 );
-  w15 = 1.;
-  w15  = (w25?w15:0);
-  w25 = (! w25 );
-  w06 = (! w06 );
-  w22 = 1.;
-  w22  = (w27?w22:0);
-  w27 = (! w27 );
-  w04 = (! w04 );
-  w30 = 1.;
-  w30  = (w29?w30:0);
-  w29 = (! w29 );
-  for (rr=(&w19), cs=w34+142; cs!=w34+143; cs+=1) *rr++ = *cs;
-  w29  = (w29?w19:0);
-  w30 += w29;
-  w04  = (w04?w30:0);
-  w27  = (w27?w04:0);
-  w22 += w27;
-  w06  = (w06?w22:0);
-  w25  = (w25?w06:0);
-  w15 += w25;
-  w08  = (w08?w15:0);
-  w24  = (w24?w08:0);
-  w05 += w24;
-  w18  = (w18?w05:0);
-  if (res[0]) res[0][19] = w18;
-  for (rr=(&w18), cs=w34+147; cs!=w34+148; cs+=1) *rr++ = *cs;
-  w03  = (w18+w03);
-  w03  = (w14?w03:0);
-  w05 = (! w14 );
-  w05  = (w05?w18:0);
-  w03 += w05;
-  w17  = (w03+w17);
-  w17  = (w14?w17:0);
-  w05 = (! w14 );
-  w05  = (w05?w03:0);
-  w17 += w05;
-  w20  = (w17+w20);
-  w20  = (w14?w20:0);
-  w05 = (! w14 );
-  w05  = (w05?w17:0);
-  w20 += w05;
-  w23  = (w20+w23);
-  w23  = (w14?w23:0);
-  w14 = (! w14 );
-  w14  = (w14?w20:0);
-  w23 += w14;
-  if (res[0]) res[0][20] = w23;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_64_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f167(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_64_1_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_64_1_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_64_1_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_64_1_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_1_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_64_1_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_64_1_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_64_1_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_64_1_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_1_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_64_1_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s72;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_64_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 6;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 2268;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_64_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 2268*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f176(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+222);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+259);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+296);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+333);
-  return 0;
-}
-
-/* rk4_leg_scan_128_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
-static int casadi_f175(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
-  const casadi_real **arg1=arg+2, *wr0, *wr3;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr3;
-  res1[0]=w4;
-  if (casadi_f176(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w4, 370, res[0]+222);
-  return 0;
-}
-
-/* rk4_leg_scan_128_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
-static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
-  const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f175(arg1, res1, iw, w, 0)) return 1;
-  for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
-  casadi_copy(w0, 37, res[0]);
-  return 0;
-}
-
-/* rk4_leg_scan_128_1:(i0[37],i1[3x128])->(o0[37x8]) */
-static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f174(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f174(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f174(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f174(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f174(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f174(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  if (casadi_f174(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+222);
-  wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  if (casadi_f174(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+259);
-  return 0;
-}
-
-/* rk4_leg_128_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f172(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+1399, w08, *w09=w+1528, *w10=w+1656, *w11=w+1784;
-  casadi_real *w12=w+1912, *w13=w+2296, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
-  casadi_real w25, w26, w27, w28, w29, w30, w31, w32, *w33=w+2680, *w34=w+2717, *w35=w+3013, *w36=w+3022;
-  casadi_real *w37=w+3034, *w38=w+3039;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01, *wr07, *wr16;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = wr00[8];
-  w03 = wr00[7];
-  w04 = wr00[3];
-  w05 = wr00[2];
-  w04 *= w05;
-  w05 = wr00[6];
-  w04 += w05;
-  w05 = wr00[4];
-  w06 = wr00[5];
-  wr07 = casadi_c4;
-  w08 = arg[1] ? arg[1][0] : 0;
-  for (i=0, rr=w07, cr=wr07; i<129; ++i) (*rr++)  = ((*cr++)*w08);
-  for (rr=w09, cs=w07+0; cs!=w07+128; cs+=1) *rr++ = *cs;
-  for (rr=w10, cs=w07+1; cs!=w07+129; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w11, cr=w10, cs=w09; i<128; ++i) (*rr++)  = ((*cr++)-(*cs++));
-  rr=w12;
-  for (i=0, cs=w09; i<128; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<128; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<128; ++i) *rr++ = *cs++;
-  for (i=0, rr=w13, cs=w12; i<3; ++i) for (j=0; j<128; ++j) rr[i+j*3] = *cs++;
-  for (rr=(&w08), cs=w13+0; cs!=w13+1; cs+=1) *rr++ = *cs;
-  w06 *= w08;
-  w06 = (- w06 );
-  w06 = exp( w06 );
-  w05 *= w06;
-  w04 += w05;
-  w05 = cos( w04 );
-  w05  = (w03*w05);
-  w06  = (w02+w05);
-  w14 = wr00[9];
-  w04 = sin( w04 );
-  w03 *= w04;
-  w04  = (w14+w03);
-  w15 = wr00[11];
-  w14 *= w08;
-  w15 += w14;
-  w14 = wr00[1];
-  w15 -= w14;
-  w05  = (w15*w05);
-  w14 = wr00[10];
-  w02 *= w08;
-  w14 += w02;
-  w02 = wr00[0];
-  w14 -= w02;
-  w03  = (w14*w03);
-  w05 -= w03;
-  w14 = casadi_sq( w14 );
-  w15 = casadi_sq( w15 );
-  w14 += w15;
-  w05 /= w14;
-  w14 = wr00[3];
-  w14 *= w05;
-  w15 = wr00[4];
-  w03 = wr00[5];
-  w15 *= w03;
-  w03 *= w08;
-  w03 = (- w03 );
-  w03 = exp( w03 );
-  w15 *= w03;
-  w14 -= w15;
-  w14 = casadi_fabs( w14 );
-  wr16 = wr00+3;
-  w15 = 0.;
-  w03 = 0.;
-  w08 = 0.;
-  w02 = 0.;
-  w17 = 0.;
-  w18 = 0.;
-  w19 = 0.;
-  w20 = 0.;
-  w21 = -1.;
-  w22 = 0.;
-  w23 = 0.;
-  w24 = 0.;
-  w25 = 0.;
-  w26 = 0.;
-  w27 = 0.;
-  w28 = 0.;
-  w29 = 0.;
-  w30 = 0.;
-  w31 = 0.;
-  w32 = 0.;
-  rr=w33;
-  for (i=0, cs=wr01; i<3; ++i) *rr++ = *cs++;
-  *rr++ = w06;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, cs=wr16; i<10; ++i) *rr++ = *cs++;
-  *rr++ = w15;
-  *rr++ = w03;
-  *rr++ = w08;
-  *rr++ = w02;
-  *rr++ = w17;
-  *rr++ = w18;
-  *rr++ = w19;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w23;
-  *rr++ = w24;
-  *rr++ = w25;
-  *rr++ = w26;
-  *rr++ = w27;
-  *rr++ = w28;
-  *rr++ = w29;
-  *rr++ = w30;
-  *rr++ = w31;
-  *rr++ = w32;
-  arg1[0]=w33;
-  arg1[1]=w13;
-  res1[0]=w34;
-  if (casadi_f173(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w06), cs=w34+276; cs!=w34+277; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][0] = w06;
-  for (rr=(&w04), cs=w34+277; cs!=w34+278; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][1] = w04;
-  for (rr=(&w05), cs=w34+280; cs!=w34+281; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+281; cs!=w34+282; cs+=1) *rr++ = *cs;
-  for (rr=(&w15), cs=w34+282; cs!=w34+283; cs+=1) *rr++ = *cs;
-  for (rr=w35, cs=w34+266; cs!=w34+275; cs+=1) *rr++ = *cs;
-  rr=w36;
-  *rr++ = w05;
-  *rr++ = w14;
-  *rr++ = w15;
-  for (i=0, cs=w35; i<9; ++i) *rr++ = *cs++;
-  for (rr=(&w05), cs=w34+278; cs!=w34+279; cs+=1) *rr++ = *cs;
-  for (rr=(&w14), cs=w34+279; cs!=w34+280; cs+=1) *rr++ = *cs;
-  w15  = (w14-w05);
-  for (rr=(&w03), cs=w34+275; cs!=w34+276; cs+=1) *rr++ = *cs;
-  rr=w37;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w14;
-  *rr++ = w03;
-  *rr++ = w04;
-  arg1[0]=w36;
-  arg1[1]=w37;
-  res1[0]=w38;
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w15), cs=w38+0; cs!=w38+1; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][2] = w15;
-  for (rr=(&w15), cs=w38+1; cs!=w38+2; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][3] = w15;
-  for (rr=(&w03), cs=w38+2; cs!=w38+3; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][4] = w03;
-  for (rr=(&w03), cs=w38+3; cs!=w38+4; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][5] = w03;
-  for (rr=(&w03), cs=w38+4; cs!=w38+5; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][6] = w03;
-  for (rr=(&w03), cs=w38+5; cs!=w38+6; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][7] = w03;
-  for (rr=(&w03), cs=w38+6; cs!=w38+7; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][8] = w03;
-  for (rr=(&w03), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  if (res[0]) res[0][9] = w03;
-  if (res[0]) res[0][10] = w05;
-  if (res[0]) res[0][11] = w14;
-  w14 = 5.0000000000000000e-01;
-  w14  = (w14<w06);
-  for (rr=(&w06), cs=w34+284; cs!=w34+285; cs+=1) *rr++ = *cs;
-  for (rr=(&w03), cs=w34+266; cs!=w34+267; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w38+10; cs!=w38+11; cs+=1) *rr++ = *cs;
-  w03 *= w04;
-  for (rr=(&w04), cs=w34+267; cs!=w34+268; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w34+268; cs!=w34+269; cs+=1) *rr++ = *cs;
-  w04 *= w08;
-  w02 = 2.5000000000000000e-01;
-  w02 *= w15;
-  w02  = (w05+w02);
-  w08 *= w02;
-  w08 = (- w08 );
-  w08 = exp( w08 );
-  w04 *= w08;
-  w03 -= w04;
-  w03 = casadi_fabs( w03 );
-  w04  = (w06<w03);
-  w04  = (w14&&w04);
-  w08  = (w04?w03:0);
-  w17 = (! w04 );
-  w17  = (w17?w06:0);
-  w08 += w17;
-  for (rr=(&w17), cs=w34+266; cs!=w34+267; cs+=1) *rr++ = *cs;
-  for (rr=(&w06), cs=w38+13; cs!=w38+14; cs+=1) *rr++ = *cs;
-  w17 *= w06;
-  for (rr=(&w06), cs=w34+267; cs!=w34+268; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w34+268; cs!=w34+269; cs+=1) *rr++ = *cs;
-  w06 *= w18;
-  w19 = 5.0000000000000000e-01;
-  w19 *= w15;
-  w19  = (w05+w19);
-  w18 *= w19;
-  w18 = (- w18 );
-  w18 = exp( w18 );
-  w06 *= w18;
-  w17 -= w06;
-  w17 = casadi_fabs( w17 );
-  w06  = (w08<w17);
-  w06  = (w14&&w06);
-  w18  = (w06?w17:0);
-  w20 = (! w06 );
-  w20  = (w20?w08:0);
-  w18 += w20;
-  for (rr=(&w20), cs=w34+266; cs!=w34+267; cs+=1) *rr++ = *cs;
-  for (rr=(&w08), cs=w38+16; cs!=w38+17; cs+=1) *rr++ = *cs;
-  w20 *= w08;
-  for (rr=(&w08), cs=w34+267; cs!=w34+268; cs+=1) *rr++ = *cs;
-  for (rr=(&w21), cs=w34+268; cs!=w34+269; cs+=1) *rr++ = *cs;
-  w08 *= w21;
-  w22 = 7.5000000000000000e-01;
-  w22 *= w15;
-  w22  = (w05+w22);
-  w21 *= w22;
-  w21 = (- w21 );
-  w21 = exp( w21 );
-  w08 *= w21;
-  w20 -= w08;
-  w20 = casadi_fabs( w20 );
-  w08  = (w18<w20);
-  w08  = (w14&&w08);
-  w21  = (w08?w20:0);
-  w23 = (! w08 );
-  w23  = (w23?w18:0);
-  w21 += w23;
-  for (rr=(&w23), cs=w34+266; cs!=w34+267; cs+=1) *rr++ = *cs;
-  for (rr=(&w18), cs=w38+7; cs!=w38+8; cs+=1) *rr++ = *cs;
-  w23 *= w18;
-  for (rr=(&w18), cs=w34+267; cs!=w34+268; cs+=1) *rr++ = *cs;
-  for (rr=(&w24), cs=w34+268; cs!=w34+269; cs+=1) *rr++ = *cs;
-  w18 *= w24;
-  w05 += w15;
-  w24 *= w05;
-  w24 = (- w24 );
-  w24 = exp( w24 );
-  w18 *= w24;
-  w23 -= w18;
-  w23 = casadi_fabs( w23 );
-  w18  = (w21<w23);
-  w18  = (w14&&w18);
-  w24  = (w18?w05:0);
-  w15 = (! w18 );
-  w25  = (w08?w22:0);
-  w26 = (! w08 );
-  w27  = (w06?w19:0);
-  w28 = (! w06 );
-  w29  = (w04?w02:0);
-  w30 = (! w04 );
-  for (rr=(&w31), cs=w34+283; cs!=w34+284; cs+=1) *rr++ = *cs;
-  w30  = (w30?w31:0);
-  w29 += w30;
-  w28  = (w28?w29:0);
-  w27 += w28;
-  w26  = (w26?w27:0);
-  w25 += w26;
-  w15  = (w15?w25:0);
-  w24 += w15;
-  if (res[0]) res[0][12] = w24;
-  w24  = (w18?w23:0);
-  w15 = (! w18 );
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][13] = w24;
-  w24  = (w14?w22:0);
-  w15 = (! w14 );
-  w21  = (w14?w19:0);
-  w25 = (! w14 );
-  w26  = (w14?w02:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+291; cs!=w34+292; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+285; cs!=w34+286; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][14] = w24;
-  w24  = (w14?w20:0);
-  w15 = (! w14 );
-  w21  = (w14?w17:0);
-  w25 = (! w14 );
-  w26  = (w14?w03:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+292; cs!=w34+293; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+286; cs!=w34+287; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][15] = w24;
-  w24 = 1.;
-  w24  = (w14?w24:0);
-  w15 = (! w14 );
-  w21 = 1.;
-  w21  = (w14?w21:0);
-  w25 = (! w14 );
-  w26 = 1.;
-  w26  = (w14?w26:0);
-  w27 = (! w14 );
-  for (rr=(&w28), cs=w34+293; cs!=w34+294; cs+=1) *rr++ = *cs;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  w24  = (w18?w24:0);
-  w15 = (! w18 );
-  w21  = (w08?w21:0);
-  w25 = (! w08 );
-  w26  = (w06?w26:0);
-  w27 = (! w06 );
-  w28  = (w04?w28:0);
-  w29 = (! w04 );
-  for (rr=(&w30), cs=w34+287; cs!=w34+288; cs+=1) *rr++ = *cs;
-  w29  = (w29?w30:0);
-  w28 += w29;
-  w27  = (w27?w28:0);
-  w26 += w27;
-  w25  = (w25?w26:0);
-  w21 += w25;
-  w15  = (w15?w21:0);
-  w24 += w15;
-  if (res[0]) res[0][16] = w24;
-  w24 = 1.;
-  w24  = (w08?w24:0);
-  w15 = (! w08 );
-  w21 = 1.;
-  w21  = (w06?w21:0);
-  w25 = (! w06 );
-  w26 = 1.;
-  w26  = (w04?w26:0);
-  w27 = (! w04 );
-  for (rr=(&w28), cs=w34+294; cs!=w34+295; cs+=1) *rr++ = *cs;
-  w29  = (w14&&w28);
-  w30 = (! w29 );
-  w30  = (w30?w28:0);
-  w27  = (w27?w30:0);
-  w26 += w27;
-  w27  = (w14&&w26);
-  w30 = (! w27 );
-  w30  = (w30?w26:0);
-  w25  = (w25?w30:0);
-  w21 += w25;
-  w25  = (w14&&w21);
-  w30 = (! w25 );
-  w30  = (w30?w21:0);
-  w15  = (w15?w30:0);
-  w24 += w15;
-  w24  = (w14&&w24);
-  w05  = (w24?w05:0);
-  w15 = (! w24 );
-  w22  = (w25?w22:0);
-  w30 = (! w25 );
-  w19  = (w27?w19:0);
-  w21 = (! w27 );
-  w02  = (w29?w02:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+288; cs!=w34+289; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][17] = w05;
-  w05  = (w24?w23:0);
-  w15 = (! w24 );
-  w22  = (w25?w20:0);
-  w30 = (! w25 );
-  w19  = (w27?w17:0);
-  w21 = (! w27 );
-  w02  = (w29?w03:0);
-  w26 = (! w29 );
-  for (rr=(&w28), cs=w34+289; cs!=w34+290; cs+=1) *rr++ = *cs;
-  w26  = (w26?w28:0);
-  w02 += w26;
-  w21  = (w21?w02:0);
-  w19 += w21;
-  w30  = (w30?w19:0);
-  w22 += w30;
-  w15  = (w15?w22:0);
-  w05 += w15;
-  if (res[0]) res[0][18] = w05;
-  w18 = (! w18 );
-  w05 = 1.;
-  w05  = (w24?w05:0);
-  w24 = (! w24 );
-  w08 = (! w08 );
-  w15 = 1.;
-  w15  = (w25?w15:0);
-  w25 = (! w25 );
-  w06 = (! w06 );
-  w22 = 1.;
-  w22  = (w27?w22:0);
-  w27 = (! w27 );
-  w04 = (! w04 );
-  w30 = 1.;
-  w30  = (w29?w30:0);
-  w29 = (! w29 );
-  for (rr=(&w19), cs=w34+290; cs!=w34+291; cs+=1) *rr++ = *cs;
-  w29  = (w29?w19:0);
-  w30 += w29;
-  w04  = (w04?w30:0);
-  w27  = (w27?w04:0);
-  w22 += w27;
-  w06  = (w06?w22:0);
-  w25  = (w25?w06:0);
-  w15 += w25;
-  w08  = (w08?w15:0);
-  w24  = (w24?w08:0);
-  w05 += w24;
-  w18  = (w18?w05:0);
-  if (res[0]) res[0][19] = w18;
-  for (rr=(&w18), cs=w34+295; cs!=w34+296; cs+=1) *rr++ = *cs;
-  w03  = (w18+w03);
-  w03  = (w14?w03:0);
-  w05 = (! w14 );
-  w05  = (w05?w18:0);
-  w03 += w05;
-  w17  = (w03+w17);
-  w17  = (w14?w17:0);
-  w05 = (! w14 );
-  w05  = (w05?w03:0);
-  w17 += w05;
-  w20  = (w17+w20);
-  w20  = (w14?w20:0);
-  w05 = (! w14 );
-  w05  = (w05?w17:0);
-  w20 += w05;
-  w23  = (w20+w23);
-  w23  = (w14?w23:0);
-  w14 = (! w14 );
-  w14  = (w14?w20:0);
-  w23 += w14;
-  if (res[0]) res[0][20] = w23;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f172(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_1_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_128_1_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_128_1_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_leg_128_1_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_1_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_128_1_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_128_1_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_128_1_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_leg_128_1_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_1_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_128_1_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s72;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 6;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 3056;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_128_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 3056*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f181(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[1], 3, w1);
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 37, res[0]);
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+37);
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+74);
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+111);
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+148);
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+185);
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+222);
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 37, res[0]+259);
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 37, res[0]+296);
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  arg1[0]=w2;
-  arg1[1]=w1;
-  res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+333);
   return 0;
 }
 
 /* rk4_leg_scan_256_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
-static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
   const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -48695,49 +43163,49 @@ static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f181(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f133(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+222);
   return 0;
 }
 
 /* rk4_leg_scan_256_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
-static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
   const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -48745,14 +43213,14 @@ static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f180(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f131(arg1, res1, iw, w, 0)) return 1;
   for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
   casadi_copy(w0, 37, res[0]);
   return 0;
 }
 
 /* rk4_leg_scan_256_1_chunk_acc10:(i0[37],i1[3x160])->(o0[37x10]) */
-static int casadi_f182(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
   const casadi_real **arg1=arg+2, *wr0, *wr1;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -48760,67 +43228,67 @@ static int casadi_f182(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+222);
   wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+259);
   wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+296);
   wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+333);
   return 0;
 }
 
 /* rk4_leg_scan_256_1:(i0[37],i1[3x256])->(o0[37x16]) */
-static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+1399, *w2=w+1436, *w4=w+1473;
   const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -48828,49 +43296,49 @@ static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   wr3 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f182(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f134(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+222);
   return 0;
 }
 
 /* rk4_leg_256_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+2371, w08, *w09=w+2628, *w10=w+2884, *w11=w+3140;
   casadi_real *w12=w+3396, *w13=w+4164, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
@@ -48888,7 +43356,7 @@ static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* i
   w04 += w05;
   w05 = wr00[4];
   w06 = wr00[5];
-  wr07 = casadi_c5;
+  wr07 = casadi_c3;
   w08 = arg[1] ? arg[1][0] : 0;
   for (i=0, rr=w07, cr=wr07; i<257; ++i) (*rr++)  = ((*cr++)*w08);
   for (rr=w09, cs=w07+0; cs!=w07+256; cs+=1) *rr++ = *cs;
@@ -48991,7 +43459,7 @@ static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w33;
   arg1[1]=w13;
   res1[0]=w34;
-  if (casadi_f178(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f129(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w06), cs=w34+572; cs!=w34+573; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
   for (rr=(&w04), cs=w34+573; cs!=w34+574; cs+=1) *rr++ = *cs;
@@ -49354,34 +43822,53 @@ static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rk4_leg_256_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f177(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_leg_256_1_checkout(void) {
+/* rk4_legs_64_256:(i0[13],i1)->(o0[33]) */
+static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, w1, *w2=w+5654, *w3=w+5666;
+  const casadi_real **arg1=arg+2, *wr0;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  w1 = arg[1] ? arg[1][0] : 0;
+  arg1[0]=wr0;
+  arg1[1]=(&w1);
+  res1[0]=w2;
+  if (casadi_f122(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 12, res[0]);
+  arg1[0]=wr0;
+  arg1[1]=(&w1);
+  res1[0]=w3;
+  if (casadi_f128(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w3, 21, res[0]+12);
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void rk4_leg_256_1_release(int mem) {
+CASADI_SYMBOL_EXPORT int rk4_legs_64_256(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f121(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT void rk4_leg_256_1_incref(void) {
+CASADI_SYMBOL_EXPORT int rk4_legs_64_256_checkout(void) {
+  return 0;
 }
 
-CASADI_SYMBOL_EXPORT void rk4_leg_256_1_decref(void) {
+CASADI_SYMBOL_EXPORT void rk4_legs_64_256_release(int mem) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_1_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT void rk4_legs_64_256_incref(void) {
+}
 
-CASADI_SYMBOL_EXPORT casadi_int rk4_leg_256_1_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT void rk4_legs_64_256_decref(void) {
+}
 
-CASADI_SYMBOL_EXPORT casadi_real rk4_leg_256_1_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_int rk4_legs_64_256_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_legs_64_256_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_legs_64_256_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rk4_leg_256_1_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rk4_legs_64_256_name_in(casadi_int i) {
   switch (i) {
     case 0: return "i0";
     case 1: return "i1";
@@ -49389,14 +43876,14 @@ CASADI_SYMBOL_EXPORT const char* rk4_leg_256_1_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rk4_leg_256_1_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rk4_legs_64_256_name_out(casadi_int i) {
   switch (i) {
     case 0: return "o0";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_1_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_legs_64_256_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s71;
     case 1: return casadi_s2;
@@ -49404,31 +43891,31 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_1_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_256_1_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_legs_64_256_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s72;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int rk4_leg_256_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 7;
+CASADI_SYMBOL_EXPORT int rk4_legs_64_256_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 30;
+  if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 5604;
+  if (sz_w) *sz_w = 5687;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rk4_leg_256_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+CASADI_SYMBOL_EXPORT int rk4_legs_64_256_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 30*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 5604*sizeof(casadi_real);
+  if (sz_w) *sz_w = 5687*sizeof(casadi_real);
   return 0;
 }
 
 /* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f187(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -49436,67 +43923,67 @@ static int casadi_f187(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+222);
   casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+259);
   casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+296);
   casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+333);
   return 0;
 }
 
 /* rk4_leg_scan_512_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
-static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
   const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -49504,49 +43991,49 @@ static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f187(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f139(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+222);
   return 0;
 }
 
 /* rk4_leg_scan_512_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
-static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
   const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -49554,14 +44041,14 @@ static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f186(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f138(arg1, res1, iw, w, 0)) return 1;
   for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
   casadi_copy(w0, 37, res[0]);
   return 0;
 }
 
 /* rk4_leg_scan_512_1_chunk_acc10:(i0[37],i1[3x160])->(o0[37x10]) */
-static int casadi_f188(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
   const casadi_real **arg1=arg+2, *wr0, *wr1;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -49569,67 +44056,67 @@ static int casadi_f188(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+222);
   wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+259);
   wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+296);
   wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+333);
   return 0;
 }
 
 /* rk4_leg_scan_512_1:(i0[37],i1[3x512])->(o0[37x32]) */
-static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+1399, *w2=w+1436, *w4=w+1473;
   const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -49637,39 +44124,39 @@ static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f137(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   wr3 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f188(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+74);
   casadi_copy(w4+333, 37, w0);
   wr3 = arg[1] ? arg[1]+576 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f188(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+444);
   casadi_copy(w4+333, 37, w0);
   wr3 = arg[1] ? arg[1]+1056 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f188(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f140(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+814);
   return 0;
 }
 
 /* rk4_leg_512_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+2371, w08, *w09=w+2884, *w10=w+3396, *w11=w+3908;
   casadi_real *w12=w+4420, *w13=w+5956, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
@@ -49687,7 +44174,7 @@ static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* i
   w04 += w05;
   w05 = wr00[4];
   w06 = wr00[5];
-  wr07 = casadi_c6;
+  wr07 = casadi_c4;
   w08 = arg[1] ? arg[1][0] : 0;
   for (i=0, rr=w07, cr=wr07; i<513; ++i) (*rr++)  = ((*cr++)*w08);
   for (rr=w09, cs=w07+0; cs!=w07+512; cs+=1) *rr++ = *cs;
@@ -49790,7 +44277,7 @@ static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w33;
   arg1[1]=w13;
   res1[0]=w34;
-  if (casadi_f184(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f136(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w06), cs=w34+1164; cs!=w34+1165; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
   for (rr=(&w04), cs=w34+1165; cs!=w34+1166; cs+=1) *rr++ = *cs;
@@ -50154,7 +44641,7 @@ static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_512_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f183(arg, res, iw, w, mem);
+  return casadi_f135(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_512_1_checkout(void) {
@@ -50205,7 +44692,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_1_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_512_1_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s72;
+    case 0: return casadi_s73;
     default: return 0;
   }
 }
@@ -50227,7 +44714,7 @@ CASADI_SYMBOL_EXPORT int rk4_leg_512_1_work_bytes(casadi_int *sz_arg, casadi_int
 }
 
 /* rk4_leg_step_1_acc10:(i0[37],i1[3x10])->(o0[37x10]) */
-static int casadi_f193(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+46, *w1=w+83, *w2=w+86;
   const casadi_real **arg1=arg+2, *wr0;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -50235,67 +44722,67 @@ static int casadi_f193(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+222);
   casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+259);
   casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+296);
   casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+333);
   return 0;
 }
 
 /* rk4_leg_scan_1024_1_16:(i0[37],i1[3x16])->(o0[37x16]) */
-static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+123, *w1=w+160, *w2=w+163, *w4=w+200;
   const casadi_real **arg1=arg+2, *wr0, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -50303,49 +44790,49 @@ static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
   arg1[0]=w0;
   arg1[1]=w1;
   res1[0]=w2;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
   arg1[0]=w2;
   arg1[1]=w1;
   res1[0]=w0;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f132(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   wr3 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f193(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f145(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+222);
   return 0;
 }
 
 /* rk4_leg_scan_1024_1_chunk:(i0[37],i1[3x16])->(o0[37]) */
-static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *rr, *w0=w+600, *w2=w+637;
   const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -50353,14 +44840,14 @@ static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f192(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f144(arg1, res1, iw, w, 0)) return 1;
   for (rr=w0, cs=w2+555; cs!=w2+592; cs+=1) *rr++ = *cs;
   casadi_copy(w0, 37, res[0]);
   return 0;
 }
 
 /* rk4_leg_scan_1024_1_chunk_acc10:(i0[37],i1[3x160])->(o0[37x10]) */
-static int casadi_f194(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+1277, *w2=w+1314;
   const casadi_real **arg1=arg+2, *wr0, *wr1;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -50368,67 +44855,67 @@ static int casadi_f194(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+148);
   wr1 = arg[1] ? arg[1]+240 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+185);
   wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+222);
   wr1 = arg[1] ? arg[1]+336 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+259);
   wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+296);
   wr1 = arg[1] ? arg[1]+432 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+333);
   return 0;
 }
 
 /* rk4_leg_scan_1024_1:(i0[37],i1[3x1024])->(o0[37x64]) */
-static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+1399, *w2=w+1436, *w4=w+1473;
   const casadi_real **arg1=arg+2, *wr0, *wr1, *wr3;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -50436,72 +44923,72 @@ static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=wr0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 37, res[0]);
   wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+37);
   wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 37, res[0]+74);
   wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f143(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 37, res[0]+111);
   wr3 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f194(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+148);
   casadi_copy(w4+333, 37, w0);
   wr3 = arg[1] ? arg[1]+672 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f194(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+518);
   casadi_copy(w4+333, 37, w0);
   wr3 = arg[1] ? arg[1]+1152 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f194(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+888);
   casadi_copy(w4+333, 37, w0);
   wr3 = arg[1] ? arg[1]+1632 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f194(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+1258);
   casadi_copy(w4+333, 37, w0);
   wr3 = arg[1] ? arg[1]+2112 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f194(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+1628);
   casadi_copy(w4+333, 37, w0);
   wr3 = arg[1] ? arg[1]+2592 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr3;
   res1[0]=w4;
-  if (casadi_f194(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f146(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w4, 370, res[0]+1998);
   return 0;
 }
 
 /* rk4_leg_1024_1:(i0[13],i1)->(o0[21]) */
-static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+2371, w08, *w09=w+3396, *w10=w+4420, *w11=w+5444;
   casadi_real *w12=w+6468, *w13=w+9540, w14, w15, w17, w18, w19, w20, w21, w22, w23, w24;
@@ -50519,7 +45006,7 @@ static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* i
   w04 += w05;
   w05 = wr00[4];
   w06 = wr00[5];
-  wr07 = casadi_c7;
+  wr07 = casadi_c5;
   w08 = arg[1] ? arg[1][0] : 0;
   for (i=0, rr=w07, cr=wr07; i<1025; ++i) (*rr++)  = ((*cr++)*w08);
   for (rr=w09, cs=w07+0; cs!=w07+1024; cs+=1) *rr++ = *cs;
@@ -50622,7 +45109,7 @@ static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[0]=w33;
   arg1[1]=w13;
   res1[0]=w34;
-  if (casadi_f190(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f142(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w06), cs=w34+2348; cs!=w34+2349; cs+=1) *rr++ = *cs;
   if (res[0]) res[0][0] = w06;
   for (rr=(&w04), cs=w34+2349; cs!=w34+2350; cs+=1) *rr++ = *cs;
@@ -50986,7 +45473,7 @@ static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_1024_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f189(arg, res, iw, w, mem);
+  return casadi_f141(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_leg_1024_1_checkout(void) {
@@ -51037,7 +45524,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_1024_1_sparsity_in(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* rk4_leg_1024_1_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s72;
+    case 0: return casadi_s73;
     default: return 0;
   }
 }
@@ -51058,138 +45545,46 @@ CASADI_SYMBOL_EXPORT int rk4_leg_1024_1_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* rk4_legs_64_256:(i0[13],i1)->(o0[33]) */
-static int casadi_f195(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, w1, *w2=w+5654, *w3=w+5666;
-  const casadi_real **arg1=arg+2, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  w1 = arg[1] ? arg[1][0] : 0;
-  arg1[0]=wr0;
-  arg1[1]=(&w1);
-  res1[0]=w2;
-  if (casadi_f130(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 12, res[0]);
-  arg1[0]=wr0;
-  arg1[1]=(&w1);
-  res1[0]=w3;
-  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w3, 21, res[0]+12);
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_legs_64_256(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f195(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_legs_64_256_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_legs_64_256_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_legs_64_256_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_legs_64_256_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_legs_64_256_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_legs_64_256_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_legs_64_256_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_legs_64_256_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_legs_64_256_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_legs_64_256_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s71;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_legs_64_256_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s73;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_legs_64_256_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 30;
-  if (sz_res) *sz_res = 8;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 5687;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_legs_64_256_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 30*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 5687*sizeof(casadi_real);
-  return 0;
-}
-
 /* kernels_digest:()->(o0[16]) */
-static int casadi_f196(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
-  a0=24402.;
+  a0=3912.;
   if (res[0]!=0) res[0][0]=a0;
-  a0=62103.;
+  a0=65013.;
   if (res[0]!=0) res[0][1]=a0;
-  a0=13652.;
+  a0=39482.;
   if (res[0]!=0) res[0][2]=a0;
-  a0=44426.;
+  a0=13955.;
   if (res[0]!=0) res[0][3]=a0;
-  a0=48274.;
+  a0=16814.;
   if (res[0]!=0) res[0][4]=a0;
-  a0=8072.;
+  a0=10647.;
   if (res[0]!=0) res[0][5]=a0;
-  a0=32246.;
+  a0=895.;
   if (res[0]!=0) res[0][6]=a0;
-  a0=46400.;
+  a0=33664.;
   if (res[0]!=0) res[0][7]=a0;
-  a0=22914.;
+  a0=48463.;
   if (res[0]!=0) res[0][8]=a0;
-  a0=1704.;
+  a0=40312.;
   if (res[0]!=0) res[0][9]=a0;
-  a0=26597.;
+  a0=21609.;
   if (res[0]!=0) res[0][10]=a0;
-  a0=17296.;
+  a0=62443.;
   if (res[0]!=0) res[0][11]=a0;
-  a0=23789.;
+  a0=38641.;
   if (res[0]!=0) res[0][12]=a0;
-  a0=6136.;
+  a0=14509.;
   if (res[0]!=0) res[0][13]=a0;
-  a0=5048.;
+  a0=17391.;
   if (res[0]!=0) res[0][14]=a0;
-  a0=12120.;
+  a0=31307.;
   if (res[0]!=0) res[0][15]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int kernels_digest(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f196(arg, res, iw, w, mem);
+  return casadi_f147(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int kernels_digest_checkout(void) {

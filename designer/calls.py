@@ -12,19 +12,16 @@ Arrays are exchanged in CasADi's column-major order: an input of shape (m, n) ta
 array of that shape (or its m*n entries in column-major order); an output of shape (m, n)
 is returned as an (m, n) array (a column vector, m x 1, as a flat array of m).
 
-With ``compiled=True`` an evaluator runs the function from the compiled library when the
-package has one (:mod:`designer.compiled`: the same functions as C, built at install time,
-never at run time): its first call evaluates both the virtual machine's function and the
-library's on the same arguments, and the library's is used from then on only if every
-output is the same bit for bit (a library out of date with the model is never used).
-``DESIGNER_COMPILED=0`` in the environment turns the library off.
-
-A library generated from this very model -- the same source files (:data:`MODEL_SOURCES`)
-and CasADi version, whose digest (:func:`model_digest`) the library holds as its
-``kernels_digest`` function -- is used at once (:func:`kernel`): its functions are not built
-in CasADi first nor checked against them (that costs ~0.1 s a process: the transcription
-and phase 2's legs), since the committed source is what this model generates
-(tests/test_unit_compiled.py). A library of another digest gets the first-call check.
+:func:`kernel` gives the evaluator of one of the designer's hot functions: from the compiled
+library when the package has one (:mod:`designer.compiled`: the same functions as C, built
+at install time, never at run time) *and* it was generated from this very model -- the same
+source files (:data:`MODEL_SOURCES`) and CasADi version, whose digest (:func:`model_digest`)
+the library holds as its ``kernels_digest`` function; its functions are then used without
+building their CasADi counterparts (that saves ~0.1 s a process: the transcription and
+phase 2's legs). A library of another digest (a source edited since it was generated, or
+another CasADi) is not used at all: CasADi's virtual machine runs everything, with the same
+results as before the library existed (``python -m designer.compiled`` and a reinstall
+rebuild it). ``DESIGNER_COMPILED=0`` in the environment turns the library off.
 """
 
 import hashlib
@@ -77,9 +74,9 @@ def trusted():
 
 
 def kernel(name, build):
-    """The :class:`Evaluator` of the kernel ``name``: the compiled library's at once when the
-    library was generated from this model (:func:`trusted`; ``build`` is not called), else
-    ``build()``'s CasADi function, from the library once it gave the same bits."""
+    """The :class:`Evaluator` of the kernel ``name``: the compiled library's when the library
+    was generated from this model (:func:`trusted`; ``build`` is not called), else that of
+    ``build()``'s CasADi function (the virtual machine)."""
     if trusted():
         try:
             ext = ca.external(name, library())
@@ -89,7 +86,7 @@ def kernel(name, build):
             ev = Evaluator(ext)
             ev.kind = "compiled"
             return ev
-    return Evaluator(build(), compiled=True)
+    return Evaluator(build())
 
 
 def library():
@@ -107,31 +104,15 @@ def library():
     return _LIBRARY[0]
 
 
-def _external(f):
-    """The library's function of ``f``'s name, if it has one of the same shapes; else None."""
-    lib = library()
-    if lib is None:
-        return None
-    try:
-        ext = ca.external(f.name(), lib)
-    except RuntimeError:  # not in the library
-        return None
-    same = (ext.n_in() == f.n_in() and ext.n_out() == f.n_out()
-            and all(ext.sparsity_in(i) == f.sparsity_in(i) for i in range(f.n_in()))
-            and all(ext.sparsity_out(i) == f.sparsity_out(i) for i in range(f.n_out())))
-    return ext if same else None
-
-
 class Evaluator:
     """``f`` (every input and output dense) called through its buffer; one buffer a thread.
 
     Raises ValueError for an argument of the wrong shape, and RuntimeError, as an ordinary
-    call does, when the evaluation reports a failure. ``compiled``: run the compiled
-    library's function once it has given the same outputs as ``f`` (module docstring);
-    :attr:`kind` says which runs ("vm" or "compiled").
+    call does, when the evaluation reports a failure. :attr:`kind` says what runs: "vm", or
+    "compiled" for a :func:`kernel` of the compiled library.
     """
 
-    def __init__(self, f: ca.Function, *, compiled=False):
+    def __init__(self, f: ca.Function):
         for kind, n, nnz, numel in (("input", f.n_in(), f.nnz_in, f.numel_in),
                                     ("output", f.n_out(), f.nnz_out, f.numel_out)):
             for i in range(n):
@@ -141,9 +122,6 @@ class Evaluator:
         self._in_shapes = [(f.size1_in(i), f.size2_in(i)) for i in range(f.n_in())]
         self._shapes = [(f.size1_out(i), f.size2_out(i)) for i in range(f.n_out())]
         self._local = threading.local()
-        self._active = f  # what is evaluated: f, or the library's once it proved the same
-        self._check = compiled  # the library is still to be tried (on the first call)
-        self._lock = threading.Lock()
         self.kind = "vm"
 
     def _buffer(self, f):
@@ -169,27 +147,7 @@ class Evaluator:
         return b
 
     def __call__(self, *args):
-        if self._check:
-            with self._lock:
-                if self._check:
-                    res = self._evaluate(self.function, args)
-                    self._try_library(args, res)  # (not reached when the evaluation raised)
-                    self._check = False
-                    return res
-        return self._evaluate(self._active, args)
-
-    def _try_library(self, args, res):
-        ext = _external(self.function)
-        if ext is None:
-            return
-        try:
-            same = all(np.array_equal(a, b, equal_nan=True)
-                       for a, b in zip(self._evaluate(ext, args), res, strict=True))
-        except RuntimeError:
-            same = False
-        if same:  # else out of date with the model (or failing): the virtual machine it stays
-            self._active = ext
-            self.kind = "compiled"
+        return self._evaluate(self.function, args)
 
     def _evaluate(self, f, args):
         buf, ev, slots, plan = self._buffer(f)

@@ -1,21 +1,23 @@
 """The designer's hottest CasADi functions as C source, compiled when the package is installed.
 
-A pair design spends about 0.9 ms of its 2 ms in CasADi's virtual machine: the Newton
-residual of the square problem (``square_60``, 8 evaluations a design), the first guess's
-flight (``metrics_60``) and the RK4 flights of the validation (:mod:`designer.flight.rk4`).
+Without the library a pair design (N and b1 fixed, paper_table1) spends about 0.8 ms of its
+1.8 ms in CasADi's virtual machine: the Newton residual of the square problem
+(``square_60``, 8 evaluations a design), the first guess's flight (``metrics_60``), the RK4
+flights and tracks of the validation and phase 2's flights (:mod:`designer.flight.rk4`).
 The same functions compiled run 2-3 times faster (measured: the residual 40 -> 18 us, a
 64-step flight 37 -> 13 us, 128 steps 69 -> 21 us) and give the same numbers bit for bit (C
-with the same operations in the same order, no floating-point contraction).
+with the same operations in the same order, no floating-point contraction): the design
+takes 1.1 ms (docs/speed.md).
 
 ``designer/_kernels.c`` is what :func:`source` writes from the current model (CasADi's code
 generator; no CasADi header is needed to compile it), committed so that an install needs no
 CasADi to build. ``pip install .`` compiles it into ``designer/_kernels*.so`` as an optional
 extension (pyproject.toml, ``[[tool.setuptools.ext-modules]]``): where no C compiler exists,
 the install goes on without it and every function runs in CasADi's virtual machine, as
-before -- nothing is ever compiled at run time. At run time :class:`designer.calls.Evaluator`
-uses a compiled function only after its first evaluation has given the virtual machine's
-result bit for bit (a library out of date with the model is never used), and
-``DESIGNER_COMPILED=0`` turns the library off.
+before -- nothing is ever compiled at run time. The library holds the digest of the model it
+was generated from (:func:`designer.calls.model_digest`, as the function
+``kernels_digest``); :func:`designer.calls.kernel` uses it only when that is this model's
+digest, and ``DESIGNER_COMPILED=0`` turns it off.
 
 The flights are compiled for 2**k steps (k = 0 .. 10); an n-step flight runs as the chunks of
 n's binary digits, one after the other (:class:`designer.flight.rk4._Flight`): the same steps
@@ -39,8 +41,6 @@ from designer.solver.transcription import STEPS, transcribe
 SOURCE = Path(__file__).with_name("_kernels.c")
 #: Flights compiled: 2**k steps for k in this range.
 CHUNK_POWERS = range(11)
-#: Phase 2's legs compiled (designer.flight.rk4.leg_function): 2**k steps for k in this range.
-LEG_POWERS = range(4, 11)
 
 
 def functions():
@@ -57,9 +57,9 @@ def functions():
     out += [rk4.rk8_chunk_function(2**k, path=True) for k in CHUNK_POWERS]
     out.append(rk4.switch_function())  # its first two flights in one call
     # phase 2's legs in one call each (designer.flight.phase2: 64 steps and up)
-    for peak in (False, True):
-        out += [rk4.leg_function(2**k, peak=peak) for k in LEG_POWERS]
-    out.append(rk4.leg_pair_function())  # the first two in one call
+    # phase 2's legs in one call each: the first two together, then the finer ones
+    out.append(rk4.leg_pair_function())
+    out += [rk4.leg_function(n, peak=True) for n in rk4.LEG_SIZES]
     # the model this library is of (designer.calls.trusted)
     out.append(ca.Function(calls.DIGEST_FUNCTION, [], [ca.SX(ca.DM(calls.model_digest()))]))
     return out

@@ -38,14 +38,16 @@ def unwrap_near(angle, reference):
     integer to (reference - angle) / 2*pi)."""
     if _scalar(angle) and _scalar(reference):
         a = float(angle)
-        return a + TWO_PI * round((float(reference) - a) / TWO_PI)
+        k = (float(reference) - a) / TWO_PI
+        if k == k and abs(k) != float("inf"):  # (round() refuses NaN and infinities)
+            return a + TWO_PI * round(k)
     a = np.asarray(angle, dtype=float)
     return _out(a + TWO_PI * np.round((np.asarray(reference, dtype=float) - a) / TWO_PI))
 
 
 def heading(vector):
     """Direction of a planar vector on [0, 2*pi), measured from +x counter-clockwise."""
-    if type(vector) is np.ndarray and vector.shape == (2,):
+    if type(vector) is np.ndarray and vector.shape == (2,) and vector.dtype == np.float64:
         return wrap_2pi(float(np.arctan2(vector[1], vector[0])))
     v = np.asarray(vector, dtype=float)
     return wrap_2pi(np.arctan2(v[1], v[0]))

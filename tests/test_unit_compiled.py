@@ -17,10 +17,20 @@ from designer.calls import Evaluator
 from designer.flight import rk4
 
 ROOT = Path(__file__).resolve().parents[1]
+#: CI sets it where a C compiler exists: there the library must have been built (and be of
+#: this model), and no test of it may skip for want of it.
+REQUIRED = os.environ.get("DESIGNER_REQUIRE_COMPILED") == "1"
 needs_library = pytest.mark.skipif(
-    calls.library() is None,
+    calls.library() is None and not REQUIRED,
     reason="the compiled library was not built (no C compiler at install time): the designer "
            "runs in CasADi's virtual machine")
+
+
+def test_the_library_is_built_and_of_this_model_where_required():
+    if not REQUIRED:
+        pytest.skip("DESIGNER_REQUIRE_COMPILED is not 1 (CI sets it where a C compiler exists)")
+    assert calls.library() is not None, "the compiled library was not built"
+    assert calls.trusted(), "the compiled library is not of this model: python -m designer.compiled"
 
 
 def test_committed_source_is_what_the_model_generates():
@@ -43,35 +53,29 @@ def _same_casadi():
 
 @needs_library
 def test_every_function_of_the_library_runs_compiled_with_the_same_bits():
+    """Each kernel of the library against its CasADi function in the virtual machine, on
+    inputs in [0.1, 1] (the branches of the legs and events get their test in
+    test_unit_phase2_speed and in the whole designs below)."""
     _same_casadi()
+    assert calls.trusted()
     rng = np.random.default_rng(11)
     for f in compiled.functions():
-        ev = Evaluator(f, compiled=True)
-        args = []
-        for i in range(f.n_in()):
-            a = rng.uniform(0.1, 1.0, f.nnz_in(i))
-            args.append(a)
-        vm = Evaluator(f)(*args)
-        out = ev(*args)
+        ev = calls.kernel(f.name(), lambda: None)
         assert ev.kind == "compiled", f.name()
-        again = ev(*args)  # now from the library alone
-        for a, b, c in zip(out, again, vm, strict=True):
-            assert np.array_equal(a, c, equal_nan=True) and np.array_equal(b, c,
-                                                                           equal_nan=True)
+        args = [rng.uniform(0.1, 1.0, f.nnz_in(i)) for i in range(f.n_in())]
+        for a, b in zip(ev(*args), Evaluator(f)(*args), strict=True):
+            assert np.array_equal(a, b, equal_nan=True), f.name()
 
 
-@needs_library
-def test_a_library_function_that_differs_from_the_model_is_not_used():
-    """A function of a library's name whose numbers are not the library's (a model changed
-    since the library was built) stays in the virtual machine, with its own numbers."""
-    z, P = ca.SX.sym("z", 6), ca.SX.sym("P", 14)
-    real = compiled.functions()[0]  # square_60
-    outs = [ca.SX.zeros(real.sparsity_out(i)) + 1.0 + ca.sum1(z) for i in range(real.n_out())]
-    fake = ca.Function(real.name(), [z, P], outs)
-    ev = Evaluator(fake, compiled=True)
-    res = ev(np.ones(6), np.ones(14))
-    assert ev.kind == "vm"
-    assert res[0][0] == 7.0 and ev(np.ones(6), np.ones(14))[0][0] == 7.0
+def test_a_library_of_another_model_is_not_used(monkeypatch):
+    """Another digest (a source edited since the library was generated, or another CasADi):
+    the library is not trusted and every kernel runs in the virtual machine."""
+    monkeypatch.setattr(calls, "_TRUSTED", [])
+    monkeypatch.setattr(calls, "model_digest", lambda: [0.0] * 16)
+    assert not calls.trusted()
+    built = []
+    ev = calls.kernel("rk4_64_0", lambda: built.append(1) or rk4.chunk_function(64))
+    assert ev.kind == "vm" and built == [1]
 
 
 @needs_library
@@ -93,19 +97,26 @@ def test_a_flight_in_chunks_is_the_one_mapaccum_bit_for_bit(n, path):
     assert np.array_equal(flight(acc, th)[0], one.reshape(acc.size, n))
 
 
-def _design_json(env_extra):
+def _design_json(name, env_extra):
     env = dict(os.environ, **env_extra)
+    probe = subprocess.run([sys.executable, "-c", "import designer.calls as c; "
+                            "print(c.library() is not None, c.trusted())"],
+                           capture_output=True, text=True, env=env, check=True, timeout=60)
+    on = env_extra.get("DESIGNER_COMPILED") != "0"
+    assert probe.stdout.split() == [str(on), str(on)]  # the library on, and off, for real
     out = subprocess.run([sys.executable, "-m", "designer", "design",
-                          str(ROOT / "examples" / "paper_two_thirds.toml"), "--json",
+                          str(ROOT / "examples" / f"{name}.toml"), "--json",
                           "--reproducible"], capture_output=True, text=True, env=env,
                          check=True, timeout=120).stdout
     return json.loads(out)
 
 
 @needs_library
-def test_a_design_is_the_same_bits_compiled_and_in_the_virtual_machine():
-    """paper_two_thirds (phase 2 included): every number of the result."""
-    assert _design_json({}) == _design_json({"DESIGNER_COMPILED": "0"})
+@pytest.mark.parametrize("name", ["paper_two_thirds", "paper_free_gains", "space_climb_through"])
+def test_a_design_is_the_same_bits_compiled_and_in_the_virtual_machine(name):
+    """Phase 2 included, N and b1 free, a 3D pair: every number of the result."""
+    _same_casadi()
+    assert _design_json(name, {}) == _design_json(name, {"DESIGNER_COMPILED": "0"})
 
 
 @needs_library
@@ -128,19 +139,3 @@ def test_a_library_of_this_model_is_used_without_building_the_model():
     program = GainProgram()
     r = design(Scenario.from_toml(ROOT / "examples" / "paper_table1.toml"), program=program)
     assert r.success and program._tr is None
-
-
-def test_a_library_of_another_model_is_checked_first(monkeypatch):
-    """Another digest (a source edited since the library was generated): the library is not
-    trusted, and a kernel is built and checked against it on its first call."""
-    monkeypatch.setattr(calls, "_TRUSTED", [])
-    monkeypatch.setattr(calls, "model_digest", lambda: [0.0] * 16)
-    assert not calls.trusted()
-    ev = calls.kernel("rk4_64_0", lambda: rk4.chunk_function(64))
-    assert ev.kind == "vm" and ev._check == (calls.library() is not None)
-    acc = np.r_[-0.8, 0.05, 0.1, 4.0, -0.05, 0.4, 0.01, 1.0, 0.1, -0.1, 0.0, 0.0]
-    ts = rk4.cosine_grid(0.0, 0.9, 64)
-    out = ev(acc, np.vstack([ts[:-1], np.diff(ts)]))[0]
-    assert ev.kind == ("compiled" if calls.library() is not None else "vm")
-    assert np.array_equal(out, Evaluator(rk4.chunk_function(64))(
-        acc, np.vstack([ts[:-1], np.diff(ts)]))[0])

@@ -24,6 +24,12 @@ def test_angle_branches_of_one_number_are_numpys_bits():
         assert angles.unwrap_near(float(x), float(r)) == angles.unwrap_near(
             np.array([x]), np.array([r]))[0]
         assert angles.heading(np.array([x, r])) == angles.heading(np.array([[x], [r]]))[0]
+    with np.errstate(invalid="ignore"):  # NaN and infinities as numpy has them, no error
+        for a, r in [(np.nan, 1.0), (1.0, np.nan), (np.inf, 1.0), (1.0, np.inf),
+                     (-np.inf, 1.0), (1.0, -np.inf)]:
+            one = angles.unwrap_near(a, r)
+            assert np.array_equal(one, angles.unwrap_near(np.array([a]), np.array([r]))[0],
+                                  equal_nan=True), (a, r)
 
 
 @pytest.mark.parametrize("n", [1, 48, 64, 100])

@@ -209,6 +209,31 @@ def test_design_numbers_are_the_tracked_flights(designed):
         assert bare.miss_at_target_m == p2.miss_at_target_m
 
 
+def test_a_design_flown_by_dop853_records_the_numbers_of_no_samples(designed, monkeypatch):
+    """Where the RK4 leg cannot be used (here: asked for the precise flight), a design's
+    numbers (no track) are those of a track without samples (the solver's nodes and 8 more,
+    as a design recorded before tracks could be left out), not of 20 samples a second."""
+    asked = []
+    real = P._sampled
+
+    def sampled(law, legs, samples_per_s):
+        asked.append(samples_per_s)
+        return real(law, legs, samples_per_s)
+
+    monkeypatch.setattr(P, "_sampled", sampled)
+    for u in designed.uavs:
+        args, kw = _args(u.phase2)
+        bare = P.fly_phase2(*args, **kw, method="precise", track=False)
+        none = P.fly_phase2(*args, **kw, method="precise", samples_per_s=0.0)
+        dense = P.fly_phase2(*args, **kw, method="precise", samples_per_s=200.0)
+        assert bare.track is None
+        for k in ("arrival_time_s", "closest_time_s", "miss_at_target_m", "peak_overload_g",
+                  "path_length_m"):
+            assert getattr(bare, k) == getattr(none, k), k
+        assert dense.peak_overload_g >= bare.peak_overload_g
+        assert asked[-3:] == [0.0, 0.0, 200.0]
+
+
 def test_peak_of_the_whole_flight_is_the_old_computation(designed):
     """The peak of fly_phase2 (the flight's own rates) against the old one (numpy's rates on
     the kept flight's nodes and inside its steps), to 1e-12 of itself."""

@@ -51,6 +51,15 @@ def left_after(before, wait_s=10.0):
         time.sleep(0.05)
 
 
+@pytest.fixture(autouse=True)
+def _no_pool_left():
+    """A pool a failed test started is not left to the next ones."""
+    yield
+    from designer.sweeps.tables import prestart
+
+    prestart.discard()
+
+
 @pytest.fixture(scope="module")
 def chunks():
     """grid_500.toml cut to its first 6 chunks (96 rows), and their rows designed in this

@@ -39,10 +39,13 @@ def run(args):
     grid (:mod:`designer.sweeps.tables.prestart`); unused, they are killed on the way out."""
     from designer.sweeps.tables import prestart
 
-    n = args.workers if args.workers is not None else (os.cpu_count() or 1)
-    if args.dask is None and n > 1:
-        prestart.start(n - 1)
+    cores = os.cpu_count() or 1
+    n = args.workers if args.workers is not None else cores
     try:
+        # only what the build would start anyway, for a grid file that is there; more
+        # workers than cores (or a refused input found later) start with the build as before
+        if args.dask is None and 1 < n <= cores and os.path.isfile(args.grid):
+            prestart.start(n - 1)
         return _run(args)
     finally:
         prestart.discard()

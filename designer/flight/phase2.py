@@ -278,9 +278,9 @@ def _peak3(t0, t1, t2, y0, y1, y2):
 
 
 def _flies_fused(n):
-    """Whether an n-step leg flies in one call (the library's sizes: 2**k, at most
-    rk4.CHUNK_MOST)."""
-    return n <= rk4.CHUNK_MOST and n & (n - 1) == 0
+    """Whether an n-step leg after the first two flies in one call (rk4.LEG_SIZES, what the
+    compiled library holds)."""
+    return n in rk4.LEG_SIZES
 
 
 def _event_value(prm, t, y, r_T, kind):
@@ -475,7 +475,8 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
     if flown is not None:
         return _result(law, flown, switch_time_s, name)
     legs = _legs(law, y0, t_max, name)
-    ts, ys, vel, chi, n_g = _sampled(law, legs, samples_per_s)
+    # without a track the numbers of a track of no samples (the solver's nodes and 8 more)
+    ts, ys, vel, chi, n_g = _sampled(law, legs, samples_per_s if track else 0.0)
     tr = Track(name=name, t_s=ts + switch_time_s, position_m=ys[0:2], velocity_mps=vel,
                sight_rad=ys[2], psi_rad=chi, overload_g=n_g,
                phase=np.full(ts.size, 2, dtype=int), path_m=ys[3])

@@ -18,7 +18,7 @@ of the encounter, and the accuracy of a flight is a fraction of the range.
 import casadi as ca
 import numpy as np
 
-from designer.calls import Evaluator, kernel, library
+from designer.calls import Evaluator, kernel, trusted
 from models.law import heading_rate, offset_heading
 
 try:  # numpy ufuncs on CasADi symbols return CasADi expressions (models/ is written so)
@@ -201,18 +201,17 @@ def _chunk(n, path):
     return _CHUNKS[n, path]
 
 
-#: An n-step flight is evaluated by the compiled library where the package has one (its
-#: 2**k-step flights, for the binary digits of n, one after the other: the same steps in the
-#: same order; designer.compiled), else by CasADi's mapaccum of the one-step function (built
-#: in a fraction of a millisecond); from its EXPAND_AFTER-th use in a process (long tables and
-#: sweeps) by the same flight expanded into one SX function, which takes 3-22 ms to build for
-#: 64-256 steps and is then ~40 % faster an evaluation (measured: 256 steps 137 -> 85 us,
-#: with the path length 173 -> 96 us), so that it pays for itself after ~300 uses; expanding
-#: once a flight has been used that often costs at most twice the best choice made knowing
-#: the future (the ski-rental rule). The same operations in the same order: the same numbers
-#: bit for bit (tested). A pair design of the examples, phase 2 included, uses each of its
-#: flights at most 4 times (measured). Flights of more than EXPAND_MOST steps are never
-#: expanded: the build grows with the steps (76 ms for 1024).
+#: An n-step flight is evaluated by the compiled library where the package has one of this model
+#: (its 2**k-step flights, for the binary digits of n, one after the other: the same steps in the
+#: same order; designer.compiled), else by CasADi's mapaccum of the one-step function (built in a
+#: fraction of a millisecond); from its EXPAND_AFTER-th use in a process (long tables and sweeps) by
+#: the same flight expanded into one SX function, which takes 3-22 ms to build for 64-256 steps and
+#: is then ~40 % faster an evaluation (measured: 256 steps 137 -> 85 us, with the path length 173 ->
+#: 96 us), so that it pays for itself after ~300 uses; expanding once a flight has been used that
+#: often costs at most twice the best choice made knowing the future (the ski-rental rule). The same
+#: operations in the same order: the same numbers bit for bit (tested). A pair design of the
+#: examples, phase 2 included, uses each of its flights at most 4 times (measured). Flights of more
+#: than EXPAND_MOST steps are never expanded: the build grows with the steps (76 ms for 1024).
 EXPAND_AFTER = 300
 EXPAND_MOST = 256
 #: Largest flight of the compiled library (designer.compiled.CHUNK_POWERS).
@@ -230,15 +229,11 @@ class _Flight:
         self.uses = 0
         self._call = Evaluator(self.mapaccum)
         # the library's chunks (largest first), the binary digits of n
-        self._chunks = _binary(n) if library() is not None else None
+        self._chunks = _binary(n) if trusted() else None
 
     def __call__(self, acc, th):
         if self._chunks is not None:
-            out = self._chunked(acc, th)
-            if all(_chunk(c, self.path).kind == "compiled" for c in set(self._chunks)):
-                return [out]
-            self._chunks = None  # a chunk is not the library's: one mapaccum is faster
-            return [out]
+            return [self._chunked(acc, th)]
         self.uses += 1
         if self.uses >= EXPAND_AFTER and not self.expanded and self.n <= EXPAND_MOST:
             self._call = Evaluator(self.mapaccum.expand())
@@ -265,24 +260,21 @@ class _Tracks:
     def __init__(self, n, inner):
         self.n, self.inner = n, inner
         self._one = None
-        self._chunks = _binary(n) if library() is not None else None
+        self._chunks = _binary(n) if trusted() else None
 
     def __call__(self, acc, th):
-        if self._chunks is not None and len(self._chunks) == 1:  # n = 2**k: one call
+        chunks = self._chunks
+        if chunks is not None and len(chunks) == 1:  # n = 2**k: one call
             a, r = _track_chunk(self.n, self.inner)(acc, th)
             return a.reshape(len(acc), self.n), r.reshape(-1, self.n)
-        if self._chunks is not None:
+        if chunks is not None:
             trajs, rates, j = [], [], 0
-            for c in self._chunks:
-                ev = _track_chunk(c, self.inner)
-                a, r = ev(acc, th[:, j:j + c])
+            for c in chunks:
+                a, r = _track_chunk(c, self.inner)(acc, th[:, j:j + c])
                 trajs.append(a.reshape(len(acc), c))
                 rates.append(r.reshape(-1, c))
                 acc = trajs[-1][:, -1]
                 j += c
-            if all(_track_chunk(c, self.inner).kind == "compiled" for c in set(self._chunks)):
-                return np.concatenate(trajs, axis=1), np.concatenate(rates, axis=1)
-            self._chunks = None  # not the library's: one mapaccum is faster
             return np.concatenate(trajs, axis=1), np.concatenate(rates, axis=1)
         if self._one is None:
             self._one = Evaluator(track_chunk_function(self.n, inner=self.inner))
@@ -308,6 +300,8 @@ def _track_chunk(n, inner):
 
 def _binary(n):
     """n as chunks of 2**k steps, largest first (at most CHUNK_MOST each)."""
+    if n < 1:
+        raise ValueError(f"a flight needs at least one step, got {n}")
     big = min(CHUNK_MOST, 1 << (n.bit_length() - 1))
     return [big] * (n // big) + [1 << k for k in range(big.bit_length() - 2, -1, -1)
                                  if (n % big) >> k & 1]
@@ -385,9 +379,10 @@ def steps_factor(error, target):
 
 
 # ------------------------------------------------------------------ events (phase 2's end)
-#: Secant iterations of :func:`event_function` (unrolled): the phase-2 flights of the
-#: examples need one, their last steps being short; a crossing in the middle of a 64-step
-#: flight's step 4 to 6 (measured); a search not done within them is finished by the caller.
+#: Secant iterations of :func:`event_function` (one after the other, a mapaccum): the
+#: phase-2 flights of the examples need one, their last steps being short; a crossing in the
+#: middle of a 64-step flight's step 4 to 6 (measured); a search not done within them is
+#: finished by the caller.
 EVENT_ITERATIONS = 8
 
 
@@ -860,6 +855,11 @@ def fly_leg(prm, state0, T, n, r_T, *, peak=False):
 
 #: Phase 2's first two legs, flown in one call (:func:`leg_pair_function`): their steps.
 LEG_PAIR = (64, 256)
+#: The legs after them, each in one call (:func:`leg_function`, with the peak): a flight
+#: that needs more steps than 256 multiplies them by 2 or 4 (designer.flight.phase2); what
+#: the compiled library holds, and what phase 2 flies so (others by designer.flight.phase2's
+#: leg in numpy).
+LEG_SIZES = (512, 1024)
 
 
 def leg_pair_function(pair=LEG_PAIR):

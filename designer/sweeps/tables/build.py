@@ -35,7 +35,7 @@ _LOCK = None
 _CLAIMS = None
 
 
-def _init_worker(parent_pid=None, claims=None):
+def _init_worker(parent_pid=None, claims=None, *, set_up=True):
     """Process-pool initializer: one BLAS thread, one solver built once per process; the
     worker dies with its parent and leaves Ctrl-C to it (:func:`interrupts.worker_setup`).
     ``claims`` are the build's chunk claims (:func:`_run_local`).
@@ -46,7 +46,8 @@ def _init_worker(parent_pid=None, claims=None):
     nothing but its results, all sent before it exits; no one reads its exit code."""
     global _CLAIMS
     if parent_pid is not None:
-        interrupts.worker_setup(parent_pid)
+        if set_up:  # (done already by a worker the command started: prestart._init)
+            interrupts.worker_setup(parent_pid)
         atexit.register(_leave)
     os.environ["OMP_NUM_THREADS"] = "1"
     _CLAIMS = claims
@@ -274,14 +275,14 @@ def _run_local(n, grid_def, todo, take):
             collect(f)
         if len(answered) < spawned:
             with interrupts.deferred():
-                _kill_pool(pool)
+                prestart.kill(pool)
         else:  # the chunks still queued are claimed: skipped at once by the workers
             pool.shutdown(wait=True, cancel_futures=True)
     except BaseException:
         # interrupted (or a worker lost): no draining of the queue, the workers are killed
         if pool is not None:
             with interrupts.deferred():
-                _kill_pool(pool)
+                prestart.kill(pool)
         raise
     finally:
         if old is None:
@@ -289,11 +290,6 @@ def _run_local(n, grid_def, todo, take):
         else:
             os.environ["OMP_NUM_THREADS"] = old
     return count["here"], count["workers"]
-
-
-def _kill_pool(pool):
-    """Stop a process pool at once (:func:`designer.sweeps.tables.prestart.kill`)."""
-    prestart.kill(pool)
 
 
 #: Dask tasks per worker thread: consecutive chunks go to a worker in one task (each chunk

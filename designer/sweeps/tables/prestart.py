@@ -78,6 +78,11 @@ def kill(pool):
 
 
 def _init(parent_pid, claims):
+    # Ctrl-C is the parent's and the worker dies with it from here on, before the imports
+    # (0.2 s: where an interrupt of the starting command falls)
+    from designer.sweeps import interrupts
+
+    interrupts.worker_setup(parent_pid)
     from designer.sweeps.tables.build import _init_worker
 
-    _init_worker(parent_pid, claims)
+    _init_worker(parent_pid, claims, set_up=False)
