@@ -11,8 +11,7 @@ Names are loaded on first use (PEP 562), so ``import designer`` and the command 
 only what they use.
 """
 
-import importlib
-
+from designer import lazy
 from designer.version import __version__
 
 #: Public name -> module that defines it.
@@ -37,13 +36,4 @@ _PUBLIC = {
 __all__ = ["__version__", *_PUBLIC]
 
 
-def __getattr__(name):
-    if name in _PUBLIC:
-        value = getattr(importlib.import_module(_PUBLIC[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'designer' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(__all__)
+__getattr__, __dir__ = lazy.names(__name__, _PUBLIC)

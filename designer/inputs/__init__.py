@@ -4,7 +4,7 @@ Names are loaded on first use (PEP 562): :class:`ScenarioError`, which the comma
 needs before anything else, costs no numpy to import.
 """
 
-import importlib
+from designer import lazy
 
 _PUBLIC = {
     "ScenarioError": "designer.inputs.checks",
@@ -18,13 +18,4 @@ _PUBLIC = {
 __all__ = sorted(_PUBLIC)
 
 
-def __getattr__(name):
-    if name in _PUBLIC:
-        value = getattr(importlib.import_module(_PUBLIC[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'designer.inputs' has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy.names(__name__, _PUBLIC)

@@ -4,7 +4,7 @@ Names are loaded on first use (PEP 562), so that :mod:`designer.sweeps.interrupt
 command line installs before anything else, costs nothing to import.
 """
 
-import importlib
+from designer import lazy
 
 _PUBLIC = {
     "FeasibilityResult": "designer.sweeps.feasibility",
@@ -20,13 +20,4 @@ _PUBLIC = {
 __all__ = sorted(_PUBLIC)
 
 
-def __getattr__(name):
-    if name in _PUBLIC:
-        value = getattr(importlib.import_module(_PUBLIC[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'designer.sweeps' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(__all__)
+__getattr__, __dir__ = lazy.names(__name__, _PUBLIC)

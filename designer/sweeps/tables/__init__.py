@@ -12,7 +12,7 @@ The grid file itself is :mod:`designer.inputs.grid`; the workers ``designer tabl
 before its imports are :mod:`~designer.sweeps.tables.prestart`.
 """
 
-import importlib
+from designer import lazy
 
 #: Public name -> module (loaded on first use, PEP 562: the command line's
 #: :mod:`~designer.sweeps.tables.prestart` imports no NumPy).
@@ -29,13 +29,4 @@ _PUBLIC = {
 __all__ = sorted(_PUBLIC)
 
 
-def __getattr__(name):
-    if name in _PUBLIC:
-        value = getattr(importlib.import_module(_PUBLIC[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'designer.sweeps.tables' has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy.names(__name__, _PUBLIC)
