@@ -4,7 +4,7 @@ Each run of ``designer design``, ``feasibility`` or ``table`` (one worker, in th
 process, or two worker processes) gets SIGINT, SIGTERM or SIGKILL at a random moment, and:
 
 - SIGINT and SIGTERM end it with exit code 130 and one line on stderr that says what was
-  kept (``designer: interrupted; 96 of 2000 rows saved in t.csv.partial.jsonl; run the same
+  kept (``designer: interrupted; 96 of 4000 rows saved in t.csv.partial.jsonl; run the same
   command with --resume to continue``), no traceback and no CasADi warning; a run the signal
   reached after its work was done exits with its own code (0) and whole outputs;
 - no output file is written by an interrupted run, and none is ever half written;
@@ -43,17 +43,17 @@ TAG = "DESIGNER_TEST_RUN"
 #: handlers); a run the signal reaches after its work is "completed" (and checked so).
 #: The commands are chosen to outlast 0.5 s now that designs take milliseconds (measured,
 #: issue 11's second round: the free-gain pair validated by the precise flight 0.6-1.0 s,
-#: the free-gain feasibility sweep 2.5-3 s, the 2000-row table 3.0-3.4 s on one process
-#: and 1.9-2.7 s on two).
+#: the free-gain feasibility sweep 2.5-3 s; third round, rows at ~0.9 ms: the 4000-row
+#: table 3.5-4 s on one process and 2-2.5 s on two).
 DURATION = {"design": 0.8, "feasibility": 2.8, "table1": 3.2, "table2": 2.2}
 
 
 def grid_text():
-    """grid_500.toml with twenty ranges: 2000 rows, about 3 s in one process (a table must
+    """grid_500.toml with forty ranges: 4000 rows, about 3.5 s in one process (a table must
     still be running when the signal comes)."""
     text = (EXAMPLES / "grid_500.toml").read_text()
     return text.replace("range_m = {start = 20000.0, stop = 32000.0, num = 5}",
-                        "range_m = {start = 20000.0, stop = 32000.0, num = 20}")
+                        "range_m = {start = 20000.0, stop = 32000.0, num = 40}")
 
 
 def free_feasibility_text():
