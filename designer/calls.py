@@ -124,12 +124,10 @@ class Evaluator:
         self._local = threading.local()
         self.kind = "vm"
 
-    def _buffer(self, f):
-        bufs = getattr(self._local, "buffers", None)
-        if bufs is None:
-            bufs = self._local.buffers = {}
-        b = bufs.get(id(f))
+    def _buffer(self):
+        b = getattr(self._local, "buffer", None)
         if b is None:
+            f = self.function
             ins = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
             outs = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
             buf, ev = f.buffer()
@@ -143,18 +141,15 @@ class Evaluator:
                      for a, (m, n) in zip(ins, self._in_shapes, strict=True)]
             plan = [(o, None if n == 1 else (n, m))
                     for o, (m, n) in zip(outs, self._shapes, strict=True)]
-            b = bufs[id(f)] = (buf, ev, slots, plan)
+            b = self._local.buffer = (buf, ev, slots, plan)
         return b
 
     def __call__(self, *args):
-        return self._evaluate(self.function, args)
-
-    def _evaluate(self, f, args):
-        buf, ev, slots, plan = self._buffer(f)
+        buf, ev, slots, plan = self._buffer()
         if len(args) != len(slots):
             raise TypeError(f"{self.function.name()} takes {len(slots)} inputs, "
                             f"got {len(args)}")
-        for (a, v, full, flat, col), x in zip(slots, args, strict=True):
+        for i, ((a, v, full, flat, col), x) in enumerate(zip(slots, args, strict=True)):
             x = np.asarray(x, dtype=float)
             # an (m, n) array, or its m*n entries in column-major order
             shape = x.shape
@@ -163,7 +158,6 @@ class Evaluator:
             elif shape == flat or shape == col:
                 a[:] = x
             else:
-                i = next(j for j, sl in enumerate(slots) if sl[0] is a)
                 raise ValueError(f"input {i} of {self.function.name()} must be {full} "
                                  f"or flat with {flat[0]} entries, got shape {shape}")
         ev()

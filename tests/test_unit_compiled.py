@@ -92,7 +92,7 @@ def test_a_flight_in_chunks_is_the_one_mapaccum_bit_for_bit(n, path):
     th = np.vstack([ts[:-1], np.diff(ts)])
     acc = np.concatenate([state, prm])
     flight = rk4.flight_function(n, path=path)
-    assert flight._chunks is not None and sum(flight._chunks) == n
+    assert flight._chunked and sum(rk4._binary(n)) == n
     one = Evaluator(rk4.chunk_function(n, path=path))(acc, th)[0]
     assert np.array_equal(flight(acc, th)[0], one.reshape(acc.size, n))
 

@@ -71,21 +71,20 @@ class FlownUav:
         return np.array([*self.gains, self.relative_speed_mps, w[0], w[1], a[0], a[1]],
                         dtype=float)
 
-    def finite(self):
-        """Whether every number of the design is finite (:meth:`numbers`, without the array)."""
+    def _values(self):
         vals = [*self.position_m, *self.initial_velocity_mps]
         if self.gains is not None:
             vals += [*self.aim_point_m, *self.frame_velocity_mps, *self.gains,
                      self.relative_speed_mps, self.theta0_rad, self.t_reach_s]
-        return all(map(math.isfinite, vals))
+        return vals
+
+    def finite(self):
+        """Whether every number of the design is finite (:meth:`numbers`, without the array)."""
+        return all(map(math.isfinite, self._values()))
 
     def numbers(self):
         """Every number of the design (to refuse non-finite ones before flying)."""
-        parts = [self.position_m, self.initial_velocity_mps]
-        if self.gains is not None:
-            parts += [self.aim_point_m, self.frame_velocity_mps, self.gains,
-                      (self.relative_speed_mps, self.theta0_rad, self.t_reach_s)]
-        return np.concatenate([np.ravel(np.asarray(p, dtype=float)) for p in parts])
+        return np.array(self._values(), dtype=float)
 
 
 def velocity(u: FlownUav, tau, pos, theta):

@@ -192,13 +192,37 @@ def chunk_function(n, *, path=False):
 _CHUNKS = {}
 
 
+def _chunk_kernel(prefix, n, flag, build):
+    """The :func:`~designer.calls.kernel` of the n-step chunk ``build(n)`` (n = 2**k), cached:
+    named ``{prefix}_{n}_{flag}``, or ``{prefix}_step_{flag}`` for one step (CasADi's
+    mapaccum of one step is the step function itself)."""
+    key = (prefix, n, flag)
+    if key not in _CHUNKS:
+        name = f"{prefix}_{n}_{int(flag)}" if n > 1 else f"{prefix}_step_{int(flag)}"
+        _CHUNKS[key] = kernel(name, lambda: build(n))
+    return _CHUNKS[key]
+
+
 def _chunk(n, path):
-    """The compiled library's n-step flight (n = 2**k) where it has it, through an
-    :class:`~designer.calls.Evaluator`."""
-    if (n, path) not in _CHUNKS:
-        name = f"rk4_{n}_{int(path)}" if n > 1 else f"rk4_step_{int(path)}"
-        _CHUNKS[n, path] = kernel(name, lambda: chunk_function(n, path=path))
-    return _CHUNKS[n, path]
+    """The n-step flight (n = 2**k), compiled where the library has it."""
+    return _chunk_kernel("rk4", n, path, lambda k: chunk_function(k, path=path))
+
+
+def _run_chunks(chunk, acc, th, n):
+    """The outputs of an n-step flight run as the 2**k-step chunks of n's binary digits, one
+    after the other, each from the carry the one before ended on (``chunk(k)``: the k-step
+    evaluator; ``acc``: the carry at the start; ``th``: the steps' columns): the chunks'
+    outputs side by side, the first (the carries) as (len(acc), n)."""
+    parts, j = [], 0
+    for c in _binary(n):
+        res = chunk(c)(acc, th[:, j:j + c])
+        carry = res[0].reshape(len(acc), c)
+        parts.append([carry, *(r.reshape(-1, c) for r in res[1:])])
+        acc = carry[:, -1]
+        j += c
+    if len(parts) == 1:
+        return parts[0]
+    return [np.concatenate(cols, axis=1) for cols in zip(*parts, strict=True)]
 
 
 #: An n-step flight is evaluated by the compiled library where the package has one of this model
@@ -228,29 +252,17 @@ class _Flight:
         self.expanded = False
         self.uses = 0
         self._call = Evaluator(self.mapaccum)
-        # the library's chunks (largest first), the binary digits of n
-        self._chunks = _binary(n) if trusted() else None
+        self._chunked = trusted()  # the library's chunks (designer.calls.trusted)
 
     def __call__(self, acc, th):
-        if self._chunks is not None:
-            return [self._chunked(acc, th)]
+        if self._chunked:
+            return _run_chunks(lambda c: _chunk(c, self.path), acc,
+                               np.asarray(th, dtype=float), self.n)
         self.uses += 1
         if self.uses >= EXPAND_AFTER and not self.expanded and self.n <= EXPAND_MOST:
             self._call = Evaluator(self.mapaccum.expand())
             self.expanded = True
         return self._call(acc, th)
-
-    def _chunked(self, acc, th):
-        th = np.asarray(th, dtype=float)
-        out = np.empty((len(acc), self.n))
-        j = 0
-        for c in self._chunks:
-            ev = _chunk(c, self.path)
-            res = ev(acc, th[:, j:j + c])[0].reshape(len(acc), c)
-            out[:, j:j + c] = res
-            acc = res[:, -1]
-            j += c
-        return out
 
 
 class _Tracks:
@@ -260,22 +272,11 @@ class _Tracks:
     def __init__(self, n, inner):
         self.n, self.inner = n, inner
         self._one = None
-        self._chunks = _binary(n) if trusted() else None
+        self._chunked = trusted()
 
     def __call__(self, acc, th):
-        chunks = self._chunks
-        if chunks is not None and len(chunks) == 1:  # n = 2**k: one call
-            a, r = _track_chunk(self.n, self.inner)(acc, th)
-            return a.reshape(len(acc), self.n), r.reshape(-1, self.n)
-        if chunks is not None:
-            trajs, rates, j = [], [], 0
-            for c in chunks:
-                a, r = _track_chunk(c, self.inner)(acc, th[:, j:j + c])
-                trajs.append(a.reshape(len(acc), c))
-                rates.append(r.reshape(-1, c))
-                acc = trajs[-1][:, -1]
-                j += c
-            return np.concatenate(trajs, axis=1), np.concatenate(rates, axis=1)
+        if self._chunked:
+            return _run_chunks(lambda c: _track_chunk(c, self.inner), acc, th, self.n)
         if self._one is None:
             self._one = Evaluator(track_chunk_function(self.n, inner=self.inner))
         a, r = self._one(acc, th)
@@ -292,10 +293,7 @@ def _tracks(n, inner):
 
 
 def _track_chunk(n, inner):
-    if ("track", n, inner) not in _CHUNKS:
-        name = f"rk4_track_{n}_{int(inner)}" if n > 1 else f"rk4_track_step_{int(inner)}"
-        _CHUNKS["track", n, inner] = kernel(name, lambda: track_chunk_function(n, inner=inner))
-    return _CHUNKS["track", n, inner]
+    return _chunk_kernel("rk4_track", n, inner, lambda k: track_chunk_function(k, inner=inner))
 
 
 def _binary(n):
@@ -367,15 +365,14 @@ def with_substeps(tn, states, rates, substeps):
 def richardson(gap, ratio):
     """The error of the finer of two RK4 flights whose step counts differ by ``ratio`` (an
     integer, the grids nested), from the gap between them: gap / (ratio**4 - 1)."""
-    return gap / (ratio**4 - 1.0)
+    return richardson_order(gap, ratio, 4)
 
 
 def steps_factor(error, target):
     """By how much to multiply the steps (2 or 4) so that an RK4 flight whose error is
     ``error`` gets within half of ``target`` (error ~ steps**-4): one flight more instead of
     one per doubling."""
-    need = (2.0 * error / target) ** 0.25 if target > 0.0 else np.inf
-    return 4 if need > 2.0 else 2
+    return steps_factor_order(error, target, 4)
 
 
 # ------------------------------------------------------------------ events (phase 2's end)
@@ -569,10 +566,7 @@ def rk8_chunk_function(n, *, path=True):
 
 
 def _rk8_chunk(n, path):
-    if ("rk8", n, path) not in _CHUNKS:
-        name = f"rk8_{n}_{int(path)}" if n > 1 else f"rk8_step_{int(path)}"
-        _CHUNKS["rk8", n, path] = kernel(name, lambda: rk8_chunk_function(n, path=path))
-    return _CHUNKS["rk8", n, path]
+    return _chunk_kernel("rk8", n, path, lambda k: rk8_chunk_function(k, path=path))
 
 
 def fly_rk8(prm, state0, ts):
@@ -591,13 +585,8 @@ def fly_rk8(prm, state0, ts):
     th = np.empty((2, n))
     th[0] = ts[:-1]
     np.subtract(ts[1:], ts[:-1], out=th[1])
-    acc = np.concatenate([state0, prm])
-    j = 0
-    for c in _binary(n):
-        res = _rk8_chunk(c, m == 4)(acc, th[:, j:j + c])[0].reshape(len(acc), c)
-        out[:, j + 1:j + 1 + c] = res[:m]
-        acc = res[:, -1]
-        j += c
+    traj = _run_chunks(lambda c: _rk8_chunk(c, m == 4), np.concatenate([state0, prm]), th, n)
+    out[:, 1:] = traj[0][:m]
     return out
 
 
@@ -647,12 +636,14 @@ def fly_switch(prm, state0, T, *, pair=SWITCH_PAIR):
 
 
 def richardson_order(gap, ratio, order):
-    """:func:`richardson` for a method of any ``order``: gap / (ratio**order - 1)."""
+    """The error of the finer of two flights of a method of ``order`` whose step counts
+    differ by ``ratio`` (the grids nested), from their gap: gap / (ratio**order - 1)."""
     return gap / (ratio**order - 1.0)
 
 
 def steps_factor_order(error, target, order):
-    """:func:`steps_factor` for a method of any ``order`` (error ~ steps**-order)."""
+    """By how much to multiply the steps (2 or 4) so that a flight of a method of ``order``
+    whose error is ``error`` (~ steps**-order) gets within half of ``target``."""
     need = (2.0 * error / target) ** (1.0 / order) if target > 0.0 else np.inf
     return 4 if need > 2.0 else 2
 

@@ -116,7 +116,7 @@ def fly_phase1(u: FlownUav, t_end_s, *, name="", samples_per_s=SAMPLES_PER_S):
 
 
 
-#: The flight to the switch doubles its steps (from SWITCH_FIRST; by 4 when the error says
+#: The flight to the switch doubles its steps (from rk4.SWITCH_PAIR; by 4 when the error says
 #: so) until two flights agree to this fraction of the distance to the aim point in
 #: position and path length, and to this in the bearing (radians: the velocity at the
 #: switch is V times it); the finer is kept.
@@ -125,7 +125,7 @@ SWITCH_ACCURACY = 1e-11
 #: estimated as the gap between two flights / (ratio**8 - 1): 8 then 16 steps first (the
 #: examples: 16 steps, 2e-12 at most; the free-gain example 64 steps, 1e-13; measured).
 SWITCH_ORDER = 8
-SWITCH_FIRST, SWITCH_MOST = 8, 2**12  # designer.flight.rk4.SWITCH_PAIR: the first two
+SWITCH_MOST = 2**12  # the first two flights: designer.flight.rk4.SWITCH_PAIR
 
 
 def state_at(u: FlownUav, t_s):
@@ -153,10 +153,11 @@ def state_at(u: FlownUav, t_s):
     y0 = np.array([su.position_m[0], su.position_m[1], su.theta0_rad, 0.0])
     end, rates = y0, None
     if t_law > 0.0:
-        # the first two flights (SWITCH_FIRST, 2 SWITCH_FIRST steps) and the second's rates
-        # in one call (rk4.switch_function); then, while they do not agree, further flights
+        # the first two flights (rk4.SWITCH_PAIR) and the second's rates in one call
+        # (rk4.switch_function); then, while they do not agree, further flights
         first = rk4.fly_switch(prm, y0, t_law)
-        prev, end, n, q = first[0:4], first[4:8], 2 * SWITCH_FIRST, 2
+        n1, n2 = rk4.SWITCH_PAIR
+        prev, end, n, q = first[0:4], first[4:8], n2, n2 // n1
         while True:
             gap = max(abs(a - b) for a, b in zip(end.tolist(), prev.tolist(), strict=True))
             err = rk4.richardson_order(gap, q, SWITCH_ORDER)
@@ -165,7 +166,7 @@ def state_at(u: FlownUav, t_s):
             q = rk4.steps_factor_order(err, SWITCH_ACCURACY, SWITCH_ORDER)
             prev, n = end, q * n
             end = rk4.fly_rk8(prm, y0, rk4.cosine_grid(0.0, t_law, n))[:, -1]
-        rates = first[8:11] if n == 2 * SWITCH_FIRST else None
+        rates = first[8:11] if n == n2 else None
     vx, vy, _ = (rates if rates is not None
                  else rk4.law_rates(t_law, end[0], end[1], end[2], prm))
     v = np.array([vx, vy]) * (L / T_u)
