@@ -213,6 +213,9 @@ def _run_chunks(chunk, acc, th, n):
     after the other, each from the carry the one before ended on (``chunk(k)``: the k-step
     evaluator; ``acc``: the carry at the start; ``th``: the steps' columns): the chunks'
     outputs side by side, the first (the carries) as (len(acc), n)."""
+    if 0 < n <= CHUNK_MOST and n & (n - 1) == 0:  # n = 2**k: one call
+        res = chunk(n)(acc, th)
+        return [res[0].reshape(len(acc), n), *(r.reshape(-1, n) for r in res[1:])]
     parts, j = [], 0
     for c in _binary(n):
         res = chunk(c)(acc, th[:, j:j + c])
@@ -248,16 +251,17 @@ class _Flight:
     def __init__(self, n, path):
         self.n = n
         self.path = path
-        self.mapaccum = chunk_function(n, path=path)
         self.expanded = False
         self.uses = 0
-        self._call = Evaluator(self.mapaccum)
-        self._chunked = trusted()  # the library's chunks (designer.calls.trusted)
+        # the library's chunks (designer.calls.trusted); else the virtual machine's mapaccum
+        self._chunked = trusted()
+        self._of = lambda c: _chunk(c, path)
+        self.mapaccum = None if self._chunked else chunk_function(n, path=path)
+        self._call = None if self._chunked else Evaluator(self.mapaccum)
 
     def __call__(self, acc, th):
         if self._chunked:
-            return _run_chunks(lambda c: _chunk(c, self.path), acc,
-                               np.asarray(th, dtype=float), self.n)
+            return _run_chunks(self._of, acc, np.asarray(th, dtype=float), self.n)
         self.uses += 1
         if self.uses >= EXPAND_AFTER and not self.expanded and self.n <= EXPAND_MOST:
             self._call = Evaluator(self.mapaccum.expand())
@@ -273,10 +277,11 @@ class _Tracks:
         self.n, self.inner = n, inner
         self._one = None
         self._chunked = trusted()
+        self._of = lambda c: _track_chunk(c, inner)
 
     def __call__(self, acc, th):
         if self._chunked:
-            return _run_chunks(lambda c: _track_chunk(c, self.inner), acc, th, self.n)
+            return _run_chunks(self._of, acc, th, self.n)
         if self._one is None:
             self._one = Evaluator(track_chunk_function(self.n, inner=self.inner))
         a, r = self._one(acc, th)
