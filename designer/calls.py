@@ -38,7 +38,8 @@ _TRUSTED = []  # [] until checked; then [True or False]
 
 #: The files the compiled library is generated from, relative to the designer package (a
 #: folder: its .py files): what :func:`model_digest` hashes.
-MODEL_SOURCES = ("compiled.py", "flight/rk4.py", "solver/transcription.py", "../models")
+MODEL_SOURCES = ("compiled.py", "flight/rk4.py", "flight/passes.py", "solver/transcription.py",
+                 "../models")
 #: The library's function giving the digest of the model it was generated from.
 DIGEST_FUNCTION = "kernels_digest"
 

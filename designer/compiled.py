@@ -34,7 +34,7 @@ from pathlib import Path
 import casadi as ca
 
 from designer import calls
-from designer.flight import rk4
+from designer.flight import passes, rk4
 from designer.solver.transcription import STEPS, transcribe
 
 #: The library's source, beside this module.
@@ -56,10 +56,12 @@ def functions():
     # the eighth-order flights to the switch (designer.flight.tracks.state_at)
     out += [rk4.rk8_chunk_function(2**k, path=True) for k in CHUNK_POWERS]
     out.append(rk4.switch_function())  # its first two flights in one call
-    # phase 2's legs in one call each (designer.flight.phase2: 64 steps and up)
     # phase 2's legs in one call each: the first two together, then the finer ones
     out.append(rk4.leg_pair_function())
     out += [rk4.leg_function(n, peak=True) for n in rk4.LEG_SIZES]
+    # a planar pair's validation and screening passes (designer.flight.passes)
+    out += [passes.pass_function(n, segments, inner=inner) for n in passes.PASS_STEPS
+            for segments in (1, 2) for inner in (False, True)]
     # the model this library is of (designer.calls.trusted)
     out.append(ca.Function(calls.DIGEST_FUNCTION, [], [ca.SX(ca.DM(calls.model_digest()))]))
     return out

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from designer.flight import rk4
+from designer.flight import passes, rk4
 from designer.flight.kinematics import overload, velocity
 from models.law import G0, heading_rate
 
@@ -295,6 +295,12 @@ def _pass_rk4(sc, n, inner=True, track=None):
     only compared with a finer one: its separation and node overloads (the same either
     way), no peaks or speeds (None). ``track(sc, i, grids, ts,
     inner)`` flies UAV i (default :func:`_track`); positions of any dimension."""
+    if track is None and n in passes.PASS_STEPS and all(
+            u.gains is not None and u.t_reach_s > 0.0 and u.position_m.size == 2
+            for u in sc.uavs):
+        flown = _pass_fused(sc, n, inner)
+        if flown is not None:
+            return flown
     track = track or _track
     stops = _stops(sc.uavs)
     grids = [rk4.cosine_grid(a, b, n) for a, b in zip(stops[:-1], stops[1:], strict=True)]
@@ -311,6 +317,33 @@ def _pass_rk4(sc, n, inner=True, track=None):
                   node_overloads=tuple(tr[5] for tr in tracks))
 
 
+def _pass_fused(sc, n, inner):
+    """:func:`_pass_rk4` of two UAVs under the law in one call
+    (:func:`designer.flight.passes.fly_pass`: the same flight and measures); None when the
+    range rate turns from - to + in more than one step (the caller's numpy path solves each
+    step's cubic)."""
+    out, nodes = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, n, inner=inner)
+    if not all(map(math.isfinite, out.values())):
+        raise FloatingPointError("the flown numbers are not finite")
+    if out["turns"] > 1.0:
+        return None
+    best = (math.sqrt(out["sq"]), out["t_sq"])
+    if out["turns"] == 1.0:  # a minimum inside that step: on its cubic interpolant
+        s, t = _cubic_min(out["t0"], out["t1"], (out["r0x"], out["r0y"]),
+                          (out["r1x"], out["r1y"]), (out["v0x"], out["v0y"]),
+                          (out["v1x"], out["v1y"]))
+        if s < best[0]:
+            best = (s, t)
+    t_last = max(u.t_reach_s for u in sc.uavs)
+    sep, t_min = _tail(best, t_last, [out["rx"], out["ry"]], [out["vx"], out["vy"]])
+    peaks = speeds = None
+    if inner:
+        peaks = [out["peak_a"], out["peak_b"]]
+        speeds = [[out["slow_a"], out["fast_a"]], [out["slow_b"], out["fast_b"]]]
+    return _Flown(separation=sep, time=t_min, peaks=peaks, speeds=speeds, steps=n,
+                  node_overloads=(nodes[0], nodes[1]))
+
+
 def _closest(ts, r, r_dot):
     """Least |r| (and when) over the nodes, each step's cubic interpolant where the range
     rate turns from - to +, and the straight tail after the last node (closed form); r and
@@ -325,13 +358,19 @@ def _closest(ts, r, r_dot):
         s, t = _cubic_min(ts[j], ts[j + 1], r[:, j], r[:, j + 1], r_dot[:, j], r_dot[:, j + 1])
         if s < best[0]:
             best = (s, t)
-    d, w = r[:, -1].tolist(), r_dot[:, -1].tolist()  # after the last t_reach both fly straight
+    # after the last t_reach both fly straight
+    return _tail(best, float(ts[-1]), r[:, -1].tolist(), r_dot[:, -1].tolist())
+
+
+def _tail(best, t_last, d, w):
+    """``best`` (least |r|, when) or the least |d + w t| over t >= 0 after ``t_last`` (the
+    straight flight after the last node: closed form), whichever is less."""
     ww = math.fsum(x * x for x in w)
     t_star = max(0.0, -math.fsum(a * b for a, b in zip(d, w, strict=True)) / ww) if ww > 0.0 \
         else 0.0
     s = math.sqrt(math.fsum((a + b * t_star) ** 2 for a, b in zip(d, w, strict=True)))
     if s < best[0]:
-        best = (s, float(ts[-1]) + t_star)
+        best = (s, t_last + t_star)
     return best
 
 

@@ -1,0 +1,320 @@
+"""A planar pair's RK4 pass in one call: both UAVs flown and the pass measured in CasADi.
+
+:func:`designer.flight.validate._pass_rk4` flies a pair as two tracks (each UAV under the
+law to its t_reach, then its velocity held) and measures the pass on them in numpy: the
+least separation over the nodes, the steps where the range rate turns from - to + (a
+minimum inside the step, found on its cubic interpolant), the peak overloads and the
+speeds on the nodes and at the :data:`~designer.flight.rk4.SUBSTEPS` of each step (refined
+by a parabola through the largest and its neighbours), and the overloads at the nodes. A
+pair design makes three such flights, and numpy's per-call cost on arrays of a few hundred
+entries was most of their time.
+
+:func:`pass_function` does the same in one CasADi function, with the same operations:
+
+- both UAVs step together on the nodes of the pass (:func:`designer.flight.rk4.cosine_grid`
+  of each segment between the t_reach, built inside the function), each by the RK4 step of
+  :func:`~designer.flight.rk4.fly_track` while the step starts before its t_reach, and held
+  after (its state frozen at t_reach, its velocity the law's there: the position at a later
+  node is the one at t_reach plus that velocity times the time since, as
+  :func:`designer.flight.validate.law_then_held` has it);
+- the rates at a node are the previous step's end rates (the same numbers a step would
+  compute again at its start);
+- the least separation over the nodes (the first, as ``np.argmin`` picks it), the first step
+  where d|r|^2/dt turns from - to + (with the number of such steps: the caller solves the
+  cubic of that step, and takes the numpy path when there are more), and r and its rate at
+  the last node (the straight tail after it is closed form, for the caller);
+- with ``inner`` the peak overload and the least and largest world speed of each UAV over
+  its points under the law (the nodes and the substeps, in time order), each the first
+  largest sample refined by the parabola of :func:`designer.flight.validate._peak`;
+- the overload at every node of each UAV (0 after its t_reach), what the validation's
+  Richardson test compares.
+
+Everything is in the scaled variables of :class:`designer.flight.validate._Scale`. The
+function is compiled into the library for the step counts of :data:`PASS_STEPS` (per
+segment), one or two segments (:mod:`designer.compiled`); elsewhere it runs in CasADi's
+virtual machine, built on first use. The numbers agree with the two-track computation to
+rounding (tests/test_unit_passes.py).
+"""
+
+import casadi as ca
+import numpy as np
+
+from designer.calls import kernel
+from designer.flight.rk4 import (
+    _COSINE,
+    _LEG_SCAN,
+    PARAMS,
+    SUBSTEPS,
+    _hermite,
+    _scan_push,
+    _turn_rate,
+    cosine_grid,
+    law_rates,
+)
+
+#: Steps per segment of the passes the library holds (a pair's validation starts at 64
+#: with a 32-step flight to compare, its screen flies 128; a refined flight 256).
+PASS_STEPS = (32, 64, 128, 256)
+#: Steps of a chunk of :func:`pass_function`'s loop: the chunk's carries stay in the cache.
+CHUNK = 16
+
+#: A UAV's entries of the carry: its state, the rates at the current node (the held
+#: velocity after t_reach), the overload there, the law's parameters and its t_reach.
+_UAV = ("x", "y", "theta", "vx", "vy", "theta_dot", "n", *PARAMS, "t_reach")
+#: The pair's entries: the world velocity of a scaled one (q * v + frame), the least
+#: |r|^2 and when, the previous node (time, g = r . r_dot, r, r_dot), how many steps have
+#: g turn from - to +, and the first such step (its two nodes' times, r and r_dot).
+_PAIR = ("q", "fx", "fy", "sq", "t_sq", "t_prev", "g_prev", "rx_prev", "ry_prev",
+         "vx_prev", "vy_prev", "turns", "t0", "t1", "r0x", "r0y", "r1x", "r1y", "v0x",
+         "v0y", "v1x", "v1y")
+#: The scans of each UAV with ``inner`` (rk4._LEG_SCAN each): overload, speed, - speed.
+_SCANS = ("overload", "speed", "slow")
+#: What :func:`pass_function` returns first (one vector), in order; with ``inner`` then
+#: each UAV's peak overload, least speed and largest speed (scaled).
+PASS_OUT = ("sq", "t_sq", "turns", "t0", "t1", "r0x", "r0y", "r1x", "r1y", "v0x", "v0y",
+            "v1x", "v1y", "rx", "ry", "vx", "vy")
+PASS_PEAKS = ("peak_a", "slow_a", "fast_a", "peak_b", "slow_b", "fast_b")
+#: The input: each UAV's state (x, y, theta), parameters and t_reach, then q, fx, fy.
+PASS_IN = 2 * (3 + len(PARAMS) + 1) + 3
+
+
+def _layout(inner):
+    names = [f"{k}_{i}" for i in range(2) for k in _UAV] + list(_PAIR)
+    if inner:
+        names += [f"{s}_{k}_{i}" for i in range(2) for s in _SCANS for k in _LEG_SCAN]
+    return {k: j for j, k in enumerate(names)}
+
+
+def _uav(v, i):
+    return ({k: v[f"{k}_{i}"] for k in ("x", "y", "theta")},
+            tuple(v[f"{k}_{i}"] for k in ("vx", "vy", "theta_dot")),
+            [v[f"{k}_{i}"] for k in PARAMS])
+
+
+def _node(v, t):
+    """The node at time t into the pair's entries of ``v`` (a dict of expressions): the
+    separation's least value, its turns, and the node as the previous one. Returns the
+    nodes' overloads of both UAVs (0 after their t_reach)."""
+    sel = ca.if_else
+    pos, vel, out = [], [], []
+    for i in range(2):
+        s, k, _ = _uav(v, i)
+        tr = v[f"t_reach_{i}"]
+        law = t < tr
+        pos.append((sel(law, s["x"], s["x"] + k[0] * (t - tr)),
+                    sel(law, s["y"], s["y"] + k[1] * (t - tr))))
+        vel.append(k[:2])
+        out.append(sel(t <= tr, v[f"n_{i}"], 0.0))
+    r = (pos[0][0] - pos[1][0], pos[0][1] - pos[1][1])
+    w = (vel[0][0] - vel[1][0], vel[0][1] - vel[1][1])
+    sq = r[0] * r[0] + r[1] * r[1]
+    g = r[0] * w[0] + r[1] * w[1]
+    better = sq < v["sq"]
+    v["sq"], v["t_sq"] = sel(better, sq, v["sq"]), sel(better, t, v["t_sq"])
+    turn = ca.logic_and(v["g_prev"] < 0.0, g >= 0.0)
+    first = ca.logic_and(turn, v["turns"] == 0.0)
+    for key, new in (("t0", v["t_prev"]), ("t1", t), ("r0x", v["rx_prev"]),
+                     ("r0y", v["ry_prev"]), ("r1x", r[0]), ("r1y", r[1]),
+                     ("v0x", v["vx_prev"]), ("v0y", v["vy_prev"]), ("v1x", w[0]),
+                     ("v1y", w[1])):
+        v[key] = sel(first, new, v[key])
+    v["turns"] = sel(turn, v["turns"] + 1.0, v["turns"])
+    v["t_prev"], v["g_prev"] = t, g
+    v["rx_prev"], v["ry_prev"], v["vx_prev"], v["vy_prev"] = r[0], r[1], w[0], w[1]
+    return out, r, w
+
+
+def _push(v, name, i, t, value, active):
+    """The sample (t, value) into UAV i's scan ``name`` when ``active``."""
+    scan = {k: v[f"{name}_{k}_{i}"] for k in _LEG_SCAN}
+    _scan_push(scan, t, value, active)
+    v.update({f"{name}_{k}_{i}": scan[k] for k in _LEG_SCAN})
+
+
+def _speeds(v, i, t, rates, active):
+    """The world speed of UAV i at time t (its scaled rates there) into its speed scans."""
+    sp = ca.hypot(rates[0] * v["q"] + v["fx"], rates[1] * v["q"] + v["fy"])
+    _push(v, "speed", i, t, sp, active)
+    _push(v, "slow", i, t, -sp, active)
+
+
+_STEPS = {}
+
+
+def _step(inner):
+    """One step of the pass (t, h, t + h): the node at its start measured (:func:`_node`),
+    each UAV's RK4 step (or held), with ``inner`` its samples scanned. (carry, the start
+    node's overloads (2))."""
+    if inner not in _STEPS:
+        lay = _layout(inner)
+        acc = ca.SX.sym("y", len(lay))
+        th = ca.SX.sym("th", 3)
+        t, h, t_next = th[0], th[1], th[2]
+        v = {k: acc[j] for k, j in lay.items()}
+        out, _, _ = _node(v, t)
+        sel = ca.if_else
+        new = {}
+        for i in range(2):
+            s, k1, prm = _uav(v, i)
+            s0 = (s["x"], s["y"], s["theta"])
+            tr = v[f"t_reach_{i}"]
+            law = t < tr
+
+            def at(tt, k, w, s0=s0, prm=prm):
+                st = tuple(a + w * b for a, b in zip(s0, k, strict=True))
+                return law_rates(tt, st[0], st[1], st[2], prm)
+
+            k2 = at(t + h / 2, k1, h / 2)
+            k3 = at(t + h / 2, k2, h / 2)
+            k4 = at(t + h, k3, h)
+            nxt = tuple(y + h / 6 * (a + 2 * b + 2 * c + d)
+                        for y, a, b, c, d in zip(s0, k1, k2, k3, k4, strict=True))
+            k_end = law_rates(t_next, nxt[0], nxt[1], nxt[2], prm)
+            V = prm[PARAMS.index("V")]
+            n_end = V * _turn_rate(k_end[2], t_next, prm)
+            if inner:
+                _push(v, "overload", i, t, v[f"n_{i}"], law)
+                _speeds(v, i, t, k1, law)
+                for sub in SUBSTEPS:
+                    y_s = [_hermite(sub, h, a, b, c, d)
+                           for a, b, c, d in zip(s0, k1, nxt, k_end, strict=True)]
+                    t_s = t + sub * h
+                    r_s = law_rates(t_s, y_s[0], y_s[1], y_s[2], prm)
+                    _push(v, "overload", i, t_s, V * _turn_rate(r_s[2], t_s, prm), law)
+                    _speeds(v, i, t_s, r_s, law)
+                last = ca.logic_and(law, t_next >= tr)  # t_reach's node: the law's last
+                _push(v, "overload", i, t_next, n_end, last)
+                _speeds(v, i, t_next, k_end, last)
+            for key, a, b in zip(("x", "y", "theta", "vx", "vy", "theta_dot", "n"),
+                                 (*nxt, *k_end, n_end), (*s0, *k1, v[f"n_{i}"]),
+                                 strict=True):
+                new[f"{key}_{i}"] = sel(law, a, b)
+        v.update(new)
+        carry = ca.vertcat(*(v[k] for k in lay))
+        _STEPS[inner] = ca.Function(f"rk4_pass_step_{int(inner)}", [acc, th],
+                                    [ca.cse(carry), ca.vertcat(*out)])
+    return _STEPS[inner]
+
+
+_CHUNKS = {}
+
+
+def _chunk(inner):
+    """:data:`CHUNK` steps of :func:`_step`: (carry, th (3, CHUNK)) -> [the last carry,
+    the start nodes' overloads (2, CHUNK)]."""
+    if inner not in _CHUNKS:
+        step = _step(inner)
+        acc = ca.MX.sym("acc", step.size1_in(0))
+        th = ca.MX.sym("th", 3, CHUNK)
+        carries, outs = step.mapaccum(f"rk4_pass_steps_{int(inner)}", CHUNK, 1)(acc, th)
+        _CHUNKS[inner] = ca.Function(f"rk4_pass_chunk_{int(inner)}", [acc, th],
+                                     [carries[:, CHUNK - 1], outs])
+    return _CHUNKS[inner]
+
+
+def _grid(t_a, t_b, n):
+    """The nodes of :func:`~designer.flight.rk4.cosine_grid` (t_a, t_b, n) as expressions
+    (the same numbers: t_a + (t_b - t_a) times its fractions, the ends exactly t_a, t_b)."""
+    if n not in _COSINE:
+        cosine_grid(0.0, 1.0, n)
+    inner = t_a + (t_b - t_a) * ca.DM(_COSINE[n][1:-1])
+    return ca.vertcat(t_a, inner, t_b)
+
+
+def _peak(scan):
+    """:func:`designer.flight.validate._peak` of a scan's largest sample and neighbours."""
+    t0, t1, t2 = scan["pt"], scan["bt"], scan["nt"]
+    y0, y1, y2 = scan["pn"], scan["bn"], scan["nn"]
+    den = (t0 - t1) * (t0 - t2) * (t1 - t2)
+    ok = ca.logic_and(ca.logic_and(scan["has_prev"] > 0.5, scan["has_next"] > 0.5),
+                      den != 0.0)
+    safe = ca.if_else(ok, den, 1.0)
+    A = (t2 * (y1 - y0) + t1 * (y0 - y2) + t0 * (y2 - y1)) / safe
+    B = (t2 ** 2 * (y0 - y1) + t1 ** 2 * (y2 - y0) + t0 ** 2 * (y1 - y2)) / safe
+    ok = ca.logic_and(ok, A < 0.0)
+    tv = -B / (2 * ca.if_else(ok, A, -1.0))
+    ok = ca.logic_and(ok, ca.logic_and(t0 <= tv, tv <= t2))
+    top = y1 + A * (tv - t1) ** 2 + (2 * A * t1 + B) * (tv - t1)
+    return ca.if_else(ca.logic_and(ok, top > y1), top, y1)
+
+
+_FUNCS = {}
+
+
+def pass_function(n, segments, *, inner):
+    """The pass of a planar pair, n RK4 steps per segment, ``segments`` 1 (both t_reach
+    equal) or 2 (the first segment to the earlier t_reach), named
+    ``rk4_pass_{n}_{segments}_{0 or 1}``: (:data:`PASS_IN` entries, the segments' ends
+    (t_1, t_2; t_2 unused for one segment)) -> [:data:`PASS_OUT` (and with ``inner``
+    :data:`PASS_PEAKS`), the nodes' overloads (2, segments * n + 1)]."""
+    key = (n, segments, inner)
+    if key in _FUNCS:
+        return _FUNCS[key]
+    if n % CHUNK:
+        raise ValueError(f"a pass takes a multiple of {CHUNK} steps per segment, got {n}")
+    lay = _layout(inner)
+    u0 = ca.MX.sym("y", PASS_IN)
+    ends = ca.MX.sym("ends", 2)
+    ts = _grid(0.0, ends[0], n)
+    if segments == 2:
+        ts = ca.vertcat(ts, _grid(ends[0], ends[1], n)[1:])
+    steps = segments * n
+    th = ca.horzcat(ts[:steps], ts[1:] - ts[:steps], ts[1:]).T
+    # the carry at t = 0: each UAV's state, its rates and overload at the first node
+    m = 3 + len(PARAMS) + 1
+    init = {}
+    for i in range(2):
+        part = u0[i * m:(i + 1) * m]
+        prm = [part[3 + j] for j in range(len(PARAMS))]
+        k1 = law_rates(0.0, part[0], part[1], part[2], prm)
+        n0 = prm[PARAMS.index("V")] * _turn_rate(k1[2], 0.0, prm)
+        vals = [part[0], part[1], part[2], *k1, n0, *prm, part[m - 1]]
+        init.update({f"{k}_{i}": x for k, x in zip(_UAV, vals, strict=True)})
+    init.update(q=u0[2 * m], fx=u0[2 * m + 1], fy=u0[2 * m + 2], sq=ca.inf, t_sq=0.0,
+                t_prev=0.0, g_prev=0.0, turns=0.0)
+    if inner:  # every scan's best below any sample
+        init.update({f"{s}_bn_{i}": -ca.inf for s in _SCANS for i in range(2)})
+    acc0 = ca.vertcat(*(init.get(k, 0.0) for k in lay))
+    carries, outs = _chunk(inner).mapaccum(f"rk4_pass_loop_{steps}_{int(inner)}",
+                                           steps // CHUNK, 1)(acc0, th)
+    last = carries[:, steps // CHUNK - 1]
+    v = {k: last[j] for k, j in lay.items()}
+    final, r, w = _node(v, ts[steps])
+    nodes = ca.horzcat(outs, ca.vertcat(*final))
+    res = [v[k] for k in PASS_OUT[:13]] + [r[0], r[1], w[0], w[1]]
+    if inner:
+        for i in range(2):
+            res.append(_peak({k: v[f"overload_{k}_{i}"] for k in _LEG_SCAN}))
+            res.append(-_peak({k: v[f"slow_{k}_{i}"] for k in _LEG_SCAN}))
+            res.append(_peak({k: v[f"speed_{k}_{i}"] for k in _LEG_SCAN}))
+    f = ca.Function(f"rk4_pass_{n}_{segments}_{int(inner)}", [u0, ends],
+                    [ca.vertcat(*res), nodes])
+    _FUNCS[key] = f
+    return f
+
+
+_KERNELS = {}
+
+
+def fly_pass(uavs, q, frame, n, *, inner):
+    """The pass of two scaled UAVs under the law (each with gains and t_reach > 0), n steps
+    per segment (:func:`pass_function`, compiled where the library has it): (the dict of
+    :data:`PASS_OUT` and with ``inner`` :data:`PASS_PEAKS`, floats; the nodes' overloads
+    (2, k))."""
+    t = sorted({u.t_reach_s for u in uavs})
+    segments = len(t)
+    key = (n, segments, inner)
+    if key not in _KERNELS:
+        name = f"rk4_pass_{n}_{segments}_{int(inner)}"
+        _KERNELS[key] = kernel(name, lambda: pass_function(n, segments, inner=inner))
+    m = 3 + len(PARAMS) + 1
+    u0 = np.empty(PASS_IN)
+    for i, u in enumerate(uavs):
+        u0[i * m:i * m + 2] = u.position_m
+        u0[i * m + 2] = u.theta0_rad
+        u0[i * m + 3:i * m + 3 + len(PARAMS)] = u.law_params()
+        u0[i * m + m - 1] = u.t_reach_s
+    u0[2 * m], u0[2 * m + 1], u0[2 * m + 2] = q, frame[0], frame[1]
+    res, nodes = _KERNELS[key](u0, (t[0], t[-1]))
+    names = PASS_OUT + (PASS_PEAKS if inner else ())
+    return dict(zip(names, res.tolist(), strict=True)), nodes

@@ -1,0 +1,141 @@
+"""A planar pair's pass in one call (designer/flight/passes.py) against the two tracks measured
+in numpy (designer.flight.validate._track, the path it replaces for two UAVs under the law):
+the same separation, time of closest approach, peaks and speeds, and node overloads.
+
+Tolerances: the separation and its time agree to 1e-15 of the range (scaled units: the
+same operations, measured bit for bit on the examples), the peaks and speeds to 1e-14 of
+themselves, the node overloads to 1e-15 (numpy's exp may differ from the C library's in the
+last bit: measured differences 1e-17..2.2e-16)."""
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from designer import Scenario, design
+from designer.flight import passes
+from designer.flight import validate as V
+from designer.flight.kinematics import FlownUav
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _two_tracks(sc, n, inner):
+    """The numpy path: _pass_rk4 with the plane's track passed explicitly."""
+    return V._pass_rk4(sc, n, inner=inner, track=V._track)
+
+
+def _same(new, old, scale=1.0):
+    assert new.separation == pytest.approx(old.separation, abs=1e-15 * scale, rel=0)
+    assert new.time == pytest.approx(old.time, abs=1e-15 * scale, rel=0)
+    for a, b in zip(new.node_overloads, old.node_overloads, strict=True):
+        assert a.shape[0] >= b.shape[0]
+        np.testing.assert_allclose(a[:b.size], b, rtol=0, atol=1e-15)
+        assert not a[b.size:].any()  # after its t_reach a UAV flies straight: no overload
+    if old.peaks is None:
+        assert new.peaks is None and new.speeds is None
+        return
+    np.testing.assert_allclose(new.peaks, old.peaks, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(new.speeds, old.speeds, rtol=1e-14, atol=0)
+
+
+@pytest.fixture(scope="module")
+def scaled_pairs():
+    out = {}
+    for name in ("paper_table1", "paper_two_thirds", "paper_free_gains", "crossing_unequal"):
+        r = design(Scenario.from_toml(ROOT / "examples" / f"{name}.toml"), phase2=False)
+        assert r.success, name
+        out[name] = V._Scale([u.flown() for u in r.uavs])
+    return out
+
+
+@pytest.mark.parametrize("n", passes.PASS_STEPS)
+@pytest.mark.parametrize("inner", [False, True])
+def test_the_pass_in_one_call_is_the_two_tracks_on_the_examples(scaled_pairs, n, inner):
+    for name, sc in scaled_pairs.items():
+        out, _ = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, n, inner=inner)
+        assert out["turns"] == 0.0, name  # the examples' passes come after both t_reach
+        _same(V._pass_rk4(sc, n, inner=inner), _two_tracks(sc, n, inner))
+
+
+def test_both_segments_are_flown_when_the_t_reach_differ(scaled_pairs):
+    sc = scaled_pairs["paper_two_thirds"]
+    t = [u.t_reach_s for u in sc.uavs]
+    assert t[0] != t[1]
+    _, nodes = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, 64, inner=False)
+    assert nodes.shape == (2, 129)
+    first = int(np.argmin(t))  # held from the middle node on: no overload after it
+    assert nodes[first, 64] > 0.0 and not nodes[first, 65:].any()
+    assert (nodes[1 - first] > 0.0).all()
+
+
+def _crossing_under_the_law():
+    """Two UAVs that pass each other while both still fly the law (the aim points far
+    beyond the crossing): the least range is inside a step, not after the last t_reach."""
+    def uav(p, aim, speed, t_reach, b0):
+        p, aim = np.array(p, float), np.array(aim, float)
+        d = aim - p
+        return FlownUav(position_m=p, initial_velocity_mps=speed * d / np.hypot(*d),
+                        max_overload_g=9.0, gains=(1.0, b0, 0.2, 0.0), aim_point_m=aim,
+                        frame_velocity_mps=np.zeros(2), relative_speed_mps=speed,
+                        theta0_rad=math.atan2(d[1], d[0]), t_reach_s=t_reach)
+
+    return [uav((0.0, 0.0), (20000.0, 400.0), 300.0, 60.0, 0.05),
+            uav((10000.0, 300.0), (-10000.0, 100.0), 250.0, 70.0, -0.04)]
+
+
+@pytest.mark.parametrize("inner", [False, True])
+def test_a_least_range_inside_a_step_is_found_on_its_cubic(inner):
+    sc = V._Scale(_crossing_under_the_law())
+    out, _ = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, 64, inner=inner)
+    assert out["turns"] == 1.0
+    assert out["t0"] < out["t1"] < min(u.t_reach_s for u in sc.uavs)
+    new, old = V._pass_rk4(sc, 64, inner=inner), _two_tracks(sc, 64, inner)
+    assert old.separation < math.sqrt(out["sq"])  # the cubic's minimum is below the nodes'
+    _same(new, old)
+
+
+def test_more_than_one_turn_of_the_range_rate_takes_the_numpy_path(monkeypatch):
+    sc = V._Scale(_crossing_under_the_law())
+    real = passes.fly_pass
+
+    def twice(*args, **kw):
+        out, nodes = real(*args, **kw)
+        return dict(out, turns=2.0), nodes
+
+    monkeypatch.setattr(passes, "fly_pass", twice)
+    _same(V._pass_rk4(sc, 64, inner=True), _two_tracks(sc, 64, True))
+    assert V._pass_fused(sc, 64, True) is None
+
+
+def test_the_validation_is_the_same_with_the_pass_in_one_call(monkeypatch):
+    uavs = _crossing_under_the_law()
+    new = V.fly(uavs, 500.0)
+    monkeypatch.setattr(passes, "PASS_STEPS", ())  # every pass by the two tracks
+    old = V.fly(uavs, 500.0)
+    assert new.steps == old.steps and new.success and old.success
+    assert new.min_separation_m == pytest.approx(old.min_separation_m, rel=1e-14)
+    assert new.time_of_closest_approach_s == pytest.approx(old.time_of_closest_approach_s,
+                                                           rel=1e-14)
+    np.testing.assert_allclose(new.peak_overload_g, old.peak_overload_g, rtol=1e-14)
+    np.testing.assert_allclose(new.speed_range_mps, old.speed_range_mps, rtol=1e-14)
+    assert new.tangency_uncertainty == pytest.approx(old.tangency_uncertainty, rel=1e-6)
+
+
+def test_a_flight_that_is_not_finite_fails_cleanly():
+    a, b = _crossing_under_the_law()
+    a = replace(a, gains=(1.0, 0.05, -50.0, 0.0))  # exp(-b1 t) overflows within the flight
+    v = V.fly([a, b], 500.0)
+    assert not v.success and not v.passed
+    assert "forward simulation failed" in v.message
+    assert math.isnan(v.min_separation_m)
+    assert V.screen([a, b], 500.0) is None
+
+
+def test_a_uav_that_flies_straight_takes_the_two_tracks():
+    a, b = _crossing_under_the_law()
+    s = FlownUav.straight(b.position_m, (-250.0, 0.0), 9.0)
+    sc = V._Scale([a, s])
+    assert V._pass_rk4(sc, 64).node_overloads[1].size == 0  # the numpy path's empty history
