@@ -7,6 +7,7 @@ e.g. ``uav[2].radius_m: must be > 0, got -3.0``.
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -56,11 +57,17 @@ class Uav:
     def dimension(self):
         return len(self.position_m)
 
-    @property
+    @cached_property
     def velocity_mps(self):
+        """The velocity at t0 (m/s), from the speed, heading (and climb angle): computed once
+        (a design asks for it a dozen times), read-only."""
         if self.dimension == 3:
-            return space_velocity(self.speed_mps, self.heading_rad, self.flight_path_rad)
-        return self.speed_mps * np.array([np.cos(self.heading_rad), np.sin(self.heading_rad)])
+            v = space_velocity(self.speed_mps, self.heading_rad, self.flight_path_rad)
+        else:
+            v = self.speed_mps * np.array([np.cos(self.heading_rad), np.sin(self.heading_rad)])
+        v = np.array(v, dtype=float)
+        v.flags.writeable = False
+        return v
 
 
 @dataclass(frozen=True)

@@ -385,12 +385,13 @@ class GainProgram:
         z[I_C], z[I_T] = out[2][0], out[3][0]
         xs = z * S
         n_nodes, close = out[4], out[6]
-        if not (np.isfinite(xs).all() and np.isfinite(n_nodes).all()):
+        peak = float(np.abs(n_nodes).max())  # NaN if any is (and inf): finite iff all are
+        if not (math.isfinite(peak) and all(map(math.isfinite, xs.tolist()))):
             return None
-        peak = float(np.abs(n_nodes).max())
         xs[I_P] = peak
         t_max = np.inf if prob.t_reach_max_s is None else float(prob.t_reach_max_s)
-        ok = (bool((close >= CLOSING_GUARD).all()) and prob.t_min_s * (1 - 1e-12) <= xs[I_T]
+        # the least closing cosine (NaN if any is: then not ok, as an element-wise test)
+        ok = (float(close.min()) >= CLOSING_GUARD and prob.t_min_s * (1 - 1e-12) <= xs[I_T]
               <= t_max and (not prob.limit_overload or peak <= prob.max_overload_g))
         sol = GainSolution(
             True, SOLVED, "converged", it, 0.0,
