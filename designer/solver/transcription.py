@@ -146,9 +146,13 @@ def transcribe(steps=STEPS):
         close_nodes - CLOSING_GUARD,  # the range decreases all along
     )
     f = w_peak * p / S[I_P] + w_energy * energy / (S[I_P] ** 2 * S[I_T]) + w_time * T / S[I_T]
-    square = ca.Function(f"square_{steps}", [z, P], _reduced(steps, z, S, P0))
+    # the two functions Newton calls (thousands of times in a table) with their common
+    # subexpressions evaluated once (casadi.cse: the same operations on the same numbers,
+    # ~20 % fewer of them: 17345 -> 14224 and 8422 -> 6569 instructions)
+    square = ca.Function(f"square_{steps}", [z, P], ca.cse(_reduced(steps, z, S, P0)))
     return Transcription(nlp={"x": z, "p": P, "f": f, "g": g},
-                         metrics=ca.Function(f"metrics_{steps}", [z, P], [n_nodes, energy, t]),
+                         metrics=ca.Function(f"metrics_{steps}", [z, P],
+                                             ca.cse([n_nodes, energy, t])),
                          closing=ca.Function("closing", [z, P], [close_nodes]),
                          square=square, n_nodes=steps + 1)
 
