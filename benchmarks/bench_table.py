@@ -42,7 +42,8 @@ def main():
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--free", action="store_true", help="N and b1 free instead of fixed")
     ap.add_argument("--runs", type=int, default=3,
-                    help="in-process build_table runs per worker count (the median is printed)")
+                    help="in-process (and Dask) build_table runs per worker count (the median "
+                         "is printed)")
     ap.add_argument("--process-runs", type=int, default=7,
                     help="runs of the whole `designer table` process per worker count "
                          "(0: none; the median is printed)")
@@ -94,7 +95,8 @@ def main():
     if args.process_runs and not args.free:
         texts.update(process_runs(args.workers, args.process_runs, bare))
     if args.dask:
-        texts.update(dask_runs(grid, args.workers, base))
+        texts.update(dask_runs(grid, args.workers, base, args.runs))
+        side_by_side(max(args.workers), args.runs)
     if len(texts) > 1:
         same = len(set(texts.values())) == 1
         print(f"tables identical across worker counts, in and out of process"
@@ -149,28 +151,68 @@ def command(n, out):
             "--out", out, "--quiet"]
 
 
-def dask_runs(grid, workers, base):
-    """The same table through a Dask scheduler, per worker count; prints rows/s per worker."""
+def dask_runs(grid, workers, base, runs):
+    """The same table through a Dask scheduler, per worker count (one cluster at a time: an
+    idle cluster's processes take CPU too), ``runs`` builds each (medians); prints rows/s per
+    worker, and the CPU the client and scheduler (this process) took of the build: on a
+    2-core machine that share comes out of the workers' cores."""
     from distributed import LocalCluster
 
-    texts, per_worker = {}, {}
+    texts, per_worker, shares = {}, {}, {}
     for n in workers:
+        rates, cpu = [], []
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                           dashboard_address=None, host="127.0.0.1") as cluster:
             build_table(grid, dask_address=cluster.scheduler_address)  # warm the workers
-            t0 = time.perf_counter()
-            rows = build_table(grid, dask_address=cluster.scheduler_address)
-            dt = time.perf_counter() - t0
-        rate = len(rows) / dt
+            for _ in range(runs):
+                t0, c0 = time.perf_counter(), time.process_time()
+                rows = build_table(grid, dask_address=cluster.scheduler_address)
+                dt = time.perf_counter() - t0
+                rates.append(len(rows) / dt)
+                cpu.append((time.process_time() - c0) / dt)
         texts[f"dask{n}"] = table_csv(rows)
-        per_worker[n] = rate / n
-        print(f"dask {n} worker(s): {rate:.2f} rows/s, {rate / n:.2f} rows/s per worker "
-              f"({rate / base:.2f}x the local single worker)")
+        rate = statistics.median(rates)
+        per_worker[n], shares[n] = rate / n, statistics.median(cpu)
+        print(f"dask {n} worker(s): {rate:.2f} rows/s (median of {runs}; "
+              f"{min(rates):.0f}-{max(rates):.0f}), {rate / n:.2f} rows/s per worker "
+              f"({rate / base:.2f}x the local single worker); client and scheduler took "
+              f"{100 * shares[n]:.0f} % of a core")
     if len(per_worker) > 1:
         lo, hi = min(per_worker), max(per_worker)
         print(f"dask rows/s per worker, {hi} workers against {lo}: "
-              f"{per_worker[hi] / per_worker[lo]:.2f}   target: flat (1.0)")
+              f"{per_worker[hi] / per_worker[lo]:.2f}   target: flat (1.0); on "
+              f"{os.cpu_count()} cores the {hi} workers share them with the client and "
+              f"scheduler ({100 * shares[hi]:.0f} % of a core)")
     return texts
+
+
+#: One process building the 500-row table on one worker, its rows/s printed (median of argv[1]).
+_ALONE = """
+import statistics, sys, time
+from designer.inputs.checks import read_toml
+from designer.inputs.grid import Grid
+from designer.sweeps.tables import build_table
+grid = Grid.from_dict(read_toml(sys.argv[2]))
+build_table(grid, workers=1)
+rates = []
+for _ in range(int(sys.argv[1])):
+    t = time.perf_counter()
+    rows = build_table(grid, workers=1)
+    rates.append(len(rows) / (time.perf_counter() - t))
+print(statistics.median(rates))
+"""
+
+
+def side_by_side(n, runs):
+    """What the machine allows: n independent processes building the table at once, each on
+    one worker, against one alone (rows/s per process): the bound of any scaling here."""
+    cmd = [sys.executable, "-c", _ALONE, str(max(runs, 3)), str(GRID_500)]
+    alone = float(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout)
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(n)]
+    together = [float(p.communicate()[0]) for p in procs]
+    print(f"independent processes, {n} at once against 1 alone: {alone:.0f} rows/s alone, "
+          f"{', '.join(f'{r:.0f}' for r in together)} together: per process "
+          f"{statistics.mean(together) / alone:.2f} (what {n} workers could reach here)")
 
 
 if __name__ == "__main__":
