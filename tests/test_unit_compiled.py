@@ -78,6 +78,71 @@ def test_a_library_of_another_model_is_not_used(monkeypatch):
     assert ev.kind == "vm" and built == [1]
 
 
+#: Code that runs while the library's functions are generated (compiled.functions()) without
+#: shaping them: the digest function's own module (the digest it computes is checked anyway).
+_NOT_MODEL = {"designer/calls.py"}
+
+_TRACE = """
+import sys
+from pathlib import Path
+from designer import compiled
+seen = set()
+sys.setprofile(lambda f, e, a: seen.add(f.f_code.co_filename) if e == "call" else None)
+compiled.functions()
+sys.setprofile(None)
+root = Path(compiled.__file__).resolve().parents[1]
+print("\\n".join(sorted(str(Path(f).relative_to(root)) for f in seen
+                         if Path(f).is_relative_to(root))))
+"""
+
+
+def _digested():
+    """The files model_digest hashes, relative to the checkout."""
+    here = ROOT / "designer"
+    out = set()
+    for rel in calls.MODEL_SOURCES:
+        path = (here / rel).resolve()
+        for f in (sorted(path.glob("*.py")) if path.is_dir() else [path]):
+            out.add(str(f.relative_to(ROOT)))
+    return out
+
+
+def test_the_digest_covers_every_source_the_kernels_are_generated_from():
+    """A kernel generated from a file the digest does not hash would let a library of an
+    older model pass as this model's. Two checks: every project file whose code runs while
+    the functions are generated (in a fresh process, traced) is hashed; and every project
+    module a hashed file imports from is hashed too (constants read at import time are not
+    traced)."""
+    ran = subprocess.run([sys.executable, "-c", _TRACE], capture_output=True, text=True,
+                         check=True, timeout=120, cwd=ROOT).stdout.split()
+    assert "designer/flight/passes.py" in ran and "designer/solver/transcription.py" in ran
+    digested = _digested()
+    assert set(ran) - _NOT_MODEL <= digested, set(ran) - _NOT_MODEL - digested
+    import ast
+
+    for rel in sorted(digested):
+        tree = ast.parse((ROOT / rel).read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                # from a module, or submodules of a package (else its __init__'s names)
+                mods = [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                mods = [a.name for a in node.names]
+            else:
+                continue
+            for mod in mods:
+                if mod.split(".")[0] not in ("designer", "models"):
+                    continue
+                path = ROOT / (mod.replace(".", "/") + ".py")
+                while not path.exists():  # a name of a module, or of a package's __init__
+                    mod = mod.rsplit(".", 1)[0]
+                    path = ROOT / (mod.replace(".", "/") + ".py")
+                    if not path.exists() and (ROOT / mod.replace(".", "/")).is_dir():
+                        path = ROOT / mod.replace(".", "/") / "__init__.py"
+                dep = str(path.relative_to(ROOT))
+                assert dep in digested | _NOT_MODEL, f"{rel} imports {mod}, not in the digest"
+
+
 @needs_library
 @pytest.mark.parametrize("n", [3, 96, 1000, 1500, 2051])
 @pytest.mark.parametrize("path", [False, True])
