@@ -51,6 +51,8 @@ def main():
                     help="also through a Dask LocalCluster of 1 and 2 single-threaded workers "
                          "(the cluster's start is not timed; rows/s per worker should stay flat)")
     args = ap.parse_args()
+    if args.runs < 1:
+        ap.error("--runs must be at least 1")
     spec = read_toml(GRID_500)
     if args.free:
         spec["design"] = {}
@@ -96,7 +98,7 @@ def main():
         texts.update(process_runs(args.workers, args.process_runs, bare))
     if args.dask:
         texts.update(dask_runs(grid, args.workers, base, args.runs))
-        side_by_side(max(args.workers), args.runs)
+        side_by_side(max(args.workers), args.runs, args.free)
     if len(texts) > 1:
         same = len(set(texts.values())) == 1
         print(f"tables identical across worker counts, in and out of process"
@@ -186,13 +188,17 @@ def dask_runs(grid, workers, base, runs):
     return texts
 
 
-#: One process building the 500-row table on one worker, its rows/s printed (median of argv[1]).
+#: One process building the 500-row table on one worker (argv[3]: "free" for N and b1 free),
+#: its rows/s printed (median of argv[1]).
 _ALONE = """
 import statistics, sys, time
 from designer.inputs.checks import read_toml
 from designer.inputs.grid import Grid
 from designer.sweeps.tables import build_table
-grid = Grid.from_dict(read_toml(sys.argv[2]))
+spec = read_toml(sys.argv[2])
+if sys.argv[3] == "free":
+    spec["design"] = {}
+grid = Grid.from_dict(spec)
 build_table(grid, workers=1)
 rates = []
 for _ in range(int(sys.argv[1])):
@@ -203,10 +209,11 @@ print(statistics.median(rates))
 """
 
 
-def side_by_side(n, runs):
+def side_by_side(n, runs, free):
     """What the machine allows: n independent processes building the table at once, each on
     one worker, against one alone (rows/s per process): the bound of any scaling here."""
-    cmd = [sys.executable, "-c", _ALONE, str(max(runs, 3)), str(GRID_500)]
+    cmd = [sys.executable, "-c", _ALONE, str(max(runs, 3)), str(GRID_500),
+           "free" if free else "fixed"]
     alone = float(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout)
     procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(n)]
     together = [float(p.communicate()[0]) for p in procs]

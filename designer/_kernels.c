@@ -121,21 +121,7 @@
 #define casadi_f178 CASADI_PREFIX(f178)
 #define casadi_f179 CASADI_PREFIX(f179)
 #define casadi_f18 CASADI_PREFIX(f18)
-#define casadi_f180 CASADI_PREFIX(f180)
-#define casadi_f181 CASADI_PREFIX(f181)
-#define casadi_f182 CASADI_PREFIX(f182)
-#define casadi_f183 CASADI_PREFIX(f183)
-#define casadi_f184 CASADI_PREFIX(f184)
-#define casadi_f185 CASADI_PREFIX(f185)
-#define casadi_f186 CASADI_PREFIX(f186)
-#define casadi_f187 CASADI_PREFIX(f187)
-#define casadi_f188 CASADI_PREFIX(f188)
-#define casadi_f189 CASADI_PREFIX(f189)
 #define casadi_f19 CASADI_PREFIX(f19)
-#define casadi_f190 CASADI_PREFIX(f190)
-#define casadi_f191 CASADI_PREFIX(f191)
-#define casadi_f192 CASADI_PREFIX(f192)
-#define casadi_f193 CASADI_PREFIX(f193)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f21 CASADI_PREFIX(f21)
@@ -466,10 +452,10 @@ static const casadi_int casadi_s72[3] = {33, 1, 1};
 static const casadi_int casadi_s73[3] = {21, 1, 1};
 static const casadi_int casadi_s74[3] = {29, 1, 1};
 static const casadi_int casadi_s75[3] = {2, 33, 1};
-static const casadi_int casadi_s76[3] = {23, 1, 1};
-static const casadi_int casadi_s77[3] = {2, 65, 1};
-static const casadi_int casadi_s78[3] = {2, 129, 1};
-static const casadi_int casadi_s79[3] = {2, 257, 1};
+static const casadi_int casadi_s76[3] = {2, 65, 1};
+static const casadi_int casadi_s77[3] = {2, 129, 1};
+static const casadi_int casadi_s78[3] = {2, 257, 1};
+static const casadi_int casadi_s79[3] = {27, 1, 1};
 static const casadi_int casadi_s80[3] = {2, 513, 1};
 static const casadi_int casadi_s81[3] = {16, 1, 1};
 
@@ -725,16 +711,7 @@ static const casadi_real casadi_c6[31] =
   1.8280335791817726e-01, 2.2221488349019886e-01, 2.6430163158700110e-01, 3.0865828381745508e-01, 3.5485766137276886e-01, 4.0245483899193585e-01, 4.5099142983521961e-01, 4.9999999999999994e-01,
   5.4900857016478033e-01, 5.9754516100806410e-01, 6.4514233862723103e-01, 6.9134171618254481e-01, 7.3569836841299885e-01, 7.7778511650980098e-01, 8.1719664208182263e-01, 8.5355339059327373e-01,
   8.8650522668136844e-01, 9.1573480615127267e-01, 9.4096063217417747e-01, 9.6193976625564337e-01, 9.7847016786610441e-01, 9.9039264020161522e-01, 9.9759236333609835e-01};
-static const casadi_real casadi_c7[63] = 
-  {6.0227189741379750e-04, 2.4076366639015356e-03, 5.4117450176094928e-03, 9.6073597983847847e-03, 1.4984373402728013e-02, 2.1529832133895588e-02, 2.9227967408489597e-02, 3.8060233744356631e-02,
-  4.8005353438278331e-02, 5.9039367825822475e-02, 7.1135694999863941e-02, 8.4265193848727382e-02, 9.8396234259677529e-02, 1.1349477331863150e-01, 1.2952443732252045e-01, 1.4644660940672621e-01,
-  1.6422052257649083e-01, 1.8280335791817726e-01, 2.0215034775378327e-01, 2.2221488349019886e-01, 2.4294862790338917e-01, 2.6430163158700110e-01, 2.8622245328485890e-01, 3.0865828381745508e-01,
-  3.3155507330389000e-01, 3.5485766137276886e-01, 3.7850991004836798e-01, 4.0245483899193585e-01, 4.2663476277231915e-01, 4.5099142983521961e-01, 4.7546616283629095e-01, 4.9999999999999994e-01,
-  5.2453383716370905e-01, 5.4900857016478033e-01, 5.7336523722768085e-01, 5.9754516100806410e-01, 6.2149008995163191e-01, 6.4514233862723103e-01, 6.6844492669611000e-01, 6.9134171618254481e-01,
-  7.1377754671514093e-01, 7.3569836841299885e-01, 7.5705137209661078e-01, 7.7778511650980098e-01, 7.9784965224621662e-01, 8.1719664208182263e-01, 8.3577947742350922e-01, 8.5355339059327373e-01,
-  8.7047556267747939e-01, 8.8650522668136844e-01, 9.0160376574032242e-01, 9.1573480615127267e-01, 9.2886430500013595e-01, 9.4096063217417747e-01, 9.5199464656172172e-01, 9.6193976625564337e-01,
-  9.7077203259151035e-01, 9.7847016786610441e-01, 9.8501562659727204e-01, 9.9039264020161522e-01, 9.9458825498239056e-01, 9.9759236333609835e-01, 9.9939772810258620e-01};
-static const casadi_real casadi_c8[127] = 
+static const casadi_real casadi_c7[127] = 
   {1.5059065189787502e-04, 6.0227189741379750e-04, 1.3547716606548965e-03, 2.4076366639015356e-03, 3.7602327006450165e-03, 5.4117450176094928e-03, 7.3611788055293892e-03, 9.6073597983847847e-03,
   1.2148934980735715e-02, 1.4984373402728013e-02, 1.8111967102280080e-02, 2.1529832133895588e-02, 2.5235909703481663e-02, 2.9227967408489597e-02, 3.3503600582630522e-02, 3.8060233744356631e-02,
   4.2895122148234655e-02, 4.8005353438278331e-02, 5.3387849402242338e-02, 5.9039367825822475e-02, 6.4956504445644270e-02, 7.1135694999863941e-02, 7.7573217375146442e-02, 8.4265193848727382e-02,
@@ -751,6 +728,15 @@ static const casadi_real casadi_c8[127] =
   9.2242678262485356e-01, 9.2886430500013595e-01, 9.3504349555435562e-01, 9.4096063217417747e-01, 9.4661215059775761e-01, 9.5199464656172172e-01, 9.5710487785176535e-01, 9.6193976625564337e-01,
   9.6649639941736942e-01, 9.7077203259151035e-01, 9.7476409029651834e-01, 9.7847016786610441e-01, 9.8188803289771998e-01, 9.8501562659727204e-01, 9.8785106501926423e-01, 9.9039264020161522e-01,
   9.9263882119447056e-01, 9.9458825498239056e-01, 9.9623976729935504e-01, 9.9759236333609835e-01, 9.9864522833934510e-01, 9.9939772810258620e-01, 9.9984940934810207e-01};
+static const casadi_real casadi_c8[63] = 
+  {6.0227189741379750e-04, 2.4076366639015356e-03, 5.4117450176094928e-03, 9.6073597983847847e-03, 1.4984373402728013e-02, 2.1529832133895588e-02, 2.9227967408489597e-02, 3.8060233744356631e-02,
+  4.8005353438278331e-02, 5.9039367825822475e-02, 7.1135694999863941e-02, 8.4265193848727382e-02, 9.8396234259677529e-02, 1.1349477331863150e-01, 1.2952443732252045e-01, 1.4644660940672621e-01,
+  1.6422052257649083e-01, 1.8280335791817726e-01, 2.0215034775378327e-01, 2.2221488349019886e-01, 2.4294862790338917e-01, 2.6430163158700110e-01, 2.8622245328485890e-01, 3.0865828381745508e-01,
+  3.3155507330389000e-01, 3.5485766137276886e-01, 3.7850991004836798e-01, 4.0245483899193585e-01, 4.2663476277231915e-01, 4.5099142983521961e-01, 4.7546616283629095e-01, 4.9999999999999994e-01,
+  5.2453383716370905e-01, 5.4900857016478033e-01, 5.7336523722768085e-01, 5.9754516100806410e-01, 6.2149008995163191e-01, 6.4514233862723103e-01, 6.6844492669611000e-01, 6.9134171618254481e-01,
+  7.1377754671514093e-01, 7.3569836841299885e-01, 7.5705137209661078e-01, 7.7778511650980098e-01, 7.9784965224621662e-01, 8.1719664208182263e-01, 8.3577947742350922e-01, 8.5355339059327373e-01,
+  8.7047556267747939e-01, 8.8650522668136844e-01, 9.0160376574032242e-01, 9.1573480615127267e-01, 9.2886430500013595e-01, 9.4096063217417747e-01, 9.5199464656172172e-01, 9.6193976625564337e-01,
+  9.7077203259151035e-01, 9.7847016786610441e-01, 9.8501562659727204e-01, 9.9039264020161522e-01, 9.9458825498239056e-01, 9.9759236333609835e-01, 9.9939772810258620e-01};
 static const casadi_real casadi_c9[255] = 
   {3.7649080427748505e-05, 1.5059065189787502e-04, 3.3880770582522812e-04, 6.0227189741379750e-04, 9.4094354992541041e-04, 1.3547716606548965e-03, 1.8436939086109994e-03, 2.4076366639015356e-03,
   3.0465149988219697e-03, 3.7602327006450165e-03, 4.5486822861099951e-03, 5.4117450176094928e-03, 6.3492909210707826e-03, 7.3611788055293892e-03, 8.4472562843918575e-03, 9.6073597983847847e-03,
@@ -41844,8 +41830,1586 @@ CASADI_SYMBOL_EXPORT int rk4_pass_32_1_0_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* rk4_pass_step_1:(i0[134],i1[3])->(o0[134],o1[2]) */
+/* rk4_pass_loop_64_0:(i0[56],i1[3x64])->(o0[56x4],o1[2x64]) */
+static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w0=w+1945, *w2=w+2001, *w3=w+2057, *w4=w+2089, *w5=w+2121, *w6=w+2153;
+  const casadi_real **arg1=arg+2, *wr0, *wr1;
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  wr1 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  res1[1]=w3;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w2, 56, res[0]);
+  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  res1[1]=w4;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 56, res[0]+56);
+  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w0;
+  arg1[1]=wr1;
+  res1[0]=w2;
+  res1[1]=w5;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w2, 56, res[0]+112);
+  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w2;
+  arg1[1]=wr1;
+  res1[0]=w0;
+  res1[1]=w6;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w0, 56, res[0]+168);
+  casadi_copy(w3, 32, res[1]);
+  if (res[1]) casadi_copy(w4, 32, res[1]+32);
+  if (res[1]) casadi_copy(w5, 32, res[1]+64);
+  if (res[1]) casadi_copy(w6, 32, res[1]+96);
+  return 0;
+}
+
+/* rk4_pass_32_2_0:(i0[29],i1[2])->(o0[17],o1[2x65]) */
+static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i, j;
+  casadi_real **res1=res+2, *rr, *w00=w+2233, w01, w03, w04, w05, w06, w07, w08, w09, w10;
+  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22;
+  casadi_real w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34;
+  casadi_real w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
+  casadi_real w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58;
+  casadi_real *w59=w+2235, *w60=w+2291, *w61=w+2322, *w62=w+2353, *w63=w+2386, *w64=w+2418, *w65=w+2483, *w66=w+2547, *w67=w+2611, *w68=w+2675, *w69=w+2867, *w70=w+3059;
+  casadi_real *w71=w+3283;
+  const casadi_real **arg1=arg+2, *cr, *cs, *wr02, *wr60, *wr61;
+  casadi_copy(arg[1], 2, w00);
+  for (rr=(&w01), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
+  wr02 = arg[0] ? arg[0] : casadi_zeros;
+  w03 = wr02[0];
+  w04 = wr02[1];
+  w05 = wr02[2];
+  w06 = wr02[8];
+  w07 = wr02[7];
+  w08 = wr02[3];
+  w09 = wr02[2];
+  w09  = (w08*w09);
+  w10 = wr02[6];
+  w09 += w10;
+  w11 = wr02[4];
+  w09 += w11;
+  w12 = cos( w09 );
+  w12  = (w07*w12);
+  w13  = (w06+w12);
+  w14 = wr02[9];
+  w09 = sin( w09 );
+  w09  = (w07*w09);
+  w15  = (w14+w09);
+  w16 = wr02[11];
+  w17 = wr02[1];
+  w17  = (w16-w17);
+  w12  = (w17*w12);
+  w18 = wr02[10];
+  w19 = wr02[0];
+  w19  = (w18-w19);
+  w09  = (w19*w09);
+  w12 -= w09;
+  w19 = casadi_sq( w19 );
+  w17 = casadi_sq( w17 );
+  w19 += w17;
+  w12 /= w19;
+  w19  = (w08*w12);
+  w17 = wr02[5];
+  w09  = (w11*w17);
+  w19 -= w09;
+  w19 = casadi_fabs( w19 );
+  w19  = (w07*w19);
+  w09 = wr02[12];
+  w20 = wr02[13];
+  w21 = wr02[14];
+  w22 = wr02[15];
+  w23 = wr02[21];
+  w24 = wr02[20];
+  w25 = wr02[16];
+  w26 = wr02[15];
+  w26  = (w25*w26);
+  w27 = wr02[19];
+  w26 += w27;
+  w28 = wr02[17];
+  w26 += w28;
+  w29 = cos( w26 );
+  w29  = (w24*w29);
+  w30  = (w23+w29);
+  w31 = wr02[22];
+  w26 = sin( w26 );
+  w26  = (w24*w26);
+  w32  = (w31+w26);
+  w33 = wr02[24];
+  w34 = wr02[14];
+  w34  = (w33-w34);
+  w29  = (w34*w29);
+  w35 = wr02[23];
+  w36 = wr02[13];
+  w36  = (w35-w36);
+  w26  = (w36*w26);
+  w29 -= w26;
+  w36 = casadi_sq( w36 );
+  w34 = casadi_sq( w34 );
+  w36 += w34;
+  w29 /= w36;
+  w36  = (w25*w29);
+  w34 = wr02[18];
+  w26  = (w28*w34);
+  w36 -= w26;
+  w36 = casadi_fabs( w36 );
+  w36  = (w24*w36);
+  w26 = wr02[25];
+  w37 = wr02[26];
+  w38 = wr02[27];
+  w39 = wr02[28];
+  w40 = casadi_inf;
+  w41 = 0.;
+  w42 = 0.;
+  w43 = 0.;
+  w44 = 0.;
+  w45 = 0.;
+  w46 = 0.;
+  w47 = 0.;
+  w48 = 0.;
+  w49 = 0.;
+  w50 = 0.;
+  w51 = 0.;
+  w52 = 0.;
+  w53 = 0.;
+  w54 = 0.;
+  w55 = 0.;
+  w56 = 0.;
+  w57 = 0.;
+  w58 = 0.;
+  rr=w59;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w13;
+  *rr++ = w15;
+  *rr++ = w12;
+  *rr++ = w19;
+  *rr++ = w08;
+  *rr++ = w11;
+  *rr++ = w17;
+  *rr++ = w10;
+  *rr++ = w07;
+  *rr++ = w06;
+  *rr++ = w14;
+  *rr++ = w18;
+  *rr++ = w16;
+  *rr++ = w09;
+  *rr++ = w20;
+  *rr++ = w21;
+  *rr++ = w22;
+  *rr++ = w30;
+  *rr++ = w32;
+  *rr++ = w29;
+  *rr++ = w36;
+  *rr++ = w25;
+  *rr++ = w28;
+  *rr++ = w34;
+  *rr++ = w27;
+  *rr++ = w24;
+  *rr++ = w23;
+  *rr++ = w31;
+  *rr++ = w35;
+  *rr++ = w33;
+  *rr++ = w26;
+  *rr++ = w37;
+  *rr++ = w38;
+  *rr++ = w39;
+  *rr++ = w40;
+  *rr++ = w41;
+  *rr++ = w42;
+  *rr++ = w43;
+  *rr++ = w44;
+  *rr++ = w45;
+  *rr++ = w46;
+  *rr++ = w47;
+  *rr++ = w48;
+  *rr++ = w49;
+  *rr++ = w50;
+  *rr++ = w51;
+  *rr++ = w52;
+  *rr++ = w53;
+  *rr++ = w54;
+  *rr++ = w55;
+  *rr++ = w56;
+  *rr++ = w57;
+  *rr++ = w58;
+  w03 = 0.;
+  wr60 = casadi_c6;
+  for (rr=(&w04), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w60, cr=wr60; i<31; ++i) (*rr++)  = ((*cr++)*w04);
+  for (rr=(&w05), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
+  wr61 = casadi_c6;
+  for (rr=(&w13), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
+  w15  = (w13-w05);
+  for (i=0, rr=w61, cr=wr61; i<31; ++i) (*rr++)  = ((*cr++)*w15);
+  for (i=0, rr=w61, cs=w61; i<31; ++i) (*rr++)  = (w05+(*cs++));
+  rr=w62;
+  *rr++ = w05;
+  for (i=0, cs=w61; i<31; ++i) *rr++ = *cs++;
+  *rr++ = w13;
+  for (rr=w63, cs=w62+1; cs!=w62+33; cs+=1) *rr++ = *cs;
+  rr=w64;
+  *rr++ = w03;
+  for (i=0, cs=w60; i<31; ++i) *rr++ = *cs++;
+  *rr++ = w04;
+  for (i=0, cs=w63; i<32; ++i) *rr++ = *cs++;
+  for (rr=w65, cs=w64+0; cs!=w64+64; cs+=1) *rr++ = *cs;
+  for (rr=w66, cs=w64+1; cs!=w64+65; cs+=1) *rr++ = *cs;
+  for (rr=w67, cs=w64+0; cs!=w64+64; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w66, cs=w67; i<64; ++i) (*rr++) -= (*cs++);
+  for (rr=w67, cs=w64+1; cs!=w64+65; cs+=1) *rr++ = *cs;
+  rr=w68;
+  for (i=0, cs=w65; i<64; ++i) *rr++ = *cs++;
+  for (i=0, cs=w66; i<64; ++i) *rr++ = *cs++;
+  for (i=0, cs=w67; i<64; ++i) *rr++ = *cs++;
+  for (i=0, rr=w69, cs=w68; i<3; ++i) for (j=0; j<64; ++j) rr[i+j*3] = *cs++;
+  arg1[0]=w59;
+  arg1[1]=w69;
+  res1[0]=w70;
+  res1[1]=w71;
+  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w70+184; cs!=w70+185; cs+=1) *rr++ = *cs;
+  w04  = (w01<w03);
+  for (rr=(&w05), cs=w70+168; cs!=w70+169; cs+=1) *rr++ = *cs;
+  w13  = (w04?w05:0);
+  w15 = (! w04 );
+  for (rr=(&w12), cs=w70+171; cs!=w70+172; cs+=1) *rr++ = *cs;
+  w19  = (w01-w03);
+  w19  = (w12*w19);
+  w05 += w19;
+  w15  = (w15?w05:0);
+  w13 += w15;
+  for (rr=(&w15), cs=w70+201; cs!=w70+202; cs+=1) *rr++ = *cs;
+  w05  = (w01<w15);
+  for (rr=(&w19), cs=w70+185; cs!=w70+186; cs+=1) *rr++ = *cs;
+  w08  = (w05?w19:0);
+  w11 = (! w05 );
+  for (rr=(&w17), cs=w70+188; cs!=w70+189; cs+=1) *rr++ = *cs;
+  w10  = (w01-w15);
+  w10  = (w17*w10);
+  w19 += w10;
+  w11  = (w11?w19:0);
+  w08 += w11;
+  w13 -= w08;
+  w08 = casadi_sq( w13 );
+  for (rr=(&w11), cs=w70+169; cs!=w70+170; cs+=1) *rr++ = *cs;
+  w19  = (w04?w11:0);
+  w04 = (! w04 );
+  for (rr=(&w10), cs=w70+172; cs!=w70+173; cs+=1) *rr++ = *cs;
+  w07  = (w01-w03);
+  w07  = (w10*w07);
+  w11 += w07;
+  w04  = (w04?w11:0);
+  w19 += w04;
+  for (rr=(&w04), cs=w70+186; cs!=w70+187; cs+=1) *rr++ = *cs;
+  w11  = (w05?w04:0);
+  w05 = (! w05 );
+  for (rr=(&w07), cs=w70+189; cs!=w70+190; cs+=1) *rr++ = *cs;
+  w06  = (w01-w15);
+  w06  = (w07*w06);
+  w04 += w06;
+  w05  = (w05?w04:0);
+  w11 += w05;
+  w19 -= w11;
+  w11 = casadi_sq( w19 );
+  w08 += w11;
+  for (rr=(&w11), cs=w70+205; cs!=w70+206; cs+=1) *rr++ = *cs;
+  w05  = (w08<w11);
+  w08  = (w05?w08:0);
+  w04 = (! w05 );
+  w04  = (w04?w11:0);
+  w08 += w04;
+  if (res[0]) res[0][0] = w08;
+  w08  = (w05?w01:0);
+  w05 = (! w05 );
+  for (rr=(&w04), cs=w70+206; cs!=w70+207; cs+=1) *rr++ = *cs;
+  w05  = (w05?w04:0);
+  w08 += w05;
+  if (res[0]) res[0][1] = w08;
+  for (rr=(&w08), cs=w70+208; cs!=w70+209; cs+=1) *rr++ = *cs;
+  w05 = 0.;
+  w08  = (w08<w05);
+  w05 = 0.;
+  w12 -= w17;
+  w17  = (w13*w12);
+  w10 -= w07;
+  w07  = (w19*w10);
+  w17 += w07;
+  w05  = (w05<=w17);
+  w08  = (w08&&w05);
+  w05 = 1.;
+  for (rr=(&w17), cs=w70+213; cs!=w70+214; cs+=1) *rr++ = *cs;
+  w05 += w17;
+  w05  = (w08?w05:0);
+  w07 = (! w08 );
+  w07  = (w07?w17:0);
+  w05 += w07;
+  if (res[0]) res[0][2] = w05;
+  w05 = 0.;
+  w05  = (w05==w17);
+  w08  = (w08&&w05);
+  for (rr=(&w05), cs=w70+207; cs!=w70+208; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+214; cs!=w70+215; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][3] = w05;
+  w05  = (w08?w01:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+215; cs!=w70+216; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][4] = w05;
+  for (rr=(&w05), cs=w70+209; cs!=w70+210; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+216; cs!=w70+217; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][5] = w05;
+  for (rr=(&w05), cs=w70+210; cs!=w70+211; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+217; cs!=w70+218; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][6] = w05;
+  w05  = (w08?w13:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+218; cs!=w70+219; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][7] = w05;
+  w05  = (w08?w19:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+219; cs!=w70+220; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][8] = w05;
+  for (rr=(&w05), cs=w70+211; cs!=w70+212; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+220; cs!=w70+221; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][9] = w05;
+  for (rr=(&w05), cs=w70+212; cs!=w70+213; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+221; cs!=w70+222; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][10] = w05;
+  w05  = (w08?w12:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+222; cs!=w70+223; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][11] = w05;
+  w05  = (w08?w10:0);
+  w08 = (! w08 );
+  for (rr=(&w17), cs=w70+223; cs!=w70+224; cs+=1) *rr++ = *cs;
+  w08  = (w08?w17:0);
+  w05 += w08;
+  if (res[0]) res[0][12] = w05;
+  if (res[0]) res[0][13] = w13;
+  if (res[0]) res[0][14] = w19;
+  if (res[0]) res[0][15] = w12;
+  if (res[0]) res[0][16] = w10;
+  casadi_copy(w71, 128, res[1]);
+  w03  = (w01<=w03);
+  for (rr=(&w10), cs=w70+174; cs!=w70+175; cs+=1) *rr++ = *cs;
+  w03  = (w03?w10:0);
+  if (res[1]) res[1][128] = w03;
+  w01  = (w01<=w15);
+  for (rr=(&w15), cs=w70+191; cs!=w70+192; cs+=1) *rr++ = *cs;
+  w01  = (w01?w15:0);
+  if (res[1]) res[1][129] = w01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_32_2_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f153(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_32_2_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_pass_32_2_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_pass_32_2_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_pass_32_2_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_pass_32_2_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_pass_32_2_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_pass_32_2_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_pass_32_2_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_pass_32_2_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_32_2_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s74;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_32_2_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s69;
+    case 1: return casadi_s76;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_32_2_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 58;
+  if (sz_res) *sz_res = 12;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 3411;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_32_2_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 58*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 12*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 3411*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_pass_loop_128_0:(i0[56],i1[3x128])->(o0[56x8],o1[2x128]) */
+static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+1945, *w02=w+2001, *w03=w+2057, *w04=w+2089, *w05=w+2121, *w06=w+2153, *w07=w+2185, *w08=w+2217, *w09=w+2249, *w10=w+2281;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 56, res[0]);
+  wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+56);
+  wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 56, res[0]+112);
+  wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+168);
+  wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 56, res[0]+224);
+  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+280);
+  wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 56, res[0]+336);
+  wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+392);
+  casadi_copy(w03, 32, res[1]);
+  if (res[1]) casadi_copy(w04, 32, res[1]+32);
+  if (res[1]) casadi_copy(w05, 32, res[1]+64);
+  if (res[1]) casadi_copy(w06, 32, res[1]+96);
+  if (res[1]) casadi_copy(w07, 32, res[1]+128);
+  if (res[1]) casadi_copy(w08, 32, res[1]+160);
+  if (res[1]) casadi_copy(w09, 32, res[1]+192);
+  if (res[1]) casadi_copy(w10, 32, res[1]+224);
+  return 0;
+}
+
+/* rk4_pass_128_1_0:(i0[29],i1[2])->(o0[17],o1[2x129]) */
+static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i, j;
+  casadi_real **res1=res+2, *rr, *w00=w+2361, w01, w03, w04, w05, w06, w07, w08, w09, w10;
+  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22;
+  casadi_real w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34;
+  casadi_real w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
+  casadi_real w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58;
+  casadi_real *w59=w+2363, *w60=w+2419, *w61=w+2546, *w62=w+2675, *w63=w+2803, *w64=w+2931, *w65=w+3059, *w66=w+3443, *w67=w+3827, *w68=w+4275;
+  const casadi_real **arg1=arg+2, *cr, *cs, *wr02, *wr60;
+  casadi_copy(arg[1], 2, w00);
+  for (rr=(&w01), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
+  wr02 = arg[0] ? arg[0] : casadi_zeros;
+  w03 = wr02[0];
+  w04 = wr02[1];
+  w05 = wr02[2];
+  w06 = wr02[8];
+  w07 = wr02[7];
+  w08 = wr02[3];
+  w09 = wr02[2];
+  w09  = (w08*w09);
+  w10 = wr02[6];
+  w09 += w10;
+  w11 = wr02[4];
+  w09 += w11;
+  w12 = cos( w09 );
+  w12  = (w07*w12);
+  w13  = (w06+w12);
+  w14 = wr02[9];
+  w09 = sin( w09 );
+  w09  = (w07*w09);
+  w15  = (w14+w09);
+  w16 = wr02[11];
+  w17 = wr02[1];
+  w17  = (w16-w17);
+  w12  = (w17*w12);
+  w18 = wr02[10];
+  w19 = wr02[0];
+  w19  = (w18-w19);
+  w09  = (w19*w09);
+  w12 -= w09;
+  w19 = casadi_sq( w19 );
+  w17 = casadi_sq( w17 );
+  w19 += w17;
+  w12 /= w19;
+  w19  = (w08*w12);
+  w17 = wr02[5];
+  w09  = (w11*w17);
+  w19 -= w09;
+  w19 = casadi_fabs( w19 );
+  w19  = (w07*w19);
+  w09 = wr02[12];
+  w20 = wr02[13];
+  w21 = wr02[14];
+  w22 = wr02[15];
+  w23 = wr02[21];
+  w24 = wr02[20];
+  w25 = wr02[16];
+  w26 = wr02[15];
+  w26  = (w25*w26);
+  w27 = wr02[19];
+  w26 += w27;
+  w28 = wr02[17];
+  w26 += w28;
+  w29 = cos( w26 );
+  w29  = (w24*w29);
+  w30  = (w23+w29);
+  w31 = wr02[22];
+  w26 = sin( w26 );
+  w26  = (w24*w26);
+  w32  = (w31+w26);
+  w33 = wr02[24];
+  w34 = wr02[14];
+  w34  = (w33-w34);
+  w29  = (w34*w29);
+  w35 = wr02[23];
+  w36 = wr02[13];
+  w36  = (w35-w36);
+  w26  = (w36*w26);
+  w29 -= w26;
+  w36 = casadi_sq( w36 );
+  w34 = casadi_sq( w34 );
+  w36 += w34;
+  w29 /= w36;
+  w36  = (w25*w29);
+  w34 = wr02[18];
+  w26  = (w28*w34);
+  w36 -= w26;
+  w36 = casadi_fabs( w36 );
+  w36  = (w24*w36);
+  w26 = wr02[25];
+  w37 = wr02[26];
+  w38 = wr02[27];
+  w39 = wr02[28];
+  w40 = casadi_inf;
+  w41 = 0.;
+  w42 = 0.;
+  w43 = 0.;
+  w44 = 0.;
+  w45 = 0.;
+  w46 = 0.;
+  w47 = 0.;
+  w48 = 0.;
+  w49 = 0.;
+  w50 = 0.;
+  w51 = 0.;
+  w52 = 0.;
+  w53 = 0.;
+  w54 = 0.;
+  w55 = 0.;
+  w56 = 0.;
+  w57 = 0.;
+  w58 = 0.;
+  rr=w59;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w13;
+  *rr++ = w15;
+  *rr++ = w12;
+  *rr++ = w19;
+  *rr++ = w08;
+  *rr++ = w11;
+  *rr++ = w17;
+  *rr++ = w10;
+  *rr++ = w07;
+  *rr++ = w06;
+  *rr++ = w14;
+  *rr++ = w18;
+  *rr++ = w16;
+  *rr++ = w09;
+  *rr++ = w20;
+  *rr++ = w21;
+  *rr++ = w22;
+  *rr++ = w30;
+  *rr++ = w32;
+  *rr++ = w29;
+  *rr++ = w36;
+  *rr++ = w25;
+  *rr++ = w28;
+  *rr++ = w34;
+  *rr++ = w27;
+  *rr++ = w24;
+  *rr++ = w23;
+  *rr++ = w31;
+  *rr++ = w35;
+  *rr++ = w33;
+  *rr++ = w26;
+  *rr++ = w37;
+  *rr++ = w38;
+  *rr++ = w39;
+  *rr++ = w40;
+  *rr++ = w41;
+  *rr++ = w42;
+  *rr++ = w43;
+  *rr++ = w44;
+  *rr++ = w45;
+  *rr++ = w46;
+  *rr++ = w47;
+  *rr++ = w48;
+  *rr++ = w49;
+  *rr++ = w50;
+  *rr++ = w51;
+  *rr++ = w52;
+  *rr++ = w53;
+  *rr++ = w54;
+  *rr++ = w55;
+  *rr++ = w56;
+  *rr++ = w57;
+  *rr++ = w58;
+  w03 = 0.;
+  wr60 = casadi_c7;
+  for (rr=(&w04), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w60, cr=wr60; i<127; ++i) (*rr++)  = ((*cr++)*w04);
+  rr=w61;
+  *rr++ = w03;
+  for (i=0, cs=w60; i<127; ++i) *rr++ = *cs++;
+  *rr++ = w04;
+  for (rr=w62, cs=w61+0; cs!=w61+128; cs+=1) *rr++ = *cs;
+  for (rr=w63, cs=w61+1; cs!=w61+129; cs+=1) *rr++ = *cs;
+  for (rr=w64, cs=w61+0; cs!=w61+128; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w63, cs=w64; i<128; ++i) (*rr++) -= (*cs++);
+  for (rr=w64, cs=w61+1; cs!=w61+129; cs+=1) *rr++ = *cs;
+  rr=w65;
+  for (i=0, cs=w62; i<128; ++i) *rr++ = *cs++;
+  for (i=0, cs=w63; i<128; ++i) *rr++ = *cs++;
+  for (i=0, cs=w64; i<128; ++i) *rr++ = *cs++;
+  for (i=0, rr=w66, cs=w65; i<3; ++i) for (j=0; j<128; ++j) rr[i+j*3] = *cs++;
+  arg1[0]=w59;
+  arg1[1]=w66;
+  res1[0]=w67;
+  res1[1]=w68;
+  if (casadi_f156(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w67+408; cs!=w67+409; cs+=1) *rr++ = *cs;
+  w04  = (w01<w03);
+  for (rr=(&w05), cs=w67+392; cs!=w67+393; cs+=1) *rr++ = *cs;
+  w13  = (w04?w05:0);
+  w15 = (! w04 );
+  for (rr=(&w12), cs=w67+395; cs!=w67+396; cs+=1) *rr++ = *cs;
+  w19  = (w01-w03);
+  w19  = (w12*w19);
+  w05 += w19;
+  w15  = (w15?w05:0);
+  w13 += w15;
+  for (rr=(&w15), cs=w67+425; cs!=w67+426; cs+=1) *rr++ = *cs;
+  w05  = (w01<w15);
+  for (rr=(&w19), cs=w67+409; cs!=w67+410; cs+=1) *rr++ = *cs;
+  w08  = (w05?w19:0);
+  w11 = (! w05 );
+  for (rr=(&w17), cs=w67+412; cs!=w67+413; cs+=1) *rr++ = *cs;
+  w10  = (w01-w15);
+  w10  = (w17*w10);
+  w19 += w10;
+  w11  = (w11?w19:0);
+  w08 += w11;
+  w13 -= w08;
+  w08 = casadi_sq( w13 );
+  for (rr=(&w11), cs=w67+393; cs!=w67+394; cs+=1) *rr++ = *cs;
+  w19  = (w04?w11:0);
+  w04 = (! w04 );
+  for (rr=(&w10), cs=w67+396; cs!=w67+397; cs+=1) *rr++ = *cs;
+  w07  = (w01-w03);
+  w07  = (w10*w07);
+  w11 += w07;
+  w04  = (w04?w11:0);
+  w19 += w04;
+  for (rr=(&w04), cs=w67+410; cs!=w67+411; cs+=1) *rr++ = *cs;
+  w11  = (w05?w04:0);
+  w05 = (! w05 );
+  for (rr=(&w07), cs=w67+413; cs!=w67+414; cs+=1) *rr++ = *cs;
+  w06  = (w01-w15);
+  w06  = (w07*w06);
+  w04 += w06;
+  w05  = (w05?w04:0);
+  w11 += w05;
+  w19 -= w11;
+  w11 = casadi_sq( w19 );
+  w08 += w11;
+  for (rr=(&w11), cs=w67+429; cs!=w67+430; cs+=1) *rr++ = *cs;
+  w05  = (w08<w11);
+  w08  = (w05?w08:0);
+  w04 = (! w05 );
+  w04  = (w04?w11:0);
+  w08 += w04;
+  if (res[0]) res[0][0] = w08;
+  w08  = (w05?w01:0);
+  w05 = (! w05 );
+  for (rr=(&w04), cs=w67+430; cs!=w67+431; cs+=1) *rr++ = *cs;
+  w05  = (w05?w04:0);
+  w08 += w05;
+  if (res[0]) res[0][1] = w08;
+  for (rr=(&w08), cs=w67+432; cs!=w67+433; cs+=1) *rr++ = *cs;
+  w05 = 0.;
+  w08  = (w08<w05);
+  w05 = 0.;
+  w12 -= w17;
+  w17  = (w13*w12);
+  w10 -= w07;
+  w07  = (w19*w10);
+  w17 += w07;
+  w05  = (w05<=w17);
+  w08  = (w08&&w05);
+  w05 = 1.;
+  for (rr=(&w17), cs=w67+437; cs!=w67+438; cs+=1) *rr++ = *cs;
+  w05 += w17;
+  w05  = (w08?w05:0);
+  w07 = (! w08 );
+  w07  = (w07?w17:0);
+  w05 += w07;
+  if (res[0]) res[0][2] = w05;
+  w05 = 0.;
+  w05  = (w05==w17);
+  w08  = (w08&&w05);
+  for (rr=(&w05), cs=w67+431; cs!=w67+432; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w67+438; cs!=w67+439; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][3] = w05;
+  w05  = (w08?w01:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w67+439; cs!=w67+440; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][4] = w05;
+  for (rr=(&w05), cs=w67+433; cs!=w67+434; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w67+440; cs!=w67+441; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][5] = w05;
+  for (rr=(&w05), cs=w67+434; cs!=w67+435; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w67+441; cs!=w67+442; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][6] = w05;
+  w05  = (w08?w13:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w67+442; cs!=w67+443; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][7] = w05;
+  w05  = (w08?w19:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w67+443; cs!=w67+444; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][8] = w05;
+  for (rr=(&w05), cs=w67+435; cs!=w67+436; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w67+444; cs!=w67+445; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][9] = w05;
+  for (rr=(&w05), cs=w67+436; cs!=w67+437; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w67+445; cs!=w67+446; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][10] = w05;
+  w05  = (w08?w12:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w67+446; cs!=w67+447; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][11] = w05;
+  w05  = (w08?w10:0);
+  w08 = (! w08 );
+  for (rr=(&w17), cs=w67+447; cs!=w67+448; cs+=1) *rr++ = *cs;
+  w08  = (w08?w17:0);
+  w05 += w08;
+  if (res[0]) res[0][12] = w05;
+  if (res[0]) res[0][13] = w13;
+  if (res[0]) res[0][14] = w19;
+  if (res[0]) res[0][15] = w12;
+  if (res[0]) res[0][16] = w10;
+  casadi_copy(w68, 256, res[1]);
+  w03  = (w01<=w03);
+  for (rr=(&w10), cs=w67+398; cs!=w67+399; cs+=1) *rr++ = *cs;
+  w03  = (w03?w10:0);
+  if (res[1]) res[1][256] = w03;
+  w01  = (w01<=w15);
+  for (rr=(&w15), cs=w67+415; cs!=w67+416; cs+=1) *rr++ = *cs;
+  w01  = (w01?w15:0);
+  if (res[1]) res[1][257] = w01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_128_1_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f155(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_128_1_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_pass_128_1_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_pass_128_1_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_pass_128_1_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_pass_128_1_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_pass_128_1_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_pass_128_1_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_pass_128_1_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_pass_128_1_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_1_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s74;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_1_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s69;
+    case 1: return casadi_s77;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_128_1_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 58;
+  if (sz_res) *sz_res = 12;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 4531;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_128_1_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 58*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 12*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 4531*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_pass_chunk_0_acc10:(i0[56],i1[3x160])->(o0[56x10],o1[2x160]) */
+static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+1945, *w02=w+2001, *w03=w+2057, *w04=w+2089, *w05=w+2121, *w06=w+2153, *w07=w+2185, *w08=w+2217, *w09=w+2249, *w10=w+2281, *w11=w+2313;
+  casadi_real *w12=w+2345;
+  const casadi_real **arg1=arg+2, *wr00, *wr01;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 56, res[0]);
+  wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+56);
+  wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 56, res[0]+112);
+  wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+168);
+  wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 56, res[0]+224);
+  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+280);
+  wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w09;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 56, res[0]+336);
+  wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w10;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+392);
+  wr01 = arg[1] ? arg[1]+384 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w11;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 56, res[0]+448);
+  wr01 = arg[1] ? arg[1]+432 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w12;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+504);
+  casadi_copy(w03, 32, res[1]);
+  if (res[1]) casadi_copy(w04, 32, res[1]+32);
+  if (res[1]) casadi_copy(w05, 32, res[1]+64);
+  if (res[1]) casadi_copy(w06, 32, res[1]+96);
+  if (res[1]) casadi_copy(w07, 32, res[1]+128);
+  if (res[1]) casadi_copy(w08, 32, res[1]+160);
+  if (res[1]) casadi_copy(w09, 32, res[1]+192);
+  if (res[1]) casadi_copy(w10, 32, res[1]+224);
+  if (res[1]) casadi_copy(w11, 32, res[1]+256);
+  if (res[1]) casadi_copy(w12, 32, res[1]+288);
+  return 0;
+}
+
+/* rk4_pass_loop_256_0:(i0[56],i1[3x256])->(o0[56x16],o1[2x256]) */
+static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+2, *w00=w+2425, *w02=w+2481, *w03=w+2537, *w04=w+2569, *w05=w+2601, *w06=w+2633, *w07=w+2665, *w08=w+2697, *w10=w+2729, *w11=w+3289;
+  const casadi_real **arg1=arg+2, *wr00, *wr01, *wr09;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w03;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w02, 56, res[0]);
+  wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w04;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+56);
+  wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w05;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 56, res[0]+112);
+  wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w06;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+168);
+  wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  res1[0]=w02;
+  res1[1]=w07;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w02, 56, res[0]+224);
+  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
+  arg1[0]=w02;
+  arg1[1]=wr01;
+  res1[0]=w00;
+  res1[1]=w08;
+  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w00, 56, res[0]+280);
+  wr09 = arg[1] ? arg[1]+288 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr09;
+  res1[0]=w10;
+  res1[1]=w11;
+  if (casadi_f159(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w10, 560, res[0]+336);
+  casadi_copy(w03, 32, res[1]);
+  if (res[1]) casadi_copy(w04, 32, res[1]+32);
+  if (res[1]) casadi_copy(w05, 32, res[1]+64);
+  if (res[1]) casadi_copy(w06, 32, res[1]+96);
+  if (res[1]) casadi_copy(w07, 32, res[1]+128);
+  if (res[1]) casadi_copy(w08, 32, res[1]+160);
+  if (res[1]) casadi_copy(w11, 320, res[1]+192);
+  return 0;
+}
+
+/* rk4_pass_128_2_0:(i0[29],i1[2])->(o0[17],o1[2x257]) */
 static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i, j;
+  casadi_real **res1=res+2, *rr, *w00=w+4137, w01, w03, w04, w05, w06, w07, w08, w09, w10;
+  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22;
+  casadi_real w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34;
+  casadi_real w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
+  casadi_real w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58;
+  casadi_real *w59=w+4139, *w60=w+4195, *w61=w+4322, *w62=w+4449, *w63=w+4578, *w64=w+4706, *w65=w+4963, *w66=w+5219, *w67=w+5475, *w68=w+5731, *w69=w+6499, *w70=w+7267;
+  casadi_real *w71=w+8163;
+  const casadi_real **arg1=arg+2, *cr, *cs, *wr02, *wr60, *wr61;
+  casadi_copy(arg[1], 2, w00);
+  for (rr=(&w01), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
+  wr02 = arg[0] ? arg[0] : casadi_zeros;
+  w03 = wr02[0];
+  w04 = wr02[1];
+  w05 = wr02[2];
+  w06 = wr02[8];
+  w07 = wr02[7];
+  w08 = wr02[3];
+  w09 = wr02[2];
+  w09  = (w08*w09);
+  w10 = wr02[6];
+  w09 += w10;
+  w11 = wr02[4];
+  w09 += w11;
+  w12 = cos( w09 );
+  w12  = (w07*w12);
+  w13  = (w06+w12);
+  w14 = wr02[9];
+  w09 = sin( w09 );
+  w09  = (w07*w09);
+  w15  = (w14+w09);
+  w16 = wr02[11];
+  w17 = wr02[1];
+  w17  = (w16-w17);
+  w12  = (w17*w12);
+  w18 = wr02[10];
+  w19 = wr02[0];
+  w19  = (w18-w19);
+  w09  = (w19*w09);
+  w12 -= w09;
+  w19 = casadi_sq( w19 );
+  w17 = casadi_sq( w17 );
+  w19 += w17;
+  w12 /= w19;
+  w19  = (w08*w12);
+  w17 = wr02[5];
+  w09  = (w11*w17);
+  w19 -= w09;
+  w19 = casadi_fabs( w19 );
+  w19  = (w07*w19);
+  w09 = wr02[12];
+  w20 = wr02[13];
+  w21 = wr02[14];
+  w22 = wr02[15];
+  w23 = wr02[21];
+  w24 = wr02[20];
+  w25 = wr02[16];
+  w26 = wr02[15];
+  w26  = (w25*w26);
+  w27 = wr02[19];
+  w26 += w27;
+  w28 = wr02[17];
+  w26 += w28;
+  w29 = cos( w26 );
+  w29  = (w24*w29);
+  w30  = (w23+w29);
+  w31 = wr02[22];
+  w26 = sin( w26 );
+  w26  = (w24*w26);
+  w32  = (w31+w26);
+  w33 = wr02[24];
+  w34 = wr02[14];
+  w34  = (w33-w34);
+  w29  = (w34*w29);
+  w35 = wr02[23];
+  w36 = wr02[13];
+  w36  = (w35-w36);
+  w26  = (w36*w26);
+  w29 -= w26;
+  w36 = casadi_sq( w36 );
+  w34 = casadi_sq( w34 );
+  w36 += w34;
+  w29 /= w36;
+  w36  = (w25*w29);
+  w34 = wr02[18];
+  w26  = (w28*w34);
+  w36 -= w26;
+  w36 = casadi_fabs( w36 );
+  w36  = (w24*w36);
+  w26 = wr02[25];
+  w37 = wr02[26];
+  w38 = wr02[27];
+  w39 = wr02[28];
+  w40 = casadi_inf;
+  w41 = 0.;
+  w42 = 0.;
+  w43 = 0.;
+  w44 = 0.;
+  w45 = 0.;
+  w46 = 0.;
+  w47 = 0.;
+  w48 = 0.;
+  w49 = 0.;
+  w50 = 0.;
+  w51 = 0.;
+  w52 = 0.;
+  w53 = 0.;
+  w54 = 0.;
+  w55 = 0.;
+  w56 = 0.;
+  w57 = 0.;
+  w58 = 0.;
+  rr=w59;
+  *rr++ = w03;
+  *rr++ = w04;
+  *rr++ = w05;
+  *rr++ = w13;
+  *rr++ = w15;
+  *rr++ = w12;
+  *rr++ = w19;
+  *rr++ = w08;
+  *rr++ = w11;
+  *rr++ = w17;
+  *rr++ = w10;
+  *rr++ = w07;
+  *rr++ = w06;
+  *rr++ = w14;
+  *rr++ = w18;
+  *rr++ = w16;
+  *rr++ = w09;
+  *rr++ = w20;
+  *rr++ = w21;
+  *rr++ = w22;
+  *rr++ = w30;
+  *rr++ = w32;
+  *rr++ = w29;
+  *rr++ = w36;
+  *rr++ = w25;
+  *rr++ = w28;
+  *rr++ = w34;
+  *rr++ = w27;
+  *rr++ = w24;
+  *rr++ = w23;
+  *rr++ = w31;
+  *rr++ = w35;
+  *rr++ = w33;
+  *rr++ = w26;
+  *rr++ = w37;
+  *rr++ = w38;
+  *rr++ = w39;
+  *rr++ = w40;
+  *rr++ = w41;
+  *rr++ = w42;
+  *rr++ = w43;
+  *rr++ = w44;
+  *rr++ = w45;
+  *rr++ = w46;
+  *rr++ = w47;
+  *rr++ = w48;
+  *rr++ = w49;
+  *rr++ = w50;
+  *rr++ = w51;
+  *rr++ = w52;
+  *rr++ = w53;
+  *rr++ = w54;
+  *rr++ = w55;
+  *rr++ = w56;
+  *rr++ = w57;
+  *rr++ = w58;
+  w03 = 0.;
+  wr60 = casadi_c7;
+  for (rr=(&w04), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w60, cr=wr60; i<127; ++i) (*rr++)  = ((*cr++)*w04);
+  for (rr=(&w05), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
+  wr61 = casadi_c7;
+  for (rr=(&w13), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
+  w15  = (w13-w05);
+  for (i=0, rr=w61, cr=wr61; i<127; ++i) (*rr++)  = ((*cr++)*w15);
+  for (i=0, rr=w61, cs=w61; i<127; ++i) (*rr++)  = (w05+(*cs++));
+  rr=w62;
+  *rr++ = w05;
+  for (i=0, cs=w61; i<127; ++i) *rr++ = *cs++;
+  *rr++ = w13;
+  for (rr=w63, cs=w62+1; cs!=w62+129; cs+=1) *rr++ = *cs;
+  rr=w64;
+  *rr++ = w03;
+  for (i=0, cs=w60; i<127; ++i) *rr++ = *cs++;
+  *rr++ = w04;
+  for (i=0, cs=w63; i<128; ++i) *rr++ = *cs++;
+  for (rr=w65, cs=w64+0; cs!=w64+256; cs+=1) *rr++ = *cs;
+  for (rr=w66, cs=w64+1; cs!=w64+257; cs+=1) *rr++ = *cs;
+  for (rr=w67, cs=w64+0; cs!=w64+256; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w66, cs=w67; i<256; ++i) (*rr++) -= (*cs++);
+  for (rr=w67, cs=w64+1; cs!=w64+257; cs+=1) *rr++ = *cs;
+  rr=w68;
+  for (i=0, cs=w65; i<256; ++i) *rr++ = *cs++;
+  for (i=0, cs=w66; i<256; ++i) *rr++ = *cs++;
+  for (i=0, cs=w67; i<256; ++i) *rr++ = *cs++;
+  for (i=0, rr=w69, cs=w68; i<3; ++i) for (j=0; j<256; ++j) rr[i+j*3] = *cs++;
+  arg1[0]=w59;
+  arg1[1]=w69;
+  res1[0]=w70;
+  res1[1]=w71;
+  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w70+856; cs!=w70+857; cs+=1) *rr++ = *cs;
+  w04  = (w01<w03);
+  for (rr=(&w05), cs=w70+840; cs!=w70+841; cs+=1) *rr++ = *cs;
+  w13  = (w04?w05:0);
+  w15 = (! w04 );
+  for (rr=(&w12), cs=w70+843; cs!=w70+844; cs+=1) *rr++ = *cs;
+  w19  = (w01-w03);
+  w19  = (w12*w19);
+  w05 += w19;
+  w15  = (w15?w05:0);
+  w13 += w15;
+  for (rr=(&w15), cs=w70+873; cs!=w70+874; cs+=1) *rr++ = *cs;
+  w05  = (w01<w15);
+  for (rr=(&w19), cs=w70+857; cs!=w70+858; cs+=1) *rr++ = *cs;
+  w08  = (w05?w19:0);
+  w11 = (! w05 );
+  for (rr=(&w17), cs=w70+860; cs!=w70+861; cs+=1) *rr++ = *cs;
+  w10  = (w01-w15);
+  w10  = (w17*w10);
+  w19 += w10;
+  w11  = (w11?w19:0);
+  w08 += w11;
+  w13 -= w08;
+  w08 = casadi_sq( w13 );
+  for (rr=(&w11), cs=w70+841; cs!=w70+842; cs+=1) *rr++ = *cs;
+  w19  = (w04?w11:0);
+  w04 = (! w04 );
+  for (rr=(&w10), cs=w70+844; cs!=w70+845; cs+=1) *rr++ = *cs;
+  w07  = (w01-w03);
+  w07  = (w10*w07);
+  w11 += w07;
+  w04  = (w04?w11:0);
+  w19 += w04;
+  for (rr=(&w04), cs=w70+858; cs!=w70+859; cs+=1) *rr++ = *cs;
+  w11  = (w05?w04:0);
+  w05 = (! w05 );
+  for (rr=(&w07), cs=w70+861; cs!=w70+862; cs+=1) *rr++ = *cs;
+  w06  = (w01-w15);
+  w06  = (w07*w06);
+  w04 += w06;
+  w05  = (w05?w04:0);
+  w11 += w05;
+  w19 -= w11;
+  w11 = casadi_sq( w19 );
+  w08 += w11;
+  for (rr=(&w11), cs=w70+877; cs!=w70+878; cs+=1) *rr++ = *cs;
+  w05  = (w08<w11);
+  w08  = (w05?w08:0);
+  w04 = (! w05 );
+  w04  = (w04?w11:0);
+  w08 += w04;
+  if (res[0]) res[0][0] = w08;
+  w08  = (w05?w01:0);
+  w05 = (! w05 );
+  for (rr=(&w04), cs=w70+878; cs!=w70+879; cs+=1) *rr++ = *cs;
+  w05  = (w05?w04:0);
+  w08 += w05;
+  if (res[0]) res[0][1] = w08;
+  for (rr=(&w08), cs=w70+880; cs!=w70+881; cs+=1) *rr++ = *cs;
+  w05 = 0.;
+  w08  = (w08<w05);
+  w05 = 0.;
+  w12 -= w17;
+  w17  = (w13*w12);
+  w10 -= w07;
+  w07  = (w19*w10);
+  w17 += w07;
+  w05  = (w05<=w17);
+  w08  = (w08&&w05);
+  w05 = 1.;
+  for (rr=(&w17), cs=w70+885; cs!=w70+886; cs+=1) *rr++ = *cs;
+  w05 += w17;
+  w05  = (w08?w05:0);
+  w07 = (! w08 );
+  w07  = (w07?w17:0);
+  w05 += w07;
+  if (res[0]) res[0][2] = w05;
+  w05 = 0.;
+  w05  = (w05==w17);
+  w08  = (w08&&w05);
+  for (rr=(&w05), cs=w70+879; cs!=w70+880; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+886; cs!=w70+887; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][3] = w05;
+  w05  = (w08?w01:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+887; cs!=w70+888; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][4] = w05;
+  for (rr=(&w05), cs=w70+881; cs!=w70+882; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+888; cs!=w70+889; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][5] = w05;
+  for (rr=(&w05), cs=w70+882; cs!=w70+883; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+889; cs!=w70+890; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][6] = w05;
+  w05  = (w08?w13:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+890; cs!=w70+891; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][7] = w05;
+  w05  = (w08?w19:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+891; cs!=w70+892; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][8] = w05;
+  for (rr=(&w05), cs=w70+883; cs!=w70+884; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+892; cs!=w70+893; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][9] = w05;
+  for (rr=(&w05), cs=w70+884; cs!=w70+885; cs+=1) *rr++ = *cs;
+  w05  = (w08?w05:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+893; cs!=w70+894; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][10] = w05;
+  w05  = (w08?w12:0);
+  w17 = (! w08 );
+  for (rr=(&w07), cs=w70+894; cs!=w70+895; cs+=1) *rr++ = *cs;
+  w17  = (w17?w07:0);
+  w05 += w17;
+  if (res[0]) res[0][11] = w05;
+  w05  = (w08?w10:0);
+  w08 = (! w08 );
+  for (rr=(&w17), cs=w70+895; cs!=w70+896; cs+=1) *rr++ = *cs;
+  w08  = (w08?w17:0);
+  w05 += w08;
+  if (res[0]) res[0][12] = w05;
+  if (res[0]) res[0][13] = w13;
+  if (res[0]) res[0][14] = w19;
+  if (res[0]) res[0][15] = w12;
+  if (res[0]) res[0][16] = w10;
+  casadi_copy(w71, 512, res[1]);
+  w03  = (w01<=w03);
+  for (rr=(&w10), cs=w70+846; cs!=w70+847; cs+=1) *rr++ = *cs;
+  w03  = (w03?w10:0);
+  if (res[1]) res[1][512] = w03;
+  w01  = (w01<=w15);
+  for (rr=(&w15), cs=w70+863; cs!=w70+864; cs+=1) *rr++ = *cs;
+  w01  = (w01?w15:0);
+  if (res[1]) res[1][513] = w01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_128_2_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f157(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_128_2_0_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rk4_pass_128_2_0_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_pass_128_2_0_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rk4_pass_128_2_0_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_pass_128_2_0_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rk4_pass_128_2_0_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real rk4_pass_128_2_0_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_pass_128_2_0_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rk4_pass_128_2_0_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    case 1: return "o1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_2_0_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s74;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_2_0_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s69;
+    case 1: return casadi_s78;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_128_2_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 58;
+  if (sz_res) *sz_res = 14;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 8675;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rk4_pass_128_2_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 58*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 14*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 8675*sizeof(casadi_real);
+  return 0;
+}
+
+/* rk4_pass_step_1:(i0[134],i1[3])->(o0[134],o1[2]) */
+static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -44318,7 +45882,7 @@ static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 /* rk4_pass_step_1_acc10:(i0[134],i1[3x10])->(o0[134x10],o1[2x10]) */
-static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+97, *w01=w+231, *w02=w+234, *w03=w+368, *w04=w+370, *w05=w+372, *w06=w+374, *w07=w+376, *w08=w+378, *w09=w+380, *w10=w+382;
   casadi_real *w11=w+384, *w12=w+386;
   const casadi_real **arg1=arg+2, *wr00;
@@ -44328,70 +45892,70 @@ static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=w01;
   res1[0]=w02;
   res1[1]=w03;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w02, 134, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
   arg1[0]=w02;
   arg1[1]=w01;
   res1[0]=w00;
   res1[1]=w04;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+134);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
   arg1[0]=w00;
   arg1[1]=w01;
   res1[0]=w02;
   res1[1]=w05;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+268);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
   arg1[0]=w02;
   arg1[1]=w01;
   res1[0]=w00;
   res1[1]=w06;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+402);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
   arg1[0]=w00;
   arg1[1]=w01;
   res1[0]=w02;
   res1[1]=w07;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+536);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
   arg1[0]=w02;
   arg1[1]=w01;
   res1[0]=w00;
   res1[1]=w08;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+670);
   casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w01);
   arg1[0]=w00;
   arg1[1]=w01;
   res1[0]=w02;
   res1[1]=w09;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+804);
   casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w01);
   arg1[0]=w02;
   arg1[1]=w01;
   res1[0]=w00;
   res1[1]=w10;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+938);
   casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w01);
   arg1[0]=w00;
   arg1[1]=w01;
   res1[0]=w02;
   res1[1]=w11;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+1072);
   casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w01);
   arg1[0]=w02;
   arg1[1]=w01;
   res1[0]=w00;
   res1[1]=w12;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+1206);
   casadi_copy(w03, 2, res[1]);
   if (res[1]) casadi_copy(w04, 2, res[1]+2);
@@ -44407,7 +45971,7 @@ static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 /* rk4_pass_steps_1:(i0[134],i1[3x16])->(o0[134x16],o1[2x16]) */
-static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+388, *w01=w+522, *w02=w+525, *w03=w+659, *w04=w+661, *w05=w+663, *w06=w+665, *w07=w+667, *w08=w+669, *w10=w+671, *w11=w+2011;
   const casadi_real **arg1=arg+2, *wr00, *wr09;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -44416,49 +45980,49 @@ static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=w01;
   res1[0]=w02;
   res1[1]=w03;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w02, 134, res[0]);
   casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w01);
   arg1[0]=w02;
   arg1[1]=w01;
   res1[0]=w00;
   res1[1]=w04;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+134);
   casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w01);
   arg1[0]=w00;
   arg1[1]=w01;
   res1[0]=w02;
   res1[1]=w05;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+268);
   casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w01);
   arg1[0]=w02;
   arg1[1]=w01;
   res1[0]=w00;
   res1[1]=w06;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+402);
   casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w01);
   arg1[0]=w00;
   arg1[1]=w01;
   res1[0]=w02;
   res1[1]=w07;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+536);
   casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w01);
   arg1[0]=w02;
   arg1[1]=w01;
   res1[0]=w00;
   res1[1]=w08;
-  if (casadi_f157(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+670);
   wr09 = arg[1] ? arg[1]+18 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr09;
   res1[0]=w10;
   res1[1]=w11;
-  if (casadi_f158(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f165(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w10, 1340, res[0]+804);
   casadi_copy(w03, 2, res[1]);
   if (res[1]) casadi_copy(w04, 2, res[1]+2);
@@ -44471,7 +46035,7 @@ static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 /* rk4_pass_chunk_1:(i0[134],i1[3x16])->(o0[134],o1[2x16]) */
-static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *rr, *w0=w+2061, *w2=w+2195, *w3=w+4339;
   const casadi_real **arg1=arg+2, *cs, *wr0, *wr1;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -44480,3178 +46044,15 @@ static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr1;
   res1[0]=w2;
   res1[1]=w3;
-  if (casadi_f156(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f163(arg1, res1, iw, w, 0)) return 1;
   for (rr=w0, cs=w2+2010; cs!=w2+2144; cs+=1) *rr++ = *cs;
   casadi_copy(w0, 134, res[0]);
   casadi_copy(w3, 32, res[1]);
   return 0;
 }
 
-/* rk4_pass_loop_32_1:(i0[134],i1[3x32])->(o0[134x2],o1[2x32]) */
-static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w0=w+4419, *w2=w+4553, *w3=w+4687, *w4=w+4719;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  res1[1]=w3;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 134, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  res1[1]=w4;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 134, res[0]+134);
-  casadi_copy(w3, 32, res[1]);
-  if (res[1]) casadi_copy(w4, 32, res[1]+32);
-  return 0;
-}
-
-/* rk4_pass_32_1_1:(i0[29],i1[2])->(o0[23],o1[2x33]) */
-static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+2, *rr, *w000=w+4799, w001, w003, w004, w005, w006, w007, w008, w009, w010;
-  casadi_real w011, w012, w013, w014, w015, w016, w017, w018, w019, w020, w021, w022;
-  casadi_real w023, w024, w025, w026, w027, w028, w029, w030, w031, w032, w033, w034;
-  casadi_real w035, w036, w037, w038, w039, w040, w041, w042, w043, w044, w045, w046;
-  casadi_real w047, w048, w049, w050, w051, w052, w053, w054, w055, w056, w057, w058;
-  casadi_real w059, w060, w061, w062, w063, w064, w065, w066, w067, w068, w069, w070;
-  casadi_real w071, w072, w073, w074, w075, w076, w077, w078, w079, w080, w081, w082;
-  casadi_real w083, w084, w085, w086, w087, w088, w089, w090, w091, w092, w093, w094;
-  casadi_real w095, w096, w097, w098, w099, w100, w101, w102, w103, w104, w105, w106;
-  casadi_real w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118;
-  casadi_real w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130;
-  casadi_real w131, w132, w133, w134, w135, w136, *w137=w+4801, *w138=w+4935, *w139=w+4966, *w140=w+4999, *w141=w+5031, *w142=w+5063;
-  casadi_real *w143=w+5095, *w144=w+5191, *w145=w+5287, *w146=w+5555;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr002, *wr138;
-  casadi_copy(arg[1], 2, w000);
-  for (rr=(&w001), cs=w000+0; cs!=w000+1; cs+=1) *rr++ = *cs;
-  wr002 = arg[0] ? arg[0] : casadi_zeros;
-  w003 = wr002[0];
-  w004 = wr002[1];
-  w005 = wr002[2];
-  w006 = wr002[8];
-  w007 = wr002[7];
-  w008 = wr002[3];
-  w009 = wr002[2];
-  w009  = (w008*w009);
-  w010 = wr002[6];
-  w009 += w010;
-  w011 = wr002[4];
-  w009 += w011;
-  w012 = cos( w009 );
-  w012  = (w007*w012);
-  w013  = (w006+w012);
-  w014 = wr002[9];
-  w009 = sin( w009 );
-  w009  = (w007*w009);
-  w015  = (w014+w009);
-  w016 = wr002[11];
-  w017 = wr002[1];
-  w017  = (w016-w017);
-  w012  = (w017*w012);
-  w018 = wr002[10];
-  w019 = wr002[0];
-  w019  = (w018-w019);
-  w009  = (w019*w009);
-  w012 -= w009;
-  w019 = casadi_sq( w019 );
-  w017 = casadi_sq( w017 );
-  w019 += w017;
-  w012 /= w019;
-  w019  = (w008*w012);
-  w017 = wr002[5];
-  w009  = (w011*w017);
-  w019 -= w009;
-  w019 = casadi_fabs( w019 );
-  w019  = (w007*w019);
-  w009 = wr002[12];
-  w020 = wr002[13];
-  w021 = wr002[14];
-  w022 = wr002[15];
-  w023 = wr002[21];
-  w024 = wr002[20];
-  w025 = wr002[16];
-  w026 = wr002[15];
-  w026  = (w025*w026);
-  w027 = wr002[19];
-  w026 += w027;
-  w028 = wr002[17];
-  w026 += w028;
-  w029 = cos( w026 );
-  w029  = (w024*w029);
-  w030  = (w023+w029);
-  w031 = wr002[22];
-  w026 = sin( w026 );
-  w026  = (w024*w026);
-  w032  = (w031+w026);
-  w033 = wr002[24];
-  w034 = wr002[14];
-  w034  = (w033-w034);
-  w029  = (w034*w029);
-  w035 = wr002[23];
-  w036 = wr002[13];
-  w036  = (w035-w036);
-  w026  = (w036*w026);
-  w029 -= w026;
-  w036 = casadi_sq( w036 );
-  w034 = casadi_sq( w034 );
-  w036 += w034;
-  w029 /= w036;
-  w036  = (w025*w029);
-  w034 = wr002[18];
-  w026  = (w028*w034);
-  w036 -= w026;
-  w036 = casadi_fabs( w036 );
-  w036  = (w024*w036);
-  w026 = wr002[25];
-  w037 = wr002[26];
-  w038 = wr002[27];
-  w039 = wr002[28];
-  w040 = casadi_inf;
-  w041 = 0.;
-  w042 = 0.;
-  w043 = 0.;
-  w044 = 0.;
-  w045 = 0.;
-  w046 = 0.;
-  w047 = 0.;
-  w048 = 0.;
-  w049 = 0.;
-  w050 = 0.;
-  w051 = 0.;
-  w052 = 0.;
-  w053 = 0.;
-  w054 = 0.;
-  w055 = 0.;
-  w056 = 0.;
-  w057 = 0.;
-  w058 = 0.;
-  w059 = 0.;
-  w060 = -casadi_inf;
-  w061 = 0.;
-  w062 = 0.;
-  w063 = 0.;
-  w064 = 0.;
-  w065 = 0.;
-  w066 = 0.;
-  w067 = 0.;
-  w068 = 0.;
-  w069 = 0.;
-  w070 = 0.;
-  w071 = 0.;
-  w072 = 0.;
-  w073 = -casadi_inf;
-  w074 = 0.;
-  w075 = 0.;
-  w076 = 0.;
-  w077 = 0.;
-  w078 = 0.;
-  w079 = 0.;
-  w080 = 0.;
-  w081 = 0.;
-  w082 = 0.;
-  w083 = 0.;
-  w084 = 0.;
-  w085 = 0.;
-  w086 = -casadi_inf;
-  w087 = 0.;
-  w088 = 0.;
-  w089 = 0.;
-  w090 = 0.;
-  w091 = 0.;
-  w092 = 0.;
-  w093 = 0.;
-  w094 = 0.;
-  w095 = 0.;
-  w096 = 0.;
-  w097 = 0.;
-  w098 = 0.;
-  w099 = -casadi_inf;
-  w100 = 0.;
-  w101 = 0.;
-  w102 = 0.;
-  w103 = 0.;
-  w104 = 0.;
-  w105 = 0.;
-  w106 = 0.;
-  w107 = 0.;
-  w108 = 0.;
-  w109 = 0.;
-  w110 = 0.;
-  w111 = 0.;
-  w112 = -casadi_inf;
-  w113 = 0.;
-  w114 = 0.;
-  w115 = 0.;
-  w116 = 0.;
-  w117 = 0.;
-  w118 = 0.;
-  w119 = 0.;
-  w120 = 0.;
-  w121 = 0.;
-  w122 = 0.;
-  w123 = 0.;
-  w124 = 0.;
-  w125 = -casadi_inf;
-  w126 = 0.;
-  w127 = 0.;
-  w128 = 0.;
-  w129 = 0.;
-  w130 = 0.;
-  w131 = 0.;
-  w132 = 0.;
-  w133 = 0.;
-  w134 = 0.;
-  w135 = 0.;
-  w136 = 0.;
-  rr=w137;
-  *rr++ = w003;
-  *rr++ = w004;
-  *rr++ = w005;
-  *rr++ = w013;
-  *rr++ = w015;
-  *rr++ = w012;
-  *rr++ = w019;
-  *rr++ = w008;
-  *rr++ = w011;
-  *rr++ = w017;
-  *rr++ = w010;
-  *rr++ = w007;
-  *rr++ = w006;
-  *rr++ = w014;
-  *rr++ = w018;
-  *rr++ = w016;
-  *rr++ = w009;
-  *rr++ = w020;
-  *rr++ = w021;
-  *rr++ = w022;
-  *rr++ = w030;
-  *rr++ = w032;
-  *rr++ = w029;
-  *rr++ = w036;
-  *rr++ = w025;
-  *rr++ = w028;
-  *rr++ = w034;
-  *rr++ = w027;
-  *rr++ = w024;
-  *rr++ = w023;
-  *rr++ = w031;
-  *rr++ = w035;
-  *rr++ = w033;
-  *rr++ = w026;
-  *rr++ = w037;
-  *rr++ = w038;
-  *rr++ = w039;
-  *rr++ = w040;
-  *rr++ = w041;
-  *rr++ = w042;
-  *rr++ = w043;
-  *rr++ = w044;
-  *rr++ = w045;
-  *rr++ = w046;
-  *rr++ = w047;
-  *rr++ = w048;
-  *rr++ = w049;
-  *rr++ = w050;
-  *rr++ = w051;
-  *rr++ = w052;
-  *rr++ = w053;
-  *rr++ = w054;
-  *rr++ = w055;
-  *rr++ = w056;
-  *rr++ = w057;
-  *rr++ = w058;
-  *rr++ = w059;
-  *rr++ = w060;
-  *rr++ = w061;
-  *rr++ = w062;
-  *rr++ = w063;
-  *rr++ = w064;
-  *rr++ = w065;
-  *rr++ = w066;
-  *rr++ = w067;
-  *rr++ = w068;
-  *rr++ = w069;
-  *rr++ = w070;
-  *rr++ = w071;
-  *rr++ = w072;
-  *rr++ = w073;
-  *rr++ = w074;
-  *rr++ = w075;
-  *rr++ = w076;
-  *rr++ = w077;
-  *rr++ = w078;
-  *rr++ = w079;
-  *rr++ = w080;
-  *rr++ = w081;
-  *rr++ = w082;
-  *rr++ = w083;
-  *rr++ = w084;
-  *rr++ = w085;
-  *rr++ = w086;
-  *rr++ = w087;
-  *rr++ = w088;
-  *rr++ = w089;
-  *rr++ = w090;
-  *rr++ = w091;
-  *rr++ = w092;
-  *rr++ = w093;
-  *rr++ = w094;
-  *rr++ = w095;
-  *rr++ = w096;
-  *rr++ = w097;
-  *rr++ = w098;
-  *rr++ = w099;
-  *rr++ = w100;
-  *rr++ = w101;
-  *rr++ = w102;
-  *rr++ = w103;
-  *rr++ = w104;
-  *rr++ = w105;
-  *rr++ = w106;
-  *rr++ = w107;
-  *rr++ = w108;
-  *rr++ = w109;
-  *rr++ = w110;
-  *rr++ = w111;
-  *rr++ = w112;
-  *rr++ = w113;
-  *rr++ = w114;
-  *rr++ = w115;
-  *rr++ = w116;
-  *rr++ = w117;
-  *rr++ = w118;
-  *rr++ = w119;
-  *rr++ = w120;
-  *rr++ = w121;
-  *rr++ = w122;
-  *rr++ = w123;
-  *rr++ = w124;
-  *rr++ = w125;
-  *rr++ = w126;
-  *rr++ = w127;
-  *rr++ = w128;
-  *rr++ = w129;
-  *rr++ = w130;
-  *rr++ = w131;
-  *rr++ = w132;
-  *rr++ = w133;
-  *rr++ = w134;
-  *rr++ = w135;
-  *rr++ = w136;
-  w003 = 0.;
-  wr138 = casadi_c6;
-  for (rr=(&w004), cs=w000+0; cs!=w000+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w138, cr=wr138; i<31; ++i) (*rr++)  = ((*cr++)*w004);
-  rr=w139;
-  *rr++ = w003;
-  for (i=0, cs=w138; i<31; ++i) *rr++ = *cs++;
-  *rr++ = w004;
-  for (rr=w140, cs=w139+0; cs!=w139+32; cs+=1) *rr++ = *cs;
-  for (rr=w141, cs=w139+1; cs!=w139+33; cs+=1) *rr++ = *cs;
-  for (rr=w142, cs=w139+0; cs!=w139+32; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w141, cs=w142; i<32; ++i) (*rr++) -= (*cs++);
-  for (rr=w142, cs=w139+1; cs!=w139+33; cs+=1) *rr++ = *cs;
-  rr=w143;
-  for (i=0, cs=w140; i<32; ++i) *rr++ = *cs++;
-  for (i=0, cs=w141; i<32; ++i) *rr++ = *cs++;
-  for (i=0, cs=w142; i<32; ++i) *rr++ = *cs++;
-  for (i=0, rr=w144, cs=w143; i<3; ++i) for (j=0; j<32; ++j) rr[i+j*3] = *cs++;
-  arg1[0]=w137;
-  arg1[1]=w144;
-  res1[0]=w145;
-  res1[1]=w146;
-  if (casadi_f154(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w003), cs=w145+150; cs!=w145+151; cs+=1) *rr++ = *cs;
-  w004  = (w001<w003);
-  for (rr=(&w005), cs=w145+134; cs!=w145+135; cs+=1) *rr++ = *cs;
-  w013  = (w004?w005:0);
-  w015 = (! w004 );
-  for (rr=(&w012), cs=w145+137; cs!=w145+138; cs+=1) *rr++ = *cs;
-  w019  = (w001-w003);
-  w019  = (w012*w019);
-  w005 += w019;
-  w015  = (w015?w005:0);
-  w013 += w015;
-  for (rr=(&w015), cs=w145+167; cs!=w145+168; cs+=1) *rr++ = *cs;
-  w005  = (w001<w015);
-  for (rr=(&w019), cs=w145+151; cs!=w145+152; cs+=1) *rr++ = *cs;
-  w008  = (w005?w019:0);
-  w011 = (! w005 );
-  for (rr=(&w017), cs=w145+154; cs!=w145+155; cs+=1) *rr++ = *cs;
-  w010  = (w001-w015);
-  w010  = (w017*w010);
-  w019 += w010;
-  w011  = (w011?w019:0);
-  w008 += w011;
-  w013 -= w008;
-  w008 = casadi_sq( w013 );
-  for (rr=(&w011), cs=w145+135; cs!=w145+136; cs+=1) *rr++ = *cs;
-  w019  = (w004?w011:0);
-  w004 = (! w004 );
-  for (rr=(&w010), cs=w145+138; cs!=w145+139; cs+=1) *rr++ = *cs;
-  w007  = (w001-w003);
-  w007  = (w010*w007);
-  w011 += w007;
-  w004  = (w004?w011:0);
-  w019 += w004;
-  for (rr=(&w004), cs=w145+152; cs!=w145+153; cs+=1) *rr++ = *cs;
-  w011  = (w005?w004:0);
-  w005 = (! w005 );
-  for (rr=(&w007), cs=w145+155; cs!=w145+156; cs+=1) *rr++ = *cs;
-  w006  = (w001-w015);
-  w006  = (w007*w006);
-  w004 += w006;
-  w005  = (w005?w004:0);
-  w011 += w005;
-  w019 -= w011;
-  w011 = casadi_sq( w019 );
-  w008 += w011;
-  for (rr=(&w011), cs=w145+171; cs!=w145+172; cs+=1) *rr++ = *cs;
-  w005  = (w008<w011);
-  w008  = (w005?w008:0);
-  w004 = (! w005 );
-  w004  = (w004?w011:0);
-  w008 += w004;
-  if (res[0]) res[0][0] = w008;
-  w008  = (w005?w001:0);
-  w005 = (! w005 );
-  for (rr=(&w004), cs=w145+172; cs!=w145+173; cs+=1) *rr++ = *cs;
-  w005  = (w005?w004:0);
-  w008 += w005;
-  if (res[0]) res[0][1] = w008;
-  for (rr=(&w008), cs=w145+174; cs!=w145+175; cs+=1) *rr++ = *cs;
-  w005 = 0.;
-  w008  = (w008<w005);
-  w005 = 0.;
-  w012 -= w017;
-  w017  = (w013*w012);
-  w010 -= w007;
-  w007  = (w019*w010);
-  w017 += w007;
-  w005  = (w005<=w017);
-  w008  = (w008&&w005);
-  w005 = 1.;
-  for (rr=(&w017), cs=w145+179; cs!=w145+180; cs+=1) *rr++ = *cs;
-  w005 += w017;
-  w005  = (w008?w005:0);
-  w007 = (! w008 );
-  w007  = (w007?w017:0);
-  w005 += w007;
-  if (res[0]) res[0][2] = w005;
-  w005 = 0.;
-  w005  = (w005==w017);
-  w008  = (w008&&w005);
-  for (rr=(&w005), cs=w145+173; cs!=w145+174; cs+=1) *rr++ = *cs;
-  w005  = (w008?w005:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w145+180; cs!=w145+181; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][3] = w005;
-  w005  = (w008?w001:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w145+181; cs!=w145+182; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][4] = w005;
-  for (rr=(&w005), cs=w145+175; cs!=w145+176; cs+=1) *rr++ = *cs;
-  w005  = (w008?w005:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w145+182; cs!=w145+183; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][5] = w005;
-  for (rr=(&w005), cs=w145+176; cs!=w145+177; cs+=1) *rr++ = *cs;
-  w005  = (w008?w005:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w145+183; cs!=w145+184; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][6] = w005;
-  w005  = (w008?w013:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w145+184; cs!=w145+185; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][7] = w005;
-  w005  = (w008?w019:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w145+185; cs!=w145+186; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][8] = w005;
-  for (rr=(&w005), cs=w145+177; cs!=w145+178; cs+=1) *rr++ = *cs;
-  w005  = (w008?w005:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w145+186; cs!=w145+187; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][9] = w005;
-  for (rr=(&w005), cs=w145+178; cs!=w145+179; cs+=1) *rr++ = *cs;
-  w005  = (w008?w005:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w145+187; cs!=w145+188; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][10] = w005;
-  w005  = (w008?w012:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w145+188; cs!=w145+189; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][11] = w005;
-  w005  = (w008?w010:0);
-  w008 = (! w008 );
-  for (rr=(&w017), cs=w145+189; cs!=w145+190; cs+=1) *rr++ = *cs;
-  w008  = (w008?w017:0);
-  w005 += w008;
-  if (res[0]) res[0][12] = w005;
-  if (res[0]) res[0][13] = w013;
-  if (res[0]) res[0][14] = w019;
-  if (res[0]) res[0][15] = w012;
-  if (res[0]) res[0][16] = w010;
-  w010 = 5.0000000000000000e-01;
-  for (rr=(&w012), cs=w145+194; cs!=w145+195; cs+=1) *rr++ = *cs;
-  w010  = (w010<w012);
-  w012 = 5.0000000000000000e-01;
-  for (rr=(&w019), cs=w145+197; cs!=w145+198; cs+=1) *rr++ = *cs;
-  w012  = (w012<w019);
-  w010  = (w010&&w012);
-  w012 = 0.;
-  for (rr=(&w019), cs=w145+192; cs!=w145+193; cs+=1) *rr++ = *cs;
-  for (rr=(&w013), cs=w145+190; cs!=w145+191; cs+=1) *rr++ = *cs;
-  w005  = (w019-w013);
-  for (rr=(&w008), cs=w145+195; cs!=w145+196; cs+=1) *rr++ = *cs;
-  w017  = (w019-w008);
-  w005 *= w017;
-  w017  = (w013-w008);
-  w005 *= w017;
-  w012  = (w012!=w005);
-  w010  = (w010&&w012);
-  for (rr=(&w012), cs=w145+191; cs!=w145+192; cs+=1) *rr++ = *cs;
-  for (rr=(&w017), cs=w145+193; cs!=w145+194; cs+=1) *rr++ = *cs;
-  w007  = (w012-w017);
-  w007  = (w008*w007);
-  for (rr=(&w004), cs=w145+196; cs!=w145+197; cs+=1) *rr++ = *cs;
-  w011  = (w017-w004);
-  w011  = (w013*w011);
-  w007 += w011;
-  w011  = (w004-w012);
-  w011  = (w019*w011);
-  w007 += w011;
-  w005  = (w010?w005:0);
-  w011 = (! w010 );
-  w006 = 1.;
-  w011  = (w011?w006:0);
-  w005 += w011;
-  w007 /= w005;
-  w011 = 0.;
-  w011  = (w007<w011);
-  w010  = (w010&&w011);
-  w011 = casadi_sq( w008 );
-  w006  = (w017-w012);
-  w011 *= w006;
-  w006 = casadi_sq( w013 );
-  w017  = (w004-w017);
-  w006 *= w017;
-  w011 += w006;
-  w006 = casadi_sq( w019 );
-  w004  = (w012-w004);
-  w006 *= w004;
-  w011 += w006;
-  w011 /= w005;
-  w005  = (w010?w007:0);
-  w006 = (! w010 );
-  w004 = -1.;
-  w006  = (w006?w004:0);
-  w005 += w006;
-  w005 = (2.* w005 );
-  w005  = (w011/w005);
-  w006 = (- w005 );
-  w019  = (w019<=w006);
-  w006  = (w006<=w008);
-  w019  = (w019&&w006);
-  w010  = (w010&&w019);
-  w019  = (w005+w013);
-  w019 = casadi_sq( w019 );
-  w019  = (w007*w019);
-  w019  = (w012+w019);
-  w007 = (2.* w007 );
-  w007 *= w013;
-  w007 += w011;
-  w005 += w013;
-  w007 *= w005;
-  w019 -= w007;
-  w007  = (w012<w019);
-  w010  = (w010&&w007);
-  w019  = (w010?w019:0);
-  w010 = (! w010 );
-  w010  = (w010?w012:0);
-  w019 += w010;
-  if (res[0]) res[0][17] = w019;
-  w019 = 5.0000000000000000e-01;
-  for (rr=(&w010), cs=w145+220; cs!=w145+221; cs+=1) *rr++ = *cs;
-  w019  = (w019<w010);
-  w010 = 5.0000000000000000e-01;
-  for (rr=(&w012), cs=w145+223; cs!=w145+224; cs+=1) *rr++ = *cs;
-  w010  = (w010<w012);
-  w019  = (w019&&w010);
-  w010 = 0.;
-  for (rr=(&w012), cs=w145+218; cs!=w145+219; cs+=1) *rr++ = *cs;
-  for (rr=(&w007), cs=w145+216; cs!=w145+217; cs+=1) *rr++ = *cs;
-  w005  = (w012-w007);
-  for (rr=(&w013), cs=w145+221; cs!=w145+222; cs+=1) *rr++ = *cs;
-  w011  = (w012-w013);
-  w005 *= w011;
-  w011  = (w007-w013);
-  w005 *= w011;
-  w010  = (w010!=w005);
-  w019  = (w019&&w010);
-  for (rr=(&w010), cs=w145+217; cs!=w145+218; cs+=1) *rr++ = *cs;
-  for (rr=(&w011), cs=w145+219; cs!=w145+220; cs+=1) *rr++ = *cs;
-  w006  = (w010-w011);
-  w006  = (w013*w006);
-  for (rr=(&w008), cs=w145+222; cs!=w145+223; cs+=1) *rr++ = *cs;
-  w004  = (w011-w008);
-  w004  = (w007*w004);
-  w006 += w004;
-  w004  = (w008-w010);
-  w004  = (w012*w004);
-  w006 += w004;
-  w005  = (w019?w005:0);
-  w004 = (! w019 );
-  w017 = 1.;
-  w004  = (w004?w017:0);
-  w005 += w004;
-  w006 /= w005;
-  w004 = 0.;
-  w004  = (w006<w004);
-  w019  = (w019&&w004);
-  w004 = casadi_sq( w013 );
-  w017  = (w011-w010);
-  w004 *= w017;
-  w017 = casadi_sq( w007 );
-  w011  = (w008-w011);
-  w017 *= w011;
-  w004 += w017;
-  w017 = casadi_sq( w012 );
-  w008  = (w010-w008);
-  w017 *= w008;
-  w004 += w017;
-  w004 /= w005;
-  w005  = (w019?w006:0);
-  w017 = (! w019 );
-  w008 = -1.;
-  w017  = (w017?w008:0);
-  w005 += w017;
-  w005 = (2.* w005 );
-  w005  = (w004/w005);
-  w017 = (- w005 );
-  w012  = (w012<=w017);
-  w017  = (w017<=w013);
-  w012  = (w012&&w017);
-  w019  = (w019&&w012);
-  w012  = (w005+w007);
-  w012 = casadi_sq( w012 );
-  w012  = (w006*w012);
-  w012  = (w010+w012);
-  w006 = (2.* w006 );
-  w006 *= w007;
-  w006 += w004;
-  w005 += w007;
-  w006 *= w005;
-  w012 -= w006;
-  w006  = (w010<w012);
-  w019  = (w019&&w006);
-  w012  = (w019?w012:0);
-  w019 = (! w019 );
-  w019  = (w019?w010:0);
-  w012 += w019;
-  w012 = (- w012 );
-  if (res[0]) res[0][18] = w012;
-  w012 = 5.0000000000000000e-01;
-  for (rr=(&w019), cs=w145+207; cs!=w145+208; cs+=1) *rr++ = *cs;
-  w012  = (w012<w019);
-  w019 = 5.0000000000000000e-01;
-  for (rr=(&w010), cs=w145+210; cs!=w145+211; cs+=1) *rr++ = *cs;
-  w019  = (w019<w010);
-  w012  = (w012&&w019);
-  w019 = 0.;
-  for (rr=(&w010), cs=w145+205; cs!=w145+206; cs+=1) *rr++ = *cs;
-  for (rr=(&w006), cs=w145+203; cs!=w145+204; cs+=1) *rr++ = *cs;
-  w005  = (w010-w006);
-  for (rr=(&w007), cs=w145+208; cs!=w145+209; cs+=1) *rr++ = *cs;
-  w004  = (w010-w007);
-  w005 *= w004;
-  w004  = (w006-w007);
-  w005 *= w004;
-  w019  = (w019!=w005);
-  w012  = (w012&&w019);
-  for (rr=(&w019), cs=w145+204; cs!=w145+205; cs+=1) *rr++ = *cs;
-  for (rr=(&w004), cs=w145+206; cs!=w145+207; cs+=1) *rr++ = *cs;
-  w017  = (w019-w004);
-  w017  = (w007*w017);
-  for (rr=(&w013), cs=w145+209; cs!=w145+210; cs+=1) *rr++ = *cs;
-  w008  = (w004-w013);
-  w008  = (w006*w008);
-  w017 += w008;
-  w008  = (w013-w019);
-  w008  = (w010*w008);
-  w017 += w008;
-  w005  = (w012?w005:0);
-  w008 = (! w012 );
-  w011 = 1.;
-  w008  = (w008?w011:0);
-  w005 += w008;
-  w017 /= w005;
-  w008 = 0.;
-  w008  = (w017<w008);
-  w012  = (w012&&w008);
-  w008 = casadi_sq( w007 );
-  w011  = (w004-w019);
-  w008 *= w011;
-  w011 = casadi_sq( w006 );
-  w004  = (w013-w004);
-  w011 *= w004;
-  w008 += w011;
-  w011 = casadi_sq( w010 );
-  w013  = (w019-w013);
-  w011 *= w013;
-  w008 += w011;
-  w008 /= w005;
-  w005  = (w012?w017:0);
-  w011 = (! w012 );
-  w013 = -1.;
-  w011  = (w011?w013:0);
-  w005 += w011;
-  w005 = (2.* w005 );
-  w005  = (w008/w005);
-  w011 = (- w005 );
-  w010  = (w010<=w011);
-  w011  = (w011<=w007);
-  w010  = (w010&&w011);
-  w012  = (w012&&w010);
-  w010  = (w005+w006);
-  w010 = casadi_sq( w010 );
-  w010  = (w017*w010);
-  w010  = (w019+w010);
-  w017 = (2.* w017 );
-  w017 *= w006;
-  w017 += w008;
-  w005 += w006;
-  w017 *= w005;
-  w010 -= w017;
-  w017  = (w019<w010);
-  w012  = (w012&&w017);
-  w010  = (w012?w010:0);
-  w012 = (! w012 );
-  w012  = (w012?w019:0);
-  w010 += w012;
-  if (res[0]) res[0][19] = w010;
-  w010 = 5.0000000000000000e-01;
-  for (rr=(&w012), cs=w145+233; cs!=w145+234; cs+=1) *rr++ = *cs;
-  w010  = (w010<w012);
-  w012 = 5.0000000000000000e-01;
-  for (rr=(&w019), cs=w145+236; cs!=w145+237; cs+=1) *rr++ = *cs;
-  w012  = (w012<w019);
-  w010  = (w010&&w012);
-  w012 = 0.;
-  for (rr=(&w019), cs=w145+231; cs!=w145+232; cs+=1) *rr++ = *cs;
-  for (rr=(&w017), cs=w145+229; cs!=w145+230; cs+=1) *rr++ = *cs;
-  w005  = (w019-w017);
-  for (rr=(&w006), cs=w145+234; cs!=w145+235; cs+=1) *rr++ = *cs;
-  w008  = (w019-w006);
-  w005 *= w008;
-  w008  = (w017-w006);
-  w005 *= w008;
-  w012  = (w012!=w005);
-  w010  = (w010&&w012);
-  for (rr=(&w012), cs=w145+230; cs!=w145+231; cs+=1) *rr++ = *cs;
-  for (rr=(&w008), cs=w145+232; cs!=w145+233; cs+=1) *rr++ = *cs;
-  w011  = (w012-w008);
-  w011  = (w006*w011);
-  for (rr=(&w007), cs=w145+235; cs!=w145+236; cs+=1) *rr++ = *cs;
-  w013  = (w008-w007);
-  w013  = (w017*w013);
-  w011 += w013;
-  w013  = (w007-w012);
-  w013  = (w019*w013);
-  w011 += w013;
-  w005  = (w010?w005:0);
-  w013 = (! w010 );
-  w004 = 1.;
-  w013  = (w013?w004:0);
-  w005 += w013;
-  w011 /= w005;
-  w013 = 0.;
-  w013  = (w011<w013);
-  w010  = (w010&&w013);
-  w013 = casadi_sq( w006 );
-  w004  = (w008-w012);
-  w013 *= w004;
-  w004 = casadi_sq( w017 );
-  w008  = (w007-w008);
-  w004 *= w008;
-  w013 += w004;
-  w004 = casadi_sq( w019 );
-  w007  = (w012-w007);
-  w004 *= w007;
-  w013 += w004;
-  w013 /= w005;
-  w005  = (w010?w011:0);
-  w004 = (! w010 );
-  w007 = -1.;
-  w004  = (w004?w007:0);
-  w005 += w004;
-  w005 = (2.* w005 );
-  w005  = (w013/w005);
-  w004 = (- w005 );
-  w019  = (w019<=w004);
-  w004  = (w004<=w006);
-  w019  = (w019&&w004);
-  w010  = (w010&&w019);
-  w019  = (w005+w017);
-  w019 = casadi_sq( w019 );
-  w019  = (w011*w019);
-  w019  = (w012+w019);
-  w011 = (2.* w011 );
-  w011 *= w017;
-  w011 += w013;
-  w005 += w017;
-  w011 *= w005;
-  w019 -= w011;
-  w011  = (w012<w019);
-  w010  = (w010&&w011);
-  w019  = (w010?w019:0);
-  w010 = (! w010 );
-  w010  = (w010?w012:0);
-  w019 += w010;
-  if (res[0]) res[0][20] = w019;
-  w019 = 5.0000000000000000e-01;
-  for (rr=(&w010), cs=w145+259; cs!=w145+260; cs+=1) *rr++ = *cs;
-  w019  = (w019<w010);
-  w010 = 5.0000000000000000e-01;
-  for (rr=(&w012), cs=w145+262; cs!=w145+263; cs+=1) *rr++ = *cs;
-  w010  = (w010<w012);
-  w019  = (w019&&w010);
-  w010 = 0.;
-  for (rr=(&w012), cs=w145+257; cs!=w145+258; cs+=1) *rr++ = *cs;
-  for (rr=(&w011), cs=w145+255; cs!=w145+256; cs+=1) *rr++ = *cs;
-  w005  = (w012-w011);
-  for (rr=(&w017), cs=w145+260; cs!=w145+261; cs+=1) *rr++ = *cs;
-  w013  = (w012-w017);
-  w005 *= w013;
-  w013  = (w011-w017);
-  w005 *= w013;
-  w010  = (w010!=w005);
-  w019  = (w019&&w010);
-  for (rr=(&w010), cs=w145+256; cs!=w145+257; cs+=1) *rr++ = *cs;
-  for (rr=(&w013), cs=w145+258; cs!=w145+259; cs+=1) *rr++ = *cs;
-  w004  = (w010-w013);
-  w004  = (w017*w004);
-  for (rr=(&w006), cs=w145+261; cs!=w145+262; cs+=1) *rr++ = *cs;
-  w007  = (w013-w006);
-  w007  = (w011*w007);
-  w004 += w007;
-  w007  = (w006-w010);
-  w007  = (w012*w007);
-  w004 += w007;
-  w005  = (w019?w005:0);
-  w007 = (! w019 );
-  w008 = 1.;
-  w007  = (w007?w008:0);
-  w005 += w007;
-  w004 /= w005;
-  w007 = 0.;
-  w007  = (w004<w007);
-  w019  = (w019&&w007);
-  w007 = casadi_sq( w017 );
-  w008  = (w013-w010);
-  w007 *= w008;
-  w008 = casadi_sq( w011 );
-  w013  = (w006-w013);
-  w008 *= w013;
-  w007 += w008;
-  w008 = casadi_sq( w012 );
-  w006  = (w010-w006);
-  w008 *= w006;
-  w007 += w008;
-  w007 /= w005;
-  w005  = (w019?w004:0);
-  w008 = (! w019 );
-  w006 = -1.;
-  w008  = (w008?w006:0);
-  w005 += w008;
-  w005 = (2.* w005 );
-  w005  = (w007/w005);
-  w008 = (- w005 );
-  w012  = (w012<=w008);
-  w008  = (w008<=w017);
-  w012  = (w012&&w008);
-  w019  = (w019&&w012);
-  w012  = (w005+w011);
-  w012 = casadi_sq( w012 );
-  w012  = (w004*w012);
-  w012  = (w010+w012);
-  w004 = (2.* w004 );
-  w004 *= w011;
-  w004 += w007;
-  w005 += w011;
-  w004 *= w005;
-  w012 -= w004;
-  w004  = (w010<w012);
-  w019  = (w019&&w004);
-  w012  = (w019?w012:0);
-  w019 = (! w019 );
-  w019  = (w019?w010:0);
-  w012 += w019;
-  w012 = (- w012 );
-  if (res[0]) res[0][21] = w012;
-  w012 = 5.0000000000000000e-01;
-  for (rr=(&w019), cs=w145+246; cs!=w145+247; cs+=1) *rr++ = *cs;
-  w012  = (w012<w019);
-  w019 = 5.0000000000000000e-01;
-  for (rr=(&w010), cs=w145+249; cs!=w145+250; cs+=1) *rr++ = *cs;
-  w019  = (w019<w010);
-  w012  = (w012&&w019);
-  w019 = 0.;
-  for (rr=(&w010), cs=w145+244; cs!=w145+245; cs+=1) *rr++ = *cs;
-  for (rr=(&w004), cs=w145+242; cs!=w145+243; cs+=1) *rr++ = *cs;
-  w005  = (w010-w004);
-  for (rr=(&w011), cs=w145+247; cs!=w145+248; cs+=1) *rr++ = *cs;
-  w007  = (w010-w011);
-  w005 *= w007;
-  w007  = (w004-w011);
-  w005 *= w007;
-  w019  = (w019!=w005);
-  w012  = (w012&&w019);
-  for (rr=(&w019), cs=w145+243; cs!=w145+244; cs+=1) *rr++ = *cs;
-  for (rr=(&w007), cs=w145+245; cs!=w145+246; cs+=1) *rr++ = *cs;
-  w008  = (w019-w007);
-  w008  = (w011*w008);
-  for (rr=(&w017), cs=w145+248; cs!=w145+249; cs+=1) *rr++ = *cs;
-  w006  = (w007-w017);
-  w006  = (w004*w006);
-  w008 += w006;
-  w006  = (w017-w019);
-  w006  = (w010*w006);
-  w008 += w006;
-  w005  = (w012?w005:0);
-  w006 = (! w012 );
-  w013 = 1.;
-  w006  = (w006?w013:0);
-  w005 += w006;
-  w008 /= w005;
-  w006 = 0.;
-  w006  = (w008<w006);
-  w012  = (w012&&w006);
-  w006 = casadi_sq( w011 );
-  w013  = (w007-w019);
-  w006 *= w013;
-  w013 = casadi_sq( w004 );
-  w007  = (w017-w007);
-  w013 *= w007;
-  w006 += w013;
-  w013 = casadi_sq( w010 );
-  w017  = (w019-w017);
-  w013 *= w017;
-  w006 += w013;
-  w006 /= w005;
-  w005  = (w012?w008:0);
-  w013 = (! w012 );
-  w017 = -1.;
-  w013  = (w013?w017:0);
-  w005 += w013;
-  w005 = (2.* w005 );
-  w005  = (w006/w005);
-  w013 = (- w005 );
-  w010  = (w010<=w013);
-  w013  = (w013<=w011);
-  w010  = (w010&&w013);
-  w012  = (w012&&w010);
-  w010  = (w005+w004);
-  w010 = casadi_sq( w010 );
-  w010  = (w008*w010);
-  w010  = (w019+w010);
-  w008 = (2.* w008 );
-  w008 *= w004;
-  w008 += w006;
-  w005 += w004;
-  w008 *= w005;
-  w010 -= w008;
-  w008  = (w019<w010);
-  w012  = (w012&&w008);
-  w010  = (w012?w010:0);
-  w012 = (! w012 );
-  w012  = (w012?w019:0);
-  w010 += w012;
-  if (res[0]) res[0][22] = w010;
-  casadi_copy(w146, 64, res[1]);
-  w003  = (w001<=w003);
-  for (rr=(&w010), cs=w145+140; cs!=w145+141; cs+=1) *rr++ = *cs;
-  w003  = (w003?w010:0);
-  if (res[1]) res[1][64] = w003;
-  w001  = (w001<=w015);
-  for (rr=(&w015), cs=w145+157; cs!=w145+158; cs+=1) *rr++ = *cs;
-  w001  = (w001?w015:0);
-  if (res[1]) res[1][65] = w001;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_1_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f153(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_1_1_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_32_1_1_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_32_1_1_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_32_1_1_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_32_1_1_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_32_1_1_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_pass_32_1_1_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_32_1_1_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_32_1_1_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    case 1: return "o1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_32_1_1_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s74;
-    case 1: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_32_1_1_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s76;
-    case 1: return casadi_s75;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_1_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 136;
-  if (sz_res) *sz_res = 12;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 5619;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_1_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 136*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 12*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 5619*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_pass_loop_64_0:(i0[56],i1[3x64])->(o0[56x4],o1[2x64]) */
-static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w0=w+1945, *w2=w+2001, *w3=w+2057, *w4=w+2089, *w5=w+2121, *w6=w+2153;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  res1[1]=w3;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 56, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  res1[1]=w4;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 56, res[0]+56);
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  res1[1]=w5;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 56, res[0]+112);
-  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  res1[1]=w6;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 56, res[0]+168);
-  casadi_copy(w3, 32, res[1]);
-  if (res[1]) casadi_copy(w4, 32, res[1]+32);
-  if (res[1]) casadi_copy(w5, 32, res[1]+64);
-  if (res[1]) casadi_copy(w6, 32, res[1]+96);
-  return 0;
-}
-
-/* rk4_pass_32_2_0:(i0[29],i1[2])->(o0[17],o1[2x65]) */
-static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+2, *rr, *w00=w+2233, w01, w03, w04, w05, w06, w07, w08, w09, w10;
-  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22;
-  casadi_real w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34;
-  casadi_real w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
-  casadi_real w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58;
-  casadi_real *w59=w+2235, *w60=w+2291, *w61=w+2322, *w62=w+2353, *w63=w+2386, *w64=w+2418, *w65=w+2483, *w66=w+2547, *w67=w+2611, *w68=w+2675, *w69=w+2867, *w70=w+3059;
-  casadi_real *w71=w+3283;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr02, *wr60, *wr61;
-  casadi_copy(arg[1], 2, w00);
-  for (rr=(&w01), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
-  wr02 = arg[0] ? arg[0] : casadi_zeros;
-  w03 = wr02[0];
-  w04 = wr02[1];
-  w05 = wr02[2];
-  w06 = wr02[8];
-  w07 = wr02[7];
-  w08 = wr02[3];
-  w09 = wr02[2];
-  w09  = (w08*w09);
-  w10 = wr02[6];
-  w09 += w10;
-  w11 = wr02[4];
-  w09 += w11;
-  w12 = cos( w09 );
-  w12  = (w07*w12);
-  w13  = (w06+w12);
-  w14 = wr02[9];
-  w09 = sin( w09 );
-  w09  = (w07*w09);
-  w15  = (w14+w09);
-  w16 = wr02[11];
-  w17 = wr02[1];
-  w17  = (w16-w17);
-  w12  = (w17*w12);
-  w18 = wr02[10];
-  w19 = wr02[0];
-  w19  = (w18-w19);
-  w09  = (w19*w09);
-  w12 -= w09;
-  w19 = casadi_sq( w19 );
-  w17 = casadi_sq( w17 );
-  w19 += w17;
-  w12 /= w19;
-  w19  = (w08*w12);
-  w17 = wr02[5];
-  w09  = (w11*w17);
-  w19 -= w09;
-  w19 = casadi_fabs( w19 );
-  w19  = (w07*w19);
-  w09 = wr02[12];
-  w20 = wr02[13];
-  w21 = wr02[14];
-  w22 = wr02[15];
-  w23 = wr02[21];
-  w24 = wr02[20];
-  w25 = wr02[16];
-  w26 = wr02[15];
-  w26  = (w25*w26);
-  w27 = wr02[19];
-  w26 += w27;
-  w28 = wr02[17];
-  w26 += w28;
-  w29 = cos( w26 );
-  w29  = (w24*w29);
-  w30  = (w23+w29);
-  w31 = wr02[22];
-  w26 = sin( w26 );
-  w26  = (w24*w26);
-  w32  = (w31+w26);
-  w33 = wr02[24];
-  w34 = wr02[14];
-  w34  = (w33-w34);
-  w29  = (w34*w29);
-  w35 = wr02[23];
-  w36 = wr02[13];
-  w36  = (w35-w36);
-  w26  = (w36*w26);
-  w29 -= w26;
-  w36 = casadi_sq( w36 );
-  w34 = casadi_sq( w34 );
-  w36 += w34;
-  w29 /= w36;
-  w36  = (w25*w29);
-  w34 = wr02[18];
-  w26  = (w28*w34);
-  w36 -= w26;
-  w36 = casadi_fabs( w36 );
-  w36  = (w24*w36);
-  w26 = wr02[25];
-  w37 = wr02[26];
-  w38 = wr02[27];
-  w39 = wr02[28];
-  w40 = casadi_inf;
-  w41 = 0.;
-  w42 = 0.;
-  w43 = 0.;
-  w44 = 0.;
-  w45 = 0.;
-  w46 = 0.;
-  w47 = 0.;
-  w48 = 0.;
-  w49 = 0.;
-  w50 = 0.;
-  w51 = 0.;
-  w52 = 0.;
-  w53 = 0.;
-  w54 = 0.;
-  w55 = 0.;
-  w56 = 0.;
-  w57 = 0.;
-  w58 = 0.;
-  rr=w59;
-  *rr++ = w03;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w13;
-  *rr++ = w15;
-  *rr++ = w12;
-  *rr++ = w19;
-  *rr++ = w08;
-  *rr++ = w11;
-  *rr++ = w17;
-  *rr++ = w10;
-  *rr++ = w07;
-  *rr++ = w06;
-  *rr++ = w14;
-  *rr++ = w18;
-  *rr++ = w16;
-  *rr++ = w09;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w30;
-  *rr++ = w32;
-  *rr++ = w29;
-  *rr++ = w36;
-  *rr++ = w25;
-  *rr++ = w28;
-  *rr++ = w34;
-  *rr++ = w27;
-  *rr++ = w24;
-  *rr++ = w23;
-  *rr++ = w31;
-  *rr++ = w35;
-  *rr++ = w33;
-  *rr++ = w26;
-  *rr++ = w37;
-  *rr++ = w38;
-  *rr++ = w39;
-  *rr++ = w40;
-  *rr++ = w41;
-  *rr++ = w42;
-  *rr++ = w43;
-  *rr++ = w44;
-  *rr++ = w45;
-  *rr++ = w46;
-  *rr++ = w47;
-  *rr++ = w48;
-  *rr++ = w49;
-  *rr++ = w50;
-  *rr++ = w51;
-  *rr++ = w52;
-  *rr++ = w53;
-  *rr++ = w54;
-  *rr++ = w55;
-  *rr++ = w56;
-  *rr++ = w57;
-  *rr++ = w58;
-  w03 = 0.;
-  wr60 = casadi_c6;
-  for (rr=(&w04), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w60, cr=wr60; i<31; ++i) (*rr++)  = ((*cr++)*w04);
-  for (rr=(&w05), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  wr61 = casadi_c6;
-  for (rr=(&w13), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
-  w15  = (w13-w05);
-  for (i=0, rr=w61, cr=wr61; i<31; ++i) (*rr++)  = ((*cr++)*w15);
-  for (i=0, rr=w61, cs=w61; i<31; ++i) (*rr++)  = (w05+(*cs++));
-  rr=w62;
-  *rr++ = w05;
-  for (i=0, cs=w61; i<31; ++i) *rr++ = *cs++;
-  *rr++ = w13;
-  for (rr=w63, cs=w62+1; cs!=w62+33; cs+=1) *rr++ = *cs;
-  rr=w64;
-  *rr++ = w03;
-  for (i=0, cs=w60; i<31; ++i) *rr++ = *cs++;
-  *rr++ = w04;
-  for (i=0, cs=w63; i<32; ++i) *rr++ = *cs++;
-  for (rr=w65, cs=w64+0; cs!=w64+64; cs+=1) *rr++ = *cs;
-  for (rr=w66, cs=w64+1; cs!=w64+65; cs+=1) *rr++ = *cs;
-  for (rr=w67, cs=w64+0; cs!=w64+64; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w66, cs=w67; i<64; ++i) (*rr++) -= (*cs++);
-  for (rr=w67, cs=w64+1; cs!=w64+65; cs+=1) *rr++ = *cs;
-  rr=w68;
-  for (i=0, cs=w65; i<64; ++i) *rr++ = *cs++;
-  for (i=0, cs=w66; i<64; ++i) *rr++ = *cs++;
-  for (i=0, cs=w67; i<64; ++i) *rr++ = *cs++;
-  for (i=0, rr=w69, cs=w68; i<3; ++i) for (j=0; j<64; ++j) rr[i+j*3] = *cs++;
-  arg1[0]=w59;
-  arg1[1]=w69;
-  res1[0]=w70;
-  res1[1]=w71;
-  if (casadi_f160(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w03), cs=w70+184; cs!=w70+185; cs+=1) *rr++ = *cs;
-  w04  = (w01<w03);
-  for (rr=(&w05), cs=w70+168; cs!=w70+169; cs+=1) *rr++ = *cs;
-  w13  = (w04?w05:0);
-  w15 = (! w04 );
-  for (rr=(&w12), cs=w70+171; cs!=w70+172; cs+=1) *rr++ = *cs;
-  w19  = (w01-w03);
-  w19  = (w12*w19);
-  w05 += w19;
-  w15  = (w15?w05:0);
-  w13 += w15;
-  for (rr=(&w15), cs=w70+201; cs!=w70+202; cs+=1) *rr++ = *cs;
-  w05  = (w01<w15);
-  for (rr=(&w19), cs=w70+185; cs!=w70+186; cs+=1) *rr++ = *cs;
-  w08  = (w05?w19:0);
-  w11 = (! w05 );
-  for (rr=(&w17), cs=w70+188; cs!=w70+189; cs+=1) *rr++ = *cs;
-  w10  = (w01-w15);
-  w10  = (w17*w10);
-  w19 += w10;
-  w11  = (w11?w19:0);
-  w08 += w11;
-  w13 -= w08;
-  w08 = casadi_sq( w13 );
-  for (rr=(&w11), cs=w70+169; cs!=w70+170; cs+=1) *rr++ = *cs;
-  w19  = (w04?w11:0);
-  w04 = (! w04 );
-  for (rr=(&w10), cs=w70+172; cs!=w70+173; cs+=1) *rr++ = *cs;
-  w07  = (w01-w03);
-  w07  = (w10*w07);
-  w11 += w07;
-  w04  = (w04?w11:0);
-  w19 += w04;
-  for (rr=(&w04), cs=w70+186; cs!=w70+187; cs+=1) *rr++ = *cs;
-  w11  = (w05?w04:0);
-  w05 = (! w05 );
-  for (rr=(&w07), cs=w70+189; cs!=w70+190; cs+=1) *rr++ = *cs;
-  w06  = (w01-w15);
-  w06  = (w07*w06);
-  w04 += w06;
-  w05  = (w05?w04:0);
-  w11 += w05;
-  w19 -= w11;
-  w11 = casadi_sq( w19 );
-  w08 += w11;
-  for (rr=(&w11), cs=w70+205; cs!=w70+206; cs+=1) *rr++ = *cs;
-  w05  = (w08<w11);
-  w08  = (w05?w08:0);
-  w04 = (! w05 );
-  w04  = (w04?w11:0);
-  w08 += w04;
-  if (res[0]) res[0][0] = w08;
-  w08  = (w05?w01:0);
-  w05 = (! w05 );
-  for (rr=(&w04), cs=w70+206; cs!=w70+207; cs+=1) *rr++ = *cs;
-  w05  = (w05?w04:0);
-  w08 += w05;
-  if (res[0]) res[0][1] = w08;
-  for (rr=(&w08), cs=w70+208; cs!=w70+209; cs+=1) *rr++ = *cs;
-  w05 = 0.;
-  w08  = (w08<w05);
-  w05 = 0.;
-  w12 -= w17;
-  w17  = (w13*w12);
-  w10 -= w07;
-  w07  = (w19*w10);
-  w17 += w07;
-  w05  = (w05<=w17);
-  w08  = (w08&&w05);
-  w05 = 1.;
-  for (rr=(&w17), cs=w70+213; cs!=w70+214; cs+=1) *rr++ = *cs;
-  w05 += w17;
-  w05  = (w08?w05:0);
-  w07 = (! w08 );
-  w07  = (w07?w17:0);
-  w05 += w07;
-  if (res[0]) res[0][2] = w05;
-  w05 = 0.;
-  w05  = (w05==w17);
-  w08  = (w08&&w05);
-  for (rr=(&w05), cs=w70+207; cs!=w70+208; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+214; cs!=w70+215; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][3] = w05;
-  w05  = (w08?w01:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+215; cs!=w70+216; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][4] = w05;
-  for (rr=(&w05), cs=w70+209; cs!=w70+210; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+216; cs!=w70+217; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][5] = w05;
-  for (rr=(&w05), cs=w70+210; cs!=w70+211; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+217; cs!=w70+218; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][6] = w05;
-  w05  = (w08?w13:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+218; cs!=w70+219; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][7] = w05;
-  w05  = (w08?w19:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+219; cs!=w70+220; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][8] = w05;
-  for (rr=(&w05), cs=w70+211; cs!=w70+212; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+220; cs!=w70+221; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][9] = w05;
-  for (rr=(&w05), cs=w70+212; cs!=w70+213; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+221; cs!=w70+222; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][10] = w05;
-  w05  = (w08?w12:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+222; cs!=w70+223; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][11] = w05;
-  w05  = (w08?w10:0);
-  w08 = (! w08 );
-  for (rr=(&w17), cs=w70+223; cs!=w70+224; cs+=1) *rr++ = *cs;
-  w08  = (w08?w17:0);
-  w05 += w08;
-  if (res[0]) res[0][12] = w05;
-  if (res[0]) res[0][13] = w13;
-  if (res[0]) res[0][14] = w19;
-  if (res[0]) res[0][15] = w12;
-  if (res[0]) res[0][16] = w10;
-  casadi_copy(w71, 128, res[1]);
-  w03  = (w01<=w03);
-  for (rr=(&w10), cs=w70+174; cs!=w70+175; cs+=1) *rr++ = *cs;
-  w03  = (w03?w10:0);
-  if (res[1]) res[1][128] = w03;
-  w01  = (w01<=w15);
-  for (rr=(&w15), cs=w70+191; cs!=w70+192; cs+=1) *rr++ = *cs;
-  w01  = (w01?w15:0);
-  if (res[1]) res[1][129] = w01;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_2_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f159(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_2_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_32_2_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_32_2_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_32_2_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_32_2_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_32_2_0_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_pass_32_2_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_32_2_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_32_2_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    case 1: return "o1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_32_2_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s74;
-    case 1: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_32_2_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s69;
-    case 1: return casadi_s77;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_2_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58;
-  if (sz_res) *sz_res = 12;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 3411;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_2_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 12*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 3411*sizeof(casadi_real);
-  return 0;
-}
-
 /* rk4_pass_loop_64_1:(i0[134],i1[3x64])->(o0[134x4],o1[2x64]) */
-static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w0=w+4419, *w2=w+4553, *w3=w+4687, *w4=w+4719, *w5=w+4751, *w6=w+4783;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  res1[1]=w3;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 134, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  res1[1]=w4;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 134, res[0]+134);
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  res1[1]=w5;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 134, res[0]+268);
-  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  res1[1]=w6;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 134, res[0]+402);
-  casadi_copy(w3, 32, res[1]);
-  if (res[1]) casadi_copy(w4, 32, res[1]+32);
-  if (res[1]) casadi_copy(w5, 32, res[1]+64);
-  if (res[1]) casadi_copy(w6, 32, res[1]+96);
-  return 0;
-}
-
-/* rk4_pass_32_2_1:(i0[29],i1[2])->(o0[23],o1[2x65]) */
 static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+2, *rr, *w000=w+4863, w001, w003, w004, w005, w006, w007, w008, w009, w010;
-  casadi_real w011, w012, w013, w014, w015, w016, w017, w018, w019, w020, w021, w022;
-  casadi_real w023, w024, w025, w026, w027, w028, w029, w030, w031, w032, w033, w034;
-  casadi_real w035, w036, w037, w038, w039, w040, w041, w042, w043, w044, w045, w046;
-  casadi_real w047, w048, w049, w050, w051, w052, w053, w054, w055, w056, w057, w058;
-  casadi_real w059, w060, w061, w062, w063, w064, w065, w066, w067, w068, w069, w070;
-  casadi_real w071, w072, w073, w074, w075, w076, w077, w078, w079, w080, w081, w082;
-  casadi_real w083, w084, w085, w086, w087, w088, w089, w090, w091, w092, w093, w094;
-  casadi_real w095, w096, w097, w098, w099, w100, w101, w102, w103, w104, w105, w106;
-  casadi_real w107, w108, w109, w110, w111, w112, w113, w114, w115, w116, w117, w118;
-  casadi_real w119, w120, w121, w122, w123, w124, w125, w126, w127, w128, w129, w130;
-  casadi_real w131, w132, w133, w134, w135, w136, *w137=w+4865, *w138=w+4999, *w139=w+5030, *w140=w+5061, *w141=w+5094, *w142=w+5126;
-  casadi_real *w143=w+5191, *w144=w+5255, *w145=w+5319, *w146=w+5383, *w147=w+5575, *w148=w+5767, *w149=w+6303;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr002, *wr138, *wr139;
-  casadi_copy(arg[1], 2, w000);
-  for (rr=(&w001), cs=w000+1; cs!=w000+2; cs+=1) *rr++ = *cs;
-  wr002 = arg[0] ? arg[0] : casadi_zeros;
-  w003 = wr002[0];
-  w004 = wr002[1];
-  w005 = wr002[2];
-  w006 = wr002[8];
-  w007 = wr002[7];
-  w008 = wr002[3];
-  w009 = wr002[2];
-  w009  = (w008*w009);
-  w010 = wr002[6];
-  w009 += w010;
-  w011 = wr002[4];
-  w009 += w011;
-  w012 = cos( w009 );
-  w012  = (w007*w012);
-  w013  = (w006+w012);
-  w014 = wr002[9];
-  w009 = sin( w009 );
-  w009  = (w007*w009);
-  w015  = (w014+w009);
-  w016 = wr002[11];
-  w017 = wr002[1];
-  w017  = (w016-w017);
-  w012  = (w017*w012);
-  w018 = wr002[10];
-  w019 = wr002[0];
-  w019  = (w018-w019);
-  w009  = (w019*w009);
-  w012 -= w009;
-  w019 = casadi_sq( w019 );
-  w017 = casadi_sq( w017 );
-  w019 += w017;
-  w012 /= w019;
-  w019  = (w008*w012);
-  w017 = wr002[5];
-  w009  = (w011*w017);
-  w019 -= w009;
-  w019 = casadi_fabs( w019 );
-  w019  = (w007*w019);
-  w009 = wr002[12];
-  w020 = wr002[13];
-  w021 = wr002[14];
-  w022 = wr002[15];
-  w023 = wr002[21];
-  w024 = wr002[20];
-  w025 = wr002[16];
-  w026 = wr002[15];
-  w026  = (w025*w026);
-  w027 = wr002[19];
-  w026 += w027;
-  w028 = wr002[17];
-  w026 += w028;
-  w029 = cos( w026 );
-  w029  = (w024*w029);
-  w030  = (w023+w029);
-  w031 = wr002[22];
-  w026 = sin( w026 );
-  w026  = (w024*w026);
-  w032  = (w031+w026);
-  w033 = wr002[24];
-  w034 = wr002[14];
-  w034  = (w033-w034);
-  w029  = (w034*w029);
-  w035 = wr002[23];
-  w036 = wr002[13];
-  w036  = (w035-w036);
-  w026  = (w036*w026);
-  w029 -= w026;
-  w036 = casadi_sq( w036 );
-  w034 = casadi_sq( w034 );
-  w036 += w034;
-  w029 /= w036;
-  w036  = (w025*w029);
-  w034 = wr002[18];
-  w026  = (w028*w034);
-  w036 -= w026;
-  w036 = casadi_fabs( w036 );
-  w036  = (w024*w036);
-  w026 = wr002[25];
-  w037 = wr002[26];
-  w038 = wr002[27];
-  w039 = wr002[28];
-  w040 = casadi_inf;
-  w041 = 0.;
-  w042 = 0.;
-  w043 = 0.;
-  w044 = 0.;
-  w045 = 0.;
-  w046 = 0.;
-  w047 = 0.;
-  w048 = 0.;
-  w049 = 0.;
-  w050 = 0.;
-  w051 = 0.;
-  w052 = 0.;
-  w053 = 0.;
-  w054 = 0.;
-  w055 = 0.;
-  w056 = 0.;
-  w057 = 0.;
-  w058 = 0.;
-  w059 = 0.;
-  w060 = -casadi_inf;
-  w061 = 0.;
-  w062 = 0.;
-  w063 = 0.;
-  w064 = 0.;
-  w065 = 0.;
-  w066 = 0.;
-  w067 = 0.;
-  w068 = 0.;
-  w069 = 0.;
-  w070 = 0.;
-  w071 = 0.;
-  w072 = 0.;
-  w073 = -casadi_inf;
-  w074 = 0.;
-  w075 = 0.;
-  w076 = 0.;
-  w077 = 0.;
-  w078 = 0.;
-  w079 = 0.;
-  w080 = 0.;
-  w081 = 0.;
-  w082 = 0.;
-  w083 = 0.;
-  w084 = 0.;
-  w085 = 0.;
-  w086 = -casadi_inf;
-  w087 = 0.;
-  w088 = 0.;
-  w089 = 0.;
-  w090 = 0.;
-  w091 = 0.;
-  w092 = 0.;
-  w093 = 0.;
-  w094 = 0.;
-  w095 = 0.;
-  w096 = 0.;
-  w097 = 0.;
-  w098 = 0.;
-  w099 = -casadi_inf;
-  w100 = 0.;
-  w101 = 0.;
-  w102 = 0.;
-  w103 = 0.;
-  w104 = 0.;
-  w105 = 0.;
-  w106 = 0.;
-  w107 = 0.;
-  w108 = 0.;
-  w109 = 0.;
-  w110 = 0.;
-  w111 = 0.;
-  w112 = -casadi_inf;
-  w113 = 0.;
-  w114 = 0.;
-  w115 = 0.;
-  w116 = 0.;
-  w117 = 0.;
-  w118 = 0.;
-  w119 = 0.;
-  w120 = 0.;
-  w121 = 0.;
-  w122 = 0.;
-  w123 = 0.;
-  w124 = 0.;
-  w125 = -casadi_inf;
-  w126 = 0.;
-  w127 = 0.;
-  w128 = 0.;
-  w129 = 0.;
-  w130 = 0.;
-  w131 = 0.;
-  w132 = 0.;
-  w133 = 0.;
-  w134 = 0.;
-  w135 = 0.;
-  w136 = 0.;
-  rr=w137;
-  *rr++ = w003;
-  *rr++ = w004;
-  *rr++ = w005;
-  *rr++ = w013;
-  *rr++ = w015;
-  *rr++ = w012;
-  *rr++ = w019;
-  *rr++ = w008;
-  *rr++ = w011;
-  *rr++ = w017;
-  *rr++ = w010;
-  *rr++ = w007;
-  *rr++ = w006;
-  *rr++ = w014;
-  *rr++ = w018;
-  *rr++ = w016;
-  *rr++ = w009;
-  *rr++ = w020;
-  *rr++ = w021;
-  *rr++ = w022;
-  *rr++ = w030;
-  *rr++ = w032;
-  *rr++ = w029;
-  *rr++ = w036;
-  *rr++ = w025;
-  *rr++ = w028;
-  *rr++ = w034;
-  *rr++ = w027;
-  *rr++ = w024;
-  *rr++ = w023;
-  *rr++ = w031;
-  *rr++ = w035;
-  *rr++ = w033;
-  *rr++ = w026;
-  *rr++ = w037;
-  *rr++ = w038;
-  *rr++ = w039;
-  *rr++ = w040;
-  *rr++ = w041;
-  *rr++ = w042;
-  *rr++ = w043;
-  *rr++ = w044;
-  *rr++ = w045;
-  *rr++ = w046;
-  *rr++ = w047;
-  *rr++ = w048;
-  *rr++ = w049;
-  *rr++ = w050;
-  *rr++ = w051;
-  *rr++ = w052;
-  *rr++ = w053;
-  *rr++ = w054;
-  *rr++ = w055;
-  *rr++ = w056;
-  *rr++ = w057;
-  *rr++ = w058;
-  *rr++ = w059;
-  *rr++ = w060;
-  *rr++ = w061;
-  *rr++ = w062;
-  *rr++ = w063;
-  *rr++ = w064;
-  *rr++ = w065;
-  *rr++ = w066;
-  *rr++ = w067;
-  *rr++ = w068;
-  *rr++ = w069;
-  *rr++ = w070;
-  *rr++ = w071;
-  *rr++ = w072;
-  *rr++ = w073;
-  *rr++ = w074;
-  *rr++ = w075;
-  *rr++ = w076;
-  *rr++ = w077;
-  *rr++ = w078;
-  *rr++ = w079;
-  *rr++ = w080;
-  *rr++ = w081;
-  *rr++ = w082;
-  *rr++ = w083;
-  *rr++ = w084;
-  *rr++ = w085;
-  *rr++ = w086;
-  *rr++ = w087;
-  *rr++ = w088;
-  *rr++ = w089;
-  *rr++ = w090;
-  *rr++ = w091;
-  *rr++ = w092;
-  *rr++ = w093;
-  *rr++ = w094;
-  *rr++ = w095;
-  *rr++ = w096;
-  *rr++ = w097;
-  *rr++ = w098;
-  *rr++ = w099;
-  *rr++ = w100;
-  *rr++ = w101;
-  *rr++ = w102;
-  *rr++ = w103;
-  *rr++ = w104;
-  *rr++ = w105;
-  *rr++ = w106;
-  *rr++ = w107;
-  *rr++ = w108;
-  *rr++ = w109;
-  *rr++ = w110;
-  *rr++ = w111;
-  *rr++ = w112;
-  *rr++ = w113;
-  *rr++ = w114;
-  *rr++ = w115;
-  *rr++ = w116;
-  *rr++ = w117;
-  *rr++ = w118;
-  *rr++ = w119;
-  *rr++ = w120;
-  *rr++ = w121;
-  *rr++ = w122;
-  *rr++ = w123;
-  *rr++ = w124;
-  *rr++ = w125;
-  *rr++ = w126;
-  *rr++ = w127;
-  *rr++ = w128;
-  *rr++ = w129;
-  *rr++ = w130;
-  *rr++ = w131;
-  *rr++ = w132;
-  *rr++ = w133;
-  *rr++ = w134;
-  *rr++ = w135;
-  *rr++ = w136;
-  w003 = 0.;
-  wr138 = casadi_c6;
-  for (rr=(&w004), cs=w000+0; cs!=w000+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w138, cr=wr138; i<31; ++i) (*rr++)  = ((*cr++)*w004);
-  for (rr=(&w005), cs=w000+0; cs!=w000+1; cs+=1) *rr++ = *cs;
-  wr139 = casadi_c6;
-  for (rr=(&w013), cs=w000+1; cs!=w000+2; cs+=1) *rr++ = *cs;
-  w015  = (w013-w005);
-  for (i=0, rr=w139, cr=wr139; i<31; ++i) (*rr++)  = ((*cr++)*w015);
-  for (i=0, rr=w139, cs=w139; i<31; ++i) (*rr++)  = (w005+(*cs++));
-  rr=w140;
-  *rr++ = w005;
-  for (i=0, cs=w139; i<31; ++i) *rr++ = *cs++;
-  *rr++ = w013;
-  for (rr=w141, cs=w140+1; cs!=w140+33; cs+=1) *rr++ = *cs;
-  rr=w142;
-  *rr++ = w003;
-  for (i=0, cs=w138; i<31; ++i) *rr++ = *cs++;
-  *rr++ = w004;
-  for (i=0, cs=w141; i<32; ++i) *rr++ = *cs++;
-  for (rr=w143, cs=w142+0; cs!=w142+64; cs+=1) *rr++ = *cs;
-  for (rr=w144, cs=w142+1; cs!=w142+65; cs+=1) *rr++ = *cs;
-  for (rr=w145, cs=w142+0; cs!=w142+64; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w144, cs=w145; i<64; ++i) (*rr++) -= (*cs++);
-  for (rr=w145, cs=w142+1; cs!=w142+65; cs+=1) *rr++ = *cs;
-  rr=w146;
-  for (i=0, cs=w143; i<64; ++i) *rr++ = *cs++;
-  for (i=0, cs=w144; i<64; ++i) *rr++ = *cs++;
-  for (i=0, cs=w145; i<64; ++i) *rr++ = *cs++;
-  for (i=0, rr=w147, cs=w146; i<3; ++i) for (j=0; j<64; ++j) rr[i+j*3] = *cs++;
-  arg1[0]=w137;
-  arg1[1]=w147;
-  res1[0]=w148;
-  res1[1]=w149;
-  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w003), cs=w148+418; cs!=w148+419; cs+=1) *rr++ = *cs;
-  w004  = (w001<w003);
-  for (rr=(&w005), cs=w148+402; cs!=w148+403; cs+=1) *rr++ = *cs;
-  w013  = (w004?w005:0);
-  w015 = (! w004 );
-  for (rr=(&w012), cs=w148+405; cs!=w148+406; cs+=1) *rr++ = *cs;
-  w019  = (w001-w003);
-  w019  = (w012*w019);
-  w005 += w019;
-  w015  = (w015?w005:0);
-  w013 += w015;
-  for (rr=(&w015), cs=w148+435; cs!=w148+436; cs+=1) *rr++ = *cs;
-  w005  = (w001<w015);
-  for (rr=(&w019), cs=w148+419; cs!=w148+420; cs+=1) *rr++ = *cs;
-  w008  = (w005?w019:0);
-  w011 = (! w005 );
-  for (rr=(&w017), cs=w148+422; cs!=w148+423; cs+=1) *rr++ = *cs;
-  w010  = (w001-w015);
-  w010  = (w017*w010);
-  w019 += w010;
-  w011  = (w011?w019:0);
-  w008 += w011;
-  w013 -= w008;
-  w008 = casadi_sq( w013 );
-  for (rr=(&w011), cs=w148+403; cs!=w148+404; cs+=1) *rr++ = *cs;
-  w019  = (w004?w011:0);
-  w004 = (! w004 );
-  for (rr=(&w010), cs=w148+406; cs!=w148+407; cs+=1) *rr++ = *cs;
-  w007  = (w001-w003);
-  w007  = (w010*w007);
-  w011 += w007;
-  w004  = (w004?w011:0);
-  w019 += w004;
-  for (rr=(&w004), cs=w148+420; cs!=w148+421; cs+=1) *rr++ = *cs;
-  w011  = (w005?w004:0);
-  w005 = (! w005 );
-  for (rr=(&w007), cs=w148+423; cs!=w148+424; cs+=1) *rr++ = *cs;
-  w006  = (w001-w015);
-  w006  = (w007*w006);
-  w004 += w006;
-  w005  = (w005?w004:0);
-  w011 += w005;
-  w019 -= w011;
-  w011 = casadi_sq( w019 );
-  w008 += w011;
-  for (rr=(&w011), cs=w148+439; cs!=w148+440; cs+=1) *rr++ = *cs;
-  w005  = (w008<w011);
-  w008  = (w005?w008:0);
-  w004 = (! w005 );
-  w004  = (w004?w011:0);
-  w008 += w004;
-  if (res[0]) res[0][0] = w008;
-  w008  = (w005?w001:0);
-  w005 = (! w005 );
-  for (rr=(&w004), cs=w148+440; cs!=w148+441; cs+=1) *rr++ = *cs;
-  w005  = (w005?w004:0);
-  w008 += w005;
-  if (res[0]) res[0][1] = w008;
-  for (rr=(&w008), cs=w148+442; cs!=w148+443; cs+=1) *rr++ = *cs;
-  w005 = 0.;
-  w008  = (w008<w005);
-  w005 = 0.;
-  w012 -= w017;
-  w017  = (w013*w012);
-  w010 -= w007;
-  w007  = (w019*w010);
-  w017 += w007;
-  w005  = (w005<=w017);
-  w008  = (w008&&w005);
-  w005 = 1.;
-  for (rr=(&w017), cs=w148+447; cs!=w148+448; cs+=1) *rr++ = *cs;
-  w005 += w017;
-  w005  = (w008?w005:0);
-  w007 = (! w008 );
-  w007  = (w007?w017:0);
-  w005 += w007;
-  if (res[0]) res[0][2] = w005;
-  w005 = 0.;
-  w005  = (w005==w017);
-  w008  = (w008&&w005);
-  for (rr=(&w005), cs=w148+441; cs!=w148+442; cs+=1) *rr++ = *cs;
-  w005  = (w008?w005:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w148+448; cs!=w148+449; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][3] = w005;
-  w005  = (w008?w001:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w148+449; cs!=w148+450; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][4] = w005;
-  for (rr=(&w005), cs=w148+443; cs!=w148+444; cs+=1) *rr++ = *cs;
-  w005  = (w008?w005:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w148+450; cs!=w148+451; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][5] = w005;
-  for (rr=(&w005), cs=w148+444; cs!=w148+445; cs+=1) *rr++ = *cs;
-  w005  = (w008?w005:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w148+451; cs!=w148+452; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][6] = w005;
-  w005  = (w008?w013:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w148+452; cs!=w148+453; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][7] = w005;
-  w005  = (w008?w019:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w148+453; cs!=w148+454; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][8] = w005;
-  for (rr=(&w005), cs=w148+445; cs!=w148+446; cs+=1) *rr++ = *cs;
-  w005  = (w008?w005:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w148+454; cs!=w148+455; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][9] = w005;
-  for (rr=(&w005), cs=w148+446; cs!=w148+447; cs+=1) *rr++ = *cs;
-  w005  = (w008?w005:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w148+455; cs!=w148+456; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][10] = w005;
-  w005  = (w008?w012:0);
-  w017 = (! w008 );
-  for (rr=(&w007), cs=w148+456; cs!=w148+457; cs+=1) *rr++ = *cs;
-  w017  = (w017?w007:0);
-  w005 += w017;
-  if (res[0]) res[0][11] = w005;
-  w005  = (w008?w010:0);
-  w008 = (! w008 );
-  for (rr=(&w017), cs=w148+457; cs!=w148+458; cs+=1) *rr++ = *cs;
-  w008  = (w008?w017:0);
-  w005 += w008;
-  if (res[0]) res[0][12] = w005;
-  if (res[0]) res[0][13] = w013;
-  if (res[0]) res[0][14] = w019;
-  if (res[0]) res[0][15] = w012;
-  if (res[0]) res[0][16] = w010;
-  w010 = 5.0000000000000000e-01;
-  for (rr=(&w012), cs=w148+462; cs!=w148+463; cs+=1) *rr++ = *cs;
-  w010  = (w010<w012);
-  w012 = 5.0000000000000000e-01;
-  for (rr=(&w019), cs=w148+465; cs!=w148+466; cs+=1) *rr++ = *cs;
-  w012  = (w012<w019);
-  w010  = (w010&&w012);
-  w012 = 0.;
-  for (rr=(&w019), cs=w148+460; cs!=w148+461; cs+=1) *rr++ = *cs;
-  for (rr=(&w013), cs=w148+458; cs!=w148+459; cs+=1) *rr++ = *cs;
-  w005  = (w019-w013);
-  for (rr=(&w008), cs=w148+463; cs!=w148+464; cs+=1) *rr++ = *cs;
-  w017  = (w019-w008);
-  w005 *= w017;
-  w017  = (w013-w008);
-  w005 *= w017;
-  w012  = (w012!=w005);
-  w010  = (w010&&w012);
-  for (rr=(&w012), cs=w148+459; cs!=w148+460; cs+=1) *rr++ = *cs;
-  for (rr=(&w017), cs=w148+461; cs!=w148+462; cs+=1) *rr++ = *cs;
-  w007  = (w012-w017);
-  w007  = (w008*w007);
-  for (rr=(&w004), cs=w148+464; cs!=w148+465; cs+=1) *rr++ = *cs;
-  w011  = (w017-w004);
-  w011  = (w013*w011);
-  w007 += w011;
-  w011  = (w004-w012);
-  w011  = (w019*w011);
-  w007 += w011;
-  w005  = (w010?w005:0);
-  w011 = (! w010 );
-  w006 = 1.;
-  w011  = (w011?w006:0);
-  w005 += w011;
-  w007 /= w005;
-  w011 = 0.;
-  w011  = (w007<w011);
-  w010  = (w010&&w011);
-  w011 = casadi_sq( w008 );
-  w006  = (w017-w012);
-  w011 *= w006;
-  w006 = casadi_sq( w013 );
-  w017  = (w004-w017);
-  w006 *= w017;
-  w011 += w006;
-  w006 = casadi_sq( w019 );
-  w004  = (w012-w004);
-  w006 *= w004;
-  w011 += w006;
-  w011 /= w005;
-  w005  = (w010?w007:0);
-  w006 = (! w010 );
-  w004 = -1.;
-  w006  = (w006?w004:0);
-  w005 += w006;
-  w005 = (2.* w005 );
-  w005  = (w011/w005);
-  w006 = (- w005 );
-  w019  = (w019<=w006);
-  w006  = (w006<=w008);
-  w019  = (w019&&w006);
-  w010  = (w010&&w019);
-  w019  = (w005+w013);
-  w019 = casadi_sq( w019 );
-  w019  = (w007*w019);
-  w019  = (w012+w019);
-  w007 = (2.* w007 );
-  w007 *= w013;
-  w007 += w011;
-  w005 += w013;
-  w007 *= w005;
-  w019 -= w007;
-  w007  = (w012<w019);
-  w010  = (w010&&w007);
-  w019  = (w010?w019:0);
-  w010 = (! w010 );
-  w010  = (w010?w012:0);
-  w019 += w010;
-  if (res[0]) res[0][17] = w019;
-  w019 = 5.0000000000000000e-01;
-  for (rr=(&w010), cs=w148+488; cs!=w148+489; cs+=1) *rr++ = *cs;
-  w019  = (w019<w010);
-  w010 = 5.0000000000000000e-01;
-  for (rr=(&w012), cs=w148+491; cs!=w148+492; cs+=1) *rr++ = *cs;
-  w010  = (w010<w012);
-  w019  = (w019&&w010);
-  w010 = 0.;
-  for (rr=(&w012), cs=w148+486; cs!=w148+487; cs+=1) *rr++ = *cs;
-  for (rr=(&w007), cs=w148+484; cs!=w148+485; cs+=1) *rr++ = *cs;
-  w005  = (w012-w007);
-  for (rr=(&w013), cs=w148+489; cs!=w148+490; cs+=1) *rr++ = *cs;
-  w011  = (w012-w013);
-  w005 *= w011;
-  w011  = (w007-w013);
-  w005 *= w011;
-  w010  = (w010!=w005);
-  w019  = (w019&&w010);
-  for (rr=(&w010), cs=w148+485; cs!=w148+486; cs+=1) *rr++ = *cs;
-  for (rr=(&w011), cs=w148+487; cs!=w148+488; cs+=1) *rr++ = *cs;
-  w006  = (w010-w011);
-  w006  = (w013*w006);
-  for (rr=(&w008), cs=w148+490; cs!=w148+491; cs+=1) *rr++ = *cs;
-  w004  = (w011-w008);
-  w004  = (w007*w004);
-  w006 += w004;
-  w004  = (w008-w010);
-  w004  = (w012*w004);
-  w006 += w004;
-  w005  = (w019?w005:0);
-  w004 = (! w019 );
-  w017 = 1.;
-  w004  = (w004?w017:0);
-  w005 += w004;
-  w006 /= w005;
-  w004 = 0.;
-  w004  = (w006<w004);
-  w019  = (w019&&w004);
-  w004 = casadi_sq( w013 );
-  w017  = (w011-w010);
-  w004 *= w017;
-  w017 = casadi_sq( w007 );
-  w011  = (w008-w011);
-  w017 *= w011;
-  w004 += w017;
-  w017 = casadi_sq( w012 );
-  w008  = (w010-w008);
-  w017 *= w008;
-  w004 += w017;
-  w004 /= w005;
-  w005  = (w019?w006:0);
-  w017 = (! w019 );
-  w008 = -1.;
-  w017  = (w017?w008:0);
-  w005 += w017;
-  w005 = (2.* w005 );
-  w005  = (w004/w005);
-  w017 = (- w005 );
-  w012  = (w012<=w017);
-  w017  = (w017<=w013);
-  w012  = (w012&&w017);
-  w019  = (w019&&w012);
-  w012  = (w005+w007);
-  w012 = casadi_sq( w012 );
-  w012  = (w006*w012);
-  w012  = (w010+w012);
-  w006 = (2.* w006 );
-  w006 *= w007;
-  w006 += w004;
-  w005 += w007;
-  w006 *= w005;
-  w012 -= w006;
-  w006  = (w010<w012);
-  w019  = (w019&&w006);
-  w012  = (w019?w012:0);
-  w019 = (! w019 );
-  w019  = (w019?w010:0);
-  w012 += w019;
-  w012 = (- w012 );
-  if (res[0]) res[0][18] = w012;
-  w012 = 5.0000000000000000e-01;
-  for (rr=(&w019), cs=w148+475; cs!=w148+476; cs+=1) *rr++ = *cs;
-  w012  = (w012<w019);
-  w019 = 5.0000000000000000e-01;
-  for (rr=(&w010), cs=w148+478; cs!=w148+479; cs+=1) *rr++ = *cs;
-  w019  = (w019<w010);
-  w012  = (w012&&w019);
-  w019 = 0.;
-  for (rr=(&w010), cs=w148+473; cs!=w148+474; cs+=1) *rr++ = *cs;
-  for (rr=(&w006), cs=w148+471; cs!=w148+472; cs+=1) *rr++ = *cs;
-  w005  = (w010-w006);
-  for (rr=(&w007), cs=w148+476; cs!=w148+477; cs+=1) *rr++ = *cs;
-  w004  = (w010-w007);
-  w005 *= w004;
-  w004  = (w006-w007);
-  w005 *= w004;
-  w019  = (w019!=w005);
-  w012  = (w012&&w019);
-  for (rr=(&w019), cs=w148+472; cs!=w148+473; cs+=1) *rr++ = *cs;
-  for (rr=(&w004), cs=w148+474; cs!=w148+475; cs+=1) *rr++ = *cs;
-  w017  = (w019-w004);
-  w017  = (w007*w017);
-  for (rr=(&w013), cs=w148+477; cs!=w148+478; cs+=1) *rr++ = *cs;
-  w008  = (w004-w013);
-  w008  = (w006*w008);
-  w017 += w008;
-  w008  = (w013-w019);
-  w008  = (w010*w008);
-  w017 += w008;
-  w005  = (w012?w005:0);
-  w008 = (! w012 );
-  w011 = 1.;
-  w008  = (w008?w011:0);
-  w005 += w008;
-  w017 /= w005;
-  w008 = 0.;
-  w008  = (w017<w008);
-  w012  = (w012&&w008);
-  w008 = casadi_sq( w007 );
-  w011  = (w004-w019);
-  w008 *= w011;
-  w011 = casadi_sq( w006 );
-  w004  = (w013-w004);
-  w011 *= w004;
-  w008 += w011;
-  w011 = casadi_sq( w010 );
-  w013  = (w019-w013);
-  w011 *= w013;
-  w008 += w011;
-  w008 /= w005;
-  w005  = (w012?w017:0);
-  w011 = (! w012 );
-  w013 = -1.;
-  w011  = (w011?w013:0);
-  w005 += w011;
-  w005 = (2.* w005 );
-  w005  = (w008/w005);
-  w011 = (- w005 );
-  w010  = (w010<=w011);
-  w011  = (w011<=w007);
-  w010  = (w010&&w011);
-  w012  = (w012&&w010);
-  w010  = (w005+w006);
-  w010 = casadi_sq( w010 );
-  w010  = (w017*w010);
-  w010  = (w019+w010);
-  w017 = (2.* w017 );
-  w017 *= w006;
-  w017 += w008;
-  w005 += w006;
-  w017 *= w005;
-  w010 -= w017;
-  w017  = (w019<w010);
-  w012  = (w012&&w017);
-  w010  = (w012?w010:0);
-  w012 = (! w012 );
-  w012  = (w012?w019:0);
-  w010 += w012;
-  if (res[0]) res[0][19] = w010;
-  w010 = 5.0000000000000000e-01;
-  for (rr=(&w012), cs=w148+501; cs!=w148+502; cs+=1) *rr++ = *cs;
-  w010  = (w010<w012);
-  w012 = 5.0000000000000000e-01;
-  for (rr=(&w019), cs=w148+504; cs!=w148+505; cs+=1) *rr++ = *cs;
-  w012  = (w012<w019);
-  w010  = (w010&&w012);
-  w012 = 0.;
-  for (rr=(&w019), cs=w148+499; cs!=w148+500; cs+=1) *rr++ = *cs;
-  for (rr=(&w017), cs=w148+497; cs!=w148+498; cs+=1) *rr++ = *cs;
-  w005  = (w019-w017);
-  for (rr=(&w006), cs=w148+502; cs!=w148+503; cs+=1) *rr++ = *cs;
-  w008  = (w019-w006);
-  w005 *= w008;
-  w008  = (w017-w006);
-  w005 *= w008;
-  w012  = (w012!=w005);
-  w010  = (w010&&w012);
-  for (rr=(&w012), cs=w148+498; cs!=w148+499; cs+=1) *rr++ = *cs;
-  for (rr=(&w008), cs=w148+500; cs!=w148+501; cs+=1) *rr++ = *cs;
-  w011  = (w012-w008);
-  w011  = (w006*w011);
-  for (rr=(&w007), cs=w148+503; cs!=w148+504; cs+=1) *rr++ = *cs;
-  w013  = (w008-w007);
-  w013  = (w017*w013);
-  w011 += w013;
-  w013  = (w007-w012);
-  w013  = (w019*w013);
-  w011 += w013;
-  w005  = (w010?w005:0);
-  w013 = (! w010 );
-  w004 = 1.;
-  w013  = (w013?w004:0);
-  w005 += w013;
-  w011 /= w005;
-  w013 = 0.;
-  w013  = (w011<w013);
-  w010  = (w010&&w013);
-  w013 = casadi_sq( w006 );
-  w004  = (w008-w012);
-  w013 *= w004;
-  w004 = casadi_sq( w017 );
-  w008  = (w007-w008);
-  w004 *= w008;
-  w013 += w004;
-  w004 = casadi_sq( w019 );
-  w007  = (w012-w007);
-  w004 *= w007;
-  w013 += w004;
-  w013 /= w005;
-  w005  = (w010?w011:0);
-  w004 = (! w010 );
-  w007 = -1.;
-  w004  = (w004?w007:0);
-  w005 += w004;
-  w005 = (2.* w005 );
-  w005  = (w013/w005);
-  w004 = (- w005 );
-  w019  = (w019<=w004);
-  w004  = (w004<=w006);
-  w019  = (w019&&w004);
-  w010  = (w010&&w019);
-  w019  = (w005+w017);
-  w019 = casadi_sq( w019 );
-  w019  = (w011*w019);
-  w019  = (w012+w019);
-  w011 = (2.* w011 );
-  w011 *= w017;
-  w011 += w013;
-  w005 += w017;
-  w011 *= w005;
-  w019 -= w011;
-  w011  = (w012<w019);
-  w010  = (w010&&w011);
-  w019  = (w010?w019:0);
-  w010 = (! w010 );
-  w010  = (w010?w012:0);
-  w019 += w010;
-  if (res[0]) res[0][20] = w019;
-  w019 = 5.0000000000000000e-01;
-  for (rr=(&w010), cs=w148+527; cs!=w148+528; cs+=1) *rr++ = *cs;
-  w019  = (w019<w010);
-  w010 = 5.0000000000000000e-01;
-  for (rr=(&w012), cs=w148+530; cs!=w148+531; cs+=1) *rr++ = *cs;
-  w010  = (w010<w012);
-  w019  = (w019&&w010);
-  w010 = 0.;
-  for (rr=(&w012), cs=w148+525; cs!=w148+526; cs+=1) *rr++ = *cs;
-  for (rr=(&w011), cs=w148+523; cs!=w148+524; cs+=1) *rr++ = *cs;
-  w005  = (w012-w011);
-  for (rr=(&w017), cs=w148+528; cs!=w148+529; cs+=1) *rr++ = *cs;
-  w013  = (w012-w017);
-  w005 *= w013;
-  w013  = (w011-w017);
-  w005 *= w013;
-  w010  = (w010!=w005);
-  w019  = (w019&&w010);
-  for (rr=(&w010), cs=w148+524; cs!=w148+525; cs+=1) *rr++ = *cs;
-  for (rr=(&w013), cs=w148+526; cs!=w148+527; cs+=1) *rr++ = *cs;
-  w004  = (w010-w013);
-  w004  = (w017*w004);
-  for (rr=(&w006), cs=w148+529; cs!=w148+530; cs+=1) *rr++ = *cs;
-  w007  = (w013-w006);
-  w007  = (w011*w007);
-  w004 += w007;
-  w007  = (w006-w010);
-  w007  = (w012*w007);
-  w004 += w007;
-  w005  = (w019?w005:0);
-  w007 = (! w019 );
-  w008 = 1.;
-  w007  = (w007?w008:0);
-  w005 += w007;
-  w004 /= w005;
-  w007 = 0.;
-  w007  = (w004<w007);
-  w019  = (w019&&w007);
-  w007 = casadi_sq( w017 );
-  w008  = (w013-w010);
-  w007 *= w008;
-  w008 = casadi_sq( w011 );
-  w013  = (w006-w013);
-  w008 *= w013;
-  w007 += w008;
-  w008 = casadi_sq( w012 );
-  w006  = (w010-w006);
-  w008 *= w006;
-  w007 += w008;
-  w007 /= w005;
-  w005  = (w019?w004:0);
-  w008 = (! w019 );
-  w006 = -1.;
-  w008  = (w008?w006:0);
-  w005 += w008;
-  w005 = (2.* w005 );
-  w005  = (w007/w005);
-  w008 = (- w005 );
-  w012  = (w012<=w008);
-  w008  = (w008<=w017);
-  w012  = (w012&&w008);
-  w019  = (w019&&w012);
-  w012  = (w005+w011);
-  w012 = casadi_sq( w012 );
-  w012  = (w004*w012);
-  w012  = (w010+w012);
-  w004 = (2.* w004 );
-  w004 *= w011;
-  w004 += w007;
-  w005 += w011;
-  w004 *= w005;
-  w012 -= w004;
-  w004  = (w010<w012);
-  w019  = (w019&&w004);
-  w012  = (w019?w012:0);
-  w019 = (! w019 );
-  w019  = (w019?w010:0);
-  w012 += w019;
-  w012 = (- w012 );
-  if (res[0]) res[0][21] = w012;
-  w012 = 5.0000000000000000e-01;
-  for (rr=(&w019), cs=w148+514; cs!=w148+515; cs+=1) *rr++ = *cs;
-  w012  = (w012<w019);
-  w019 = 5.0000000000000000e-01;
-  for (rr=(&w010), cs=w148+517; cs!=w148+518; cs+=1) *rr++ = *cs;
-  w019  = (w019<w010);
-  w012  = (w012&&w019);
-  w019 = 0.;
-  for (rr=(&w010), cs=w148+512; cs!=w148+513; cs+=1) *rr++ = *cs;
-  for (rr=(&w004), cs=w148+510; cs!=w148+511; cs+=1) *rr++ = *cs;
-  w005  = (w010-w004);
-  for (rr=(&w011), cs=w148+515; cs!=w148+516; cs+=1) *rr++ = *cs;
-  w007  = (w010-w011);
-  w005 *= w007;
-  w007  = (w004-w011);
-  w005 *= w007;
-  w019  = (w019!=w005);
-  w012  = (w012&&w019);
-  for (rr=(&w019), cs=w148+511; cs!=w148+512; cs+=1) *rr++ = *cs;
-  for (rr=(&w007), cs=w148+513; cs!=w148+514; cs+=1) *rr++ = *cs;
-  w008  = (w019-w007);
-  w008  = (w011*w008);
-  for (rr=(&w017), cs=w148+516; cs!=w148+517; cs+=1) *rr++ = *cs;
-  w006  = (w007-w017);
-  w006  = (w004*w006);
-  w008 += w006;
-  w006  = (w017-w019);
-  w006  = (w010*w006);
-  w008 += w006;
-  w005  = (w012?w005:0);
-  w006 = (! w012 );
-  w013 = 1.;
-  w006  = (w006?w013:0);
-  w005 += w006;
-  w008 /= w005;
-  w006 = 0.;
-  w006  = (w008<w006);
-  w012  = (w012&&w006);
-  w006 = casadi_sq( w011 );
-  w013  = (w007-w019);
-  w006 *= w013;
-  w013 = casadi_sq( w004 );
-  w007  = (w017-w007);
-  w013 *= w007;
-  w006 += w013;
-  w013 = casadi_sq( w010 );
-  w017  = (w019-w017);
-  w013 *= w017;
-  w006 += w013;
-  w006 /= w005;
-  w005  = (w012?w008:0);
-  w013 = (! w012 );
-  w017 = -1.;
-  w013  = (w013?w017:0);
-  w005 += w013;
-  w005 = (2.* w005 );
-  w005  = (w006/w005);
-  w013 = (- w005 );
-  w010  = (w010<=w013);
-  w013  = (w013<=w011);
-  w010  = (w010&&w013);
-  w012  = (w012&&w010);
-  w010  = (w005+w004);
-  w010 = casadi_sq( w010 );
-  w010  = (w008*w010);
-  w010  = (w019+w010);
-  w008 = (2.* w008 );
-  w008 *= w004;
-  w008 += w006;
-  w005 += w004;
-  w008 *= w005;
-  w010 -= w008;
-  w008  = (w019<w010);
-  w012  = (w012&&w008);
-  w010  = (w012?w010:0);
-  w012 = (! w012 );
-  w012  = (w012?w019:0);
-  w010 += w012;
-  if (res[0]) res[0][22] = w010;
-  casadi_copy(w149, 128, res[1]);
-  w003  = (w001<=w003);
-  for (rr=(&w010), cs=w148+408; cs!=w148+409; cs+=1) *rr++ = *cs;
-  w003  = (w003?w010:0);
-  if (res[1]) res[1][128] = w003;
-  w001  = (w001<=w015);
-  for (rr=(&w015), cs=w148+425; cs!=w148+426; cs+=1) *rr++ = *cs;
-  w001  = (w001?w015:0);
-  if (res[1]) res[1][129] = w001;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_2_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f161(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_2_1_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_32_2_1_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_32_2_1_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_32_2_1_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_32_2_1_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_32_2_1_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_pass_32_2_1_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_32_2_1_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_32_2_1_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    case 1: return "o1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_32_2_1_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s74;
-    case 1: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_32_2_1_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s76;
-    case 1: return casadi_s77;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_2_1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 136;
-  if (sz_res) *sz_res = 12;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 6431;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_32_2_1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 136*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 12*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 6431*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_pass_loop_64_0:(i0[56],i1[3x64])->(o0[56x4],o1[2x64]) */
-static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w0=w+1945, *w2=w+2001, *w3=w+2057, *w4=w+2089, *w5=w+2121, *w6=w+2153;
-  const casadi_real **arg1=arg+2, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  res1[1]=w3;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 56, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  res1[1]=w4;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 56, res[0]+56);
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  res1[1]=w5;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w2, 56, res[0]+112);
-  wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  res1[1]=w6;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 56, res[0]+168);
-  casadi_copy(w3, 32, res[1]);
-  if (res[1]) casadi_copy(w4, 32, res[1]+32);
-  if (res[1]) casadi_copy(w5, 32, res[1]+64);
-  if (res[1]) casadi_copy(w6, 32, res[1]+96);
-  return 0;
-}
-
-/* rk4_pass_64_1_0:(i0[29],i1[2])->(o0[17],o1[2x65]) */
-static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+2, *rr, *w00=w+2233, w01, w03, w04, w05, w06, w07, w08, w09, w10;
-  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22;
-  casadi_real w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34;
-  casadi_real w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
-  casadi_real w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58;
-  casadi_real *w59=w+2235, *w60=w+2291, *w61=w+2354, *w62=w+2419, *w63=w+2483, *w64=w+2547, *w65=w+2611, *w66=w+2803, *w67=w+2995, *w68=w+3219;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr02, *wr60;
-  casadi_copy(arg[1], 2, w00);
-  for (rr=(&w01), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  wr02 = arg[0] ? arg[0] : casadi_zeros;
-  w03 = wr02[0];
-  w04 = wr02[1];
-  w05 = wr02[2];
-  w06 = wr02[8];
-  w07 = wr02[7];
-  w08 = wr02[3];
-  w09 = wr02[2];
-  w09  = (w08*w09);
-  w10 = wr02[6];
-  w09 += w10;
-  w11 = wr02[4];
-  w09 += w11;
-  w12 = cos( w09 );
-  w12  = (w07*w12);
-  w13  = (w06+w12);
-  w14 = wr02[9];
-  w09 = sin( w09 );
-  w09  = (w07*w09);
-  w15  = (w14+w09);
-  w16 = wr02[11];
-  w17 = wr02[1];
-  w17  = (w16-w17);
-  w12  = (w17*w12);
-  w18 = wr02[10];
-  w19 = wr02[0];
-  w19  = (w18-w19);
-  w09  = (w19*w09);
-  w12 -= w09;
-  w19 = casadi_sq( w19 );
-  w17 = casadi_sq( w17 );
-  w19 += w17;
-  w12 /= w19;
-  w19  = (w08*w12);
-  w17 = wr02[5];
-  w09  = (w11*w17);
-  w19 -= w09;
-  w19 = casadi_fabs( w19 );
-  w19  = (w07*w19);
-  w09 = wr02[12];
-  w20 = wr02[13];
-  w21 = wr02[14];
-  w22 = wr02[15];
-  w23 = wr02[21];
-  w24 = wr02[20];
-  w25 = wr02[16];
-  w26 = wr02[15];
-  w26  = (w25*w26);
-  w27 = wr02[19];
-  w26 += w27;
-  w28 = wr02[17];
-  w26 += w28;
-  w29 = cos( w26 );
-  w29  = (w24*w29);
-  w30  = (w23+w29);
-  w31 = wr02[22];
-  w26 = sin( w26 );
-  w26  = (w24*w26);
-  w32  = (w31+w26);
-  w33 = wr02[24];
-  w34 = wr02[14];
-  w34  = (w33-w34);
-  w29  = (w34*w29);
-  w35 = wr02[23];
-  w36 = wr02[13];
-  w36  = (w35-w36);
-  w26  = (w36*w26);
-  w29 -= w26;
-  w36 = casadi_sq( w36 );
-  w34 = casadi_sq( w34 );
-  w36 += w34;
-  w29 /= w36;
-  w36  = (w25*w29);
-  w34 = wr02[18];
-  w26  = (w28*w34);
-  w36 -= w26;
-  w36 = casadi_fabs( w36 );
-  w36  = (w24*w36);
-  w26 = wr02[25];
-  w37 = wr02[26];
-  w38 = wr02[27];
-  w39 = wr02[28];
-  w40 = casadi_inf;
-  w41 = 0.;
-  w42 = 0.;
-  w43 = 0.;
-  w44 = 0.;
-  w45 = 0.;
-  w46 = 0.;
-  w47 = 0.;
-  w48 = 0.;
-  w49 = 0.;
-  w50 = 0.;
-  w51 = 0.;
-  w52 = 0.;
-  w53 = 0.;
-  w54 = 0.;
-  w55 = 0.;
-  w56 = 0.;
-  w57 = 0.;
-  w58 = 0.;
-  rr=w59;
-  *rr++ = w03;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w13;
-  *rr++ = w15;
-  *rr++ = w12;
-  *rr++ = w19;
-  *rr++ = w08;
-  *rr++ = w11;
-  *rr++ = w17;
-  *rr++ = w10;
-  *rr++ = w07;
-  *rr++ = w06;
-  *rr++ = w14;
-  *rr++ = w18;
-  *rr++ = w16;
-  *rr++ = w09;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w30;
-  *rr++ = w32;
-  *rr++ = w29;
-  *rr++ = w36;
-  *rr++ = w25;
-  *rr++ = w28;
-  *rr++ = w34;
-  *rr++ = w27;
-  *rr++ = w24;
-  *rr++ = w23;
-  *rr++ = w31;
-  *rr++ = w35;
-  *rr++ = w33;
-  *rr++ = w26;
-  *rr++ = w37;
-  *rr++ = w38;
-  *rr++ = w39;
-  *rr++ = w40;
-  *rr++ = w41;
-  *rr++ = w42;
-  *rr++ = w43;
-  *rr++ = w44;
-  *rr++ = w45;
-  *rr++ = w46;
-  *rr++ = w47;
-  *rr++ = w48;
-  *rr++ = w49;
-  *rr++ = w50;
-  *rr++ = w51;
-  *rr++ = w52;
-  *rr++ = w53;
-  *rr++ = w54;
-  *rr++ = w55;
-  *rr++ = w56;
-  *rr++ = w57;
-  *rr++ = w58;
-  w03 = 0.;
-  wr60 = casadi_c7;
-  for (rr=(&w04), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w60, cr=wr60; i<63; ++i) (*rr++)  = ((*cr++)*w04);
-  rr=w61;
-  *rr++ = w03;
-  for (i=0, cs=w60; i<63; ++i) *rr++ = *cs++;
-  *rr++ = w04;
-  for (rr=w62, cs=w61+0; cs!=w61+64; cs+=1) *rr++ = *cs;
-  for (rr=w63, cs=w61+1; cs!=w61+65; cs+=1) *rr++ = *cs;
-  for (rr=w64, cs=w61+0; cs!=w61+64; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w63, cs=w64; i<64; ++i) (*rr++) -= (*cs++);
-  for (rr=w64, cs=w61+1; cs!=w61+65; cs+=1) *rr++ = *cs;
-  rr=w65;
-  for (i=0, cs=w62; i<64; ++i) *rr++ = *cs++;
-  for (i=0, cs=w63; i<64; ++i) *rr++ = *cs++;
-  for (i=0, cs=w64; i<64; ++i) *rr++ = *cs++;
-  for (i=0, rr=w66, cs=w65; i<3; ++i) for (j=0; j<64; ++j) rr[i+j*3] = *cs++;
-  arg1[0]=w59;
-  arg1[1]=w66;
-  res1[0]=w67;
-  res1[1]=w68;
-  if (casadi_f164(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w03), cs=w67+184; cs!=w67+185; cs+=1) *rr++ = *cs;
-  w04  = (w01<w03);
-  for (rr=(&w05), cs=w67+168; cs!=w67+169; cs+=1) *rr++ = *cs;
-  w13  = (w04?w05:0);
-  w15 = (! w04 );
-  for (rr=(&w12), cs=w67+171; cs!=w67+172; cs+=1) *rr++ = *cs;
-  w19  = (w01-w03);
-  w19  = (w12*w19);
-  w05 += w19;
-  w15  = (w15?w05:0);
-  w13 += w15;
-  for (rr=(&w15), cs=w67+201; cs!=w67+202; cs+=1) *rr++ = *cs;
-  w05  = (w01<w15);
-  for (rr=(&w19), cs=w67+185; cs!=w67+186; cs+=1) *rr++ = *cs;
-  w08  = (w05?w19:0);
-  w11 = (! w05 );
-  for (rr=(&w17), cs=w67+188; cs!=w67+189; cs+=1) *rr++ = *cs;
-  w10  = (w01-w15);
-  w10  = (w17*w10);
-  w19 += w10;
-  w11  = (w11?w19:0);
-  w08 += w11;
-  w13 -= w08;
-  w08 = casadi_sq( w13 );
-  for (rr=(&w11), cs=w67+169; cs!=w67+170; cs+=1) *rr++ = *cs;
-  w19  = (w04?w11:0);
-  w04 = (! w04 );
-  for (rr=(&w10), cs=w67+172; cs!=w67+173; cs+=1) *rr++ = *cs;
-  w07  = (w01-w03);
-  w07  = (w10*w07);
-  w11 += w07;
-  w04  = (w04?w11:0);
-  w19 += w04;
-  for (rr=(&w04), cs=w67+186; cs!=w67+187; cs+=1) *rr++ = *cs;
-  w11  = (w05?w04:0);
-  w05 = (! w05 );
-  for (rr=(&w07), cs=w67+189; cs!=w67+190; cs+=1) *rr++ = *cs;
-  w06  = (w01-w15);
-  w06  = (w07*w06);
-  w04 += w06;
-  w05  = (w05?w04:0);
-  w11 += w05;
-  w19 -= w11;
-  w11 = casadi_sq( w19 );
-  w08 += w11;
-  for (rr=(&w11), cs=w67+205; cs!=w67+206; cs+=1) *rr++ = *cs;
-  w05  = (w08<w11);
-  w08  = (w05?w08:0);
-  w04 = (! w05 );
-  w04  = (w04?w11:0);
-  w08 += w04;
-  if (res[0]) res[0][0] = w08;
-  w08  = (w05?w01:0);
-  w05 = (! w05 );
-  for (rr=(&w04), cs=w67+206; cs!=w67+207; cs+=1) *rr++ = *cs;
-  w05  = (w05?w04:0);
-  w08 += w05;
-  if (res[0]) res[0][1] = w08;
-  for (rr=(&w08), cs=w67+208; cs!=w67+209; cs+=1) *rr++ = *cs;
-  w05 = 0.;
-  w08  = (w08<w05);
-  w05 = 0.;
-  w12 -= w17;
-  w17  = (w13*w12);
-  w10 -= w07;
-  w07  = (w19*w10);
-  w17 += w07;
-  w05  = (w05<=w17);
-  w08  = (w08&&w05);
-  w05 = 1.;
-  for (rr=(&w17), cs=w67+213; cs!=w67+214; cs+=1) *rr++ = *cs;
-  w05 += w17;
-  w05  = (w08?w05:0);
-  w07 = (! w08 );
-  w07  = (w07?w17:0);
-  w05 += w07;
-  if (res[0]) res[0][2] = w05;
-  w05 = 0.;
-  w05  = (w05==w17);
-  w08  = (w08&&w05);
-  for (rr=(&w05), cs=w67+207; cs!=w67+208; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+214; cs!=w67+215; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][3] = w05;
-  w05  = (w08?w01:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+215; cs!=w67+216; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][4] = w05;
-  for (rr=(&w05), cs=w67+209; cs!=w67+210; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+216; cs!=w67+217; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][5] = w05;
-  for (rr=(&w05), cs=w67+210; cs!=w67+211; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+217; cs!=w67+218; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][6] = w05;
-  w05  = (w08?w13:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+218; cs!=w67+219; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][7] = w05;
-  w05  = (w08?w19:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+219; cs!=w67+220; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][8] = w05;
-  for (rr=(&w05), cs=w67+211; cs!=w67+212; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+220; cs!=w67+221; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][9] = w05;
-  for (rr=(&w05), cs=w67+212; cs!=w67+213; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+221; cs!=w67+222; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][10] = w05;
-  w05  = (w08?w12:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+222; cs!=w67+223; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][11] = w05;
-  w05  = (w08?w10:0);
-  w08 = (! w08 );
-  for (rr=(&w17), cs=w67+223; cs!=w67+224; cs+=1) *rr++ = *cs;
-  w08  = (w08?w17:0);
-  w05 += w08;
-  if (res[0]) res[0][12] = w05;
-  if (res[0]) res[0][13] = w13;
-  if (res[0]) res[0][14] = w19;
-  if (res[0]) res[0][15] = w12;
-  if (res[0]) res[0][16] = w10;
-  casadi_copy(w68, 128, res[1]);
-  w03  = (w01<=w03);
-  for (rr=(&w10), cs=w67+174; cs!=w67+175; cs+=1) *rr++ = *cs;
-  w03  = (w03?w10:0);
-  if (res[1]) res[1][128] = w03;
-  w01  = (w01<=w15);
-  for (rr=(&w15), cs=w67+191; cs!=w67+192; cs+=1) *rr++ = *cs;
-  w01  = (w01?w15:0);
-  if (res[1]) res[1][129] = w01;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_64_1_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f163(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_64_1_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_64_1_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_64_1_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_64_1_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_64_1_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_64_1_0_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_pass_64_1_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_64_1_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_64_1_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    case 1: return "o1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_64_1_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s74;
-    case 1: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_64_1_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s69;
-    case 1: return casadi_s77;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_64_1_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58;
-  if (sz_res) *sz_res = 12;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 3347;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_64_1_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 12*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 3347*sizeof(casadi_real);
-  return 0;
-}
-
-/* rk4_pass_loop_64_1:(i0[134],i1[3x64])->(o0[134x4],o1[2x64]) */
-static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w0=w+4419, *w2=w+4553, *w3=w+4687, *w4=w+4719, *w5=w+4751, *w6=w+4783;
   const casadi_real **arg1=arg+2, *wr0, *wr1;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -47660,28 +46061,28 @@ static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr1;
   res1[0]=w2;
   res1[1]=w3;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 134, res[0]);
   wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
   res1[1]=w4;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 134, res[0]+134);
   wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr1;
   res1[0]=w2;
   res1[1]=w5;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w2, 134, res[0]+268);
   wr1 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
   res1[1]=w6;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 134, res[0]+402);
   casadi_copy(w3, 32, res[1]);
   if (res[1]) casadi_copy(w4, 32, res[1]+32);
@@ -47690,8 +46091,8 @@ static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_pass_64_1_1:(i0[29],i1[2])->(o0[23],o1[2x65]) */
-static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rk4_pass_64_1_1:(i0[29],i1[2])->(o0[27],o1[2x65]) */
+static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w000=w+4863, w001, w003, w004, w005, w006, w007, w008, w009, w010;
   casadi_real w011, w012, w013, w014, w015, w016, w017, w018, w019, w020, w021, w022;
@@ -48024,7 +46425,7 @@ static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* i
   *rr++ = w135;
   *rr++ = w136;
   w003 = 0.;
-  wr138 = casadi_c7;
+  wr138 = casadi_c8;
   for (rr=(&w004), cs=w000+0; cs!=w000+1; cs+=1) *rr++ = *cs;
   for (i=0, rr=w138, cr=wr138; i<63; ++i) (*rr++)  = ((*cr++)*w004);
   rr=w139;
@@ -48045,7 +46446,7 @@ static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=w144;
   res1[0]=w145;
   res1[1]=w146;
-  if (casadi_f166(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f161(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w003), cs=w145+418; cs!=w145+419; cs+=1) *rr++ = *cs;
   w004  = (w001<w003);
   for (rr=(&w005), cs=w145+402; cs!=w145+403; cs+=1) *rr++ = *cs;
@@ -48671,6 +47072,14 @@ static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* i
   w012  = (w012?w019:0);
   w010 += w012;
   if (res[0]) res[0][22] = w010;
+  for (rr=(&w010), cs=w145+470; cs!=w145+471; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][23] = w010;
+  for (rr=(&w010), cs=w145+483; cs!=w145+484; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][24] = w010;
+  for (rr=(&w010), cs=w145+509; cs!=w145+510; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][25] = w010;
+  for (rr=(&w010), cs=w145+522; cs!=w145+523; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][26] = w010;
   casadi_copy(w146, 128, res[1]);
   w003  = (w001<=w003);
   for (rr=(&w010), cs=w145+408; cs!=w145+409; cs+=1) *rr++ = *cs;
@@ -48684,7 +47093,7 @@ static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_64_1_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f165(arg, res, iw, w, mem);
+  return casadi_f160(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_64_1_1_checkout(void) {
@@ -48736,8 +47145,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_64_1_1_sparsity_in(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_64_1_1_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s76;
-    case 1: return casadi_s77;
+    case 0: return casadi_s79;
+    case 1: return casadi_s76;
     default: return 0;
   }
 }
@@ -48758,522 +47167,8 @@ CASADI_SYMBOL_EXPORT int rk4_pass_64_1_1_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* rk4_pass_loop_128_0:(i0[56],i1[3x128])->(o0[56x8],o1[2x128]) */
-static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w00=w+1945, *w02=w+2001, *w03=w+2057, *w04=w+2089, *w05=w+2121, *w06=w+2153, *w07=w+2185, *w08=w+2217, *w09=w+2249, *w10=w+2281;
-  const casadi_real **arg1=arg+2, *wr00, *wr01;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w03;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w02, 56, res[0]);
-  wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w04;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+56);
-  wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w05;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+112);
-  wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w06;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+168);
-  wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w07;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+224);
-  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w08;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+280);
-  wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w09;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+336);
-  wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w10;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+392);
-  casadi_copy(w03, 32, res[1]);
-  if (res[1]) casadi_copy(w04, 32, res[1]+32);
-  if (res[1]) casadi_copy(w05, 32, res[1]+64);
-  if (res[1]) casadi_copy(w06, 32, res[1]+96);
-  if (res[1]) casadi_copy(w07, 32, res[1]+128);
-  if (res[1]) casadi_copy(w08, 32, res[1]+160);
-  if (res[1]) casadi_copy(w09, 32, res[1]+192);
-  if (res[1]) casadi_copy(w10, 32, res[1]+224);
-  return 0;
-}
-
-/* rk4_pass_64_2_0:(i0[29],i1[2])->(o0[17],o1[2x129]) */
-static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+2, *rr, *w00=w+2361, w01, w03, w04, w05, w06, w07, w08, w09, w10;
-  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22;
-  casadi_real w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34;
-  casadi_real w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
-  casadi_real w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58;
-  casadi_real *w59=w+2363, *w60=w+2419, *w61=w+2482, *w62=w+2545, *w63=w+2610, *w64=w+2674, *w65=w+2803, *w66=w+2931, *w67=w+3059, *w68=w+3187, *w69=w+3571, *w70=w+3955;
-  casadi_real *w71=w+4403;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr02, *wr60, *wr61;
-  casadi_copy(arg[1], 2, w00);
-  for (rr=(&w01), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
-  wr02 = arg[0] ? arg[0] : casadi_zeros;
-  w03 = wr02[0];
-  w04 = wr02[1];
-  w05 = wr02[2];
-  w06 = wr02[8];
-  w07 = wr02[7];
-  w08 = wr02[3];
-  w09 = wr02[2];
-  w09  = (w08*w09);
-  w10 = wr02[6];
-  w09 += w10;
-  w11 = wr02[4];
-  w09 += w11;
-  w12 = cos( w09 );
-  w12  = (w07*w12);
-  w13  = (w06+w12);
-  w14 = wr02[9];
-  w09 = sin( w09 );
-  w09  = (w07*w09);
-  w15  = (w14+w09);
-  w16 = wr02[11];
-  w17 = wr02[1];
-  w17  = (w16-w17);
-  w12  = (w17*w12);
-  w18 = wr02[10];
-  w19 = wr02[0];
-  w19  = (w18-w19);
-  w09  = (w19*w09);
-  w12 -= w09;
-  w19 = casadi_sq( w19 );
-  w17 = casadi_sq( w17 );
-  w19 += w17;
-  w12 /= w19;
-  w19  = (w08*w12);
-  w17 = wr02[5];
-  w09  = (w11*w17);
-  w19 -= w09;
-  w19 = casadi_fabs( w19 );
-  w19  = (w07*w19);
-  w09 = wr02[12];
-  w20 = wr02[13];
-  w21 = wr02[14];
-  w22 = wr02[15];
-  w23 = wr02[21];
-  w24 = wr02[20];
-  w25 = wr02[16];
-  w26 = wr02[15];
-  w26  = (w25*w26);
-  w27 = wr02[19];
-  w26 += w27;
-  w28 = wr02[17];
-  w26 += w28;
-  w29 = cos( w26 );
-  w29  = (w24*w29);
-  w30  = (w23+w29);
-  w31 = wr02[22];
-  w26 = sin( w26 );
-  w26  = (w24*w26);
-  w32  = (w31+w26);
-  w33 = wr02[24];
-  w34 = wr02[14];
-  w34  = (w33-w34);
-  w29  = (w34*w29);
-  w35 = wr02[23];
-  w36 = wr02[13];
-  w36  = (w35-w36);
-  w26  = (w36*w26);
-  w29 -= w26;
-  w36 = casadi_sq( w36 );
-  w34 = casadi_sq( w34 );
-  w36 += w34;
-  w29 /= w36;
-  w36  = (w25*w29);
-  w34 = wr02[18];
-  w26  = (w28*w34);
-  w36 -= w26;
-  w36 = casadi_fabs( w36 );
-  w36  = (w24*w36);
-  w26 = wr02[25];
-  w37 = wr02[26];
-  w38 = wr02[27];
-  w39 = wr02[28];
-  w40 = casadi_inf;
-  w41 = 0.;
-  w42 = 0.;
-  w43 = 0.;
-  w44 = 0.;
-  w45 = 0.;
-  w46 = 0.;
-  w47 = 0.;
-  w48 = 0.;
-  w49 = 0.;
-  w50 = 0.;
-  w51 = 0.;
-  w52 = 0.;
-  w53 = 0.;
-  w54 = 0.;
-  w55 = 0.;
-  w56 = 0.;
-  w57 = 0.;
-  w58 = 0.;
-  rr=w59;
-  *rr++ = w03;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w13;
-  *rr++ = w15;
-  *rr++ = w12;
-  *rr++ = w19;
-  *rr++ = w08;
-  *rr++ = w11;
-  *rr++ = w17;
-  *rr++ = w10;
-  *rr++ = w07;
-  *rr++ = w06;
-  *rr++ = w14;
-  *rr++ = w18;
-  *rr++ = w16;
-  *rr++ = w09;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w30;
-  *rr++ = w32;
-  *rr++ = w29;
-  *rr++ = w36;
-  *rr++ = w25;
-  *rr++ = w28;
-  *rr++ = w34;
-  *rr++ = w27;
-  *rr++ = w24;
-  *rr++ = w23;
-  *rr++ = w31;
-  *rr++ = w35;
-  *rr++ = w33;
-  *rr++ = w26;
-  *rr++ = w37;
-  *rr++ = w38;
-  *rr++ = w39;
-  *rr++ = w40;
-  *rr++ = w41;
-  *rr++ = w42;
-  *rr++ = w43;
-  *rr++ = w44;
-  *rr++ = w45;
-  *rr++ = w46;
-  *rr++ = w47;
-  *rr++ = w48;
-  *rr++ = w49;
-  *rr++ = w50;
-  *rr++ = w51;
-  *rr++ = w52;
-  *rr++ = w53;
-  *rr++ = w54;
-  *rr++ = w55;
-  *rr++ = w56;
-  *rr++ = w57;
-  *rr++ = w58;
-  w03 = 0.;
-  wr60 = casadi_c7;
-  for (rr=(&w04), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w60, cr=wr60; i<63; ++i) (*rr++)  = ((*cr++)*w04);
-  for (rr=(&w05), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  wr61 = casadi_c7;
-  for (rr=(&w13), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
-  w15  = (w13-w05);
-  for (i=0, rr=w61, cr=wr61; i<63; ++i) (*rr++)  = ((*cr++)*w15);
-  for (i=0, rr=w61, cs=w61; i<63; ++i) (*rr++)  = (w05+(*cs++));
-  rr=w62;
-  *rr++ = w05;
-  for (i=0, cs=w61; i<63; ++i) *rr++ = *cs++;
-  *rr++ = w13;
-  for (rr=w63, cs=w62+1; cs!=w62+65; cs+=1) *rr++ = *cs;
-  rr=w64;
-  *rr++ = w03;
-  for (i=0, cs=w60; i<63; ++i) *rr++ = *cs++;
-  *rr++ = w04;
-  for (i=0, cs=w63; i<64; ++i) *rr++ = *cs++;
-  for (rr=w65, cs=w64+0; cs!=w64+128; cs+=1) *rr++ = *cs;
-  for (rr=w66, cs=w64+1; cs!=w64+129; cs+=1) *rr++ = *cs;
-  for (rr=w67, cs=w64+0; cs!=w64+128; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w66, cs=w67; i<128; ++i) (*rr++) -= (*cs++);
-  for (rr=w67, cs=w64+1; cs!=w64+129; cs+=1) *rr++ = *cs;
-  rr=w68;
-  for (i=0, cs=w65; i<128; ++i) *rr++ = *cs++;
-  for (i=0, cs=w66; i<128; ++i) *rr++ = *cs++;
-  for (i=0, cs=w67; i<128; ++i) *rr++ = *cs++;
-  for (i=0, rr=w69, cs=w68; i<3; ++i) for (j=0; j<128; ++j) rr[i+j*3] = *cs++;
-  arg1[0]=w59;
-  arg1[1]=w69;
-  res1[0]=w70;
-  res1[1]=w71;
-  if (casadi_f168(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w03), cs=w70+408; cs!=w70+409; cs+=1) *rr++ = *cs;
-  w04  = (w01<w03);
-  for (rr=(&w05), cs=w70+392; cs!=w70+393; cs+=1) *rr++ = *cs;
-  w13  = (w04?w05:0);
-  w15 = (! w04 );
-  for (rr=(&w12), cs=w70+395; cs!=w70+396; cs+=1) *rr++ = *cs;
-  w19  = (w01-w03);
-  w19  = (w12*w19);
-  w05 += w19;
-  w15  = (w15?w05:0);
-  w13 += w15;
-  for (rr=(&w15), cs=w70+425; cs!=w70+426; cs+=1) *rr++ = *cs;
-  w05  = (w01<w15);
-  for (rr=(&w19), cs=w70+409; cs!=w70+410; cs+=1) *rr++ = *cs;
-  w08  = (w05?w19:0);
-  w11 = (! w05 );
-  for (rr=(&w17), cs=w70+412; cs!=w70+413; cs+=1) *rr++ = *cs;
-  w10  = (w01-w15);
-  w10  = (w17*w10);
-  w19 += w10;
-  w11  = (w11?w19:0);
-  w08 += w11;
-  w13 -= w08;
-  w08 = casadi_sq( w13 );
-  for (rr=(&w11), cs=w70+393; cs!=w70+394; cs+=1) *rr++ = *cs;
-  w19  = (w04?w11:0);
-  w04 = (! w04 );
-  for (rr=(&w10), cs=w70+396; cs!=w70+397; cs+=1) *rr++ = *cs;
-  w07  = (w01-w03);
-  w07  = (w10*w07);
-  w11 += w07;
-  w04  = (w04?w11:0);
-  w19 += w04;
-  for (rr=(&w04), cs=w70+410; cs!=w70+411; cs+=1) *rr++ = *cs;
-  w11  = (w05?w04:0);
-  w05 = (! w05 );
-  for (rr=(&w07), cs=w70+413; cs!=w70+414; cs+=1) *rr++ = *cs;
-  w06  = (w01-w15);
-  w06  = (w07*w06);
-  w04 += w06;
-  w05  = (w05?w04:0);
-  w11 += w05;
-  w19 -= w11;
-  w11 = casadi_sq( w19 );
-  w08 += w11;
-  for (rr=(&w11), cs=w70+429; cs!=w70+430; cs+=1) *rr++ = *cs;
-  w05  = (w08<w11);
-  w08  = (w05?w08:0);
-  w04 = (! w05 );
-  w04  = (w04?w11:0);
-  w08 += w04;
-  if (res[0]) res[0][0] = w08;
-  w08  = (w05?w01:0);
-  w05 = (! w05 );
-  for (rr=(&w04), cs=w70+430; cs!=w70+431; cs+=1) *rr++ = *cs;
-  w05  = (w05?w04:0);
-  w08 += w05;
-  if (res[0]) res[0][1] = w08;
-  for (rr=(&w08), cs=w70+432; cs!=w70+433; cs+=1) *rr++ = *cs;
-  w05 = 0.;
-  w08  = (w08<w05);
-  w05 = 0.;
-  w12 -= w17;
-  w17  = (w13*w12);
-  w10 -= w07;
-  w07  = (w19*w10);
-  w17 += w07;
-  w05  = (w05<=w17);
-  w08  = (w08&&w05);
-  w05 = 1.;
-  for (rr=(&w17), cs=w70+437; cs!=w70+438; cs+=1) *rr++ = *cs;
-  w05 += w17;
-  w05  = (w08?w05:0);
-  w07 = (! w08 );
-  w07  = (w07?w17:0);
-  w05 += w07;
-  if (res[0]) res[0][2] = w05;
-  w05 = 0.;
-  w05  = (w05==w17);
-  w08  = (w08&&w05);
-  for (rr=(&w05), cs=w70+431; cs!=w70+432; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+438; cs!=w70+439; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][3] = w05;
-  w05  = (w08?w01:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+439; cs!=w70+440; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][4] = w05;
-  for (rr=(&w05), cs=w70+433; cs!=w70+434; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+440; cs!=w70+441; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][5] = w05;
-  for (rr=(&w05), cs=w70+434; cs!=w70+435; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+441; cs!=w70+442; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][6] = w05;
-  w05  = (w08?w13:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+442; cs!=w70+443; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][7] = w05;
-  w05  = (w08?w19:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+443; cs!=w70+444; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][8] = w05;
-  for (rr=(&w05), cs=w70+435; cs!=w70+436; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+444; cs!=w70+445; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][9] = w05;
-  for (rr=(&w05), cs=w70+436; cs!=w70+437; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+445; cs!=w70+446; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][10] = w05;
-  w05  = (w08?w12:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+446; cs!=w70+447; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][11] = w05;
-  w05  = (w08?w10:0);
-  w08 = (! w08 );
-  for (rr=(&w17), cs=w70+447; cs!=w70+448; cs+=1) *rr++ = *cs;
-  w08  = (w08?w17:0);
-  w05 += w08;
-  if (res[0]) res[0][12] = w05;
-  if (res[0]) res[0][13] = w13;
-  if (res[0]) res[0][14] = w19;
-  if (res[0]) res[0][15] = w12;
-  if (res[0]) res[0][16] = w10;
-  casadi_copy(w71, 256, res[1]);
-  w03  = (w01<=w03);
-  for (rr=(&w10), cs=w70+398; cs!=w70+399; cs+=1) *rr++ = *cs;
-  w03  = (w03?w10:0);
-  if (res[1]) res[1][256] = w03;
-  w01  = (w01<=w15);
-  for (rr=(&w15), cs=w70+415; cs!=w70+416; cs+=1) *rr++ = *cs;
-  w01  = (w01?w15:0);
-  if (res[1]) res[1][257] = w01;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_64_2_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f167(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_64_2_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_64_2_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_64_2_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_64_2_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_64_2_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_64_2_0_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_pass_64_2_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_64_2_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_64_2_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    case 1: return "o1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_64_2_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s74;
-    case 1: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_64_2_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s69;
-    case 1: return casadi_s78;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_64_2_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58;
-  if (sz_res) *sz_res = 12;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 4659;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_64_2_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 12*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 4659*sizeof(casadi_real);
-  return 0;
-}
-
 /* rk4_pass_loop_128_1:(i0[134],i1[3x128])->(o0[134x8],o1[2x128]) */
-static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+4419, *w02=w+4553, *w03=w+4687, *w04=w+4719, *w05=w+4751, *w06=w+4783, *w07=w+4815, *w08=w+4847, *w09=w+4879, *w10=w+4911;
   const casadi_real **arg1=arg+2, *wr00, *wr01;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -49282,56 +47177,56 @@ static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w03;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w02, 134, res[0]);
   wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w04;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+134);
   wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w05;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+268);
   wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w06;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+402);
   wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w07;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+536);
   wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w08;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+670);
   wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w09;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+804);
   wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w10;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+938);
   casadi_copy(w03, 32, res[1]);
   if (res[1]) casadi_copy(w04, 32, res[1]+32);
@@ -49344,8 +47239,8 @@ static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_pass_64_2_1:(i0[29],i1[2])->(o0[23],o1[2x129]) */
-static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rk4_pass_64_2_1:(i0[29],i1[2])->(o0[27],o1[2x129]) */
+static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w000=w+4991, w001, w003, w004, w005, w006, w007, w008, w009, w010;
   casadi_real w011, w012, w013, w014, w015, w016, w017, w018, w019, w020, w021, w022;
@@ -49678,11 +47573,11 @@ static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* i
   *rr++ = w135;
   *rr++ = w136;
   w003 = 0.;
-  wr138 = casadi_c7;
+  wr138 = casadi_c8;
   for (rr=(&w004), cs=w000+0; cs!=w000+1; cs+=1) *rr++ = *cs;
   for (i=0, rr=w138, cr=wr138; i<63; ++i) (*rr++)  = ((*cr++)*w004);
   for (rr=(&w005), cs=w000+0; cs!=w000+1; cs+=1) *rr++ = *cs;
-  wr139 = casadi_c7;
+  wr139 = casadi_c8;
   for (rr=(&w013), cs=w000+1; cs!=w000+2; cs+=1) *rr++ = *cs;
   w015  = (w013-w005);
   for (i=0, rr=w139, cr=wr139; i<63; ++i) (*rr++)  = ((*cr++)*w015);
@@ -49711,7 +47606,7 @@ static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=w147;
   res1[0]=w148;
   res1[1]=w149;
-  if (casadi_f170(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f167(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w003), cs=w148+954; cs!=w148+955; cs+=1) *rr++ = *cs;
   w004  = (w001<w003);
   for (rr=(&w005), cs=w148+938; cs!=w148+939; cs+=1) *rr++ = *cs;
@@ -50337,6 +48232,14 @@ static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* i
   w012  = (w012?w019:0);
   w010 += w012;
   if (res[0]) res[0][22] = w010;
+  for (rr=(&w010), cs=w148+1006; cs!=w148+1007; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][23] = w010;
+  for (rr=(&w010), cs=w148+1019; cs!=w148+1020; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][24] = w010;
+  for (rr=(&w010), cs=w148+1045; cs!=w148+1046; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][25] = w010;
+  for (rr=(&w010), cs=w148+1058; cs!=w148+1059; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][26] = w010;
   casadi_copy(w149, 256, res[1]);
   w003  = (w001<=w003);
   for (rr=(&w010), cs=w148+944; cs!=w148+945; cs+=1) *rr++ = *cs;
@@ -50350,7 +48253,7 @@ static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_64_2_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f169(arg, res, iw, w, mem);
+  return casadi_f166(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_64_2_1_checkout(void) {
@@ -50402,8 +48305,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_64_2_1_sparsity_in(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_64_2_1_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s76;
-    case 1: return casadi_s78;
+    case 0: return casadi_s79;
+    case 1: return casadi_s77;
     default: return 0;
   }
 }
@@ -50424,509 +48327,8 @@ CASADI_SYMBOL_EXPORT int rk4_pass_64_2_1_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* rk4_pass_loop_128_0:(i0[56],i1[3x128])->(o0[56x8],o1[2x128]) */
-static int casadi_f172(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w00=w+1945, *w02=w+2001, *w03=w+2057, *w04=w+2089, *w05=w+2121, *w06=w+2153, *w07=w+2185, *w08=w+2217, *w09=w+2249, *w10=w+2281;
-  const casadi_real **arg1=arg+2, *wr00, *wr01;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w03;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w02, 56, res[0]);
-  wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w04;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+56);
-  wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w05;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+112);
-  wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w06;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+168);
-  wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w07;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+224);
-  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w08;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+280);
-  wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w09;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+336);
-  wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w10;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+392);
-  casadi_copy(w03, 32, res[1]);
-  if (res[1]) casadi_copy(w04, 32, res[1]+32);
-  if (res[1]) casadi_copy(w05, 32, res[1]+64);
-  if (res[1]) casadi_copy(w06, 32, res[1]+96);
-  if (res[1]) casadi_copy(w07, 32, res[1]+128);
-  if (res[1]) casadi_copy(w08, 32, res[1]+160);
-  if (res[1]) casadi_copy(w09, 32, res[1]+192);
-  if (res[1]) casadi_copy(w10, 32, res[1]+224);
-  return 0;
-}
-
-/* rk4_pass_128_1_0:(i0[29],i1[2])->(o0[17],o1[2x129]) */
-static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+2, *rr, *w00=w+2361, w01, w03, w04, w05, w06, w07, w08, w09, w10;
-  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22;
-  casadi_real w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34;
-  casadi_real w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
-  casadi_real w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58;
-  casadi_real *w59=w+2363, *w60=w+2419, *w61=w+2546, *w62=w+2675, *w63=w+2803, *w64=w+2931, *w65=w+3059, *w66=w+3443, *w67=w+3827, *w68=w+4275;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr02, *wr60;
-  casadi_copy(arg[1], 2, w00);
-  for (rr=(&w01), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  wr02 = arg[0] ? arg[0] : casadi_zeros;
-  w03 = wr02[0];
-  w04 = wr02[1];
-  w05 = wr02[2];
-  w06 = wr02[8];
-  w07 = wr02[7];
-  w08 = wr02[3];
-  w09 = wr02[2];
-  w09  = (w08*w09);
-  w10 = wr02[6];
-  w09 += w10;
-  w11 = wr02[4];
-  w09 += w11;
-  w12 = cos( w09 );
-  w12  = (w07*w12);
-  w13  = (w06+w12);
-  w14 = wr02[9];
-  w09 = sin( w09 );
-  w09  = (w07*w09);
-  w15  = (w14+w09);
-  w16 = wr02[11];
-  w17 = wr02[1];
-  w17  = (w16-w17);
-  w12  = (w17*w12);
-  w18 = wr02[10];
-  w19 = wr02[0];
-  w19  = (w18-w19);
-  w09  = (w19*w09);
-  w12 -= w09;
-  w19 = casadi_sq( w19 );
-  w17 = casadi_sq( w17 );
-  w19 += w17;
-  w12 /= w19;
-  w19  = (w08*w12);
-  w17 = wr02[5];
-  w09  = (w11*w17);
-  w19 -= w09;
-  w19 = casadi_fabs( w19 );
-  w19  = (w07*w19);
-  w09 = wr02[12];
-  w20 = wr02[13];
-  w21 = wr02[14];
-  w22 = wr02[15];
-  w23 = wr02[21];
-  w24 = wr02[20];
-  w25 = wr02[16];
-  w26 = wr02[15];
-  w26  = (w25*w26);
-  w27 = wr02[19];
-  w26 += w27;
-  w28 = wr02[17];
-  w26 += w28;
-  w29 = cos( w26 );
-  w29  = (w24*w29);
-  w30  = (w23+w29);
-  w31 = wr02[22];
-  w26 = sin( w26 );
-  w26  = (w24*w26);
-  w32  = (w31+w26);
-  w33 = wr02[24];
-  w34 = wr02[14];
-  w34  = (w33-w34);
-  w29  = (w34*w29);
-  w35 = wr02[23];
-  w36 = wr02[13];
-  w36  = (w35-w36);
-  w26  = (w36*w26);
-  w29 -= w26;
-  w36 = casadi_sq( w36 );
-  w34 = casadi_sq( w34 );
-  w36 += w34;
-  w29 /= w36;
-  w36  = (w25*w29);
-  w34 = wr02[18];
-  w26  = (w28*w34);
-  w36 -= w26;
-  w36 = casadi_fabs( w36 );
-  w36  = (w24*w36);
-  w26 = wr02[25];
-  w37 = wr02[26];
-  w38 = wr02[27];
-  w39 = wr02[28];
-  w40 = casadi_inf;
-  w41 = 0.;
-  w42 = 0.;
-  w43 = 0.;
-  w44 = 0.;
-  w45 = 0.;
-  w46 = 0.;
-  w47 = 0.;
-  w48 = 0.;
-  w49 = 0.;
-  w50 = 0.;
-  w51 = 0.;
-  w52 = 0.;
-  w53 = 0.;
-  w54 = 0.;
-  w55 = 0.;
-  w56 = 0.;
-  w57 = 0.;
-  w58 = 0.;
-  rr=w59;
-  *rr++ = w03;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w13;
-  *rr++ = w15;
-  *rr++ = w12;
-  *rr++ = w19;
-  *rr++ = w08;
-  *rr++ = w11;
-  *rr++ = w17;
-  *rr++ = w10;
-  *rr++ = w07;
-  *rr++ = w06;
-  *rr++ = w14;
-  *rr++ = w18;
-  *rr++ = w16;
-  *rr++ = w09;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w30;
-  *rr++ = w32;
-  *rr++ = w29;
-  *rr++ = w36;
-  *rr++ = w25;
-  *rr++ = w28;
-  *rr++ = w34;
-  *rr++ = w27;
-  *rr++ = w24;
-  *rr++ = w23;
-  *rr++ = w31;
-  *rr++ = w35;
-  *rr++ = w33;
-  *rr++ = w26;
-  *rr++ = w37;
-  *rr++ = w38;
-  *rr++ = w39;
-  *rr++ = w40;
-  *rr++ = w41;
-  *rr++ = w42;
-  *rr++ = w43;
-  *rr++ = w44;
-  *rr++ = w45;
-  *rr++ = w46;
-  *rr++ = w47;
-  *rr++ = w48;
-  *rr++ = w49;
-  *rr++ = w50;
-  *rr++ = w51;
-  *rr++ = w52;
-  *rr++ = w53;
-  *rr++ = w54;
-  *rr++ = w55;
-  *rr++ = w56;
-  *rr++ = w57;
-  *rr++ = w58;
-  w03 = 0.;
-  wr60 = casadi_c8;
-  for (rr=(&w04), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w60, cr=wr60; i<127; ++i) (*rr++)  = ((*cr++)*w04);
-  rr=w61;
-  *rr++ = w03;
-  for (i=0, cs=w60; i<127; ++i) *rr++ = *cs++;
-  *rr++ = w04;
-  for (rr=w62, cs=w61+0; cs!=w61+128; cs+=1) *rr++ = *cs;
-  for (rr=w63, cs=w61+1; cs!=w61+129; cs+=1) *rr++ = *cs;
-  for (rr=w64, cs=w61+0; cs!=w61+128; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w63, cs=w64; i<128; ++i) (*rr++) -= (*cs++);
-  for (rr=w64, cs=w61+1; cs!=w61+129; cs+=1) *rr++ = *cs;
-  rr=w65;
-  for (i=0, cs=w62; i<128; ++i) *rr++ = *cs++;
-  for (i=0, cs=w63; i<128; ++i) *rr++ = *cs++;
-  for (i=0, cs=w64; i<128; ++i) *rr++ = *cs++;
-  for (i=0, rr=w66, cs=w65; i<3; ++i) for (j=0; j<128; ++j) rr[i+j*3] = *cs++;
-  arg1[0]=w59;
-  arg1[1]=w66;
-  res1[0]=w67;
-  res1[1]=w68;
-  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w03), cs=w67+408; cs!=w67+409; cs+=1) *rr++ = *cs;
-  w04  = (w01<w03);
-  for (rr=(&w05), cs=w67+392; cs!=w67+393; cs+=1) *rr++ = *cs;
-  w13  = (w04?w05:0);
-  w15 = (! w04 );
-  for (rr=(&w12), cs=w67+395; cs!=w67+396; cs+=1) *rr++ = *cs;
-  w19  = (w01-w03);
-  w19  = (w12*w19);
-  w05 += w19;
-  w15  = (w15?w05:0);
-  w13 += w15;
-  for (rr=(&w15), cs=w67+425; cs!=w67+426; cs+=1) *rr++ = *cs;
-  w05  = (w01<w15);
-  for (rr=(&w19), cs=w67+409; cs!=w67+410; cs+=1) *rr++ = *cs;
-  w08  = (w05?w19:0);
-  w11 = (! w05 );
-  for (rr=(&w17), cs=w67+412; cs!=w67+413; cs+=1) *rr++ = *cs;
-  w10  = (w01-w15);
-  w10  = (w17*w10);
-  w19 += w10;
-  w11  = (w11?w19:0);
-  w08 += w11;
-  w13 -= w08;
-  w08 = casadi_sq( w13 );
-  for (rr=(&w11), cs=w67+393; cs!=w67+394; cs+=1) *rr++ = *cs;
-  w19  = (w04?w11:0);
-  w04 = (! w04 );
-  for (rr=(&w10), cs=w67+396; cs!=w67+397; cs+=1) *rr++ = *cs;
-  w07  = (w01-w03);
-  w07  = (w10*w07);
-  w11 += w07;
-  w04  = (w04?w11:0);
-  w19 += w04;
-  for (rr=(&w04), cs=w67+410; cs!=w67+411; cs+=1) *rr++ = *cs;
-  w11  = (w05?w04:0);
-  w05 = (! w05 );
-  for (rr=(&w07), cs=w67+413; cs!=w67+414; cs+=1) *rr++ = *cs;
-  w06  = (w01-w15);
-  w06  = (w07*w06);
-  w04 += w06;
-  w05  = (w05?w04:0);
-  w11 += w05;
-  w19 -= w11;
-  w11 = casadi_sq( w19 );
-  w08 += w11;
-  for (rr=(&w11), cs=w67+429; cs!=w67+430; cs+=1) *rr++ = *cs;
-  w05  = (w08<w11);
-  w08  = (w05?w08:0);
-  w04 = (! w05 );
-  w04  = (w04?w11:0);
-  w08 += w04;
-  if (res[0]) res[0][0] = w08;
-  w08  = (w05?w01:0);
-  w05 = (! w05 );
-  for (rr=(&w04), cs=w67+430; cs!=w67+431; cs+=1) *rr++ = *cs;
-  w05  = (w05?w04:0);
-  w08 += w05;
-  if (res[0]) res[0][1] = w08;
-  for (rr=(&w08), cs=w67+432; cs!=w67+433; cs+=1) *rr++ = *cs;
-  w05 = 0.;
-  w08  = (w08<w05);
-  w05 = 0.;
-  w12 -= w17;
-  w17  = (w13*w12);
-  w10 -= w07;
-  w07  = (w19*w10);
-  w17 += w07;
-  w05  = (w05<=w17);
-  w08  = (w08&&w05);
-  w05 = 1.;
-  for (rr=(&w17), cs=w67+437; cs!=w67+438; cs+=1) *rr++ = *cs;
-  w05 += w17;
-  w05  = (w08?w05:0);
-  w07 = (! w08 );
-  w07  = (w07?w17:0);
-  w05 += w07;
-  if (res[0]) res[0][2] = w05;
-  w05 = 0.;
-  w05  = (w05==w17);
-  w08  = (w08&&w05);
-  for (rr=(&w05), cs=w67+431; cs!=w67+432; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+438; cs!=w67+439; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][3] = w05;
-  w05  = (w08?w01:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+439; cs!=w67+440; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][4] = w05;
-  for (rr=(&w05), cs=w67+433; cs!=w67+434; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+440; cs!=w67+441; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][5] = w05;
-  for (rr=(&w05), cs=w67+434; cs!=w67+435; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+441; cs!=w67+442; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][6] = w05;
-  w05  = (w08?w13:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+442; cs!=w67+443; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][7] = w05;
-  w05  = (w08?w19:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+443; cs!=w67+444; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][8] = w05;
-  for (rr=(&w05), cs=w67+435; cs!=w67+436; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+444; cs!=w67+445; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][9] = w05;
-  for (rr=(&w05), cs=w67+436; cs!=w67+437; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+445; cs!=w67+446; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][10] = w05;
-  w05  = (w08?w12:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+446; cs!=w67+447; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][11] = w05;
-  w05  = (w08?w10:0);
-  w08 = (! w08 );
-  for (rr=(&w17), cs=w67+447; cs!=w67+448; cs+=1) *rr++ = *cs;
-  w08  = (w08?w17:0);
-  w05 += w08;
-  if (res[0]) res[0][12] = w05;
-  if (res[0]) res[0][13] = w13;
-  if (res[0]) res[0][14] = w19;
-  if (res[0]) res[0][15] = w12;
-  if (res[0]) res[0][16] = w10;
-  casadi_copy(w68, 256, res[1]);
-  w03  = (w01<=w03);
-  for (rr=(&w10), cs=w67+398; cs!=w67+399; cs+=1) *rr++ = *cs;
-  w03  = (w03?w10:0);
-  if (res[1]) res[1][256] = w03;
-  w01  = (w01<=w15);
-  for (rr=(&w15), cs=w67+415; cs!=w67+416; cs+=1) *rr++ = *cs;
-  w01  = (w01?w15:0);
-  if (res[1]) res[1][257] = w01;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_128_1_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f171(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_128_1_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_128_1_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_128_1_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_128_1_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_128_1_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_128_1_0_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_pass_128_1_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_128_1_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_128_1_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    case 1: return "o1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_1_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s74;
-    case 1: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_1_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s69;
-    case 1: return casadi_s78;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_128_1_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58;
-  if (sz_res) *sz_res = 12;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 4531;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_128_1_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 12*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 4531*sizeof(casadi_real);
-  return 0;
-}
-
 /* rk4_pass_loop_128_1:(i0[134],i1[3x128])->(o0[134x8],o1[2x128]) */
-static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+4419, *w02=w+4553, *w03=w+4687, *w04=w+4719, *w05=w+4751, *w06=w+4783, *w07=w+4815, *w08=w+4847, *w09=w+4879, *w10=w+4911;
   const casadi_real **arg1=arg+2, *wr00, *wr01;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -50935,56 +48337,56 @@ static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w03;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w02, 134, res[0]);
   wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w04;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+134);
   wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w05;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+268);
   wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w06;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+402);
   wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w07;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+536);
   wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w08;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+670);
   wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w09;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+804);
   wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w10;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+938);
   casadi_copy(w03, 32, res[1]);
   if (res[1]) casadi_copy(w04, 32, res[1]+32);
@@ -50997,8 +48399,8 @@ static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_pass_128_1_1:(i0[29],i1[2])->(o0[23],o1[2x129]) */
-static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rk4_pass_128_1_1:(i0[29],i1[2])->(o0[27],o1[2x129]) */
+static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w000=w+4991, w001, w003, w004, w005, w006, w007, w008, w009, w010;
   casadi_real w011, w012, w013, w014, w015, w016, w017, w018, w019, w020, w021, w022;
@@ -51331,7 +48733,7 @@ static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* i
   *rr++ = w135;
   *rr++ = w136;
   w003 = 0.;
-  wr138 = casadi_c8;
+  wr138 = casadi_c7;
   for (rr=(&w004), cs=w000+0; cs!=w000+1; cs+=1) *rr++ = *cs;
   for (i=0, rr=w138, cr=wr138; i<127; ++i) (*rr++)  = ((*cr++)*w004);
   rr=w139;
@@ -51352,7 +48754,7 @@ static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=w144;
   res1[0]=w145;
   res1[1]=w146;
-  if (casadi_f174(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f169(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w003), cs=w145+954; cs!=w145+955; cs+=1) *rr++ = *cs;
   w004  = (w001<w003);
   for (rr=(&w005), cs=w145+938; cs!=w145+939; cs+=1) *rr++ = *cs;
@@ -51978,6 +49380,14 @@ static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* i
   w012  = (w012?w019:0);
   w010 += w012;
   if (res[0]) res[0][22] = w010;
+  for (rr=(&w010), cs=w145+1006; cs!=w145+1007; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][23] = w010;
+  for (rr=(&w010), cs=w145+1019; cs!=w145+1020; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][24] = w010;
+  for (rr=(&w010), cs=w145+1045; cs!=w145+1046; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][25] = w010;
+  for (rr=(&w010), cs=w145+1058; cs!=w145+1059; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][26] = w010;
   casadi_copy(w146, 256, res[1]);
   w003  = (w001<=w003);
   for (rr=(&w010), cs=w145+944; cs!=w145+945; cs+=1) *rr++ = *cs;
@@ -51991,7 +49401,7 @@ static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_128_1_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f173(arg, res, iw, w, mem);
+  return casadi_f168(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_128_1_1_checkout(void) {
@@ -52043,8 +49453,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_1_1_sparsity_in(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_1_1_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s76;
-    case 1: return casadi_s78;
+    case 0: return casadi_s79;
+    case 1: return casadi_s77;
     default: return 0;
   }
 }
@@ -52065,603 +49475,8 @@ CASADI_SYMBOL_EXPORT int rk4_pass_128_1_1_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* rk4_pass_chunk_0_acc10:(i0[56],i1[3x160])->(o0[56x10],o1[2x160]) */
-static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w00=w+1945, *w02=w+2001, *w03=w+2057, *w04=w+2089, *w05=w+2121, *w06=w+2153, *w07=w+2185, *w08=w+2217, *w09=w+2249, *w10=w+2281, *w11=w+2313;
-  casadi_real *w12=w+2345;
-  const casadi_real **arg1=arg+2, *wr00, *wr01;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w03;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w02, 56, res[0]);
-  wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w04;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+56);
-  wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w05;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+112);
-  wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w06;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+168);
-  wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w07;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+224);
-  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w08;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+280);
-  wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w09;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+336);
-  wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w10;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+392);
-  wr01 = arg[1] ? arg[1]+384 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w11;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+448);
-  wr01 = arg[1] ? arg[1]+432 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w12;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+504);
-  casadi_copy(w03, 32, res[1]);
-  if (res[1]) casadi_copy(w04, 32, res[1]+32);
-  if (res[1]) casadi_copy(w05, 32, res[1]+64);
-  if (res[1]) casadi_copy(w06, 32, res[1]+96);
-  if (res[1]) casadi_copy(w07, 32, res[1]+128);
-  if (res[1]) casadi_copy(w08, 32, res[1]+160);
-  if (res[1]) casadi_copy(w09, 32, res[1]+192);
-  if (res[1]) casadi_copy(w10, 32, res[1]+224);
-  if (res[1]) casadi_copy(w11, 32, res[1]+256);
-  if (res[1]) casadi_copy(w12, 32, res[1]+288);
-  return 0;
-}
-
-/* rk4_pass_loop_256_0:(i0[56],i1[3x256])->(o0[56x16],o1[2x256]) */
-static int casadi_f176(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w00=w+2425, *w02=w+2481, *w03=w+2537, *w04=w+2569, *w05=w+2601, *w06=w+2633, *w07=w+2665, *w08=w+2697, *w10=w+2729, *w11=w+3289;
-  const casadi_real **arg1=arg+2, *wr00, *wr01, *wr09;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w03;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w02, 56, res[0]);
-  wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w04;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+56);
-  wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w05;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+112);
-  wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w06;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+168);
-  wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w07;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+224);
-  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w08;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+280);
-  wr09 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr09;
-  res1[0]=w10;
-  res1[1]=w11;
-  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w10, 560, res[0]+336);
-  casadi_copy(w03, 32, res[1]);
-  if (res[1]) casadi_copy(w04, 32, res[1]+32);
-  if (res[1]) casadi_copy(w05, 32, res[1]+64);
-  if (res[1]) casadi_copy(w06, 32, res[1]+96);
-  if (res[1]) casadi_copy(w07, 32, res[1]+128);
-  if (res[1]) casadi_copy(w08, 32, res[1]+160);
-  if (res[1]) casadi_copy(w11, 320, res[1]+192);
-  return 0;
-}
-
-/* rk4_pass_128_2_0:(i0[29],i1[2])->(o0[17],o1[2x257]) */
-static int casadi_f175(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+2, *rr, *w00=w+4137, w01, w03, w04, w05, w06, w07, w08, w09, w10;
-  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22;
-  casadi_real w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34;
-  casadi_real w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
-  casadi_real w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58;
-  casadi_real *w59=w+4139, *w60=w+4195, *w61=w+4322, *w62=w+4449, *w63=w+4578, *w64=w+4706, *w65=w+4963, *w66=w+5219, *w67=w+5475, *w68=w+5731, *w69=w+6499, *w70=w+7267;
-  casadi_real *w71=w+8163;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr02, *wr60, *wr61;
-  casadi_copy(arg[1], 2, w00);
-  for (rr=(&w01), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
-  wr02 = arg[0] ? arg[0] : casadi_zeros;
-  w03 = wr02[0];
-  w04 = wr02[1];
-  w05 = wr02[2];
-  w06 = wr02[8];
-  w07 = wr02[7];
-  w08 = wr02[3];
-  w09 = wr02[2];
-  w09  = (w08*w09);
-  w10 = wr02[6];
-  w09 += w10;
-  w11 = wr02[4];
-  w09 += w11;
-  w12 = cos( w09 );
-  w12  = (w07*w12);
-  w13  = (w06+w12);
-  w14 = wr02[9];
-  w09 = sin( w09 );
-  w09  = (w07*w09);
-  w15  = (w14+w09);
-  w16 = wr02[11];
-  w17 = wr02[1];
-  w17  = (w16-w17);
-  w12  = (w17*w12);
-  w18 = wr02[10];
-  w19 = wr02[0];
-  w19  = (w18-w19);
-  w09  = (w19*w09);
-  w12 -= w09;
-  w19 = casadi_sq( w19 );
-  w17 = casadi_sq( w17 );
-  w19 += w17;
-  w12 /= w19;
-  w19  = (w08*w12);
-  w17 = wr02[5];
-  w09  = (w11*w17);
-  w19 -= w09;
-  w19 = casadi_fabs( w19 );
-  w19  = (w07*w19);
-  w09 = wr02[12];
-  w20 = wr02[13];
-  w21 = wr02[14];
-  w22 = wr02[15];
-  w23 = wr02[21];
-  w24 = wr02[20];
-  w25 = wr02[16];
-  w26 = wr02[15];
-  w26  = (w25*w26);
-  w27 = wr02[19];
-  w26 += w27;
-  w28 = wr02[17];
-  w26 += w28;
-  w29 = cos( w26 );
-  w29  = (w24*w29);
-  w30  = (w23+w29);
-  w31 = wr02[22];
-  w26 = sin( w26 );
-  w26  = (w24*w26);
-  w32  = (w31+w26);
-  w33 = wr02[24];
-  w34 = wr02[14];
-  w34  = (w33-w34);
-  w29  = (w34*w29);
-  w35 = wr02[23];
-  w36 = wr02[13];
-  w36  = (w35-w36);
-  w26  = (w36*w26);
-  w29 -= w26;
-  w36 = casadi_sq( w36 );
-  w34 = casadi_sq( w34 );
-  w36 += w34;
-  w29 /= w36;
-  w36  = (w25*w29);
-  w34 = wr02[18];
-  w26  = (w28*w34);
-  w36 -= w26;
-  w36 = casadi_fabs( w36 );
-  w36  = (w24*w36);
-  w26 = wr02[25];
-  w37 = wr02[26];
-  w38 = wr02[27];
-  w39 = wr02[28];
-  w40 = casadi_inf;
-  w41 = 0.;
-  w42 = 0.;
-  w43 = 0.;
-  w44 = 0.;
-  w45 = 0.;
-  w46 = 0.;
-  w47 = 0.;
-  w48 = 0.;
-  w49 = 0.;
-  w50 = 0.;
-  w51 = 0.;
-  w52 = 0.;
-  w53 = 0.;
-  w54 = 0.;
-  w55 = 0.;
-  w56 = 0.;
-  w57 = 0.;
-  w58 = 0.;
-  rr=w59;
-  *rr++ = w03;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w13;
-  *rr++ = w15;
-  *rr++ = w12;
-  *rr++ = w19;
-  *rr++ = w08;
-  *rr++ = w11;
-  *rr++ = w17;
-  *rr++ = w10;
-  *rr++ = w07;
-  *rr++ = w06;
-  *rr++ = w14;
-  *rr++ = w18;
-  *rr++ = w16;
-  *rr++ = w09;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w30;
-  *rr++ = w32;
-  *rr++ = w29;
-  *rr++ = w36;
-  *rr++ = w25;
-  *rr++ = w28;
-  *rr++ = w34;
-  *rr++ = w27;
-  *rr++ = w24;
-  *rr++ = w23;
-  *rr++ = w31;
-  *rr++ = w35;
-  *rr++ = w33;
-  *rr++ = w26;
-  *rr++ = w37;
-  *rr++ = w38;
-  *rr++ = w39;
-  *rr++ = w40;
-  *rr++ = w41;
-  *rr++ = w42;
-  *rr++ = w43;
-  *rr++ = w44;
-  *rr++ = w45;
-  *rr++ = w46;
-  *rr++ = w47;
-  *rr++ = w48;
-  *rr++ = w49;
-  *rr++ = w50;
-  *rr++ = w51;
-  *rr++ = w52;
-  *rr++ = w53;
-  *rr++ = w54;
-  *rr++ = w55;
-  *rr++ = w56;
-  *rr++ = w57;
-  *rr++ = w58;
-  w03 = 0.;
-  wr60 = casadi_c8;
-  for (rr=(&w04), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w60, cr=wr60; i<127; ++i) (*rr++)  = ((*cr++)*w04);
-  for (rr=(&w05), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  wr61 = casadi_c8;
-  for (rr=(&w13), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
-  w15  = (w13-w05);
-  for (i=0, rr=w61, cr=wr61; i<127; ++i) (*rr++)  = ((*cr++)*w15);
-  for (i=0, rr=w61, cs=w61; i<127; ++i) (*rr++)  = (w05+(*cs++));
-  rr=w62;
-  *rr++ = w05;
-  for (i=0, cs=w61; i<127; ++i) *rr++ = *cs++;
-  *rr++ = w13;
-  for (rr=w63, cs=w62+1; cs!=w62+129; cs+=1) *rr++ = *cs;
-  rr=w64;
-  *rr++ = w03;
-  for (i=0, cs=w60; i<127; ++i) *rr++ = *cs++;
-  *rr++ = w04;
-  for (i=0, cs=w63; i<128; ++i) *rr++ = *cs++;
-  for (rr=w65, cs=w64+0; cs!=w64+256; cs+=1) *rr++ = *cs;
-  for (rr=w66, cs=w64+1; cs!=w64+257; cs+=1) *rr++ = *cs;
-  for (rr=w67, cs=w64+0; cs!=w64+256; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w66, cs=w67; i<256; ++i) (*rr++) -= (*cs++);
-  for (rr=w67, cs=w64+1; cs!=w64+257; cs+=1) *rr++ = *cs;
-  rr=w68;
-  for (i=0, cs=w65; i<256; ++i) *rr++ = *cs++;
-  for (i=0, cs=w66; i<256; ++i) *rr++ = *cs++;
-  for (i=0, cs=w67; i<256; ++i) *rr++ = *cs++;
-  for (i=0, rr=w69, cs=w68; i<3; ++i) for (j=0; j<256; ++j) rr[i+j*3] = *cs++;
-  arg1[0]=w59;
-  arg1[1]=w69;
-  res1[0]=w70;
-  res1[1]=w71;
-  if (casadi_f176(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w03), cs=w70+856; cs!=w70+857; cs+=1) *rr++ = *cs;
-  w04  = (w01<w03);
-  for (rr=(&w05), cs=w70+840; cs!=w70+841; cs+=1) *rr++ = *cs;
-  w13  = (w04?w05:0);
-  w15 = (! w04 );
-  for (rr=(&w12), cs=w70+843; cs!=w70+844; cs+=1) *rr++ = *cs;
-  w19  = (w01-w03);
-  w19  = (w12*w19);
-  w05 += w19;
-  w15  = (w15?w05:0);
-  w13 += w15;
-  for (rr=(&w15), cs=w70+873; cs!=w70+874; cs+=1) *rr++ = *cs;
-  w05  = (w01<w15);
-  for (rr=(&w19), cs=w70+857; cs!=w70+858; cs+=1) *rr++ = *cs;
-  w08  = (w05?w19:0);
-  w11 = (! w05 );
-  for (rr=(&w17), cs=w70+860; cs!=w70+861; cs+=1) *rr++ = *cs;
-  w10  = (w01-w15);
-  w10  = (w17*w10);
-  w19 += w10;
-  w11  = (w11?w19:0);
-  w08 += w11;
-  w13 -= w08;
-  w08 = casadi_sq( w13 );
-  for (rr=(&w11), cs=w70+841; cs!=w70+842; cs+=1) *rr++ = *cs;
-  w19  = (w04?w11:0);
-  w04 = (! w04 );
-  for (rr=(&w10), cs=w70+844; cs!=w70+845; cs+=1) *rr++ = *cs;
-  w07  = (w01-w03);
-  w07  = (w10*w07);
-  w11 += w07;
-  w04  = (w04?w11:0);
-  w19 += w04;
-  for (rr=(&w04), cs=w70+858; cs!=w70+859; cs+=1) *rr++ = *cs;
-  w11  = (w05?w04:0);
-  w05 = (! w05 );
-  for (rr=(&w07), cs=w70+861; cs!=w70+862; cs+=1) *rr++ = *cs;
-  w06  = (w01-w15);
-  w06  = (w07*w06);
-  w04 += w06;
-  w05  = (w05?w04:0);
-  w11 += w05;
-  w19 -= w11;
-  w11 = casadi_sq( w19 );
-  w08 += w11;
-  for (rr=(&w11), cs=w70+877; cs!=w70+878; cs+=1) *rr++ = *cs;
-  w05  = (w08<w11);
-  w08  = (w05?w08:0);
-  w04 = (! w05 );
-  w04  = (w04?w11:0);
-  w08 += w04;
-  if (res[0]) res[0][0] = w08;
-  w08  = (w05?w01:0);
-  w05 = (! w05 );
-  for (rr=(&w04), cs=w70+878; cs!=w70+879; cs+=1) *rr++ = *cs;
-  w05  = (w05?w04:0);
-  w08 += w05;
-  if (res[0]) res[0][1] = w08;
-  for (rr=(&w08), cs=w70+880; cs!=w70+881; cs+=1) *rr++ = *cs;
-  w05 = 0.;
-  w08  = (w08<w05);
-  w05 = 0.;
-  w12 -= w17;
-  w17  = (w13*w12);
-  w10 -= w07;
-  w07  = (w19*w10);
-  w17 += w07;
-  w05  = (w05<=w17);
-  w08  = (w08&&w05);
-  w05 = 1.;
-  for (rr=(&w17), cs=w70+885; cs!=w70+886; cs+=1) *rr++ = *cs;
-  w05 += w17;
-  w05  = (w08?w05:0);
-  w07 = (! w08 );
-  w07  = (w07?w17:0);
-  w05 += w07;
-  if (res[0]) res[0][2] = w05;
-  w05 = 0.;
-  w05  = (w05==w17);
-  w08  = (w08&&w05);
-  for (rr=(&w05), cs=w70+879; cs!=w70+880; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+886; cs!=w70+887; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][3] = w05;
-  w05  = (w08?w01:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+887; cs!=w70+888; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][4] = w05;
-  for (rr=(&w05), cs=w70+881; cs!=w70+882; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+888; cs!=w70+889; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][5] = w05;
-  for (rr=(&w05), cs=w70+882; cs!=w70+883; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+889; cs!=w70+890; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][6] = w05;
-  w05  = (w08?w13:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+890; cs!=w70+891; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][7] = w05;
-  w05  = (w08?w19:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+891; cs!=w70+892; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][8] = w05;
-  for (rr=(&w05), cs=w70+883; cs!=w70+884; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+892; cs!=w70+893; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][9] = w05;
-  for (rr=(&w05), cs=w70+884; cs!=w70+885; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+893; cs!=w70+894; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][10] = w05;
-  w05  = (w08?w12:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+894; cs!=w70+895; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][11] = w05;
-  w05  = (w08?w10:0);
-  w08 = (! w08 );
-  for (rr=(&w17), cs=w70+895; cs!=w70+896; cs+=1) *rr++ = *cs;
-  w08  = (w08?w17:0);
-  w05 += w08;
-  if (res[0]) res[0][12] = w05;
-  if (res[0]) res[0][13] = w13;
-  if (res[0]) res[0][14] = w19;
-  if (res[0]) res[0][15] = w12;
-  if (res[0]) res[0][16] = w10;
-  casadi_copy(w71, 512, res[1]);
-  w03  = (w01<=w03);
-  for (rr=(&w10), cs=w70+846; cs!=w70+847; cs+=1) *rr++ = *cs;
-  w03  = (w03?w10:0);
-  if (res[1]) res[1][512] = w03;
-  w01  = (w01<=w15);
-  for (rr=(&w15), cs=w70+863; cs!=w70+864; cs+=1) *rr++ = *cs;
-  w01  = (w01?w15:0);
-  if (res[1]) res[1][513] = w01;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_128_2_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f175(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_128_2_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_128_2_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_128_2_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_128_2_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_128_2_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_128_2_0_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_pass_128_2_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_128_2_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_128_2_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    case 1: return "o1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_2_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s74;
-    case 1: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_2_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s69;
-    case 1: return casadi_s79;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_128_2_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58;
-  if (sz_res) *sz_res = 14;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 8675;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_128_2_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 14*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 8675*sizeof(casadi_real);
-  return 0;
-}
-
 /* rk4_pass_chunk_1_acc10:(i0[134],i1[3x160])->(o0[134x10],o1[2x160]) */
-static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f172(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+4419, *w02=w+4553, *w03=w+4687, *w04=w+4719, *w05=w+4751, *w06=w+4783, *w07=w+4815, *w08=w+4847, *w09=w+4879, *w10=w+4911, *w11=w+4943;
   casadi_real *w12=w+4975;
   const casadi_real **arg1=arg+2, *wr00, *wr01;
@@ -52671,70 +49486,70 @@ static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w03;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w02, 134, res[0]);
   wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w04;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+134);
   wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w05;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+268);
   wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w06;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+402);
   wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w07;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+536);
   wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w08;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+670);
   wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w09;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+804);
   wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w10;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+938);
   wr01 = arg[1] ? arg[1]+384 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w11;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+1072);
   wr01 = arg[1] ? arg[1]+432 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w12;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+1206);
   casadi_copy(w03, 32, res[1]);
   if (res[1]) casadi_copy(w04, 32, res[1]+32);
@@ -52750,7 +49565,7 @@ static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 /* rk4_pass_loop_256_1:(i0[134],i1[3x256])->(o0[134x16],o1[2x256]) */
-static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+5055, *w02=w+5189, *w03=w+5323, *w04=w+5355, *w05=w+5387, *w06=w+5419, *w07=w+5451, *w08=w+5483, *w10=w+5515, *w11=w+6855;
   const casadi_real **arg1=arg+2, *wr00, *wr01, *wr09;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -52759,49 +49574,49 @@ static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w03;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w02, 134, res[0]);
   wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w04;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+134);
   wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w05;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+268);
   wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w06;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+402);
   wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w07;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+536);
   wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w08;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+670);
   wr09 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr09;
   res1[0]=w10;
   res1[1]=w11;
-  if (casadi_f180(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f172(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w10, 1340, res[0]+804);
   casadi_copy(w03, 32, res[1]);
   if (res[1]) casadi_copy(w04, 32, res[1]+32);
@@ -52813,8 +49628,8 @@ static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_pass_128_2_1:(i0[29],i1[2])->(o0[23],o1[2x257]) */
-static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rk4_pass_128_2_1:(i0[29],i1[2])->(o0[27],o1[2x257]) */
+static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w000=w+7703, w001, w003, w004, w005, w006, w007, w008, w009, w010;
   casadi_real w011, w012, w013, w014, w015, w016, w017, w018, w019, w020, w021, w022;
@@ -53147,11 +49962,11 @@ static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* i
   *rr++ = w135;
   *rr++ = w136;
   w003 = 0.;
-  wr138 = casadi_c8;
+  wr138 = casadi_c7;
   for (rr=(&w004), cs=w000+0; cs!=w000+1; cs+=1) *rr++ = *cs;
   for (i=0, rr=w138, cr=wr138; i<127; ++i) (*rr++)  = ((*cr++)*w004);
   for (rr=(&w005), cs=w000+0; cs!=w000+1; cs+=1) *rr++ = *cs;
-  wr139 = casadi_c8;
+  wr139 = casadi_c7;
   for (rr=(&w013), cs=w000+1; cs!=w000+2; cs+=1) *rr++ = *cs;
   w015  = (w013-w005);
   for (i=0, rr=w139, cr=wr139; i<127; ++i) (*rr++)  = ((*cr++)*w015);
@@ -53180,7 +49995,7 @@ static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=w147;
   res1[0]=w148;
   res1[1]=w149;
-  if (casadi_f179(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f171(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w003), cs=w148+2026; cs!=w148+2027; cs+=1) *rr++ = *cs;
   w004  = (w001<w003);
   for (rr=(&w005), cs=w148+2010; cs!=w148+2011; cs+=1) *rr++ = *cs;
@@ -53806,6 +50621,14 @@ static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* i
   w012  = (w012?w019:0);
   w010 += w012;
   if (res[0]) res[0][22] = w010;
+  for (rr=(&w010), cs=w148+2078; cs!=w148+2079; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][23] = w010;
+  for (rr=(&w010), cs=w148+2091; cs!=w148+2092; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][24] = w010;
+  for (rr=(&w010), cs=w148+2117; cs!=w148+2118; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][25] = w010;
+  for (rr=(&w010), cs=w148+2130; cs!=w148+2131; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][26] = w010;
   casadi_copy(w149, 512, res[1]);
   w003  = (w001<=w003);
   for (rr=(&w010), cs=w148+2016; cs!=w148+2017; cs+=1) *rr++ = *cs;
@@ -53819,7 +50642,7 @@ static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_128_2_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f178(arg, res, iw, w, mem);
+  return casadi_f170(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_128_2_1_checkout(void) {
@@ -53871,8 +50694,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_2_1_sparsity_in(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_128_2_1_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s76;
-    case 1: return casadi_s79;
+    case 0: return casadi_s79;
+    case 1: return casadi_s78;
     default: return 0;
   }
 }
@@ -53893,590 +50716,8 @@ CASADI_SYMBOL_EXPORT int rk4_pass_128_2_1_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* rk4_pass_chunk_0_acc10:(i0[56],i1[3x160])->(o0[56x10],o1[2x160]) */
-static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w00=w+1945, *w02=w+2001, *w03=w+2057, *w04=w+2089, *w05=w+2121, *w06=w+2153, *w07=w+2185, *w08=w+2217, *w09=w+2249, *w10=w+2281, *w11=w+2313;
-  casadi_real *w12=w+2345;
-  const casadi_real **arg1=arg+2, *wr00, *wr01;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w03;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w02, 56, res[0]);
-  wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w04;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+56);
-  wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w05;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+112);
-  wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w06;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+168);
-  wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w07;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+224);
-  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w08;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+280);
-  wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w09;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+336);
-  wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w10;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+392);
-  wr01 = arg[1] ? arg[1]+384 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w11;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+448);
-  wr01 = arg[1] ? arg[1]+432 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w12;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+504);
-  casadi_copy(w03, 32, res[1]);
-  if (res[1]) casadi_copy(w04, 32, res[1]+32);
-  if (res[1]) casadi_copy(w05, 32, res[1]+64);
-  if (res[1]) casadi_copy(w06, 32, res[1]+96);
-  if (res[1]) casadi_copy(w07, 32, res[1]+128);
-  if (res[1]) casadi_copy(w08, 32, res[1]+160);
-  if (res[1]) casadi_copy(w09, 32, res[1]+192);
-  if (res[1]) casadi_copy(w10, 32, res[1]+224);
-  if (res[1]) casadi_copy(w11, 32, res[1]+256);
-  if (res[1]) casadi_copy(w12, 32, res[1]+288);
-  return 0;
-}
-
-/* rk4_pass_loop_256_0:(i0[56],i1[3x256])->(o0[56x16],o1[2x256]) */
-static int casadi_f182(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w00=w+2425, *w02=w+2481, *w03=w+2537, *w04=w+2569, *w05=w+2601, *w06=w+2633, *w07=w+2665, *w08=w+2697, *w10=w+2729, *w11=w+3289;
-  const casadi_real **arg1=arg+2, *wr00, *wr01, *wr09;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w03;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w02, 56, res[0]);
-  wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w04;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+56);
-  wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w05;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+112);
-  wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w06;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+168);
-  wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w07;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+224);
-  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w08;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+280);
-  wr09 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr09;
-  res1[0]=w10;
-  res1[1]=w11;
-  if (casadi_f183(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w10, 560, res[0]+336);
-  casadi_copy(w03, 32, res[1]);
-  if (res[1]) casadi_copy(w04, 32, res[1]+32);
-  if (res[1]) casadi_copy(w05, 32, res[1]+64);
-  if (res[1]) casadi_copy(w06, 32, res[1]+96);
-  if (res[1]) casadi_copy(w07, 32, res[1]+128);
-  if (res[1]) casadi_copy(w08, 32, res[1]+160);
-  if (res[1]) casadi_copy(w11, 320, res[1]+192);
-  return 0;
-}
-
-/* rk4_pass_256_1_0:(i0[29],i1[2])->(o0[17],o1[2x257]) */
-static int casadi_f181(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+2, *rr, *w00=w+4137, w01, w03, w04, w05, w06, w07, w08, w09, w10;
-  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22;
-  casadi_real w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34;
-  casadi_real w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
-  casadi_real w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58;
-  casadi_real *w59=w+4139, *w60=w+4195, *w61=w+4450, *w62=w+4707, *w63=w+4963, *w64=w+5219, *w65=w+5475, *w66=w+6243, *w67=w+7011, *w68=w+7907;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr02, *wr60;
-  casadi_copy(arg[1], 2, w00);
-  for (rr=(&w01), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  wr02 = arg[0] ? arg[0] : casadi_zeros;
-  w03 = wr02[0];
-  w04 = wr02[1];
-  w05 = wr02[2];
-  w06 = wr02[8];
-  w07 = wr02[7];
-  w08 = wr02[3];
-  w09 = wr02[2];
-  w09  = (w08*w09);
-  w10 = wr02[6];
-  w09 += w10;
-  w11 = wr02[4];
-  w09 += w11;
-  w12 = cos( w09 );
-  w12  = (w07*w12);
-  w13  = (w06+w12);
-  w14 = wr02[9];
-  w09 = sin( w09 );
-  w09  = (w07*w09);
-  w15  = (w14+w09);
-  w16 = wr02[11];
-  w17 = wr02[1];
-  w17  = (w16-w17);
-  w12  = (w17*w12);
-  w18 = wr02[10];
-  w19 = wr02[0];
-  w19  = (w18-w19);
-  w09  = (w19*w09);
-  w12 -= w09;
-  w19 = casadi_sq( w19 );
-  w17 = casadi_sq( w17 );
-  w19 += w17;
-  w12 /= w19;
-  w19  = (w08*w12);
-  w17 = wr02[5];
-  w09  = (w11*w17);
-  w19 -= w09;
-  w19 = casadi_fabs( w19 );
-  w19  = (w07*w19);
-  w09 = wr02[12];
-  w20 = wr02[13];
-  w21 = wr02[14];
-  w22 = wr02[15];
-  w23 = wr02[21];
-  w24 = wr02[20];
-  w25 = wr02[16];
-  w26 = wr02[15];
-  w26  = (w25*w26);
-  w27 = wr02[19];
-  w26 += w27;
-  w28 = wr02[17];
-  w26 += w28;
-  w29 = cos( w26 );
-  w29  = (w24*w29);
-  w30  = (w23+w29);
-  w31 = wr02[22];
-  w26 = sin( w26 );
-  w26  = (w24*w26);
-  w32  = (w31+w26);
-  w33 = wr02[24];
-  w34 = wr02[14];
-  w34  = (w33-w34);
-  w29  = (w34*w29);
-  w35 = wr02[23];
-  w36 = wr02[13];
-  w36  = (w35-w36);
-  w26  = (w36*w26);
-  w29 -= w26;
-  w36 = casadi_sq( w36 );
-  w34 = casadi_sq( w34 );
-  w36 += w34;
-  w29 /= w36;
-  w36  = (w25*w29);
-  w34 = wr02[18];
-  w26  = (w28*w34);
-  w36 -= w26;
-  w36 = casadi_fabs( w36 );
-  w36  = (w24*w36);
-  w26 = wr02[25];
-  w37 = wr02[26];
-  w38 = wr02[27];
-  w39 = wr02[28];
-  w40 = casadi_inf;
-  w41 = 0.;
-  w42 = 0.;
-  w43 = 0.;
-  w44 = 0.;
-  w45 = 0.;
-  w46 = 0.;
-  w47 = 0.;
-  w48 = 0.;
-  w49 = 0.;
-  w50 = 0.;
-  w51 = 0.;
-  w52 = 0.;
-  w53 = 0.;
-  w54 = 0.;
-  w55 = 0.;
-  w56 = 0.;
-  w57 = 0.;
-  w58 = 0.;
-  rr=w59;
-  *rr++ = w03;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w13;
-  *rr++ = w15;
-  *rr++ = w12;
-  *rr++ = w19;
-  *rr++ = w08;
-  *rr++ = w11;
-  *rr++ = w17;
-  *rr++ = w10;
-  *rr++ = w07;
-  *rr++ = w06;
-  *rr++ = w14;
-  *rr++ = w18;
-  *rr++ = w16;
-  *rr++ = w09;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w30;
-  *rr++ = w32;
-  *rr++ = w29;
-  *rr++ = w36;
-  *rr++ = w25;
-  *rr++ = w28;
-  *rr++ = w34;
-  *rr++ = w27;
-  *rr++ = w24;
-  *rr++ = w23;
-  *rr++ = w31;
-  *rr++ = w35;
-  *rr++ = w33;
-  *rr++ = w26;
-  *rr++ = w37;
-  *rr++ = w38;
-  *rr++ = w39;
-  *rr++ = w40;
-  *rr++ = w41;
-  *rr++ = w42;
-  *rr++ = w43;
-  *rr++ = w44;
-  *rr++ = w45;
-  *rr++ = w46;
-  *rr++ = w47;
-  *rr++ = w48;
-  *rr++ = w49;
-  *rr++ = w50;
-  *rr++ = w51;
-  *rr++ = w52;
-  *rr++ = w53;
-  *rr++ = w54;
-  *rr++ = w55;
-  *rr++ = w56;
-  *rr++ = w57;
-  *rr++ = w58;
-  w03 = 0.;
-  wr60 = casadi_c9;
-  for (rr=(&w04), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w60, cr=wr60; i<255; ++i) (*rr++)  = ((*cr++)*w04);
-  rr=w61;
-  *rr++ = w03;
-  for (i=0, cs=w60; i<255; ++i) *rr++ = *cs++;
-  *rr++ = w04;
-  for (rr=w62, cs=w61+0; cs!=w61+256; cs+=1) *rr++ = *cs;
-  for (rr=w63, cs=w61+1; cs!=w61+257; cs+=1) *rr++ = *cs;
-  for (rr=w64, cs=w61+0; cs!=w61+256; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w63, cs=w64; i<256; ++i) (*rr++) -= (*cs++);
-  for (rr=w64, cs=w61+1; cs!=w61+257; cs+=1) *rr++ = *cs;
-  rr=w65;
-  for (i=0, cs=w62; i<256; ++i) *rr++ = *cs++;
-  for (i=0, cs=w63; i<256; ++i) *rr++ = *cs++;
-  for (i=0, cs=w64; i<256; ++i) *rr++ = *cs++;
-  for (i=0, rr=w66, cs=w65; i<3; ++i) for (j=0; j<256; ++j) rr[i+j*3] = *cs++;
-  arg1[0]=w59;
-  arg1[1]=w66;
-  res1[0]=w67;
-  res1[1]=w68;
-  if (casadi_f182(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w03), cs=w67+856; cs!=w67+857; cs+=1) *rr++ = *cs;
-  w04  = (w01<w03);
-  for (rr=(&w05), cs=w67+840; cs!=w67+841; cs+=1) *rr++ = *cs;
-  w13  = (w04?w05:0);
-  w15 = (! w04 );
-  for (rr=(&w12), cs=w67+843; cs!=w67+844; cs+=1) *rr++ = *cs;
-  w19  = (w01-w03);
-  w19  = (w12*w19);
-  w05 += w19;
-  w15  = (w15?w05:0);
-  w13 += w15;
-  for (rr=(&w15), cs=w67+873; cs!=w67+874; cs+=1) *rr++ = *cs;
-  w05  = (w01<w15);
-  for (rr=(&w19), cs=w67+857; cs!=w67+858; cs+=1) *rr++ = *cs;
-  w08  = (w05?w19:0);
-  w11 = (! w05 );
-  for (rr=(&w17), cs=w67+860; cs!=w67+861; cs+=1) *rr++ = *cs;
-  w10  = (w01-w15);
-  w10  = (w17*w10);
-  w19 += w10;
-  w11  = (w11?w19:0);
-  w08 += w11;
-  w13 -= w08;
-  w08 = casadi_sq( w13 );
-  for (rr=(&w11), cs=w67+841; cs!=w67+842; cs+=1) *rr++ = *cs;
-  w19  = (w04?w11:0);
-  w04 = (! w04 );
-  for (rr=(&w10), cs=w67+844; cs!=w67+845; cs+=1) *rr++ = *cs;
-  w07  = (w01-w03);
-  w07  = (w10*w07);
-  w11 += w07;
-  w04  = (w04?w11:0);
-  w19 += w04;
-  for (rr=(&w04), cs=w67+858; cs!=w67+859; cs+=1) *rr++ = *cs;
-  w11  = (w05?w04:0);
-  w05 = (! w05 );
-  for (rr=(&w07), cs=w67+861; cs!=w67+862; cs+=1) *rr++ = *cs;
-  w06  = (w01-w15);
-  w06  = (w07*w06);
-  w04 += w06;
-  w05  = (w05?w04:0);
-  w11 += w05;
-  w19 -= w11;
-  w11 = casadi_sq( w19 );
-  w08 += w11;
-  for (rr=(&w11), cs=w67+877; cs!=w67+878; cs+=1) *rr++ = *cs;
-  w05  = (w08<w11);
-  w08  = (w05?w08:0);
-  w04 = (! w05 );
-  w04  = (w04?w11:0);
-  w08 += w04;
-  if (res[0]) res[0][0] = w08;
-  w08  = (w05?w01:0);
-  w05 = (! w05 );
-  for (rr=(&w04), cs=w67+878; cs!=w67+879; cs+=1) *rr++ = *cs;
-  w05  = (w05?w04:0);
-  w08 += w05;
-  if (res[0]) res[0][1] = w08;
-  for (rr=(&w08), cs=w67+880; cs!=w67+881; cs+=1) *rr++ = *cs;
-  w05 = 0.;
-  w08  = (w08<w05);
-  w05 = 0.;
-  w12 -= w17;
-  w17  = (w13*w12);
-  w10 -= w07;
-  w07  = (w19*w10);
-  w17 += w07;
-  w05  = (w05<=w17);
-  w08  = (w08&&w05);
-  w05 = 1.;
-  for (rr=(&w17), cs=w67+885; cs!=w67+886; cs+=1) *rr++ = *cs;
-  w05 += w17;
-  w05  = (w08?w05:0);
-  w07 = (! w08 );
-  w07  = (w07?w17:0);
-  w05 += w07;
-  if (res[0]) res[0][2] = w05;
-  w05 = 0.;
-  w05  = (w05==w17);
-  w08  = (w08&&w05);
-  for (rr=(&w05), cs=w67+879; cs!=w67+880; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+886; cs!=w67+887; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][3] = w05;
-  w05  = (w08?w01:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+887; cs!=w67+888; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][4] = w05;
-  for (rr=(&w05), cs=w67+881; cs!=w67+882; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+888; cs!=w67+889; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][5] = w05;
-  for (rr=(&w05), cs=w67+882; cs!=w67+883; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+889; cs!=w67+890; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][6] = w05;
-  w05  = (w08?w13:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+890; cs!=w67+891; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][7] = w05;
-  w05  = (w08?w19:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+891; cs!=w67+892; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][8] = w05;
-  for (rr=(&w05), cs=w67+883; cs!=w67+884; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+892; cs!=w67+893; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][9] = w05;
-  for (rr=(&w05), cs=w67+884; cs!=w67+885; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+893; cs!=w67+894; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][10] = w05;
-  w05  = (w08?w12:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w67+894; cs!=w67+895; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][11] = w05;
-  w05  = (w08?w10:0);
-  w08 = (! w08 );
-  for (rr=(&w17), cs=w67+895; cs!=w67+896; cs+=1) *rr++ = *cs;
-  w08  = (w08?w17:0);
-  w05 += w08;
-  if (res[0]) res[0][12] = w05;
-  if (res[0]) res[0][13] = w13;
-  if (res[0]) res[0][14] = w19;
-  if (res[0]) res[0][15] = w12;
-  if (res[0]) res[0][16] = w10;
-  casadi_copy(w68, 512, res[1]);
-  w03  = (w01<=w03);
-  for (rr=(&w10), cs=w67+846; cs!=w67+847; cs+=1) *rr++ = *cs;
-  w03  = (w03?w10:0);
-  if (res[1]) res[1][512] = w03;
-  w01  = (w01<=w15);
-  for (rr=(&w15), cs=w67+863; cs!=w67+864; cs+=1) *rr++ = *cs;
-  w01  = (w01?w15:0);
-  if (res[1]) res[1][513] = w01;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_256_1_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f181(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_256_1_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_256_1_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_256_1_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_256_1_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_256_1_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_256_1_0_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_pass_256_1_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_256_1_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_256_1_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    case 1: return "o1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_256_1_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s74;
-    case 1: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_256_1_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s69;
-    case 1: return casadi_s79;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_256_1_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58;
-  if (sz_res) *sz_res = 14;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 8419;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_256_1_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 14*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 8419*sizeof(casadi_real);
-  return 0;
-}
-
 /* rk4_pass_chunk_1_acc10:(i0[134],i1[3x160])->(o0[134x10],o1[2x160]) */
-static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f175(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+4419, *w02=w+4553, *w03=w+4687, *w04=w+4719, *w05=w+4751, *w06=w+4783, *w07=w+4815, *w08=w+4847, *w09=w+4879, *w10=w+4911, *w11=w+4943;
   casadi_real *w12=w+4975;
   const casadi_real **arg1=arg+2, *wr00, *wr01;
@@ -54486,70 +50727,70 @@ static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w03;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w02, 134, res[0]);
   wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w04;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+134);
   wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w05;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+268);
   wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w06;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+402);
   wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w07;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+536);
   wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w08;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+670);
   wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w09;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+804);
   wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w10;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+938);
   wr01 = arg[1] ? arg[1]+384 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w11;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+1072);
   wr01 = arg[1] ? arg[1]+432 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w12;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+1206);
   casadi_copy(w03, 32, res[1]);
   if (res[1]) casadi_copy(w04, 32, res[1]+32);
@@ -54565,7 +50806,7 @@ static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 /* rk4_pass_loop_256_1:(i0[134],i1[3x256])->(o0[134x16],o1[2x256]) */
-static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+5055, *w02=w+5189, *w03=w+5323, *w04=w+5355, *w05=w+5387, *w06=w+5419, *w07=w+5451, *w08=w+5483, *w10=w+5515, *w11=w+6855;
   const casadi_real **arg1=arg+2, *wr00, *wr01, *wr09;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -54574,49 +50815,49 @@ static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w03;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w02, 134, res[0]);
   wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w04;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+134);
   wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w05;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+268);
   wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w06;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+402);
   wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w07;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+536);
   wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w08;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+670);
   wr09 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr09;
   res1[0]=w10;
   res1[1]=w11;
-  if (casadi_f186(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f175(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w10, 1340, res[0]+804);
   casadi_copy(w03, 32, res[1]);
   if (res[1]) casadi_copy(w04, 32, res[1]+32);
@@ -54628,8 +50869,8 @@ static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_pass_256_1_1:(i0[29],i1[2])->(o0[23],o1[2x257]) */
-static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rk4_pass_256_1_1:(i0[29],i1[2])->(o0[27],o1[2x257]) */
+static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w000=w+7703, w001, w003, w004, w005, w006, w007, w008, w009, w010;
   casadi_real w011, w012, w013, w014, w015, w016, w017, w018, w019, w020, w021, w022;
@@ -54983,7 +51224,7 @@ static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=w144;
   res1[0]=w145;
   res1[1]=w146;
-  if (casadi_f185(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f174(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w003), cs=w145+2026; cs!=w145+2027; cs+=1) *rr++ = *cs;
   w004  = (w001<w003);
   for (rr=(&w005), cs=w145+2010; cs!=w145+2011; cs+=1) *rr++ = *cs;
@@ -55609,6 +51850,14 @@ static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* i
   w012  = (w012?w019:0);
   w010 += w012;
   if (res[0]) res[0][22] = w010;
+  for (rr=(&w010), cs=w145+2078; cs!=w145+2079; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][23] = w010;
+  for (rr=(&w010), cs=w145+2091; cs!=w145+2092; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][24] = w010;
+  for (rr=(&w010), cs=w145+2117; cs!=w145+2118; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][25] = w010;
+  for (rr=(&w010), cs=w145+2130; cs!=w145+2131; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][26] = w010;
   casadi_copy(w146, 512, res[1]);
   w003  = (w001<=w003);
   for (rr=(&w010), cs=w145+2016; cs!=w145+2017; cs+=1) *rr++ = *cs;
@@ -55622,7 +51871,7 @@ static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_256_1_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f184(arg, res, iw, w, mem);
+  return casadi_f173(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_256_1_1_checkout(void) {
@@ -55674,8 +51923,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_256_1_1_sparsity_in(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_256_1_1_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s76;
-    case 1: return casadi_s79;
+    case 0: return casadi_s79;
+    case 1: return casadi_s78;
     default: return 0;
   }
 }
@@ -55696,589 +51945,8 @@ CASADI_SYMBOL_EXPORT int rk4_pass_256_1_1_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* rk4_pass_chunk_0_acc10:(i0[56],i1[3x160])->(o0[56x10],o1[2x160]) */
-static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w00=w+1945, *w02=w+2001, *w03=w+2057, *w04=w+2089, *w05=w+2121, *w06=w+2153, *w07=w+2185, *w08=w+2217, *w09=w+2249, *w10=w+2281, *w11=w+2313;
-  casadi_real *w12=w+2345;
-  const casadi_real **arg1=arg+2, *wr00, *wr01;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w03;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w02, 56, res[0]);
-  wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w04;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+56);
-  wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w05;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+112);
-  wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w06;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+168);
-  wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w07;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+224);
-  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w08;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+280);
-  wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w09;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+336);
-  wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w10;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+392);
-  wr01 = arg[1] ? arg[1]+384 : casadi_zeros;
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  res1[0]=w02;
-  res1[1]=w11;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w02, 56, res[0]+448);
-  wr01 = arg[1] ? arg[1]+432 : casadi_zeros;
-  arg1[0]=w02;
-  arg1[1]=wr01;
-  res1[0]=w00;
-  res1[1]=w12;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w00, 56, res[0]+504);
-  casadi_copy(w03, 32, res[1]);
-  if (res[1]) casadi_copy(w04, 32, res[1]+32);
-  if (res[1]) casadi_copy(w05, 32, res[1]+64);
-  if (res[1]) casadi_copy(w06, 32, res[1]+96);
-  if (res[1]) casadi_copy(w07, 32, res[1]+128);
-  if (res[1]) casadi_copy(w08, 32, res[1]+160);
-  if (res[1]) casadi_copy(w09, 32, res[1]+192);
-  if (res[1]) casadi_copy(w10, 32, res[1]+224);
-  if (res[1]) casadi_copy(w11, 32, res[1]+256);
-  if (res[1]) casadi_copy(w12, 32, res[1]+288);
-  return 0;
-}
-
-/* rk4_pass_loop_512_0:(i0[56],i1[3x512])->(o0[56x32],o1[2x512]) */
-static int casadi_f188(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+2, *w0=w+2425, *w2=w+2481, *w3=w+2537, *w4=w+2569, *w6=w+2601, *w7=w+3161, *w8=w+3481, *w9=w+3801;
-  const casadi_real **arg1=arg+2, *wr0, *wr1, *wr5;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = arg[1] ? arg[1] : casadi_zeros;
-  arg1[0]=wr0;
-  arg1[1]=wr1;
-  res1[0]=w2;
-  res1[1]=w3;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w2, 56, res[0]);
-  wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
-  arg1[0]=w2;
-  arg1[1]=wr1;
-  res1[0]=w0;
-  res1[1]=w4;
-  if (casadi_f149(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w0, 56, res[0]+56);
-  wr5 = arg[1] ? arg[1]+96 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  res1[1]=w7;
-  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 560, res[0]+112);
-  casadi_copy(w6+504, 56, w0);
-  wr5 = arg[1] ? arg[1]+576 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  res1[1]=w8;
-  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 560, res[0]+672);
-  casadi_copy(w6+504, 56, w0);
-  wr5 = arg[1] ? arg[1]+1056 : casadi_zeros;
-  arg1[0]=w0;
-  arg1[1]=wr5;
-  res1[0]=w6;
-  res1[1]=w9;
-  if (casadi_f189(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w6, 560, res[0]+1232);
-  casadi_copy(w3, 32, res[1]);
-  if (res[1]) casadi_copy(w4, 32, res[1]+32);
-  if (res[1]) casadi_copy(w7, 320, res[1]+64);
-  if (res[1]) casadi_copy(w8, 320, res[1]+384);
-  if (res[1]) casadi_copy(w9, 320, res[1]+704);
-  return 0;
-}
-
-/* rk4_pass_256_2_0:(i0[29],i1[2])->(o0[17],o1[2x513]) */
-static int casadi_f187(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real **res1=res+2, *rr, *w00=w+4649, w01, w03, w04, w05, w06, w07, w08, w09, w10;
-  casadi_real w11, w12, w13, w14, w15, w16, w17, w18, w19, w20, w21, w22;
-  casadi_real w23, w24, w25, w26, w27, w28, w29, w30, w31, w32, w33, w34;
-  casadi_real w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46;
-  casadi_real w47, w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58;
-  casadi_real *w59=w+4651, *w60=w+4707, *w61=w+4962, *w62=w+5217, *w63=w+5474, *w64=w+5730, *w65=w+6243, *w66=w+6755, *w67=w+7267, *w68=w+7779, *w69=w+9315, *w70=w+10851;
-  casadi_real *w71=w+12643;
-  const casadi_real **arg1=arg+2, *cr, *cs, *wr02, *wr60, *wr61;
-  casadi_copy(arg[1], 2, w00);
-  for (rr=(&w01), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
-  wr02 = arg[0] ? arg[0] : casadi_zeros;
-  w03 = wr02[0];
-  w04 = wr02[1];
-  w05 = wr02[2];
-  w06 = wr02[8];
-  w07 = wr02[7];
-  w08 = wr02[3];
-  w09 = wr02[2];
-  w09  = (w08*w09);
-  w10 = wr02[6];
-  w09 += w10;
-  w11 = wr02[4];
-  w09 += w11;
-  w12 = cos( w09 );
-  w12  = (w07*w12);
-  w13  = (w06+w12);
-  w14 = wr02[9];
-  w09 = sin( w09 );
-  w09  = (w07*w09);
-  w15  = (w14+w09);
-  w16 = wr02[11];
-  w17 = wr02[1];
-  w17  = (w16-w17);
-  w12  = (w17*w12);
-  w18 = wr02[10];
-  w19 = wr02[0];
-  w19  = (w18-w19);
-  w09  = (w19*w09);
-  w12 -= w09;
-  w19 = casadi_sq( w19 );
-  w17 = casadi_sq( w17 );
-  w19 += w17;
-  w12 /= w19;
-  w19  = (w08*w12);
-  w17 = wr02[5];
-  w09  = (w11*w17);
-  w19 -= w09;
-  w19 = casadi_fabs( w19 );
-  w19  = (w07*w19);
-  w09 = wr02[12];
-  w20 = wr02[13];
-  w21 = wr02[14];
-  w22 = wr02[15];
-  w23 = wr02[21];
-  w24 = wr02[20];
-  w25 = wr02[16];
-  w26 = wr02[15];
-  w26  = (w25*w26);
-  w27 = wr02[19];
-  w26 += w27;
-  w28 = wr02[17];
-  w26 += w28;
-  w29 = cos( w26 );
-  w29  = (w24*w29);
-  w30  = (w23+w29);
-  w31 = wr02[22];
-  w26 = sin( w26 );
-  w26  = (w24*w26);
-  w32  = (w31+w26);
-  w33 = wr02[24];
-  w34 = wr02[14];
-  w34  = (w33-w34);
-  w29  = (w34*w29);
-  w35 = wr02[23];
-  w36 = wr02[13];
-  w36  = (w35-w36);
-  w26  = (w36*w26);
-  w29 -= w26;
-  w36 = casadi_sq( w36 );
-  w34 = casadi_sq( w34 );
-  w36 += w34;
-  w29 /= w36;
-  w36  = (w25*w29);
-  w34 = wr02[18];
-  w26  = (w28*w34);
-  w36 -= w26;
-  w36 = casadi_fabs( w36 );
-  w36  = (w24*w36);
-  w26 = wr02[25];
-  w37 = wr02[26];
-  w38 = wr02[27];
-  w39 = wr02[28];
-  w40 = casadi_inf;
-  w41 = 0.;
-  w42 = 0.;
-  w43 = 0.;
-  w44 = 0.;
-  w45 = 0.;
-  w46 = 0.;
-  w47 = 0.;
-  w48 = 0.;
-  w49 = 0.;
-  w50 = 0.;
-  w51 = 0.;
-  w52 = 0.;
-  w53 = 0.;
-  w54 = 0.;
-  w55 = 0.;
-  w56 = 0.;
-  w57 = 0.;
-  w58 = 0.;
-  rr=w59;
-  *rr++ = w03;
-  *rr++ = w04;
-  *rr++ = w05;
-  *rr++ = w13;
-  *rr++ = w15;
-  *rr++ = w12;
-  *rr++ = w19;
-  *rr++ = w08;
-  *rr++ = w11;
-  *rr++ = w17;
-  *rr++ = w10;
-  *rr++ = w07;
-  *rr++ = w06;
-  *rr++ = w14;
-  *rr++ = w18;
-  *rr++ = w16;
-  *rr++ = w09;
-  *rr++ = w20;
-  *rr++ = w21;
-  *rr++ = w22;
-  *rr++ = w30;
-  *rr++ = w32;
-  *rr++ = w29;
-  *rr++ = w36;
-  *rr++ = w25;
-  *rr++ = w28;
-  *rr++ = w34;
-  *rr++ = w27;
-  *rr++ = w24;
-  *rr++ = w23;
-  *rr++ = w31;
-  *rr++ = w35;
-  *rr++ = w33;
-  *rr++ = w26;
-  *rr++ = w37;
-  *rr++ = w38;
-  *rr++ = w39;
-  *rr++ = w40;
-  *rr++ = w41;
-  *rr++ = w42;
-  *rr++ = w43;
-  *rr++ = w44;
-  *rr++ = w45;
-  *rr++ = w46;
-  *rr++ = w47;
-  *rr++ = w48;
-  *rr++ = w49;
-  *rr++ = w50;
-  *rr++ = w51;
-  *rr++ = w52;
-  *rr++ = w53;
-  *rr++ = w54;
-  *rr++ = w55;
-  *rr++ = w56;
-  *rr++ = w57;
-  *rr++ = w58;
-  w03 = 0.;
-  wr60 = casadi_c9;
-  for (rr=(&w04), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w60, cr=wr60; i<255; ++i) (*rr++)  = ((*cr++)*w04);
-  for (rr=(&w05), cs=w00+0; cs!=w00+1; cs+=1) *rr++ = *cs;
-  wr61 = casadi_c9;
-  for (rr=(&w13), cs=w00+1; cs!=w00+2; cs+=1) *rr++ = *cs;
-  w15  = (w13-w05);
-  for (i=0, rr=w61, cr=wr61; i<255; ++i) (*rr++)  = ((*cr++)*w15);
-  for (i=0, rr=w61, cs=w61; i<255; ++i) (*rr++)  = (w05+(*cs++));
-  rr=w62;
-  *rr++ = w05;
-  for (i=0, cs=w61; i<255; ++i) *rr++ = *cs++;
-  *rr++ = w13;
-  for (rr=w63, cs=w62+1; cs!=w62+257; cs+=1) *rr++ = *cs;
-  rr=w64;
-  *rr++ = w03;
-  for (i=0, cs=w60; i<255; ++i) *rr++ = *cs++;
-  *rr++ = w04;
-  for (i=0, cs=w63; i<256; ++i) *rr++ = *cs++;
-  for (rr=w65, cs=w64+0; cs!=w64+512; cs+=1) *rr++ = *cs;
-  for (rr=w66, cs=w64+1; cs!=w64+513; cs+=1) *rr++ = *cs;
-  for (rr=w67, cs=w64+0; cs!=w64+512; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w66, cs=w67; i<512; ++i) (*rr++) -= (*cs++);
-  for (rr=w67, cs=w64+1; cs!=w64+513; cs+=1) *rr++ = *cs;
-  rr=w68;
-  for (i=0, cs=w65; i<512; ++i) *rr++ = *cs++;
-  for (i=0, cs=w66; i<512; ++i) *rr++ = *cs++;
-  for (i=0, cs=w67; i<512; ++i) *rr++ = *cs++;
-  for (i=0, rr=w69, cs=w68; i<3; ++i) for (j=0; j<512; ++j) rr[i+j*3] = *cs++;
-  arg1[0]=w59;
-  arg1[1]=w69;
-  res1[0]=w70;
-  res1[1]=w71;
-  if (casadi_f188(arg1, res1, iw, w, 0)) return 1;
-  for (rr=(&w03), cs=w70+1752; cs!=w70+1753; cs+=1) *rr++ = *cs;
-  w04  = (w01<w03);
-  for (rr=(&w05), cs=w70+1736; cs!=w70+1737; cs+=1) *rr++ = *cs;
-  w13  = (w04?w05:0);
-  w15 = (! w04 );
-  for (rr=(&w12), cs=w70+1739; cs!=w70+1740; cs+=1) *rr++ = *cs;
-  w19  = (w01-w03);
-  w19  = (w12*w19);
-  w05 += w19;
-  w15  = (w15?w05:0);
-  w13 += w15;
-  for (rr=(&w15), cs=w70+1769; cs!=w70+1770; cs+=1) *rr++ = *cs;
-  w05  = (w01<w15);
-  for (rr=(&w19), cs=w70+1753; cs!=w70+1754; cs+=1) *rr++ = *cs;
-  w08  = (w05?w19:0);
-  w11 = (! w05 );
-  for (rr=(&w17), cs=w70+1756; cs!=w70+1757; cs+=1) *rr++ = *cs;
-  w10  = (w01-w15);
-  w10  = (w17*w10);
-  w19 += w10;
-  w11  = (w11?w19:0);
-  w08 += w11;
-  w13 -= w08;
-  w08 = casadi_sq( w13 );
-  for (rr=(&w11), cs=w70+1737; cs!=w70+1738; cs+=1) *rr++ = *cs;
-  w19  = (w04?w11:0);
-  w04 = (! w04 );
-  for (rr=(&w10), cs=w70+1740; cs!=w70+1741; cs+=1) *rr++ = *cs;
-  w07  = (w01-w03);
-  w07  = (w10*w07);
-  w11 += w07;
-  w04  = (w04?w11:0);
-  w19 += w04;
-  for (rr=(&w04), cs=w70+1754; cs!=w70+1755; cs+=1) *rr++ = *cs;
-  w11  = (w05?w04:0);
-  w05 = (! w05 );
-  for (rr=(&w07), cs=w70+1757; cs!=w70+1758; cs+=1) *rr++ = *cs;
-  w06  = (w01-w15);
-  w06  = (w07*w06);
-  w04 += w06;
-  w05  = (w05?w04:0);
-  w11 += w05;
-  w19 -= w11;
-  w11 = casadi_sq( w19 );
-  w08 += w11;
-  for (rr=(&w11), cs=w70+1773; cs!=w70+1774; cs+=1) *rr++ = *cs;
-  w05  = (w08<w11);
-  w08  = (w05?w08:0);
-  w04 = (! w05 );
-  w04  = (w04?w11:0);
-  w08 += w04;
-  if (res[0]) res[0][0] = w08;
-  w08  = (w05?w01:0);
-  w05 = (! w05 );
-  for (rr=(&w04), cs=w70+1774; cs!=w70+1775; cs+=1) *rr++ = *cs;
-  w05  = (w05?w04:0);
-  w08 += w05;
-  if (res[0]) res[0][1] = w08;
-  for (rr=(&w08), cs=w70+1776; cs!=w70+1777; cs+=1) *rr++ = *cs;
-  w05 = 0.;
-  w08  = (w08<w05);
-  w05 = 0.;
-  w12 -= w17;
-  w17  = (w13*w12);
-  w10 -= w07;
-  w07  = (w19*w10);
-  w17 += w07;
-  w05  = (w05<=w17);
-  w08  = (w08&&w05);
-  w05 = 1.;
-  for (rr=(&w17), cs=w70+1781; cs!=w70+1782; cs+=1) *rr++ = *cs;
-  w05 += w17;
-  w05  = (w08?w05:0);
-  w07 = (! w08 );
-  w07  = (w07?w17:0);
-  w05 += w07;
-  if (res[0]) res[0][2] = w05;
-  w05 = 0.;
-  w05  = (w05==w17);
-  w08  = (w08&&w05);
-  for (rr=(&w05), cs=w70+1775; cs!=w70+1776; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+1782; cs!=w70+1783; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][3] = w05;
-  w05  = (w08?w01:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+1783; cs!=w70+1784; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][4] = w05;
-  for (rr=(&w05), cs=w70+1777; cs!=w70+1778; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+1784; cs!=w70+1785; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][5] = w05;
-  for (rr=(&w05), cs=w70+1778; cs!=w70+1779; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+1785; cs!=w70+1786; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][6] = w05;
-  w05  = (w08?w13:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+1786; cs!=w70+1787; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][7] = w05;
-  w05  = (w08?w19:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+1787; cs!=w70+1788; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][8] = w05;
-  for (rr=(&w05), cs=w70+1779; cs!=w70+1780; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+1788; cs!=w70+1789; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][9] = w05;
-  for (rr=(&w05), cs=w70+1780; cs!=w70+1781; cs+=1) *rr++ = *cs;
-  w05  = (w08?w05:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+1789; cs!=w70+1790; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][10] = w05;
-  w05  = (w08?w12:0);
-  w17 = (! w08 );
-  for (rr=(&w07), cs=w70+1790; cs!=w70+1791; cs+=1) *rr++ = *cs;
-  w17  = (w17?w07:0);
-  w05 += w17;
-  if (res[0]) res[0][11] = w05;
-  w05  = (w08?w10:0);
-  w08 = (! w08 );
-  for (rr=(&w17), cs=w70+1791; cs!=w70+1792; cs+=1) *rr++ = *cs;
-  w08  = (w08?w17:0);
-  w05 += w08;
-  if (res[0]) res[0][12] = w05;
-  if (res[0]) res[0][13] = w13;
-  if (res[0]) res[0][14] = w19;
-  if (res[0]) res[0][15] = w12;
-  if (res[0]) res[0][16] = w10;
-  casadi_copy(w71, 1024, res[1]);
-  w03  = (w01<=w03);
-  for (rr=(&w10), cs=w70+1742; cs!=w70+1743; cs+=1) *rr++ = *cs;
-  w03  = (w03?w10:0);
-  if (res[1]) res[1][1024] = w03;
-  w01  = (w01<=w15);
-  for (rr=(&w15), cs=w70+1759; cs!=w70+1760; cs+=1) *rr++ = *cs;
-  w01  = (w01?w15:0);
-  if (res[1]) res[1][1025] = w01;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_256_2_0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f187(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_256_2_0_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_256_2_0_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_256_2_0_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rk4_pass_256_2_0_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_256_2_0_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int rk4_pass_256_2_0_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real rk4_pass_256_2_0_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_256_2_0_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "i0";
-    case 1: return "i1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rk4_pass_256_2_0_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "o0";
-    case 1: return "o1";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_256_2_0_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s74;
-    case 1: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_256_2_0_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s69;
-    case 1: return casadi_s80;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_256_2_0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58;
-  if (sz_res) *sz_res = 14;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 13667;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rk4_pass_256_2_0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 58*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 14*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 13667*sizeof(casadi_real);
-  return 0;
-}
-
 /* rk4_pass_chunk_1_acc10:(i0[134],i1[3x160])->(o0[134x10],o1[2x160]) */
-static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w00=w+4419, *w02=w+4553, *w03=w+4687, *w04=w+4719, *w05=w+4751, *w06=w+4783, *w07=w+4815, *w08=w+4847, *w09=w+4879, *w10=w+4911, *w11=w+4943;
   casadi_real *w12=w+4975;
   const casadi_real **arg1=arg+2, *wr00, *wr01;
@@ -56288,70 +51956,70 @@ static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w03;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w02, 134, res[0]);
   wr01 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w04;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+134);
   wr01 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w05;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+268);
   wr01 = arg[1] ? arg[1]+144 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w06;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+402);
   wr01 = arg[1] ? arg[1]+192 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w07;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+536);
   wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w08;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+670);
   wr01 = arg[1] ? arg[1]+288 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w09;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+804);
   wr01 = arg[1] ? arg[1]+336 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w10;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+938);
   wr01 = arg[1] ? arg[1]+384 : casadi_zeros;
   arg1[0]=w00;
   arg1[1]=wr01;
   res1[0]=w02;
   res1[1]=w11;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w02, 134, res[0]+1072);
   wr01 = arg[1] ? arg[1]+432 : casadi_zeros;
   arg1[0]=w02;
   arg1[1]=wr01;
   res1[0]=w00;
   res1[1]=w12;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 134, res[0]+1206);
   casadi_copy(w03, 32, res[1]);
   if (res[1]) casadi_copy(w04, 32, res[1]+32);
@@ -56367,7 +52035,7 @@ static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 /* rk4_pass_loop_512_1:(i0[134],i1[3x512])->(o0[134x32],o1[2x512]) */
-static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+2, *w0=w+5055, *w2=w+5189, *w3=w+5323, *w4=w+5355, *w6=w+5387, *w7=w+6727, *w8=w+7047, *w9=w+7367;
   const casadi_real **arg1=arg+2, *wr0, *wr1, *wr5;
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -56376,21 +52044,21 @@ static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr1;
   res1[0]=w2;
   res1[1]=w3;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w2, 134, res[0]);
   wr1 = arg[1] ? arg[1]+48 : casadi_zeros;
   arg1[0]=w2;
   arg1[1]=wr1;
   res1[0]=w0;
   res1[1]=w4;
-  if (casadi_f155(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f162(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w0, 134, res[0]+134);
   wr5 = arg[1] ? arg[1]+96 : casadi_zeros;
   arg1[0]=w0;
   arg1[1]=wr5;
   res1[0]=w6;
   res1[1]=w7;
-  if (casadi_f192(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f178(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w6, 1340, res[0]+268);
   casadi_copy(w6+1206, 134, w0);
   wr5 = arg[1] ? arg[1]+576 : casadi_zeros;
@@ -56398,7 +52066,7 @@ static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr5;
   res1[0]=w6;
   res1[1]=w8;
-  if (casadi_f192(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f178(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w6, 1340, res[0]+1608);
   casadi_copy(w6+1206, 134, w0);
   wr5 = arg[1] ? arg[1]+1056 : casadi_zeros;
@@ -56406,7 +52074,7 @@ static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=wr5;
   res1[0]=w6;
   res1[1]=w9;
-  if (casadi_f192(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f178(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w6, 1340, res[0]+2948);
   casadi_copy(w3, 32, res[1]);
   if (res[1]) casadi_copy(w4, 32, res[1]+32);
@@ -56416,8 +52084,8 @@ static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* i
   return 0;
 }
 
-/* rk4_pass_256_2_1:(i0[29],i1[2])->(o0[23],o1[2x513]) */
-static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rk4_pass_256_2_1:(i0[29],i1[2])->(o0[27],o1[2x513]) */
+static int casadi_f176(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w000=w+8215, w001, w003, w004, w005, w006, w007, w008, w009, w010;
   casadi_real w011, w012, w013, w014, w015, w016, w017, w018, w019, w020, w021, w022;
@@ -56783,7 +52451,7 @@ static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* i
   arg1[1]=w147;
   res1[0]=w148;
   res1[1]=w149;
-  if (casadi_f191(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f177(arg1, res1, iw, w, 0)) return 1;
   for (rr=(&w003), cs=w148+4170; cs!=w148+4171; cs+=1) *rr++ = *cs;
   w004  = (w001<w003);
   for (rr=(&w005), cs=w148+4154; cs!=w148+4155; cs+=1) *rr++ = *cs;
@@ -57409,6 +53077,14 @@ static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* i
   w012  = (w012?w019:0);
   w010 += w012;
   if (res[0]) res[0][22] = w010;
+  for (rr=(&w010), cs=w148+4222; cs!=w148+4223; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][23] = w010;
+  for (rr=(&w010), cs=w148+4235; cs!=w148+4236; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][24] = w010;
+  for (rr=(&w010), cs=w148+4261; cs!=w148+4262; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][25] = w010;
+  for (rr=(&w010), cs=w148+4274; cs!=w148+4275; cs+=1) *rr++ = *cs;
+  if (res[0]) res[0][26] = w010;
   casadi_copy(w149, 1024, res[1]);
   w003  = (w001<=w003);
   for (rr=(&w010), cs=w148+4160; cs!=w148+4161; cs+=1) *rr++ = *cs;
@@ -57422,7 +53098,7 @@ static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_256_2_1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f190(arg, res, iw, w, mem);
+  return casadi_f176(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rk4_pass_256_2_1_checkout(void) {
@@ -57474,7 +53150,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_256_2_1_sparsity_in(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* rk4_pass_256_2_1_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s76;
+    case 0: return casadi_s79;
     case 1: return casadi_s80;
     default: return 0;
   }
@@ -57497,45 +53173,45 @@ CASADI_SYMBOL_EXPORT int rk4_pass_256_2_1_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* kernels_digest:()->(o0[16]) */
-static int casadi_f193(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
-  a0=60970.;
+  a0=56712.;
   if (res[0]!=0) res[0][0]=a0;
-  a0=19631.;
+  a0=10098.;
   if (res[0]!=0) res[0][1]=a0;
-  a0=48251.;
+  a0=18.;
   if (res[0]!=0) res[0][2]=a0;
-  a0=60365.;
+  a0=60214.;
   if (res[0]!=0) res[0][3]=a0;
-  a0=31099.;
+  a0=54293.;
   if (res[0]!=0) res[0][4]=a0;
-  a0=60392.;
+  a0=27816.;
   if (res[0]!=0) res[0][5]=a0;
-  a0=19226.;
+  a0=47.;
   if (res[0]!=0) res[0][6]=a0;
-  a0=22622.;
+  a0=11505.;
   if (res[0]!=0) res[0][7]=a0;
-  a0=34203.;
+  a0=39426.;
   if (res[0]!=0) res[0][8]=a0;
-  a0=20601.;
+  a0=43961.;
   if (res[0]!=0) res[0][9]=a0;
-  a0=41524.;
+  a0=6817.;
   if (res[0]!=0) res[0][10]=a0;
-  a0=13573.;
+  a0=62428.;
   if (res[0]!=0) res[0][11]=a0;
-  a0=22588.;
+  a0=21789.;
   if (res[0]!=0) res[0][12]=a0;
-  a0=19237.;
+  a0=5904.;
   if (res[0]!=0) res[0][13]=a0;
-  a0=64852.;
+  a0=23169.;
   if (res[0]!=0) res[0][14]=a0;
-  a0=40769.;
+  a0=49115.;
   if (res[0]!=0) res[0][15]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int kernels_digest(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f193(arg, res, iw, w, mem);
+  return casadi_f179(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int kernels_digest_checkout(void) {

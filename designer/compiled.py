@@ -60,8 +60,8 @@ def functions():
     out.append(rk4.leg_pair_function())
     out += [rk4.leg_function(n, peak=True) for n in rk4.LEG_SIZES]
     # a planar pair's validation and screening passes (designer.flight.passes)
-    out += [passes.pass_function(n, segments, inner=inner) for n in passes.PASS_STEPS
-            for segments in (1, 2) for inner in (False, True)]
+    out += [passes.pass_function(n, segments, inner=inner)
+            for n, inner in passes.PASS_KERNELS for segments in (1, 2)]
     # the model this library is of (designer.calls.trusted)
     out.append(ca.Function(calls.DIGEST_FUNCTION, [], [ca.SX(ca.DM(calls.model_digest()))]))
     return out

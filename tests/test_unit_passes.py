@@ -3,9 +3,10 @@ in numpy (designer.flight.validate._track, the path it replaces for two UAVs und
 the same separation, time of closest approach, peaks and speeds, and node overloads.
 
 Tolerances: the separation and its time agree to 1e-15 of the range (scaled units: the
-same operations, measured bit for bit on the examples), the peaks and speeds to 1e-14 of
-themselves, the node overloads to 1e-15 (numpy's exp may differ from the C library's in the
-last bit: measured differences 1e-17..2.2e-16)."""
+same operations, measured bit for bit on the examples), the peaks and speeds to 1e-13 of
+themselves, the node overloads to 1e-14 (numpy's exp may differ from the C library's in the
+last bit: measured differences up to 2.2e-16 on the examples, 1.8e-15 and 3.7e-14 relative
+on perturbed designs)."""
 
 import math
 from dataclasses import replace
@@ -31,14 +32,13 @@ def _same(new, old, scale=1.0):
     assert new.separation == pytest.approx(old.separation, abs=1e-15 * scale, rel=0)
     assert new.time == pytest.approx(old.time, abs=1e-15 * scale, rel=0)
     for a, b in zip(new.node_overloads, old.node_overloads, strict=True):
-        assert a.shape[0] >= b.shape[0]
-        np.testing.assert_allclose(a[:b.size], b, rtol=0, atol=1e-15)
-        assert not a[b.size:].any()  # after its t_reach a UAV flies straight: no overload
+        assert a.shape == b.shape  # the nodes flown under the law: compared flight to flight
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-14)
     if old.peaks is None:
         assert new.peaks is None and new.speeds is None
         return
-    np.testing.assert_allclose(new.peaks, old.peaks, rtol=1e-14, atol=0)
-    np.testing.assert_allclose(new.speeds, old.speeds, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(new.peaks, old.peaks, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(new.speeds, old.speeds, rtol=1e-13, atol=0)
 
 
 @pytest.fixture(scope="module")
@@ -69,6 +69,9 @@ def test_both_segments_are_flown_when_the_t_reach_differ(scaled_pairs):
     first = int(np.argmin(t))  # held from the middle node on: no overload after it
     assert nodes[first, 64] > 0.0 and not nodes[first, 65:].any()
     assert (nodes[1 - first] > 0.0).all()
+    flown = V._pass_rk4(sc, 64, inner=False)  # each UAV's nodes under the law, as _track's
+    assert [f.size for f in flown.node_overloads] == [65 if i == first else 129
+                                                      for i in range(2)]
 
 
 def _crossing_under_the_law():
@@ -94,7 +97,39 @@ def test_a_least_range_inside_a_step_is_found_on_its_cubic(inner):
     assert out["t0"] < out["t1"] < min(u.t_reach_s for u in sc.uavs)
     new, old = V._pass_rk4(sc, 64, inner=inner), _two_tracks(sc, 64, inner)
     assert old.separation < math.sqrt(out["sq"])  # the cubic's minimum is below the nodes'
+    assert out["t0"] <= new.time <= out["t1"]  # ... inside that step
     _same(new, old)
+
+
+def _perturbed(seed):
+    """paper_two_thirds' design with its gains and t_reach perturbed at random (scaled), the
+    first whose pass has the range rate turn from - to + in at least two steps."""
+    r = design(Scenario.from_toml(ROOT / "examples" / "paper_two_thirds.toml"), phase2=False)
+    flown = [u.flown() for u in r.uavs]
+    rng = np.random.default_rng(seed)
+    for _ in range(400):
+        uavs = []
+        for u in flown:
+            N, b0, b1, c = u.gains
+            uavs.append(replace(u, gains=(N * (1 + 0.3 * rng.standard_normal()),
+                                          b0 * (1 + rng.standard_normal()),
+                                          abs(b1 * (1 + 0.5 * rng.standard_normal())),
+                                          c + 0.05 * rng.standard_normal()),
+                                t_reach_s=u.t_reach_s * (1 + 0.3 * rng.uniform(-1, 1))))
+        sc = V._Scale(uavs)
+        out, _ = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, 64, inner=False)
+        if out["turns"] >= 2 and all(map(math.isfinite, out.values())):
+            return sc, out
+    raise AssertionError("no pass with two turns of the range rate in 400 draws")
+
+
+def test_a_pass_whose_range_rate_turns_twice_is_measured_on_the_two_tracks():
+    """The first step's cubic alone would miss the least range (measured: off by up to
+    1.2e-3 of it on such passes): the fused path declines and the numpy path answers."""
+    sc, out = _perturbed(1)
+    assert V._pass_fused(sc, 64, False) is None
+    _same(V._pass_rk4(sc, 64, inner=False), _two_tracks(sc, 64, False))
+    assert out["turns"] >= 2
 
 
 def test_more_than_one_turn_of_the_range_rate_takes_the_numpy_path(monkeypatch):
@@ -108,6 +143,74 @@ def test_more_than_one_turn_of_the_range_rate_takes_the_numpy_path(monkeypatch):
     monkeypatch.setattr(passes, "fly_pass", twice)
     _same(V._pass_rk4(sc, 64, inner=True), _two_tracks(sc, 64, True))
     assert V._pass_fused(sc, 64, True) is None
+
+
+def _validations(monkeypatch, uavs, required):
+    """fly() as it is, and with every pass on the two tracks."""
+    new = V.fly(uavs, required)
+    with monkeypatch.context() as m:
+        m.setattr(passes, "PASS_STEPS", ())
+        old = V.fly(uavs, required)
+    return new, old
+
+
+def _same_validation(new, old, rel=1e-13):
+    assert new.success and old.success and new.steps == old.steps
+    assert new.min_separation_m == pytest.approx(old.min_separation_m, rel=rel)
+    assert new.time_of_closest_approach_s == pytest.approx(old.time_of_closest_approach_s,
+                                                           rel=rel)
+    np.testing.assert_allclose(new.peak_overload_g, old.peak_overload_g, rtol=rel)
+    np.testing.assert_allclose(new.speed_range_mps, old.speed_range_mps, rtol=rel)
+
+
+@pytest.mark.parametrize("steps", [(32, 64), (32, 64, 128, 256)])
+def test_a_validation_refined_past_the_fused_steps_mixes_both_paths(monkeypatch, steps):
+    """Two segments (the t_reach differ), the steps multiplied until a flight leaves
+    PASS_STEPS: the fused and the numpy flights are compared with each other (the node
+    overloads of each UAV on its own nodes, of one length both ways)."""
+    uavs = _crossing_under_the_law()
+    monkeypatch.setattr(V, "PEAK_ACCURACY", 1e-14)  # forces a flight of 512 steps
+    monkeypatch.setattr(passes, "PASS_STEPS", steps)
+    new, old = _validations(monkeypatch, uavs, 500.0)
+    assert new.steps > max(steps)
+    _same_validation(new, old)
+
+
+def test_a_validation_with_one_flight_declined_mixes_both_paths(monkeypatch):
+    """The 64-step flight declined (as when its range rate turns twice), the 32-step one
+    fused: the Richardson test compares the two."""
+    uavs = _crossing_under_the_law()
+    real = passes.fly_pass
+
+    def declined_at_64(uavs, q, frame, n, *, inner):
+        out, nodes = real(uavs, q, frame, n, inner=inner)
+        return (dict(out, turns=2.0) if n == 64 else out), nodes
+
+    monkeypatch.setattr(passes, "fly_pass", declined_at_64)
+    new, old = _validations(monkeypatch, uavs, 500.0)
+    _same_validation(new, old)
+
+
+@pytest.mark.parametrize("where", ["nodes", "sum_b", "speed_sum_a"])
+def test_a_nan_the_pass_meets_fails_the_flight(monkeypatch, where):
+    """A NaN sample (a 0/0 in the bearing rate) is skipped by the scans' > but shows in
+    their sums, and in the node overloads: the flight fails, as the numpy path under
+    np.errstate does, instead of reporting the peak of the other samples."""
+    uavs = _crossing_under_the_law()
+    real = passes.fly_pass
+
+    def nan(*args, **kw):
+        out, nodes = real(*args, **kw)
+        if where == "nodes":
+            nodes = nodes.copy()
+            nodes[1, 5] = math.nan
+        elif where in out:
+            out = dict(out, **{where: math.nan})
+        return out, nodes
+
+    monkeypatch.setattr(passes, "fly_pass", nan)
+    v = V.fly(uavs, 500.0)
+    assert not v.success and "not finite" in v.message
 
 
 def test_the_validation_is_the_same_with_the_pass_in_one_call(monkeypatch):

@@ -30,10 +30,11 @@ entries was most of their time.
   Richardson test compares.
 
 Everything is in the scaled variables of :class:`designer.flight.validate._Scale`. The
-function is compiled into the library for the step counts of :data:`PASS_STEPS` (per
+function is compiled into the library for the step counts of :data:`PASS_KERNELS` (per
 segment), one or two segments (:mod:`designer.compiled`); elsewhere it runs in CasADi's
 virtual machine, built on first use. The numbers agree with the two-track computation to
-rounding (tests/test_unit_passes.py).
+rounding: the separations bit for bit on the examples, the node overloads to 2e-15, the
+peaks and speeds to 4e-14 of themselves on perturbed designs (tests/test_unit_passes.py).
 """
 
 import casadi as ca
@@ -52,9 +53,15 @@ from designer.flight.rk4 import (
     law_rates,
 )
 
-#: Steps per segment of the passes the library holds (a pair's validation starts at 64
-#: with a 32-step flight to compare, its screen flies 128; a refined flight 256).
+#: Steps per segment of the passes flown in one call (a pair's validation starts at 64 with a
+#: 32-step flight to compare, its screen flies 128; a refined flight 128 or 256); others are
+#: measured on the two tracks (designer.flight.validate).
 PASS_STEPS = (32, 64, 128, 256)
+#: The (steps, inner) the library holds, for one and two segments: the flights only
+#: compared (32) and the screen (128) without the peaks, the validated flights with them (a
+#: flight compared after the first is the previous validated one). Any other of PASS_STEPS
+#: runs in the virtual machine.
+PASS_KERNELS = ((32, False), (128, False), (64, True), (128, True), (256, True))
 #: Steps of a chunk of :func:`pass_function`'s loop: the chunk's carries stay in the cache.
 CHUNK = 16
 
@@ -74,6 +81,9 @@ _SCANS = ("overload", "speed", "slow")
 PASS_OUT = ("sq", "t_sq", "turns", "t0", "t1", "r0x", "r0y", "r1x", "r1y", "v0x", "v0y",
             "v1x", "v1y", "rx", "ry", "vx", "vy")
 PASS_PEAKS = ("peak_a", "slow_a", "fast_a", "peak_b", "slow_b", "fast_b")
+#: ... and the sums of each UAV's overload and speed samples: NaN when one is (a scan skips a
+#: NaN sample, as the largest it keeps is compared with >; the caller refuses such a flight).
+PASS_SUMS = ("sum_a", "speed_sum_a", "sum_b", "speed_sum_b")
 #: The input: each UAV's state (x, y, theta), parameters and t_reach, then q, fx, fy.
 PASS_IN = 2 * (3 + len(PARAMS) + 1) + 3
 
@@ -246,7 +256,8 @@ def pass_function(n, segments, *, inner):
     equal) or 2 (the first segment to the earlier t_reach), named
     ``rk4_pass_{n}_{segments}_{0 or 1}``: (:data:`PASS_IN` entries, the segments' ends
     (t_1, t_2; t_2 unused for one segment)) -> [:data:`PASS_OUT` (and with ``inner``
-    :data:`PASS_PEAKS`), the nodes' overloads (2, segments * n + 1)]."""
+    :data:`PASS_PEAKS` and :data:`PASS_SUMS`), the nodes' overloads (2, segments * n + 1:
+    0 after a UAV's t_reach)]."""
     key = (n, segments, inner)
     if key in _FUNCS:
         return _FUNCS[key]
@@ -287,6 +298,7 @@ def pass_function(n, segments, *, inner):
             res.append(_peak({k: v[f"overload_{k}_{i}"] for k in _LEG_SCAN}))
             res.append(-_peak({k: v[f"slow_{k}_{i}"] for k in _LEG_SCAN}))
             res.append(_peak({k: v[f"speed_{k}_{i}"] for k in _LEG_SCAN}))
+        res += [v[f"{s}_sum_{i}"] for i in range(2) for s in ("overload", "speed")]
     f = ca.Function(f"rk4_pass_{n}_{segments}_{int(inner)}", [u0, ends],
                     [ca.vertcat(*res), nodes])
     _FUNCS[key] = f
@@ -316,5 +328,5 @@ def fly_pass(uavs, q, frame, n, *, inner):
         u0[i * m + m - 1] = u.t_reach_s
     u0[2 * m], u0[2 * m + 1], u0[2 * m + 2] = q, frame[0], frame[1]
     res, nodes = _KERNELS[key](u0, (t[0], t[-1]))
-    names = PASS_OUT + (PASS_PEAKS if inner else ())
+    names = PASS_OUT + (PASS_PEAKS + PASS_SUMS if inner else ())
     return dict(zip(names, res.tolist(), strict=True)), nodes

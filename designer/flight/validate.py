@@ -230,8 +230,9 @@ def _fly_rk4(sc, r_s, track=None):
         # the overload histories at the coarse flight's nodes
         # (relative to the larger peak: a UAV that flies straight has none of its own)
         top = max(max(cur.peaks), 1e-300)
-        peaks = max(rk4.richardson(float(np.max(np.abs(f[::k] - c), initial=0.0)), k) / top
-                    for f, c in zip(cur.node_overloads, prev.node_overloads, strict=True))
+        gaps = [rk4.richardson(float(np.max(np.abs(f[::k] - c), initial=0.0)), k) / top
+                for f, c in zip(cur.node_overloads, prev.node_overloads, strict=True)]
+        peaks = math.nan if any(map(math.isnan, gaps)) else max(gaps)  # NaN: never converged
         if ((truncation <= TARGET_ACCURACY and peaks <= PEAK_ACCURACY) or n >= RK4_MAX
                 or rounding > TARGET_ACCURACY):
             return cur, truncation + rounding
@@ -323,7 +324,9 @@ def _pass_fused(sc, n, inner):
     range rate turns from - to + in more than one step (the caller's numpy path solves each
     step's cubic)."""
     out, nodes = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, n, inner=inner)
-    if not all(map(math.isfinite, out.values())):
+    # every sample the scans took is in their sums: a NaN anywhere shows (the scans skip
+    # it), as an overload at a node does
+    if not (all(map(math.isfinite, out.values())) and np.isfinite(nodes).all()):
         raise FloatingPointError("the flown numbers are not finite")
     if out["turns"] > 1.0:
         return None
@@ -340,8 +343,12 @@ def _pass_fused(sc, n, inner):
     if inner:
         peaks = [out["peak_a"], out["peak_b"]]
         speeds = [[out["slow_a"], out["fast_a"]], [out["slow_b"], out["fast_b"]]]
+    # each UAV's overloads on the nodes it flies under the law, as _track has them: the
+    # segments that end by its t_reach (counted by index, as law_then_held counts them)
+    ends = sorted({u.t_reach_s for u in sc.uavs})
+    lengths = [n * (ends.index(u.t_reach_s) + 1) + 1 for u in sc.uavs]
     return _Flown(separation=sep, time=t_min, peaks=peaks, speeds=speeds, steps=n,
-                  node_overloads=(nodes[0], nodes[1]))
+                  node_overloads=(nodes[0, :lengths[0]], nodes[1, :lengths[1]]))
 
 
 def _closest(ts, r, r_dot):
