@@ -1,15 +1,17 @@
 """Table throughput: rows per second per core on a 500-row grid, 1 worker against 2.
 
     python benchmarks/bench_table.py [--workers 1 2] [--free] [--dask] [--runs 3]
-                                     [--process-runs 7]
+                                     [--process-runs 7] [--dask-larger 4]
 
 Prints what it measured; not a test. Targets: (issue 3) >= 17 rows/s on this 2-core machine;
 (issue 11) the 500-row table on 2 workers, whole process (``python -m designer table
 examples/grid_500.toml --workers 2``: interpreter, imports, worker start and exit included),
 within 60 bare IPOPT solves (the paper's UAV A, as in bench_design.py, measured just before and
 after each run in the same run), 100 000 rows in minutes; and the Dask path scaling the same
-way (``--dask``: rows/s per worker flat from 1 to 2 workers). The in-process ``build_table``
-figures are printed too (the command's process without its start).
+way (``--dask``: rows/s per worker flat from 1 to 2 workers, on the 500-row table and on
+one 4 times larger, with the CPU share the client and scheduler take and what independent
+processes side by side reach on this machine). The in-process ``build_table`` figures are
+printed too (the command's process without its start).
 """
 
 import argparse
@@ -50,6 +52,10 @@ def main():
     ap.add_argument("--dask", action="store_true",
                     help="also through a Dask LocalCluster of 1 and 2 single-threaded workers "
                          "(the cluster's start is not timed; rows/s per worker should stay flat)")
+    ap.add_argument("--dask-larger", type=int, default=4, metavar="K",
+                    help="with --dask, also a table K times larger (K * 5 ranges: the fixed "
+                         "costs of a build, its connection and its last task, amortised); "
+                         "1: none")
     args = ap.parse_args()
     if args.runs < 1:
         ap.error("--runs must be at least 1")
@@ -98,6 +104,12 @@ def main():
         texts.update(process_runs(args.workers, args.process_runs, bare))
     if args.dask:
         texts.update(dask_runs(grid, args.workers, base, args.runs))
+        if args.dask_larger > 1:
+            big = dict(spec, axes=dict(spec["axes"]))
+            big["axes"]["range_m"] = dict(spec["axes"]["range_m"],
+                                          num=spec["axes"]["range_m"]["num"] * args.dask_larger)
+            print(f"the same through Dask on a table {args.dask_larger} times larger:")
+            dask_runs(Grid.from_dict(big), args.workers, base, args.runs)
         side_by_side(max(args.workers), args.runs, args.free)
     if len(texts) > 1:
         same = len(set(texts.values())) == 1
@@ -161,6 +173,7 @@ def dask_runs(grid, workers, base, runs):
     from distributed import LocalCluster
 
     texts, per_worker, shares = {}, {}, {}
+    print(f"dask: {grid.n_rows} rows")
     for n in workers:
         rates, cpu = [], []
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
