@@ -59,8 +59,8 @@ def functions():
     # phase 2's legs in one call each: the first two together, then the finer ones
     out.append(rk4.leg_pair_function())
     out += [rk4.leg_function(n, peak=True) for n in rk4.LEG_SIZES]
-    # a planar pair's validation and screening passes (designer.flight.passes)
-    out += [passes.pass_function(n, segments, inner=inner)
+    # a pair's validation and screening passes, planar and 3D (designer.flight.passes)
+    out += [passes.pass_function(n, segments, inner=inner, dim=dim) for dim in (2, 3)
             for n, inner in passes.PASS_KERNELS for segments in (1, 2)]
     # the model this library is of (designer.calls.trusted)
     out.append(ca.Function(calls.DIGEST_FUNCTION, [], [ca.SX(ca.DM(calls.model_digest()))]))

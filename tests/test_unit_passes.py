@@ -242,3 +242,76 @@ def test_a_uav_that_flies_straight_takes_the_two_tracks():
     s = FlownUav.straight(b.position_m, (-250.0, 0.0), 9.0)
     sc = V._Scale([a, s])
     assert V._pass_rk4(sc, 64).node_overloads[1].size == 0  # the numpy path's empty history
+
+
+# ------------------------------------------------------------------------------------- 3D
+def _space_uavs(name):
+    """The SpaceUav of each UAV of a 3D example's design (its own numbers)."""
+    from designer.flight.space import SpaceUav
+
+    r = design(Scenario.from_toml(ROOT / "examples" / f"{name}.toml"), phase2=False)
+    assert r.success, name
+    out = []
+    for u in r.uavs:
+        g = u.gains
+        out.append(SpaceUav(position_m=np.asarray(u.initial_position_m, float),
+                            initial_velocity_mps=np.asarray(u.initial_velocity_mps, float),
+                            max_overload_g=u.max_overload_g, gains=(g.N, g.b0, g.b1, g.c),
+                            aim_point_m=np.asarray(u.aim_point_m, float),
+                            frame_velocity_mps=np.asarray(u.frame_velocity_mps, float),
+                            relative_speed_mps=u.relative_speed_mps, theta0_rad=u.theta0_rad,
+                            t_reach_s=u.t_reach_s, plane_basis=tuple(u.plane_basis)))
+    return out
+
+
+SPACE = ("space_climb_through", "space_horizontal_crossing", "space_vertical_head_on")
+
+
+@pytest.fixture(scope="module")
+def space_pairs():
+    return {name: _space_uavs(name) for name in SPACE}
+
+
+def _space_tracks(sc, n, inner, monkeypatch):
+    from designer.flight import space
+
+    with monkeypatch.context() as m:
+        m.delattr(space._track, "fused")
+        return V._pass_rk4(sc, n, inner=inner, track=space._track)
+
+
+@pytest.mark.parametrize("n", passes.PASS_STEPS)
+@pytest.mark.parametrize("inner", [False, True])
+def test_a_3d_pass_in_one_call_is_the_two_plane_tracks(space_pairs, n, inner, monkeypatch):
+    """Each UAV in its own plane, mapped to 3D in the pass (x0 + W t + E q), against
+    designer.flight.space._track's numpy mapping (measured: the same bits but for the
+    node overloads, 1.1e-16)."""
+    from designer.flight import space
+
+    for name, uavs in space_pairs.items():
+        sc = space._Scale(uavs)
+        out, _ = passes.fly_pass_space(sc.uavs, n, inner=inner)
+        assert out["turns"] == 0.0 and "r0z" in out, name
+        _same(V._pass_rk4(sc, n, inner=inner, track=space._track),
+              _space_tracks(sc, n, inner, monkeypatch))
+
+
+def test_a_3d_validation_is_the_same_with_the_pass_in_one_call(space_pairs, monkeypatch):
+    from designer.flight import space
+
+    for uavs in space_pairs.values():
+        req = 2 * 1500.0
+        new = space.fly(uavs, req)
+        with monkeypatch.context() as m:
+            m.setattr(passes, "PASS_STEPS", ())
+            old = space.fly(uavs, req)
+        _same_validation(new, old)
+        # refined past the fused steps: a fused flight compared with a numpy one
+        with monkeypatch.context() as m:
+            m.setattr(V, "PEAK_ACCURACY", 1e-14)
+            m.setattr(passes, "PASS_STEPS", (32, 64))
+            mixed = space.fly(uavs, req)
+            m.setattr(passes, "PASS_STEPS", ())
+            numpy_only = space.fly(uavs, req)
+        assert mixed.steps > 64
+        _same_validation(mixed, numpy_only)

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from designer.flight import rk4
+from designer.flight import passes, rk4
 from designer.flight.kinematics import FlownUav
 from designer.flight.validate import (
     BAND,
@@ -45,6 +45,7 @@ from designer.flight.validate import (
     _fly_rk4,
     _pass_rk4,
     _peak,
+    fused_flown,
     guarded,
     law_then_held,
 )
@@ -300,6 +301,21 @@ def _track(sc, i, grids, ts, inner=True):
 
 
 # --------------------------------------------------------------------------- precise
+def _pass_fused(sc, n, inner):
+    """The pass of both UAVs in one call (:func:`designer.flight.passes.fly_pass_space`:
+    the flight of :func:`_track` and the measures of the planar pass, each UAV in its own
+    plane), or None (the two tracks then) when a UAV flies straight or has no t_reach, or
+    when the range rate turns from - to + in more than one step."""
+    if not all(p.planar is not None and p.planar.t_reach_s > 0.0 for p in sc.uavs):
+        return None
+    out, nodes = passes.fly_pass_space(sc.uavs, n, inner=inner)
+    return fused_flown(out, nodes, [p.planar.t_reach_s for p in sc.uavs], n, inner)
+
+
+#: validate._pass_rk4 flies a pass of _track in one call where it can (its ``fused``).
+_track.fused = _pass_fused
+
+
 def _fly_precise(uavs, required_separation_m, rtol=RTOL, samples=SAMPLES):
     """Both UAVs in 3D by DOP853 (rtol 1e-12 unless told), events on the range rate."""
     from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)

@@ -296,10 +296,11 @@ def _pass_rk4(sc, n, inner=True, track=None):
     only compared with a finer one: its separation and node overloads (the same either
     way), no peaks or speeds (None). ``track(sc, i, grids, ts,
     inner)`` flies UAV i (default :func:`_track`); positions of any dimension."""
-    if track is None and n in passes.PASS_STEPS and all(
-            u.gains is not None and u.t_reach_s > 0.0 and u.position_m.size == 2
-            for u in sc.uavs):
-        flown = _pass_fused(sc, n, inner)
+    # in one call where the track has a fused pass (the plane's: _pass_fused; a 3D pair's:
+    # designer.flight.space) and it can fly this one
+    fused = _pass_fused if track is None else getattr(track, "fused", None)
+    if fused is not None and n in passes.PASS_STEPS:
+        flown = fused(sc, n, inner)
         if flown is not None:
             return flown
     track = track or _track
@@ -319,34 +320,45 @@ def _pass_rk4(sc, n, inner=True, track=None):
 
 
 def _pass_fused(sc, n, inner):
-    """:func:`_pass_rk4` of two UAVs under the law in one call
-    (:func:`designer.flight.passes.fly_pass`: the same flight and measures); None when the
-    range rate turns from - to + in more than one step (the caller's numpy path solves each
-    step's cubic)."""
+    """:func:`_pass_rk4` of two planar UAVs under the law in one call
+    (:func:`designer.flight.passes.fly_pass`: the same flight and measures); None when a UAV
+    flies straight (or has no t_reach), or when the range rate turns from - to + in more
+    than one step (the caller's numpy path solves each step's cubic)."""
+    if not all(u.gains is not None and u.t_reach_s > 0.0 and u.position_m.size == 2
+               for u in sc.uavs):
+        return None
     out, nodes = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, n, inner=inner)
+    return fused_flown(out, nodes, [u.t_reach_s for u in sc.uavs], n, inner)
+
+
+def fused_flown(out, nodes, t_reach, n, inner):
+    """The :class:`_Flown` of a pass flown in one call (:mod:`designer.flight.passes`: its
+    outputs ``out`` and node overloads ``nodes``; the UAVs' scaled ``t_reach``), or None
+    when the range rate turns from - to + in more than one step."""
     # every sample the scans took is in their sums: a NaN anywhere shows (the scans skip
     # it), as an overload at a node does
     if not (all(map(math.isfinite, out.values())) and np.isfinite(nodes).all()):
         raise FloatingPointError("the flown numbers are not finite")
     if out["turns"] > 1.0:
         return None
+    axes = "xyz" if "r0z" in out else "xy"
     best = (math.sqrt(out["sq"]), out["t_sq"])
     if out["turns"] == 1.0:  # a minimum inside that step: on its cubic interpolant
-        s, t = _cubic_min(out["t0"], out["t1"], (out["r0x"], out["r0y"]),
-                          (out["r1x"], out["r1y"]), (out["v0x"], out["v0y"]),
-                          (out["v1x"], out["v1y"]))
+        s, t = _cubic_min(out["t0"], out["t1"], [out[f"r0{a}"] for a in axes],
+                          [out[f"r1{a}"] for a in axes], [out[f"v0{a}"] for a in axes],
+                          [out[f"v1{a}"] for a in axes])
         if s < best[0]:
             best = (s, t)
-    t_last = max(u.t_reach_s for u in sc.uavs)
-    sep, t_min = _tail(best, t_last, [out["rx"], out["ry"]], [out["vx"], out["vy"]])
+    sep, t_min = _tail(best, max(t_reach), [out[f"r{a}"] for a in axes],
+                       [out[f"v{a}"] for a in axes])
     peaks = speeds = None
     if inner:
         peaks = [out["peak_a"], out["peak_b"]]
         speeds = [[out["slow_a"], out["fast_a"]], [out["slow_b"], out["fast_b"]]]
     # each UAV's overloads on the nodes it flies under the law, as _track has them: the
     # segments that end by its t_reach (counted by index, as law_then_held counts them)
-    ends = sorted({u.t_reach_s for u in sc.uavs})
-    lengths = [n * (ends.index(u.t_reach_s) + 1) + 1 for u in sc.uavs]
+    ends = sorted(set(t_reach))
+    lengths = [n * (ends.index(t) + 1) + 1 for t in t_reach]
     return _Flown(separation=sep, time=t_min, peaks=peaks, speeds=speeds, steps=n,
                   node_overloads=(nodes[0, :lengths[0]], nodes[1, :lengths[1]]))
 
