@@ -1,4 +1,4 @@
-"""The 500-row table of issue 3's "done means": built, killed half-way, resumed, and matched
+"""The 500-row table of issue 3's "done means": built, killed part-way, resumed, and matched
 row for row by a Dask run (about 40 s on 2 cores).
 
 The killed run leaves no table, only its journal, and every complete line of the journal
@@ -29,20 +29,23 @@ def resumed(tmp_path_factory):
     proc = subprocess.Popen([sys.executable, "-m", "designer", "table", str(GRID), "--out",
                              str(out), "--workers", "2", "--quiet"], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # killed once a fifth of the rows are journalled: the whole table takes ~0.3 s of rows
+    # now (issue 11), so the journal is watched every 5 ms (at 0.1 s the run had finished
+    # its rows by the time the signal came)
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
-        if journal.exists() and journal.read_text().count("\n") >= 1 + 250:
+        if journal.exists() and journal.read_text().count("\n") >= 1 + 100:
             break
-        time.sleep(0.1)
+        time.sleep(0.005)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    # killed half-way: no table, no sidecar, a journal whose complete lines all parse
+    # killed part-way: no table, no sidecar, a journal whose complete lines all parse
     assert not out.exists() and not Path(f"{out}.meta.json").exists()
     lines = journal.read_text().split("\n")
     # each line is "CHECKSUM JSON"; the last piece may be torn
     kept = [json.loads(line.split(" ", 1)[1]) for line in lines[1:-1]]
     assert json.loads(lines[0])["schema"] == "designer.table/1"
-    assert 250 <= len(kept) < 500, len(kept)
+    assert 100 <= len(kept) < 500, len(kept)
     assert main(["table", str(GRID), "--out", str(out), "--workers", "2", "--resume",
                  "--quiet"]) == 0
     assert not journal.exists()
