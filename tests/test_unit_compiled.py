@@ -91,8 +91,9 @@ sys.setprofile(lambda f, e, a: seen.add(f.f_code.co_filename) if e == "call" els
 compiled.functions()
 sys.setprofile(None)
 root = Path(compiled.__file__).resolve().parents[1]
+mine = [root / "designer", root / "models"]  # not a virtual environment inside the checkout
 print("\\n".join(sorted(str(Path(f).relative_to(root)) for f in seen
-                         if Path(f).is_relative_to(root))))
+                         if any(Path(f).is_relative_to(m) for m in mine))))
 """
 
 
