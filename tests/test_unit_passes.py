@@ -247,21 +247,11 @@ def test_a_uav_that_flies_straight_takes_the_two_tracks():
 # ------------------------------------------------------------------------------------- 3D
 def _space_uavs(name):
     """The SpaceUav of each UAV of a 3D example's design (its own numbers)."""
-    from designer.flight.space import SpaceUav
+    from test_crosscheck_space_rk4 import flown_of
 
     r = design(Scenario.from_toml(ROOT / "examples" / f"{name}.toml"), phase2=False)
     assert r.success, name
-    out = []
-    for u in r.uavs:
-        g = u.gains
-        out.append(SpaceUav(position_m=np.asarray(u.initial_position_m, float),
-                            initial_velocity_mps=np.asarray(u.initial_velocity_mps, float),
-                            max_overload_g=u.max_overload_g, gains=(g.N, g.b0, g.b1, g.c),
-                            aim_point_m=np.asarray(u.aim_point_m, float),
-                            frame_velocity_mps=np.asarray(u.frame_velocity_mps, float),
-                            relative_speed_mps=u.relative_speed_mps, theta0_rad=u.theta0_rad,
-                            t_reach_s=u.t_reach_s, plane_basis=tuple(u.plane_basis)))
-    return out
+    return flown_of(r)
 
 
 SPACE = ("space_climb_through", "space_horizontal_crossing", "space_vertical_head_on")

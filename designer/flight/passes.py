@@ -56,6 +56,7 @@ from designer.flight.rk4 import (
     _turn_rate,
     cosine_grid,
     law_rates,
+    step_from_rates,
 )
 
 #: Steps per segment of the passes flown in one call (a pair's validation starts at 64 with a
@@ -242,17 +243,7 @@ def _step(inner, dim):
             s0 = (s["x"], s["y"], s["theta"])
             tr = v[f"t_reach_{i}"]
             law = t < tr
-
-            def at(tt, k, w, s0=s0, prm=prm):
-                st = tuple(a + w * b for a, b in zip(s0, k, strict=True))
-                return law_rates(tt, st[0], st[1], st[2], prm)
-
-            k2 = at(t + h / 2, k1, h / 2)
-            k3 = at(t + h / 2, k2, h / 2)
-            k4 = at(t + h, k3, h)
-            nxt = tuple(y + h / 6 * (a + 2 * b + 2 * c + d)
-                        for y, a, b, c, d in zip(s0, k1, k2, k3, k4, strict=True))
-            k_end = law_rates(t_next, nxt[0], nxt[1], nxt[2], prm)
+            nxt, k_end = step_from_rates(t, h, t_next, s0, k1, prm)
             V = prm[PARAMS.index("V")]
             n_end = V * _turn_rate(k_end[2], t_next, prm)
             if inner:

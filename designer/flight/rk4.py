@@ -685,6 +685,22 @@ def _scan_push(v, t_s, n_s, active):
     v["sum"] = sel(active, v["sum"] + n_s, v["sum"])
 
 
+def step_from_rates(t, h, t_next, s0, k1, prm):
+    """The RK4 step of :func:`law_rates` from t to t + h from the state ``s0`` and its rates
+    ``k1`` (carried from the step before: the same numbers it would compute), with the
+    rates at its end node (at ``t_next``): (state after the step, its rates)."""
+    def at(tt, k, w):
+        st = tuple(a + w * b for a, b in zip(s0, k, strict=True))
+        return law_rates(tt, st[0], st[1], st[2], prm)
+
+    k2 = at(t + h / 2, k1, h / 2)
+    k3 = at(t + h / 2, k2, h / 2)
+    k4 = at(t + h, k3, h)
+    nxt = tuple(y + h / 6 * (a + 2 * b + 2 * c + d)
+                for y, a, b, c, d in zip(s0, k1, k2, k3, k4, strict=True))
+    return nxt, law_rates(t_next, nxt[0], nxt[1], nxt[2], prm)
+
+
 def _turn_rate(theta_dot, t, prm):
     """|N theta_dot - b0 b1 exp(-b1 t)| (models.law.heading_rate)."""
     return ca.fabs(heading_rate(theta_dot, t, prm[0], prm[1], prm[2]))
@@ -715,16 +731,7 @@ def _leg_step(peak):
         hit = dict(zip(_LEG_HIT, (acc[7 + len(PARAMS) + i] for i in range(len(_LEG_HIT))),
                        strict=True))
 
-        def at(tt, k, w):
-            st = tuple(a + w * b for a, b in zip(s0, k, strict=True))
-            return law_rates(tt, st[0], st[1], st[2], prm)
-
-        k2 = at(t + h / 2, k1, h / 2)
-        k3 = at(t + h / 2, k2, h / 2)
-        k4 = at(t + h, k3, h)
-        nxt = tuple(y + h / 6 * (a + 2 * b + 2 * c + d)
-                    for y, a, b, c, d in zip(s0, k1, k2, k3, k4, strict=True))
-        k_end = law_rates(t_next, nxt[0], nxt[1], nxt[2], prm)
+        nxt, k_end = step_from_rates(t, h, t_next, s0, k1, prm)
         n_end = _turn_rate(k_end[2], t_next, prm)
         r = np.sqrt(nxt[0] * nxt[0] + nxt[1] * nxt[1])
         terminal = r <= hit["r_T"]
