@@ -300,7 +300,6 @@ def _track(sc, i, grids, ts, inner=True):
     return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
 
 
-# --------------------------------------------------------------------------- precise
 def _pass_fused(sc, n, inner):
     """The pass of both UAVs in one call (:func:`designer.flight.passes.fly_pass_space`:
     the flight of :func:`_track` and the measures of the planar pass, each UAV in its own
@@ -316,6 +315,7 @@ def _pass_fused(sc, n, inner):
 _track.fused = _pass_fused
 
 
+# --------------------------------------------------------------------------- precise
 def _fly_precise(uavs, required_separation_m, rtol=RTOL, samples=SAMPLES):
     """Both UAVs in 3D by DOP853 (rtol 1e-12 unless told), events on the range rate."""
     from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)
