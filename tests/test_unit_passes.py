@@ -305,3 +305,69 @@ def test_a_3d_validation_is_the_same_with_the_pass_in_one_call(space_pairs, monk
             numpy_only = space.fly(uavs, req)
         assert mixed.steps > 64
         _same_validation(mixed, numpy_only)
+
+
+def _crossing_in_space(t_reach=(60.0, 70.0)):
+    """The planar crossing under the law (_crossing_under_the_law) lifted into 3D: each UAV
+    in its own tilted plane, its aim point moving with a frame velocity W that has a part
+    along the plane's normal; the least range is inside a step, both UAVs under the law."""
+    from designer.flight.space import SpaceUav
+
+    out = []
+    for u, tilt, W, tr in zip(_crossing_under_the_law(), (0.3, -0.5),
+                              ((12.0, -8.0, 20.0), (-15.0, 5.0, -10.0)), t_reach,
+                              strict=True):
+        e1 = np.array([math.cos(tilt), 0.0, math.sin(tilt)])
+        e2 = np.array([0.0, 1.0, 0.0])
+        W = np.asarray(W)
+        lift = np.array([0.0, 0.0, 100.0])
+        p = u.position_m[0] * e1 + u.position_m[1] * e2 + lift
+        aim = u.aim_point_m[0] * e1 + u.aim_point_m[1] * e2 + lift
+        v = W + u.relative_speed_mps * (math.cos(u.theta0_rad) * e1
+                                        + math.sin(u.theta0_rad) * e2)
+        out.append(SpaceUav(position_m=p, initial_velocity_mps=v, max_overload_g=9.0,
+                            gains=u.gains, aim_point_m=aim, frame_velocity_mps=W,
+                            relative_speed_mps=u.relative_speed_mps, theta0_rad=u.theta0_rad,
+                            t_reach_s=tr, plane_basis=(e1, e2)))
+    return out
+
+
+@pytest.mark.parametrize("t_reach", [(60.0, 70.0), (60.0, 6000.0)])
+@pytest.mark.parametrize("inner", [False, True])
+def test_a_3d_least_range_inside_a_step_is_found_on_its_cubic(t_reach, inner, monkeypatch):
+    """Turn detection, the bracket and the cubic in 3D (the examples' passes all come
+    after both t_reach), with two segments of very different lengths."""
+    from designer.flight import space
+
+    sc = space._Scale(_crossing_in_space(t_reach))
+    out, _ = passes.fly_pass_space(sc.uavs, 64, inner=inner)
+    assert out["turns"] == 1.0
+    assert out["t0"] < out["t1"] < min(p.planar.t_reach_s for p in sc.uavs)
+    new = V._pass_rk4(sc, 64, inner=inner, track=space._track)
+    old = _space_tracks(sc, 64, inner, monkeypatch)
+    assert old.separation < math.sqrt(out["sq"]) and out["t0"] <= new.time <= out["t1"]
+    _same(new, old)
+
+
+def test_a_3d_pass_whose_range_rate_turns_twice_is_measured_on_the_two_tracks(monkeypatch):
+    from dataclasses import replace as copy
+
+    from designer.flight import space
+
+    uavs = _space_uavs("space_climb_through")
+    rng = np.random.default_rng(3)
+    for _ in range(400):
+        trial = [copy(u, gains=(u.gains[0] * (1 + 0.3 * rng.standard_normal()),
+                                u.gains[1] * (1 + rng.standard_normal()),
+                                abs(u.gains[2] * (1 + 0.5 * rng.standard_normal())),
+                                u.gains[3] + 0.05 * rng.standard_normal()),
+                      t_reach_s=u.t_reach_s * rng.uniform(1.5, 4.0)) for u in uavs]
+        sc = space._Scale(trial)
+        out, _ = passes.fly_pass_space(sc.uavs, 64, inner=False)
+        if out["turns"] >= 2 and all(map(math.isfinite, out.values())):
+            break
+    else:
+        raise AssertionError("no 3D pass with two turns of the range rate in 400 draws")
+    assert space._pass_fused(sc, 64, False) is None
+    _same(V._pass_rk4(sc, 64, inner=False, track=space._track),
+          _space_tracks(sc, 64, False, monkeypatch))

@@ -290,13 +290,18 @@ def _track(sc, i, grids, ts, inner=True):
     _, t_all, rates, q, q_dot = law_then_held(prm, state, grids, ts, pl.t_reach_s,
                                               inner=inner)
     N, b0, b1, _ = pl.gains
-    E, W = u.basis, u.frame[:, None]
-    pos = u.start[:, None] + W * ts + E @ q
-    vel = W + E @ q_dot
+    W = u.frame[:, None]
+    e0, e1 = u.basis[:, 0:1], u.basis[:, 1:2]
+    # E q written out (e0 q0 + e1 q1) and the speed as sqrt of its squares: the operations
+    # of the pass in one call (designer.flight.passes), so that both give the same bits
+    # (a matrix product and np.linalg.norm may round otherwise)
+    pos = u.start[:, None] + W * ts + (e0 * q[0] + e1 * q[1])
+    vel = W + (e0 * q_dot[0] + e1 * q_dot[1])
     n_s = pl.relative_speed_mps * np.abs(heading_rate(rates[2], t_all, N, b0, b1))
     if not inner:  # the nodes alone: what a coarser flight is compared on (no speeds)
         return pos, vel, t_all, n_s, None, n_s
-    speed = np.linalg.norm(W + u.world[:, None] + E @ rates[:2], axis=0)
+    w = (W + u.world[:, None]) + (e0 * rates[0] + e1 * rates[1])
+    speed = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     return pos, vel, t_all, n_s, speed, n_s[::len(SUBSTEPS) + 1]
 
 

@@ -295,7 +295,10 @@ def _pass_rk4(sc, n, inner=True, track=None):
     """The pass of an RK4 flight of n steps per segment (scaled). Without ``inner`` a flight
     only compared with a finer one: its separation and node overloads (the same either
     way), no peaks or speeds (None). ``track(sc, i, grids, ts,
-    inner)`` flies UAV i (default :func:`_track`); positions of any dimension."""
+    inner)`` flies UAV i (default :func:`_track`); positions of any dimension. A track with
+    a ``fused`` attribute (designer.flight.space._track), or the default, flies the pass in
+    one call where it can (:func:`_pass_fused`): a wrapper of a track without that
+    attribute (a spy in a test) takes the numpy path."""
     # in one call where the track has a fused pass (the plane's: _pass_fused; a 3D pair's:
     # designer.flight.space) and it can fly this one
     fused = _pass_fused if track is None else getattr(track, "fused", None)
