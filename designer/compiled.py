@@ -1,13 +1,13 @@
 """The designer's hottest CasADi functions as C source, compiled when the package is installed.
 
-Without the library a pair design (N and b1 fixed, paper_table1) spends about 0.8 ms of its
-1.8 ms in CasADi's virtual machine: the Newton residual of the square problem
-(``square_60``, 8 evaluations a design), the first guess's flight (``metrics_60``), the RK4
-flights and tracks of the validation and phase 2's flights (:mod:`designer.flight.rk4`).
-The same functions compiled run 2-3 times faster (measured: the residual 40 -> 18 us, a
-64-step flight 37 -> 13 us, 128 steps 69 -> 21 us) and give the same numbers bit for bit (C
-with the same operations in the same order, no floating-point contraction): the design
-takes 1.1 ms (docs/speed.md).
+The designer's hot functions -- the Newton residual of the square problem (``square_60``, 8
+evaluations a design), the first guess's flight (``metrics_60``), the validation's passes
+(:mod:`designer.flight.passes`), the RK4 flights and tracks and phase 2's flights
+(:mod:`designer.flight.rk4`) -- compiled run 2-3 times faster than in CasADi's virtual
+machine (measured: the residual 40 -> 18 us, a 64-step flight 37 -> 13 us, 128 steps 69 ->
+21 us) and give the same numbers bit for bit (C with the same operations in the same order,
+no floating-point contraction): a pair design (N and b1 fixed, paper_table1) takes about
+0.75 ms with them, 1.4 ms without (docs/speed.md).
 
 ``designer/_kernels.c`` is what :func:`source` writes from the current model (CasADi's code
 generator; no CasADi header is needed to compile it), committed so that an install needs no

@@ -47,14 +47,14 @@ import numpy as np
 
 from designer.calls import kernel
 from designer.flight.rk4 import (
-    _COSINE,
     _LEG_SCAN,
     PARAMS,
     SUBSTEPS,
     _hermite,
     _scan_push,
     _turn_rate,
-    cosine_grid,
+    grid_nodes,
+    grid_steps,
     law_rates,
     step_from_rates,
 )
@@ -287,15 +287,6 @@ def _chunk(inner, dim):
     return _CHUNKS[inner, dim]
 
 
-def _grid(t_a, t_b, n):
-    """The nodes of :func:`~designer.flight.rk4.cosine_grid` (t_a, t_b, n) as expressions
-    (the same numbers: t_a + (t_b - t_a) times its fractions, the ends exactly t_a, t_b)."""
-    if n not in _COSINE:
-        cosine_grid(0.0, 1.0, n)
-    inner = t_a + (t_b - t_a) * ca.DM(_COSINE[n][1:-1])
-    return ca.vertcat(t_a, inner, t_b)
-
-
 def _peak(scan):
     """:func:`designer.flight.validate._peak` of a scan's largest sample and neighbours."""
     t0, t1, t2 = scan["pt"], scan["bt"], scan["nt"]
@@ -332,11 +323,11 @@ def pass_function(n, segments, *, inner, dim=2):
     lay = _layout(inner, dim)
     u0 = ca.MX.sym("y", pass_in(dim))
     ends = ca.MX.sym("ends", 2)
-    ts = _grid(0.0, ends[0], n)
+    ts = grid_nodes(0.0, ends[0], n)
     if segments == 2:
-        ts = ca.vertcat(ts, _grid(ends[0], ends[1], n)[1:])
+        ts = ca.vertcat(ts, grid_nodes(ends[0], ends[1], n)[1:])
     steps = segments * n
-    th = ca.horzcat(ts[:steps], ts[1:] - ts[:steps], ts[1:]).T
+    th = grid_steps(ts)
     # the carry at t = 0: each UAV's state, its rates and overload at the first node
     m = 3 + len(PARAMS) + 1
     m_all = m + (len(_PLANE) if dim == 3 else 0)

@@ -595,15 +595,25 @@ def fly_rk8(prm, state0, ts):
     return out
 
 
-def _grid_th(T, n):
-    """The (t, h, t + h) rows (3, n) of :func:`cosine_grid` (0, T, n), as CasADi
-    expressions of T: the same numbers (T times the same fractions; the first 0, the last
-    T)."""
+def grid_nodes(t_a, t_b, n):
+    """The nodes of :func:`cosine_grid` (t_a, t_b, n) as CasADi expressions: the same
+    numbers (t_a + (t_b - t_a) times the same fractions, the ends exactly t_a and t_b)."""
     if n not in _COSINE:
         cosine_grid(0.0, 1.0, n)
-    ts = T * ca.DM(_COSINE[n])
+    return ca.vertcat(t_a, t_a + (t_b - t_a) * ca.DM(_COSINE[n][1:-1]), t_b)
+
+
+def grid_steps(ts):
+    """The (t, h, t + h) rows (3, n) of the n steps between the nodes ``ts`` (n + 1)."""
+    n = ts.numel() - 1
     t, t_next = ts[:n], ts[1:]
     return ca.horzcat(t, t_next - t, t_next).T
+
+
+def _grid_th(T, n):
+    """The (t, h, t + h) rows (3, n) of :func:`cosine_grid` (0, T, n), as CasADi
+    expressions of T (:func:`grid_nodes`)."""
+    return grid_steps(grid_nodes(0.0, T, n))
 
 
 #: The flights to the switch flown in one call (:func:`switch_function`): their steps.

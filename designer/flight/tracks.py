@@ -125,7 +125,7 @@ SWITCH_ACCURACY = 1e-11
 #: estimated as the gap between two flights / (ratio**8 - 1): 8 then 16 steps first (the
 #: examples: 16 steps, 2e-12 at most; the free-gain example 64 steps, 1e-13; measured).
 SWITCH_ORDER = 8
-SWITCH_MOST = 2**12  # the first two flights: designer.flight.rk4.SWITCH_PAIR
+SWITCH_MOST = 2**12  # the most steps (the first two flights: designer.flight.rk4.SWITCH_PAIR)
 
 
 def state_at(u: FlownUav, t_s):
