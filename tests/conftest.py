@@ -70,6 +70,20 @@ def example_design(program):
     return get
 
 
+#: The planar examples with targets whose phase 2 the speed tests check (``designed``).
+PHASE2_EXAMPLES = ("paper_table1", "paper_free_gains", "crossing_unequal", "paper_two_thirds")
+
+
+@pytest.fixture(scope="module", params=PHASE2_EXAMPLES)
+def designed(request):
+    """Each example of :data:`PHASE2_EXAMPLES` designed with its phase 2 (once a module)."""
+    from designer import Scenario, design
+
+    result = design(Scenario.from_toml(example_path(request.param)))
+    assert result.success, result.message
+    return result
+
+
 @pytest.fixture(scope="session")
 def dask_scheduler():
     """The address of a Dask ``LocalCluster`` (2 single-threaded worker processes) started

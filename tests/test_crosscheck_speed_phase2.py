@@ -14,26 +14,14 @@ m/s, where the RK4 flight it replaced was then 2.9e-7 m and 9.6e-8 m/s off: the 
 to 6e-8 m and 3e-8 m/s; the rest is the reference's).
 """
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from designer import Scenario, design
 from designer.flight import phase2 as flight_phase2
 from designer.flight import tracks
 from designer.flight.phase2 import fly_phase2
 from designer.flight.tracks import fly_phase1, state_at
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-NAMES = ("paper_table1", "paper_free_gains", "crossing_unequal", "paper_two_thirds")
-
-
-@pytest.fixture(scope="module", params=NAMES)
-def designed(request):
-    result = design(Scenario.from_toml(EXAMPLES / f"{request.param}.toml"))
-    assert result.success, result.message
-    return result
 
 
 def test_phase2_rk4_equals_tight_dop853(designed, monkeypatch):

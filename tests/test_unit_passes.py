@@ -262,17 +262,23 @@ def space_pairs():
     return {name: _space_uavs(name) for name in SPACE}
 
 
-def _space_tracks(sc, n, inner, monkeypatch):
+def _space_tracks(sc, n, inner):
+    """A 3D pass on the two plane tracks in numpy (no fused pass given)."""
     from designer.flight import space
 
-    with monkeypatch.context() as m:
-        m.delattr(space._track, "fused")
-        return V._pass_rk4(sc, n, inner=inner, track=space._track)
+    return V._pass_rk4(sc, n, inner=inner, track=space._track)
+
+
+def _space_fused(sc, n, inner):
+    """A 3D pass as designer.flight.space flies it: in one call where it can."""
+    from designer.flight import space
+
+    return V._pass_rk4(sc, n, inner=inner, track=space._track, fused=space._pass_fused)
 
 
 @pytest.mark.parametrize("n", passes.PASS_STEPS)
 @pytest.mark.parametrize("inner", [False, True])
-def test_a_3d_pass_in_one_call_is_the_two_plane_tracks(space_pairs, n, inner, monkeypatch):
+def test_a_3d_pass_in_one_call_is_the_two_plane_tracks(space_pairs, n, inner):
     """Each UAV in its own plane, mapped to 3D in the pass (x0 + W t + E q), against
     designer.flight.space._track's numpy mapping (measured: the same bits but for the
     node overloads, 1.1e-16)."""
@@ -282,8 +288,7 @@ def test_a_3d_pass_in_one_call_is_the_two_plane_tracks(space_pairs, n, inner, mo
         sc = space._Scale(uavs)
         out, _ = passes.fly_pass_space(sc.uavs, n, inner=inner)
         assert out["turns"] == 0.0 and "r0z" in out, name
-        _same(V._pass_rk4(sc, n, inner=inner, track=space._track),
-              _space_tracks(sc, n, inner, monkeypatch))
+        _same(_space_fused(sc, n, inner), _space_tracks(sc, n, inner))
 
 
 def test_a_3d_validation_is_the_same_with_the_pass_in_one_call(space_pairs, monkeypatch):
@@ -334,7 +339,7 @@ def _crossing_in_space(t_reach=(60.0, 70.0)):
 
 @pytest.mark.parametrize("t_reach", [(60.0, 70.0), (60.0, 6000.0)])
 @pytest.mark.parametrize("inner", [False, True])
-def test_a_3d_least_range_inside_a_step_is_found_on_its_cubic(t_reach, inner, monkeypatch):
+def test_a_3d_least_range_inside_a_step_is_found_on_its_cubic(t_reach, inner):
     """Turn detection, the bracket and the cubic in 3D (the examples' passes all come
     after both t_reach), with two segments of very different lengths."""
     from designer.flight import space
@@ -343,13 +348,12 @@ def test_a_3d_least_range_inside_a_step_is_found_on_its_cubic(t_reach, inner, mo
     out, _ = passes.fly_pass_space(sc.uavs, 64, inner=inner)
     assert out["turns"] == 1.0
     assert out["t0"] < out["t1"] < min(p.planar.t_reach_s for p in sc.uavs)
-    new = V._pass_rk4(sc, 64, inner=inner, track=space._track)
-    old = _space_tracks(sc, 64, inner, monkeypatch)
+    new, old = _space_fused(sc, 64, inner), _space_tracks(sc, 64, inner)
     assert old.separation < math.sqrt(out["sq"]) and out["t0"] <= new.time <= out["t1"]
     _same(new, old)
 
 
-def test_a_3d_pass_whose_range_rate_turns_twice_is_measured_on_the_two_tracks(monkeypatch):
+def test_a_3d_pass_whose_range_rate_turns_twice_is_measured_on_the_two_tracks():
     from dataclasses import replace as copy
 
     from designer.flight import space
@@ -369,5 +373,4 @@ def test_a_3d_pass_whose_range_rate_turns_twice_is_measured_on_the_two_tracks(mo
     else:
         raise AssertionError("no 3D pass with two turns of the range rate in 400 draws")
     assert space._pass_fused(sc, 64, False) is None
-    _same(V._pass_rk4(sc, 64, inner=False, track=space._track),
-          _space_tracks(sc, 64, False, monkeypatch))
+    _same(_space_fused(sc, 64, False), _space_tracks(sc, 64, False))

@@ -11,26 +11,14 @@ computation they replace.
   whatever its samples, bit for bit.
 """
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from designer import Scenario, design
 from designer.flight import phase2 as P
 from designer.flight import rk4
-from designer.flight.validate import _peak
+from designer.flight.validate import _peak, peak_of_three
 from models.law import G0, heading_rate
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-NAMES = ("paper_table1", "paper_free_gains", "crossing_unequal", "paper_two_thirds")
-
-
-@pytest.fixture(scope="module", params=NAMES)
-def designed(request):
-    result = design(Scenario.from_toml(EXAMPLES / f"{request.param}.toml"))
-    assert result.success, result.message
-    return result
 
 
 def _args(p2):
@@ -418,13 +406,36 @@ def test_switch_pair_in_one_call_is_two_flights(designed):
                                    atol=1e-15)
 
 
-def test_peak_of_three_is_validates_peak():
-    """_peak3 (the refinement on floats, of the fused leg's best sample and its neighbours)
-    is designer.flight.validate._peak of the three samples, bit for bit (20 000 triples,
-    the middle the largest, the parabola refining every one)."""
+def _exact_top(t, y):
+    """The top of the parabola through three samples, in exact rational arithmetic, when it
+    opens downwards and its vertex lies within [t0, t2] (and above y1); else y1."""
+    from fractions import Fraction
+
+    t = [Fraction(x) for x in t]
+    y = [Fraction(x) for x in y]
+    s = [x - t[1] for x in t]
+    a = ((y[0] - y[1]) / s[0] - (y[2] - y[1]) / s[2]) / (s[0] - s[2])  # y = a s^2 + b s + y1
+    b = (y[0] - y[1]) / s[0] - a * s[0]
+    if a < 0 and s[0] <= -b / (2 * a) <= s[2]:
+        sv = -b / (2 * a)
+        return max(y[1], y[1] + a * sv * sv + b * sv)
+    return y[1]
+
+
+def test_the_peak_refinement_is_the_top_of_the_parabola():
+    """peak_of_three (validate._peak's refinement and the fused leg's, of its best sample
+    and neighbours) against the parabola's top in exact arithmetic, to 1e-11 of it
+    (measured: 2.6e-13 at most), on 5 000 triples whose middle sample is the largest; and
+    validate._peak of the three is the same number."""
     rng = np.random.default_rng(5)
-    for _ in range(20000):
+    refined = 0
+    for _ in range(5000):
         t = np.sort(rng.uniform(0.0, 1.0, 3)) * 10.0 ** rng.integers(-3, 2)
         y = rng.uniform(0.0, 1.0, 3)
         y[1] = y.max() + rng.uniform(0.0, 1e-3)
-        assert P._peak3(*t.tolist(), *y.tolist()) == _peak(t, y)
+        ref = float(_exact_top(t.tolist(), y.tolist()))
+        got = peak_of_three(*t.tolist(), *y.tolist())
+        assert got == pytest.approx(ref, rel=1e-11, abs=0.0)
+        assert _peak(t, y) == got
+        refined += ref > y[1]
+    assert refined > 2500  # the parabola raised most of them: the refinement was tested

@@ -30,7 +30,7 @@ import numpy as np
 
 from designer.flight import rk4
 from designer.flight.tracks import SAMPLES_PER_S, Track
-from designer.flight.validate import ATOL, RTOL, SUBSTEPS, _peak
+from designer.flight.validate import ATOL, RTOL, SUBSTEPS, _peak, peak_of_three
 from models.law import G0, heading_rate, offset_heading, overload_g
 
 #: Phase 2 is flown for at most this multiple of the straight time R/s from the switch.
@@ -249,7 +249,7 @@ class _FusedLeg:
         refines it (by the parabola through its neighbours, when it has both)."""
         bt, bn, pt, pn, has_prev, nt, nn, has_next, _ = self._scan
         if has_prev == 1.0 and has_next == 1.0:
-            return _peak3(pt, bt, nt, pn, bn, nn)
+            return peak_of_three(pt, bt, nt, pn, bn, nn)
         return bn
 
     gap = _Rk4Leg.gap
@@ -260,21 +260,6 @@ class _FusedLeg:
         first, second = rk4.fly_leg_pair(prm, y0, T, r_T)
         return [cls(prm, y0, r_T, T, rk4.LEG_PAIR[0], out=first),
                 cls(prm, y0, r_T, T, rk4.LEG_PAIR[1], peak=True, out=second)]
-
-
-def _peak3(t0, t1, t2, y0, y1, y2):
-    """designer.flight.validate._peak of three samples whose largest is the middle one (the
-    same arithmetic, on floats): y1, refined by the parabola through the three."""
-    peak = y1
-    den = (t0 - t1) * (t0 - t2) * (t1 - t2)
-    if den != 0.0:
-        A = (t2 * (y1 - y0) + t1 * (y0 - y2) + t0 * (y2 - y1)) / den
-        B = (t2 ** 2 * (y0 - y1) + t1 ** 2 * (y2 - y0) + t0 ** 2 * (y1 - y2)) / den
-        if A < 0.0:
-            tv = -B / (2 * A)
-            if t0 <= tv <= t2:
-                peak = max(peak, y1 + A * (tv - t1) ** 2 + (2 * A * t1 + B) * (tv - t1))
-    return peak
 
 
 def _flies_fused(n):

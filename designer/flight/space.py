@@ -168,7 +168,8 @@ def fly(uavs, required_separation_m, *, method="rk4", rtol=RTOL, samples=SAMPLES
     sc = _Scale(uavs)
     required = float(required_separation_m)
     r_s = required / sc.length
-    flown, unc, failed = guarded(lambda: _fly_rk4(sc, r_s, track=_track), required)
+    flown, unc, failed = guarded(lambda: _fly_rk4(sc, r_s, track=_track, fused=_pass_fused),
+                                 required)
     if failed is not None:
         return failed
     peaks = [p * sc.overload for p in flown.peaks]
@@ -189,7 +190,8 @@ def screen(uavs, required_separation_m):
     sc = _Scale(uavs)
     try:
         with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
-            flown = _pass_rk4(sc, SCREEN_STEPS, inner=False, track=_track)
+            flown = _pass_rk4(sc, SCREEN_STEPS, inner=False, track=_track,
+                              fused=_pass_fused)
     except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError, RuntimeError):
         return None
     err = flown.separation * sc.length / float(required_separation_m) - 1.0
@@ -315,9 +317,6 @@ def _pass_fused(sc, n, inner):
     out, nodes = passes.fly_pass_space(sc.uavs, n, inner=inner)
     return fused_flown(out, nodes, [p.planar.t_reach_s for p in sc.uavs], n, inner)
 
-
-#: validate._pass_rk4 flies a pass of _track in one call where it can (its ``fused``).
-_track.fused = _pass_fused
 
 
 # --------------------------------------------------------------------------- precise

@@ -214,15 +214,16 @@ def _stops(su):
     return sorted({0.0, *(u.t_reach_s for u in su if u.gains is not None)})
 
 
-def _fly_rk4(sc, r_s, track=None):
+def _fly_rk4(sc, r_s, track=None, fused=None):
     """Multiply the steps (by 2 or 4, as the error predicts) until two flights agree; (the
-    finer _Flown, uncertainty). ``track``: how a UAV is flown (:func:`_track`, the plane's;
-    :mod:`designer.flight.space` passes its own, mapped to 3D)."""
+    finer _Flown, uncertainty). ``track``, ``fused``: how a UAV is flown and the pass in one
+    call (:func:`_pass_rk4`; :mod:`designer.flight.space` passes its own, mapped to 3D)."""
     n_prev = RK4_START // 2
     n = RK4_START
-    prev = _pass_rk4(sc, n_prev, inner=False, track=track)  # only compared: never the answer
+    # only compared: never the answer
+    prev = _pass_rk4(sc, n_prev, inner=False, track=track, fused=fused)
     while True:
-        cur = _pass_rk4(sc, n, track=track)
+        cur = _pass_rk4(sc, n, track=track, fused=fused)
         k = n // n_prev  # the grids are nested: every k-th node of the finer is the coarser's
         n_seg = max(len(_stops(sc.uavs)) - 1, 1)
         rounding = ROUNDING_ULPS * np.finfo(float).eps * math.sqrt(n * n_seg) / r_s
@@ -291,17 +292,15 @@ def law_then_held(prm, state, grids, ts, t_reach, *, inner=False):
     return law, t_all, rates, pos, vel
 
 
-def _pass_rk4(sc, n, inner=True, track=None):
+def _pass_rk4(sc, n, inner=True, track=None, fused=None):
     """The pass of an RK4 flight of n steps per segment (scaled). Without ``inner`` a flight
     only compared with a finer one: its separation and node overloads (the same either
-    way), no peaks or speeds (None). ``track(sc, i, grids, ts,
-    inner)`` flies UAV i (default :func:`_track`); positions of any dimension. A track with
-    a ``fused`` attribute (designer.flight.space._track), or the default, flies the pass in
-    one call where it can (:func:`_pass_fused`): a wrapper of a track without that
-    attribute (a spy in a test) takes the numpy path."""
-    # in one call where the track has a fused pass (the plane's: _pass_fused; a 3D pair's:
-    # designer.flight.space) and it can fly this one
-    fused = _pass_fused if track is None else getattr(track, "fused", None)
+    way), no peaks or speeds (None). ``track(sc, i, grids, ts, inner)`` flies UAV i
+    (default :func:`_track`); positions of any dimension. ``fused(sc, n, inner)``: the same
+    pass in one call, or None where it cannot fly it (default :func:`_pass_fused` with the
+    default track, none with another: then the two tracks in numpy)."""
+    if fused is None and track is None:
+        fused = _pass_fused
     if fused is not None and n in passes.PASS_STEPS:
         flown = fused(sc, n, inner)
         if flown is not None:
@@ -427,20 +426,23 @@ def _cubic_min(t0, t1, r0, r1, v0, v1):
 def _peak(ts, n):
     """Largest of the node values, refined by the parabola through its neighbours."""
     k = int(np.argmax(n))
-    peak = float(n[k])
     if 0 < k < n.size - 1:
-        t = ts[k - 1:k + 2]
-        y = n[k - 1:k + 2]
-        den = (t[0] - t[1]) * (t[0] - t[2]) * (t[1] - t[2])
-        if den != 0.0:
-            A = (t[2] * (y[1] - y[0]) + t[1] * (y[0] - y[2]) + t[0] * (y[2] - y[1])) / den
-            B = (t[2] ** 2 * (y[0] - y[1]) + t[1] ** 2 * (y[2] - y[0])
-                 + t[0] ** 2 * (y[1] - y[2])) / den
-            if A < 0.0:
-                tv = -B / (2 * A)
-                if t[0] <= tv <= t[2]:
-                    peak = max(peak, float(y[1] + A * (tv - t[1]) ** 2
-                                           + (2 * A * t[1] + B) * (tv - t[1])))
+        return peak_of_three(*ts[k - 1:k + 2].tolist(), *n[k - 1:k + 2].tolist())
+    return float(n[k])
+
+
+def peak_of_three(t0, t1, t2, y0, y1, y2):
+    """y1, the largest of three samples (at t0 < t1 < t2), or the top of the parabola
+    through them when that is higher and between t0 and t2 (floats)."""
+    peak = y1
+    den = (t0 - t1) * (t0 - t2) * (t1 - t2)
+    if den != 0.0:
+        A = (t2 * (y1 - y0) + t1 * (y0 - y2) + t0 * (y2 - y1)) / den
+        B = (t2 ** 2 * (y0 - y1) + t1 ** 2 * (y2 - y0) + t0 ** 2 * (y1 - y2)) / den
+        if A < 0.0:
+            tv = -B / (2 * A)
+            if t0 <= tv <= t2:
+                peak = max(peak, y1 + A * (tv - t1) ** 2 + (2 * A * t1 + B) * (tv - t1))
     return peak
 
 
