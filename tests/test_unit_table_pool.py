@@ -177,15 +177,26 @@ def test_workers_started_before_the_build_are_the_ones_it_uses(chunks, monkeypat
     assert not left_after(before)
 
 
-def test_started_workers_that_are_not_used_are_killed(tmp_path):
+def test_started_workers_that_are_not_used_are_killed(tmp_path, monkeypatch):
     """A command that fails after starting its workers (here: an --out it refuses) leaves
     no process; so does discard() of a pool nobody took."""
+    import os
+
     from designer.cli import main
     from designer.sweeps.tables import prestart
 
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)  # the command starts one worker early
+    real, started = prestart.start, []
+
+    def start(workers):
+        started.append(workers)
+        real(workers)
+
+    monkeypatch.setattr(prestart, "start", start)
     before = children()
     assert main(["table", str(GRID_500), "--out", str(tmp_path / "t.txt"),
                  "--workers", "2"]) == 2
+    assert started == [1]  # the pool was started, then the --out refused
     assert prestart._STARTED == []
     assert not left_after(before)
     prestart.start(1)
