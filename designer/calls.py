@@ -1,4 +1,5 @@
-"""CasADi functions called on numpy arrays without the per-call conversions.
+"""CasADi functions called on numpy arrays without the per-call conversions, and the
+compiled library of the hot ones.
 
 An ordinary call of a :class:`casadi.Function` from Python converts every input to a ``DM``
 and every output back to numpy: for the small functions the designer calls thousands of
@@ -12,97 +13,155 @@ Arrays are exchanged in CasADi's column-major order: an input of shape (m, n) ta
 array of that shape (or its m*n entries in column-major order); an output of shape (m, n)
 is returned as an (m, n) array (a column vector, m x 1, as a flat array of m).
 
-:func:`kernel` gives the evaluator of one of the designer's hot functions: from the compiled
-library when the package has one (:mod:`designer.compiled`: the same functions as C, built
-at install time, never at run time) *and* it was generated from this very model -- the same
-source files (:data:`MODEL_SOURCES`) and CasADi version, whose digest (:func:`model_digest`)
-the library holds as its ``kernels_digest`` function; its functions are then used without
-building their CasADi counterparts (that saves ~0.1 s a process: the transcription and
-phase 2's legs). A library of another digest (a source edited since it was generated, or
-another CasADi) is not used at all: CasADi's virtual machine runs everything, with the same
-results as before the library existed (``python -m designer.compiled`` and a reinstall
-rebuild it). ``DESIGNER_COMPILED=0`` in the environment turns the library off.
+:func:`kernel` gives the evaluator of one of the designer's hot functions, compiled when it
+can be. The compiled functions live in a user cache (:func:`cache_dir`), keyed by their
+*content*: the SHA-256 of the CasADi version, the compiler flags and every function's
+serialized graph (:mod:`designer.compiled` generates the C and compiles it, once, at first
+use). A process finds its library in two steps:
+
+1. the digest of this installation's sources (:func:`source_digest`: every ``.py`` file of
+   the ``designer`` and ``models`` packages, found by walking them, and the CasADi and NumPy
+   versions) names the content key recorded for it (``kernels/sources/<digest>``);
+2. the content key names the library folder (``kernels/<key>/manifest.json``: the function
+   names and the shared object holding each).
+
+When step 1 finds nothing -- a new installation, any source edited, another CasADi --
+:func:`library` runs ``python -m designer.compiled`` (another process, so that this one
+never builds what it does not fly): it builds every function, hashes their serialization,
+and compiles only when no library of that content exists (a docstring edit costs ~1 s, a
+change of the model ~10 s of compiling, once). A library therefore never disagrees with the
+functions it stands for, whatever file or version changed. Its functions are then used
+without building their CasADi counterparts (about 0.1-0.5 s less to start a process).
+
+Without a C compiler (or when compiling fails) that is recorded for the content key and
+every function runs in CasADi's virtual machine, with the same numbers.
+``DESIGNER_COMPILED=0`` turns the library off (nothing is looked up or compiled);
+``DESIGNER_CACHE`` sets the cache folder.
 """
 
 import hashlib
-import importlib.machinery
+import json
 import os
+import subprocess
+import sys
 import threading
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-_LIBRARY = []  # [] until looked for; then [path or None]
-_TRUSTED = []  # [] until checked; then [True or False]
+_LIBRARY = []  # [] until looked for; then [folder or None]
+_MANIFEST = {}  # function name -> shared object of the library
 
-#: The files the compiled library is generated from, relative to the designer package (a
-#: folder: its .py files): what :func:`model_digest` hashes.
-MODEL_SOURCES = ("compiled.py", "flight/rk4.py", "flight/passes.py", "solver/transcription.py",
-                 "../models")
-#: The library's function giving the digest of the model it was generated from.
-DIGEST_FUNCTION = "kernels_digest"
+#: The packages whose every source file is in :func:`source_digest`.
+SOURCE_PACKAGES = ("designer", "models")
 
 
-def model_digest():
-    """The model's digest: 16 numbers (SHA-256 of the CasADi version and of the source files
-    of :data:`MODEL_SOURCES`, two bytes a number), as :mod:`designer.compiled` stores it."""
-    h = hashlib.sha256(f"casadi {ca.__version__}\n".encode())
-    here = Path(__file__).parent
-    for rel in MODEL_SOURCES:
-        path = (here / rel).resolve()
-        files = sorted(path.glob("*.py")) if path.is_dir() else [path]
-        for f in files:
-            h.update(f"{rel}/{f.name}\n".encode())
+def enabled():
+    """Whether the compiled library may be used (``DESIGNER_COMPILED`` is not ``0``)."""
+    return os.environ.get("DESIGNER_COMPILED", "1") != "0"
+
+
+def cache_dir():
+    """The designer's user cache: ``$DESIGNER_CACHE``, else ``$XDG_CACHE_HOME`` or
+    ``~/.cache``, under ``offset-guidance-designer``."""
+    env = os.environ.get("DESIGNER_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "offset-guidance-designer"
+
+
+def source_digest(root=None):
+    """SHA-256 (hex) of the CasADi and NumPy versions and of every ``.py`` file of the
+    packages :data:`SOURCE_PACKAGES` under ``root`` (default: where this installation's
+    packages are), by relative path: any edit, added or removed file changes it."""
+    root = Path(__file__).resolve().parents[1] if root is None else Path(root)
+    h = hashlib.sha256(f"casadi {ca.__version__}\nnumpy {np.__version__}\n".encode())
+    for pkg in SOURCE_PACKAGES:
+        for f in sorted((root / pkg).rglob("*.py")):
+            rel = f.relative_to(root)
+            if "__pycache__" in rel.parts:
+                continue
+            h.update(f"{rel.as_posix()}\n{f.stat().st_size}\n".encode())
             h.update(f.read_bytes())
-    d = h.digest()
-    return [float(d[i] * 256 + d[i + 1]) for i in range(0, len(d), 2)]
+    return h.hexdigest()
 
 
-def trusted():
-    """Whether the compiled library was generated from this model (:func:`model_digest`)."""
-    if not _TRUSTED:
-        ok = False
-        lib = library()
-        if lib is not None:
-            try:
-                ext = ca.external(DIGEST_FUNCTION, lib)
-                ok = Evaluator(ext)()[0].tolist() == model_digest()
-            except (RuntimeError, OSError, ValueError):
-                ok = False
-        _TRUSTED.append(ok)
-    return _TRUSTED[0]
+def source_record(cache, digest):
+    """The file that records the content key of the sources of ``digest``."""
+    return Path(cache) / "kernels" / "sources" / digest
 
 
-def kernel(name, build):
-    """The :class:`Evaluator` of the kernel ``name``: the compiled library's when the library
-    was generated from this model (:func:`trusted`; ``build`` is not called), else that of
-    ``build()``'s CasADi function (the virtual machine)."""
-    if trusted():
-        try:
-            ext = ca.external(name, library())
-        except RuntimeError:  # not in the library: the virtual machine's
-            ext = None
-        if ext is not None:
-            ev = Evaluator(ext)
-            ev.kind = "compiled"
-            return ev
-    return Evaluator(build())
+def library_folder(cache, key):
+    """The folder of the library of content ``key``."""
+    return Path(cache) / "kernels" / key
+
+
+def read_manifest(folder):
+    """``{name: shared object path}`` of the library in ``folder``, or None when it holds no
+    usable library (not built, or its build failed: then ``failed.txt`` says why)."""
+    try:
+        data = json.loads((Path(folder) / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return {name: str(Path(folder) / so) for name, so in data["functions"].items()}
+
+
+def _lookup(cache, digest):
+    try:
+        key = source_record(cache, digest).read_text().strip()
+    except OSError:
+        return None, None
+    folder = library_folder(cache, key)
+    return folder, read_manifest(folder)
 
 
 def library():
-    """Path of the compiled library (``designer/_kernels*.so`` or the platform's suffix),
-    or None when it was not built or ``DESIGNER_COMPILED=0``."""
+    """Folder of the compiled library of this model, or None (``DESIGNER_COMPILED=0``, no
+    C compiler, or a failed build: then every kernel runs in the virtual machine). Looked
+    up once a process; built first when no library is recorded for these sources."""
     if not _LIBRARY:
         found = None
-        if os.environ.get("DESIGNER_COMPILED", "1") != "0":
-            here = Path(__file__).parent
-            for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-                if (here / f"_kernels{suffix}").is_file():
-                    found = str(here / f"_kernels{suffix}")
-                    break
+        if enabled():
+            cache, digest = cache_dir(), source_digest()
+            folder, manifest = _lookup(cache, digest)
+            if folder is None:
+                _build(cache)
+                folder, manifest = _lookup(cache, digest)
+            if manifest is not None:
+                _MANIFEST.update(manifest)
+                found = folder
         _LIBRARY.append(found)
     return _LIBRARY[0]
+
+
+def _build(cache):
+    """``python -m designer.compiled`` into ``cache`` (it says on stderr what it compiles;
+    its failure leaves the virtual machine running, and is said once)."""
+    env = dict(os.environ, DESIGNER_COMPILED="0", DESIGNER_CACHE=str(cache))
+    try:
+        subprocess.run([sys.executable, "-m", "designer.compiled", "--quiet-if-cached"],
+                       env=env, check=True, timeout=900)
+    except (OSError, subprocess.SubprocessError) as exc:
+        print(f"designer: the compiled kernels could not be built ({exc}); running in "
+              f"CasADi's virtual machine (the same results, slower)", file=sys.stderr)
+
+
+def trusted():
+    """Whether the compiled library of this model is in use (:func:`library`)."""
+    return library() is not None
+
+
+def kernel(name, build):
+    """The :class:`Evaluator` of the kernel ``name``: the compiled library's when it holds
+    ``name`` (``build`` is not called), else that of ``build()``'s CasADi function (the
+    virtual machine)."""
+    if trusted() and name in _MANIFEST:
+        ev = Evaluator(ca.external(name, _MANIFEST[name]))
+        ev.kind = "compiled"
+        return ev
+    return Evaluator(build())
 
 
 class Evaluator:

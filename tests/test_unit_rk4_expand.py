@@ -42,7 +42,6 @@ def test_flight_function_expands_after_its_uses_and_keeps_the_numbers(monkeypatc
     from designer import calls
 
     monkeypatch.setattr(calls, "_LIBRARY", [None])
-    monkeypatch.setattr(calls, "_TRUSTED", [False])
     n = 48
     acc, th = _inputs(n, False, 7)
     rk4._FLIGHTS.pop((n, False), None)  # a fresh flight function, whatever flew before
