@@ -160,7 +160,7 @@ def build(fs=None, *, cache=None, digest=None, say=print):
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
         if not folder.exists():
             say(f"designer: compiling the kernels of this model once ({len(fs)} functions, "
-                f"about 10-20 s) into {folder}")
+                f"10-30 s) into {folder}")
             t = time.perf_counter()
             why = _compile(fs, folder)
             if why is None:
