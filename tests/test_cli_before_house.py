@@ -14,6 +14,11 @@ the feasibility table prints the tangency error in percent like every other prin
 column is compared as 100 times the old one); an interval end bound by an overload limit now
 names the least limit the designer accepts at that share, re-aiming included ("needs 3.0028 g
 ... (limit 3 g)", compared as at least the old figure, which came before re-aiming).
+
+Issue 19 added two things to every design result, checked here and then set aside: the
+top-level ``kind`` ("pair" for these planar pairs), and the verdicts of the validation stored
+as they were found (``tangency_ok``, ``overload_ok``, ``tangency_uncertainty``): ``passed`` is
+their conjunction, and the uncertainty is a flight's accuracy, well below the band's width.
 """
 
 import csv
@@ -70,11 +75,20 @@ def same(new, old, where=""):
         assert new == old, where
 
 
+def without_issue19_keys(new):
+    """``new`` without the keys issue 19 added, after checking them (module notes)."""
+    assert new.pop("kind") == "pair"
+    v = new["validation"]
+    ok, over, unc = v.pop("tangency_ok"), v.pop("overload_ok"), v.pop("tangency_uncertainty")
+    assert v["passed"] is (ok and over) and 0.0 <= unc < 1e-4
+    return new
+
+
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_design_json_and_summary_as_before(name, capsys):
     path = ROOT / "examples" / f"{name}.toml"
     assert main(["design", str(path), "--json", "--reproducible"]) == 0
-    same(json.loads(capsys.readouterr().out),
+    same(without_issue19_keys(json.loads(capsys.readouterr().out)),
          json.loads((BEFORE / f"design_{name}.json").read_text()), name)
     assert main(["design", str(path)]) == 0
     lines = capsys.readouterr().out.splitlines()

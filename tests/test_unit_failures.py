@@ -16,7 +16,7 @@ import pytest
 from designer import Scenario, design
 from designer.files import dumps
 from designer.flight import FlownUav, fly
-from designer.gains.result import validation_to_dict
+from designer.gains.codec import to_dict
 from designer.solver.problem import MESSAGES, GainProblem, explain
 from designer.solver.program import GainProgram
 
@@ -101,7 +101,7 @@ def test_flight_of_numbers_that_are_not_finite():
     v = fly([a, b], 3000.0)
     assert v.success is False and v.passed is False
     assert "cannot fly UAV A" in v.message
-    assert json.loads(dumps(validation_to_dict(v)))["min_separation_m"] is None
+    assert json.loads(dumps(to_dict(v)))["min_separation_m"] is None
 
 
 def test_unrefined_wide_cone_fails_validation(tmp_path):

@@ -16,10 +16,13 @@ the default step 0.01 is far below the width of any island met on the paper's en
 """
 
 import csv
+import enum
 import io
 import math
-from dataclasses import replace
+from dataclasses import dataclass, fields, replace
 
+from designer.gains import codec
+from designer.gains.codec import Codec, computed, entry
 from designer.gains.encounter import design_pair
 from designer.gains.result import DesignResult, Status
 from designer.solver.program import GainProgram
@@ -29,9 +32,46 @@ from models.law import OVERLOAD_MARGIN
 #: Bisection tolerance on the interval ends (issue 3: 1e-3).
 TOL = 1e-3
 
-ROW_FIELDS = ("share", "success", "status", "peak_A_g", "limit_A_g", "peak_B_g", "limit_B_g",
-              "needed_A_g", "needed_B_g", "t_reach_A_s", "t_reach_B_s", "tangency_error",
-              "binding")
+#: Schema of the sweep's JSON (``designer feasibility --out F.json``).
+SCHEMA = "designer.feasibility/1"
+
+
+class FeasibilityStatus(enum.StrEnum):
+    """The outcome of a sweep (``status`` of :class:`FeasibilityResult`)."""
+
+    FEASIBLE = "feasible"
+    INFEASIBLE = "infeasible"
+
+
+@dataclass(frozen=True, kw_only=True)
+class FeasibilityRow:
+    """One row of the sweep table (the JSON's ``rows[]`` and the CSV's columns, in order);
+    the rows themselves are plain dicts with these keys."""
+
+    share: float = entry()
+    success: bool = entry()
+    status: Status = entry()
+    peak_A_g: float | None = entry(unit="g")
+    limit_A_g: float = entry(unit="g")
+    peak_B_g: float | None = entry(unit="g")
+    limit_B_g: float = entry(unit="g")
+    needed_A_g: float | None = entry(unit="g", doc="the least peak A would need for its share")
+    needed_B_g: float | None = entry(unit="g")
+    t_reach_A_s: float | None = entry(unit="s")
+    t_reach_B_s: float | None = entry(unit="s")
+    tangency_error: float | None = entry()
+    binding: str = entry(doc="what stopped the design (empty when it succeeded)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class IntervalEnds:
+    """Why a feasible interval ends where it does (``ends[]``; plain dicts with these keys)."""
+
+    low: str = entry()
+    high: str = entry()
+
+
+ROW_FIELDS = tuple(f.name for f in fields(FeasibilityRow))
 
 
 # ---------------------------------------------------------------- one share
@@ -227,14 +267,24 @@ def _g(x):
     return "-" if x is None else f"{x:.2f} g"
 
 
-class FeasibilityResult:
-    """Outcome of :func:`feasibility` (SciPy's vocabulary plus the numbers).
+def _shares_summary(obj, reproducible):
+    return {"start": obj.shares[0], "stop": obj.shares[-1], "count": len(obj.shares)}
+
+
+_SHARES = codec.Raw({"type": "object", "required": ["start", "stop", "count"], "properties": {
+    "start": {"type": "number"}, "stop": {"type": "number"}, "count": {"type": "integer"}}})
+
+
+@dataclass(kw_only=True)
+class FeasibilityResult(Codec):
+    """Outcome of :func:`feasibility` (SciPy's vocabulary plus the numbers); its JSON is
+    ``designer feasibility --out F.json`` (schema designer.feasibility/1).
 
     Attributes
     ----------
     success : bool
         Some share designs and validates.
-    status : str
+    status : FeasibilityStatus
         ``"feasible"`` or ``"infeasible"``.
     message : str
         The one-line answer: the interval(s) and why each end is an end.
@@ -242,41 +292,41 @@ class FeasibilityResult:
         Feasible intervals of share; both ends design and validate, and a share ``tol``
         outside an end (within the swept range) does not.
     ends : list of dict
-        For each interval: the reasons at its low and high end.
+        For each interval: the reasons at its low and high end (:class:`IntervalEnds`).
     rows : list of dict
-        The sweep table (:data:`ROW_FIELDS`), in share order.
+        The sweep table (:class:`FeasibilityRow`, :data:`ROW_FIELDS`), in share order.
     evaluations : int
         Designs run, sweep and bisection.
+    shares : list of float
+        The grid swept (written as its start, stop and count).
+    results : list of DesignResult
+        The grid's designs, in share order (not written).
     """
 
-    def __init__(self, *, intervals, ends, rows, message, evaluations, shares, results=()):
-        self.results = list(results)  # the grid's DesignResults, in share order
-        self.intervals = intervals
-        self.ends = ends
-        self.rows = rows
-        self.message = message
-        self.evaluations = evaluations
-        self.shares = shares
-        self.success = bool(intervals)
-        self.status = "feasible" if intervals else "infeasible"
+    schema_key: str = computed("schema", lambda obj, reproducible: SCHEMA)
+    success_key: bool = computed("success", "success", kind=bool)
+    status_key: str = computed("status", "status", form=codec.Enum(FeasibilityStatus))
+    message: str = entry()
+    intervals: list = entry(key="feasible_intervals", form=codec.Listed(
+        codec.Listed(as_tuple=False), as_tuple=False))
+    ends: list = entry(form=codec.Listed(codec.Mapping(IntervalEnds), as_tuple=False))
+    shares_key: dict = computed("shares", _shares_summary, form=_SHARES)
+    evaluations: int = entry()
+    rows: list = entry(form=codec.Listed(codec.Mapping(FeasibilityRow), as_tuple=False))
+    shares: list = ()
+    results: list = ()
+
+    @property
+    def success(self):
+        return bool(self.intervals)
+
+    @property
+    def status(self):
+        return FeasibilityStatus.FEASIBLE if self.intervals else FeasibilityStatus.INFEASIBLE
 
     @property
     def exit_code(self):
         return 0 if self.success else 1
-
-    def to_dict(self):
-        """The JSON of ``designer feasibility --out F.json`` (schema designer.feasibility/1)."""
-        return {
-            "schema": "designer.feasibility/1",
-            "success": self.success,
-            "status": self.status,
-            "message": self.message,
-            "feasible_intervals": [list(iv) for iv in self.intervals],
-            "ends": self.ends,
-            "shares": {"start": self.shares[0], "stop": self.shares[-1], "count": len(self.shares)},
-            "evaluations": self.evaluations,
-            "rows": self.rows,
-        }
 
     def to_csv(self):
         """The sweep table as CSV text (empty cells for missing numbers)."""
@@ -370,3 +420,14 @@ def feasibility(scenario, *, shares=None, tol=TOL, program=None, progress=None):
                    + (f"; e.g. {reasons[0]}" if reasons else ""))
     return FeasibilityResult(intervals=intervals, ends=ends, rows=rows, message=message,
                              evaluations=evaluations, shares=shares, results=results)
+
+
+#: The committed schema file of the sweep's JSON (docs/schemas/).
+SCHEMA_FILE = "feasibility.json"
+
+
+def feasibility_schema():
+    """The JSON Schema of ``designer feasibility --out F.json``, from the declaration of
+    :class:`FeasibilityResult` (:func:`designer.gains.codec.json_schema`)."""
+    return codec.json_schema(FeasibilityResult, schema_id=f"designer/{SCHEMA_FILE}",
+                             title="designer feasibility sweep", fix={"schema": {"const": SCHEMA}})
