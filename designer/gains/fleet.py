@@ -252,6 +252,29 @@ def design_fleet(scenario, *, program=None):
     early = _early_answer(fl, scenario, t0)
     if early is not None:
         return early
+    best = _rounds(fl, scenario, program, t0)
+    if isinstance(best, FleetResult):  # a round that could not be designed or flown
+        return best
+    alloc, designs, flight, info, passed, reasons, delta = best
+    uavs = _uav_records(fl, alloc, designs, flight)
+    pairs = _pair_records(fl, alloc.binding, flight, delta)
+    if passed and any(u.target_m is not None for u in scenario.uavs):
+        return _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0)
+    if passed:
+        return _result(scenario, Status.DESIGNED, "designed and validated", t0, uavs=uavs,
+                       pairs=pairs, passed=True, allocation=info,
+                       validation_message="every pair at or beyond its required separation, "
+                                          "the binding pairs tangent, overloads within limits")
+    text = "; ".join(reasons)
+    return _result(scenario, Status.VALIDATION_FAILED, f"validation failed: {text}", t0,
+                   uavs=uavs, pairs=pairs, passed=False, allocation=info,
+                   validation_message=text)
+
+
+def _rounds(fl, scenario, program, t0):
+    """Allocate, design, fly and re-aim until every pair is in the band (module notes, step
+    5): the best round (alloc, designs, flight, info, passed, reasons, widening), or the
+    :class:`FleetResult` of a round that could not be designed or flown."""
     widen = _Widening(fl)
     allocator = Allocator(fl.p, fl.v, fl.r, weights=fl.w, cooperative=fl.coop)  # built once
     best = None
@@ -282,8 +305,7 @@ def design_fleet(scenario, *, program=None):
         bind_ok = all(_in_window(pp.tangency_error) for pp in flight.pairs
                       if pp.uavs in alloc.binding)
         if passed and (bind_ok or not scenario.design.refine_aim):
-            best = cand
-            break
+            return cand
         if best is None or _badness(flight, alloc) < _badness(best[2], best[0]):
             best = cand
         if not scenario.design.refine_aim:
@@ -291,20 +313,7 @@ def design_fleet(scenario, *, program=None):
         for pp in flight.pairs:
             if pp.uavs in alloc.binding or pp.tangency_error < 0.0:
                 widen.step(pp.uavs, pp.tangency_error)  # binds, or shown too close: re-plan
-    alloc, designs, flight, info, passed, reasons, delta = best
-    uavs = _uav_records(fl, alloc, designs, flight)
-    pairs = _pair_records(fl, alloc.binding, flight, delta)
-    if passed and any(u.target_m is not None for u in scenario.uavs):
-        return _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0)
-    if passed:
-        return _result(scenario, Status.DESIGNED, "designed and validated", t0, uavs=uavs,
-                       pairs=pairs, passed=True, allocation=info,
-                       validation_message="every pair at or beyond its required separation, "
-                                          "the binding pairs tangent, overloads within limits")
-    text = "; ".join(reasons)
-    return _result(scenario, Status.VALIDATION_FAILED, f"validation failed: {text}", t0,
-                   uavs=uavs, pairs=pairs, passed=False, allocation=info,
-                   validation_message=text)
+    return best
 
 
 def _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0):
