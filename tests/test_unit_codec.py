@@ -151,4 +151,5 @@ def test_feasibility_status_is_an_enum_with_the_same_json():
     data = json.loads(feasibility_text())
     assert data["status"] == FeasibilityStatus.FEASIBLE.value == "feasible"
     assert data["success"] is True and data["schema"] == "designer.feasibility/1"
-    assert [r["status"] for r in data["rows"]][:1] == [Status.DESIGNED.value]
+    statuses = {Status(r["status"]) for r in data["rows"]}  # each row's: a design status
+    assert {Status.DESIGNED, Status.INFEASIBLE} <= statuses  # A limited to 3 g: both occur

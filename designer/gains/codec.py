@@ -283,10 +283,10 @@ def entry(default=_MISSING, *, key=None, form=None, write=ALWAYS, when=None, uni
 
 
 def computed(key, source, *, form=None, write=ALWAYS, when=None, unit=None, doc="",
-             nullable=False, kind=str):
+             nullable=False, value_type=str):
     """A key written from ``source`` (an attribute name, or ``callable(obj, reproducible)``);
     never read back. Declared as a field (not in ``__init__``) so that it has its place."""
-    meta = {"key": key, "form": form or _form_of(kind), "write": write, "when": when,
+    meta = {"key": key, "form": form or _form_of(value_type), "write": write, "when": when,
             "unit": unit, "doc": doc, "nullable": nullable, "source": source}
     return dataclasses.field(default=None, init=False, repr=False, compare=False,
                              metadata={_META: meta})

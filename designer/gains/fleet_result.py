@@ -9,7 +9,16 @@ import numpy as np
 from designer.flight.space import SpaceUav
 from designer.gains import codec
 from designer.gains.codec import IF_SET, IF_TRUE, Codec, computed, entry
-from designer.gains.result import Kind, Mission, PassRecord, Phase2Record, SolverRecord, Status
+from designer.gains.result import (
+    Kind,
+    Mission,
+    PassRecord,
+    Phase2Record,
+    SolverRecord,
+    Status,
+    reproducible_mark,
+    tool_name,
+)
 from designer.gains.space_phase2 import phase2_uav
 from designer.inputs.scenario import DesignSettings
 from designer.version import __version__
@@ -68,14 +77,6 @@ class PairRecord(PassRecord):
     widening_rad: float = entry(0.0, unit="rad")
 
 
-def _tool_name(obj, reproducible):
-    return "designer"
-
-
-def _reproducible_mark(obj, reproducible):
-    return True if reproducible else None
-
-
 def _least_ratio(obj, reproducible):
     return obj.least_ratio()
 
@@ -87,7 +88,7 @@ class FleetResult(Codec):
     schema_key: str = computed("schema", "schema")
     kind_key: str = computed("kind", "kind", form=codec.Enum(Kind))
     name: str = entry(missing="scenario")
-    tool_name: str = computed("tool.name", _tool_name)
+    tool_name: str = computed("tool.name", tool_name)
     version: str = entry(__version__, key="tool.version")
     settings: DesignSettings = entry(key="design", missing=DesignSettings())
     allocation: dict = entry(default_factory=dict, form=codec.Raw(
@@ -98,15 +99,16 @@ class FleetResult(Codec):
     peaks: tuple | None = entry(None, key="validation.peak_overload_g", fill="phase1_peaks",
                                 form=codec.Listed(), unit="g")
     least_ratio_key: float = computed("validation.least_separation_ratio", _least_ratio,
-                                      kind=float, nullable=True)
+                                      value_type=float, nullable=True)
     passed: bool = entry(False, key="validation.passed")
     validation_message: str = entry("", key="validation.message")
     #: Phase 2 and arrivals, when UAVs have targets.
     mission: Mission | None = entry(None, write=IF_SET)
-    success_key: bool = computed("success", "success", kind=bool)
+    success_key: bool = computed("success", "success", value_type=bool)
     status: Status = entry()
     message: str = entry(missing="")
-    reproducible_key: bool = computed("reproducible", _reproducible_mark, write=IF_SET, kind=bool)
+    reproducible_key: bool = computed("reproducible", reproducible_mark, write=IF_SET,
+                                      value_type=bool)
     timings: dict = field(default_factory=dict, repr=False, compare=False)
 
     schema = SCHEMA_FLEET

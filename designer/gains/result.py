@@ -337,11 +337,13 @@ def _conflict_type(value, ctx):
     return Conflict3 if "line_of_sight" in value else Conflict
 
 
-def _tool_name(obj, reproducible):
+def tool_name(obj, reproducible):
+    """``tool.name`` of every result file."""
     return "designer"
 
 
-def _reproducible_mark(obj, reproducible):
+def reproducible_mark(obj, reproducible):
+    """``reproducible``: true, written only with ``reproducible``."""
     return True if reproducible else None
 
 
@@ -357,7 +359,7 @@ class DesignResult(Codec):
     schema_key: str = computed("schema", "schema", doc="designer.design/1, /2 or /3")
     kind_key: str = computed("kind", "kind", form=codec.Enum(Kind))
     name: str = entry(missing="scenario")
-    tool_name: str = computed("tool.name", _tool_name)
+    tool_name: str = computed("tool.name", tool_name)
     version: str = entry(__version__, key="tool.version")
     settings: DesignSettings = entry(key="design", missing=DesignSettings())
     conflict: Conflict | None = entry(None, form=codec.OneOf(Conflict, Conflict3,
@@ -368,11 +370,11 @@ class DesignResult(Codec):
     pairs_key: list = computed("validation.pairs", "pair_entries", when="writes_pairs",
                                form=codec.Listed(codec.Record(PassRecord)))
     mission: Mission | None = entry(None, write=IF_SET)
-    success_key: bool = computed("success", "success", kind=bool)
+    success_key: bool = computed("success", "success", value_type=bool)
     status: Status = entry()
     message: str = entry(missing="")
-    reproducible_key: bool = computed("reproducible", _reproducible_mark, write=IF_SET,
-                                      kind=bool, doc="true: wall-clock times written null")
+    reproducible_key: bool = computed("reproducible", reproducible_mark, write=IF_SET,
+                                      value_type=bool, doc="true: wall-clock times written null")
     timings: dict = field(default_factory=dict, repr=False, compare=False)
     warm: WarmStart | None = field(default=None, repr=False, compare=False)
 

@@ -304,7 +304,7 @@ class FeasibilityResult(Codec):
     """
 
     schema_key: str = computed("schema", lambda obj, reproducible: SCHEMA)
-    success_key: bool = computed("success", "success", kind=bool)
+    success_key: bool = computed("success", "success", value_type=bool)
     status_key: str = computed("status", "status", form=codec.Enum(FeasibilityStatus))
     message: str = entry()
     intervals: list = entry(key="feasible_intervals", form=codec.Listed(
