@@ -320,6 +320,7 @@ class _Plan:
         self.by_name = {e.name: e for e in entries}
         self.default = [(e, e.write) for e in entries]
         self.orders = {}
+        self._steps, self._variant_steps, self.read = None, {}, None
         if variants:
             for value, names in variants["orders"].items():
                 self.orders[value] = [self._item(n) for n in names]
@@ -333,6 +334,35 @@ class _Plan:
         if not self.orders:
             return self.default
         return self.orders.get(str(getattr(obj, self.variants["selector"])), self.default)
+
+    def steps(self, obj):
+        """The layout of ``obj`` compiled for writing (:func:`_step`), built once per layout."""
+        if not self.orders:
+            if self._steps is None:
+                self._steps = _steps(self.default)
+            return self._steps
+        which = str(getattr(obj, self.variants["selector"]))
+        if which not in self._variant_steps:
+            self._variant_steps[which] = _steps(self.orders.get(which, self.default))
+        return self._variant_steps[which]
+
+
+#: Forms whose writing is the value itself (no call needed).
+_IDENTITY = (Form, Plain)
+
+
+def _steps(layout):
+    """One tuple per key written: (field, source, source is callable, when, fill, write,
+    wall-clock, encoder or None, flatten, path of the nested object, key)."""
+    out = []
+    for e, write in layout:
+        if e.load is not None:  # not a key
+            continue
+        identity = type(e.form) in _IDENTITY or (type(e.form) is Raw and not e.form.drop)
+        out.append((e.name, e.source, callable(e.source), e.when, e.fill, write, e.wallclock,
+                    None if identity else e.form.encode, e.flatten is not None, e.key[:-1],
+                    e.key[-1]))
+    return out
 
 
 _PLANS = {}
@@ -400,37 +430,35 @@ class _Ctx:
         self.reproducible, self.root = reproducible, root
 
 
-def _value(obj, e, ctx):
-    if e.source is not None:
-        return e.source(obj, ctx.reproducible) if callable(e.source) else getattr(obj, e.source)
-    v = getattr(obj, e.name)
-    if v is None and e.fill is not None:
-        v = getattr(obj, e.fill)
-    return v
-
-
 def _encode(obj, ctx):
     out = {}
-    for e, write in _plan(type(obj)).layout(obj):
-        if e.load is not None or (e.when is not None and not getattr(obj, e.when)):
+    rep = ctx.reproducible
+    for name, src, call, when, fill, write, wall, enc, flat, path, key in \
+            _plan(type(obj)).steps(obj):
+        if when is not None and not getattr(obj, when):
             continue
-        v = _value(obj, e, ctx)
+        if src is None:
+            v = getattr(obj, name)
+            if v is None and fill is not None:
+                v = getattr(obj, fill)
+        else:
+            v = src(obj, rep) if call else getattr(obj, src)
         if v is None:
             if write != ALWAYS:
                 continue
         elif write == IF_TRUE and not v:
             continue
-        if e.wallclock and ctx.reproducible:
+        elif wall and rep:
             v = None
-        if v is not None:
-            v = e.form.encode(v, ctx)
-        if e.flatten is not None:
+        elif enc is not None:
+            v = enc(v, ctx)
+        if flat:
             out.update(v or {})
             continue
         target = out
-        for k in e.key[:-1]:
+        for k in path:
             target = target.setdefault(k, {})
-        target[e.key[-1]] = v
+        target[key] = v
     return out
 
 
@@ -442,25 +470,43 @@ def _get(d, key):
     return d
 
 
+def _read_steps(plan):
+    """One tuple per field read: (field, load, flatten, key path, decoder or None, value for
+    null, value for an absent key or _ABSENT, the field has a default)."""
+    out = []
+    for e in plan.entries:
+        if e.source is not None:  # computed: never read back
+            continue
+        identity = type(e.form) in _IDENTITY
+        out.append((e.name, e.load, e.flatten, e.key, None if identity else e.form.decode,
+                    e.null, e.missing, e.has_default))
+    return out
+
+
 def _decode(cls, d, ctx):
     if d is None:
         return None
     plan = _plan(cls)
+    if plan.read is None:
+        plan.read = _read_steps(plan)
     kw = {}
-    for e in plan.entries:
-        if e.source is not None:
+    for name, load, flatten, key, dec, null, missing, has_default in plan.read:
+        if load is not None:  # not a key: derived on reading from the whole object
+            kw[name] = load(d)
             continue
-        if e.load is not None:  # not a key: derived on reading from the whole object
-            kw[e.name] = e.load(d)
-            continue
-        raw = (d if e.flatten in d else None) if e.flatten is not None else _get(d, e.key)
+        if flatten is not None:
+            raw = d if flatten in d else None
+        elif len(key) == 1:
+            raw = d.get(key[0], _MISSING)
+        else:
+            raw = _get(d, key)
         if raw is _MISSING:
-            if e.missing is not _ABSENT:
-                kw[e.name] = e.missing
-            elif not e.has_default:
-                kw[e.name] = None  # a required key absent: None, as d.get() gave before
+            if missing is not _ABSENT:
+                kw[name] = missing
+            elif not has_default:
+                kw[name] = None  # a required key absent: None, as d.get() gave before
             continue
-        kw[e.name] = e.null if raw is None else e.form.decode(raw, ctx)
+        kw[name] = null if raw is None else (raw if dec is None else dec(raw, ctx))
     if plan.build is not None:
         return plan.build(kw, d)
     return cls(**kw)
