@@ -87,10 +87,15 @@ def designed(request):
 @pytest.fixture(scope="session")
 def dask_scheduler():
     """The address of a Dask ``LocalCluster`` (2 single-threaded worker processes) started
-    for the tests that send tables to it; skipped when distributed is not installed."""
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, host="127.0.0.1") as cluster:
+    for the tests that send tables to it; skipped when distributed is not installed.
+
+    The designer's :func:`~designer.sweeps.tables.build.local_cluster`: no dashboard and
+    every port picked free by the system, so that nothing depends on the machine's ports
+    (tests/test_crosscheck_tables.py builds a table with 8787 taken)."""
+    pytest.importorskip("distributed")
+    from designer.sweeps.tables.build import local_cluster
+
+    with local_cluster(2) as cluster:
         yield cluster.scheduler_address
 
 

@@ -117,21 +117,21 @@ def test_resume_over_a_hand_corrupted_journal_redoes_only_the_bad_chunk(referenc
         lines[i] = list(_corrupt(lines[i]).values())[k]
     lines.insert(5, "garbage that is no line at all")
     Path(journal_path(str(out))).write_bytes("\n".join(lines).encode("utf-8", "surrogateescape"))
-    import designer.sweeps.tables.build as build
+    from designer.sweeps.tables import chunks
 
     calls = []
-    real = build.design
+    real = chunks.design
 
     def counting(*a, **k):
         calls.append(1)
         return real(*a, **k)
 
-    build.design = counting
+    chunks.design = counting
     try:
         assert main(["table", str(SMALL), "--out", str(out), "--workers", "1", "--resume",
                      "--quiet"]) == 0
     finally:
-        build.design = real
+        chunks.design = real
     assert len(calls) == CHUNK  # the corrupted chunk, redone whole; never the intact one
     assert out.read_bytes() == table
     assert Path(f"{out}.meta.json").read_bytes() == meta

@@ -1,9 +1,13 @@
 """designer table: grid files, rows, exports, resume, GainTable, Dask (issue 3, sections 3-4)."""
 
+import contextlib
 import csv
+import errno
 import json
 import math
 import os
+import socket
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -192,11 +196,11 @@ def test_resume_after_kill_half_way(tmp_path, small_table):
     the resumed run designs only the 8 rows missing and equals an uninterrupted build byte
     for byte. (The real SIGKILL of a whole process is tests/test_cli_table_500.py's: the
     24-row table builds in well under a second now, too fast to kill half-way reliably.)"""
-    import designer.sweeps.tables.build as build
+    from designer.sweeps.tables import chunks
 
     out = tmp_path / "t.csv"
     journal = Path(journal_path(str(out)))
-    real = build.design
+    real = chunks.design
     calls = []
 
     def dying(*a, **k):
@@ -205,12 +209,12 @@ def test_resume_after_kill_half_way(tmp_path, small_table):
             raise _Killed
         return real(*a, **k)
 
-    build.design = dying
+    chunks.design = dying
     try:
         with pytest.raises(_Killed):
             main(["table", str(SMALL), "--out", str(out), "--workers", "1", "--quiet"])
     finally:
-        build.design = real
+        chunks.design = real
     assert not out.exists()  # no half table
     kept = journal.read_text().count("\n") - 1
     assert kept == 16  # one whole chunk; the torn second chunk is not in the journal
@@ -220,12 +224,12 @@ def test_resume_after_kill_half_way(tmp_path, small_table):
         calls.append(1)
         return real(*a, **k)
 
-    build.design = counting
+    chunks.design = counting
     try:
         assert main(["table", str(SMALL), "--out", str(out), "--workers", "1", "--resume",
                      "--quiet"]) == 0
     finally:
-        build.design = real
+        chunks.design = real
     assert len(calls) == 24 - kept
     assert out.read_bytes() == small_table.read_bytes()
     assert not journal.exists()
@@ -331,3 +335,45 @@ def test_dask_run_matches_the_local_run(tmp_path, small_table, dask_scheduler):
     assert main(["table", str(SMALL), "--out", str(out), "--dask", dask_scheduler,
                  "--quiet"]) == 0
     assert out.read_bytes() == small_table.read_bytes()
+
+
+@contextlib.contextmanager
+def port_taken(port):
+    """Port ``port`` of 127.0.0.1 busy while inside: bound and listening here, or already
+    taken by something else on the machine (a Dask dashboard: the case this is about)."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    try:
+        try:
+            sock.bind(("127.0.0.1", port))
+            sock.listen()
+        except OSError as exc:
+            if exc.errno != errno.EADDRINUSE:
+                raise
+        probe = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        with pytest.raises(OSError):  # nobody else can have it now
+            probe.bind(("127.0.0.1", port))
+        probe.close()
+        yield
+    finally:
+        sock.close()
+
+
+def test_dask_build_with_the_dashboard_port_taken(tmp_path, small_table):
+    """With 8787 busy (another Dask dashboard on the machine) a cluster of the designer's
+    :func:`local_cluster` starts without a warning (distributed's default moves to another
+    port and warns: an error under the suite's filterwarnings = error), the table it builds
+    is the local build byte for byte, and the cluster leaves no process behind."""
+    pytest.importorskip("distributed")
+    from processes import children, left_after
+
+    from designer.sweeps.tables.build import local_cluster
+
+    out = tmp_path / "d.csv"
+    before = children()
+    with port_taken(8787), warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with local_cluster(1) as cluster:
+            assert main(["table", str(SMALL), "--out", str(out), "--dask",
+                         cluster.scheduler_address, "--quiet"]) == 0
+    assert out.read_bytes() == small_table.read_bytes()
+    assert not left_after(before)

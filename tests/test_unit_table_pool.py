@@ -1,54 +1,24 @@
 """The local build of a table: the parent designs chunks beside its worker processes (issue 11).
 
 With ``workers = n`` the parent process designs chunks from the back of the table while
-``n - 1`` spawned workers take them from the front (designer.sweeps.tables.build._run_local).
+``n - 1`` spawned workers take them from the front (designer.sweeps.tables.build.run_local).
 Checked here: the parent really designs chunks, the workers take the chunks a busy parent
 leaves them, every chunk is taken once, the rows are those of one process bit for bit, and no
 worker process outlives the build, an interrupted one included. Nothing here is timed.
 """
 
-import os
 import time
 from pathlib import Path
 
 import pytest
+from processes import children, left_after
 
 from designer.inputs.grid import Grid
-from designer.sweeps.tables import build as B
+from designer.sweeps.tables import build, chunks
 from designer.sweeps.tables.writers import table_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 GRID_500 = ROOT / "examples" / "grid_500.toml"
-
-
-def children():
-    """Live (not zombie) child processes of this one, multiprocessing's resource tracker
-    aside (one per process, kept until it exits)."""
-    out = set()
-    me = os.getpid()
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat", "rb") as fh:
-                fields = fh.read().rsplit(b")", 1)[1].split()
-            with open(f"/proc/{entry}/cmdline", "rb") as fh:
-                cmdline = fh.read()
-        except OSError:
-            continue
-        if int(fields[1]) == me and fields[0] != b"Z" and b"resource_tracker" not in cmdline:
-            out.add(int(entry))
-    return out
-
-
-def left_after(before, wait_s=10.0):
-    """The children started since ``before`` still alive after up to ``wait_s`` s."""
-    deadline = time.monotonic() + wait_s
-    while True:
-        new = children() - before
-        if not new or time.monotonic() > deadline:
-            return new
-        time.sleep(0.05)
 
 
 @pytest.fixture(autouse=True)
@@ -61,32 +31,33 @@ def _no_pool_left():
 
 
 @pytest.fixture(scope="module")
-def chunks():
+def six_chunks():
     """grid_500.toml cut to its first 6 chunks (96 rows), and their rows designed in this
     process one chunk after another (as ``workers = 1`` does)."""
     grid = Grid.from_toml(GRID_500)
-    todo = B._chunks([(i, p) for i, p in grid.points() if i < 6 * B.CHUNK], B.CHUNK)
+    todo = chunks.split([(i, p) for i, p in grid.points() if i < 6 * chunks.CHUNK], chunks.CHUNK)
     assert len(todo) == 6
     grid_def = grid.definition()
-    return grid_def, todo, table_csv([r for items in todo for r in B.run_chunk(grid_def, items)])
+    rows = [r for items in todo for r in chunks.run_chunk(grid_def, items)]
+    return grid_def, todo, table_csv(rows)
 
 
 def run_local(grid_def, todo):
     taken = []
-    here, workers = B._run_local(2, grid_def, todo, taken.append)
+    here, workers = build.run_local(2, grid_def, todo, taken.append)
     return here, workers, taken
 
 
 def check_rows(taken, todo, expected):
     # every chunk taken once, whole, and the rows those of one process bit for bit
-    assert sorted(r[0]["index"] // B.CHUNK for r in taken) == list(range(len(todo)))
-    assert all(len(chunk) == len(todo[chunk[0]["index"] // B.CHUNK]) for chunk in taken)
+    assert sorted(r[0]["index"] // chunks.CHUNK for r in taken) == list(range(len(todo)))
+    assert all(len(chunk) == len(todo[chunk[0]["index"] // chunks.CHUNK]) for chunk in taken)
     rows = sorted((r for chunk in taken for r in chunk), key=lambda r: r["index"])
     assert table_csv(rows) == expected
 
 
-def test_the_parent_designs_chunks_beside_its_worker(chunks):
-    grid_def, todo, expected = chunks
+def test_the_parent_designs_chunks_beside_its_worker(six_chunks):
+    grid_def, todo, expected = six_chunks
     before = children()
     here, workers, taken = run_local(grid_def, todo)
     # the parent starts at the last chunk at once, long before a spawned worker is up
@@ -96,12 +67,12 @@ def test_the_parent_designs_chunks_beside_its_worker(chunks):
     assert not left_after(before)
 
 
-def test_the_worker_takes_the_chunks_a_busy_parent_leaves(chunks, monkeypatch):
+def test_the_worker_takes_the_chunks_a_busy_parent_leaves(six_chunks, monkeypatch):
     """The parent's chunks slowed by 0.5 s each (in this process only: the spawned worker
     imports its own run_chunk): the worker designs the chunks from the front, the parent
     stops where they meet."""
-    grid_def, todo, expected = chunks
-    real, real_claim = B.run_chunk, B._claim
+    grid_def, todo, expected = six_chunks
+    real, real_claim = chunks.run_chunk, chunks.claim
     here_slots, shared = [], []
 
     def claim(claims, slot):  # the parent's claims; the array is the workers' too
@@ -113,12 +84,12 @@ def test_the_worker_takes_the_chunks_a_busy_parent_leaves(chunks, monkeypatch):
             deadline = time.monotonic() + 120.0
             while not shared[0][0] and time.monotonic() < deadline:
                 time.sleep(0.01)
-        here_slots.append(items[0][0] // B.CHUNK)
+        here_slots.append(items[0][0] // chunks.CHUNK)
         time.sleep(0.5)
         return real(grid_def, items)
 
-    monkeypatch.setattr(B, "_claim", claim)
-    monkeypatch.setattr(B, "run_chunk", slow)
+    monkeypatch.setattr(chunks, "claim", claim)
+    monkeypatch.setattr(chunks, "run_chunk", slow)
     before = children()
     here, workers, taken = run_local(grid_def, todo)
     assert here == len(here_slots) >= 1 and workers >= 1
@@ -133,9 +104,9 @@ class _Stop(BaseException):
     """An interrupt reaching the parent in the middle of its second chunk."""
 
 
-def test_an_interrupted_parent_kills_its_worker(chunks, monkeypatch):
-    grid_def, todo, _ = chunks
-    real = B.run_chunk
+def test_an_interrupted_parent_kills_its_worker(six_chunks, monkeypatch):
+    grid_def, todo, _ = six_chunks
+    real = chunks.run_chunk
     calls = []
 
     def stopping(grid_def, items):
@@ -144,24 +115,24 @@ def test_an_interrupted_parent_kills_its_worker(chunks, monkeypatch):
             raise _Stop
         return real(grid_def, items)
 
-    monkeypatch.setattr(B, "run_chunk", stopping)
+    monkeypatch.setattr(chunks, "run_chunk", stopping)
     before = children()
     taken = []
     with pytest.raises(_Stop):
-        B._run_local(2, grid_def, todo, taken.append)
-    assert [r[0]["index"] // B.CHUNK for r in taken][:1] == [len(todo) - 1]
-    # the worker is killed and joined by _run_local itself: gone at once, not drained
+        build.run_local(2, grid_def, todo, taken.append)
+    assert [r[0]["index"] // chunks.CHUNK for r in taken][:1] == [len(todo) - 1]
+    # the worker is killed and joined by run_local itself: gone at once, not drained
     assert not left_after(before, wait_s=0.0)
 
 
-def test_workers_started_before_the_build_are_the_ones_it_uses(chunks, monkeypatch):
+def test_workers_started_before_the_build_are_the_ones_it_uses(six_chunks, monkeypatch):
     """``designer table`` starts its workers at its first line (prestart.start) and the build
     takes that pool: no second pool is made, the rows are the same, nothing is left."""
     from concurrent import futures
 
     from designer.sweeps.tables import prestart
 
-    grid_def, todo, expected = chunks
+    grid_def, todo, expected = six_chunks
     before = children()
     prestart.start(1)
     assert len(children() - before) >= 1  # spawned at once, before any build
@@ -171,7 +142,7 @@ def test_workers_started_before_the_build_are_the_ones_it_uses(chunks, monkeypat
 
     monkeypatch.setattr(futures, "ProcessPoolExecutor", no_new_pool)
     here, workers, taken = run_local(grid_def, todo)
-    assert prestart._STARTED == []
+    assert prestart.waiting() == 0
     assert here + workers == len(todo) == len(taken)
     check_rows(taken, todo, expected)
     assert not left_after(before)
@@ -197,7 +168,7 @@ def test_started_workers_that_are_not_used_are_killed(tmp_path, monkeypatch):
     assert main(["table", str(GRID_500), "--out", str(tmp_path / "t.txt"),
                  "--workers", "2"]) == 2
     assert started == [1]  # the pool was started, then the --out refused
-    assert prestart._STARTED == []
+    assert prestart.waiting() == 0
     assert not left_after(before)
     prestart.start(1)
     prestart.discard()

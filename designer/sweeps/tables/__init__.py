@@ -4,6 +4,8 @@
   the line of sight;
 - :mod:`~designer.sweeps.tables.journal` -- the journal that ``--resume`` continues from,
   and the progress line;
+- :mod:`~designer.sweeps.tables.chunks` -- a chunk of rows designed in one process (what
+  every worker runs);
 - :mod:`~designer.sweeps.tables.build` -- the build over local processes or Dask;
 - :mod:`~designer.sweeps.tables.writers` -- CSV/JSON/Parquet and the metadata sidecar;
 - :mod:`~designer.sweeps.tables.gaintable` -- :class:`GainTable`, reading and interpolating.
@@ -17,7 +19,7 @@ from designer import lazy
 #: Public name -> module (loaded on first use, PEP 562: the command line's
 #: :mod:`~designer.sweeps.tables.prestart` imports no NumPy).
 _PUBLIC = {
-    "CHUNK": "designer.sweeps.tables.build",
+    "CHUNK": "designer.sweeps.tables.chunks",
     "build_table": "designer.sweeps.tables.build",
     "GainTable": "designer.sweeps.tables.gaintable",
     "journal_path": "designer.sweeps.tables.journal",

@@ -1,15 +1,17 @@
 """Table workers started at the command's first line, before its imports (issue 11).
 
 A spawned worker needs ~0.2 s before its first row (a fresh interpreter importing NumPy and
-CasADi and building its solver). Started where :func:`designer.sweeps.tables.build._run_local`
+CasADi and building its solver). Started where :func:`designer.sweeps.tables.build.run_local`
 starts it, after the command's own imports and the grid, it joins ~0.18 s after the parent
 began designing rows: on the 500-row benchmark table (0.5 s of rows) the worker took 12 of
 32 chunks. ``designer table --workers n`` therefore spawns its ``n - 1`` workers first
 (:func:`start`, importing nothing heavy), so that their start overlaps the command's;
-:func:`_run_local` then takes this pool (:func:`take`) instead of starting its own, and the
-command discards it (:func:`discard`: killed) when the build does not use it -- an error, an
-interruption, nothing left to design. This module imports neither NumPy nor the designer's
-computation; the workers import :mod:`~designer.sweeps.tables.build` in their initializer.
+:func:`~designer.sweeps.tables.build.run_local` then takes this pool (:func:`take`) instead
+of starting its own, and the command discards it (:func:`discard`: killed) when the build
+does not use it -- an error, an interruption, nothing left to design. This module imports
+neither NumPy nor the designer's computation; the workers import
+:mod:`~designer.sweeps.tables.chunks` in their initializer (which imports neither this
+module nor the build's: no import cycle).
 """
 
 import os
@@ -55,6 +57,11 @@ def take(n_chunks):
     return _STARTED.pop()
 
 
+def waiting():
+    """The started pools not taken yet (0 or 1): each is killed by :func:`discard`."""
+    return len(_STARTED)
+
+
 def discard():
     """Kill a started pool that was not taken (nothing to do, an error, an interruption)."""
     while _STARTED:
@@ -83,6 +90,6 @@ def _init(parent_pid, claims):
     from designer.sweeps import interrupts
 
     interrupts.worker_setup(parent_pid)
-    from designer.sweeps.tables.build import _init_worker
+    from designer.sweeps.tables.chunks import init_worker
 
-    _init_worker(parent_pid, claims, set_up=False)
+    init_worker(parent_pid, claims, set_up=False)
