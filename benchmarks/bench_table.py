@@ -39,7 +39,8 @@ def load():
     return " ".join(Path("/proc/loadavg").read_text().split()[:3])
 
 
-def main():
+def parse_args():
+    """The command line of this benchmark."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--free", action="store_true", help="N and b1 free instead of fixed")
@@ -59,6 +60,11 @@ def main():
     args = ap.parse_args()
     if args.runs < 1:
         ap.error("--runs must be at least 1")
+    return args
+
+
+def main():
+    args = parse_args()
     spec = read_toml(GRID_500)
     if args.free:
         spec["design"] = {}
@@ -66,40 +72,9 @@ def main():
     print(f"load: {load()}")
     print(f"grid: {grid.n_rows} rows, design {spec['design'] or 'N, b1 free'}; "
           f"{os.cpu_count()} cores; workers n = this process and n - 1 spawned ones")
-    texts = {}
-    base = None
-    program = GainProgram.shared()
-    solve = reference(program)
-
-    def bare():
-        ts = []
-        for _ in range(7):
-            t = time.perf_counter()
-            solve()
-            ts.append(time.perf_counter() - t)
-        return statistics.median(ts)
-
+    bare = bare_timer(GainProgram.shared())
     bare()
-    times = {n: [] for n in args.workers}
-    refs = [bare()]
-    for _ in range(args.runs):  # round-robin over the worker counts, the reference after each
-        for n in args.workers:
-            with tempfile.TemporaryDirectory() as tmp:
-                t0 = time.perf_counter()
-                rows = build_table(grid, workers=n, journal=os.path.join(tmp, "j.jsonl"))
-                times[n].append(time.perf_counter() - t0)
-            texts[n], n_ok = table_csv(rows), sum(r["success"] for r in rows)
-            refs.append(bare())
-    ref = statistics.median(refs)
-    for n in args.workers:
-        dt = statistics.median(times[n])
-        rate = len(rows) / dt
-        base = base or rate
-        print(f"build_table, workers {n}: {len(rows)} rows ({n_ok} succeeded) in {dt:.2f} s "
-              f"(median of {args.runs}; {min(times[n]):.2f}-{max(times[n]):.2f}) = "
-              f"{rate:.2f} rows/s, {rate / n:.2f} rows/s per worker, speed-up "
-              f"{rate / base:.2f}x; 10 000 rows would take {10000 / rate / 60:.1f} min, 100 000 "
-              f"{100000 / rate / 60:.0f} min; = {dt / ref:.0f} bare solves ({1e3 * ref:.2f} ms)")
+    texts, base = in_process_runs(grid, args.workers, args.runs, bare)
     if args.process_runs and not args.free:
         texts.update(process_runs(args.workers, args.process_runs, bare))
     if args.dask:
@@ -116,6 +91,49 @@ def main():
         print(f"tables identical across worker counts, in and out of process"
               f"{' and Dask' if args.dask else ''}: {same}")
     print(f"load: {load()}")
+
+
+def bare_timer(program):
+    """A function timing the bare IPOPT solve of bench_design.py: the median of 7, in s."""
+    solve = reference(program)
+
+    def bare():
+        ts = []
+        for _ in range(7):
+            t = time.perf_counter()
+            solve()
+            ts.append(time.perf_counter() - t)
+        return statistics.median(ts)
+
+    return bare
+
+
+def in_process_runs(grid, workers, runs, bare):
+    """``build_table`` in this process, ``runs`` times per worker count (round-robin over
+    the counts, the bare solve measured after each); prints the medians. Returns the CSV
+    text of each count's table and the rows/s of the first count."""
+    texts, base = {}, None
+    times = {n: [] for n in workers}
+    refs = [bare()]
+    for _ in range(runs):
+        for n in workers:
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                rows = build_table(grid, workers=n, journal=os.path.join(tmp, "j.jsonl"))
+                times[n].append(time.perf_counter() - t0)
+            texts[n], n_ok = table_csv(rows), sum(r["success"] for r in rows)
+            refs.append(bare())
+    ref = statistics.median(refs)
+    for n in workers:
+        dt = statistics.median(times[n])
+        rate = len(rows) / dt
+        base = base or rate
+        print(f"build_table, workers {n}: {len(rows)} rows ({n_ok} succeeded) in {dt:.2f} s "
+              f"(median of {runs}; {min(times[n]):.2f}-{max(times[n]):.2f}) = "
+              f"{rate:.2f} rows/s, {rate / n:.2f} rows/s per worker, speed-up "
+              f"{rate / base:.2f}x; 10 000 rows would take {10000 / rate / 60:.1f} min, 100 000 "
+              f"{100000 / rate / 60:.0f} min; = {dt / ref:.0f} bare solves ({1e3 * ref:.2f} ms)")
+    return texts, base
 
 
 def process_runs(workers, runs, bare):
@@ -170,14 +188,13 @@ def dask_runs(grid, workers, base, runs):
     idle cluster's processes take CPU too), ``runs`` builds each (medians); prints rows/s per
     worker, and the CPU the client and scheduler (this process) took of the build: on a
     2-core machine that share comes out of the workers' cores."""
-    from distributed import LocalCluster
+    from designer.sweeps.tables.build import local_cluster  # free ports, no dashboard
 
     texts, per_worker, shares = {}, {}, {}
     print(f"dask: {grid.n_rows} rows")
     for n in workers:
         rates, cpu = [], []
-        with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                          dashboard_address=None, host="127.0.0.1") as cluster:
+        with local_cluster(n) as cluster:
             build_table(grid, dask_address=cluster.scheduler_address)  # warm the workers
             for _ in range(runs):
                 t0, c0 = time.perf_counter(), time.process_time()

@@ -24,7 +24,7 @@ CASES = [PAPER_A,
 @pytest.mark.parametrize("prob", CASES)
 def test_newton_root_is_the_ipopt_solution(program, prob):
     root, ok = program.newton(prob)
-    ipopt = program._solve_once(prob)  # the NLP as IPOPT solves it (tol 1e-10)
+    ipopt = program.solve_ipopt(prob)  # the NLP as IPOPT solves it (tol 1e-10)
     assert ok and ipopt.success and root.method == "newton"
     for key in ("N", "b0", "b1", "c"):
         a, b = getattr(root.gains, key), getattr(ipopt.gains, key)
@@ -48,4 +48,4 @@ def test_binding_limit_goes_to_ipopt(program):
 def test_square_solves_build_no_ipopt():
     fresh = GainProgram()
     assert fresh.solve(PAPER_A).success
-    assert fresh._ipopt_solver is None  # built lazily, on the first problem that needs it
+    assert fresh.ipopt_solvers_built == ()  # built lazily, on the first problem that needs it

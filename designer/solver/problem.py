@@ -62,6 +62,9 @@ class GainSolution:
     lam_g: np.ndarray | None = field(default=None, repr=False)
     #: Which solver found it: "newton" (square problems) or "ipopt".
     method: str = "ipopt"
+    #: The IPOPT solvers of the last bare solve, by name, in the order called ("gains", then
+    #: "gains_full" when a closing row was violated; "gains_warm", "gains_reaim", ...).
+    solvers: tuple = ()
 
 
 

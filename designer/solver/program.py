@@ -76,10 +76,22 @@ SOLVED = "Solve_Succeeded"
 class GainProgram:
     """The NLP of one UAV's gains; build once, solve many.
 
+    :meth:`solve` is the designer's entry (Newton or IPOPT, continuation for free gains);
+    :meth:`newton` and :meth:`solve_ipopt` are its two solvers, each on its own.
+
     Parameters
     ----------
     steps : int
         RK4 steps on [0, t_reach].
+    ipopt_options : dict, optional
+        IPOPT options over the defaults (``tol`` 1e-10, ``max_iter`` 300, ...).
+
+    Attributes
+    ----------
+    steps : int
+    n_nodes : int
+        Nodes of the transcription (``steps + 1``): the NLP has ``N_EQ`` equalities, an
+        overload row per node, and (the whole NLP) a closing row per node.
     """
 
     _shared = None
@@ -91,7 +103,7 @@ class GainProgram:
         # library of this model: without building the transcription at all)
         self._metrics = kernel(f"metrics_{steps}", lambda: self.transcription.metrics)
         self._square = kernel(f"square_{steps}", lambda: self.transcription.square)
-        self._n_nodes = steps + 1
+        self.n_nodes = steps + 1
         self._ipopt = {
             "print_level": 0,
             "sb": "yes",
@@ -114,6 +126,25 @@ class GainProgram:
         if self._tr is None:
             self._tr = transcribe(self.steps)
         return self._tr
+
+    @property
+    def kernels(self):
+        """The program's two hot functions by name, "metrics" (overload at the nodes, energy,
+        reach time) and "square" (Newton's residual); each has ``kind``: "compiled" from the
+        library, or "vm": CasADi's virtual machine."""
+        return {"metrics": self._metrics, "square": self._square}
+
+    @property
+    def transcription_built(self):
+        """Whether the transcription has been built: not by a design whose kernels all come
+        from the compiled library, nor by one that needed no IPOPT."""
+        return self._tr is not None
+
+    @property
+    def ipopt_solvers_built(self):
+        """The names of the IPOPT solvers built so far, in order (each is built on first
+        need: a square problem that Newton answers builds none)."""
+        return tuple(self._options)
 
     @property
     def _nlp(self):  # what IPOPT solves: the closing rows are checked after
@@ -143,11 +174,15 @@ class GainProgram:
         return self._full[name]
 
     @property
-    def _solver(self):
-        """The IPOPT solver of the NLP (built on first use: square problems need none)."""
+    def ipopt_solver(self):
+        """The IPOPT solver of the lean NLP with the default options, named "gains" (built on
+        first use: square problems need none)."""
         if self._ipopt_solver is None:
             self._ipopt_solver = self._nlpsol("gains", self._ipopt)
         return self._ipopt_solver
+
+    #: The name bench_design.py used (kept until it says :attr:`ipopt_solver`).
+    _solver = ipopt_solver
 
     @property
     def warm_solver(self):
@@ -280,7 +315,7 @@ class GainProgram:
         if not prob.free:
             return self._solve_square(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
         if x0 is not None:
-            return self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0, reaim=reaim)
+            return self.solve_ipopt(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0, reaim=reaim)
         iters, elapsed, last = 0, 0.0, None
         # first: from the square solution at the least b1 (where the min-peak optimum of
         # these problems lies: the slowest decay spreads the turn), with the near solver
@@ -289,7 +324,7 @@ class GainProgram:
         stage = self._solve_square(near)
         iters, elapsed = stage.iterations, stage.solve_time_s
         if stage.success:
-            last = self._solve_once(prob, x0=stage.x, solver=self.near_solver)
+            last = self.solve_ipopt(prob, x0=stage.x, solver=self.near_solver)
             iters, elapsed = iters + last.iterations, elapsed + last.solve_time_s
             if last.success:
                 last.iterations, last.solve_time_s = iters, elapsed
@@ -305,7 +340,7 @@ class GainProgram:
             stage = self._solve_square(fixed)
             iters, elapsed = iters + stage.iterations, elapsed + stage.solve_time_s
             start = stage.x if stage.success else self.first_guess(fixed)
-            last = self._solve_once(prob, x0=start)
+            last = self.solve_ipopt(prob, x0=start)
             iters, elapsed = iters + last.iterations, elapsed + last.solve_time_s
             if last.success:
                 break
@@ -329,7 +364,7 @@ class GainProgram:
                 return sol
         else:
             sol = None
-        out = self._solve_once(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
+        out = self.solve_ipopt(prob, x0=x0, lam_x0=lam_x0, lam_g0=lam_g0)
         if sol is not None:
             out.iterations += sol.iterations
         out.solve_time_s = time.perf_counter() - t0
@@ -337,6 +372,13 @@ class GainProgram:
 
     def newton(self, prob: GainProblem, *, x0=None):
         """Newton's method on the square problem (N and b1 fixed at their bounds).
+
+        Parameters
+        ----------
+        prob : GainProblem
+            Square: N and b1 are taken at their lower bounds.
+        x0 : array, optional
+            A start (the unscaled variables); default :meth:`first_guess`.
 
         Returns
         -------
@@ -353,34 +395,54 @@ class GainProgram:
         z[I_N], z[I_B1] = N / S[I_N], b1 / S[I_B1]
         if not math.isfinite(z[I_B0]):
             return None
-        try:  # on the scaled b0 alone: c and t_reach follow from it (transcription.square)
-            out = self._square(z, P)
-            norm = abs(float(out[0][0]))
-            it = 0
-            while not norm <= NEWTON_TOL:
-                if it >= NEWTON_MAX_ITER or not math.isfinite(norm):
-                    return None
-                it += 1
-                slope = float(out[1][0])
-                if not (math.isfinite(slope) and slope != 0.0):
-                    return None
-                step = -float(out[0][0]) / slope
-                lam = 1.0
-                while lam >= 1e-6:  # halve the step until the residual falls
-                    z_try = z.copy()
-                    z_try[I_B0] += lam * step
-                    out_try = self._square(z_try, P)
-                    n_try = abs(float(out_try[0][0]))
-                    if n_try < norm:
-                        break
-                    lam *= 0.5
-                else:  # no step lowers the residual: a root to rounding, or a failure
-                    if norm <= 1e3 * NEWTON_TOL:
-                        break
-                    return None
-                z, out, norm = z_try, out_try, n_try
+        try:
+            root = self._newton_iterations(z, P)
         except RuntimeError:
             return None
+        if root is None:
+            return None
+        return self._root_solution(prob, *root, S)
+
+    def _newton_iterations(self, z, P):
+        """Newton's iterations on the scaled b0 alone (c and t_reach follow from it:
+        ``transcription.square``), each step halved until the residual of eq. (6) falls.
+
+        Returns (z, the square function's outputs at z, iterations) at the root, or None when
+        it does not converge (:data:`NEWTON_TOL`, :data:`NEWTON_MAX_ITER`)."""
+        out = self._square(z, P)
+        norm = abs(float(out[0][0]))
+        it = 0
+        while not norm <= NEWTON_TOL:
+            if it >= NEWTON_MAX_ITER or not math.isfinite(norm):
+                return None
+            it += 1
+            slope = float(out[1][0])
+            if not (math.isfinite(slope) and slope != 0.0):
+                return None
+            step = -float(out[0][0]) / slope
+            lam = 1.0
+            while lam >= 1e-6:  # halve the step until the residual falls
+                z_try = z.copy()
+                z_try[I_B0] += lam * step
+                out_try = self._square(z_try, P)
+                n_try = abs(float(out_try[0][0]))
+                if n_try < norm:
+                    break
+                lam *= 0.5
+            else:  # no step lowers the residual: a root to rounding, or a failure
+                if norm <= 1e3 * NEWTON_TOL:
+                    break
+                return None
+            z, out, norm = z_try, out_try, n_try
+        return z, out, it
+
+    def _root_solution(self, prob, z, out, it, S):
+        """(GainSolution, whether it is the NLP's answer) at Newton's root ``z`` (scaled;
+        ``out`` the square function's outputs there), or None when its numbers are not
+        finite. It is the answer when every inequality of the NLP holds: the closing guard
+        at every node, the t_reach bounds, the overload limit."""
+        N = float(prob.N_bounds[0])
+        b1 = float(prob.b1_bounds[0])
         z = z.copy()
         z[I_C], z[I_T] = out[2][0], out[3][0]
         xs = z * S
@@ -401,15 +463,34 @@ class GainProgram:
             method="newton")
         return sol, ok
 
-    def _solve_once(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None,
+    def solve_ipopt(self, prob: GainProblem, *, x0=None, lam_x0=None, lam_g0=None,
                     solver=None, reaim=False):
-        """One IPOPT solve; never raises for a failed solve.
+        """One bare IPOPT solve of ``prob`` (no Newton, no continuation); never raises for a
+        failed solve.
+
+        IPOPT solves the lean NLP; a solution that violates a closing row it left out
+        (:meth:`closes`) is solved again on the whole NLP from the same start.
+
+        Parameters
+        ----------
+        prob : GainProblem
+        x0 : array, optional
+            The start (unscaled variables, clipped to the bounds); default
+            :meth:`first_guess`.
+        lam_x0, lam_g0 : array, optional
+            Multipliers of a start (a neighbour's solution: :attr:`warm_solver`; with
+            ``reaim``, the last re-aiming round's: :attr:`reaim_solver`). Either NLP's.
+        solver : casadi.Function, optional
+            The IPOPT solver to call without multipliers (default :attr:`ipopt_solver`; e.g.
+            ``full_solver(ipopt_solver)`` for the whole NLP, :attr:`near_solver`).
+        reaim : bool
 
         Returns
         -------
         GainSolution
             ``success`` is True only when IPOPT converged (``Solve_Succeeded`` or
-            ``Solved_To_Acceptable_Level``); otherwise ``gains`` is None.
+            ``Solved_To_Acceptable_Level``); otherwise ``gains`` is None. ``solvers`` names
+            the IPOPT solvers called, in order.
         """
         bad = bad_numbers(prob)
         if bad is not None:
@@ -430,32 +511,41 @@ class GainProgram:
         S = self._scales(prob)
         lbx, ubx, x0 = np.asarray(lbx) / S, np.asarray(ubx) / S, x0 / S
         args = dict(x0=x0, p=P, lbx=lbx, ubx=ubx)
-        solver = solver or self._solver
+        solver = solver or self.ipopt_solver
         if lam_x0 is not None and lam_g0 is not None:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
             solver = self.reaim_solver if reaim else self.warm_solver
         t0 = time.perf_counter()
         out = self._ipopt_call(solver, args)
-        if out[0] is not None and out[1] and not self._closes(out[0], P):
+        called = (solver.name(),)
+        if out[0] is not None and out[1] and not self.closes(out[0]["x"], P):
             # a closing row the lean NLP left out is violated: the whole NLP, same start
             first = out
-            out = self._ipopt_call(self.full_solver(solver), args)
+            full = self.full_solver(solver)
+            out = self._ipopt_call(full, args)
             out = out[:3] + (out[3] + first[3],)
+            called += (full.name(),)
         sol, ok, status, iters = out
         elapsed = time.perf_counter() - t0
         if sol is None:
             return GainSolution(False, EVALUATION_ERROR,
-                                f"the model could not be evaluated ({status})", 0, elapsed)
-        return self._solution(prob, sol, S, P, ok, status, iters, elapsed)
+                                f"the model could not be evaluated ({status})", 0, elapsed,
+                                solvers=called)
+        result = self._solution(prob, sol, S, P, ok, status, iters, elapsed)
+        result.solvers = called
+        return result
+
+    #: The name bench_design.py used (kept until it says :meth:`solve_ipopt`).
+    _solve_once = solve_ipopt
 
     def _ipopt_call(self, solver, args):
         """(solution or None, converged, status, iterations) of one IPOPT call; the
         constraint bounds (and the multipliers of a warm start) fitted to its rows."""
         n_g = solver.size1_in("lbg")
-        rows = n_g - N_EQ - self._n_nodes  # closing rows: 0 for the lean NLP
-        args = dict(args, lbg=np.r_[np.zeros(N_EQ), -np.inf * np.ones(self._n_nodes),
+        rows = n_g - N_EQ - self.n_nodes  # closing rows: 0 for the lean NLP
+        args = dict(args, lbg=np.r_[np.zeros(N_EQ), -np.inf * np.ones(self.n_nodes),
                                     np.zeros(rows)],
-                    ubg=np.r_[np.zeros(N_EQ + self._n_nodes), np.inf * np.ones(rows)])
+                    ubg=np.r_[np.zeros(N_EQ + self.n_nodes), np.inf * np.ones(rows)])
         if "lam_g0" in args:  # a neighbour's multipliers from the other NLP: the closing
             lam = np.ravel(np.asarray(args["lam_g0"], dtype=float))[:n_g]  # rows' are 0
             args["lam_g0"] = np.r_[lam, np.zeros(n_g - lam.size)]
@@ -469,10 +559,12 @@ class GainProgram:
         ok = bool(stats.get("success", False)) and status in CONVERGED
         return sol, ok, status, iters
 
-    def _closes(self, sol, P):
-        """Whether a solution keeps the range decreasing at every node (cos(theta - psi) >=
-        the guard, to IPOPT's feasibility tolerance of the other rows)."""
-        close = np.asarray(self._closing(sol["x"], P)).ravel()
+    def closes(self, z, P):
+        """Whether the NLP's variables ``z`` (scaled, as IPOPT returns them) with its
+        parameters ``P`` keep the range decreasing at every node: cos(theta - psi) >= the
+        guard, to IPOPT's feasibility tolerance of the other rows (the closing rows, which
+        the lean NLP leaves out: :meth:`solve_ipopt` solves the whole NLP when False)."""
+        close = np.asarray(self._closing(z, P)).ravel()
         return bool(np.all(close >= CLOSING_GUARD - 1e-8))
 
     def _solution(self, prob, sol, S, P, ok, status, iters, elapsed):
