@@ -82,9 +82,14 @@ def test_summary_shows_phase2_and_the_mission_peaks(capsys):
 
 
 def test_the_needed_figure_is_accepted_and_one_below_is_not(tmp_path, capsys):
+    from dataclasses import replace
+
     from designer import Scenario
-    from designer.sweeps.feasibility import _with_limits
     from designer.sweeps.rules import design
+
+    def with_limit_of_a(scenario, g):
+        a, *others = scenario.uavs
+        return replace(scenario, uavs=(replace(a, max_overload_g=g), *others))
 
     sc = tmp_path / "s.toml"
     sc.write_text(LIMITED.read_text().replace("share = 0.5", "share = 0.55"))
@@ -94,8 +99,8 @@ def test_the_needed_figure_is_accepted_and_one_below_is_not(tmp_path, capsys):
     assert result["message"] == f"UAV A needs {need:g} g for share 0.55 (limit 3 g)"
     assert need > 3.04  # the figure before re-aiming was 3.040: too low
     scenario = Scenario.from_toml(sc)
-    assert design(_with_limits(scenario, {0: need})).success
-    assert not design(_with_limits(scenario, {0: round(need - 1e-4, 4)})).success
+    assert design(with_limit_of_a(scenario, need)).success
+    assert not design(with_limit_of_a(scenario, round(need - 1e-4, 4))).success
     assert "needs" in capsys.readouterr().out
 
 

@@ -204,4 +204,4 @@ def test_a_library_of_this_model_is_used_without_building_the_model():
     assert ev.kind == "compiled" and not built
     program = GainProgram()
     r = design(Scenario.from_toml(ROOT / "examples" / "paper_table1.toml"), program=program)
-    assert r.success and program._tr is None
+    assert r.success and not program.transcription_built
