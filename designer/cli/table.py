@@ -52,14 +52,32 @@ def run(args):
 
 
 def _run(args):
-    from designer.files import check_output_file
+    """The build proper: the grid and every option checked before any work, then under the
+    table's lock: nothing to do for a complete table with ``--resume``, else the rows built
+    and written."""
     from designer.inputs.grid import Grid
-    from designer.sweeps import interrupts
-    from designer.sweeps.tables.build import build_table
-    from designer.sweeps.tables.journal import TableLock, journal_path, read_journal
-    from designer.sweeps.tables.writers import FORMATS, format_of, write_table
+    from designer.sweeps.tables.journal import TableLock, journal_path
 
     grid = Grid.from_toml(args.grid)
+    fmt = _check_options(args)
+    journal = journal_path(args.out)
+    with TableLock(args.out):
+        if args.resume and _already_complete(args.out, fmt, grid, journal):
+            if not args.quiet:
+                print(f"{args.out}: already complete ({grid.n_rows} rows); nothing to do")
+            return 0
+        t0 = time.perf_counter()
+        rows = _build(args, grid, journal)
+        _write(args, grid, rows, fmt, journal, t0)
+    return 0
+
+
+def _check_options(args):
+    """The output files, ``--format``, ``--workers`` and ``--dask`` checked (ScenarioError
+    naming the option); returns the table's format."""
+    from designer.files import check_output_file
+    from designer.sweeps.tables.writers import FORMATS, format_of
+
     suffixes = tuple(f".{f}" for f in FORMATS)
     check_output_file(args.out, suffixes=suffixes, inputs=(args.grid,))
     fmt = format_of(args.out)
@@ -77,42 +95,58 @@ def _run(args):
         raise ScenarioError(f"--workers: must be >= 1, got {args.workers}")
     if args.dask is not None:
         check_address(args.dask)
-    journal = journal_path(args.out)
-    with TableLock(args.out):
-        if args.resume and os.path.exists(args.out) and not os.path.exists(journal):
-            done_meta = f"{args.out}.meta.json" if fmt != "json" else args.out
-            try:
-                with open(done_meta, encoding="utf-8") as fh:
-                    old = json.load(fh)
-            except (OSError, ValueError):
-                old = {}
-            if (isinstance(old, dict) and old.get("grid_digest") == grid.digest()
-                    and old.get("rows") == grid.n_rows):
-                if not args.quiet:
-                    print(f"{args.out}: already complete ({grid.n_rows} rows); nothing to do")
-                return 0
-        show = not args.quiet and sys.stderr.isatty() and sys.stdout.isatty()
-        t0 = time.perf_counter()
+    return fmt
+
+
+def _already_complete(out, fmt, grid, journal):
+    """Whether ``out`` is this grid's whole table already (no journal beside it, and its
+    metadata names the grid's digest and row count)."""
+    if not os.path.exists(out) or os.path.exists(journal):
+        return False
+    done_meta = f"{out}.meta.json" if fmt != "json" else out
+    try:
+        with open(done_meta, encoding="utf-8") as fh:
+            old = json.load(fh)
+    except (OSError, ValueError):
+        old = {}
+    return (isinstance(old, dict) and old.get("grid_digest") == grid.digest()
+            and old.get("rows") == grid.n_rows)
+
+
+def _build(args, grid, journal):
+    """The rows, journalled as they come; an interrupt leaves the journal and says how many
+    rows it holds (``exc.kept``, printed by the command line)."""
+    from designer.sweeps.tables.build import build_table
+    from designer.sweeps.tables.journal import read_journal
+
+    show = not args.quiet and sys.stderr.isatty() and sys.stdout.isatty()
+    try:
+        return build_table(grid, workers=args.workers, dask_address=args.dask,
+                           journal=journal, resume=args.resume, progress=show)
+    except KeyboardInterrupt as exc:
         try:
-            rows = build_table(grid, workers=args.workers, dask_address=args.dask,
-                               journal=journal, resume=args.resume, progress=show)
-        except KeyboardInterrupt as exc:
-            try:
-                n = len(read_journal(journal, grid.digest(), n_rows=grid.n_rows))
-            except (ScenarioError, OSError):
-                n = 0
-            exc.kept = (f"{n} of {grid.n_rows} rows saved in {journal}; run the same command "
-                        "with --resume to continue")
-            raise
-        with interrupts.final():  # once written, the work is done: exit 0 stands
-            written = write_table(args.out, grid, rows, fmt)
-            os.unlink(journal)
-            ok = sum(1 for r in rows if r["success"])
-            if not args.quiet:
-                dt = time.perf_counter() - t0
-                print(f"{len(rows)} rows ({ok} designed and validated, {len(rows) - ok} not) "
-                      f"in {dt:.1f} s; written to {', '.join(written)}")
-    return 0
+            n = len(read_journal(journal, grid.digest(), n_rows=grid.n_rows))
+        except (ScenarioError, OSError):
+            n = 0
+        exc.kept = (f"{n} of {grid.n_rows} rows saved in {journal}; run the same command "
+                    "with --resume to continue")
+        raise
+
+
+def _write(args, grid, rows, fmt, journal, t0):
+    """The table written and its journal removed, as one step an interrupt cannot split
+    (once written, the work is done: exit 0 stands); the summary line unless ``--quiet``."""
+    from designer.sweeps import interrupts
+    from designer.sweeps.tables.writers import write_table
+
+    with interrupts.final():
+        written = write_table(args.out, grid, rows, fmt)
+        os.unlink(journal)
+        ok = sum(1 for r in rows if r["success"])
+        if not args.quiet:
+            dt = time.perf_counter() - t0
+            print(f"{len(rows)} rows ({ok} designed and validated, {len(rows) - ok} not) "
+                  f"in {dt:.1f} s; written to {', '.join(written)}")
 
 
 def register(subparsers):

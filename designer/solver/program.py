@@ -478,12 +478,11 @@ class GainProgram:
             The start (unscaled variables, clipped to the bounds); default
             :meth:`first_guess`.
         lam_x0, lam_g0 : array, optional
-            Multipliers of a start (a neighbour's solution: :attr:`warm_solver`; with
-            ``reaim``, the last re-aiming round's: :attr:`reaim_solver`). Either NLP's.
+            Multipliers of a start, of either NLP: a neighbour's solution (:attr:`warm_solver`)
+            or, with ``reaim``, the last re-aiming round's (:attr:`reaim_solver`).
         solver : casadi.Function, optional
             The IPOPT solver to call without multipliers (default :attr:`ipopt_solver`; e.g.
             ``full_solver(ipopt_solver)`` for the whole NLP, :attr:`near_solver`).
-        reaim : bool
 
         Returns
         -------
@@ -516,16 +515,7 @@ class GainProgram:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
             solver = self.reaim_solver if reaim else self.warm_solver
         t0 = time.perf_counter()
-        out = self._ipopt_call(solver, args)
-        called = (solver.name(),)
-        if out[0] is not None and out[1] and not self.closes(out[0]["x"], P):
-            # a closing row the lean NLP left out is violated: the whole NLP, same start
-            first = out
-            full = self.full_solver(solver)
-            out = self._ipopt_call(full, args)
-            out = out[:3] + (out[3] + first[3],)
-            called += (full.name(),)
-        sol, ok, status, iters = out
+        (sol, ok, status, iters), called = self._lean_then_whole(solver, args, P)
         elapsed = time.perf_counter() - t0
         if sol is None:
             return GainSolution(False, EVALUATION_ERROR,
@@ -537,6 +527,21 @@ class GainProgram:
 
     #: The name bench_design.py used (kept until it says :meth:`solve_ipopt`).
     _solve_once = solve_ipopt
+
+    def _lean_then_whole(self, solver, args, P):
+        """:meth:`_ipopt_call` of ``solver``, and of its whole NLP from the same start when
+        the solution violates a closing row the lean NLP left out (:meth:`closes`); returns
+        the last call's (solution, converged, status, iterations of both) and the names of
+        the solvers called."""
+        out = self._ipopt_call(solver, args)
+        called = (solver.name(),)
+        if out[0] is not None and out[1] and not self.closes(out[0]["x"], P):
+            first = out
+            full = self.full_solver(solver)
+            out = self._ipopt_call(full, args)
+            out = out[:3] + (out[3] + first[3],)
+            called += (full.name(),)
+        return out, called
 
     def _ipopt_call(self, solver, args):
         """(solution or None, converged, status, iterations) of one IPOPT call; the

@@ -149,33 +149,49 @@ def choose_share(scenario, *, program=None):
     """
     program = program or GainProgram.shared()
     rule = scenario.allocation.rule
-    ua, ub = scenario.uavs
     if rule == "share":
         s = scenario.allocation.share
         return s, RuleChoice(rule=rule, chosen_share=s, message="share as given")
     if rule == "importance":
-        s = ub.importance / (ua.importance + ub.importance)
-        info = dict(rule=rule, importance=(ua.importance, ub.importance), importance_share=s)
-        r = design_at(scenario, s, program)
-        if r.success:
-            return s, RuleChoice(**info, chosen_share=s, message=(
-                f"share {s:.4g} from importance {ua.importance:g} ({ua.name}) and "
-                f"{ub.importance:g} ({ub.name}): the more important UAV manoeuvres less"))
-        feas = feasibility(scenario, shares=share_grid(step=RULE_GRID_STEP), program=program)
-        return None, RuleChoice(**info, chosen_share=None, feasible_intervals=feas.intervals,
-                                message=(f"the importance share {s:.4g} ({ua.name} "
-                                         f"{ua.importance:g}, {ub.name} {ub.importance:g}) is "
-                                         f"infeasible: {r.message}; {feas.message}"))
+        return _importance_share(scenario, program)
     if rule != "optimal":
         raise ValueError(f"`rule` must be 'share', 'importance' or 'optimal', got {rule!r}")
+    return _optimal_share(scenario, program)
+
+
+def _importance_share(scenario, program):
+    """``rule = "importance"``: share = importance_B / (importance_A + importance_B), the
+    more important UAV manoeuvring less; when that share is infeasible, None and the
+    feasible intervals (:func:`choose_share`'s returns)."""
+    ua, ub = scenario.uavs
+    s = ub.importance / (ua.importance + ub.importance)
+    info = dict(rule="importance", importance=(ua.importance, ub.importance),
+                importance_share=s)
+    r = design_at(scenario, s, program)
+    if r.success:
+        return s, RuleChoice(**info, chosen_share=s, message=(
+            f"share {s:.4g} from importance {ua.importance:g} ({ua.name}) and "
+            f"{ub.importance:g} ({ub.name}): the more important UAV manoeuvres less"))
+    feas = feasibility(scenario, shares=share_grid(step=RULE_GRID_STEP), program=program)
+    return None, RuleChoice(**info, chosen_share=None, feasible_intervals=feas.intervals,
+                            message=(f"the importance share {s:.4g} ({ua.name} "
+                                     f"{ua.importance:g}, {ub.name} {ub.importance:g}) is "
+                                     f"infeasible: {r.message}; {feas.message}"))
+
+
+def _optimal_share(scenario, program):
+    """``rule = "optimal"``: the feasible share of least :func:`comprehensive_index`.
+
+    The grid's best feasible share (step :data:`RULE_GRID_STEP`) brackets the minimum (the
+    index need not be unimodal over a whole interval); a bounded scalar minimisation refines
+    it inside its neighbours, clipped to its feasible interval, and the better of the two is
+    taken. None when no share is feasible (:func:`choose_share`'s returns)."""
     weights = {k: scenario.allocation.weight(k) for k in ("peak", "energy", "time")}
     feas = feasibility(scenario, shares=share_grid(step=RULE_GRID_STEP), program=program)
-    info = dict(rule=rule, index_weights=weights, feasible_intervals=feas.intervals)
+    info = dict(rule="optimal", index_weights=weights, feasible_intervals=feas.intervals)
     if not feas.success:
         return None, RuleChoice(**info, chosen_share=None, index_value=None,
                                 message=f"no feasible share to optimise over: {feas.message}")
-    # the grid's best feasible share brackets the minimum (the index need not be unimodal
-    # over a whole interval); refine inside its neighbours, clipped to its interval
     grid_index = []
     for r, s in zip(feas.results, feas.shares, strict=True):
         if r.success:

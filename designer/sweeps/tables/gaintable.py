@@ -194,46 +194,34 @@ class GainTable:
         if self.dimension == 3:
             return self._gains_for_space(scenario)
         p, lam = encounter_parameters(scenario)
-        given = {k: v for k, v in p.items() if k in self.axes or k in self.fixed}
-        try:
-            v = self.interpolate(**given)
-            mirror = 1.0
-        except ValueError as exc:
-            # the mirror image of a tabled encounter (reflected about the line of sight):
-            # the law reflected is the law with theta, psi, c and b0 negated
-            flipped = {k: (-x if k in MIRRORED else x) for k, x in given.items()}
-            if flipped == given:
-                raise
-            try:
-                v = self.interpolate(**flipped)
-            except ValueError:
-                raise ValueError(f"{exc} (nor is its mirror image about the line of sight, "
-                                 f"{_point(flipped)}, in the table)") from None
-            mirror = -1.0
+        v, _, mirrored = self._interpolate_or_mirror(p)
+        if mirrored:  # the law reflected is the law with theta, psi, c and b0 negated
             for tag in "AB":
                 for f in (f"theta0_{tag}_rad", f"psi0_{tag}_rad", f"c_{tag}", f"b0_{tag}"):
                     v[f] = -v[f]
         ua, ub = scenario.uavs
         v_ab = ua.velocity_mps - ub.velocity_mps
-        out = {}
-        for tag, me, other, vrel in (("A", ua, ub, v_ab), ("B", ub, ua, -v_ab)):
-            N = v[f"N_{tag}"]
-            theta0 = v[f"theta0_{tag}_rad"] + lam
-            c = rotate_offset(v[f"c_{tag}"], N, lam)
-            psi0 = unwrap_near(math.atan2(vrel[1], vrel[0]), theta0)
-            b0 = psi0 - N * theta0 - c  # eq. (5)
-            R = v[f"aim_distance_{tag}_m"]
-            out[tag] = {
-                "gains": {"N": N, "b0": b0, "b1": v[f"b1_{tag}"], "c": c},
-                "theta0_rad": theta0,
-                "aim_point_m": me.position_m + R * np.array([math.cos(theta0), math.sin(theta0)]),
-                "frame_velocity_mps": other.velocity_mps.copy(),
-                "relative_speed_mps": float(np.hypot(*vrel)),
-                "t_reach_s": v[f"t_reach_{tag}_s"],
-                "mirrored": mirror < 0,
-            }
-        return out
+        return {tag: _planar_answer(v, tag, me, other, vrel, lam, mirrored)
+                for tag, me, other, vrel in (("A", ua, ub, v_ab), ("B", ub, ua, -v_ab))}
 
+    def _interpolate_or_mirror(self, p):
+        """(values, side, mirrored) of :meth:`_interpolate` at the encounter parameters ``p``
+        (those of the table's grid), or at their mirror image about the line of sight
+        (:data:`MIRRORED` negated) when only that is in the table (then ``mirrored``)."""
+        given = {k: v for k, v in p.items() if k in self.axes or k in self.fixed}
+        try:
+            v, side = self._interpolate(given)
+        except ValueError as exc:
+            flipped = {k: (-x if k in MIRRORED else x) for k, x in given.items()}
+            if flipped == given:
+                raise
+            try:
+                v, side = self._interpolate(flipped)
+            except ValueError:
+                raise ValueError(f"{exc} (nor is its mirror image about the line of sight, "
+                                 f"{_point(flipped)}, in the table)") from None
+            return v, side, True
+        return v, side, False
 
     def _gains_for_space(self, scenario):
         """The 3D answer of :meth:`gains_for`: the table's in-plane invariants, each UAV's
@@ -251,25 +239,29 @@ class GainTable:
         tabled encounter with left and right exchanged: c_turn does not change in a mirror.
         """
         p, _ = encounter_parameters(scenario)
-        given = {k: v for k, v in p.items() if k in self.axes or k in self.fixed}
-        mirrored = False
-        try:
-            v, side = self._interpolate(given)
-        except ValueError as exc:
-            flipped = {k: (-x if k in MIRRORED else x) for k, x in given.items()}
-            if flipped == given:
-                raise
-            try:
-                v, side = self._interpolate(flipped)
-            except ValueError:
-                raise ValueError(f"{exc} (nor is its mirror image about the line of sight, "
-                                 f"{_point(flipped)}, in the table)") from None
-            mirrored = True
+        v, side, mirrored = self._interpolate_or_mirror(p)
+        if mirrored:
             side = {"left": "right", "right": "left"}.get(side, side)
         if not all(math.isfinite(v[f]) for f in (*self.FIELDS, *self.EXTRA)
                    if not f.startswith("peak")):
             raise ValueError("the table's rows around this encounter have no gains (no "
                              "conflict there): nothing to interpolate")
+        dv = self._space_change(scenario, side, v["aim_correction_rad"])
+        share = scenario.allocation.share
+        ua, ub = scenario.uavs
+        v_ab = ua.velocity_mps - ub.velocity_mps
+        return {tag: _space_answer(v, tag, me, other, vrel, vnew, mirrored)
+                for tag, me, other, vrel, vnew in (
+                    ("A", ua, ub, v_ab, v_ab + share * dv),
+                    ("B", ub, ua, -v_ab, -v_ab - (1.0 - share) * dv))}
+
+    def _space_change(self, scenario, side, aim_correction_rad):
+        """The change of v_AB of a 3D answer: the cone judged in space from the scenario,
+        v_AB turned onto it by the table's resolution, on the cell's ``side`` ("minimal":
+        the resolution's own), with the interpolated aim correction.
+
+        Raises ValueError when the pair is not in conflict (or the resolution cannot clear
+        the cone: :func:`models.space.resolve`)."""
         ua, ub = scenario.uavs
         conflict = judge_conflict(ua.position_m, ua.velocity_mps, ub.position_m,
                                   ub.velocity_mps, ua.radius_m, ub.radius_m)
@@ -278,32 +270,53 @@ class GainTable:
                              f"{conflict.unavoided_miss_m:.1f} m is not below r_A + r_B = "
                              f"{conflict.required_separation_m:g} m; nothing to fly")
         dv, _ = resolve(conflict, self.resolution, "auto" if side == "minimal" else side,
-                        aim_correction_rad=v["aim_correction_rad"])
-        share = scenario.allocation.share
-        v_ab = ua.velocity_mps - ub.velocity_mps
-        out = {}
-        for tag, me, other, vrel, vnew in (("A", ua, ub, v_ab, v_ab + share * dv),
-                                           ("B", ub, ua, -v_ab, -v_ab - (1.0 - share) * dv)):
-            e1, e2 = plane_basis(vrel, vnew)
-            psi0, theta0 = branch(in_plane_angle(vrel, e1, e2), in_plane_angle(vnew, e1, e2))
-            sigma = 1.0 if theta0 - psi0 >= 0.0 else -1.0
-            N = v[f"N_{tag}"]
-            c = sigma * v[f"c_turn_{tag}"] - (N - 1.0) * theta0
-            b0 = psi0 - N * theta0 - c  # eq. (5)
-            R = v[f"aim_distance_{tag}_m"]
-            out[tag] = {
-                "gains": {"N": N, "b0": b0, "b1": v[f"b1_{tag}"], "c": c},
-                "theta0_rad": float(theta0),
-                "psi0_rad": float(psi0),
-                "aim_point_m": me.position_m + R * (math.cos(theta0) * e1
-                                                    + math.sin(theta0) * e2),
-                "frame_velocity_mps": other.velocity_mps.copy(),
-                "relative_speed_mps": float(np.linalg.norm(vrel)),
-                "t_reach_s": v[f"t_reach_{tag}_s"],
-                "plane_basis": (e1, e2),
-                "mirrored": mirrored,
-            }
-        return out
+                        aim_correction_rad=aim_correction_rad)
+        return dv
+
+
+def _planar_answer(v, tag, me, other, vrel, lam, mirrored):
+    """UAV ``tag``'s answer of a 2D table (:meth:`GainTable.gains_for`) from the values ``v``
+    interpolated in the canonical frame, turned back by the line of sight ``lam``; b0 from
+    eq. (5) with the UAV's own initial relative velocity ``vrel``."""
+    N = v[f"N_{tag}"]
+    theta0 = v[f"theta0_{tag}_rad"] + lam
+    c = rotate_offset(v[f"c_{tag}"], N, lam)
+    psi0 = unwrap_near(math.atan2(vrel[1], vrel[0]), theta0)
+    b0 = psi0 - N * theta0 - c  # eq. (5)
+    R = v[f"aim_distance_{tag}_m"]
+    return {
+        "gains": {"N": N, "b0": b0, "b1": v[f"b1_{tag}"], "c": c},
+        "theta0_rad": theta0,
+        "aim_point_m": me.position_m + R * np.array([math.cos(theta0), math.sin(theta0)]),
+        "frame_velocity_mps": other.velocity_mps.copy(),
+        "relative_speed_mps": float(np.hypot(*vrel)),
+        "t_reach_s": v[f"t_reach_{tag}_s"],
+        "mirrored": mirrored,
+    }
+
+
+def _space_answer(v, tag, me, other, vrel, vnew, mirrored):
+    """UAV ``tag``'s answer of a 3D table (:meth:`GainTable._gains_for_space`): its plane
+    (e1, e2) of the initial and virtual relative velocities ``vrel`` and ``vnew``, their
+    in-plane angles, c from the basis-free c_turn (module notes), b0 from eq. (5)."""
+    e1, e2 = plane_basis(vrel, vnew)
+    psi0, theta0 = branch(in_plane_angle(vrel, e1, e2), in_plane_angle(vnew, e1, e2))
+    sigma = 1.0 if theta0 - psi0 >= 0.0 else -1.0
+    N = v[f"N_{tag}"]
+    c = sigma * v[f"c_turn_{tag}"] - (N - 1.0) * theta0
+    b0 = psi0 - N * theta0 - c  # eq. (5)
+    R = v[f"aim_distance_{tag}_m"]
+    return {
+        "gains": {"N": N, "b0": b0, "b1": v[f"b1_{tag}"], "c": c},
+        "theta0_rad": float(theta0),
+        "psi0_rad": float(psi0),
+        "aim_point_m": me.position_m + R * (math.cos(theta0) * e1 + math.sin(theta0) * e2),
+        "frame_velocity_mps": other.velocity_mps.copy(),
+        "relative_speed_mps": float(np.linalg.norm(vrel)),
+        "t_reach_s": v[f"t_reach_{tag}_s"],
+        "plane_basis": (e1, e2),
+        "mirrored": mirrored,
+    }
 
 
 #: The grid parameters that change sign in the mirror image about the line of sight.
