@@ -349,10 +349,9 @@ def port_taken(port):
         except OSError as exc:
             if exc.errno != errno.EADDRINUSE:
                 raise
-        probe = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        with pytest.raises(OSError):  # nobody else can have it now
-            probe.bind(("127.0.0.1", port))
-        probe.close()
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+            with pytest.raises(OSError):  # nobody else can have it now
+                probe.bind(("127.0.0.1", port))
         yield
     finally:
         sock.close()

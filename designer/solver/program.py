@@ -136,8 +136,9 @@ class GainProgram:
 
     @property
     def transcription_built(self):
-        """Whether the transcription has been built: not by a design whose kernels all come
-        from the compiled library, nor by one that needed no IPOPT."""
+        """Whether the transcription has been built: IPOPT's solves need it, and so do the
+        kernels when the compiled library has none of this model (a design on compiled
+        kernels that Newton answers builds none)."""
         return self._tr is not None
 
     @property
