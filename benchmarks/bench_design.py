@@ -4,7 +4,7 @@ Every figure is measured interleaved with its reference in the same run (the mac
 shared: timings are noisy, ratios less so) and printed as a ratio:
 
 - the reference: one bare IPOPT solve of the paper's UAV A problem (N = 4, b1 = 0.4 fixed),
-  ``GainProgram._solve_once`` on the whole NLP (:func:`reference`), from its first guess;
+  ``GainProgram.solve_ipopt`` on the whole NLP (:func:`reference`), from its first guess;
 - the square problem by Newton (``GainProgram.solve``), and its gains against IPOPT's;
 - the validation flight: RK4 (the default) and the precise DOP853, each against a DOP853 at
   rtol = atol = 1e-13 (scaled);
@@ -50,8 +50,8 @@ def reference(program):
     iterations; issue 11 quotes 25 iterations and ~50 ms for "the same NLP shape", which the
     code as it stood when the issue was filed does not reproduce (commit 98869b0: the same
     9 iterations, 11.6 ms, measured in this session)."""
-    solver = program.full_solver(program._solver)
-    return lambda: program._solve_once(PAPER_A, solver=solver)
+    solver = program.full_solver(program.ipopt_solver)
+    return lambda: program.solve_ipopt(PAPER_A, solver=solver)
 
 
 def timed(f):
@@ -165,7 +165,7 @@ def main():
         print(f"`designer design paper_table1.toml` process, {label} "
               f"(PYTHONDONTWRITEBYTECODE={flag}): {p:.2f} s = {p / b:.2f} x "
               f"`python -c 'import numpy, casadi'` ({b:.2f} s)   target <= 2.5")
-    kinds = sorted({f"{f.kind}" for f in (program._square, program._metrics)})
+    kinds = sorted({f"{f.kind}" for f in program.kernels.values()})
     print(f"kernels: {calls.library() or 'no compiled library'}; the Newton residual ran "
           f"{'/'.join(kinds)}")
     env_vm = dict(os.environ, DESIGNER_COMPILED="0")
@@ -186,7 +186,7 @@ def pair_only(runs, program, bare):
         "pair fixed + phase 2": lambda: design(table1, program=program),
     })
     ref = med["ref"]
-    kind = program._square.kind
+    kind = program.kernels["square"].kind
     print(f"bare IPOPT solve: {1e3 * ref:.2f} ms; kernels: {kind}")
     for k in ("pair fixed", "pair fixed + phase 2"):
         print(f"{k:24s} {1e3 * med[k]:8.2f} ms = {med[k] / ref:6.3f} bare solves")
