@@ -182,9 +182,6 @@ class GainProgram:
             self._ipopt_solver = self._nlpsol("gains", self._ipopt)
         return self._ipopt_solver
 
-    #: The name bench_design.py used (kept until it says :attr:`ipopt_solver`).
-    _solver = ipopt_solver
-
     @property
     def warm_solver(self):
         """The same NLP with IPOPT started from given primal *and* dual values (a
@@ -525,9 +522,6 @@ class GainProgram:
         result = self._solution(prob, sol, S, P, ok, status, iters, elapsed)
         result.solvers = called
         return result
-
-    #: The name bench_design.py used (kept until it says :meth:`solve_ipopt`).
-    _solve_once = solve_ipopt
 
     def _lean_then_whole(self, solver, args, P):
         """:meth:`_ipopt_call` of ``solver``, and of its whole NLP from the same start when
