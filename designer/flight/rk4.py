@@ -266,7 +266,8 @@ class _Flight:
         if self.uses >= EXPAND_AFTER and not self.expanded and self.n <= EXPAND_MOST:
             self._call = Evaluator(self.mapaccum.expand())
             self.expanded = True
-        return self._call(acc, th)
+        # one step comes back as a flat column: always (len(acc), n), as the chunks give it
+        return [r.reshape(len(acc), self.n) for r in self._call(acc, th)]
 
 
 class _Tracks:
