@@ -13,6 +13,7 @@ import numpy as np
 
 from designer.flight.space import SpaceUav, law_many
 from designer.flight.validate import BAND
+from models import law
 
 RTOL = 1e-11
 #: Grid points per flight for the pair search and the overload peaks.
@@ -30,7 +31,7 @@ class PairPass:
 
     @property
     def tangency_error(self):
-        return self.min_separation_m / self.required_separation_m - 1.0
+        return law.tangency_error(self.min_separation_m, self.required_separation_m)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -139,7 +140,7 @@ def _pair_min(a, b, pa, pb, ts, t_end):
     # after the last t_reach both hold their velocities: the closest point in closed form
     d0 = d[:, -1]
     w = a.final_velocity - b.final_velocity
-    t_star = max(0.0, -float(d0 @ w) / max(float(w @ w), 1e-300))
+    t_star = law.closest_approach_time(d0, w)
     s_star = float(np.linalg.norm(d0 + w * t_star))
     if s_star < best[0]:
         best = (s_star, float(ts[-1] + t_star))

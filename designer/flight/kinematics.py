@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.law import heading_rate, offset_heading, overload_g
+from models.law import OffsetGains, OffsetLaw
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -57,19 +57,22 @@ class FlownUav:
                     max_overload_g=self.max_overload_g, theta0_rad=self.theta0_rad)
         if self.gains is None:
             return FlownUav(**base)
-        N, b0, b1, c = self.gains
-        return FlownUav(**base, gains=(N, b0, b1 * time_s, c),
+        return FlownUav(**base, gains=OffsetGains.of(self.gains).in_time(time_s).values(),
                         aim_point_m=(np.asarray(self.aim_point_m, dtype=float) - o) / length_m,
                         frame_velocity_mps=(np.asarray(self.frame_velocity_mps, dtype=float)
                                             - u0) / speed,
                         relative_speed_mps=self.relative_speed_mps / speed,
                         t_reach_s=self.t_reach_s / time_s)
 
+    def law(self):
+        """The UAV's law (:class:`models.law.OffsetLaw`, in this UAV's units)."""
+        return OffsetLaw(gains=OffsetGains.of(self.gains), speed=self.relative_speed_mps,
+                         frame_velocity=tuple(self.frame_velocity_mps),
+                         aim_point=tuple(self.aim_point_m), t_reach=self.t_reach_s)
+
     def law_params(self):
         """The parameters of :func:`designer.flight.rk4.law_rates` (in this UAV's units)."""
-        w, a = self.frame_velocity_mps, self.aim_point_m
-        return np.array([*self.gains, self.relative_speed_mps, w[0], w[1], a[0], a[1]],
-                        dtype=float)
+        return np.array(self.law().params(), dtype=float)
 
     def _values(self):
         vals = [*self.position_m, *self.initial_velocity_mps]
@@ -96,20 +99,11 @@ def velocity(u: FlownUav, tau, pos, theta):
     if u.gains is None:
         v = np.multiply.outer(u.initial_velocity_mps, np.ones_like(tau))
         return v, np.zeros_like(tau), None
-    N, b0, b1, c = u.gains
-    after = np.asarray(tau) > u.t_reach_s
-    psi = offset_heading(theta, np.minimum(tau, u.t_reach_s), N, b0, b1, c)
-    w = np.reshape(u.frame_velocity_mps, (2,) + (1,) * np.ndim(tau))
-    v = w + u.relative_speed_mps * np.array([np.cos(psi), np.sin(psi)])
-    a = np.reshape(u.aim_point_m, w.shape)
-    d = a + w * tau - pos
-    d_dot = w - v
-    # the floor only keeps the held part (after t_reach, where theta_dot is 0) finite: while
-    # the law flies, the aim point is at least the terminal radius away
-    R2 = float(np.sum((np.asarray(u.aim_point_m, dtype=float) - u.position_m) ** 2))
-    floor = max(1e-18 * R2, 1e-300)
-    theta_dot = (d[0] * d_dot[1] - d[1] * d_dot[0]) / np.maximum(d[0] ** 2 + d[1] ** 2, floor)
-    return v, np.where(after, 0.0, theta_dot), psi
+    law = u.law()
+    t = np.minimum(tau, u.t_reach_s)
+    vx, vy, theta_dot = law.rates(t, pos[0], pos[1], theta)
+    v = np.array(np.broadcast_arrays(vx, vy))
+    return v, np.where(np.asarray(tau) > u.t_reach_s, 0.0, theta_dot), law.heading(theta, t)
 
 
 def overload(u: FlownUav, t, pos, theta):
@@ -117,7 +111,5 @@ def overload(u: FlownUav, t, pos, theta):
     velocity is held, and 0 for a UAV that flies straight."""
     if u.gains is None:
         return np.zeros_like(t)
-    N, b0, b1, _ = u.gains
     _, theta_dot, _ = velocity(u, t, pos, theta)
-    n = overload_g(u.relative_speed_mps, heading_rate(theta_dot, t, N, b0, b1))
-    return np.where(t <= u.t_reach_s, n, 0.0)
+    return np.where(t <= u.t_reach_s, u.law().overload_g(theta_dot, t), 0.0)

@@ -31,7 +31,7 @@ import numpy as np
 from designer.flight import rk4
 from designer.flight.tracks import SAMPLES_PER_S, Track
 from designer.flight.validate import ATOL, RTOL, SUBSTEPS, _peak, peak_of_three
-from models.law import G0, heading_rate, offset_heading, overload_g
+from models.law import G0, OffsetGains, OffsetLaw
 
 #: Phase 2 is flown for at most this multiple of the straight time R/s from the switch.
 TIME_FACTOR = 4.0
@@ -59,28 +59,35 @@ class Phase2Flight:
 
 
 class _HeadingLaw:
-    """The phase-2 law of one UAV: rates of (x, y, theta_T, path) and the events."""
+    """The phase-2 law of one UAV (:class:`models.law.OffsetLaw` of its own heading: no
+    frame velocity, the speed s, the target as the aim point): rates of (x, y, theta_T,
+    path) and the events."""
 
     def __init__(self, gains, speed_mps, target_m, r_T):
-        g = gains if isinstance(gains, dict) else gains.as_dict()
-        self.N, self.b0, self.b1, self.c = (float(g[k]) for k in ("N", "b0", "b1", "c"))
+        self.gains = OffsetGains.of(gains)
         self.s = float(speed_mps)
         self.target = np.asarray(target_m, dtype=float)
         self.r_T = r_T
+        self.law = OffsetLaw(gains=self.gains, speed=self.s, frame_velocity=(0.0, 0.0),
+                             aim_point=tuple(self.target))
+
+    def scaled(self, L, T_u):
+        """The flat parameters (rk4.PARAMS) of the law with lengths in L from the target and
+        times in T_u (speed 1: T_u = L / s)."""
+        return np.array(OffsetLaw(gains=self.gains.in_time(T_u), speed=1.0,
+                                  frame_velocity=(0.0, 0.0), aim_point=(0.0, 0.0)).params(),
+                        dtype=float)
 
     def state_rates(self, tau, y):
-        chi = offset_heading(y[2], tau, self.N, self.b0, self.b1, self.c)
-        v = self.s * np.array([np.cos(chi), np.sin(chi)])
-        d = self.target - y[0:2]
-        theta_dot = (d[0] * (-v[1]) - d[1] * (-v[0])) / max(d @ d, 1e-12)
-        return v, theta_dot, chi
+        vx, vy, theta_dot = self.law.rates(tau, y[0], y[1], y[2])
+        return np.array([vx, vy]), theta_dot, self.law.heading(y[2], tau)
 
     def rhs(self, tau, y):
         v, theta_dot, _ = self.state_rates(tau, y)
         return [v[0], v[1], theta_dot, self.s]
 
     def overload(self, tau, theta_dot):
-        return overload_g(self.s, heading_rate(theta_dot, tau, self.N, self.b0, self.b1))
+        return self.law.overload_g(theta_dot, tau)
 
     def range_to(self, y):
         return float(np.hypot(*(self.target - y[0:2])))
@@ -209,8 +216,8 @@ class _Rk4Leg:
 
     def peak_rate(self):
         """The largest |heading rate| (scaled) on the nodes and inside the steps."""
-        N, b0, b1 = self.prm[:3]
-        return _peak(self.t_pk, np.abs(heading_rate(self.r_pk[2], self.t_pk, N, b0, b1)))
+        law = OffsetLaw.from_params(self.prm)
+        return _peak(self.t_pk, np.abs(law.heading_rate(self.r_pk[2], self.t_pk)))
 
     def gap(self, other):
         """How far two flights' arrivals are apart (scaled): time, position and r_T times
@@ -320,43 +327,20 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
     Returns (ts, states (4, k), velocities, chi, overloads, end kind, peak, end) in world
     units, times from the switch (``ts`` None with ``samples_per_s`` None: no track); end
     kind "terminal" or "closest"; end: (time, state (4,), velocity (2,), chi; chi None
-    without a track) at the end of the law, the flight's own (the same whatever the samples).
+    without a track) at the end of the law. One flight (:func:`_converged`) whatever the
+    samples: a track is sampled from the kept flight's nodes, its numbers are the flight's.
     """
     L = max(float(np.hypot(*(law.target - y0[0:2]))), 1e-300)
     T_u = L / law.s
-    prm = np.array([law.N, law.b0, law.b1 * T_u, law.c, 1.0, 0.0, 0.0, 0.0, 0.0])
+    prm = law.scaled(L, T_u)
     ys0 = np.array([(y0[0] - law.target[0]) / L, (y0[1] - law.target[1]) / L, y0[2]])
     r_T, tm = law.r_T / L, t_max / T_u
     T = min(t_reach_s / T_u if t_reach_s else (1.0 - r_T), tm)
     if not T > 0.0:
         return None
-    # 64 then 256 steps first: a flight to 1 % of the distance is never done in fewer
-    n, q, prev = RK4_FIRST, 4, None
-    # a design (the numbers alone): each leg in one call, the first two together
-    fused = samples_per_s is None
-    first = _FusedLeg.pair(prm, ys0, r_T, T) if fused and (n, 4 * n) == rk4.LEG_PAIR else []
-    while True:  # the first flight is only compared: its inner rates are not wanted
-        leg = None
-        if first:
-            leg = first.pop(0)
-        elif fused and _flies_fused(n):
-            leg = _FusedLeg(prm, ys0, r_T, T, n, peak=prev is not None)
-        if leg is not None and not leg.ok:
-            leg = None
-        if leg is None:
-            leg = _Rk4Leg(prm, ys0, r_T, T, n, tm, inner=prev is not None)
-        if leg.kind is None:
-            return None
-        if prev is not None and prev.kind == leg.kind:
-            err = rk4.richardson(leg.gap(prev), q)
-            if err <= RK4_ACCURACY:
-                break
-            q = rk4.steps_factor(err, RK4_ACCURACY)
-        if n >= RK4_MOST:
-            return None
-        prev, n = leg, q * n
-    # the peak on the nodes and inside the steps (the flight's own rates)
-    N, b0, b1 = prm[:3]
+    leg, n = _converged(prm, ys0, r_T, T, tm)
+    if leg is None:
+        return None
     to_g = law.s / T_u / G0
     peak = to_g * leg.peak_rate()
     t_end, y_end = leg.t_end, leg.y_end
@@ -365,30 +349,66 @@ def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):
            leg.end_rates[:2] * law.s, None)
     if samples_per_s is None:  # no track: its last heading is not wanted
         return None, None, None, None, None, leg.kind, peak, end
-    end = (*end[:3], float(offset_heading(y_end[2], t_end, *prm[:4])))
-    # samples as the precise flight has them (cosine grid at samples_per_s and the nodes),
-    # states on each step's cubic Hermite interpolant; the last the end node's own
-    tn, sn, rates = leg.ts, leg.states, leg.rates
-    if samples_per_s > 0.0:
-        k = max(int(t_end * T_u * samples_per_s), 8)
-        w = np.linspace(0.0, 1.0, k + 1)
-        ts = np.unique(np.r_[t_end * (1.0 - np.cos(np.pi * w)) / 2.0, tn])
-        ts = ts[ts <= t_end]
-        ts[-1] = t_end
-        ys = _hermite(tn, sn, rates, ts)
-        ys[:, -1] = sn[:, -1]
-        vx, vy, th_dot = (np.asarray(a, dtype=float)
-                          for a in rk4.law_rates(ts, ys[0], ys[1], ys[2], prm))
-        vx[-1], vy[-1], th_dot[-1] = rates[:, -1]
-    else:  # the flight's own nodes
-        ts, ys = tn, sn
-        vx, vy, th_dot = rates
-    chi = offset_heading(ys[2], ts, *prm[:4])
-    n_g = to_g * np.abs(heading_rate(th_dot, ts, N, b0, b1))
+    scaled = OffsetLaw.from_params(prm)
+    end = (*end[:3], float(scaled.heading(y_end[2], t_end)))
+    if not isinstance(leg, _Rk4Leg):  # the kept flight's nodes, for the samples
+        leg = _Rk4Leg(prm, ys0, r_T, T, n, tm, inner=True)
+    ts, ys, vx, vy, th_dot = _samples(leg, prm, T_u, samples_per_s)
+    n_g = to_g * np.abs(scaled.heading_rate(th_dot, ts))
     peak = max(peak, float(np.max(n_g)))
     states = np.vstack([ys[0:2] * L + law.target[:, None], ys[2], y0[3] + ts * L])
     vel = np.vstack([vx, vy]) * law.s
-    return ts * T_u, states, vel, chi, n_g, leg.kind, peak, end
+    return ts * T_u, states, vel, scaled.heading(ys[2], ts), n_g, leg.kind, peak, end
+
+
+def _converged(prm, ys0, r_T, T, tm):
+    """The one phase-2 flight (scaled): legs of 64, 256, then 2 or 4 times more steps (to at
+    most RK4_MOST) until two agree to RK4_ACCURACY; each leg in one compiled call where the
+    library has it (the first two together), else :class:`_Rk4Leg`. (the kept leg, its
+    steps), or (None, n) when it cannot finish."""
+    n, q, prev = RK4_FIRST, 4, None
+    first = _FusedLeg.pair(prm, ys0, r_T, T) if (n, 4 * n) == rk4.LEG_PAIR else []
+    while True:  # the first flight is only compared: its inner rates are not wanted
+        leg = None
+        if first:
+            leg = first.pop(0)
+        elif _flies_fused(n):
+            leg = _FusedLeg(prm, ys0, r_T, T, n, peak=prev is not None)
+        if leg is not None and not leg.ok:
+            leg = None
+        if leg is None:
+            leg = _Rk4Leg(prm, ys0, r_T, T, n, tm, inner=prev is not None)
+        if leg.kind is None:
+            return None, n
+        if prev is not None and prev.kind == leg.kind:
+            err = rk4.richardson(leg.gap(prev), q)
+            if err <= RK4_ACCURACY:
+                return leg, n
+            q = rk4.steps_factor(err, RK4_ACCURACY)
+        if n >= RK4_MOST:
+            return None, n
+        prev, n = leg, q * n
+
+
+def _samples(leg, prm, T_u, samples_per_s):
+    """(ts, states (3, k), vx, vy, theta_dot) of the flight ``leg`` (scaled): samples as the
+    precise flight has them (cosine grid at ``samples_per_s`` and the nodes), states on each
+    step's cubic Hermite interpolant, the last the end node's own; 0: the nodes alone."""
+    tn, sn, rates = leg.ts, leg.states, leg.rates
+    t_end = leg.t_end
+    if not samples_per_s > 0.0:
+        return tn, sn, *rates
+    k = max(int(t_end * T_u * samples_per_s), 8)
+    w = np.linspace(0.0, 1.0, k + 1)
+    ts = np.unique(np.r_[t_end * (1.0 - np.cos(np.pi * w)) / 2.0, tn])
+    ts = ts[ts <= t_end]
+    ts[-1] = t_end
+    ys = _hermite(tn, sn, rates, ts)
+    ys[:, -1] = sn[:, -1]
+    vx, vy, th_dot = (np.asarray(a, dtype=float)
+                      for a in rk4.law_rates(ts, ys[0], ys[1], ys[2], prm))
+    vx[-1], vy[-1], th_dot[-1] = rates[:, -1]
+    return ts, ys, vx, vy, th_dot
 
 
 def _hermite(tn, sn, rates, ts):

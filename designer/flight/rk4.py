@@ -19,30 +19,22 @@ import casadi as ca
 import numpy as np
 
 from designer.calls import Evaluator, kernel, trusted
-from models.law import heading_rate, offset_heading
+from models.law import OffsetLaw
 
 try:  # numpy ufuncs on CasADi symbols return CasADi expressions (models/ is written so)
     ca.GlobalOptions.setNumpyMode(-1)
 except AttributeError:  # pragma: no cover - older CasADi has the legacy behaviour only
     pass
 
-#: Parameters of one UAV's law, in this order: gains, relative speed, frame velocity, aim
-#: point at t = 0 (all scaled).
-PARAMS = ("N", "b0", "b1", "c", "V", "wx", "wy", "ax", "ay")
+#: Parameters of one UAV's law, in this order (models.law.OffsetLaw.params): gains,
+#: relative speed, frame velocity, aim point at t = 0 (all scaled).
+PARAMS = OffsetLaw.PARAMS
 
 
 def law_rates(t, x, y, theta, prm):
-    """(vx, vy, theta_dot) of a UAV under the law at time t (docs/law.md, section 4).
-
-    ``v = w + V (cos psi, sin psi)``, ``psi = N theta + c + b0 exp(-b1 t)`` (eq. (4)); the
-    line to the aim point is ``d = a + w t - x`` and its rate ``w - v``.
-    """
-    N, b0, b1, c, V, wx, wy, ax, ay = (prm[i] for i in range(len(PARAMS)))
-    psi = offset_heading(theta, t, N, b0, b1, c)
-    cx, cy = V * np.cos(psi), V * np.sin(psi)
-    dx, dy = ax + wx * t - x, ay + wy * t - y
-    # d_dot = w - v = -(cx, cy)
-    return wx + cx, wy + cy, (dy * cx - dx * cy) / (dx * dx + dy * dy)
+    """(vx, vy, theta_dot) of a UAV under the law of the parameters ``prm`` at time t
+    (:meth:`models.law.OffsetLaw.rates`, docs/law.md, section 4)."""
+    return OffsetLaw.from_params(prm).rates(t, x, y, theta)
 
 
 def path_rates(t, x, y, theta, prm):
@@ -713,8 +705,8 @@ def step_from_rates(t, h, t_next, s0, k1, prm):
 
 
 def _turn_rate(theta_dot, t, prm):
-    """|N theta_dot - b0 b1 exp(-b1 t)| (models.law.heading_rate)."""
-    return ca.fabs(heading_rate(theta_dot, t, prm[0], prm[1], prm[2]))
+    """|d psi / dt| of the law of ``prm`` (models.law.OffsetGains.heading_rate)."""
+    return np.abs(OffsetLaw.from_params(prm).heading_rate(theta_dot, t))
 
 
 _LEG_STEPS = {}

@@ -50,7 +50,14 @@ from designer.flight.validate import (
     law_then_held,
 )
 from designer.flight.validate import _verdict as _verdict_rk4
-from models.law import G0, heading_rate, offset_heading, overload_g
+from models.law import (
+    G0,
+    OffsetGains,
+    OffsetLaw,
+    closest_approach_time,
+    overload_g,
+    tangency_error,
+)
 
 RTOL = 1e-12
 SAMPLES = 4000
@@ -75,6 +82,19 @@ class SpaceUav:
     t_reach_s: float = 0.0
     plane_basis: tuple | None = None  # (e1, e2)
 
+    def law(self, *, columns=False):
+        """The UAV's law (:class:`models.law.OffsetLaw` of its plane basis, world vectors;
+        with ``columns`` the vectors as (dim, 1) columns, for arrays of states)."""
+        def vec(x):
+            x = np.asarray(x, dtype=float)
+            return x[:, None] if columns else x
+
+        e1, e2 = self.plane_basis
+        return OffsetLaw(gains=OffsetGains.of(self.gains), speed=self.relative_speed_mps,
+                         frame_velocity=vec(self.frame_velocity_mps),
+                         aim_point=vec(self.aim_point_m), t_reach=self.t_reach_s,
+                         basis=(vec(e1), vec(e2)))
+
     def numbers(self):
         parts = [self.position_m, self.initial_velocity_mps]
         if self.gains is not None:
@@ -88,39 +108,22 @@ def velocity(u: SpaceUav, tau, x, theta):
     """(v, theta_dot, psi_dot) of UAV u at time tau (scalars; x of shape (3,))."""
     if u.gains is None:
         return u.initial_velocity_mps, 0.0, 0.0
-    N, b0, b1, c = u.gains
-    e1, e2 = u.plane_basis
-    t = min(tau, u.t_reach_s)
-    psi = offset_heading(theta, t, N, b0, b1, c)
-    v = u.frame_velocity_mps + u.relative_speed_mps * (np.cos(psi) * e1 + np.sin(psi) * e2)
+    law = u.law()
+    v, theta_dot = law.rates_in_space(min(tau, u.t_reach_s), x, theta)
     if tau > u.t_reach_s:
         return v, 0.0, 0.0
-    d = u.aim_point_m + u.frame_velocity_mps * tau - x
-    dd = u.frame_velocity_mps - v
-    a, b = d @ e1, d @ e2
-    theta_dot = (a * (dd @ e2) - b * (dd @ e1)) / max(a * a + b * b, 1e-300)
-    return v, theta_dot, heading_rate(theta_dot, tau, N, b0, b1)
+    return v, theta_dot, law.heading_rate(theta_dot, tau)
 
 
 def law_many(u: SpaceUav, t, x, theta):
     """Velocities (dim, k), theta rates (k,) and overloads (k,) of UAV u (with gains) at
     times t (k,), positions x (dim, k) and sight angles theta (k,), vectorised: the law in
     general (docs/fleets.md), in any dimension."""
-    N, b0, b1, c = u.gains
-    e1, e2 = (np.asarray(e, dtype=float)[:, None] for e in u.plane_basis)
-    W = np.asarray(u.frame_velocity_mps, dtype=float)[:, None]
-    tt = np.minimum(t, u.t_reach_s)
-    psi = offset_heading(theta, tt, N, b0, b1, c)
-    v = W + u.relative_speed_mps * (np.cos(psi) * e1 + np.sin(psi) * e2)
-    d = np.asarray(u.aim_point_m, dtype=float)[:, None] + W * t - x
-    dd = W - v
-    a, b = np.sum(d * e1, 0), np.sum(d * e2, 0)
-    theta_dot = (a * np.sum(dd * e2, 0) - b * np.sum(dd * e1, 0)) / np.maximum(a * a + b * b,
-                                                                               1e-300)
-    theta_dot = np.where(t <= u.t_reach_s, theta_dot, 0.0)
-    n_g = np.where(t <= u.t_reach_s,
-                   overload_g(u.relative_speed_mps, heading_rate(theta_dot, t, N, b0, b1)), 0.0)
-    return v, theta_dot, n_g
+    law = u.law(columns=True)
+    v, theta_dot = law.rates_in_space(np.minimum(t, u.t_reach_s), x, theta)
+    flying = t <= u.t_reach_s
+    theta_dot = np.where(flying, theta_dot, 0.0)
+    return v, theta_dot, np.where(flying, law.overload_g(theta_dot, t), 0.0)
 
 
 def _rhs(uavs):
@@ -291,7 +294,6 @@ def _track(sc, i, grids, ts, inner=True):
     state = np.array([0.0, 0.0, pl.theta0_rad])
     _, t_all, rates, q, q_dot = law_then_held(prm, state, grids, ts, pl.t_reach_s,
                                               inner=inner)
-    N, b0, b1, _ = pl.gains
     W = u.frame[:, None]
     e0, e1 = u.basis[:, 0:1], u.basis[:, 1:2]
     # E q written out (e0 q0 + e1 q1) and the speed as sqrt of its squares: the operations
@@ -299,7 +301,7 @@ def _track(sc, i, grids, ts, inner=True):
     # (a matrix product and np.linalg.norm may round otherwise)
     pos = u.start[:, None] + W * ts + (e0 * q[0] + e1 * q[1])
     vel = W + (e0 * q_dot[0] + e1 * q_dot[1])
-    n_s = pl.relative_speed_mps * np.abs(heading_rate(rates[2], t_all, N, b0, b1))
+    n_s = pl.relative_speed_mps * np.abs(pl.law().heading_rate(rates[2], t_all))
     if not inner:  # the nodes alone: what a coarser flight is compared on (no speeds)
         return pos, vel, t_all, n_s, None, n_s
     w = (W + u.world[:, None]) + (e0 * rates[0] + e1 * rates[1])
@@ -361,7 +363,7 @@ def _fly_precise(uavs, required_separation_m, rtol=RTOL, samples=SAMPLES):
     t_end = stops[-1]
     v_end = f(t_end + 1.0, y)
     d, w = y[0:3] - y[4:7], v_end[0:3] - v_end[4:7]
-    t_star = max(0.0, -float(d @ w) / max(float(w @ w), 1e-300))
+    t_star = closest_approach_time(d, w)
     best = min(best, (float(np.linalg.norm(d + w * t_star)), t_end + t_star))
     for i in range(2):
         sp = float(np.linalg.norm(v_end[4 * i : 4 * i + 3]))
@@ -371,7 +373,7 @@ def _fly_precise(uavs, required_separation_m, rtol=RTOL, samples=SAMPLES):
 
 def _verdict(uavs, best, peaks, speeds, required):
     min_sep, t_min = best
-    err = min_sep / required - 1.0
+    err = tangency_error(min_sep, required)
     tangency_ok = BAND[0] <= err <= BAND[1]
     overload_ok = all(p <= u.max_overload_g for p, u in zip(peaks, uavs, strict=True))
     parts = []
@@ -426,13 +428,13 @@ def fly_history(uavs, t_end_s, *, samples=1500):
     for i, u in enumerate(uavs):
         if u.gains is None:
             continue
-        N, b0, b1, c = u.gains
+        law = u.law()
         for k, t in enumerate(ts):
             if t > u.t_reach_s:
                 continue
             th = ys[4 * i + 3, k]
             _, _, psi_dot = velocity(u, t, ys[4 * i : 4 * i + 3, k], th)
-            sight[i, k], psi[i, k] = th, offset_heading(th, t, N, b0, b1, c)
+            sight[i, k], psi[i, k] = th, law.heading(th, t)
             n_g[i, k] = overload_g(u.relative_speed_mps, psi_dot)
     return SpaceHistory(t_s=ts, position_m=np.stack([ys[0:3], ys[4:7]]), sight_rad=sight,
                         psi_rad=psi, overload_g=n_g)
@@ -503,46 +505,59 @@ def _leg_rk4(u: SpaceUav, t_end_s, want_peak=True):
     if not (L > 0.0 and V > 0.0):
         return None
     T_u = L / V
-    N, b0, b1, c = (float(g) for g in u.gains)
-    prm = np.array([N, b0, b1 * T_u, c, 1.0, *(w / V), *(aim / L),
+    prm = np.array([*OffsetGains.of(u.gains).in_time(T_u).values(), 1.0, *(w / V), *(aim / L),
                     float(np.linalg.norm(W_n)) / V])
     t_law = min(t_end_s, u.t_reach_s) / T_u
-    y0 = np.array([0.0, 0.0, float(u.theta0_rad), 0.0])
-    end, peak = y0, 0.0
+    end, peak = np.array([0.0, 0.0, float(u.theta0_rad), 0.0]), 0.0
     if t_law > 0.0:
-        n, q, prev = LEG_FIRST, 4, None
-        while True:
-            ts = rk4.cosine_grid(0.0, t_law, n)
-            st = rk4.fly_law(prm, y0, ts)
-            end = st[:, -1]
-            rates = nodes = None
-            if want_peak:
-                rates = np.array(rk4.law_rates(ts, st[0], st[1], st[2], prm))
-                nodes = np.abs(heading_rate(rates[2], ts, N, b0, prm[2]))
-            if prev is not None:
-                err = rk4.richardson(float(np.max(np.abs(end - prev[0]))), q)
-                err_pk = 0.0
-                if want_peak:
-                    err_pk = rk4.richardson(float(np.max(np.abs(nodes[::q] - prev[1]))), q) / max(
-                        float(np.max(nodes)), 1e-300)
-                if err <= LEG_ACCURACY and err_pk <= LEG_PEAK_ACCURACY:
-                    break
-                if n >= LEG_MOST:  # not converged: the caller flies it by DOP853
-                    return None
-                q = max(rk4.steps_factor(err, LEG_ACCURACY),
-                        rk4.steps_factor(err_pk, LEG_PEAK_ACCURACY))
-                q = min(q, LEG_MOST // n)
-            prev, n = (end, nodes), q * n
-        if want_peak:  # on the nodes and inside each step (its cubic Hermite interpolant)
-            t_all, s_all = rk4.with_substeps(ts, st[:3], rates, SUBSTEPS)
-            _, _, th_all = rk4.law_rates(t_all, s_all[0], s_all[1], s_all[2], prm)
-            n_all = np.abs(heading_rate(th_all, t_all, N, b0, prm[2]))
-            peak = overload_g(V, 1.0 / T_u) * max(_peak(t_all, n_all), float(np.max(nodes)))
+        flown = _leg_law(prm, end, t_law, want_peak)
+        if flown is None:  # not converged: the caller flies it by DOP853
+            return None
+        end, peak = flown[0], overload_g(V, 1.0 / T_u) * flown[1]
     vx, vy, _ = rk4.law_rates(t_law, end[0], end[1], end[2], prm)
     v = W_n + E @ (np.array([vx, vy]) * V)
     held = t_end_s - t_law * T_u
     pos = p0 + W_n * (t_law * T_u) + E @ (end[:2] * L) + v * held
     return pos, v, float(end[3] * L + np.linalg.norm(v) * held), float(peak)
+
+
+def _leg_law(prm, y0, t_law, want_peak):
+    """The planar RK4 law of the scaled parameters ``prm`` (with w_n) from ``y0`` (x, y,
+    theta, path) to ``t_law``, its steps refined until :data:`LEG_ACCURACY` (and the peak's
+    :data:`LEG_PEAK_ACCURACY` with ``want_peak``): (the state at t_law, the peak of
+    |dpsi/dt| on the nodes and inside the steps, 0.0 without ``want_peak``), or None when
+    :data:`LEG_MOST` steps do not converge."""
+    law = OffsetLaw.from_params(prm)
+    n, q, prev = LEG_FIRST, 4, None
+    while True:
+        ts = rk4.cosine_grid(0.0, t_law, n)
+        st = rk4.fly_law(prm, y0, ts)
+        end = st[:, -1]
+        rates = nodes = None
+        if want_peak:
+            rates = np.array(rk4.law_rates(ts, st[0], st[1], st[2], prm))
+            nodes = np.abs(law.heading_rate(rates[2], ts))
+        if prev is not None:
+            err = rk4.richardson(float(np.max(np.abs(end - prev[0]))), q)
+            err_pk = 0.0
+            if want_peak:
+                err_pk = rk4.richardson(float(np.max(np.abs(nodes[::q] - prev[1]))), q) / max(
+                    float(np.max(nodes)), 1e-300)
+            if err <= LEG_ACCURACY and err_pk <= LEG_PEAK_ACCURACY:
+                break
+            if n >= LEG_MOST:
+                return None
+            q = max(rk4.steps_factor(err, LEG_ACCURACY),
+                    rk4.steps_factor(err_pk, LEG_PEAK_ACCURACY))
+            q = min(q, LEG_MOST // n)
+        prev, n = (end, nodes), q * n
+    if not want_peak:
+        return end, 0.0
+    # on the nodes and inside each step (its cubic Hermite interpolant)
+    t_all, s_all = rk4.with_substeps(ts, st[:3], rates, SUBSTEPS)
+    _, _, th_all = rk4.law_rates(t_all, s_all[0], s_all[1], s_all[2], prm)
+    n_all = np.abs(law.heading_rate(th_all, t_all))
+    return end, max(_peak(t_all, n_all), float(np.max(nodes)))
 
 
 def _leg_precise(u: SpaceUav, t_end_s, rtol=RTOL, samples=2000):

@@ -30,7 +30,7 @@ import numpy as np
 
 from designer.flight import passes, rk4
 from designer.flight.kinematics import overload, velocity
-from models.law import G0, heading_rate
+from models.law import G0, closest_approach_time, tangency_error
 
 #: Tangency band of docs/results.md.
 BAND = (-0.001, 0.005)
@@ -261,8 +261,7 @@ def _track(sc, i, grids, ts, inner=True):
     prm = u.law_params()
     state = np.array([u.position_m[0], u.position_m[1], u.theta0_rad])
     _, t_all, rates, pos, vel = law_then_held(prm, state, grids, ts, u.t_reach_s, inner=inner)
-    N, b0, b1, _ = u.gains
-    n_s = u.relative_speed_mps * np.abs(heading_rate(rates[2], t_all, N, b0, b1))
+    n_s = u.relative_speed_mps * np.abs(u.law().heading_rate(rates[2], t_all))
     if not inner:  # the nodes alone: what a coarser flight is compared on (no speeds)
         return pos, vel, t_all, n_s, None, n_s
     speed = np.hypot(*sc.velocity(rates[:2]))
@@ -506,8 +505,7 @@ def _fly_precise(sc, samples_per_s, r_s):
     d = y[0:2] - y[3:5]
     v_end = f(t_end + 1.0, y)
     w = v_end[0:2] - v_end[3:5]
-    ww = float(w @ w)
-    t_star = max(0.0, -float(d @ w) / ww) if ww > 0.0 else 0.0
+    t_star = closest_approach_time(d, w)
     best = min(best, (float(np.hypot(*(d + w * t_star))), t_end + t_star))
     for i in range(2):
         sp = float(np.hypot(*sc.velocity(v_end[3 * i : 3 * i + 2, None])[:, 0]))
@@ -520,7 +518,7 @@ def _fly_precise(sc, samples_per_s, r_s):
 
 
 def _verdict(uavs, min_sep, t_min, peaks, speeds, required, unc, steps, range_m):
-    err = min_sep / required - 1.0
+    err = tangency_error(min_sep, required)
     resolved = bool(unc <= MAX_UNCERTAINTY)
     # claimed only when the whole uncertainty interval lies in the band
     tangency_ok = bool(resolved and BAND[0] + unc <= err <= BAND[1] - unc)
