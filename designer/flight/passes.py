@@ -420,3 +420,11 @@ def fly_pass_space(planes, n, *, inner):
         u0[j + m + 9:j + m + 12] = p.basis[:, 1]
         u0[j + m + 12:j + m + 15] = p.world
     return _call(n, len(t), inner, 3, u0, (t[0], t[-1]))
+
+
+def kernel_functions():
+    """The functions of this module the designer compiles (looked up by their names,
+    :func:`designer.calls.kernel`): a pair's validation and screening passes of
+    :data:`PASS_KERNELS`, planar and 3D, one and two segments."""
+    return [pass_function(n, segments, inner=inner, dim=dim) for dim in (2, 3)
+            for n, inner in PASS_KERNELS for segments in (1, 2)]

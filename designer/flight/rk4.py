@@ -233,8 +233,9 @@ def _run_chunks(chunk, acc, th, n):
 #: than EXPAND_MOST steps are never expanded: the build grows with the steps (76 ms for 1024).
 EXPAND_AFTER = 300
 EXPAND_MOST = 256
-#: Largest flight of the compiled library (designer.compiled.CHUNK_POWERS).
+#: Largest flight of the compiled library: its flights are of 2**k steps, k in CHUNK_POWERS.
 CHUNK_MOST = 1024
+CHUNK_POWERS = range(CHUNK_MOST.bit_length())
 
 
 class _Flight:
@@ -891,3 +892,23 @@ def fly_leg_pair(prm, state0, T, r_T, *, pair=LEG_PAIR):
     acc[-1] = r_T
     out = _CHUNKS[key](acc, (T,))[0].tolist()
     return out[:len(LEG_OUT)], out[len(LEG_OUT):]
+
+
+def kernel_functions():
+    """The functions of this module the designer compiles (looked up by their names,
+    :func:`designer.calls.kernel`): the flights and tracks of 2**k steps (k in
+    :data:`CHUNK_POWERS`), phase 2's event, the eighth-order flights to the switch and the
+    switch's pair, and phase 2's legs."""
+    out = []
+    for path in (False, True):
+        out += [chunk_function(2**k, path=path) for k in CHUNK_POWERS]
+    for inner in (False, True):
+        out += [track_chunk_function(2**k, inner=inner) for k in CHUNK_POWERS]
+    out.append(event_function())  # phase 2's end (designer.flight.phase2)
+    # the eighth-order flights to the switch (designer.flight.tracks.state_at)
+    out += [rk8_chunk_function(2**k, path=True) for k in CHUNK_POWERS]
+    out.append(switch_function())  # its first two flights in one call
+    # phase 2's legs in one call each: the first two together, then the finer ones
+    out.append(leg_pair_function())
+    out += [leg_function(n, peak=True) for n in LEG_SIZES]
+    return out

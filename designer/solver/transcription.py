@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from models.law import heading_rate, offset_heading, polar_rates
+from models.law import OffsetGains, polar_rates
 
 try:  # numpy ufuncs on CasADi symbols return CasADi expressions (models/ is written so)
     ca.GlobalOptions.setNumpyMode(-1)
@@ -72,21 +72,21 @@ def _shoot(steps, k, theta0, rho_T, x):
     # inlines an SX function called on SX): the same expression graph as unrolling it here
     # in Python, built several times faster (the command starts sooner)
     knots = ca.SX.sym("knots", 5)  # N, b0, b1, c, k = V/R
-    N, b0, b1, c, kk = (knots[i] for i in range(5))
+    gains = OffsetGains(*(knots[i] for i in range(4)))
+    kk = knots[4]
 
     def slopes(rho, t, theta):  # d(theta, t)/d rho
-        psi = offset_heading(theta, t, N, b0, b1, c)  # eq. (4)
+        psi = gains.heading(theta, t)  # eq. (4)
         rho_dot, theta_dot = polar_rates(rho, theta, psi, kk)  # eqs. (2)-(3)
         rho_dot = ca.fmin(rho_dot, -CLOSING_GUARD * kk)
         return theta_dot / rho_dot, 1.0 / rho_dot
 
     def turn_rate(rho, t, theta):  # d psi/dt (rad/s)
-        psi = offset_heading(theta, t, N, b0, b1, c)
-        _, theta_dot = polar_rates(rho, theta, psi, kk)
-        return heading_rate(theta_dot, t, N, b0, b1)
+        _, theta_dot = polar_rates(rho, theta, gains.heading(theta, t), kk)
+        return gains.heading_rate(theta_dot, t)
 
     def closing(t, theta):  # cos(theta - psi): > 0 while the range decreases
-        return np.cos(theta - offset_heading(theta, t, N, b0, b1, c))
+        return np.cos(theta - gains.heading(theta, t))
 
     sym = ca.SX.sym("step", 5)  # rho at the step's start and end, its length, t, theta
     r0, r1, hj, t, theta = (sym[i] for i in range(5))
@@ -140,7 +140,7 @@ def transcribe(steps=STEPS):
         # eq. (5)/(9): the law starts on the current heading
         (N * theta0 + c + b0 - psi0) / S[I_C],
         # eq. (6)/(10): and ends on theta0, the direction of the allocated relative velocity
-        (offset_heading(theta, T, N, b0, b1, c) - theta0) / S[I_C],
+        (OffsetGains(N, b0, b1, c).heading(theta, T) - theta0) / S[I_C],
         (t - T) / S[I_T],  # t_reach: when the virtual UAV reaches the terminal radius
         (n_nodes**2 - p**2) / S[I_P] ** 2,  # |n_k| <= p (peak overload) at every node
         close_nodes - CLOSING_GUARD,  # the range decreases all along
@@ -167,5 +167,13 @@ def _reduced(steps, z, S, P0):
     n_nodes = v_over_g * rates
     sq = n_nodes**2
     energy = ca.sum1((t_nodes[1:] - t_nodes[:-1]) * (sq[1:] + sq[:-1]) / 2)
-    r = (offset_heading(theta, t, N, b0, b1, c) - theta0) / S[I_C]  # eq. (6) at t_reach = t
+    r = (OffsetGains(N, b0, b1, c).heading(theta, t) - theta0) / S[I_C]  # eq. (6), t_reach = t
     return [r, ca.jacobian(r, z[I_B0]), c / S[I_C], t / S[I_T], n_nodes, energy, close_nodes]
+
+
+def kernel_functions():
+    """The functions of this module the designer compiles (looked up by their names,
+    :func:`designer.calls.kernel`): the square problem's Newton residual and the first
+    guess's flight, of :data:`STEPS` steps."""
+    tr = transcribe(STEPS)
+    return [tr.square, tr.metrics]
