@@ -1,5 +1,5 @@
 """A planar pair's pass in one call (designer/flight/passes.py) against the two tracks measured
-in numpy (designer.flight.validate._track, the path it replaces for two UAVs under the law):
+in numpy (designer.flight.validate.track, the path it replaces for two UAVs under the law):
 the same separation, time of closest approach, peaks and speeds, and node overloads.
 
 Tolerances: the separation and its time agree to 1e-15 of the range (scaled units: the
@@ -24,8 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _two_tracks(sc, n, inner):
-    """The numpy path: _pass_rk4 with the plane's track passed explicitly."""
-    return V._pass_rk4(sc, n, inner=inner, track=V._track)
+    """The numpy path: pass_rk4 with the plane's track passed explicitly."""
+    return V.pass_rk4(sc, n, inner=inner, one_call=False)
 
 
 def _same(new, old, scale=1.0):
@@ -47,7 +47,7 @@ def scaled_pairs():
     for name in ("paper_table1", "paper_two_thirds", "paper_free_gains", "crossing_unequal"):
         r = design(Scenario.from_toml(ROOT / "examples" / f"{name}.toml"), phase2=False)
         assert r.success, name
-        out[name] = V._Scale([u.flown() for u in r.uavs])
+        out[name] = V.Scale([u.flown() for u in r.uavs])
     return out
 
 
@@ -57,7 +57,7 @@ def test_the_pass_in_one_call_is_the_two_tracks_on_the_examples(scaled_pairs, n,
     for name, sc in scaled_pairs.items():
         out, _ = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, n, inner=inner)
         assert out["turns"] == 0.0, name  # the examples' passes come after both t_reach
-        _same(V._pass_rk4(sc, n, inner=inner), _two_tracks(sc, n, inner))
+        _same(V.pass_rk4(sc, n, inner=inner), _two_tracks(sc, n, inner))
 
 
 def test_both_segments_are_flown_when_the_t_reach_differ(scaled_pairs):
@@ -69,7 +69,7 @@ def test_both_segments_are_flown_when_the_t_reach_differ(scaled_pairs):
     first = int(np.argmin(t))  # held from the middle node on: no overload after it
     assert nodes[first, 64] > 0.0 and not nodes[first, 65:].any()
     assert (nodes[1 - first] > 0.0).all()
-    flown = V._pass_rk4(sc, 64, inner=False)  # each UAV's nodes under the law, as _track's
+    flown = V.pass_rk4(sc, 64, inner=False)  # each UAV's nodes under the law, as _track's
     assert [f.size for f in flown.node_overloads] == [65 if i == first else 129
                                                       for i in range(2)]
 
@@ -91,11 +91,11 @@ def _crossing_under_the_law():
 
 @pytest.mark.parametrize("inner", [False, True])
 def test_a_least_range_inside_a_step_is_found_on_its_cubic(inner):
-    sc = V._Scale(_crossing_under_the_law())
+    sc = V.Scale(_crossing_under_the_law())
     out, _ = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, 64, inner=inner)
     assert out["turns"] == 1.0
     assert out["t0"] < out["t1"] < min(u.t_reach_s for u in sc.uavs)
-    new, old = V._pass_rk4(sc, 64, inner=inner), _two_tracks(sc, 64, inner)
+    new, old = V.pass_rk4(sc, 64, inner=inner), _two_tracks(sc, 64, inner)
     assert old.separation < math.sqrt(out["sq"])  # the cubic's minimum is below the nodes'
     assert out["t0"] <= new.time <= out["t1"]  # ... inside that step
     _same(new, old)
@@ -116,7 +116,7 @@ def _perturbed(seed):
                                           abs(b1 * (1 + 0.5 * rng.standard_normal())),
                                           c + 0.05 * rng.standard_normal()),
                                 t_reach_s=u.t_reach_s * (1 + 0.3 * rng.uniform(-1, 1))))
-        sc = V._Scale(uavs)
+        sc = V.Scale(uavs)
         out, _ = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, 64, inner=False)
         if out["turns"] >= 2 and all(map(math.isfinite, out.values())):
             return sc, out
@@ -127,13 +127,13 @@ def test_a_pass_whose_range_rate_turns_twice_is_measured_on_the_two_tracks():
     """The first step's cubic alone would miss the least range (measured: off by up to
     1.2e-3 of it on such passes): the fused path declines and the numpy path answers."""
     sc, out = _perturbed(1)
-    assert V._pass_fused(sc, 64, False) is None
-    _same(V._pass_rk4(sc, 64, inner=False), _two_tracks(sc, 64, False))
+    assert V.PLANAR.in_one_call(sc, 64, False) is None
+    _same(V.pass_rk4(sc, 64, inner=False), _two_tracks(sc, 64, False))
     assert out["turns"] >= 2
 
 
 def test_more_than_one_turn_of_the_range_rate_takes_the_numpy_path(monkeypatch):
-    sc = V._Scale(_crossing_under_the_law())
+    sc = V.Scale(_crossing_under_the_law())
     real = passes.fly_pass
 
     def twice(*args, **kw):
@@ -141,8 +141,8 @@ def test_more_than_one_turn_of_the_range_rate_takes_the_numpy_path(monkeypatch):
         return dict(out, turns=2.0), nodes
 
     monkeypatch.setattr(passes, "fly_pass", twice)
-    _same(V._pass_rk4(sc, 64, inner=True), _two_tracks(sc, 64, True))
-    assert V._pass_fused(sc, 64, True) is None
+    _same(V.pass_rk4(sc, 64, inner=True), _two_tracks(sc, 64, True))
+    assert V.PLANAR.in_one_call(sc, 64, True) is None
 
 
 def _validations(monkeypatch, uavs, required):
@@ -240,8 +240,8 @@ def test_a_flight_that_is_not_finite_fails_cleanly():
 def test_a_uav_that_flies_straight_takes_the_two_tracks():
     a, b = _crossing_under_the_law()
     s = FlownUav.straight(b.position_m, (-250.0, 0.0), 9.0)
-    sc = V._Scale([a, s])
-    assert V._pass_rk4(sc, 64).node_overloads[1].size == 0  # the numpy path's empty history
+    sc = V.Scale([a, s])
+    assert V.pass_rk4(sc, 64).node_overloads[1].size == 0  # the numpy path's empty history
 
 
 # ------------------------------------------------------------------------------------- 3D
@@ -266,26 +266,26 @@ def _space_tracks(sc, n, inner):
     """A 3D pass on the two plane tracks in numpy (no fused pass given)."""
     from designer.flight import space
 
-    return V._pass_rk4(sc, n, inner=inner, track=space._track)
+    return V.pass_rk4(sc, n, inner=inner, flight=space.SPACE, one_call=False)
 
 
 def _space_fused(sc, n, inner):
     """A 3D pass as designer.flight.space flies it: in one call where it can."""
     from designer.flight import space
 
-    return V._pass_rk4(sc, n, inner=inner, track=space._track, fused=space._pass_fused)
+    return V.pass_rk4(sc, n, inner=inner, flight=space.SPACE)
 
 
 @pytest.mark.parametrize("n", passes.PASS_STEPS)
 @pytest.mark.parametrize("inner", [False, True])
 def test_a_3d_pass_in_one_call_is_the_two_plane_tracks(space_pairs, n, inner):
     """Each UAV in its own plane, mapped to 3D in the pass (x0 + W t + E q), against
-    designer.flight.space._track's numpy mapping (measured: the same bits but for the
+    designer.flight.space.track's numpy mapping (measured: the same bits but for the
     node overloads, 1.1e-16)."""
     from designer.flight import space
 
     for name, uavs in space_pairs.items():
-        sc = space._Scale(uavs)
+        sc = space.Scale(uavs)
         out, _ = passes.fly_pass_space(sc.uavs, n, inner=inner)
         assert out["turns"] == 0.0 and "r0z" in out, name
         _same(_space_fused(sc, n, inner), _space_tracks(sc, n, inner))
@@ -344,7 +344,7 @@ def test_a_3d_least_range_inside_a_step_is_found_on_its_cubic(t_reach, inner):
     after both t_reach), with two segments of very different lengths."""
     from designer.flight import space
 
-    sc = space._Scale(_crossing_in_space(t_reach))
+    sc = space.Scale(_crossing_in_space(t_reach))
     out, _ = passes.fly_pass_space(sc.uavs, 64, inner=inner)
     assert out["turns"] == 1.0
     assert out["t0"] < out["t1"] < min(p.planar.t_reach_s for p in sc.uavs)
@@ -366,11 +366,11 @@ def test_a_3d_pass_whose_range_rate_turns_twice_is_measured_on_the_two_tracks():
                                 abs(u.gains[2] * (1 + 0.5 * rng.standard_normal())),
                                 u.gains[3] + 0.05 * rng.standard_normal()),
                       t_reach_s=u.t_reach_s * rng.uniform(1.5, 4.0)) for u in uavs]
-        sc = space._Scale(trial)
+        sc = space.Scale(trial)
         out, _ = passes.fly_pass_space(sc.uavs, 64, inner=False)
         if out["turns"] >= 2 and all(map(math.isfinite, out.values())):
             break
     else:
         raise AssertionError("no 3D pass with two turns of the range rate in 400 draws")
-    assert space._pass_fused(sc, 64, False) is None
+    assert space.SPACE.in_one_call(sc, 64, False) is None
     _same(_space_fused(sc, 64, False), _space_tracks(sc, 64, False))

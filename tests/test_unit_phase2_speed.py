@@ -1,24 +1,26 @@
-"""The fast paths of phase 2 (issue 11, "phase 2 at the speed of phase 1") against the
-computation they replace.
+"""Phase 2's RK4 flight (issue 11, "phase 2 at the speed of phase 1") against independent
+computations.
 
-- The leg's event, located by the compiled secant (rk4.event_function), against the same
-  secant run in Python on rk4.one_step (what designer.flight.phase2 did), and its fall-back
-  when the compiled iterations do not suffice.
-- The whole RK4 leg (rates and inner rates from the flight itself, rk4.fly_track; the event
-  compiled) against the leg as it was computed before: rk4.fly_law, then numpy's law_rates
-  on the nodes, rk4.with_substeps and law_rates inside the steps, the secant in Python.
+- The designed phase 2 of every example, and laws chosen to end at the terminal radius, at a
+  range minimum and past the designed reach (the flight then extended), flown by
+  fly_phase2 against a tight DOP853 of CONTRACT.md section 3b written here (scipy's
+  solve_ivp at rtol 1e-13, events on the range and on d . v).
+- The event located by the compiled secant (rk4.locate_event): where its function
+  vanishes, on the RK4 step of that length; the secant finished with more iterations
+  when the compiled ones do not suffice.
+- The state at the switch (eighth order) against the same DOP853.
 - A design's numbers (fly_phase2(track=False)) are the numbers of the flight with a track,
-  whatever its samples, bit for bit.
+  whatever its samples, bit for bit: one flight, sampled.
 """
 
+import math
 
 import numpy as np
 import pytest
 
 from designer.flight import phase2 as P
 from designer.flight import rk4
-from designer.flight.validate import _peak, peak_of_three
-from models.law import G0, heading_rate
+from models.law import G0
 
 
 def _args(p2):
@@ -28,76 +30,114 @@ def _args(p2):
                  t_reach_s=p2.t_reach_s))
 
 
-def _scaled(p2):
-    """The scaled leg of a designed phase 2, as _fly_rk4 sets it up: (prm, y0, r_T, T,
-    t_max, L, T_u, law)."""
-    (pos, s, gains, theta0, target, _), kw = _args(p2)
-    law = P._HeadingLaw(gains, s, target, kw["terminal_fraction"] * float(
-        np.hypot(*(np.asarray(target) - pos))))
-    L = float(np.hypot(*(law.target - pos)))
-    T_u = L / law.s
-    prm = np.array([law.N, law.b0, law.b1 * T_u, law.c, 1.0, 0.0, 0.0, 0.0, 0.0])
-    y0 = np.array([(pos[0] - law.target[0]) / L, (pos[1] - law.target[1]) / L, theta0])
-    t_max = P.TIME_FACTOR * max(L, 1.0) / law.s / T_u
-    return prm, y0, law.r_T / L, min(kw["t_reach_s"] / T_u, t_max), t_max, L, T_u, law
+def _dop853_phase2(position_m, speed_mps, gains, theta0_rad, target_m, r_T):
+    """CONTRACT.md section 3b by DOP853 (rtol 1e-13, atol 1e-13 of the distance), written
+    from the contract alone: (arrival time, position there, heading there, peak overload
+    (g) on 40 000 samples refined by the parabola of their largest and its neighbours, the
+    kind of end)."""
+    from scipy.integrate import solve_ivp
+
+    g = gains if isinstance(gains, dict) else gains.as_dict()
+    N, b0, b1, c = (float(g[k]) for k in ("N", "b0", "b1", "c"))
+    s, tgt = float(speed_mps), np.asarray(target_m, dtype=float)
+    L = float(np.hypot(*(tgt - position_m)))
+
+    def rates(t, y):
+        chi = N * y[2] + c + b0 * math.exp(-b1 * t)
+        v = s * np.array([math.cos(chi), math.sin(chi)])
+        d = tgt - y[:2]
+        return v, (d[0] * (-v[1]) - d[1] * (-v[0])) / (d @ d), chi
+
+    def rhs(t, y):
+        v, th, _ = rates(t, y)
+        return [v[0], v[1], th]
+
+    def terminal(t, y):
+        return float(np.hypot(*(tgt - y[:2]))) - r_T
+
+    def closest(t, y):
+        return float((tgt - y[:2]) @ rates(t, y)[0])
+
+    for ev in (terminal, closest):
+        ev.terminal, ev.direction = True, -1.0
+    sol = solve_ivp(rhs, (0.0, 4.0 * L / s), np.r_[position_m, theta0_rad], method="DOP853",
+                    rtol=1e-13, atol=[1e-13 * L, 1e-13 * L, 1e-13], events=(terminal, closest),
+                    dense_output=True)
+    assert sol.status == 1
+    kind = "terminal" if sol.t_events[0].size else "closest"
+    t_end, y_end = float(sol.t[-1]), sol.y[:, -1]
+    ts = np.unique(np.r_[np.linspace(0.0, t_end, 40001), sol.t])
+    ys = sol.sol(ts)
+    n = np.empty(ts.size)
+    for k, (t, y) in enumerate(zip(ts, ys.T, strict=True)):
+        _, th, _ = rates(t, y)
+        n[k] = s * abs(N * th - b0 * b1 * math.exp(-b1 * t)) / G0
+    k = int(np.argmax(n))
+    peak = float(n[k])
+    if 0 < k < n.size - 1:  # the parabola's top through the largest and its neighbours
+        a, b, cc = np.polyfit(ts[k - 1:k + 2] - ts[k], n[k - 1:k + 2], 2)
+        if a < 0.0:
+            peak = max(peak, cc - b * b / (4.0 * a))
+    return t_end, y_end[:2], rates(t_end, y_end)[2], peak, kind
 
 
-def _old_leg(prm, y0, r_T, T, n, t_max):
-    """The leg as computed before the fast paths (numpy rates, Python secant): (t_end,
-    y_end, end rates, kind, the peak's times and theta_dot on the nodes and inside the
-    steps)."""
-    grids = [rk4.cosine_grid(0.0, T, n)]
-    parts = [rk4.fly_law(prm, y0, grids[0])]
-    for _ in range(64):
-        ts, st = np.concatenate(grids), np.concatenate(parts, axis=1)
-        r = np.hypot(st[0], st[1])
-        vx, vy, th = rk4.law_rates(ts, st[0], st[1], st[2], prm)
-        closing = -(st[0] * vx + st[1] * vy)
-        hit = np.flatnonzero((r[1:] <= r_T) | (closing[1:] < 0.0))
-        if hit.size:
-            j = int(hit[0]) + 1
-            kind = "terminal" if r[j] <= r_T else "closest"
-            break
-        t_a = ts[-1]
-        t_b = min(t_a + max(2.0 * (r[-1] - r_T), 1e-3), t_max)
-        grids.append(rk4.cosine_grid(t_a, t_b, 16)[1:])
-        parts.append(rk4.fly_law(prm, st[:, -1], np.concatenate([[t_a], grids[-1]]))[:, 1:])
-    else:
-        raise AssertionError("no end")
-    t0 = ts[j - 1]
-    h, y_end = P._secant(prm, t0, ts[j], st[:, j - 1], r_T, kind)
-    t_end = t0 + h
-    end = np.array(rk4.law_rates(t_end, *y_end, prm))
-    tn = np.r_[ts[:j], t_end]
-    sn = np.concatenate([st[:, :j], y_end[:, None]], axis=1)
-    rates = np.concatenate([np.vstack([vx[:j], vy[:j], th[:j]]), end[:, None]], axis=1)
-    t_pk, y_pk = rk4.with_substeps(tn, sn, rates, rk4.SUBSTEPS)
-    _, _, th_pk = rk4.law_rates(t_pk, y_pk[0], y_pk[1], y_pk[2], prm)
-    return t_end, y_end, end, kind, t_pk, th_pk
+#: Laws (N, b0, b1, c) flown from (-1000, 0) m to a target at the origin at 100 m/s (time
+#: unit 10 s): three whose |heading rate| peaks inside the flight, one at its start, one
+#: aimed beside the target (its range has a minimum above r_T: the "closest" end); each
+#: with t_reach 20 s (after the terminal radius) and 9 s (before it: the flight is extended
+#: past its nodes by fixed 16-step grids, which the step doubling does not refine:
+#: EXTENDED_TOL below).
+LAWS = ((2.38, -0.244, 0.3211, 0.349), (3.442, 0.043, 0.4758, -0.106),
+        (3.214, 0.198, 0.2331, -0.303), (3.0, 0.4, 0.1, -0.2), (0.0, 0.4, 0.1, 0.5))
 
 
-@pytest.mark.parametrize("n", [64, 256])
-def test_leg_with_its_own_rates_is_the_old_leg(designed, n):
-    """Rates from the flight (C) instead of numpy's afterwards, the event by the compiled
-    secant: the end to 1e-14 (scaled: fractions of the distance at the switch; the flights'
-    accuracy is 1e-11; measured: the same bits), the overloads on the nodes and inside the
-    steps to 1e-11 of the largest (measured 1.1e-12: numpy's sine and cosine and C's differ
-    in their last bits, and theta_dot near the terminal radius divides by r^2 ~ 1e-4), the
-    peak to 1e-12 of itself (measured: the same bits)."""
+#: How well a phase 2 extended past its designed reach is flown (fractions of the distance
+#: and time units): the extension's fixed 16-step grids are not refined by the step
+#: doubling (a known limit, measured: the position to 7.9e-6, the arrival to 3.1e-8, the
+#: peak to 6e-9); the designs' phase 2 are not extended (their t_reach is the designed
+#: arrival).
+EXTENDED_TOL = 2e-5
+
+
+def _cases(designed):
+    """(fly_phase2's arguments, keywords, the distance L at the switch, the tolerance in
+    units of L and L/s)."""
     for u in designed.uavs:
-        prm, y0, r_T, T, t_max, *_ = _scaled(u.phase2)
-        leg = P._Rk4Leg(prm, y0, r_T, T, n, t_max, inner=True)
-        t_end, y_end, end, kind, t_pk, th_pk = _old_leg(prm, y0, r_T, T, n, t_max)
-        assert leg.kind == kind
-        assert abs(leg.t_end - t_end) <= 1e-14
-        np.testing.assert_allclose(leg.y_end, y_end, rtol=0, atol=1e-14)
-        np.testing.assert_allclose(leg.rates[:, -1], end, rtol=0, atol=1e-13)
-        np.testing.assert_allclose(leg.t_pk, t_pk, rtol=0, atol=1e-14)
-        N, b0, b1 = prm[:3]
-        new = np.abs(heading_rate(leg.r_pk[2], leg.t_pk, N, b0, b1))
-        old = np.abs(heading_rate(th_pk, t_pk, N, b0, b1))
-        assert np.max(np.abs(new - old)) <= 1e-11 * np.max(old)
-        assert _peak(leg.t_pk, new) == pytest.approx(_peak(t_pk, old), rel=1e-12)
+        p2 = u.phase2
+        args, kw = _args(p2)
+        yield (args, kw, float(np.hypot(*(np.asarray(p2.target_m) - p2.position_at_switch_m))),
+               1e-9)
+    for g in LAWS:
+        gains = dict(zip(("N", "b0", "b1", "c"), g, strict=True))
+        for t_reach, tol in ((20.0, 1e-9), (9.0, EXTENDED_TOL)):
+            yield ((np.array([-1000.0, 0.0]), 100.0, gains, 0.0, np.zeros(2), 0.0),
+                   dict(terminal_fraction=0.01, t_reach_s=t_reach), 1000.0, tol)
+
+
+def test_phase2_is_a_tight_dop853(designed):
+    """fly_phase2's RK4 (its steps refined until two flights agree to 1e-11 of the distance
+    and time units) against the DOP853 of the contract (1e-13): the kind of end, the
+    arrival time to 1e-9 of the time unit L/s, the position to 1e-9 of L, the heading there
+    to 4e-7 rad (N <= 4 times the bearing's error, the position's over r_T = L/100), the peak
+    overload to 1e-7 of itself (the DOP853's peak is sampled 40 000 times and refined by a
+    parabola, the RK4's on its nodes and substeps); a flight extended past its reach to
+    :data:`EXTENDED_TOL`."""
+    kinds = set()
+    for args, kw, L, tol in _cases(designed):
+        fl = P.fly_phase2(*args, **kw, samples_per_s=0.0)
+        r_T = kw["terminal_fraction"] * L
+        t_end, y_end, chi, peak, kind = _dop853_phase2(*args[:5], r_T)
+        kinds.add(kind)
+        T_u = L / args[1]
+        assert fl.message.startswith("law flown" if kind == "terminal" else "closest"), kind
+        assert abs(fl.arrival_time_s - args[5] - t_end) <= tol * T_u
+        last = fl.track.phase == 2
+        np.testing.assert_allclose(fl.track.position_m[:, last][:, -1], y_end, rtol=0,
+                                   atol=tol * L)
+        d = fl.track.psi_rad[last][-1] - chi
+        assert abs(math.atan2(math.sin(d), math.cos(d))) <= 400 * tol
+        assert fl.peak_overload_g == pytest.approx(peak, rel=1e-7)
+    assert kinds == {"terminal", "closest"}
 
 
 def _event_cases(designed):
@@ -106,8 +146,14 @@ def _event_cases(designed):
     beside the target: N = 0, c = 0.5), each (t0, t1, state at t0, prm, r_T, terminal)."""
     out = []
     for u in designed.uavs:
-        prm, y0, r_T, T, *_ = _scaled(u.phase2)
-        ts = rk4.cosine_grid(0.0, T, 256)
+        p2 = u.phase2
+        L = float(np.hypot(*(np.asarray(p2.target_m) - p2.position_at_switch_m)))
+        T_u = L / p2.speed_mps
+        g = p2.gains
+        prm = np.array([g.N, g.b0, g.b1 * T_u, g.c, 1.0, 0.0, 0.0, 0.0, 0.0])
+        y0 = np.r_[(np.asarray(p2.position_at_switch_m) - p2.target_m) / L, p2.theta0_rad]
+        r_T = p2.terminal_fraction
+        ts = rk4.cosine_grid(0.0, p2.t_reach_s / T_u, 256)
         st = rk4.fly_law(prm, y0, ts)
         j = int(np.flatnonzero(np.hypot(st[0], st[1])[1:] <= r_T)[0]) + 1
         out.append((ts[j - 1], ts[j], st[:, j - 1], prm, r_T, True))
@@ -126,28 +172,34 @@ def _event_cases(designed):
     return out
 
 
-def test_compiled_event_is_the_python_secant(designed):
-    """The compiled secant against the same secant in Python on one RK4 step (h* to 1e-15
-    of the step's time, the state at it to 1e-15: the same iterations; sqrt(x^2 + y^2) for
-    the range instead of hypot could move the last bits; measured: the same bits), for both
-    kinds of event; its end rates and inner rates are numpy's to 1e-13 (measured: the same
-    bits and 8.7e-15)."""
+def test_event_is_where_its_function_vanishes(designed):
+    """The compiled secant's h* is where the event's function of the RK4 step of that
+    length vanishes: the range less r_T to 4e-15 (a few roundings of O(1) numbers), or
+    d . v to 1e-14 of |d| |v|; the state there is that step's (rk4.one_step) to 1e-15, its
+    rates the law's there, its inner rates those of the step's cubic Hermite interpolant
+    (rk4.with_substeps), to 1e-13 (theta_dot divides by r^2 ~ 1e-4 near r_T)."""
     for t0, t1, y, prm, rT, terminal in _event_cases(designed):
         done, h, y_end, end, inside = rk4.locate_event(t0, t1, y, prm, rT, terminal)
-        hp, yp = P._secant(prm, t0, t1, y, rT, "terminal" if terminal else "closest")
-        assert done
-        assert 0.0 < h <= t1 - t0
-        assert abs(h - hp) <= 1e-15 * max(t1, 1.0)
-        np.testing.assert_allclose(y_end, yp, rtol=0, atol=1e-15)
-        np.testing.assert_allclose(end, rk4.law_rates(t0 + h, *y_end, prm), rtol=0,
-                                   atol=1e-13)
-        ref = P._inside(prm, t0, t0 + h, y, np.array(rk4.law_rates(t0, *y, prm)), y_end, end)
+        assert done and 0.0 < h <= t1 - t0
+        np.testing.assert_allclose(y_end, rk4.one_step(t0, h, y, prm), rtol=0, atol=1e-15)
+        v = np.array(rk4.law_rates(t0 + h, *y_end, prm))
+        if terminal:
+            assert abs(math.hypot(y_end[0], y_end[1]) - rT) <= 4e-15
+        else:
+            assert abs(y_end[:2] @ v[:2]) <= 1e-14 * np.hypot(*y_end[:2]) * np.hypot(*v[:2])
+        np.testing.assert_allclose(end, v, rtol=0, atol=1e-13)
+        k0 = np.array(rk4.law_rates(t0, *y, prm))
+        tn = np.array([t0, t0 + h])
+        t_all, s_all = rk4.with_substeps(tn, np.c_[y, y_end], np.c_[k0, end], rk4.SUBSTEPS)
+        ref = np.array(rk4.law_rates(t_all[1:-1], *s_all[:, 1:-1], prm))
         np.testing.assert_allclose(inside, ref, rtol=0, atol=1e-13)
 
 
-def test_event_not_done_in_its_iterations_is_finished_in_python(monkeypatch):
+def test_event_not_done_in_its_iterations_is_finished_by_more(monkeypatch):
     """With one iteration the compiled secant of a crossing in the middle of a long step is
-    not done; the leg then finishes it in Python: the same end (to 1e-15)."""
+    not done; with phase2.SECANT_MOST it ends where the default does, bit for bit (the
+    iterations after the bracket closed leave every number). A phase 2 whose compiled
+    secant never suffices is finished so: the same flight (to 1e-15 of its time unit)."""
     prm = np.array([3.0, 0.4, 1.0, -0.2, 1.0, 0.0, 0.0, 0.0, 0.0])
     y0 = np.array([-1.0, 0.05, 0.05])
     ts = rk4.cosine_grid(0.0, 1.0, 8)
@@ -157,24 +209,24 @@ def test_event_not_done_in_its_iterations_is_finished_in_python(monkeypatch):
     done, *_ = rk4.locate_event(ts[4], ts[5], st[:, 4], prm, rT, True, iterations=1)
     assert not done
     full = rk4.locate_event(ts[4], ts[5], st[:, 4], prm, rT, True)
-    assert full[0]
-    hp, yp = P._secant(prm, ts[4], ts[5], st[:, 4], rT, "terminal")
-    assert abs(full[1] - hp) <= 1e-15
-    np.testing.assert_allclose(full[2], yp, rtol=0, atol=1e-15)
-    # a leg whose compiled secant never suffices: the Python secant ends it
-    a = P._Rk4Leg(prm, y0, 0.02, 0.97, 64, 4.0, inner=True)
+    more = rk4.locate_event(ts[4], ts[5], st[:, 4], prm, rT, True, iterations=P.SECANT_MOST)
+    assert full[0] and more[0] and full[1] == more[1]
+    np.testing.assert_array_equal(full[2], more[2])
+    args = (np.array([-1000.0, 50.0]), 100.0, dict(N=3.0, b0=0.4, b1=0.1, c=-0.2), 0.05,
+            np.zeros(2), 0.0)
+    a = P.fly_phase2(*args, t_reach_s=9.7, track=False)
     real, calls = rk4.locate_event, []
 
-    def none_done(*args, **kw):  # no compiled iteration: never done
-        calls.append(1)
-        return real(*args, iterations=0)
+    def none_done(*a_, iterations=rk4.EVENT_ITERATIONS, **kw):
+        calls.append(iterations)
+        return real(*a_, iterations=0 if iterations == rk4.EVENT_ITERATIONS else iterations,
+                    **kw)
 
     monkeypatch.setattr(rk4, "locate_event", none_done)
-    b = P._Rk4Leg(prm, y0, 0.02, 0.97, 64, 4.0, inner=True)
-    assert calls and a.kind is not None
-    assert a.kind == b.kind and abs(a.t_end - b.t_end) <= 1e-15
-    np.testing.assert_allclose(a.y_end, b.y_end, rtol=0, atol=1e-15)
-    np.testing.assert_allclose(a.r_pk, b.r_pk, rtol=0, atol=1e-13)
+    b = P.fly_phase2(*args, t_reach_s=9.7, samples_per_s=0.0)
+    assert P.SECANT_MOST in calls
+    assert abs(a.arrival_time_s - b.arrival_time_s) <= 1e-15 * 10.0
+    assert a.miss_at_target_m == pytest.approx(b.miss_at_target_m, rel=1e-12)
 
 
 def test_design_numbers_are_the_tracked_flights(designed):
@@ -197,18 +249,10 @@ def test_design_numbers_are_the_tracked_flights(designed):
         assert bare.miss_at_target_m == p2.miss_at_target_m
 
 
-def test_a_design_flown_by_dop853_records_the_numbers_of_no_samples(designed, monkeypatch):
+def test_a_design_flown_by_dop853_records_the_numbers_of_no_samples(designed):
     """Where the RK4 leg cannot be used (here: asked for the precise flight), a design's
     numbers (no track) are those of a track without samples (the solver's nodes and 8 more,
     as a design recorded before tracks could be left out), not of 20 samples a second."""
-    asked = []
-    real = P._sampled
-
-    def sampled(law, legs, samples_per_s):
-        asked.append(samples_per_s)
-        return real(law, legs, samples_per_s)
-
-    monkeypatch.setattr(P, "_sampled", sampled)
     for u in designed.uavs:
         args, kw = _args(u.phase2)
         bare = P.fly_phase2(*args, **kw, method="precise", track=False)
@@ -219,77 +263,49 @@ def test_a_design_flown_by_dop853_records_the_numbers_of_no_samples(designed, mo
                   "path_length_m"):
             assert getattr(bare, k) == getattr(none, k), k
         assert dense.peak_overload_g >= bare.peak_overload_g
-        assert asked[-3:] == [0.0, 0.0, 200.0]
 
 
-def test_peak_of_the_whole_flight_is_the_old_computation(designed):
-    """The peak of fly_phase2 (the flight's own rates) against the old one (numpy's rates on
-    the kept flight's nodes and inside its steps), to 1e-12 of itself."""
-    for u in designed.uavs:
-        p2 = u.phase2
-        args, kw = _args(p2)
-        fl = P.fly_phase2(*args, **kw, track=False)
-        prm, y0, r_T, T, t_max, L, T_u, law = _scaled(p2)
-        n, prev, q = P.RK4_FIRST, None, 4
-        while True:
-            cur = _old_leg(prm, y0, r_T, T, n, t_max)
-            if prev is not None:
-                dchi = np.angle(np.exp(1j * (np.arctan2(cur[2][1], cur[2][0])
-                                             - np.arctan2(prev[2][1], prev[2][0]))))
-                gap = max(abs(cur[0] - prev[0]), *np.abs(cur[1][:2] - prev[1][:2]),
-                          r_T * abs(dchi))
-                err = rk4.richardson(gap, q)
-                if err <= P.RK4_ACCURACY:
-                    break
-                q = rk4.steps_factor(err, P.RK4_ACCURACY)
-            prev, n = cur, q * n
-        t_end, y_end, end, kind, t_pk, th_pk = cur
-        old = law.s / T_u / G0 * _peak(t_pk, np.abs(heading_rate(th_pk, t_pk, *prm[:3])))
-        assert fl.peak_overload_g == pytest.approx(old, rel=1e-12)
-        assert fl.arrival_time_s == pytest.approx(t_end * T_u + p2.switch_time_s, rel=0,
-                                                  abs=1e-12 * T_u)
+def _dop853_phase1(fl, t_law):
+    """CONTRACT.md section 3 by DOP853 (rtol 1e-13) to t_law <= t_reach: (position, velocity
+    and path length at t_law, the aim distance)."""
+    from scipy.integrate import solve_ivp
+
+    N, b0, b1, c = fl.gains
+    a, w, V = (np.asarray(fl.aim_point_m), np.asarray(fl.frame_velocity_mps),
+               fl.relative_speed_mps)
+    L = float(np.hypot(*(a - fl.position_m)))
+
+    def vel(t, y):
+        psi = N * y[2] + c + b0 * math.exp(-b1 * t)
+        return w + V * np.array([math.cos(psi), math.sin(psi)])
+
+    def rhs(t, y):
+        v = vel(t, y)
+        d, dd = a + w * t - y[:2], w - v
+        return [v[0], v[1], (d[0] * dd[1] - d[1] * dd[0]) / (d @ d), math.hypot(*v)]
+
+    sol = solve_ivp(rhs, (0.0, t_law), np.r_[fl.position_m, fl.theta0_rad, 0.0],
+                    method="DOP853", rtol=1e-13, atol=[1e-13 * L] * 2 + [1e-13, 1e-13 * L])
+    y = sol.y[:, -1]
+    return y[:2], vel(t_law, y), y[3], L
 
 
-# --------------------------------------------------------------- the state at the switch
-def _old_state_at(u, t_s):
-    """The state at the switch as it was computed before: RK4 (rk4.fly_law), 64 then 256
-    steps and more until two flights agree to 1e-11 (the same scaling and hold)."""
-    p0 = np.asarray(u.position_m, dtype=float)
-    L = float(np.hypot(*(np.asarray(u.aim_point_m, dtype=float) - p0)))
-    T_u = L / u.relative_speed_mps
-    su = u.scaled(p0, np.zeros(2), L, T_u)
-    prm = su.law_params()
-    t_law = min(t_s, u.t_reach_s) / T_u
-    y0 = np.array([su.position_m[0], su.position_m[1], su.theta0_rad, 0.0])
-    n, q, prev = 64, 4, None
-    while True:
-        end = rk4.fly_law(prm, y0, rk4.cosine_grid(0.0, t_law, n))[:, -1]
-        if prev is not None:
-            err = rk4.richardson(float(np.max(np.abs(end - prev))), q)
-            if err <= 1e-11:
-                break
-            q = rk4.steps_factor(err, 1e-11)
-        prev, n = end, q * n
-    vx, vy, _ = rk4.law_rates(t_law, end[0], end[1], end[2], prm)
-    v = np.array([vx, vy]) * (L / T_u)
-    held = t_s - t_law * T_u
-    return p0 + end[:2] * L + v * held, v, float(end[3] * L + np.hypot(*v) * held), L
-
-
-def test_state_at_switch_is_the_old_rk4s(designed):
-    """The eighth-order flight to the switch against the RK4 one it replaced (each accurate
-    to 1e-11 of the aim distance): positions and paths to 1e-10 of it, velocities to 1e-10
-    of the speed (measured: 2.1e-12, 1.5e-12 and 2.8e-11, the old RK4's own error; the
-    velocity is V times the bearing's error)."""
+def test_state_at_switch_is_a_tight_dop853(designed):
+    """The eighth-order flight to the switch (tracks.state_at, accurate to 1e-11 of the aim
+    distance) against DOP853 of the contract's law (section 3, rtol 1e-13): positions and
+    paths to 1e-10 of the aim distance, velocities to 1e-10 of the speed (the velocity is V
+    times the bearing's error)."""
     from designer.flight.tracks import state_at
     from designer.gains.phase2 import switch_time
 
     for u in designed.uavs:
         fl, t_sw = u.flown(), switch_time(u, designed)
         p, v, path = state_at(fl, t_sw)
-        po, vo, patho, L = _old_state_at(fl, t_sw)
-        assert np.max(np.abs(p - po)) <= 1e-10 * L
-        assert abs(path - patho) <= 1e-10 * L
+        t_law = min(t_sw, fl.t_reach_s)
+        po, vo, patho, L = _dop853_phase1(fl, t_law)
+        held = t_sw - t_law
+        assert np.max(np.abs(p - (po + vo * held))) <= 1e-10 * L
+        assert abs(path - (patho + math.hypot(*vo) * held)) <= 1e-10 * L
         assert np.max(np.abs(v - vo)) <= 1e-10 * np.hypot(*vo)
 
 
@@ -323,63 +339,6 @@ def test_rk8_flight_in_chunks_is_one_flight():
     th = np.vstack([ts[:-1], np.diff(ts)])
     one = Evaluator(rk4.rk8_chunk_function(24, path=True))(np.concatenate([y0, prm]), th)[0]
     assert np.array_equal(out[:, 1:], one[:4])
-
-
-# ------------------------------------------------------------ the leg in one compiled call
-#: Laws (N, b0, b1, c; scaled) from (-1, 0) to a target at the origin: three whose |heading
-#: rate| peaks inside the flight, one at its start, and one aimed beside the target (its
-#: range has a minimum above r_T: the "closest" end).
-LAWS = ((2.38, -0.244, 3.211, 0.349), (3.442, 0.043, 4.758, -0.106),
-        (3.214, 0.198, 2.331, -0.303), (3.0, 0.4, 1.0, -0.2), (0.0, 0.4, 1.0, 0.5))
-
-
-def _fused_cases(designed):
-    for u in designed.uavs:
-        prm, y0, r_T, T, t_max, *_ = _scaled(u.phase2)
-        for n in (64, 256):
-            yield prm, y0, r_T, T, n, t_max
-    for law in LAWS:
-        prm = np.array([*law, 1.0, 0.0, 0.0, 0.0, 0.0])
-        for T in (1.0, 2.0):  # the event near the last node, and half way (a long step)
-            yield prm, np.array([-1.0, 0.0, 0.0]), 0.01, T, 256, 4.0
-
-
-def test_fused_leg_is_the_leg_in_numpy(designed):
-    """The leg in one call (rk4.fly_leg: flight, first event, secant, peak scan) against
-    _Rk4Leg (the flight's own rates assembled in numpy, itself checked against the old
-    computation above): the same end and kind (to 1e-15, scaled), the same peak with its
-    refinement (to 1e-14 of itself; measured: the same bits in every case). Not ok only
-    for a leg that ends past its nodes (then _Rk4Leg extends it)."""
-    kinds, inside = set(), 0
-    for prm, y0, r_T, T, n, t_max in _fused_cases(designed):
-        a = P._Rk4Leg(prm, y0, r_T, T, n, t_max, inner=True)
-        b = P._FusedLeg(prm, y0, r_T, T, n, peak=True)
-        if not b.ok:  # only when the nodes end before the event (the free-gain example's 64)
-            assert a.t_end > T
-            continue
-        assert a.kind == b.kind
-        kinds.add(b.kind)
-        assert abs(a.t_end - b.t_end) <= 1e-15
-        np.testing.assert_allclose(b.y_end, a.y_end, rtol=0, atol=1e-15)
-        np.testing.assert_allclose(b.end_rates, a.end_rates, rtol=0, atol=1e-13)
-        assert b.chi_end == pytest.approx(a.chi_end, rel=0, abs=1e-15)
-        assert b.peak_rate() == pytest.approx(a.peak_rate(), rel=1e-14)
-        scan = dict(zip(rk4.LEG_PEAK_OUT, b._scan, strict=True))
-        inside += scan["has_prev"] == 1.0 and scan["has_next"] == 1.0
-        c = P._FusedLeg(prm, y0, r_T, T, n)  # without the peak: the same end
-        assert c.ok and (c.kind, c.t_end) == (b.kind, b.t_end)
-        np.testing.assert_array_equal(c.y_end, b.y_end)
-    assert kinds == {"terminal", "closest"} and inside >= 6
-
-
-def test_fused_leg_without_an_event_on_its_nodes_is_not_used():
-    """A leg whose nodes end before the terminal radius (the flight must be extended) is
-    not ok; the flight is then _Rk4Leg's, extended."""
-    prm = np.array([*LAWS[0], 1.0, 0.0, 0.0, 0.0, 0.0])
-    y0 = np.array([-1.0, 0.0, 0.0])
-    assert not P._FusedLeg(prm, y0, 0.01, 0.9, 256, peak=True).ok
-    leg = P._Rk4Leg(prm, y0, 0.01, 0.9, 256, 4.0, inner=True)
-    assert leg.kind == "terminal" and leg.t_end > 0.9
 
 
 def test_switch_pair_in_one_call_is_two_flights(designed):
@@ -423,10 +382,15 @@ def _exact_top(t, y):
 
 
 def test_the_peak_refinement_is_the_top_of_the_parabola():
-    """peak_of_three (validate._peak's refinement and the fused leg's, of its best sample
-    and neighbours) against the parabola's top in exact arithmetic, to 1e-11 of it
-    (measured: 2.6e-13 at most), on 5 000 triples whose middle sample is the largest; and
-    validate._peak of the three is the same number."""
+    """rk4.peak_of_three (every scan's refinement of its best sample and neighbours: numpy's
+    and, on CasADi symbols, the passes' and legs') against the parabola's top in exact
+    arithmetic, to 1e-11 of it (measured: 2.6e-13 at most), on 5 000 triples whose middle
+    sample is the largest; rk4.peak of the three is the same number, and the same lines
+    evaluated by CasADi give it to 1e-15 (x**2 is pow in Python, x*x in CasADi)."""
+    import casadi as ca
+
+    sym = ca.SX.sym("x", 6)
+    in_casadi = ca.Function("peak", [sym], [rk4.peak_of_three(*(sym[i] for i in range(6)))])
     rng = np.random.default_rng(5)
     refined = 0
     for _ in range(5000):
@@ -434,8 +398,9 @@ def test_the_peak_refinement_is_the_top_of_the_parabola():
         y = rng.uniform(0.0, 1.0, 3)
         y[1] = y.max() + rng.uniform(0.0, 1e-3)
         ref = float(_exact_top(t.tolist(), y.tolist()))
-        got = peak_of_three(*t.tolist(), *y.tolist())
+        got = rk4.peak_of_three(*t.tolist(), *y.tolist())
         assert got == pytest.approx(ref, rel=1e-11, abs=0.0)
-        assert _peak(t, y) == got
+        assert rk4.peak(t, y) == got
+        assert float(in_casadi(np.r_[t, y])) == pytest.approx(got, rel=1e-15, abs=0.0)
         refined += ref > y[1]
     assert refined > 2500  # the parabola raised most of them: the refinement was tested

@@ -26,7 +26,7 @@ def _inputs(n, path, seed):
 @pytest.mark.parametrize("n", [16, 64, 256])
 @pytest.mark.parametrize("path", [False, True])
 def test_expanded_flight_is_the_same_bits(n, path):
-    f = rk4._step_function(path).mapaccum("m", n)
+    f = rk4.chunk_function(n, path=path)
     acc, th = _inputs(n, path, n + path)
     a = Evaluator(f)(acc, th)[0]
     b = Evaluator(f.expand())(acc, th)[0]
@@ -45,14 +45,12 @@ def test_flight_function_expands_after_its_uses_and_keeps_the_numbers(monkeypatc
     monkeypatch.setattr(calls, "_TRUSTED", [False])
     n = 48
     acc, th = _inputs(n, False, 7)
-    rk4._FLIGHTS.pop((n, False), None)  # a fresh flight function, whatever flew before
-    flight = rk4.flight_function(n)
+    flight = rk4.Flight(n, False)  # a fresh flight function, whatever flew before
     assert flight.uses == 0 and not flight.expanded
     outs = [flight(acc, th)[0] for _ in range(rk4.EXPAND_AFTER + 1)]
     assert flight.expanded
     for o in outs[1:]:
         assert np.array_equal(o, outs[0])
-    rk4._FLIGHTS.pop((n, False))  # not left to later tests as the VM's
 
 
 def test_evaluator_refuses_a_transposed_or_misshaped_argument():
@@ -60,7 +58,7 @@ def test_evaluator_refuses_a_transposed_or_misshaped_argument():
     same number of entries and would silently fly another flight: it is refused, as an
     ordinary CasADi call refuses it."""
     n = 16
-    f = Evaluator(rk4._step_function(False).mapaccum("m", n))
+    f = Evaluator(rk4.chunk_function(n))
     acc, th = _inputs(n, False, 3)
     f(acc, th)
     f(acc, np.ravel(th, order="F"))

@@ -77,7 +77,8 @@ class FlownUav:
     def _values(self):
         vals = [*self.position_m, *self.initial_velocity_mps]
         if self.gains is not None:
-            vals += [*self.aim_point_m, *self.frame_velocity_mps, *self.gains,
+            vals += [*self.aim_point_m, *self.frame_velocity_mps,
+                     *OffsetGains.of(self.gains).values(),
                      self.relative_speed_mps, self.theta0_rad, self.t_reach_s]
         return vals
 

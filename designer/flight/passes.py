@@ -1,6 +1,6 @@
 """A pair's RK4 pass in one call: both UAVs flown and the pass measured in CasADi.
 
-:func:`designer.flight.validate._pass_rk4` flies a pair as two tracks (each UAV under the
+:func:`designer.flight.validate.pass_rk4` flies a pair as two tracks (each UAV under the
 law to its t_reach, then its velocity held) and measures the pass on them in numpy: the
 least separation over the nodes, the steps where the range rate turns from - to + (a
 minimum inside the step, found on its cubic interpolant), the peak overloads and the
@@ -31,10 +31,10 @@ entries was most of their time.
 
 A 3D pair (:mod:`designer.flight.space`) is flown the same way, each UAV by the planar law
 in its own plane coordinates q and mapped to x0 + W t + E q for the pass (``dim`` 3,
-:func:`fly_pass_space`), as :func:`designer.flight.space._track` maps it.
+:func:`fly_pass_space`), as :func:`designer.flight.space.track` maps it.
 
-Everything is in the scaled variables of :class:`designer.flight.validate._Scale` (in 3D
-:class:`designer.flight.space._Scale`). The function is compiled into the library for the
+Everything is in the scaled variables of :class:`designer.flight.validate.Scale` (in 3D
+:class:`designer.flight.space.Scale`). The function is compiled into the library for the
 step counts of :data:`PASS_KERNELS` (per segment), one or two segments, planar and 3D
 (:mod:`designer.compiled`); elsewhere it runs in CasADi's virtual machine, built on first
 use. The numbers agree with the two-track computation to rounding: the separations bit for
@@ -56,6 +56,7 @@ from designer.flight.rk4 import (
     grid_nodes,
     grid_steps,
     law_rates,
+    peak_of_three,
     step_from_rates,
 )
 
@@ -288,20 +289,9 @@ def _chunk(inner, dim):
 
 
 def _peak(scan):
-    """:func:`designer.flight.validate._peak` of a scan's largest sample and neighbours."""
-    t0, t1, t2 = scan["pt"], scan["bt"], scan["nt"]
-    y0, y1, y2 = scan["pn"], scan["bn"], scan["nn"]
-    den = (t0 - t1) * (t0 - t2) * (t1 - t2)
-    ok = ca.logic_and(ca.logic_and(scan["has_prev"] > 0.5, scan["has_next"] > 0.5),
-                      den != 0.0)
-    safe = ca.if_else(ok, den, 1.0)
-    A = (t2 * (y1 - y0) + t1 * (y0 - y2) + t0 * (y2 - y1)) / safe
-    B = (t2 ** 2 * (y0 - y1) + t1 ** 2 * (y2 - y0) + t0 ** 2 * (y1 - y2)) / safe
-    ok = ca.logic_and(ok, A < 0.0)
-    tv = -B / (2 * ca.if_else(ok, A, -1.0))
-    ok = ca.logic_and(ok, ca.logic_and(t0 <= tv, tv <= t2))
-    top = y1 + A * (tv - t1) ** 2 + (2 * A * t1 + B) * (tv - t1)
-    return ca.if_else(ca.logic_and(ok, top > y1), top, y1)
+    """:func:`designer.flight.rk4.peak_of_three` of a scan's largest sample and neighbours."""
+    return peak_of_three(scan["pt"], scan["bt"], scan["nt"], scan["pn"], scan["bn"], scan["nn"],
+                         neighbours=ca.logic_and(scan["has_prev"] > 0.5, scan["has_next"] > 0.5))
 
 
 _FUNCS = {}
@@ -404,7 +394,7 @@ def fly_pass(uavs, q, frame, n, *, inner):
 
 def fly_pass_space(planes, n, *, inner):
     """:func:`fly_pass` of a 3D pair: ``planes`` the two scaled UAVs of
-    :class:`designer.flight.space._Scale` (each with gains, its planar UAV's t_reach > 0):
+    :class:`designer.flight.space.Scale` (each with gains, its planar UAV's t_reach > 0):
     (the dict of :func:`pass_out` (3) and with ``inner`` :data:`PASS_PEAKS` and
     :data:`PASS_SUMS`, the speeds scaled; the nodes' overloads (2, k))."""
     t = sorted({p.planar.t_reach_s for p in planes})

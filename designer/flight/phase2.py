@@ -42,6 +42,10 @@ TIME_FACTOR = 4.0
 RK4_ACCURACY = 1e-11
 RK4_FIRST, RK4_MOST = 64, 2**13
 METHODS = ("rk4", "precise")
+#: Iterations of the secant that locates phase 2's end when the compiled event
+#: (rk4.EVENT_ITERATIONS) has not finished: it stops where the bracket is closed, as a loop
+#: would (rk4.event_function).
+SECANT_MOST = 60
 
 
 @dataclass(kw_only=True)
@@ -186,10 +190,10 @@ class _Rk4Leg:
         t0 = float(ts[j - 1])
         done, h, y_end, end, inside = rk4.locate_event(t0, float(ts[j]), st[:, j - 1], prm,
                                                        r_T, self.kind == "terminal")
-        if not done:  # not within the compiled iterations: finished here
-            h, y_end = _secant(prm, t0, float(ts[j]), st[:, j - 1], r_T, self.kind)
-            end = np.array(rk4.law_rates(t0 + h, *y_end, prm), dtype=float)
-            inside = _inside(prm, t0, t0 + h, st[:, j - 1], rates[:, k * (j - 1)], y_end, end)
+        if not done:  # not within the compiled iterations: the same secant, to the end
+            _, h, y_end, end, inside = rk4.locate_event(t0, float(ts[j]), st[:, j - 1], prm,
+                                                        r_T, self.kind == "terminal",
+                                                        iterations=SECANT_MOST)
         self.t_end = float(t0 + h)
         self.y_end = np.asarray(y_end, dtype=float)
         self.ts = np.empty(j + 1)
@@ -273,52 +277,6 @@ def _flies_fused(n):
     """Whether an n-step leg after the first two flies in one call (rk4.LEG_SIZES, what the
     compiled library holds)."""
     return n in rk4.LEG_SIZES
-
-
-def _event_value(prm, t, y, r_T, kind):
-    """The event function of :func:`designer.flight.rk4.event_function`, in numpy."""
-    if kind == "terminal":
-        return float(np.sqrt(y[0] * y[0] + y[1] * y[1]) - r_T)
-    vx, vy, _ = rk4.law_rates(t, y[0], y[1], y[2], prm)
-    return float(-(y[0] * vx + y[1] * vy))
-
-
-def _secant(prm, t0, t1, y_prev, r_T, kind):
-    """The event inside the step t0 -> t1 by the secant (Illinois) on one RK4 step from
-    (t0, y_prev), to the end (what :func:`designer.flight.rk4.event_function` does for its
-    first iterations, compiled): (h*, the state at t0 + h*)."""
-    def g(h):
-        y = rk4.one_step(t0, h, y_prev, prm)
-        return _event_value(prm, t0 + h, y, r_T, kind), y
-
-    a, fa = 0.0, _event_value(prm, t0, y_prev, r_T, kind)
-    b, (fb, yb) = t1 - t0, g(t1 - t0)
-    side = 0
-    for _ in range(60):
-        if fb == 0.0 or abs(b - a) <= 4 * np.finfo(float).eps * max(t1, 1.0):
-            break
-        m = b - fb * (b - a) / (fb - fa)
-        fm, ym = g(m)
-        if (fm > 0.0) == (fa > 0.0):
-            a, fa = m, fm
-            if side == -1:
-                fb /= 2.0
-            side = -1
-        else:
-            b, fb, yb = m, fm, ym
-            if side == 1:
-                fa /= 2.0
-            side = 1
-    return b, np.asarray(yb, dtype=float)
-
-
-def _inside(prm, t0, t1, y0, r0, y1, r1):
-    """The rates (3, len(SUBSTEPS)) at the SUBSTEPS of the step t0 -> t1 on its cubic
-    Hermite interpolant (what the compiled event gives)."""
-    h = t1 - t0
-    s = np.asarray(SUBSTEPS)
-    y = [rk4._hermite(s, h, a, b, c, d) for a, b, c, d in zip(y0, r0, y1, r1, strict=True)]
-    return np.array(rk4.law_rates(t0 + s * h, y[0], y[1], y[2], prm), dtype=float)
 
 
 def _fly_rk4(law, y0, t_reach_s, t_max, samples_per_s):

@@ -238,7 +238,7 @@ CHUNK_MOST = 1024
 CHUNK_POWERS = range(CHUNK_MOST.bit_length())
 
 
-class _Flight:
+class Flight:
     """One n-step flight function, called on numpy arrays through its buffer."""
 
     def __init__(self, n, path):
@@ -309,7 +309,7 @@ def flight_function(n, *, path=False):
     parameters after each step] (built once per n and process; :data:`EXPAND_AFTER`). With
     ``path`` the state carries the path length flown as a fourth entry."""
     if (n, path) not in _FLIGHTS:
-        _FLIGHTS[n, path] = _Flight(n, path)
+        _FLIGHTS[n, path] = Flight(n, path)
     return _FLIGHTS[n, path]
 
 
@@ -669,6 +669,48 @@ _LEG_SCAN = ("bt", "bn", "pt", "pn", "has_prev", "nt", "nn", "has_next", "lt", "
 LEG_OUT = ("found", "kind", "done", "h", "x", "y", "theta", "vx", "vy", "theta_dot", "t0",
            "t1")
 LEG_PEAK_OUT = ("bt", "bn", "pt", "pn", "has_prev", "nt", "nn", "has_next", "sum")
+
+
+def _where(cond, a, b):
+    """a where ``cond``, else b: ``casadi.if_else`` on symbols, a branch on floats."""
+    if isinstance(cond, (ca.SX, ca.MX)):
+        return ca.if_else(cond, a, b)
+    return a if cond else b
+
+
+def _both(a, b):
+    """a and b: ``casadi.logic_and`` on symbols, ``and`` on floats."""
+    if isinstance(a, (ca.SX, ca.MX)) or isinstance(b, (ca.SX, ca.MX)):
+        return ca.logic_and(a, b)
+    return bool(a) and bool(b)
+
+
+def peak_of_three(t0, t1, t2, y0, y1, y2, *, neighbours=True):
+    """y1, the largest of three samples (at t0 < t1 < t2), or the top of the parabola
+    through them when that is higher and between t0 and t2; y1 without ``neighbours`` (the
+    largest sample at an end of its scan). Floats, or CasADi symbols (the passes' and phase
+    2's scans refine their peaks with these same lines)."""
+    den = (t0 - t1) * (t0 - t2) * (t1 - t2)
+    ok = _both(neighbours, den != 0.0)
+    safe = _where(ok, den, 1.0)
+    A = (t2 * (y1 - y0) + t1 * (y0 - y2) + t0 * (y2 - y1)) / safe
+    B = (t2 ** 2 * (y0 - y1) + t1 ** 2 * (y2 - y0) + t0 ** 2 * (y1 - y2)) / safe
+    ok = _both(ok, A < 0.0)
+    tv = -B / (2 * _where(ok, A, -1.0))
+    ok = _both(ok, _both(t0 <= tv, tv <= t2))
+    if ok is False:  # floats: no top to compare (and none computed: it may overflow)
+        return y1
+    top = y1 + A * (tv - t1) ** 2 + (2 * A * t1 + B) * (tv - t1)
+    return _where(_both(ok, top > y1), top, y1)
+
+
+def peak(ts, n):
+    """Largest of the samples n at the times ts (arrays), refined by :func:`peak_of_three`
+    through its neighbours."""
+    k = int(np.argmax(n))
+    if 0 < k < n.size - 1:
+        return peak_of_three(*ts[k - 1:k + 2].tolist(), *n[k - 1:k + 2].tolist())
+    return float(n[k])
 
 
 def _scan_push(v, t_s, n_s, active):

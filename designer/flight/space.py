@@ -41,13 +41,14 @@ from designer.flight.validate import (
     BAND,
     SCREEN_STEPS,
     SUBSTEPS,
+    PassFlight,
     Validation,
-    _fly_rk4,
-    _pass_rk4,
     _peak,
+    fly_rk4,
     fused_flown,
     guarded,
     law_then_held,
+    pass_rk4,
 )
 from designer.flight.validate import _verdict as _verdict_rk4
 from models.law import (
@@ -98,7 +99,8 @@ class SpaceUav:
     def numbers(self):
         parts = [self.position_m, self.initial_velocity_mps]
         if self.gains is not None:
-            parts += [self.aim_point_m, self.frame_velocity_mps, self.gains,
+            parts += [self.aim_point_m, self.frame_velocity_mps,
+                      OffsetGains.of(self.gains).values(),
                       np.ravel(self.plane_basis),
                       (self.relative_speed_mps, self.theta0_rad, self.t_reach_s)]
         return np.concatenate([np.ravel(np.asarray(p, dtype=float)) for p in parts])
@@ -168,10 +170,10 @@ def fly(uavs, required_separation_m, *, method="rk4", rtol=RTOL, samples=SAMPLES
                                      "has numbers that are not finite", required_separation_m)
     if method == "precise" or not all(_orthonormal(u) for u in uavs):
         return _fly_precise(uavs, required_separation_m, rtol, samples)
-    sc = _Scale(uavs)
+    sc = Scale(uavs)
     required = float(required_separation_m)
     r_s = required / sc.length
-    flown, unc, failed = guarded(lambda: _fly_rk4(sc, r_s, track=_track, fused=_pass_fused),
+    flown, unc, failed = guarded(lambda: fly_rk4(sc, r_s, flight=SPACE),
                                  required)
     if failed is not None:
         return failed
@@ -190,11 +192,10 @@ def screen(uavs, required_separation_m):
     if any(not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0 or not _orthonormal(u)
            for u in uavs):
         return None
-    sc = _Scale(uavs)
+    sc = Scale(uavs)
     try:
         with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
-            flown = _pass_rk4(sc, SCREEN_STEPS, inner=False, track=_track,
-                              fused=_pass_fused)
+            flown = pass_rk4(sc, SCREEN_STEPS, inner=False, flight=SPACE)
     except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError, RuntimeError):
         return None
     err = flown.separation * sc.length / float(required_separation_m) - 1.0
@@ -233,9 +234,9 @@ class _Plane:
         return 0.0 if self.planar is None else self.planar.t_reach_s
 
 
-class _Scale:
+class Scale:
     """Scaled variables of a 3D pair, as the planar validation's
-    (:class:`designer.flight.validate._Scale`): lengths by the range from the pair's midpoint,
+    (:class:`designer.flight.validate.Scale`): lengths by the range from the pair's midpoint,
     times by range / (the largest relative speed), velocities in the frame of the pair's mean
     initial velocity."""
 
@@ -262,7 +263,8 @@ class _Scale:
         # the planar UAV in its plane coordinates q = E^T (x - x0 - W tau): it starts at 0,
         # its frame is at rest, its aim point is E^T (P0 - x0)
         planar = FlownUav(position_m=np.zeros(2), initial_velocity_mps=E.T @ (v_i - W),
-                          max_overload_g=u.max_overload_g, gains=tuple(u.gains),
+                          max_overload_g=u.max_overload_g,
+                          gains=OffsetGains.of(u.gains).values(),
                           aim_point_m=E.T @ (np.asarray(u.aim_point_m, dtype=float) - p_i),
                           frame_velocity_mps=np.zeros(2),
                           relative_speed_mps=u.relative_speed_mps, theta0_rad=u.theta0_rad,
@@ -277,12 +279,12 @@ class _Scale:
         return self.length / (self.time**2 * G0)
 
 
-def _track(sc, i, grids, ts, inner=True):
+def track(sc, i, grids, ts, inner=True):
     """UAV i (a :class:`_Plane`) on the nodes ts: scaled 3D positions and velocities (3, k);
     and on the nodes and the interior points of each step (``inner``; else on the nodes
     alone): times, overloads (scaled V |dpsi/dt|) and world speeds (scaled; None without
     ``inner`` for a UAV under the law); and the overloads at the nodes.
-    (:func:`designer.flight.validate._track`, mapped to 3D: x0 + W t + E q.)"""
+    (:func:`designer.flight.validate.track`, mapped to 3D: x0 + W t + E q.)"""
     u = sc.uavs[i]
     if u.gains is None:
         pos = u.start[:, None] + u.velocity[:, None] * ts
@@ -311,7 +313,7 @@ def _track(sc, i, grids, ts, inner=True):
 
 def _pass_fused(sc, n, inner):
     """The pass of both UAVs in one call (:func:`designer.flight.passes.fly_pass_space`:
-    the flight of :func:`_track` and the measures of the planar pass, each UAV in its own
+    the flight of :func:`track` and the measures of the planar pass, each UAV in its own
     plane), or None (the two tracks then) when a UAV flies straight or has no t_reach, or
     when the range rate turns from - to + in more than one step."""
     if not all(p.planar is not None and p.planar.t_reach_s > 0.0 for p in sc.uavs):
@@ -322,6 +324,10 @@ def _pass_fused(sc, n, inner):
 
 
 # --------------------------------------------------------------------------- precise
+#: A 3D pair's pass: :func:`track` each UAV in 3D, :func:`_pass_fused` both in one call.
+SPACE = PassFlight(track=track, in_one_call=_pass_fused)
+
+
 def _fly_precise(uavs, required_separation_m, rtol=RTOL, samples=SAMPLES):
     """Both UAVs in 3D by DOP853 (rtol 1e-12 unless told), events on the range rate."""
     from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)

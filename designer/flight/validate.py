@@ -98,7 +98,7 @@ class Validation:
                    tangency_ok=False)
 
 
-class _Scale:
+class Scale:
     """The scaled variables of a pair: origin, frame velocity, length and time units."""
 
     def __init__(self, uavs):
@@ -161,10 +161,10 @@ def fly(uavs, required_separation_m, *, samples_per_s=20.0, method="rk4"):
             return Validation.failed(f"the forward simulation cannot fly UAV {name}: its design "
                                      f"has numbers that are not finite (or a negative t_reach)",
                                      required_separation_m)
-    sc = _Scale(uavs)
+    sc = Scale(uavs)
     required = float(required_separation_m)
     r_s = required / sc.length
-    flown, unc, failed = guarded(lambda: _fly_rk4(sc, r_s) if method == "rk4"
+    flown, unc, failed = guarded(lambda: fly_rk4(sc, r_s) if method == "rk4"
                                  else _fly_precise(sc, samples_per_s, r_s), required)
     if failed is not None:
         return failed
@@ -199,10 +199,10 @@ def screen(uavs, required_separation_m):
     """
     if any(not u.finite() or u.t_reach_s < 0 for u in uavs):
         return None
-    sc = _Scale(uavs)
+    sc = Scale(uavs)
     try:
         with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
-            flown = _pass_rk4(sc, SCREEN_STEPS, inner=False)
+            flown = pass_rk4(sc, SCREEN_STEPS, inner=False)
     except (ValueError, FloatingPointError, OverflowError, ZeroDivisionError, RuntimeError):
         return None
     err = flown.separation * sc.length / float(required_separation_m) - 1.0
@@ -214,16 +214,16 @@ def _stops(su):
     return sorted({0.0, *(u.t_reach_s for u in su if u.gains is not None)})
 
 
-def _fly_rk4(sc, r_s, track=None, fused=None):
+def fly_rk4(sc, r_s, *, flight=None):
     """Multiply the steps (by 2 or 4, as the error predicts) until two flights agree; (the
-    finer _Flown, uncertainty). ``track``, ``fused``: how a UAV is flown and the pass in one
-    call (:func:`_pass_rk4`; :mod:`designer.flight.space` passes its own, mapped to 3D)."""
+    finer _Flown, uncertainty). ``flight``: how the pass is flown (:class:`PassFlight`;
+    :data:`PLANAR` by default, :mod:`designer.flight.space` has its own, mapped to 3D)."""
     n_prev = RK4_START // 2
     n = RK4_START
     # only compared: never the answer
-    prev = _pass_rk4(sc, n_prev, inner=False, track=track, fused=fused)
+    prev = pass_rk4(sc, n_prev, inner=False, flight=flight)
     while True:
-        cur = _pass_rk4(sc, n, track=track, fused=fused)
+        cur = pass_rk4(sc, n, flight=flight)
         k = n // n_prev  # the grids are nested: every k-th node of the finer is the coarser's
         n_seg = max(len(_stops(sc.uavs)) - 1, 1)
         rounding = ROUNDING_ULPS * np.finfo(float).eps * math.sqrt(n * n_seg) / r_s
@@ -247,7 +247,7 @@ def _fly_rk4(sc, r_s, track=None, fused=None):
 SUBSTEPS = rk4.SUBSTEPS
 
 
-def _track(sc, i, grids, ts, inner=True):
+def track(sc, i, grids, ts, inner=True):
     """UAV i on the nodes ts: scaled positions and velocities (2, k); and on the nodes and
     the interior points of each step (``inner``; else on the nodes alone): times, overloads
     (scaled V |dpsi/dt|) and world speeds (None without ``inner`` for a UAV under the law);
@@ -291,24 +291,33 @@ def law_then_held(prm, state, grids, ts, t_reach, *, inner=False):
     return law, t_all, rates, pos, vel
 
 
-def _pass_rk4(sc, n, inner=True, track=None, fused=None):
-    """The pass of an RK4 flight of n steps per segment (scaled). Without ``inner`` a flight
-    only compared with a finer one: its separation and node overloads (the same either
-    way), no peaks or speeds (None). ``track(sc, i, grids, ts, inner)`` flies UAV i
-    (default :func:`_track`); positions of any dimension. ``fused(sc, n, inner)``: the same
-    pass in one call, or None where it cannot fly it (default :func:`_pass_fused` with the
-    default track, none with another: then the two tracks in numpy)."""
-    if fused is None and track is None:
-        fused = _pass_fused
-    if fused is not None and n in passes.PASS_STEPS:
-        flown = fused(sc, n, inner)
+@dataclass(frozen=True)
+class PassFlight:
+    """How a pair's RK4 pass is flown: ``in_one_call(sc, n, inner)`` both UAVs and the
+    measures in one CasADi call (:mod:`designer.flight.passes`; None where it cannot: a UAV
+    flying straight, no t_reach, the range rate turning in more than one step), else
+    ``track(sc, i, grids, ts, inner)`` each UAV, measured in numpy (:func:`pass_rk4`)."""
+
+    track: object
+    in_one_call: object
+
+
+def pass_rk4(sc, n, *, inner=True, flight=None, one_call=True):
+    """The pass of an RK4 flight of n steps per segment (scaled), flown as ``flight`` says
+    (:class:`PassFlight`, :data:`PLANAR` by default): in one call where n is one of
+    :data:`designer.flight.passes.PASS_STEPS` and the call can fly it (and ``one_call``),
+    else as two tracks measured in numpy (the same numbers to rounding: tests). Without
+    ``inner`` a flight only compared with a finer one: its separation and node overloads
+    (the same either way), no peaks or speeds (None). Positions of any dimension."""
+    flight = flight or PLANAR
+    if one_call and n in passes.PASS_STEPS:
+        flown = flight.in_one_call(sc, n, inner)
         if flown is not None:
             return flown
-    track = track or _track
     stops = _stops(sc.uavs)
     grids = [rk4.cosine_grid(a, b, n) for a, b in zip(stops[:-1], stops[1:], strict=True)]
     ts = np.concatenate([np.array([0.0])] + [g[1:] for g in grids])
-    tracks = [track(sc, i, grids, ts, inner) for i in range(2)]
+    tracks = [flight.track(sc, i, grids, ts, inner) for i in range(2)]
     r = tracks[0][0] - tracks[1][0]
     r_dot = tracks[0][1] - tracks[1][1]
     sep, t_min = _closest(ts, r, r_dot)
@@ -321,7 +330,7 @@ def _pass_rk4(sc, n, inner=True, track=None, fused=None):
 
 
 def _pass_fused(sc, n, inner):
-    """:func:`_pass_rk4` of two planar UAVs under the law in one call
+    """:func:`pass_rk4` of two planar UAVs under the law in one call
     (:func:`designer.flight.passes.fly_pass`: the same flight and measures); None when a UAV
     flies straight (or has no t_reach), or when the range rate turns from - to + in more
     than one step (the caller's numpy path solves each step's cubic)."""
@@ -330,6 +339,10 @@ def _pass_fused(sc, n, inner):
         return None
     out, nodes = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, n, inner=inner)
     return fused_flown(out, nodes, [u.t_reach_s for u in sc.uavs], n, inner)
+
+
+#: A planar pair's pass: :func:`track` each UAV, :func:`_pass_fused` both in one call.
+PLANAR = PassFlight(track=track, in_one_call=_pass_fused)
 
 
 def fused_flown(out, nodes, t_reach, n, inner):
@@ -356,7 +369,7 @@ def fused_flown(out, nodes, t_reach, n, inner):
     if inner:
         peaks = [out["peak_a"], out["peak_b"]]
         speeds = [[out["slow_a"], out["fast_a"]], [out["slow_b"], out["fast_b"]]]
-    # each UAV's overloads on the nodes it flies under the law, as _track has them: the
+    # each UAV's overloads on the nodes it flies under the law, as track has them: the
     # segments that end by its t_reach (counted by index, as law_then_held counts them)
     ends = sorted(set(t_reach))
     lengths = [n * (ends.index(t) + 1) + 1 for t in t_reach]
@@ -422,27 +435,8 @@ def _cubic_min(t0, t1, r0, r1, v0, v1):
     return math.sqrt(max(vals[j], 0.0)), float(t0 + h * cands[j])
 
 
-def _peak(ts, n):
-    """Largest of the node values, refined by the parabola through its neighbours."""
-    k = int(np.argmax(n))
-    if 0 < k < n.size - 1:
-        return peak_of_three(*ts[k - 1:k + 2].tolist(), *n[k - 1:k + 2].tolist())
-    return float(n[k])
-
-
-def peak_of_three(t0, t1, t2, y0, y1, y2):
-    """y1, the largest of three samples (at t0 < t1 < t2), or the top of the parabola
-    through them when that is higher and between t0 and t2 (floats)."""
-    peak = y1
-    den = (t0 - t1) * (t0 - t2) * (t1 - t2)
-    if den != 0.0:
-        A = (t2 * (y1 - y0) + t1 * (y0 - y2) + t0 * (y2 - y1)) / den
-        B = (t2 ** 2 * (y0 - y1) + t1 ** 2 * (y2 - y0) + t0 ** 2 * (y1 - y2)) / den
-        if A < 0.0:
-            tv = -B / (2 * A)
-            if t0 <= tv <= t2:
-                peak = max(peak, y1 + A * (tv - t1) ** 2 + (2 * A * t1 + B) * (tv - t1))
-    return peak
+_peak = rk4.peak
+peak_of_three = rk4.peak_of_three
 
 
 # ----------------------------------------------------------------------------- precise

@@ -35,9 +35,8 @@ def _flown(u):
         return SpaceUav(position_m=u.initial_position_m,
                         initial_velocity_mps=u.initial_velocity_mps,
                         max_overload_g=u.max_overload_g)
-    g = u.gains
     return SpaceUav(position_m=u.initial_position_m, initial_velocity_mps=u.initial_velocity_mps,
-                    max_overload_g=u.max_overload_g, gains=(g.N, g.b0, g.b1, g.c),
+                    max_overload_g=u.max_overload_g, gains=u.gains,
                     aim_point_m=u.aim_point_m, frame_velocity_mps=u.frame_velocity_mps,
                     relative_speed_mps=u.relative_speed_mps, theta0_rad=u.theta0_rad,
                     t_reach_s=u.t_reach_s, plane_basis=tuple(u.plane_basis))
