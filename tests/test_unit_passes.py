@@ -19,6 +19,7 @@ from designer import Scenario, design
 from designer.flight import passes
 from designer.flight import validate as V
 from designer.flight.kinematics import FlownUav
+from models.law import OffsetGains
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -110,11 +111,7 @@ def _perturbed(seed):
     for _ in range(400):
         uavs = []
         for u in flown:
-            N, b0, b1, c = u.gains
-            uavs.append(replace(u, gains=(N * (1 + 0.3 * rng.standard_normal()),
-                                          b0 * (1 + rng.standard_normal()),
-                                          abs(b1 * (1 + 0.5 * rng.standard_normal())),
-                                          c + 0.05 * rng.standard_normal()),
+            uavs.append(replace(u, gains=_perturbed(OffsetGains.of(u.gains), rng),
                                 t_reach_s=u.t_reach_s * (1 + 0.3 * rng.uniform(-1, 1))))
         sc = V.Scale(uavs)
         out, _ = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, 64, inner=False)
@@ -353,6 +350,14 @@ def test_a_3d_least_range_inside_a_step_is_found_on_its_cubic(t_reach, inner):
     _same(new, old)
 
 
+def _perturbed(g, rng):
+    """The gains g perturbed at random (N, b0, b1, c in turn)."""
+    return OffsetGains(N=g.N * (1 + 0.3 * rng.standard_normal()),
+                       b0=g.b0 * (1 + rng.standard_normal()),
+                       b1=abs(g.b1 * (1 + 0.5 * rng.standard_normal())),
+                       c=g.c + 0.05 * rng.standard_normal())
+
+
 def test_a_3d_pass_whose_range_rate_turns_twice_is_measured_on_the_two_tracks():
     from dataclasses import replace as copy
 
@@ -361,10 +366,7 @@ def test_a_3d_pass_whose_range_rate_turns_twice_is_measured_on_the_two_tracks():
     uavs = _space_uavs("space_climb_through")
     rng = np.random.default_rng(3)
     for _ in range(400):
-        trial = [copy(u, gains=(u.gains[0] * (1 + 0.3 * rng.standard_normal()),
-                                u.gains[1] * (1 + rng.standard_normal()),
-                                abs(u.gains[2] * (1 + 0.5 * rng.standard_normal())),
-                                u.gains[3] + 0.05 * rng.standard_normal()),
+        trial = [copy(u, gains=_perturbed(OffsetGains.of(u.gains), rng),
                       t_reach_s=u.t_reach_s * rng.uniform(1.5, 4.0)) for u in uavs]
         sc = space.Scale(trial)
         out, _ = passes.fly_pass_space(sc.uavs, 64, inner=False)

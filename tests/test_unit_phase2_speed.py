@@ -270,7 +270,7 @@ def _dop853_phase1(fl, t_law):
     and path length at t_law, the aim distance)."""
     from scipy.integrate import solve_ivp
 
-    N, b0, b1, c = fl.gains
+    N, b0, b1, c = (fl.gains.as_dict()[k] for k in ("N", "b0", "b1", "c"))
     a, w, V = (np.asarray(fl.aim_point_m), np.asarray(fl.frame_velocity_mps),
                fl.relative_speed_mps)
     L = float(np.hypot(*(a - fl.position_m)))

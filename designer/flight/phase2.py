@@ -437,6 +437,13 @@ def fly_phase2(position_m, speed_mps, gains, theta0_rad, target_m, switch_time_s
                 flown = None
     if flown is not None:
         return _result(law, flown, switch_time_s, name)
+    return _fly_precise(law, y0, t_max, switch_time_s, name, samples_per_s if track else None)
+
+
+def _fly_precise(law, y0, t_max, switch_time_s, name, samples_per_s):
+    """Phase 2 by DOP853 with events (module docstring): the Phase2Flight, its track with
+    ``samples_per_s`` (None: no track, the numbers of a track of no samples)."""
+    track = samples_per_s is not None
     legs = _legs(law, y0, t_max, name)
     # without a track the numbers of a track of no samples (the solver's nodes and 8 more)
     ts, ys, vel, chi, n_g = _sampled(law, legs, samples_per_s if track else 0.0)

@@ -139,7 +139,7 @@ def _flown(fl, designs):
         g, s = d.geometry, d.solution
         out.append(SpaceUav(position_m=fl.p[i], initial_velocity_mps=fl.v[i],
                             max_overload_g=fl.limits[i],
-                            gains=(s.gains.N, s.gains.b0, s.gains.b1, s.gains.c),
+                            gains=s.gains,
                             aim_point_m=g.aim_point_m, frame_velocity_mps=g.frame_velocity_mps,
                             relative_speed_mps=g.relative_speed_mps, theta0_rad=g.theta0_rad,
                             t_reach_s=s.t_reach_s, plane_basis=basis))

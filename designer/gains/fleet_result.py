@@ -183,7 +183,7 @@ class FleetResult:
             g = u.gains
             out.append(SpaceUav(position_m=u.initial_position_m,
                                 initial_velocity_mps=u.initial_velocity_mps,
-                                max_overload_g=u.max_overload_g, gains=(g.N, g.b0, g.b1, g.c),
+                                max_overload_g=u.max_overload_g, gains=g,
                                 aim_point_m=u.aim_point_m,
                                 frame_velocity_mps=u.frame_velocity_mps,
                                 relative_speed_mps=u.relative_speed_mps,

@@ -70,9 +70,8 @@ def uav_record(uav, d: UavDesign | None = None, *, message="flies straight: no c
 
 def _flown(d: UavDesign, uav):
     g, s = d.geometry, d.solution
-    gains = None if s.gains is None else (s.gains.N, s.gains.b0, s.gains.b1, s.gains.c)
     return FlownUav(position_m=uav.position_m, initial_velocity_mps=uav.velocity_mps,
-                    max_overload_g=uav.max_overload_g, gains=gains, aim_point_m=g.aim_point_m,
+                    max_overload_g=uav.max_overload_g, gains=s.gains, aim_point_m=g.aim_point_m,
                     frame_velocity_mps=g.frame_velocity_mps,
                     relative_speed_mps=g.relative_speed_mps, theta0_rad=g.theta0_rad,
                     t_reach_s=s.t_reach_s if s.t_reach_s is not None else 0.0)

@@ -191,7 +191,7 @@ class UavRecord:
         g = self.gains
         return FlownUav(position_m=self.initial_position_m,
                         initial_velocity_mps=self.initial_velocity_mps,
-                        max_overload_g=float(self.max_overload_g), gains=(g.N, g.b0, g.b1, g.c),
+                        max_overload_g=float(self.max_overload_g), gains=g,
                         aim_point_m=self.aim_point_m, frame_velocity_mps=self.frame_velocity_mps,
                         relative_speed_mps=float(self.relative_speed_mps),
                         theta0_rad=float(self.theta0_rad), t_reach_s=float(self.t_reach_s))

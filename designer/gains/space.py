@@ -57,7 +57,7 @@ def _flown(d, uav, basis):
     g, s = d.geometry, d.solution
     return SpaceUav(position_m=uav.position_m, initial_velocity_mps=uav.velocity_mps,
                     max_overload_g=uav.max_overload_g,
-                    gains=(s.gains.N, s.gains.b0, s.gains.b1, s.gains.c),
+                    gains=s.gains,
                     aim_point_m=g.aim_point_m, frame_velocity_mps=g.frame_velocity_mps,
                     relative_speed_mps=g.relative_speed_mps, theta0_rad=g.theta0_rad,
                     t_reach_s=s.t_reach_s, plane_basis=basis)

@@ -81,7 +81,7 @@ def phase2_uav(at, gains, t_reach_s, max_overload_g):
     v = at["speed_mps"] * (np.cos(at["psi0_rad"]) * at["plane_basis"][0]
                            + np.sin(at["psi0_rad"]) * at["plane_basis"][1])
     return SpaceUav(position_m=p, initial_velocity_mps=v, max_overload_g=max_overload_g,
-                    gains=(gains.N, gains.b0, gains.b1, gains.c), aim_point_m=target,
+                    gains=gains, aim_point_m=target,
                     frame_velocity_mps=np.zeros(len(p)), relative_speed_mps=at["speed_mps"],
                     theta0_rad=at["theta0_rad"], t_reach_s=float(t_reach_s),
                     plane_basis=at["plane_basis"])
