@@ -8,6 +8,7 @@ import pytest
 
 from designer.flight import rk4
 from models import angles
+from models.law import OffsetGains, OffsetLaw
 
 
 def test_angle_branches_of_one_number_are_numpys_bits():
@@ -35,8 +36,9 @@ def test_angle_branches_of_one_number_are_numpys_bits():
 @pytest.mark.parametrize("n", [1, 48, 64, 100])
 def test_track_rates_are_the_laws_at_the_nodes_and_inside_the_steps(n):
     rng = np.random.default_rng(n)
-    prm = np.r_[rng.uniform(2.0, 6.0), rng.uniform(-0.3, 0.3), rng.uniform(0.05, 2.0),
-                rng.uniform(-0.3, 0.3), 1.0, rng.uniform(-0.2, 0.2, 2), 0.3, 0.02]
+    gains = OffsetGains(rng.uniform(2.0, 6.0), rng.uniform(-0.3, 0.3), rng.uniform(0.05, 2.0),
+                        rng.uniform(-0.3, 0.3))
+    prm = np.array(OffsetLaw(gains, 1.0, rng.uniform(-0.2, 0.2, 2), (0.3, 0.02)).params())
     state = np.r_[rng.uniform(-1.0, -0.5), rng.uniform(-0.1, 0.1), rng.uniform(-0.2, 0.2)]
     ts = rk4.cosine_grid(0.0, rng.uniform(0.5, 0.95), n)
     law = rk4.fly_law(prm, state, ts)

@@ -20,7 +20,14 @@ import pytest
 
 from designer.flight import phase2 as P
 from designer.flight import rk4
-from models.law import G0
+from models.law import G0, OffsetGains, OffsetLaw
+
+
+def _prm(N, b0, b1, c, w=(0.0, 0.0), *extra):
+    """The flat parameters (rk4.PARAMS) of a scaled law of speed 1 aimed at the origin, with
+    ``extra`` after them (a path flight's w_n)."""
+    law = OffsetLaw(OffsetGains(N, b0, b1, c), 1.0, w, (0.0, 0.0))
+    return np.array([*law.params(), *extra])
 
 
 def _args(p2):
@@ -150,7 +157,7 @@ def _event_cases(designed):
         L = float(np.hypot(*(np.asarray(p2.target_m) - p2.position_at_switch_m)))
         T_u = L / p2.speed_mps
         g = p2.gains
-        prm = np.array([g.N, g.b0, g.b1 * T_u, g.c, 1.0, 0.0, 0.0, 0.0, 0.0])
+        prm = _prm(g.N, g.b0, g.b1 * T_u, g.c)
         y0 = np.r_[(np.asarray(p2.position_at_switch_m) - p2.target_m) / L, p2.theta0_rad]
         r_T = p2.terminal_fraction
         ts = rk4.cosine_grid(0.0, p2.t_reach_s / T_u, 256)
@@ -158,8 +165,8 @@ def _event_cases(designed):
         j = int(np.flatnonzero(np.hypot(st[0], st[1])[1:] <= r_T)[0]) + 1
         out.append((ts[j - 1], ts[j], st[:, j - 1], prm, r_T, True))
     y0 = np.array([-1.0, 0.05, 0.05])
-    for prm, terminal in ((np.array([3.0, 0.4, 1.0, 0.3, 1.0, 0.0, 0.0, 0.0, 0.0]), True),
-                          (np.array([0.0, 0.4, 1.0, 0.5, 1.0, 0.0, 0.0, 0.0, 0.0]), False)):
+    for prm, terminal in ((_prm(3.0, 0.4, 1.0, 0.3), True),
+                          (_prm(0.0, 0.4, 1.0, 0.5), False)):
         ts = rk4.cosine_grid(0.0, 2.0, 64)
         st = rk4.fly_law(prm, y0, ts)
         vx, vy, _ = rk4.law_rates(ts, st[0], st[1], st[2], prm)
@@ -200,7 +207,7 @@ def test_event_not_done_in_its_iterations_is_finished_by_more(monkeypatch):
     not done; with phase2.SECANT_MOST it ends where the default does, bit for bit (the
     iterations after the bracket closed leave every number). A phase 2 whose compiled
     secant never suffices is finished so: the same flight (to 1e-15 of its time unit)."""
-    prm = np.array([3.0, 0.4, 1.0, -0.2, 1.0, 0.0, 0.0, 0.0, 0.0])
+    prm = _prm(3.0, 0.4, 1.0, -0.2)
     y0 = np.array([-1.0, 0.05, 0.05])
     ts = rk4.cosine_grid(0.0, 1.0, 8)
     st = rk4.fly_law(prm, y0, ts)
@@ -318,7 +325,7 @@ def test_eighth_order_tableau_and_its_order():
     for c, row in zip(rk4.DP8_C, rk4.DP8_A, strict=True):
         assert abs(sum(a for _, a in row) - c) <= 1e-14
     assert abs(sum(a for _, a in rk4.DP8_B) - 1.0) <= 1e-14
-    prm = np.array([3.0, 0.4, 1.0, -0.2, 1.0, 0.1, -0.05, 0.0, 0.0])
+    prm = _prm(3.0, 0.4, 1.0, -0.2, (0.1, -0.05))
     y0 = np.array([-1.0, 0.05, 0.05, 0.0])
     ref = rk4.fly_law(prm, y0, rk4.cosine_grid(0.0, 0.9, 4096))[:, -1]
     err = {n: np.max(np.abs(rk4.fly_rk8(prm, y0, rk4.cosine_grid(0.0, 0.9, n))[:, -1] - ref))
@@ -332,7 +339,7 @@ def test_rk8_flight_in_chunks_is_one_flight():
     same numbers, bit for bit, as the one n-step mapaccum in the virtual machine."""
     from designer.calls import Evaluator
 
-    prm = np.array([3.0, 0.4, 1.0, -0.2, 1.0, 0.1, -0.05, 0.0, 0.0, 0.0])
+    prm = _prm(3.0, 0.4, 1.0, -0.2, (0.1, -0.05), 0.0)
     y0 = np.array([-1.0, 0.05, 0.05, 0.0])
     ts = rk4.cosine_grid(0.0, 0.9, 24)
     out = rk4.fly_rk8(prm, y0, ts)

@@ -9,6 +9,7 @@ import pytest
 
 from designer.calls import Evaluator
 from designer.flight import rk4
+from models.law import OffsetGains, OffsetLaw
 
 
 def _inputs(n, path, seed):
@@ -16,8 +17,9 @@ def _inputs(n, path, seed):
     m = 4 if path else 3
     state = np.r_[rng.uniform(-1.0, -0.5), rng.uniform(-0.1, 0.1), rng.uniform(-0.2, 0.2),
                   [0.0][: m - 3]]
-    prm = np.r_[rng.uniform(2.0, 6.0), rng.uniform(-0.3, 0.3), rng.uniform(0.05, 2.0),
-                rng.uniform(-0.3, 0.3), 1.0, rng.uniform(-0.2, 0.2, 2), 0.0, 0.0,
+    gains = OffsetGains(rng.uniform(2.0, 6.0), rng.uniform(-0.3, 0.3), rng.uniform(0.05, 2.0),
+                        rng.uniform(-0.3, 0.3))
+    prm = np.r_[OffsetLaw(gains, 1.0, rng.uniform(-0.2, 0.2, 2), (0.0, 0.0)).params(),
                 [rng.uniform(0.0, 0.3)][: m - 3]]  # a path flight's w_n
     ts = rk4.cosine_grid(0.0, rng.uniform(0.5, 0.95), n)
     return np.concatenate([state, prm]), np.vstack([ts[:-1], np.diff(ts)])
