@@ -111,7 +111,7 @@ def _perturbed(seed):
     for _ in range(400):
         uavs = []
         for u in flown:
-            uavs.append(replace(u, gains=_perturbed(OffsetGains.of(u.gains), rng),
+            uavs.append(replace(u, gains=_perturbed_gains(OffsetGains.of(u.gains), rng),
                                 t_reach_s=u.t_reach_s * (1 + 0.3 * rng.uniform(-1, 1))))
         sc = V.Scale(uavs)
         out, _ = passes.fly_pass(sc.uavs, sc.length / sc.time, sc.frame, 64, inner=False)
@@ -350,7 +350,7 @@ def test_a_3d_least_range_inside_a_step_is_found_on_its_cubic(t_reach, inner):
     _same(new, old)
 
 
-def _perturbed(g, rng):
+def _perturbed_gains(g, rng):
     """The gains g perturbed at random (N, b0, b1, c in turn)."""
     return OffsetGains(N=g.N * (1 + 0.3 * rng.standard_normal()),
                        b0=g.b0 * (1 + rng.standard_normal()),
@@ -366,7 +366,7 @@ def test_a_3d_pass_whose_range_rate_turns_twice_is_measured_on_the_two_tracks():
     uavs = _space_uavs("space_climb_through")
     rng = np.random.default_rng(3)
     for _ in range(400):
-        trial = [copy(u, gains=_perturbed(OffsetGains.of(u.gains), rng),
+        trial = [copy(u, gains=_perturbed_gains(OffsetGains.of(u.gains), rng),
                       t_reach_s=u.t_reach_s * rng.uniform(1.5, 4.0)) for u in uavs]
         sc = space.Scale(trial)
         out, _ = passes.fly_pass_space(sc.uavs, 64, inner=False)
