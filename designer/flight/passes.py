@@ -57,6 +57,7 @@ from designer.flight.rk4 import (
     grid_steps,
     law_rates,
     peak_of_three,
+    range_terms,
     step_from_rates,
 )
 
@@ -177,10 +178,7 @@ def _node(v, t, dim):
         out.append(sel(t <= tr, v[f"n_{i}"], 0.0))
     r = tuple(a - b for a, b in zip(pos[0], pos[1], strict=True))
     w = tuple(a - b for a, b in zip(vel[0], vel[1], strict=True))
-    sq, g = r[0] * r[0], r[0] * w[0]
-    for j in range(1, dim):
-        sq = sq + r[j] * r[j]
-        g = g + r[j] * w[j]
+    sq, g = range_terms(r, w)
     better = sq < v["sq"]
     v["sq"], v["t_sq"] = sel(better, sq, v["sq"]), sel(better, t, v["t_sq"])
     turn = ca.logic_and(v["g_prev"] < 0.0, g >= 0.0)

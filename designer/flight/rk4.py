@@ -671,6 +671,17 @@ LEG_OUT = ("found", "kind", "done", "h", "x", "y", "theta", "vx", "vy", "theta_d
 LEG_PEAK_OUT = ("bt", "bn", "pt", "pn", "has_prev", "nt", "nn", "has_next", "sum")
 
 
+def range_terms(r, w):
+    """|r|^2 and r . w (half the rate of |r|^2) of the separation r and its rate w (their
+    components in axis order: numpy rows (dim, k), or CasADi symbols), summed in that order:
+    what a pass measures at each node, in numpy and in one call (designer.flight.passes)."""
+    sq, g = r[0] * r[0], r[0] * w[0]
+    for i in range(1, len(r)):
+        sq = sq + r[i] * r[i]
+        g = g + r[i] * w[i]
+    return sq, g
+
+
 def _where(cond, a, b):
     """a where ``cond``, else b: ``casadi.if_else`` on symbols, a branch on floats."""
     if isinstance(cond, (ca.SX, ca.MX)):

@@ -381,10 +381,7 @@ def _closest(ts, r, r_dot):
     """Least |r| (and when) over the nodes, each step's cubic interpolant where the range
     rate turns from - to +, and the straight tail after the last node (closed form); r and
     r_dot of shape (dim, k), any dimension."""
-    sq, g = r[0] * r[0], r[0] * r_dot[0]  # |r|^2 and d(|r|^2 / 2)/dt
-    for i in range(1, r.shape[0]):
-        sq = sq + r[i] * r[i]
-        g = g + r[i] * r_dot[i]
+    sq, g = rk4.range_terms(r, r_dot)  # |r|^2 and d(|r|^2 / 2)/dt
     k = int(np.argmin(sq))
     best = (math.sqrt(sq[k]), float(ts[k]))
     for j in np.flatnonzero((g[:-1] < 0.0) & (g[1:] >= 0.0)):
