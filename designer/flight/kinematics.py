@@ -14,6 +14,7 @@ theta_dot = (d x d_dot) / |d|^2 with d = P - x.
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -66,6 +67,10 @@ class FlownUav:
 
     def law(self):
         """The UAV's law (:class:`models.law.OffsetLaw`, in this UAV's units)."""
+        return self._law
+
+    @cached_property
+    def _law(self):  # built once a UAV: the flights ask for it at every evaluation
         return OffsetLaw(gains=OffsetGains.of(self.gains), speed=self.relative_speed_mps,
                          frame_velocity=tuple(self.frame_velocity_mps),
                          aim_point=tuple(self.aim_point_m), t_reach=self.t_reach_s)

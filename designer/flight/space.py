@@ -32,6 +32,7 @@ two ways: by default its plane coordinates by RK4 with the path length as a four
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -86,6 +87,13 @@ class SpaceUav:
     def law(self, *, columns=False):
         """The UAV's law (:class:`models.law.OffsetLaw` of its plane basis, world vectors;
         with ``columns`` the vectors as (dim, 1) columns, for arrays of states)."""
+        return self._laws[columns]
+
+    @cached_property
+    def _laws(self):  # built once a UAV: the flights ask for it at every evaluation
+        return {False: self._law(False), True: self._law(True)}
+
+    def _law(self, columns):
         def vec(x):
             x = np.asarray(x, dtype=float)
             return x[:, None] if columns else x
