@@ -9,6 +9,7 @@ import pytest
 
 from designer.calls import Evaluator
 from designer.flight import rk4
+from models.law import OffsetGains, OffsetLaw
 
 
 def _inputs(n, path, seed):
@@ -16,8 +17,9 @@ def _inputs(n, path, seed):
     m = 4 if path else 3
     state = np.r_[rng.uniform(-1.0, -0.5), rng.uniform(-0.1, 0.1), rng.uniform(-0.2, 0.2),
                   [0.0][: m - 3]]
-    prm = np.r_[rng.uniform(2.0, 6.0), rng.uniform(-0.3, 0.3), rng.uniform(0.05, 2.0),
-                rng.uniform(-0.3, 0.3), 1.0, rng.uniform(-0.2, 0.2, 2), 0.0, 0.0,
+    gains = OffsetGains(rng.uniform(2.0, 6.0), rng.uniform(-0.3, 0.3), rng.uniform(0.05, 2.0),
+                        rng.uniform(-0.3, 0.3))
+    prm = np.r_[OffsetLaw(gains, 1.0, rng.uniform(-0.2, 0.2, 2), (0.0, 0.0)).params(),
                 [rng.uniform(0.0, 0.3)][: m - 3]]  # a path flight's w_n
     ts = rk4.cosine_grid(0.0, rng.uniform(0.5, 0.95), n)
     return np.concatenate([state, prm]), np.vstack([ts[:-1], np.diff(ts)])
@@ -26,7 +28,7 @@ def _inputs(n, path, seed):
 @pytest.mark.parametrize("n", [16, 64, 256])
 @pytest.mark.parametrize("path", [False, True])
 def test_expanded_flight_is_the_same_bits(n, path):
-    f = rk4._step_function(path).mapaccum("m", n)
+    f = rk4.chunk_function(n, path=path)
     acc, th = _inputs(n, path, n + path)
     a = Evaluator(f)(acc, th)[0]
     b = Evaluator(f.expand())(acc, th)[0]
@@ -44,14 +46,12 @@ def test_flight_function_expands_after_its_uses_and_keeps_the_numbers(monkeypatc
     monkeypatch.setattr(calls, "_LIBRARY", [None])
     n = 48
     acc, th = _inputs(n, False, 7)
-    rk4._FLIGHTS.pop((n, False), None)  # a fresh flight function, whatever flew before
-    flight = rk4.flight_function(n)
+    flight = rk4.Flight(n, False)  # a fresh flight function, whatever flew before
     assert flight.uses == 0 and not flight.expanded
     outs = [flight(acc, th)[0] for _ in range(rk4.EXPAND_AFTER + 1)]
     assert flight.expanded
     for o in outs[1:]:
         assert np.array_equal(o, outs[0])
-    rk4._FLIGHTS.pop((n, False))  # not left to later tests as the VM's
 
 
 def test_evaluator_refuses_a_transposed_or_misshaped_argument():
@@ -59,7 +59,7 @@ def test_evaluator_refuses_a_transposed_or_misshaped_argument():
     same number of entries and would silently fly another flight: it is refused, as an
     ordinary CasADi call refuses it."""
     n = 16
-    f = Evaluator(rk4._step_function(False).mapaccum("m", n))
+    f = Evaluator(rk4.chunk_function(n))
     acc, th = _inputs(n, False, 3)
     f(acc, th)
     f(acc, np.ravel(th, order="F"))

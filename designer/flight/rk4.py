@@ -19,30 +19,22 @@ import casadi as ca
 import numpy as np
 
 from designer.calls import Evaluator, kernel, trusted
-from models.law import heading_rate, offset_heading
+from models.law import OffsetLaw
 
 try:  # numpy ufuncs on CasADi symbols return CasADi expressions (models/ is written so)
     ca.GlobalOptions.setNumpyMode(-1)
 except AttributeError:  # pragma: no cover - older CasADi has the legacy behaviour only
     pass
 
-#: Parameters of one UAV's law, in this order: gains, relative speed, frame velocity, aim
-#: point at t = 0 (all scaled).
-PARAMS = ("N", "b0", "b1", "c", "V", "wx", "wy", "ax", "ay")
+#: Parameters of one UAV's law, in this order (models.law.OffsetLaw.params): gains,
+#: relative speed, frame velocity, aim point at t = 0 (all scaled).
+PARAMS = OffsetLaw.PARAMS
 
 
 def law_rates(t, x, y, theta, prm):
-    """(vx, vy, theta_dot) of a UAV under the law at time t (docs/law.md, section 4).
-
-    ``v = w + V (cos psi, sin psi)``, ``psi = N theta + c + b0 exp(-b1 t)`` (eq. (4)); the
-    line to the aim point is ``d = a + w t - x`` and its rate ``w - v``.
-    """
-    N, b0, b1, c, V, wx, wy, ax, ay = (prm[i] for i in range(len(PARAMS)))
-    psi = offset_heading(theta, t, N, b0, b1, c)
-    cx, cy = V * np.cos(psi), V * np.sin(psi)
-    dx, dy = ax + wx * t - x, ay + wy * t - y
-    # d_dot = w - v = -(cx, cy)
-    return wx + cx, wy + cy, (dy * cx - dx * cy) / (dx * dx + dy * dy)
+    """(vx, vy, theta_dot) of a UAV under the law of the parameters ``prm`` at time t
+    (:meth:`models.law.OffsetLaw.rates`, docs/law.md, section 4)."""
+    return OffsetLaw.from_params(prm).rates(t, x, y, theta)
 
 
 def path_rates(t, x, y, theta, prm):
@@ -241,11 +233,12 @@ def _run_chunks(chunk, acc, th, n):
 #: than EXPAND_MOST steps are never expanded: the build grows with the steps (76 ms for 1024).
 EXPAND_AFTER = 300
 EXPAND_MOST = 256
-#: Largest flight of the compiled library (designer.compiled.CHUNK_POWERS).
+#: Largest flight of the compiled library: its flights are of 2**k steps, k in CHUNK_POWERS.
 CHUNK_MOST = 1024
+CHUNK_POWERS = range(CHUNK_MOST.bit_length())
 
 
-class _Flight:
+class Flight:
     """One n-step flight function, called on numpy arrays through its buffer."""
 
     def __init__(self, n, path):
@@ -266,7 +259,8 @@ class _Flight:
         if self.uses >= EXPAND_AFTER and not self.expanded and self.n <= EXPAND_MOST:
             self._call = Evaluator(self.mapaccum.expand())
             self.expanded = True
-        return self._call(acc, th)
+        # one step comes back as a flat column: always (len(acc), n), as the chunks give it
+        return [r.reshape(len(acc), self.n) for r in self._call(acc, th)]
 
 
 class _Tracks:
@@ -315,7 +309,7 @@ def flight_function(n, *, path=False):
     parameters after each step] (built once per n and process; :data:`EXPAND_AFTER`). With
     ``path`` the state carries the path length flown as a fourth entry."""
     if (n, path) not in _FLIGHTS:
-        _FLIGHTS[n, path] = _Flight(n, path)
+        _FLIGHTS[n, path] = Flight(n, path)
     return _FLIGHTS[n, path]
 
 
@@ -677,6 +671,59 @@ LEG_OUT = ("found", "kind", "done", "h", "x", "y", "theta", "vx", "vy", "theta_d
 LEG_PEAK_OUT = ("bt", "bn", "pt", "pn", "has_prev", "nt", "nn", "has_next", "sum")
 
 
+def range_terms(r, w):
+    """|r|^2 and r . w (half the rate of |r|^2) of the separation r and its rate w (their
+    components in axis order: numpy rows (dim, k), or CasADi symbols), summed in that order:
+    what a pass measures at each node, in numpy and in one call (designer.flight.passes)."""
+    sq, g = r[0] * r[0], r[0] * w[0]
+    for i in range(1, len(r)):
+        sq = sq + r[i] * r[i]
+        g = g + r[i] * w[i]
+    return sq, g
+
+
+def _where(cond, a, b):
+    """a where ``cond``, else b: ``casadi.if_else`` on symbols, a branch on floats."""
+    if isinstance(cond, (ca.SX, ca.MX)):
+        return ca.if_else(cond, a, b)
+    return a if cond else b
+
+
+def _both(a, b):
+    """a and b: ``casadi.logic_and`` on symbols, ``and`` on floats."""
+    if isinstance(a, (ca.SX, ca.MX)) or isinstance(b, (ca.SX, ca.MX)):
+        return ca.logic_and(a, b)
+    return bool(a) and bool(b)
+
+
+def peak_of_three(t0, t1, t2, y0, y1, y2, *, neighbours=True):
+    """y1, the largest of three samples (at t0 < t1 < t2), or the top of the parabola
+    through them when that is higher and between t0 and t2; y1 without ``neighbours`` (the
+    largest sample at an end of its scan). Floats, or CasADi symbols (the passes' and phase
+    2's scans refine their peaks with these same lines)."""
+    den = (t0 - t1) * (t0 - t2) * (t1 - t2)
+    ok = _both(neighbours, den != 0.0)
+    safe = _where(ok, den, 1.0)
+    A = (t2 * (y1 - y0) + t1 * (y0 - y2) + t0 * (y2 - y1)) / safe
+    B = (t2 ** 2 * (y0 - y1) + t1 ** 2 * (y2 - y0) + t0 ** 2 * (y1 - y2)) / safe
+    ok = _both(ok, A < 0.0)
+    tv = -B / (2 * _where(ok, A, -1.0))
+    ok = _both(ok, _both(t0 <= tv, tv <= t2))
+    if ok is False:  # floats: no top to compare (and none computed: it may overflow)
+        return y1
+    top = y1 + A * (tv - t1) ** 2 + (2 * A * t1 + B) * (tv - t1)
+    return _where(_both(ok, top > y1), top, y1)
+
+
+def peak(ts, n):
+    """Largest of the samples n at the times ts (arrays), refined by :func:`peak_of_three`
+    through its neighbours."""
+    k = int(np.argmax(n))
+    if 0 < k < n.size - 1:
+        return peak_of_three(*ts[k - 1:k + 2].tolist(), *n[k - 1:k + 2].tolist())
+    return float(n[k])
+
+
 def _scan_push(v, t_s, n_s, active):
     """The sample (t_s, n_s) into the scan ``v`` (a dict of :data:`_LEG_SCAN`) when
     ``active``: the first largest sample, with its neighbours (what
@@ -712,8 +759,8 @@ def step_from_rates(t, h, t_next, s0, k1, prm):
 
 
 def _turn_rate(theta_dot, t, prm):
-    """|N theta_dot - b0 b1 exp(-b1 t)| (models.law.heading_rate)."""
-    return ca.fabs(heading_rate(theta_dot, t, prm[0], prm[1], prm[2]))
+    """|d psi / dt| of the law of ``prm`` (models.law.OffsetGains.heading_rate)."""
+    return np.abs(OffsetLaw.from_params(prm).heading_rate(theta_dot, t))
 
 
 _LEG_STEPS = {}
@@ -898,3 +945,23 @@ def fly_leg_pair(prm, state0, T, r_T, *, pair=LEG_PAIR):
     acc[-1] = r_T
     out = _CHUNKS[key](acc, (T,))[0].tolist()
     return out[:len(LEG_OUT)], out[len(LEG_OUT):]
+
+
+def kernel_functions():
+    """The functions of this module the designer compiles (looked up by their names,
+    :func:`designer.calls.kernel`): the flights and tracks of 2**k steps (k in
+    :data:`CHUNK_POWERS`), phase 2's event, the eighth-order flights to the switch and the
+    switch's pair, and phase 2's legs."""
+    out = []
+    for path in (False, True):
+        out += [chunk_function(2**k, path=path) for k in CHUNK_POWERS]
+    for inner in (False, True):
+        out += [track_chunk_function(2**k, inner=inner) for k in CHUNK_POWERS]
+    out.append(event_function())  # phase 2's end (designer.flight.phase2)
+    # the eighth-order flights to the switch (designer.flight.tracks.state_at)
+    out += [rk8_chunk_function(2**k, path=True) for k in CHUNK_POWERS]
+    out.append(switch_function())  # its first two flights in one call
+    # phase 2's legs in one call each: the first two together, then the finer ones
+    out.append(leg_pair_function())
+    out += [leg_function(n, peak=True) for n in LEG_SIZES]
+    return out
