@@ -37,10 +37,8 @@ import casadi as ca
 
 from designer import calls
 from designer.flight import passes, rk4
-from designer.solver.transcription import STEPS, transcribe
+from designer.solver import transcription
 
-#: Flights compiled: 2**k steps for k in this range.
-CHUNK_POWERS = range(11)
 #: The compiler's flags: -O1 (-O2 compiles twice as long for no measurable gain here) and no
 #: floating-point contraction, so that the C gives the virtual machine's bits.
 CFLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
@@ -49,25 +47,10 @@ PARTS = 2
 
 
 def functions():
-    """The CasADi functions the library holds (their names are what
-    :func:`designer.calls.kernel` looks up)."""
-    tr = transcribe(STEPS)
-    out = [tr.square, tr.metrics]
-    for path in (False, True):
-        out += [rk4.chunk_function(2**k, path=path) for k in CHUNK_POWERS]
-    for inner in (False, True):
-        out += [rk4.track_chunk_function(2**k, inner=inner) for k in CHUNK_POWERS]
-    out.append(rk4.event_function())  # phase 2's end (designer.flight.phase2)
-    # the eighth-order flights to the switch (designer.flight.tracks.state_at)
-    out += [rk4.rk8_chunk_function(2**k, path=True) for k in CHUNK_POWERS]
-    out.append(rk4.switch_function())  # its first two flights in one call
-    # phase 2's legs in one call each: the first two together, then the finer ones
-    out.append(rk4.leg_pair_function())
-    out += [rk4.leg_function(n, peak=True) for n in rk4.LEG_SIZES]
-    # a pair's validation and screening passes, planar and 3D (designer.flight.passes)
-    out += [passes.pass_function(n, segments, inner=inner, dim=dim) for dim in (2, 3)
-            for n, inner in passes.PASS_KERNELS for segments in (1, 2)]
-    return out
+    """The CasADi functions the library holds: each module's ``kernel_functions()`` (their
+    names are what :func:`designer.calls.kernel` looks up)."""
+    return [*transcription.kernel_functions(), *rk4.kernel_functions(),
+            *passes.kernel_functions()]
 
 
 def content_key(fs):
