@@ -287,6 +287,9 @@ def test_importing_the_package_keeps_pythons_signal_handling():
     code = ("import signal, designer, designer.__main__\n"
             "print(signal.getsignal(signal.SIGINT) is signal.default_int_handler,"
             " signal.getsignal(signal.SIGTERM) == signal.SIG_DFL)\n")
+    # the child starts with SIGINT at its default, as from a terminal (a job started in the
+    # background of a shell inherits SIGINT ignored, and Python then keeps it ignored)
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=60)
+                       cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=60,
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert p.stdout.split() == ["True", "True"], p.stdout + p.stderr
