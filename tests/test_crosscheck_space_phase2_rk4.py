@@ -37,6 +37,7 @@ elsewhere arrival to 4e-8 s, path to 1.5e-6 m, positions to 3e-5 m); checked to 
 
 import math
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -245,7 +246,7 @@ def test_a_leg_the_rk4_cannot_fly_is_flown_by_dop853(designs, monkeypatch):
     fly_leg(u, t)
     assert calls == []  # an orthonormal basis: the RK4 leg
     e1, e2 = u.plane_basis
-    bent = SpaceUav(**{**u.__dict__, "plane_basis": (e1, e2 + 1e-6 * e1)})
+    bent = replace(u, plane_basis=(e1, e2 + 1e-6 * e1))
     out = fly_leg(bent, t)
     assert calls == [bent] and np.all(np.isfinite(out[0]))
     monkeypatch.setattr(space, "LEG_ACCURACY", 0.0)  # no flight of at most 1024 steps

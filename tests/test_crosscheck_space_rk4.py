@@ -40,6 +40,7 @@ tests/test_crosscheck_space.py (re-aimed at 5 km; the construction as printed, o
 
 import math
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -192,7 +193,7 @@ def test_aim_point_off_the_plane_is_flown_exactly(designs):
     moved = []
     for u in flown:
         n = np.cross(*u.plane_basis)
-        moved.append(SpaceUav(**{**u.__dict__, "aim_point_m": u.aim_point_m + 1e4 * n}))
+        moved.append(replace(u, aim_point_m=u.aim_point_m + 1e4 * n))
     fast, tight = fly(moved, req), fly(moved, req, **TIGHT)
     _agree(fast, tight, moved)
     assert fast.min_separation_m == pytest.approx(r.validation.min_separation_m, abs=1e-9 * req)
@@ -202,7 +203,7 @@ def test_a_basis_that_is_not_orthonormal_is_flown_precisely(designs):
     r = designs["space_vertical_head_on"]
     flown = flown_of(r)
     e1, e2 = flown[0].plane_basis
-    bent = [SpaceUav(**{**flown[0].__dict__, "plane_basis": (e1, e2 + 1e-6 * e1)}), flown[1]]
+    bent = [replace(flown[0], plane_basis=(e1, e2 + 1e-6 * e1)), flown[1]]
     v = fly(bent, r.validation.required_separation_m)
     assert v.success and v.steps == 0  # the DOP853 flight
 
