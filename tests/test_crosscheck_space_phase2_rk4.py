@@ -233,13 +233,13 @@ def test_a_leg_the_rk4_cannot_fly_is_flown_by_dop853(designs, monkeypatch):
     import designer.flight.space as space
 
     calls = []
-    real = space._leg_precise
+    real = space.leg_precise
 
     def recorded(*args, **kw):
         calls.append(args[0])
         return real(*args, **kw)
 
-    monkeypatch.setattr(space, "_leg_precise", recorded)
+    monkeypatch.setattr(space, "leg_precise", recorded)
     r = designs["space_climb_through"]
     u = phase1_of(r.uavs[0])
     t = float(u.t_reach_s)

@@ -478,7 +478,7 @@ def fly_leg(u: SpaceUav, t_end_s, *, target_m=None, method="rk4", rtol=RTOL, sam
             out = None
         if out is not None:
             return out
-    return _leg_precise(u, t_end_s, rtol, samples)
+    return leg_precise(u, t_end_s, rtol, samples)
 
 
 #: The RK4 leg doubles its steps (64, then 256, then by 2 or 4 as the error predicts, to at
@@ -574,7 +574,7 @@ def _leg_law(prm, y0, t_law, want_peak):
     return end, max(_peak(t_all, n_all), float(np.max(nodes)))
 
 
-def _leg_precise(u: SpaceUav, t_end_s, rtol=RTOL, samples=2000):
+def leg_precise(u: SpaceUav, t_end_s, rtol=RTOL, samples=2000):
     """:func:`fly_leg` by DOP853 (rtol 1e-12 unless told) in the UAV's own dimension."""
     from scipy.integrate import solve_ivp  # only when flying (0.6 s of import)
 
