@@ -136,6 +136,21 @@ def library():
     return _LIBRARY[0]
 
 
+def set_library(folder):
+    """Use the library in ``folder`` for the functions made from now on in this process, or
+    none (``None``: every kernel in the virtual machine); what a test or a benchmark uses to
+    compare the two ways in one process. Returns the folder used before."""
+    before = library()
+    _LIBRARY[:] = [None if folder is None else Path(folder)]
+    _MANIFEST.clear()
+    if folder is not None:
+        manifest = read_manifest(folder)
+        if manifest is None:
+            raise ValueError(f"{folder} holds no compiled library")
+        _MANIFEST.update(manifest)
+    return before
+
+
 def _build(cache):
     """``python -m designer.compiled`` into ``cache`` (it says on stderr what it compiles;
     its failure leaves the virtual machine running, and is said once)."""

@@ -18,7 +18,7 @@ it can be run ahead (CI does)::
     python -m designer.compiled            # build (or find) this model's library; say where
 
 The flights are compiled for 2**k steps (k = 0 .. 10); an n-step flight runs as the chunks of
-n's binary digits, one after the other (:class:`designer.flight.rk4._Flight`).
+n's binary digits, one after the other (:class:`designer.flight.rk4.Flight`).
 """
 
 import argparse
@@ -74,7 +74,7 @@ def _parts(fs, parts):
     return groups
 
 
-def _compiler():
+def compiler():
     """The C compiler: ``$CC``, else ``cc`` or ``gcc`` on the path, else None."""
     for cc in (os.environ.get("CC"), "cc", "gcc"):
         if cc and shutil.which(cc):
@@ -86,7 +86,7 @@ def _compile(fs, folder, *, parts=PARTS):
     """Write the C of ``fs`` and compile it into ``folder`` (which must not exist yet),
     atomically: a temporary folder beside it, renamed when every part is built. Returns
     None, or the reason it could not be built."""
-    cc = _compiler()
+    cc = compiler()
     if cc is None:
         return "no C compiler (set CC, or install gcc)"
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=folder.parent))

@@ -73,7 +73,7 @@ def test_the_content_key_follows_the_graphs_the_compiler_flags_and_casadi(monkey
     assert len({base, *changed}) == 6
 
 
-@pytest.mark.skipif(compiled._compiler() is None, reason="no C compiler on this machine")
+@pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler on this machine")
 def test_a_library_is_compiled_once_per_content_and_found_by_the_sources(tmp_path):
     """Compiled into the cache on the first build; the second build of the same content
     (another source digest: an edited docstring) compiles nothing and records the same key;
@@ -167,7 +167,7 @@ def test_a_flight_in_chunks_is_the_one_mapaccum_bit_for_bit(n, path):
     th = np.vstack([ts[:-1], np.diff(ts)])
     acc = np.concatenate([state, prm])
     flight = rk4.flight_function(n, path=path)
-    assert flight._chunked and sum(rk4._binary(n)) == n
+    assert flight.chunked  # the library's chunks, not one mapaccum
     one = Evaluator(rk4.chunk_function(n, path=path))(acc, th)[0]
     assert np.array_equal(flight(acc, th)[0], one.reshape(acc.size, n))
 

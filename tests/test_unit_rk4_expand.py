@@ -38,15 +38,17 @@ def test_expanded_flight_is_the_same_bits(n, path):
     assert np.array_equal(a, c)
 
 
-def test_flight_function_expands_after_its_uses_and_keeps_the_numbers(monkeypatch):
+def test_flight_function_expands_after_its_uses_and_keeps_the_numbers():
     """(In CasADi's virtual machine: with the compiled library a flight runs compiled and is
     never expanded; tests/test_unit_compiled.py.)"""
     from designer import calls
 
-    monkeypatch.setattr(calls, "_LIBRARY", [None])
-    n = 48
-    acc, th = _inputs(n, False, 7)
-    flight = rk4.Flight(n, False)  # a fresh flight function, whatever flew before
+    before = calls.set_library(None)
+    try:
+        flight = rk4.Flight(48, False)  # a fresh flight function, whatever flew before
+    finally:
+        calls.set_library(before)
+    acc, th = _inputs(48, False, 7)
     assert flight.uses == 0 and not flight.expanded
     outs = [flight(acc, th)[0] for _ in range(rk4.EXPAND_AFTER + 1)]
     assert flight.expanded

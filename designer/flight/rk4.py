@@ -246,14 +246,15 @@ class Flight:
         self.path = path
         self.expanded = False
         self.uses = 0
-        # the library's chunks (designer.calls.trusted); else the virtual machine's mapaccum
-        self._chunked = trusted()
+        # chunked: it runs as the compiled library's chunks (designer.calls.trusted); else
+        # as one mapaccum in the virtual machine
+        self.chunked = trusted()
         self._of = lambda c: _chunk(c, path)
-        self.mapaccum = None if self._chunked else chunk_function(n, path=path)
-        self._call = None if self._chunked else Evaluator(self.mapaccum)
+        self.mapaccum = None if self.chunked else chunk_function(n, path=path)
+        self._call = None if self.chunked else Evaluator(self.mapaccum)
 
     def __call__(self, acc, th):
-        if self._chunked:
+        if self.chunked:
             return _run_chunks(self._of, acc, np.asarray(th, dtype=float), self.n)
         self.uses += 1
         if self.uses >= EXPAND_AFTER and not self.expanded and self.n <= EXPAND_MOST:
@@ -270,11 +271,11 @@ class _Tracks:
     def __init__(self, n, inner):
         self.n, self.inner = n, inner
         self._one = None
-        self._chunked = trusted()
+        self.chunked = trusted()
         self._of = lambda c: _track_chunk(c, inner)
 
     def __call__(self, acc, th):
-        if self._chunked:
+        if self.chunked:
             return _run_chunks(self._of, acc, th, self.n)
         if self._one is None:
             self._one = Evaluator(track_chunk_function(self.n, inner=self.inner))
