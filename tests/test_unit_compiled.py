@@ -17,6 +17,7 @@ import pytest
 from designer import calls, compiled
 from designer.calls import Evaluator
 from designer.flight import rk4
+from models.law import OffsetGains, OffsetLaw
 
 ROOT = Path(__file__).resolve().parents[1]
 #: CI sets it where a C compiler exists: there the library must have been built, and no test
@@ -161,8 +162,9 @@ def test_a_flight_in_chunks_is_the_one_mapaccum_bit_for_bit(n, path):
     rng = np.random.default_rng(n)
     m = 4 if path else 3
     state = np.r_[-0.8, 0.05, 0.1, [0.0][: m - 3]]
-    prm = np.r_[4.0, -0.05, 0.4, 0.01, 1.0, rng.uniform(-0.2, 0.2, 2), 0.0, 0.0,
-                [0.1][: m - 3]]
+    law = OffsetLaw(OffsetGains(N=4.0, b0=-0.05, b1=0.4, c=0.01), 1.0,
+                    rng.uniform(-0.2, 0.2, 2), (0.0, 0.0))
+    prm = np.r_[law.params(), [0.1][: m - 3]]  # a path flight's w_n
     ts = rk4.cosine_grid(0.0, 0.9, n)
     th = np.vstack([ts[:-1], np.diff(ts)])
     acc = np.concatenate([state, prm])
