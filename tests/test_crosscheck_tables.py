@@ -310,16 +310,25 @@ def test_interpolated_gains_fly_close_to_tangency(interp_table):
     assert max(val.peak_overload_g) <= 6.0
 
 
-def test_interpolation_across_the_two_tangents_is_refused(tmp_path):
+def test_interpolation_across_the_two_tangents_stays_on_one_side(tmp_path):
+    # side auto across offset 0 (issue 20 part 3): each corner holds both tangents, a point
+    # is interpolated within the one the design turns to there
     g = Grid.from_dict(grid_dict({"bearing_offset_deg": [-1.0, 1.0]}))  # side auto
+    assert g.other_side_rows() == {0, 1}
     out = tmp_path / "t.csv"
     from designer.sweeps.tables import write_table
 
     write_table(str(out), g, build_table(g, workers=1), "csv")
     t = GainTable.load(out)
-    with pytest.raises(ValueError, match="both sides"):
-        t.interpolate(bearing_offset_deg=0.0)
-    assert t.interpolate(bearing_offset_deg=1.0)["N_A"] == 4.0
+    rows = sorted(t.rows, key=lambda r: float(r["bearing_offset_deg"]))
+    assert [r["side"] for r in rows] == ["right", "left"]
+    assert [r["other_side"] for r in rows] == ["left", "right"]
+    left = 0.5 * (float(rows[0]["other_theta0_A_rad"]) + float(rows[1]["theta0_A_rad"]))
+    assert t.interpolate(bearing_offset_deg=0.0)["theta0_A_rad"] == pytest.approx(left,
+                                                                                  abs=1e-15)
+    right = 0.75 * float(rows[0]["theta0_A_rad"]) + 0.25 * float(rows[1]["other_theta0_A_rad"])
+    assert t.interpolate(bearing_offset_deg=-0.5)["theta0_A_rad"] == pytest.approx(right,
+                                                                                   abs=1e-15)
 
 
 def test_interpolate_outside_the_grid_is_refused(interp_table):

@@ -59,6 +59,7 @@ import numpy as np
 
 from designer.inputs.checks import ScenarioError, _as_float, read_toml
 from designer.inputs.scenario import Scenario, parse_design
+from models.allocation import TIE_EPS_RAD
 from models.angles import wrap_pi
 
 #: Encounter parameters of a grid, in row order (the last varies fastest).
@@ -104,6 +105,31 @@ class Grid:
     @property
     def n_rows(self):
         return math.prod(len(v) for _, v in self.axes)
+
+    def other_side_rows(self):
+        """The rows that also hold the other tangent's design (``other_*`` columns): with
+        ``side = "auto"``, a 2D grid whose bearing offsets straddle 0 has cells whose corners
+        turn to different tangents (auto turns right below 0 and left from it, as the design
+        does: :func:`models.allocation.velocity_change`); each corner of such a cell is
+        designed on both, so that a lookup interpolates within one side. A frozenset of row
+        indices (empty otherwise, and the table is what it always was)."""
+        if self.side != "auto" or self.dimension == 3:
+            return frozenset()
+        names = [k for k, _ in self.axes]
+        if "bearing_offset_deg" not in names:
+            return frozenset()
+        offsets = dict(self.axes)["bearing_offset_deg"]
+        tie = math.degrees(TIE_EPS_RAD)
+        wanted = set()
+        for j in range(len(offsets) - 1):
+            if offsets[j] < -tie <= offsets[j + 1]:
+                wanted.update((j, j + 1))
+        if not wanted:
+            return frozenset()
+        at = names.index("bearing_offset_deg")
+        shape = [len(v) for _, v in self.axes]
+        return frozenset(i for i in range(self.n_rows)
+                         if int(np.unravel_index(i, shape)[at]) in wanted)
 
     def definition(self):
         """The grid as plain data (for metadata and the resume check)."""
@@ -231,11 +257,13 @@ def canonical_headings(p):
     return h_a, h_a + chi
 
 
-def scenario_dict(grid, p):
-    """The scenario (docs/scenario.md, as parsed TOML) of a grid point."""
+def scenario_dict(grid, p, side=None):
+    """The scenario (docs/scenario.md, as parsed TOML) of a grid point (``side``: instead of
+    the grid's, for the other tangent of :meth:`Grid.other_side_rows`)."""
     h_a, h_b = canonical_headings(p)
     if "altitude_difference_m" in p:
         return _space_scenario_dict(grid, p, h_a, h_b)
+    side = grid.side if side is None else side
     return {
         "name": grid.name,
         "uav": [
@@ -246,7 +274,7 @@ def scenario_dict(grid, p):
              "heading_rad": h_b, "radius_m": p["radius_B_m"],
              "max_overload_g": p["max_overload_B_g"]},
         ],
-        "allocation": {"share": p["share"], "side": grid.side},
+        "allocation": {"share": p["share"], "side": side},
         "design": dict(grid.design),
     }
 
@@ -269,9 +297,9 @@ def _space_scenario_dict(grid, p, h_a, h_b):
     }
 
 
-def row_scenario(grid, p):
-    """The :class:`Scenario` of a grid point."""
-    return Scenario.from_dict(scenario_dict(grid, p))
+def row_scenario(grid, p, side=None):
+    """The :class:`Scenario` of a grid point (``side``: :func:`scenario_dict`)."""
+    return Scenario.from_dict(scenario_dict(grid, p, side))
 
 
 def encounter_parameters(scenario):

@@ -23,7 +23,7 @@ from designer.inputs.grid import grid_from_definition, row_scenario
 from designer.solver.program import GainProgram
 from designer.sweeps import interrupts
 from designer.sweeps.rules import design
-from designer.sweeps.tables.rows import error_row, row_of
+from designer.sweeps.tables.rows import error_row, other_columns, row_of
 
 #: Rows per task sent to a worker: consecutive row indices, aligned to multiples of CHUNK
 #: whatever the backend or resume point, so that the warm-start chain inside a chunk (and so
@@ -84,6 +84,7 @@ def run_chunk(grid_def, items):
     shape = tuple(len(v) for _, v in grid.axes)
     solved = []  # (grid position, WarmStart) of the rows designed so far
     out = []
+    both = grid.other_side_rows()
     with _LOCK:
         program = GainProgram.shared()
         for index, p in items:
@@ -92,15 +93,34 @@ def run_chunk(grid_def, items):
             try:
                 result = design(row_scenario(grid, p), program=program, phase2=False, warm=warm)
                 row = row_of(index, p, result)
+                if both:
+                    row.update(_other_side(grid, index in both, p, result, program))
             except Exception as exc:  # a row that breaks is kept, with its reason
                 interrupts.check()
-                out.append(error_row(index, p, exc))
+                row = error_row(index, p, exc)
+                if both:
+                    row.update(other_columns(None))
+                out.append(row)
                 continue
             interrupts.check()  # a row designed while an interrupt was pending is not a row
             out.append(row)
             if result.warm is not None:
                 solved.append((here, result.warm))
     return out
+
+
+def _other_side(grid, wanted, p, result, program):
+    """The ``other_*`` columns of a row (:meth:`~designer.inputs.grid.Grid.other_side_rows`):
+    the design on the tangent the row's own design did not take, when ``wanted``."""
+    side = result.allocation.side if result.allocation is not None else None
+    if not wanted or side not in ("left", "right"):
+        return other_columns(None)
+    other = {"left": "right", "right": "left"}[side]
+    try:
+        alt = design(row_scenario(grid, p, side=other), program=program, phase2=False)
+    except Exception:  # noqa: BLE001 - the row keeps its own design; the other stays empty
+        return other_columns(None)
+    return other_columns(alt)
 
 
 def run_chunks(grid_def, chunks):

@@ -46,11 +46,26 @@ OUTPUT = ("status", "success", "in_conflict", "side",
           "tangency_error", "min_separation_m", "aim_correction_rad", "message")
 #: The columns of a 2D table (a 3D table's are :func:`columns_of` its grid).
 COLUMNS = ("index", *PARAMS, *OUTPUT)
+#: The other tangent's design of a row (grids with ``side = "auto"`` whose bearing offsets
+#: straddle 0, :meth:`designer.inputs.grid.Grid.other_side_rows`): the same quantities with
+#: ``other_`` in front; empty in the rows that do not need it.
+OTHER = ("other_status", "other_success", "other_side",
+         *(f"other_{col_name(k, u)}" for u in "AB" for k, _ in PER_UAV),
+         "other_tangency_error", "other_aim_correction_rad")
 
 
 def columns_of(grid):
-    """The columns of ``grid``'s table: :data:`COLUMNS` in 2D, the 3D parameters added in 3D."""
-    return ("index", *grid.params, *OUTPUT)
+    """The columns of ``grid``'s table: :data:`COLUMNS` in 2D, the 3D parameters added in 3D,
+    :data:`OTHER` appended when some rows hold both tangents."""
+    return ("index", *grid.params, *OUTPUT, *(OTHER if grid.other_side_rows() else ()))
+
+
+def other_columns(result):
+    """The :data:`OTHER` columns of the other tangent's design ``result`` (None: empty)."""
+    if result is None:
+        return dict.fromkeys(OTHER)
+    row = row_of(0, {}, result)
+    return {f"other_{k}": row[k] for k in (*(c[len("other_"):] for c in OTHER),)}
 
 
 def _uav_columns(u, lam, ref):
