@@ -70,9 +70,11 @@ class GainTable:
     #: axis' span, or of its largest |value| when larger) to an end is inside, at that end.
     BOUNDARY_RTOL = 1e-9
 
-    def __init__(self, rows, meta):
+    def __init__(self, rows, meta, path=None):
         self.rows = rows
         self.meta = meta
+        #: The file it was loaded from (None: built in memory).
+        self.path = path
         grid = meta["grid"]
         self.axes = {k: tuple(v) for k, v in grid["axes"].items()}
         self.fixed = dict(grid["fixed"])
@@ -124,16 +126,16 @@ class GainTable:
             with open(path, encoding="utf-8") as fh:
                 data = json.load(fh)
             rows = data.pop("table")
-            return cls(rows, data)
+            return cls(rows, data, path)
         with open(f"{path}.meta.json", encoding="utf-8") as fh:
             meta = json.load(fh)
         if path.endswith(".parquet"):
             import pyarrow.parquet as pq
 
-            return cls(pq.read_table(path).to_pylist(), meta)
+            return cls(pq.read_table(path).to_pylist(), meta, path)
         with open(path, encoding="utf-8", newline="") as fh:
             rows = list(csv.DictReader(fh))
-        return cls(rows, meta)
+        return cls(rows, meta, path)
 
     def interpolate(self, **point):
         """Multilinear interpolation of the gain columns at ``point`` (grid coordinates).
@@ -296,14 +298,30 @@ class GainTable:
             raise ValueError(f"this table is {self.dimension}D, the scenario "
                              f"{scenario.name!r} is {scenario.dimension}D")
         if self.dimension == 3:
-            uavs, side, mirrored, cell = self._gains_for_space(scenario)
+            uavs, side, mirrored, cell, corr = self._gains_for_space(scenario)
         else:
-            uavs, side, mirrored, cell = self._gains_for_plane(scenario)
+            uavs, side, mirrored, cell, corr = self._gains_for_plane(scenario)
         return Answer(uavs=uavs, side=side, mirrored=mirrored, cell=cell,
+                      aim_correction_rad=float(corr),
                       validation=fly_answer(scenario, uavs))
 
+    def lookup(self, scenario, *, record=False):
+        """The table's answer for ``scenario`` as a :class:`~designer.gains.result.DesignResult`
+        of the design schema, validated by the designer's flight of the answered gains
+        (:mod:`designer.sweeps.tables.lookup`); never raises for a refused lookup (the result
+        says why). With ``record``: (result, the result file's ``lookup`` entry)."""
+        from designer.sweeps.tables.lookup import lookup_result
+
+        result, rec = lookup_result(self, scenario)
+        return (result, rec) if record else result
+
+    def certification(self, cell):
+        """The certification of ``cell`` ({axis: [low, high]}): {} for a table built without
+        one (docs/tables.md)."""
+        return {}
+
     def _gains_for_plane(self, scenario):
-        """The 2D answer of :meth:`answer`: (uavs, side, mirrored, cell)."""
+        """The 2D answer of :meth:`answer`: (uavs, side, mirrored, cell, aim correction)."""
         p, _ = encounter_parameters(scenario)
         v, side, mirrored, cell = self._interpolate_or_mirror(p, scenario.allocation.side)
         world_side = _FLIP.get(side, side) if mirrored else side
@@ -320,7 +338,7 @@ class GainTable:
                              conflict, dv, scenario.allocation.share, self._aim_distance())
         uavs = {tag: _planar_answer(v, tag, g, mirrored)
                 for tag, g in zip("AB", geoms, strict=True)}
-        return uavs, world_side, mirrored, cell
+        return uavs, world_side, mirrored, cell, v["aim_correction_rad"]
 
     def _aim_distance(self):
         """The grid's [design] aim_distance_m (None: the design's default, V*t_touch)."""
@@ -383,7 +401,7 @@ class GainTable:
                 for tag, me, other, vrel, vnew in (
                     ("A", ua, ub, v_ab, v_ab + share * dv),
                     ("B", ub, ua, -v_ab, -v_ab - (1.0 - share) * dv))}
-        return uavs, side, mirrored, cell
+        return uavs, side, mirrored, cell, v["aim_correction_rad"]
 
     def _space_change(self, scenario, side, aim_correction_rad):
         """The change of v_AB of a 3D answer: the cone judged in space from the scenario,
@@ -490,6 +508,7 @@ class Answer:
     side: str
     mirrored: bool
     cell: dict
+    aim_correction_rad: float
     validation: object
 
 
