@@ -74,5 +74,6 @@ def test_a_tabled_encounter_is_not_mirrored(table):
 def test_outside_both_ways_is_refused_naming_the_mirror(table):
     grid = Grid.from_toml(SMALL)
     p = dict(dict(grid.points())[5], crossing_angle_deg=60.0)
-    with pytest.raises(ValueError, match=r"crossing_angle_deg` must be in .*; its mirror image about the line of sight .*crossing_angle_deg` must be in"):
+    both = r"crossing_angle_deg` must be in .*; its mirror image about the line of sight .*"
+    with pytest.raises(ValueError, match=both + "crossing_angle_deg` must be in"):
         table.gains_for(row_scenario(grid, p))

@@ -14,8 +14,13 @@ The result file adds the key ``lookup`` (:func:`lookup_record`).
 
 import math
 
-from designer.gains.result import (AllocationRecord, DesignResult, SolverRecord, Status,
-                                   UavRecord)
+from designer.gains.result import (
+    AllocationRecord,
+    DesignResult,
+    SolverRecord,
+    Status,
+    UavRecord,
+)
 
 #: The solver entry of an answered UAV: nothing was solved.
 SOLVER = dict(success=True, status="table_lookup", iterations=0, solve_time_s=None,
@@ -94,7 +99,8 @@ def _uav(u, a, share, peak):
                      aim_point_m=a["aim_point_m"], frame_velocity_mps=a["frame_velocity_mps"],
                      relative_speed_mps=float(a["relative_speed_mps"]),
                      aim_distance_m=float(a["aim_distance_m"]), t_reach_s=float(a["t_reach_s"]),
-                     peak_overload_g=None if peak is None else float(peak), solver=SolverRecord(**SOLVER), **extra)
+                     peak_overload_g=None if peak is None else float(peak),
+                     solver=SolverRecord(**SOLVER), **extra)
 
 
 def _conflict(scenario):
