@@ -95,6 +95,8 @@ def _check_options(args):
         raise ScenarioError(f"--workers: must be >= 1, got {args.workers}")
     if args.dask is not None:
         check_address(args.dask)
+    if args.probes < 0:
+        raise ScenarioError(f"--probes: must be >= 0, got {args.probes}")
     return fmt
 
 
@@ -139,14 +141,29 @@ def _write(args, grid, rows, fmt, journal, t0):
     from designer.sweeps import interrupts
     from designer.sweeps.tables.writers import write_table
 
+    cert = _certify(args, grid, rows) if args.certify else None
     with interrupts.final():
-        written = write_table(args.out, grid, rows, fmt)
+        written = write_table(args.out, grid, rows, fmt, certification=cert)
         os.unlink(journal)
         ok = sum(1 for r in rows if r["success"])
         if not args.quiet:
             dt = time.perf_counter() - t0
             print(f"{len(rows)} rows ({ok} designed and validated, {len(rows) - ok} not) "
                   f"in {dt:.1f} s; written to {', '.join(written)}")
+            if cert is not None:
+                from designer.sweeps.tables.certify import summary_line
+
+                print(summary_line(cert))
+
+
+def _certify(args, grid, rows):
+    """The table's certification (``--certify``): every cell probed by flying its answers."""
+    from designer.sweeps.tables.certify import certify
+    from designer.sweeps.tables.gaintable import GainTable
+    from designer.sweeps.tables.writers import metadata
+
+    table = GainTable(rows, metadata(grid, rows))
+    return certify(table, grid, random_probes=args.probes, seed=args.seed)
 
 
 def register(subparsers):
@@ -165,4 +182,10 @@ def register(subparsers):
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run from the rows already done")
     p.add_argument("--quiet", action="store_true", help="no progress and no summary")
+    p.add_argument("--certify", action="store_true",
+                   help="probe every cell by flying interpolated gains (centre, face centres, "
+                        "seeded random points) and record it in the metadata (docs/tables.md)")
+    p.add_argument("--probes", type=int, default=4, metavar="N",
+                   help="seeded random probes per cell besides centre and faces (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="the probes' seed (default 0)")
     p.set_defaults(func=run)

@@ -301,6 +301,12 @@ class GainTable:
             uavs, side, mirrored, cell, corr = self._gains_for_space(scenario)
         else:
             uavs, side, mirrored, cell, corr = self._gains_for_plane(scenario)
+        if self.certified:
+            cert = self.certification(cell)
+            if not cert.get("certified", False):
+                where = ", ".join(f"{k} [{a:g}, {b:g}]" for k, (a, b) in cell.items() if a != b)
+                raise ValueError(f"the cell {where} is not certified: "
+                                 f"{cert.get('reason', 'not probed')}")
         return Answer(uavs=uavs, side=side, mirrored=mirrored, cell=cell,
                       aim_correction_rad=float(corr),
                       validation=fly_answer(scenario, uavs))
@@ -315,10 +321,19 @@ class GainTable:
         result, rec = lookup_result(self, scenario)
         return (result, rec) if record else result
 
+    @property
+    def certified(self):
+        """Whether the table was certified at build (``designer table --certify``)."""
+        return "certification" in self.meta
+
     def certification(self, cell):
-        """The certification of ``cell`` ({axis: [low, high]}): {} for a table built without
-        one (docs/tables.md)."""
-        return {}
+        """The certification record of ``cell`` ({axis: [low, high]}, as in an answer): {}
+        for a table built without one (docs/tables.md)."""
+        cert = self.meta.get("certification")
+        if not cert:
+            return {}
+        index = [vals.index(cell[k][0]) for k, vals in self.axes.items()]
+        return cert["cells"].get(",".join(map(str, index)), {})
 
     def _gains_for_plane(self, scenario):
         """The 2D answer of :meth:`answer`: (uavs, side, mirrored, cell, aim correction)."""
@@ -539,15 +554,15 @@ def fly_answer(scenario, uavs):
 
 
 def _inside(x, vals, rtol):
-    """``x`` on the axis ``vals``, moved onto the nearer end when within ``rtol`` of the
-    axis' scale (its span, or its largest |value| when larger) outside; None when outside."""
+    """``x`` on the axis ``vals``, moved onto a breakpoint (an end included, from outside)
+    when within ``rtol`` of the axis' scale (its span, or its largest |value| when larger)
+    of it; None when outside."""
     lo, hi = vals[0], vals[-1]
     tol = rtol * max(hi - lo, abs(lo), abs(hi), 1.0 if lo == hi == 0.0 else 0.0)
-    if lo - tol <= x < lo:
-        return lo
-    if hi < x <= hi + tol:
-        return hi
-    return x if lo <= x <= hi else None
+    if not lo - tol <= x <= hi + tol:
+        return None
+    near = min(vals, key=lambda v: abs(v - x))  # on a breakpoint, to rounding: at it
+    return near if abs(near - x) <= tol else x
 
 
 def _relative_speed(row, fixed, params):

@@ -77,9 +77,13 @@ def table_csv(rows, *, columns=COLUMNS):
     return buf.getvalue()
 
 
-def write_table(path, grid, rows, fmt):
-    """Write the table atomically: CSV + ``PATH.meta.json``, JSON, or Parquet + sidecar."""
+def write_table(path, grid, rows, fmt, *, certification=None):
+    """Write the table atomically: CSV + ``PATH.meta.json``, JSON, or Parquet + sidecar;
+    ``certification`` (:func:`designer.sweeps.tables.certify.certify`) goes into the
+    metadata under that key."""
     meta = metadata(grid, rows)
+    if certification is not None:
+        meta["certification"] = certification
     if fmt == "json":
         write_atomic(path, dumps({**meta, "table": rows}))
         return [path]
