@@ -13,13 +13,13 @@ arguments and returning the exit code) and imports what it runs only when it run
 import argparse
 import sys
 
-from designer.cli import design, feasibility, lookup, plot, report, table, validate
+from designer.cli import design, export, feasibility, lookup, plot, report, table, validate
 from designer.files import OutputError
 from designer.inputs.checks import ScenarioError
 from designer.version import __version__
 
 #: The commands, in the order ``designer --help`` lists them.
-COMMANDS = (design, feasibility, table, lookup, validate, plot, report)
+COMMANDS = (design, feasibility, table, lookup, validate, export, plot, report)
 
 
 class UsageError(ScenarioError):

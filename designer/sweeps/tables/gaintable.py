@@ -289,18 +289,23 @@ class GainTable:
             raise ValueError(f"the answered gains do not pass: {answer.validation.message}")
         return answer.uavs
 
-    def answer(self, scenario):
+    def answer(self, scenario, *, values=None):
         """The table's answer for ``scenario`` and its flight (:class:`Answer`); raises
-        ValueError when there is none (:meth:`gains_for`), not when it fails its flight."""
+        ValueError when there is none (:meth:`gains_for`), not when it fails its flight.
+
+        ``values``: interpolated values to build the answer from instead of this table's own
+        (a mapping of :meth:`interpolate`'s names, e.g. what the exported C returns at the
+        scenario's canonical point; docs/onboard.md), in the frame of the point looked up
+        (the mirror image's, when ``mirrored``)."""
         if scenario.is_fleet:
             raise ValueError("a gain table answers a pair of cooperative UAVs, not a fleet")
         if scenario.dimension != self.dimension:
             raise ValueError(f"this table is {self.dimension}D, the scenario "
                              f"{scenario.name!r} is {scenario.dimension}D")
         if self.dimension == 3:
-            uavs, side, mirrored, cell, corr = self._gains_for_space(scenario)
+            uavs, side, mirrored, cell, corr = self._gains_for_space(scenario, values)
         else:
-            uavs, side, mirrored, cell, corr = self._gains_for_plane(scenario)
+            uavs, side, mirrored, cell, corr = self._gains_for_plane(scenario, values)
         if self.certified:
             cert = self.certification(cell)
             if not cert.get("certified", False):
@@ -335,10 +340,11 @@ class GainTable:
         index = [vals.index(cell[k][0]) for k, vals in self.axes.items()]
         return cert["cells"].get(",".join(map(str, index)), {})
 
-    def _gains_for_plane(self, scenario):
+    def _gains_for_plane(self, scenario, values=None):
         """The 2D answer of :meth:`answer`: (uavs, side, mirrored, cell, aim correction)."""
         p, _ = encounter_parameters(scenario)
         v, side, mirrored, cell = self._interpolate_or_mirror(p, scenario.allocation.side)
+        v = v if values is None else {**v, **values}
         world_side = _FLIP.get(side, side) if mirrored else side
         ua, ub = scenario.uavs
         conflict = judge_planar(ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps,
@@ -385,7 +391,7 @@ class GainTable:
             return v, side, True, cell
         return v, side, False, cell
 
-    def _gains_for_space(self, scenario):
+    def _gains_for_space(self, scenario, values=None):
         """The 3D answer of :meth:`gains_for`: the table's in-plane invariants, each UAV's
         plane and angles rebuilt from the scenario's own geometry.
 
@@ -402,6 +408,7 @@ class GainTable:
         """
         p, _ = encounter_parameters(scenario)
         v, side, mirrored, cell = self._interpolate_or_mirror(p)
+        v = v if values is None else {**v, **values}
         if mirrored:
             side = _FLIP.get(side, side)
         if not all(math.isfinite(v[f]) for f in (*self.FIELDS, *self.EXTRA)
