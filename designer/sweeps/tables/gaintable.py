@@ -13,9 +13,19 @@ and initial relative velocities (eq. (5): b0 = psi0 - N*theta0 - c):
 
 So ``c_turn = sigma*c_own`` (c_own in the basis in which the turn is counter-clockwise) is
 the same whatever the basis, the normal's sign included (plane_basis points the normal up,
-and for a vertical plane towards +y: a rotation about z can flip it). A row gives c_turn per
-UAV; ``gains_for`` interpolates it and, in the scenario's own plane basis,
-c = sigma*c_turn - (N - 1)*theta0 and b0 = psi0 - N*theta0 - c.
+and for a vertical plane towards +y: a rotation about z can flip it).
+
+What is interpolated (issue 20; docs/tables.md): an answer is built on the scenario's own aim
+geometry (2D: :func:`models.allocation.velocity_change` and ``aim_geometry`` with the
+interpolated aim correction; 3D: :func:`models.space.resolve`), and only ratios that keep a
+flyable law flyable are interpolated besides N, b1 and the correction: per UAV the offset as
+a fraction of its turn, ``turn_ratio = c_own / (theta0 - psi0)`` (the same in every basis:
+c_own and the turn change sign together), and ``reach_fraction = t_reach * V / R`` (below 1
+at every designed row, so below 1 inside a cell: the law ends before its aim point). Then
+c = turn_ratio*(theta0 - psi0) - (N - 1)*theta0, b0 = psi0 - N*theta0 - c (eq. (5)) and
+t_reach = reach_fraction*R/V with the scenario's own theta0, psi0, R and V. c_turn remains the
+fallback of a corner without a turn. Every answer is flown (:func:`fly_answer`) before
+:meth:`GainTable.gains_for` gives it.
 """
 
 import csv
