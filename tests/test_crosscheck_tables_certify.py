@@ -17,7 +17,7 @@ from contract_flight import fly_result
 from designer import GainTable, Grid
 from designer.cli import main
 from designer.inputs.grid import row_scenario
-from designer.sweeps.tables.certify import cell_bounds, certify, probe_points
+from designer.sweeps.tables.certify import cell_bounds, certify_cell, probe_points
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "examples" / "grid_small.toml"
@@ -101,18 +101,19 @@ def test_lookups_in_an_uncertified_cell_are_refused(built, tmp_path):
 
 
 def test_a_cell_whose_answers_fail_is_uncertified(built):
+    # rows whose aim correction is 5 mrad too wide: every answer passes ~4 % wide (9 per rad
+    # of correction at 27 km), so the certified cell fails its probes on the band
     out, _ = built
     small = GainTable.load(out)
     rows = [dict(r) for r in small.rows]
     for r in rows:
-        for tag in "AB":
-            if r[f"t_reach_{tag}_s"]:
-                r[f"t_reach_{tag}_s"] = str(1.03 * float(r[f"aim_distance_{tag}_m"]) / 989.949)
+        if r["aim_correction_rad"]:
+            r["aim_correction_rad"] = str(float(r["aim_correction_rad"]) + 0.005)
     meta = {k: v for k, v in small.meta.items() if k != "certification"}
-    cert = certify(GainTable(rows, meta), Grid.from_toml(SMALL), random_probes=1)
-    assert cert["certified_cells"] == 0
-    # measured: the pass is far outside the band (the law runs past its aim point)
-    assert "band" in cert["cells"]["0,0,1,0"]["reason"]
+    rec = certify_cell(GainTable(rows, meta), Grid.from_toml(SMALL), (0, 0, 1, 0),
+                       random_probes=1)
+    assert not rec["certified"] and "band" in rec["reason"]
+    assert rec["tangency_error_range"][0] > 0.02
 
 
 def _as_result(sc, answer):
