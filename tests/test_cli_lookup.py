@@ -81,6 +81,10 @@ def test_lookup_writes_a_validated_result_of_the_design_schema(small, tmp_path, 
     assert set(lk) >= {"certified", "cell_worst_tangency_error", "cell_worst_overload_ratio"}
     back = DesignResult.from_dict(data)
     assert back.success and back.uavs[0].gains.N == 4.0
+    # the committed schema of a pair result holds (the `lookup` key is an extra one)
+    jsonschema = pytest.importorskip("jsonschema")
+    schema = json.loads((ROOT / "docs" / "schemas" / "design-pair.json").read_text())
+    jsonschema.Draft202012Validator(schema).validate(data)
     # the validation is the flight of these gains: the contract's re-flyer agrees
     flown = fly_result(data)
     val = data["validation"]
@@ -99,6 +103,9 @@ def test_a_refused_lookup_is_exit_1_with_the_reason(small, tmp_path, capsys):
     assert "lookup refused: `range_m` must be in [25000, 30000]" in first
     data = json.loads(out.read_text())
     assert data["success"] is False and data["message"].startswith("lookup refused")
+    jsonschema = pytest.importorskip("jsonschema")
+    schema = json.loads((ROOT / "docs" / "schemas" / "design-pair.json").read_text())
+    jsonschema.Draft202012Validator(schema).validate(data)
     assert data["lookup"]["refused"] == data["message"]
 
 
@@ -160,6 +167,9 @@ def test_lookup_in_a_3d_table(tmp_path):
     assert main(["lookup", str(table), str(sc_file), "--out", str(out)]) == 0
     data = json.loads(out.read_text())
     assert data["schema"] == "designer.design/3" and data["status"] == "designed"
+    jsonschema = pytest.importorskip("jsonschema")
+    schema = json.loads((ROOT / "docs" / "schemas" / "design-space-pair.json").read_text())
+    jsonschema.Draft202012Validator(schema).validate(data)
     assert all(len(u["plane_basis"]) == 2 for u in data["uavs"])
     direct = design_space(Scenario.from_toml(sc_file), phase2=False)
     # measured: within 1.1e-5 of the direct design (tests/test_crosscheck_tables_space.py)

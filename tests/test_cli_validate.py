@@ -42,6 +42,9 @@ def test_a_design_validates_to_its_own_numbers(paper, tmp_path, capsys):
     assert data["validation"]["peak_overload_g"] == old["validation"]["peak_overload_g"]
     assert data["uavs"][0]["gains"] == old["uavs"][0]["gains"]
     assert "phase2" not in data["uavs"][0] and "mission" not in data
+    jsonschema = pytest.importorskip("jsonschema")
+    schema = json.loads((ROOT / "docs" / "schemas" / "design-pair.json").read_text())
+    jsonschema.Draft202012Validator(schema).validate(data)
 
 
 @pytest.mark.parametrize("dc, code", [(0.01, 1), (-0.0005, 0)])
