@@ -101,3 +101,19 @@ def test_bad_files_are_exit_2_and_nothing_written(tmp_path, capsys, text):
     code, data = _validate(path, tmp_path)
     assert code == 2 and data is None
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_a_result_without_gains_is_not_flown(tmp_path, capsys):
+    """An infeasible design (or a refused lookup) holds no gains: flying both UAVs straight
+    would only find the conflict again (0 m here, a head-on pass); it is said and exit 1."""
+    scenario = tmp_path / "s.toml"
+    scenario.write_text((EXAMPLES / "paper_table1.toml").read_text().replace(
+        "max_overload_g = 6.0", "max_overload_g = 0.5"))
+    out = tmp_path / "d.json"
+    assert main(["design", str(scenario), "--out", str(out)]) == 1
+    data = json.loads(out.read_text())
+    assert data["status"] != "designed" and all(u["gains"] is None for u in data["uavs"])
+    capsys.readouterr()
+    code, written = _validate(out, tmp_path)
+    assert code == 1 and written is None
+    assert f"no gains to fly ({data['status']}: " in capsys.readouterr().err

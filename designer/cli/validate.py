@@ -103,6 +103,12 @@ def run(args):
 
     result = read(args.result)
     check_output_file(args.out, suffixes=(".json",), inputs=(args.result,))
+    if not result.status.success and all(u.gains is None for u in result.uavs):
+        # a refused lookup or an infeasible design: flying both straight would only say
+        # that the conflict is still there
+        print(f"{args.result}: no gains to fly ({result.status.value}: {result.message})",
+              file=sys.stderr)
+        return 1
     result = revalidate(result, method=args.validate)
     interrupts.check()
     text = dumps(result.to_dict(reproducible=args.reproducible))
