@@ -44,16 +44,17 @@ TAG = "DESIGNER_TEST_RUN"
 #: The commands are chosen to outlast 0.5 s now that designs take milliseconds (measured,
 #: issue 11's second round: the free-gain pair validated by the precise flight 0.6-1.0 s,
 #: the free-gain feasibility sweep 2.5-3 s; third round, rows at ~0.9 ms: the 4000-row
-#: table 3.5-4 s on one process and 2-2.5 s on two).
+#: table 3.5-4 s on one process and 2-2.5 s on two; issue 20: 2000 rows as long).
 DURATION = {"design": 0.8, "feasibility": 2.8, "table1": 3.2, "table2": 2.2}
 
 
 def grid_text():
-    """grid_500.toml with forty ranges: 4000 rows, about 3.5 s in one process (a table must
-    still be running when the signal comes)."""
+    """grid_500.toml with twenty ranges: 2000 rows, about 3.5 s in one process (a table must
+    still be running when the signal comes; since issue 20 the rows next to bearing offset
+    0 are designed on both tangents, which doubled a row's cost: forty ranges took 7-16 s)."""
     text = (EXAMPLES / "grid_500.toml").read_text()
     return text.replace("range_m = {start = 20000.0, stop = 32000.0, num = 5}",
-                        "range_m = {start = 20000.0, stop = 32000.0, num = 40}")
+                        "range_m = {start = 20000.0, stop = 32000.0, num = 20}")
 
 
 def free_feasibility_text():
