@@ -29,7 +29,7 @@ from designer import GainProgram
 from designer.inputs.checks import read_toml
 from designer.inputs.grid import Grid
 from designer.sweeps.tables import build_table
-from designer.sweeps.tables.writers import table_csv
+from designer.sweeps.tables.writers import columns_of, table_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 GRID_500 = ROOT / "examples" / "grid_500.toml"
@@ -121,7 +121,8 @@ def in_process_runs(grid, workers, runs, bare):
                 t0 = time.perf_counter()
                 rows = build_table(grid, workers=n, journal=os.path.join(tmp, "j.jsonl"))
                 times[n].append(time.perf_counter() - t0)
-            texts[n], n_ok = table_csv(rows), sum(r["success"] for r in rows)
+            texts[n] = table_csv(rows, columns=columns_of(grid))  # the CLI's columns
+            n_ok = sum(r["success"] for r in rows)
             refs.append(bare())
     ref = statistics.median(refs)
     for n in workers:
@@ -202,7 +203,7 @@ def dask_runs(grid, workers, base, runs):
                 dt = time.perf_counter() - t0
                 rates.append(len(rows) / dt)
                 cpu.append((time.process_time() - c0) / dt)
-        texts[f"dask{n}"] = table_csv(rows)
+        texts[f"dask{n}"] = table_csv(rows, columns=columns_of(grid))
         rate = statistics.median(rates)
         per_worker[n], shares[n] = rate / n, statistics.median(cpu)
         print(f"dask {n} worker(s): {rate:.2f} rows/s (median of {runs}; "
