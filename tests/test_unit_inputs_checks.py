@@ -39,16 +39,10 @@ def test_a_bom_alone_is_not_a_way_around_utf8(tmp_path):
         read_toml(bad)
 
 
-@pytest.mark.parametrize("v", [-45.0, 45.0, 6.3, -7.0, 360.0])
-def test_radians_outside_a_turn_are_refused_with_a_hint(v):
-    with pytest.raises(ScenarioError, match=r"uav\[1\]\.heading_rad: must be in "
-                                            r"\[-6.28319, 6.28319\] rad .*heading_deg = "):
-        angle_rad({"heading_rad": v}, "heading_rad", "uav[1].")
-
-
 @pytest.mark.parametrize("v", [0.0, -math.pi / 4, 3.9269908169872414, 2 * math.pi,
-                               -2 * math.pi])
-def test_radians_within_a_turn_pass(v):
+                               -2 * math.pi, 6.3, -7.0, 360.0, -45.0, 1e6])
+def test_any_finite_radians_pass(v):
+    # docs/scenario.md: heading_rad takes any finite value (a direction is periodic)
     assert angle_rad({"heading_rad": v}, "heading_rad", "uav[1].") == v
 
 

@@ -11,6 +11,7 @@ arguments and returning the exit code) and imports what it runs only when it run
 """
 
 import argparse
+import os
 import sys
 
 from designer.cli import design, feasibility, plot, report, table
@@ -20,6 +21,11 @@ from designer.version import __version__
 
 #: The commands, in the order ``designer --help`` lists them.
 COMMANDS = (design, feasibility, table, plot, report)
+
+
+#: A pending interrupt of ``designer design`` ends the process after this long at most
+#: (docs/cli.md: Ctrl-C acts within about a second; designer.sweeps.interrupts).
+HARD_EXIT_S = 1.0
 
 
 class UsageError(ScenarioError):
@@ -48,6 +54,8 @@ def main(argv=None):
     from designer.sweeps import interrupts
 
     program = argv is None  # run as the program, not called by a test or a script
+    if program and not isinstance(sys.stdout, _PipeSafe):
+        sys.stdout = _PipeSafe(sys.stdout)
     try:
         with interrupts.caught(keep_after=program):
             argv = sys.argv[1:] if argv is None else list(argv)
@@ -57,6 +65,8 @@ def main(argv=None):
                 names = ", ".join(m.NAME for m in COMMANDS)
                 raise UsageError(f"usage: designer COMMAND ... with COMMAND one of {names} "
                                  "(see designer --help)")
+            if args.command == "design":  # nothing is kept before its final write
+                interrupts.hard_exit_after(HARD_EXIT_S)
             return args.func(args)
     except (ScenarioError, OutputError) as exc:
         print(f"designer: error: {exc}", file=sys.stderr)
@@ -66,6 +76,43 @@ def main(argv=None):
         kept = getattr(exc, "kept", None) or "nothing was written"
         print(f"designer: interrupted; {kept}", file=sys.stderr)
         return 130
+
+
+class _PipeSafe:
+    """Standard output whose reader may go away (``designer design ... | head -1``).
+
+    What the reader did not read is no error of the command, whose files are written before
+    its summary: on a broken pipe the rest of the output goes to the null device (so that
+    neither this write nor the interpreter's flush at exit raises) and the command ends with
+    its own exit code (Python's documented recipe, "Note on SIGPIPE" in the signal module).
+    """
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _broken(self):
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self._stream.fileno())
+            os.close(devnull)
+        except (OSError, ValueError):
+            pass
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._broken()
+            return len(text)
+
+    def flush(self):
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._broken()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -34,27 +34,11 @@ def number(d, key, path, *, default=None, required=False, lo=None, hi=None, lo_o
     return v
 
 
-#: Largest magnitude of an angle given in radians: a turn either way. Beyond it the number
-#: is almost surely degrees typed into a radians key (``heading_rad = -45.0``).
-MAX_ANGLE_RAD = 2.0 * math.pi
-
-
-def angle_rad(d, key, path, *, default=None, required=False, deg_key=None):
-    """An angle in radians, in [-2*pi, 2*pi]; outside, refused with a hint about the
-    degrees key (``heading_deg`` for ``heading_rad``).
-
-    Examples
-    --------
-    ``heading_rad = -45.0`` gives ``uav[1].heading_rad: must be in [-6.28319, 6.28319] rad
-    (one turn either way), got -45.0; was it degrees? then write heading_deg = -45.0``.
+def angle_rad(d, key, path, *, default=None, required=False):
+    """An angle in radians: any finite number (docs/scenario.md), a direction being periodic
+    (``heading_rad = 7.0`` is the direction of 7 - 2*pi). The value is kept as given.
     """
-    v = number(d, key, path, default=default, required=required)
-    if v is None or abs(v) <= MAX_ANGLE_RAD:
-        return v
-    deg_key = deg_key or (key[:-4] + "_deg" if key.endswith("_rad") else None)
-    hint = f"; was it degrees? then write {deg_key} = {v!r}" if deg_key else ""
-    raise ScenarioError(f"{path}{key}: must be in [{-MAX_ANGLE_RAD:g}, {MAX_ANGLE_RAD:g}] rad "
-                        f"(one turn either way), got {v!r}{hint}")
+    return number(d, key, path, default=default, required=required)
 
 
 def _as_float(v):

@@ -129,6 +129,9 @@ def parse_uav(d, index, path=None):
         raise ScenarioError(f"{path[:-1]}: must be a table, got {type(d).__name__}")
     no_unknown(d, UAV_KEYS, path)
     name = string(d, "name", path, default=default_name(index))
+    if not name.strip():
+        raise ScenarioError(f"{path}name: must be a non-empty name (messages and results name "
+                            f"the UAV by it), got {name!r}")
     if "heading_rad" in d and "heading_deg" in d:
         raise ScenarioError(f"{path}heading_deg: give heading_rad or heading_deg, not both")
     if "heading_rad" in d:

@@ -9,16 +9,46 @@ reaches IPOPT, whose solve ends normally) and raises ``KeyboardInterrupt`` every
 kept, raises it for a recorded one. No result designed while an interrupt was pending is
 ever returned, journalled or written.
 
+A design is mostly CasADi (a 32-UAV fleet makes hundreds of solves), so a recorded interrupt
+must not wait for the design's end (it did: 7.5-23.9 s on a 32-UAV fleet, issue 22): while
+one is recorded, a watcher thread delivers the signal again every :data:`REDELIVER_S`, and
+the first delivery that lands outside CasADi -- between two solves or rounds, in the
+designer's own code -- raises. A single CasADi call can last seconds without returning to
+Python (one IPOPT start of a 32-UAV fleet's joint allocation: ~1.2 s, no signal check), so a
+command that keeps nothing before its final write (``designer design``, which calls
+:func:`hard_exit_after`) ends the process itself when the interrupt is still pending after
+that long: "interrupted; nothing was written", exit 130 -- unless its last outputs are
+being written (:func:`final`), which then finish. Measured on the 32-UAV ring of
+tests/test_cli_interrupts_prompt.py (2 cores, shared): 20 SIGINTs at random times, each
+acted within 1.3 s.
+
 Library callers, who do not enter :func:`caught`, keep Python's default handling.
 """
 
 import contextlib
+import os
 import signal
 import threading
 
 #: Signal number of the pending interrupt (None: none).
 _pending = None
 _active = False
+#: While an interrupt is recorded inside CasADi, it is delivered again this often (s).
+REDELIVER_S = 0.05
+_watcher = None
+#: Seconds after which a still-pending interrupt ends the process (None: never).
+_hard_exit_s = None
+#: True while :func:`final` writes the last outputs (no hard exit then).
+_finishing = False
+
+
+def hard_exit_after(seconds):
+    """In the block of :func:`caught`: end the process (exit 130, one line on stderr) when an
+    interrupt is still pending ``seconds`` after it arrived. Only for a command whose outputs
+    are all written at its end under :func:`final` (nothing to keep before)."""
+    global _hard_exit_s
+    if _active:
+        _hard_exit_s = float(seconds)
 
 
 class Interrupted(KeyboardInterrupt):
@@ -45,7 +75,45 @@ def _handler(signum, frame):
     global _pending
     _pending = signum
     if not _in_casadi(frame):
+        _watcher_flag[0] = False
         raise Interrupted(signum)
+    _watch()
+
+
+def _watch():
+    """Start the thread that delivers a recorded interrupt again until it is raised (module
+    notes): one at a time, ending when the interrupt is raised or :func:`caught` ends."""
+    global _watcher
+    if _watcher is not None and _watcher.is_alive():
+        return
+    pid = os.getpid()
+
+    def again():
+        import sys
+        import time
+
+        since = time.monotonic()
+        while _active and _pending is not None and _watcher_flag[0]:
+            time.sleep(REDELIVER_S)
+            if not (_active and _pending is not None and _watcher_flag[0]):
+                return
+            if (_hard_exit_s is not None and not _finishing
+                    and time.monotonic() - since >= _hard_exit_s):
+                sys.stderr.write("designer: interrupted; nothing was written\n")
+                sys.stderr.flush()
+                os._exit(130)
+            try:
+                os.kill(pid, _pending)
+            except (OSError, TypeError):
+                return
+
+    _watcher_flag[0] = True
+    _watcher = threading.Thread(target=again, name="designer-interrupt", daemon=True)
+    _watcher.start()
+
+
+#: [True] while the watcher may deliver (cleared once the interrupt is raised).
+_watcher_flag = [False]
 
 
 def pending():
@@ -56,6 +124,7 @@ def pending():
 def check():
     """Raise :class:`Interrupted` when an interrupt is pending (a no-op otherwise)."""
     if _pending is not None:
+        _watcher_flag[0] = False
         raise Interrupted(_pending)
 
 
@@ -68,12 +137,12 @@ def caught(*, keep_after=False):
     and written its outputs, so a signal arriving after it, while the process exits, is
     ignored instead (the exit code stays the work's).
     """
-    global _pending, _active
+    global _pending, _active, _hard_exit_s, _finishing
     if _active or threading.current_thread() is not threading.main_thread():
         yield
         return
     old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    _pending, _active = None, True
+    _pending, _active, _hard_exit_s, _finishing = None, True, None, False
     done = False
     try:
         for s in old:
@@ -85,6 +154,8 @@ def caught(*, keep_after=False):
             signal.signal(s, signal.SIG_IGN if done and keep_after else h)
         _active = False
         _pending = None
+        _hard_exit_s = None
+        _finishing = False
 
 
 @contextlib.contextmanager
@@ -96,7 +167,7 @@ def final():
 
     Without :func:`caught` (a library call), a no-op.
     """
-    global _pending
+    global _pending, _finishing
     if not _active or threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -105,6 +176,7 @@ def final():
     def hold(signum, frame):
         got.append(signum)
 
+    _finishing = True
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, hold)
     try:
@@ -112,6 +184,7 @@ def final():
     except BaseException:
         for s in (signal.SIGINT, signal.SIGTERM):
             signal.signal(s, _handler)
+        _finishing = False
         if got:
             _pending = got[0]
         raise
