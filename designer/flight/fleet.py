@@ -193,26 +193,34 @@ def fly_fleet(uavs, radii, *, legs2=None):
     return FleetFlight(success=True, message="flown", pairs=tuple(pairs), peak_overload_g=peaks)
 
 
-def verdict(flight, binding, manoeuvring, limits):
+def verdict(flight, binding, manoeuvring, limits, *, names=None):
     """(passed, reasons) of a fleet flight (docs/results.md, fleets).
 
     Every pair at least at its required separation (less 0.1 %), every binding pair within
-    the band, every manoeuvring UAV in a binding pair, every peak within its limit.
+    the band, every manoeuvring UAV in a binding pair, every peak within its limit. The
+    reasons name UAVs by ``names`` (the scenario's), by number when not given.
     """
+    def uav(i):
+        return f"UAV {names[i]}" if names is not None else f"UAV #{i + 1}"
+
+    def pair(k):
+        return f"({names[k[0]]}, {names[k[1]]})" if names is not None else str(k)
+
     reasons = []
     bind = set(binding)
     for pp in flight.pairs:
         e = pp.tangency_error
         if e < BAND[0]:
-            reasons.append(f"pair {pp.uavs} at {100 * e:+.3f}% of its required separation")
+            reasons.append(f"pair {pair(pp.uavs)} at {100 * e:+.3f}% of its required "
+                           "separation")
         elif pp.uavs in bind and e > BAND[1]:
-            reasons.append(f"binding pair {pp.uavs} passes {100 * e:+.3f}% wide")
+            reasons.append(f"binding pair {pair(pp.uavs)} passes {100 * e:+.3f}% wide")
     for i in manoeuvring:
         if not any(i in b for b in bind):
-            reasons.append(f"UAV #{i + 1} manoeuvres but is in no binding pair")
+            reasons.append(f"{uav(i)} manoeuvres but is in no binding pair")
     for i, (p, lim) in enumerate(zip(flight.peak_overload_g, limits, strict=True)):
         if p > lim:
-            reasons.append(f"UAV #{i + 1} flies {p:.3f} g, above its limit {lim:g} g")
+            reasons.append(f"{uav(i)} flies {p:.3f} g, above its limit {lim:g} g")
     return not reasons, reasons
 
 

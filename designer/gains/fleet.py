@@ -44,8 +44,10 @@ from models.space import judge_conflict as judge_space
 AIM_FRACTION = 0.85
 #: Re-aiming rounds at most.
 MAX_ROUNDS = 10
-#: A UAV whose allocated velocity differs from its own by less than this fraction of its
-#: speed does not manoeuvre.
+#: A UAV whose allocated velocity differs from its own by less than this fraction of the
+#: fleet's top speed does not manoeuvre (the allocation is solved in velocities scaled by
+#: that speed: a change below it is the solver's rounding, not a turn -- measured on a UAV at
+#: 1e-6 m/s among 200 m/s ones, which "manoeuvred" by 1e-13 m/s, issue 22).
 TURN_EPS = 1e-9
 
 
@@ -109,7 +111,7 @@ def _designs(fl, alloc, program, settings):
     new_v = alloc.velocities_mps
     out = {}
     for i in range(len(fl.names)):
-        if not fl.coop[i] or np.linalg.norm(new_v[i] - fl.v[i]) <= TURN_EPS * fl.s[i]:
+        if not fl.coop[i] or np.linalg.norm(new_v[i] - fl.v[i]) <= TURN_EPS * np.max(fl.s):
             continue
         mine = [k for k in alloc.binding if i in k] or [k for k in fl.pairs if i in k]
         k_first = min(mine, key=lambda k: fl.contact_time(k, new_v))
@@ -118,6 +120,16 @@ def _designs(fl, alloc, program, settings):
         d = design_uav(program, geom, _UavView(fl, i), 1.0, settings)
         out[i] = (d, k_first, basis)
     return out
+
+
+class _NoAllocation:
+    """The allocation of a fleet with no conflict: nobody turns, no pair binds."""
+
+    status = "Nothing_To_Allocate"
+    binding = ()
+
+    def __init__(self, v):
+        self.velocities_mps = v
 
 
 class _UavView:
@@ -146,7 +158,9 @@ def _flown(fl, designs):
     return out
 
 
-def _uav_records(fl, alloc, designs, flight):
+def _uav_records(fl, alloc, designs, flight, *, undesigned=None):
+    """Every UAV's entry; ``undesigned``: the note of a cooperative UAV without a design
+    when the design stopped before its gains (default: no conflict needs it to turn)."""
     out = []
     for i, name in enumerate(fl.names):
         base = dict(name=name, cooperative=bool(fl.coop[i]), importance=float(fl.w[i]),
@@ -154,7 +168,8 @@ def _uav_records(fl, alloc, designs, flight):
                     radius_m=float(fl.r[i]), max_overload_g=fl.limits[i])
         if i not in designs:
             why = ("not cooperative: keeps its initial velocity" if not fl.coop[i]
-                   else "keeps its initial velocity: no conflict needs it to turn")
+                   else undesigned or "keeps its initial velocity: no conflict needs it to "
+                   "turn")
             out.append(FleetUav(**base, message=why))
             continue
         d, k, basis = designs[i]
@@ -220,8 +235,12 @@ def _early_answer(fl, scenario, t0):
     if fl.too_late:
         names = ", ".join(fl.pair_name(k) for k in fl.too_late)
         return _result(scenario, Status.TOO_LATE, f"already within the required separation: "
-                       f"{names}: too late to avoid", t0)
+                       f"{names}: too late to avoid", t0,
+                       uavs=_uav_records(fl, None, {}, None, undesigned="not designed: too "
+                                         "late to avoid"))
     conflicts = [k for k in fl.pairs if fl.conflicts[k].in_conflict]
+    if not conflicts and any(u.target_m is not None for u in scenario.uavs):
+        return None  # nothing to avoid, but phase 2 to the targets (design_fleet)
     if not conflicts:
         flight = fly_fleet(_flown(fl, {}), fl.r)
         return _result(scenario, Status.NO_CONFLICT, "no conflict: no pair's relative velocity "
@@ -233,6 +252,8 @@ def _early_answer(fl, scenario, t0):
     if stuck:
         return _result(scenario, Status.INFEASIBLE, "in conflict and neither UAV cooperates: "
                        + ", ".join(fl.pair_name(k) for k in stuck), t0,
+                       uavs=_uav_records(fl, None, {}, None, undesigned="not designed: a "
+                                         "conflict of two non-cooperative UAVs"),
                        pairs=_pair_records(fl, (), None, {}))
     return None
 
@@ -252,6 +273,18 @@ def design_fleet(scenario, *, program=None):
     early = _early_answer(fl, scenario, t0)
     if early is not None:
         return early
+    if not any(fl.conflicts[k].in_conflict for k in fl.pairs):
+        # no conflict, targets given: every UAV flies straight, then phase 2 (issue 22: it
+        # was skipped silently), checked over the whole flight like any other
+        none = _NoAllocation(fl.v)
+        flight = fly_fleet(_flown(fl, {}), fl.r)
+        info = {"rule": "importance", "frame": "ground", "refine_rounds": 0,
+                "allocation_status": none.status, "binding_pairs": []}
+        out = _with_phase2(scenario, fl, none, {}, flight, info, {}, program, t0)
+        if out.success:
+            out.message = ("no conflict: no pair's relative velocity is inside its collision "
+                           "cone; phase 2 to the targets designed and validated")
+        return out
     best = _rounds(fl, scenario, program, t0)
     if isinstance(best, FleetResult):  # a round that could not be designed or flown
         return best
@@ -286,6 +319,8 @@ def _rounds(fl, scenario, program, t0):
         if not alloc.success:
             return _result(scenario, Status.SOLVER_FAILED, f"the joint allocation failed: "
                            f"{alloc.message}", t0, allocation=info,
+                           uavs=_uav_records(fl, None, {}, None, undesigned="not designed: "
+                                             "the joint allocation failed"),
                            pairs=_pair_records(fl, (), None, widen.delta))
         designs = _designs(fl, alloc, program, scenario.design)
         failed = [(i, dk) for i, dk in designs.items() if not dk[0].solution.success]
@@ -300,7 +335,8 @@ def _rounds(fl, scenario, program, t0):
         if not flight.success:
             return _result(scenario, Status.VALIDATION_FAILED, flight.message, t0,
                            allocation=info)
-        passed, reasons = verdict(flight, alloc.binding, list(designs), fl.limits)
+        passed, reasons = verdict(flight, alloc.binding, list(designs), fl.limits,
+                                  names=fl.names)
         cand = (alloc, designs, flight, info, passed, reasons, dict(widen.delta))
         bind_ok = all(_in_window(pp.tangency_error) for pp in flight.pairs
                       if pp.uavs in alloc.binding)
@@ -341,7 +377,7 @@ def _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0)
             legs2[i] = (t_sw, phase2_uav(at, rec.gains, rec.t_reach_s, uav.max_overload_g))
     whole = fly_fleet(flown, fl.r, legs2=legs2)
     manoeuvring = list(designs)
-    passed, reasons = verdict(whole, alloc.binding, manoeuvring, fl.limits)
+    passed, reasons = verdict(whole, alloc.binding, manoeuvring, fl.limits, names=fl.names)
     uavs = tuple(u if rec is None else replace(u, phase2=rec)
                  for u, rec in zip(_uav_records(fl, alloc, designs, flight), records,
                                    strict=True))

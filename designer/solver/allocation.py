@@ -31,6 +31,18 @@ from models.space import resolve
 
 #: A constraint within this (scaled) of zero at the optimum is active: its pair binds.
 ACTIVE_TOL = 1e-6
+#: The feasibility fallback (when no start converges): random turns of the cooperative UAVs
+#: (about the vertical in 3D, each keeping its speed) drawn in batches of this many, at most
+#: :data:`FALLBACK_DRAWS` in all, from a fixed seed (the same fleet, the same answer); the
+#: first :data:`FALLBACK_STARTS` points outside every cone start IPOPT again.
+FALLBACK_BATCH = 2000
+FALLBACK_DRAWS = 40000
+FALLBACK_STARTS = 4
+FALLBACK_SEED = 20221
+#: An importance below this fraction of the largest counts as this fraction: with
+#: 1e-9 against 1 the least important UAV's cost is below IPOPT's tolerance, its turn is
+#: left undetermined and it turns more than its conflicts need (issue 22).
+MIN_WEIGHT_RATIO = 1e-4
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -90,6 +102,35 @@ def _turned(p, v, r, cooperative, sign):
     return out
 
 
+def _outside_every_cone(p, v, rows, cos_a, coop, *, rng):
+    """Points (new velocity arrays) that keep each UAV's speed and put every constrained
+    pair's relative velocity on or outside its (widened) cone, found by random turns of the
+    cooperative UAVs about the vertical axis: the feasibility fallback (module notes)."""
+    n, dim = v.shape
+    i_idx = np.array([i for i, _ in rows])
+    j_idx = np.array([j for _, j in rows])
+    d = p[j_idx] - p[i_idx]
+    d = d / np.linalg.norm(d, axis=1)[:, None]
+    cos_a = np.asarray(cos_a)
+    found = []
+    for _ in range(FALLBACK_DRAWS // FALLBACK_BATCH):
+        # turns up to a random fraction of a half turn: small turns first in probability
+        a = (rng.uniform(-np.pi, np.pi, (FALLBACK_BATCH, n))
+             * rng.uniform(0.0, 1.0, (FALLBACK_BATCH, 1)) * coop)
+        c, s_ = np.cos(a), np.sin(a)
+        w = np.repeat(v[None], FALLBACK_BATCH, axis=0)
+        w[..., 0] = c * v[:, 0] - s_ * v[:, 1]
+        w[..., 1] = s_ * v[:, 0] + c * v[:, 1]
+        u = w[:, i_idx] - w[:, j_idx]
+        ok = np.all(np.einsum("bkd,kd->bk", u, d) <= cos_a * np.linalg.norm(u, axis=2)
+                    - 1e-9 * np.linalg.norm(u, axis=2), axis=1)
+        for b in np.flatnonzero(ok)[: FALLBACK_STARTS - len(found)]:
+            found.append(w[b])
+        if len(found) >= FALLBACK_STARTS:
+            break
+    return found
+
+
 def _judge(p_a, v_a, p_b, v_b, r_a, r_b):
     """The pair's cone judgement, in the plane or in space."""
     judge = judge_conflict if len(p_a) == 2 else judge_space
@@ -143,12 +184,13 @@ class Allocator:
         r = np.asarray(r, dtype=float)
         n = len(p)
         w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
+        w = np.maximum(w, MIN_WEIGHT_RATIO * np.max(w))  # see MIN_WEIGHT_RATIO
         coop = np.ones(n, bool) if cooperative is None else np.asarray(cooperative, bool)
         if frame == "pair" and n != 2:
             raise ValueError(f"`frame` 'pair' is for two UAVs, got {n}")
         if frame not in ("ground", "pair"):
             raise ValueError(f"`frame` must be 'ground' or 'pair', got {frame!r}")
-        self.v = v
+        self.v, self.p, self.coop = v, p, coop
         self.scale = float(max(np.max(np.linalg.norm(v, axis=1)), 1e-12))
         self.idx = np.flatnonzero(coop)
         self.rows = [(i, j) for i, j in pairs_of(n) if coop[i] or coop[j]]
@@ -188,24 +230,40 @@ class Allocator:
         t0 = time.perf_counter()
         # the best optimum of the starts that converge (the first on a tie: deterministic)
         best, iters = None, 0
-        for x0 in self.starts:
-            sol = self.solver(x0=x0, p=cos_a, lbg=self.lbg, ubg=self.ubg)
-            stats = self.solver.stats()
-            iters += int(stats.get("iter_count", 0))
-            status = stats.get("return_status", "unknown")
-            ok = bool(stats.get("success")) and status in ("Solve_Succeeded",
-                                                            "Solved_To_Acceptable_Level")
-            cost = float(sol["f"])
-            if best is None or (ok and (not best[0] or cost < best[1] * (1.0 - 1e-9))):
-                best = (ok, cost, status, sol)
+
+        def run(starts):
+            nonlocal best, iters
+            for x0 in starts:
+                sol = self.solver(x0=x0, p=cos_a, lbg=self.lbg, ubg=self.ubg)
+                stats = self.solver.stats()
+                iters += int(stats.get("iter_count", 0))
+                status = stats.get("return_status", "unknown")
+                ok = bool(stats.get("success")) and status in ("Solve_Succeeded",
+                                                                "Solved_To_Acceptable_Level")
+                cost = float(sol["f"])
+                if best is None or (ok and (not best[0] or cost < best[1] * (1.0 - 1e-9))):
+                    best = (ok, cost, status, sol)
+
+        run(self.starts)
+        fallback = ""
+        if not best[0]:
+            # IPOPT's "infeasible" from three starts is a local verdict (the cones make the
+            # problem non-convex): restart it from points shown outside every cone before
+            # calling the fleet infeasible (issue 22: 14 of 300 random fleets were)
+            points = _outside_every_cone(self.p, self.v, self.rows, cos_a, self.coop,
+                                         rng=np.random.default_rng(FALLBACK_SEED))
+            run([w[self.idx].ravel() / self.scale for w in points])
+            fallback = (f"; restarted from {len(points)} feasible points of a random search"
+                        if points else "; no point outside every cone found by a random "
+                        f"search of {FALLBACK_DRAWS} turns")
         ok, _, status, sol = best
         new = self.v.copy()
         new[self.idx] = (np.asarray(sol["x"]).ravel() * self.scale).reshape(-1, self.v.shape[1])
         gv = np.asarray(sol["g"]).ravel()[: len(self.rows)]
         binding = tuple(k for k, gk in zip(self.rows, gv, strict=True) if gk > -ACTIVE_TOL)
         return FleetAllocation(success=ok and bool(np.all(np.isfinite(new))), status=status,
-                               message="converged" if ok
-                               else f"IPOPT did not converge ({status})",
+                               message=("converged" if ok
+                                        else f"IPOPT did not converge ({status})") + fallback,
                                velocities_mps=new, binding=binding, iterations=iters,
                                solve_time_s=time.perf_counter() - t0)
 
