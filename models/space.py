@@ -169,12 +169,19 @@ def _vertical(w, d, beta, side):
     delta = np.arccos(np.cos(beta) / amp)
     cands = [gd + delta, gd - delta]  # up (larger climb), down
     turns = [float(np.remainder(c - g0 + np.pi, 2 * np.pi) - np.pi) for c in cands]
-    order = [0, 1] if side == "up" else [1, 0] if side == "down" else (
+    # a side asked for is that side or refused (issue 22: "up" beyond 90 deg went down)
+    order = [0] if side == "up" else [1] if side == "down" else (
         [0, 1] if abs(turns[0]) <= abs(turns[1]) + TIE_EPS_RAD else [1, 0])
     for k in order:
         g = g0 + turns[k]
         if abs(g) < np.pi / 2:
             return V * (np.cos(g) * hh + np.sin(g) * Z), ("up", "down")[k]
+    if side in ("up", "down"):
+        raise ResolutionError(f"vertical resolution cannot clear the cone on side {side!r}: "
+                              f"in the vertical plane of v_AB that edge of the cone lies "
+                              f"beyond a climb or dive of 90 deg (half-angle "
+                              f"{np.degrees(beta):.2f} deg, v_AB {np.degrees(g0):.2f} deg from "
+                              f"the horizontal); the other side may")
     raise ResolutionError(f"vertical resolution cannot clear the cone: in the vertical plane "
                           f"of v_AB the cone's edge lies beyond a climb or dive of 90 deg "
                           f"(half-angle {np.degrees(beta):.2f} deg, v_AB {np.degrees(g0):.2f} deg "

@@ -309,11 +309,14 @@ def _rounds(fl, scenario, program, t0):
     5): the best round (alloc, designs, flight, info, passed, reasons, widening), or the
     :class:`FleetResult` of a round that could not be designed or flown."""
     widen = _Widening(fl)
-    allocator = Allocator(fl.p, fl.v, fl.r, weights=fl.w, cooperative=fl.coop)  # built once
+    res = scenario.design.resolution if fl.dim == 3 else "minimal"
+    allocator = Allocator(fl.p, fl.v, fl.r, weights=fl.w, cooperative=fl.coop,
+                          resolution=res)  # built once
     best = None
     for rnd in range(1, MAX_ROUNDS + 1):
         alloc = allocator.solve(widen.delta)
         info = {"rule": "importance", "frame": "ground", "refine_rounds": rnd,
+                **({"resolution": res} if fl.dim == 3 else {}),
                 "allocation_status": alloc.status, "binding_pairs":
                 [[fl.names[i], fl.names[j]] for i, j in alloc.binding]}
         if not alloc.success:

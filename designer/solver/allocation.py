@@ -137,7 +137,7 @@ def _judge(p_a, v_a, p_b, v_b, r_a, r_b):
     return judge(p_a, v_a, p_b, v_b, r_a, r_b)
 
 
-def _transcribe(p, v, w, coop, frame, idx, scale, rows):
+def _transcribe(p, v, w, coop, frame, idx, scale, rows, resolution="minimal"):
     """The NLP in velocities scaled by ``scale``, with the cones' cosines as parameters:
     (x, c, f, [cone rows..., speed rows...]). A cone row is <= 0, a speed row = 0."""
     n, dim = v.shape
@@ -155,6 +155,13 @@ def _transcribe(p, v, w, coop, frame, idx, scale, rows):
         g.append(ca.dot(u, ca.DM(d / np.linalg.norm(d))) - c[k] * ca.sqrt(ca.sumsqr(u) + 1e-12))
     if frame == "ground":  # each UAV keeps its own speed
         g += [ca.sumsqr(vel[i]) - float(v[i] @ v[i]) / scale**2 for i in idx]
+    if resolution == "horizontal":  # 3D: each keeps its vertical speed (only headings turn)
+        g += [vel[i][2] - float(v[i][2]) / scale for i in idx]
+    elif resolution == "vertical":  # 3D: each stays in the vertical plane of its velocity
+        for i in idx:
+            n_h = np.array([-v[i][1], v[i][0], 0.0])
+            n_h = n_h / max(np.linalg.norm(n_h), 1e-300)
+            g.append(ca.dot(vel[i], ca.DM(n_h)))
     else:  # the pair keeps its relative speed (the paper's frame)
         g.append(ca.sumsqr(vel[0] - vel[1]) - float((v[0] - v[1]) @ (v[0] - v[1])) / scale**2)
     return x, c, f, g
@@ -177,9 +184,14 @@ class Allocator:
         False: keeps its velocity (default: all cooperate).
     frame : {"ground", "pair"}
         What each UAV keeps: its own speed, or (two UAVs only) the pair's relative speed.
+    resolution : {"minimal", "horizontal", "vertical"}
+        3D only (contract section 6): "horizontal" keeps each UAV's vertical speed (so every
+        relative velocity keeps its vertical component), "vertical" keeps each UAV in the
+        vertical plane of its velocity; "minimal" constrains nothing more.
     """
 
-    def __init__(self, p, v, r, *, weights=None, cooperative=None, frame="ground"):
+    def __init__(self, p, v, r, *, weights=None, cooperative=None, frame="ground",
+                 resolution="minimal"):
         p, v = np.asarray(p, dtype=float), np.asarray(v, dtype=float)
         r = np.asarray(r, dtype=float)
         n = len(p)
@@ -199,7 +211,10 @@ class Allocator:
         self.solver = None
         if len(self.idx) == 0 or not self.rows:
             return
-        x, c, f, g = _transcribe(p, v, w, coop, frame, self.idx, self.scale, self.rows)
+        if resolution != "minimal" and v.shape[1] != 3:
+            raise ValueError(f"`resolution` {resolution!r} is for 3D fleets")
+        x, c, f, g = _transcribe(p, v, w, coop, frame, self.idx, self.scale, self.rows,
+                                 resolution)
         self.lbg = [-np.inf] * len(self.rows) + [0.0] * (len(g) - len(self.rows))
         self.ubg = [0.0] * len(g)
         self.solver = ca.nlpsol("fleet", "ipopt", {"x": x, "p": c, "f": f, "g": ca.vertcat(*g)},
@@ -268,8 +283,9 @@ class Allocator:
                                solve_time_s=time.perf_counter() - t0)
 
 
-def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="ground"):
+def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="ground",
+             resolution="minimal"):
     """Choose every cooperative UAV's new velocity once (see the module's notes and
     :class:`Allocator`, which a design re-solving for other widenings keeps)."""
-    return Allocator(p, v, r, weights=weights, cooperative=cooperative,
-                     frame=frame).solve(widening)
+    return Allocator(p, v, r, weights=weights, cooperative=cooperative, frame=frame,
+                     resolution=resolution).solve(widening)
