@@ -19,6 +19,8 @@ from designer.output.figure_files import axes_for, write_each
 
 #: Pairs drawn in the separation figure: those within this many required separations.
 NEAR_FACTOR = 3.0
+#: The non-binding pairs named in the separation figure's legend, at most.
+OTHERS_NAMED = 6
 #: What each figure shows.
 FLEET_FIGURES = {
     "fleet_trajectories": "every UAV's path; safety circles of each binding pair at its "
@@ -62,10 +64,13 @@ def plot_fleet_trajectories(result, *, history=None, ax=None):
     index = {u.name: i for i, u in enumerate(result.uavs)}
     for i, u in enumerate(result.uavs):
         c = colors[i % len(colors)]
-        ax.plot(*(h.position_m[i][:2] / 1000.0), color=c, lw=1.4, label=u.name)  # plan view
+        intruder = not u.cooperative  # keeps its velocity: drawn thick, marked with a triangle
+        ax.plot(*(h.position_m[i][:2] / 1000.0), color=c, lw=2.6 if intruder else 1.4,
+                label=f"{u.name} (intruder, not cooperative)" if intruder else u.name)
         end = u.initial_position_m + u.initial_velocity_mps * h.t_s[-1]
         ax.plot(*(np.c_[u.initial_position_m, end][:2] / 1000.0), color=c, ls="--", lw=0.7)
-        ax.plot(*(u.initial_position_m[:2] / 1000.0), "s", color=c, ms=4)
+        ax.plot(*(u.initial_position_m[:2] / 1000.0), "^" if intruder else "s", color=c,
+                ms=9 if intruder else 4)
         if u.phase2 is not None:
             ax.plot(*(u.phase2.target_m[:2] / 1000.0), "x", color=c, ms=8, mew=2)
     for p in result.pairs:
@@ -92,7 +97,7 @@ def plot_fleet_separations(result, *, history=None, ax=None):
     h = history or _history(result)
     fig, ax = axes_for(ax, (8.0, 4.5))
     index = {u.name: i for i, u in enumerate(result.uavs)}
-    others = 0
+    others = []
     for p in result.pairs:
         i, j = (index[n] for n in p.uavs)
         d = h.position_m[i] - h.position_m[j]
@@ -101,10 +106,14 @@ def plot_fleet_separations(result, *, history=None, ax=None):
             continue
         if p.binding:
             ax.plot(h.t_s, ratio, lw=1.6, label=f"{p.uavs[0]}-{p.uavs[1]} (binding)")
-        else:  # the others thin and grey, one legend entry for all
-            ax.plot(h.t_s, ratio, lw=0.8, ls=":", color="0.45",
-                    label=None if others else "other pairs")
-            others += 1
+        else:  # the others thin and grey, one legend entry naming them all
+            others.append((f"{p.uavs[0]}-{p.uavs[1]}", ax.plot(h.t_s, ratio, lw=0.8, ls=":",
+                                                                color="0.45")[0]))
+    if others:
+        names = [n for n, _ in others]
+        text = ", ".join(names[:OTHERS_NAMED]) + (
+            f" and {len(names) - OTHERS_NAMED} more" if len(names) > OTHERS_NAMED else "")
+        others[0][1].set_label(f"not binding: {text}")
     ax.axhline(1.0, color="k", lw=1.0, label="required")
     ax.set_ylim(0.0, NEAR_FACTOR)
     ax.set_xlabel("time t (s)")

@@ -151,6 +151,7 @@ def plot_sight_angles(result, *, tracks=None, axes=None):
                     ha="center")
         ax.set_xlabel("time t (s)")
         ax.set_ylabel(f"sight angle θ_{u.name} (deg)")
+        ax.ticklabel_format(axis="y", useOffset=False)  # degrees as they are, no "+3.164e2"
         ax.grid(True, alpha=0.3)
         _legend(ax)
         ax.set_title(f"UAV {u.name}", fontsize="medium")
@@ -196,6 +197,7 @@ def plot_headings(result, *, tracks=None, axes=None):
         bottom.set_xlabel("time t (s)")
         bottom.set_ylabel(f"heading of {u.name} (deg)")
         for ax in (top, bottom):
+            ax.ticklabel_format(axis="y", useOffset=False)
             ax.grid(True, alpha=0.3)
             _legend(ax)
     fig.suptitle(_title(result, "direction angles (Figs. 5, 8)"))
@@ -212,9 +214,11 @@ def plot_overload(result, *, tracks=None, ax=None):
     result = as_result(result)
     tracks = tracks or fly_mission(result)
     fig, ax = _axes(ax)
-    for u, color in zip(result.uavs, COLORS, strict=True):
+    for k, (u, color) in enumerate(zip(result.uavs, COLORS, strict=True)):
         tr = tracks[u.name]
-        ax.plot(tr.t_s, tr.overload_g, color=color, label=f"UAV {u.name}")
+        # B dashed over A: identical curves (a symmetric pair, Table 1) stay visible
+        ax.plot(tr.t_s, tr.overload_g, color=color, label=f"UAV {u.name}",
+                ls="-" if k == 0 else (0, (5, 4)), lw=1.8 if k == 0 else 1.2)
         ax.axhline(u.max_overload_g, color=color, ls="--", lw=1,
                    label=f"limit of {u.name}: {u.max_overload_g:g} g")
     t_ca = _t_ca(result)

@@ -16,8 +16,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Circle
 
-from designer.flight.space import SpaceUav, fly_history
+from designer.flight.fleet import fly_history as fly_whole
+from designer.flight.space import SpaceHistory, SpaceUav, fly_history
 from designer.gains.result import as_result
+from designer.gains.space_phase2 import phase2_uav
 from designer.output.figure_files import axes_for, write_each
 
 COLORS = ("tab:blue", "tab:red")
@@ -47,10 +49,41 @@ def _t_ca(result):
     return v.time_of_closest_approach_s if v is not None and v.success else None
 
 
+def _legs2(result):
+    """Per UAV: None, or (switch time, the SpaceUav of its designed phase 2)."""
+    out = []
+    for u in result.uavs:
+        p2 = getattr(u, "phase2", None)
+        if p2 is None or not p2.designed:
+            out.append(None)
+            continue
+        at = {k: getattr(p2, k) for k in ("position_at_switch_m", "target_m", "speed_mps",
+                                          "psi0_rad", "theta0_rad", "plane_basis")}
+        out.append((p2.switch_time_s, phase2_uav(at, p2.gains, p2.t_reach_s,
+                                                  u.max_overload_g)))
+    return out
+
+
 def _history(result):
+    """The pair flown for the figures: phase 1 to a little past the closest approach, or,
+    with phase 2, the whole mission (positions and overloads over both phases; the sight
+    angle and psi of phase 1, NaN afterwards). Before issue 22 the figures stopped at
+    phase 1 (space_overload ended at ~113 s and missed a 0.76 g return peak)."""
     t_ca = _t_ca(result) or result.conflict.time_to_closest_approach_s or 1.0
     t_end = max([1.3 * t_ca] + [(u.t_reach_s or 0.0) for u in result.uavs])
-    return fly_history([_flown(u) for u in result.uavs], t_end)
+    flown = [_flown(u) for u in result.uavs]
+    legs2 = _legs2(result)
+    if not any(leg is not None for leg in legs2):
+        return fly_history(flown, t_end)
+    whole = fly_whole(flown, [u.radius_m for u in result.uavs], legs2=legs2, samples=12000)
+    one = fly_history(flown, min(t_end, float(whole.t_s[-1])))
+
+    def phase1(a):  # phase 1's angles on the whole grid, NaN past their flight
+        return np.array([np.interp(whole.t_s, one.t_s, row, right=np.nan) for row in a])
+
+    return SpaceHistory(t_s=whole.t_s, position_m=whole.position_m,
+                        sight_rad=phase1(one.sight_rad), psi_rad=phase1(one.psi_rad),
+                        overload_g=whole.overload_g)
 
 
 def _title(result, what):
@@ -165,6 +198,7 @@ def plot_space_angles(result, *, history=None, axes=None):
                 label="ψ: relative velocity in its plane")
         ax.set_xlabel("time t (s)")
         ax.set_ylabel("angle (deg)")
+        ax.ticklabel_format(axis="y", useOffset=False)  # degrees as they are
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
         ax.set_title(f"UAV {u.name}", fontsize="medium")
@@ -177,14 +211,19 @@ def plot_space_overload(result, *, history=None, ax=None):
     h = history or _history(result)
     fig, ax = axes_for(ax, (7.0, 4.0))
     for i, (u, c) in enumerate(zip(result.uavs, COLORS, strict=True)):
-        ax.plot(h.t_s, h.overload_g[i], color=c, label=f"UAV {u.name}")
-        ax.axhline(u.max_overload_g, color=c, ls="--", lw=0.8)
+        # B dashed over A: identical curves (a symmetric encounter) stay visible
+        ax.plot(h.t_s, h.overload_g[i], color=c, label=f"UAV {u.name}",
+                ls="-" if i == 0 else (0, (5, 4)), lw=1.6 if i == 0 else 1.2)
+        ax.axhline(u.max_overload_g, color=c, ls=":", lw=0.8)
+        p2 = getattr(u, "phase2", None)
+        if p2 is not None and p2.designed:
+            ax.axvline(p2.switch_time_s, color=c, ls="-.", lw=0.7)
     ax.set_ylim(bottom=0.0)
     ax.set_xlabel("time t (s)")
     ax.set_ylabel("overload n (g)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
-    ax.set_title(_title(result, "overload (limits dashed)"))
+    ax.set_title(_title(result, "overload (limits dotted, phase-2 switch dash-dotted)"))
     return fig, ax
 
 

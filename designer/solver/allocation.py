@@ -155,6 +155,8 @@ def _transcribe(p, v, w, coop, frame, idx, scale, rows, resolution="minimal"):
         g.append(ca.dot(u, ca.DM(d / np.linalg.norm(d))) - c[k] * ca.sqrt(ca.sumsqr(u) + 1e-12))
     if frame == "ground":  # each UAV keeps its own speed
         g += [ca.sumsqr(vel[i]) - float(v[i] @ v[i]) / scale**2 for i in idx]
+    else:  # the pair keeps its relative speed (the paper's frame)
+        g.append(ca.sumsqr(vel[0] - vel[1]) - float((v[0] - v[1]) @ (v[0] - v[1])) / scale**2)
     if resolution == "horizontal":  # 3D: each keeps its vertical speed (only headings turn)
         g += [vel[i][2] - float(v[i][2]) / scale for i in idx]
     elif resolution == "vertical":  # 3D: each stays in the vertical plane of its velocity
@@ -162,8 +164,6 @@ def _transcribe(p, v, w, coop, frame, idx, scale, rows, resolution="minimal"):
             n_h = np.array([-v[i][1], v[i][0], 0.0])
             n_h = n_h / max(np.linalg.norm(n_h), 1e-300)
             g.append(ca.dot(vel[i], ca.DM(n_h)))
-    else:  # the pair keeps its relative speed (the paper's frame)
-        g.append(ca.sumsqr(vel[0] - vel[1]) - float((v[0] - v[1]) @ (v[0] - v[1])) / scale**2)
     return x, c, f, g
 
 
