@@ -96,15 +96,16 @@ def test_reflight_snippet_matches_the_design(tmp_path):
     result = json.loads(out.read_text("utf-8"))
     namespace = {"__name__": "docs_law_snippet"}  # not "__main__": define, do not run
     exec(compile(snippets[0], "docs/law.md", "exec"), namespace)
-    flown = namespace["refly"](result)
+    flown = namespace["refly"](result, with_phase2=False)  # phase 1, as the validation
+    pair = flown["pairs"][0]
     # The snippet is an independent flight of the same equations: its own integration, the
     # minimum taken on 10 ms samples instead of the validator's range-rate event. On the
     # examples the two agree to well under a millimetre. 0.5 m is a sixth of the narrowest
     # side of the tangency band (its lower edge, -0.1 % of 3000 m, is 3 m), so a re-flight
     # within it can only reverse the verdict of a pass within 0.5 m of a band edge.
-    assert flown["min_separation_m"] == pytest.approx(
+    assert pair["min_separation_m"] == pytest.approx(
         result["validation"]["min_separation_m"], abs=0.5)
-    assert flown["tangency_error"] == pytest.approx(
+    assert pair["tangency_error"] == pytest.approx(
         result["validation"]["tangency_error"], abs=0.5 / 3000.0)
     # peak overloads: 10 ms samples against the validator's 20/s plus its solver steps
     assert flown["peak_overload_g"] == pytest.approx(
