@@ -76,10 +76,10 @@ def test_the_fleet_plot_marks_intruders_and_names_the_other_pairs(tmp_path):
     result = designed(tmp_path, "fleet_circle_swap_eight")
     fig, ax = fleet_plots.plot_fleet_separations(result)
     labels = ax.get_legend_handles_labels()[1]
-    other = [x for x in labels if x.startswith("not binding: ")]
+    other = [x for x in labels if x.startswith("other pairs: ")]
     names = {f"{p['uavs'][0]}-{p['uavs'][1]}" for p in result["validation"]["pairs"]
              if not p["binding"]}
-    if other:  # every pair it names is a non-binding pair of the result
-        listed = other[0][len("not binding: "):].split(" and ")[0].split(", ")
-        assert listed and set(listed) <= names
+    assert len(other) == 1  # one legend entry for them all, naming them
+    listed = other[0][len("other pairs: "):].split(" and ")[0].split(", ")
+    assert listed and set(listed) <= names  # every pair it names is a non-binding pair
     plt.close(fig)

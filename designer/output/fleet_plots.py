@@ -113,7 +113,7 @@ def plot_fleet_separations(result, *, history=None, ax=None):
         names = [n for n, _ in others]
         text = ", ".join(names[:OTHERS_NAMED]) + (
             f" and {len(names) - OTHERS_NAMED} more" if len(names) > OTHERS_NAMED else "")
-        others[0][1].set_label(f"not binding: {text}")
+        others[0][1].set_label(f"other pairs: {text}")
     ax.axhline(1.0, color="k", lw=1.0, label="required")
     ax.set_ylim(0.0, NEAR_FACTOR)
     ax.set_xlabel("time t (s)")
