@@ -40,10 +40,13 @@ def restart_scenario():
     return Scenario.from_dict({"name": "alloc-restart", "uav": uavs})
 
 
-def outside_every_cone(p, v, r, tol):
+def outside_every_cone(p, v, r, tol, coop=None):
     """Every pair's relative velocity at least its cone half-angle (less ``tol`` rad) away
-    from the line of sight (the paper's cone, computed here)."""
+    from the line of sight (the paper's cone, computed here); with ``coop``, the pairs of
+    two non-cooperative UAVs aside (nobody can change them: design_fleet says so)."""
     for i, j in pairs_of(len(p)):
+        if coop is not None and not (coop[i] or coop[j]):
+            continue
         d = p[j] - p[i]
         u = v[i] - v[j]
         alpha = math.asin((r[i] + r[j]) / np.linalg.norm(d))
@@ -156,3 +159,52 @@ def test_a_heading_beyond_a_turn_is_the_same_direction():
     s2 = Scenario.from_dict({"uav": [dict(base, heading_rad=0.5 + 4 * math.pi),
                                      dict(base, position_m=[1e4, 0.0], heading_rad=3.0)]})
     np.testing.assert_allclose(s1.uavs[0].velocity_mps, s2.uavs[0].velocity_mps, atol=1e-9)
+
+
+def _random_fleet(rng):
+    """3-10 UAVs in a 16 km box heading for its centre (+- 0.3 rad), 100-400 m/s, radii
+    200-1000 m, log-normal importances, 15 % non-cooperative (the first always cooperates)."""
+    n = int(rng.integers(3, 11))
+    while True:
+        p = rng.uniform(-8000, 8000, (n, 2))
+        s = rng.uniform(100, 400, n)
+        c = p.mean(0)
+        h = np.arctan2(c[1] - p[:, 1], c[0] - p[:, 0]) + rng.normal(0, 0.3, n)
+        v = s[:, None] * np.c_[np.cos(h), np.sin(h)]
+        r = rng.uniform(200, 1000, n)
+        if all(np.linalg.norm(p[i] - p[j]) > r[i] + r[j] for i, j in pairs_of(n)):
+            break
+    w = np.exp(rng.normal(0, 1.5, n))
+    coop = rng.random(n) > 0.15
+    coop[0] = True
+    return p, v, r, w, coop
+
+
+def _brute_force_feasible(p, v, r, coop, rng, tries=20000):
+    """Random turns (own speeds kept) until every pair is outside its cone."""
+    ang = np.arctan2(v[:, 1], v[:, 0])
+    s = np.linalg.norm(v, axis=1)
+    for _ in range(tries):
+        a = ang + rng.uniform(-np.pi, np.pi, len(p)) * rng.uniform(0, 1) * coop
+        if outside_every_cone(p, s[:, None] * np.c_[np.cos(a), np.sin(a)], r, tol=0.0,
+                              coop=coop):
+            return True
+    return False
+
+
+@pytest.mark.slow
+def test_campaign_no_fleet_a_brute_force_shows_feasible_is_called_failed():
+    # before: 14 of 300 fleets of this generator (seed 2, the brute force drawing from the
+    # same stream) ended "Infeasible_Problem_Detected" although the brute force found a
+    # point outside every cone; after: none
+    rng = np.random.default_rng(2)
+    wrong = []
+    for k in range(300):
+        p, v, r, w, coop = _random_fleet(rng)
+        a = Allocator(p, v, r, weights=w, cooperative=coop).solve()
+        if a.success:
+            assert outside_every_cone(p, a.velocities_mps, r, tol=1e-6, coop=coop), k
+        elif _brute_force_feasible(p, v, r, coop, np.random.default_rng(k)):
+            wrong.append(k)
+    print(f"fleets called failed although feasible: {wrong}")
+    assert not wrong
