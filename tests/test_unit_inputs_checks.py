@@ -54,14 +54,18 @@ def test_angle_rad_keeps_the_number_checks():
     assert angle_rad({}, "heading_rad", "p.", default=1.0) == 1.0
 
 
-def test_scenario_refuses_degrees_in_heading_rad():
+def test_scenario_takes_any_finite_heading_rad():
+    # docs/scenario.md: any finite value (issue 22: -45.0 was refused as "degrees?"); the
+    # velocity is that of the same direction, -45 + 8 pi (computed here, 1e-9 m/s)
     from designer import Scenario
 
     data = read_toml(PAPER)
     data["uav"][0].pop("heading_deg", None)
     data["uav"][0]["heading_rad"] = -45.0
-    with pytest.raises(ScenarioError, match="heading_deg = -45.0"):
-        Scenario.from_dict(data)
+    u = Scenario.from_dict(data).uavs[0]
+    a = -45.0 + 8 * math.pi
+    assert u.velocity_mps == pytest.approx([u.speed_mps * math.cos(a),
+                                            u.speed_mps * math.sin(a)], abs=1e-9)
 
 
 @pytest.mark.parametrize("value", [[], {}, 3, True])
