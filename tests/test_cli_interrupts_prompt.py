@@ -56,7 +56,7 @@ def test_sigint_acts_within_about_a_second_on_a_32_uav_fleet(tmp_path):
     # the design of this ring takes ~40 s on 2 cores: the signal comes mid-design
     sc = ring(32, tmp_path / "ring32.toml")
     before = children()
-    for k, (delay, sig) in enumerate([(4.0, signal.SIGINT), (7.5, signal.SIGTERM)]):
+    for k, (delay, sig) in enumerate([(3.0, signal.SIGINT), (4.5, signal.SIGTERM)]):
         out = tmp_path / f"r{k}.json"
         dt, rc, err = interrupted_after(sc, out, delay, sig)
         assert rc == 130, err
