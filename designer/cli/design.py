@@ -1,18 +1,23 @@
 """``designer design SCENARIO [--out FILE] [--json] [--reproducible]``."""
 
 import sys
+from dataclasses import replace
 
 NAME = "design"
 
 
 def run(args):
     from designer.files import check_output_file, dumps, write_atomic
+    from designer.gains.result import mission_exit_code
     from designer.inputs.scenario import Scenario
     from designer.output.summary import summary
     from designer.sweeps import interrupts
     from designer.sweeps.rules import design
 
     scenario = Scenario.from_toml(args.scenario)
+    if args.avoidance_only:  # phase 1 alone: the targets are not flown to (nor judged)
+        scenario = replace(scenario, uavs=tuple(replace(u, target_m=None)
+                                                for u in scenario.uavs))
     check_output_file(args.out, suffixes=(".json",), inputs=(args.scenario,))
     result = design(scenario, exact_needs=True, validate=args.validate)
     interrupts.check()
@@ -26,7 +31,7 @@ def run(args):
             print(summary(result))
             if args.out is not None:
                 print(f"result written to {args.out}")
-    return result.exit_code
+    return mission_exit_code(result)  # CONTRACT.md section 5: the whole mission
 
 
 def register(sub):
@@ -38,6 +43,9 @@ def register(sub):
     p.add_argument("--validate", choices=("rk4", "precise"), default="rk4",
                    help="the validation flight of a pair (planar or 3D): the adaptive RK4 "
                         "(default) or scipy's DOP853 near double precision (slower)")
+    p.add_argument("--avoidance-only", action="store_true",
+                   help="design the avoidance (phase 1) alone: the targets are ignored, and the "
+                        "exit code judges the avoidance only")
     p.add_argument("--reproducible", action="store_true",
                    help="write the solver's wall-clock times as null, so that the same input "
                         "gives byte-identical JSON")

@@ -9,7 +9,10 @@ Steps (:func:`design`):
 5. with ``refine_aim`` (default), re-aiming: the tangent used for the velocity change is widened
    by ``aim_correction_rad`` and the correction is found by a secant iteration on the *flown*
    tangency error, so the validated pass lands inside the band (target +0.15 %);
-6. phase 2 back to the targets (:mod:`designer.gains.phase2`) once the pass is validated.
+6. phase 2 back to the targets (:mod:`designer.gains.phase2`) once the pass is validated,
+   and the pair checked over the whole flight, phase 2 included
+   (:mod:`designer.gains.whole_flight`: a later switch when the return legs meet again, or
+   a validation failure that says so).
 
 The share comes from the scenario (``[allocation] share``) or the caller; the allocation
 rules that choose it by sweeping designs live a layer up, in :mod:`designer.sweeps.rules`.
@@ -31,6 +34,7 @@ from designer.gains.result import (
     WarmStart,
 )
 from designer.gains.uav import UavDesign, design_uav
+from designer.gains.whole_flight import checked_phase2
 from designer.inputs.scenario import Scenario
 from designer.solver.program import GainProgram
 from models.allocation import aim_geometry, velocity_change
@@ -271,7 +275,12 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=No
     result = _result(scenario, Status.DESIGNED, "designed and validated", timings, t_start,
                      **parts)
     if phase2 and any(u.target_m is not None for u in scenario.uavs):
-        result = add_phase2(result, scenario, program=program)
+        # phase 2, and the pair checked over the whole flight (a later switch when its
+        # return legs bring it together again; issue 22)
+        base = result
+        result = checked_phase2(base, [u.radius_m for u in scenario.uavs],
+                                lambda delay: add_phase2(base, scenario, program=program,
+                                                         delay=delay))
         result.timings["total_s"] = time.perf_counter() - t_start
     result.warm = WarmStart(alloc.aim_correction_rad, tuple(d.solution for d in designs),
                             side=alloc.side)

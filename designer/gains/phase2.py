@@ -39,16 +39,17 @@ CAPTURE_RADIUS_M = 1.0
 ARRIVAL_FRACTION = 0.01
 
 
-def switch_time(u: UavRecord, result: DesignResult):
-    """When UAV u switches to phase 2: after its t_reach and after the pair's closest approach."""
+def switch_time(u: UavRecord, result: DesignResult, delay=1.0):
+    """When UAV u switches to phase 2: after its t_reach and after the pair's closest approach
+    (``delay`` times that: a later switch, :mod:`designer.gains.whole_flight`)."""
     v = result.validation
     t_ca = (v.time_of_closest_approach_s if v is not None else 0.0) or 0.0
-    return float(max(u.t_reach_s or 0.0, t_ca))
+    return float(delay * max(u.t_reach_s or 0.0, t_ca))
 
 
-def _state_at_switch(u, result, target_m):
+def _state_at_switch(u, result, target_m, delay=1.0):
     """Where the UAV is at the switch: the start of its phase-2 problem."""
-    t_sw = switch_time(u, result)
+    t_sw = switch_time(u, result, delay)
     p, v, path = state_at(u.flown(), t_sw)
     d = np.asarray(target_m, dtype=float) - p
     psi0, theta0 = branch(np.arctan2(v[1], v[0]), np.arctan2(d[1], d[0]))
@@ -78,7 +79,7 @@ def phase2_gains(program, name, uav, settings, at):
     return sol, f"UAV {name}: phase 2 cannot be designed: {why}"
 
 
-def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None):
+def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None, delay=1.0):
     """Design and fly one UAV's phase 2.
 
     Parameters
@@ -91,6 +92,8 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
     result : DesignResult
         The validated design (its validation gives the closest approach).
     settings : designer.inputs.scenario.DesignSettings
+    delay : float
+        The switch ``delay`` times later than after t_reach and the closest approach.
 
     Returns
     -------
@@ -98,7 +101,7 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
         With ``error`` (and what is known) when it cannot be designed.
     """
     program = program or GainProgram.shared()
-    at = _state_at_switch(u, result, target_m)
+    at = _state_at_switch(u, result, target_m, delay)
     s, R = at["speed_mps"], at["distance_at_switch_m"]
     psi0, theta0 = at["psi0_rad"], at["theta0_rad"]
     if s <= 0.0 or R <= CAPTURE_RADIUS_M:
@@ -127,7 +130,7 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
         path_length_m=fl.path_length_m, end=fl.message)
 
 
-def add_phase2(result: DesignResult, scenario, *, program=None):
+def add_phase2(result: DesignResult, scenario, *, program=None, delay=1.0):
     """The result with phase 2 and the mission summary added (a new result).
 
     Each UAV with a ``target_m`` gets a ``phase2`` entry (docs/law.md, phase 2), holding
@@ -142,7 +145,7 @@ def add_phase2(result: DesignResult, scenario, *, program=None):
         if uav.target_m is not None:
             try:
                 p2 = design_phase2(u, uav, uav.target_m, result, scenario.design,
-                                   program=program)
+                                   program=program, delay=delay)
             except Exception as exc:  # recorded, not raised: phase 1 stays a valid design
                 p2 = Phase2Record(target_m=np.asarray(uav.target_m, dtype=float),
                                   error=f"UAV {u.name}: phase 2 failed: {exc}")
@@ -181,5 +184,17 @@ def mission_summary(result, peaks=None):
             extra_time_s=p2.closest_time_s - straight / s0,
             peak_overload_g=max(p2.peak_overload_g, peaks[k] or 0.0),
             max_overload_g=u.max_overload_g))
+    why = None
+    for m in out:
+        if not m.arrived:
+            why = m.message if m.message else (
+                f"UAV {m.name} misses its target by {m.miss_at_target_m:.1f} m (arrival: "
+                f"within {100 * ARRIVAL_FRACTION:g} % of {m.straight_length_m:.1f} m)")
+            break
+    for m in out:  # a peak over both phases above the limit fails the mission too
+        if why is None and m.peak_overload_g is not None and m.max_overload_g is not None \
+                and m.peak_overload_g > m.max_overload_g:
+            why = (f"UAV {m.name} flies {m.peak_overload_g:.3f} g over both phases, above "
+                   f"its limit {m.max_overload_g:g} g")
     return Mission(uavs=tuple(out), all_arrived=all(m.arrived for m in out),
-                   arrival_fraction=ARRIVAL_FRACTION)
+                   arrival_fraction=ARRIVAL_FRACTION, success=why is None, message=why)

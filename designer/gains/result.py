@@ -293,11 +293,38 @@ class MissionUav(Codec):
 
 @dataclass(frozen=True, kw_only=True)
 class Mission(Codec):
-    """The whole mission (``mission``): every UAV with a target."""
+    """The whole mission (``mission``): every UAV with a target.
+
+    ``success`` (CONTRACT.md section 5): phase 1 designed and validated over the whole
+    flight, every UAV's phase 2 designed and every UAV arrived; ``message`` names the part
+    that failed (None when it succeeded). A result written before they were added reads
+    back with ``success`` = ``all_arrived``.
+    """
 
     uavs: tuple = entry(form=codec.Listed(codec.Record(MissionUav)))
     all_arrived: bool = entry()
     arrival_fraction: float = entry()
+    success: bool = entry(True, load=lambda d: d.get("success", d.get("all_arrived", True)),
+                          doc="phase 1 and every phase 2 designed, every UAV arrived")
+    message: str | None = entry(None, write=IF_SET, doc="the part of the mission that failed")
+
+
+@dataclass(frozen=True, kw_only=True)
+class WholeFlightRecord(Codec):
+    """A pair over the whole flight, phase 2 included (``whole_flight`` of a pair's result
+    with targets; docs/results.md): its least separation, when and in which phase, and the
+    least separation from the first switch on."""
+
+    min_separation_m: float | None = entry(unit="m")
+    required_separation_m: float = entry(unit="m")
+    tangency_error: float | None = entry()
+    time_of_closest_approach_s: float | None = entry(unit="s")
+    phase: int = entry(doc="1: up to the first switch; 2: after it; 0: not flown")
+    phase2_min_separation_m: float | None = entry(None, unit="m")
+    phase2_tangency_error: float | None = entry(None)
+    switch_delay: float = entry(1.0, doc="factor on the first switch time the phase 2 uses")
+    passed: bool = entry(doc="no separation below the band's lower edge after the switch")
+    message: str = entry("")
 
 
 @dataclass(frozen=True)
@@ -369,6 +396,7 @@ class DesignResult(Codec):
     validation: Validation | None = entry(None)
     pairs_key: list = computed("validation.pairs", "pair_entries", when="writes_pairs",
                                form=codec.Listed(codec.Record(PassRecord)))
+    whole_flight: WholeFlightRecord | None = entry(None, write=IF_SET)
     mission: Mission | None = entry(None, write=IF_SET)
     success_key: bool = computed("success", "success", value_type=bool)
     status: Status = entry()
@@ -384,8 +412,9 @@ class DesignResult(Codec):
 
     @property
     def exit_code(self):
-        """0 designed and validated, or no conflict; 1 otherwise (docs/cli.md)."""
-        return 0 if self.success else 1
+        """0 designed and validated, or no conflict, and with targets the whole mission
+        (every UAV's phase 2 designed and arriving); 1 otherwise (CONTRACT.md section 5)."""
+        return mission_exit_code(self)
 
     @property
     def dimension(self):
@@ -412,17 +441,24 @@ class DesignResult(Codec):
 
     @property
     def pair_entries(self):
-        """``validation.pairs`` of a 3D pair (docs/space.md; the fleet format's entry)."""
+        """``validation.pairs`` of a 3D pair (docs/space.md; the fleet format's entry): over
+        the whole flight (CONTRACT.md section 6), the pass's numbers unless phase 2 comes
+        closer (``whole_flight``)."""
         v = self.validation
         ok = v.success
+        s, e, t = v.min_separation_m, v.tangency_error, v.time_of_closest_approach_s
+        w = self.whole_flight
+        if ok and w is not None and w.phase == 2 and w.min_separation_m is not None \
+                and w.min_separation_m < s:
+            s, e, t = w.min_separation_m, w.tangency_error, w.time_of_closest_approach_s
         return [PassRecord(
             uavs=tuple(u.name for u in self.uavs),
             in_conflict=bool(self.conflict is not None and self.conflict.in_conflict),
             binding=self.status is Status.DESIGNED,
-            min_separation_m=v.min_separation_m if ok else None,
+            min_separation_m=s if ok else None,
             required_separation_m=v.required_separation_m,
-            tangency_error=v.tangency_error if ok else None,
-            time_of_closest_approach_s=v.time_of_closest_approach_s if ok else None)]
+            tangency_error=e if ok else None,
+            time_of_closest_approach_s=t if ok else None)]
 
     @classmethod
     def _from_json(cls, kw, data):
@@ -437,6 +473,13 @@ class DesignResult(Codec):
             if u.name == name:
                 return u
         raise KeyError(f"no UAV named {name!r} in this result")
+
+
+def mission_exit_code(result):
+    """CONTRACT.md section 5 for any result (pair, 3D pair, fleet): 0 when it succeeded and,
+    with a ``mission``, the mission succeeded too; 1 otherwise."""
+    m = getattr(result, "mission", None)
+    return 0 if result.success and (m is None or m.success) else 1
 
 
 def as_result(result):

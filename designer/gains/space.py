@@ -15,7 +15,8 @@
    construction screened by one RK4 flight, as the planar pair's: far outside the window it
    only steps the correction, and only validated rounds are answers);
 6. phase 2 to the targets (:mod:`designer.gains.space_phase2`), its legs flown as the
-   validation is (``"rk4"`` in each UAV's plane, or ``"precise"`` by DOP853).
+   validation is (``"rk4"`` in each UAV's plane, or ``"precise"`` by DOP853), and the pair
+   checked over the whole flight (:mod:`designer.gains.whole_flight`).
 """
 
 import time
@@ -36,6 +37,7 @@ from designer.gains.pair import (
 from designer.gains.result import AllocationRecord, DesignResult, Status, WarmStart
 from designer.gains.space_phase2 import add_phase2
 from designer.gains.uav import design_uav
+from designer.gains.whole_flight import checked_phase2
 from designer.solver.program import GainProgram
 from models.allocation import AimGeometry
 from models.angles import branch
@@ -202,6 +204,9 @@ def design_space(scenario, *, program=None, share=None, phase2=True, warm=None,
                          side=alloc.side)
     if phase2 and any(u.target_m is not None for u in scenario.uavs):
         flown = [_flown(d, u, b) for d, u, b in zip(designs, scenario.uavs, bases, strict=True)]
-        out = add_phase2(out, scenario, flown, program, validate)
+        base = out
+        out = checked_phase2(base, [u.radius_m for u in scenario.uavs],
+                             lambda delay: add_phase2(base, scenario, flown, program, validate,
+                                                      delay))
         out.timings["total_s"] = time.perf_counter() - t0
     return out

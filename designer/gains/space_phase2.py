@@ -24,10 +24,11 @@ from models.angles import branch
 from models.space import in_plane_angle, plane_basis
 
 
-def design_phase2(u, uav, flown, result, settings, program, method="rk4"):
+def design_phase2(u, uav, flown, result, settings, program, method="rk4", delay=1.0):
     """Design and fly one UAV's phase 2 of a 3D pair (``flown``: its phase-1 SpaceUav);
-    the switch is after its t_reach and after the pair's closest approach."""
-    t_sw = float(max(u.t_reach_s or 0.0, result.validation.time_of_closest_approach_s))
+    the switch is after its t_reach and after the pair's closest approach (``delay`` times
+    that: a later switch, :mod:`designer.gains.whole_flight`)."""
+    t_sw = float(delay * max(u.t_reach_s or 0.0, result.validation.time_of_closest_approach_s))
     return phase2_from(u.name, uav, flown, t_sw, settings, program, method=method)
 
 
@@ -87,7 +88,7 @@ def phase2_uav(at, gains, t_reach_s, max_overload_g):
                     plane_basis=at["plane_basis"])
 
 
-def add_phase2(result, scenario, flown, program, method="rk4"):
+def add_phase2(result, scenario, flown, program, method="rk4", delay=1.0):
     """The result with each targeted UAV's 3D phase 2 (flown by ``method``) and the mission
     summary."""
     uavs = []
@@ -95,7 +96,7 @@ def add_phase2(result, scenario, flown, program, method="rk4"):
         if uav.target_m is not None:
             try:
                 u = replace(u, phase2=design_phase2(u, uav, fu, result, scenario.design,
-                                                    program, method))
+                                                    program, method, delay))
             except Exception as exc:  # recorded, not raised: phase 1 stays a valid design
                 u = replace(u, phase2=Phase2Record(target_m=np.asarray(uav.target_m, float),
                                                    error=f"UAV {u.name}: phase 2 failed: {exc}"))

@@ -1,6 +1,7 @@
 """The printed summary of a fleet design: one line per UAV, then the pairs that matter."""
 
 from designer.gains.fleet_result import FleetResult
+from designer.output.summary import headline
 
 
 def _fmt(x, spec):
@@ -17,7 +18,7 @@ def fleet_summary(result: FleetResult):
     nor binds."""
     n_conf = sum(p.in_conflict for p in result.pairs)
     n_bind = sum(p.binding for p in result.pairs)
-    lines = [f"scenario {result.name}: {result.message}",
+    lines = [headline(result),
              f"fleet of {len(result.uavs)} UAVs, {len(result.pairs)} pairs: {n_conf} in conflict "
              f"at t0, {n_bind} binding; least separation / required "
              f"{_fmt(result.least_ratio(), '.5f')}",
@@ -60,7 +61,9 @@ def fleet_summary(result: FleetResult):
                          f"peak {p2.peak_overload_g:.3f} g (limit {u.max_overload_g:g} g)")
         if result.mission is not None:
             lines.append("mission: " + ("all UAVs arrive" if result.mission.all_arrived
-                                        else "not every UAV arrives")
+                                        else "not every UAV arrives: " + ", ".join(
+                                            m.name for m in result.mission.uavs
+                                            if not m.arrived))
                          + "; pairs checked over the whole flight")
     if result.pairs and result.pairs[0].min_separation_m is not None:
         lines.append(f"flown: {'PASSED' if result.passed else 'NOT passed'}"

@@ -76,7 +76,12 @@ def _phase2_lines(result):
                  "arrival: closest to the target")
     if result.mission is not None:
         peaks = []
+        limits = {u.name: u.max_overload_g for u in result.uavs}
         for m in result.mission.uavs:
+            if m.peak_overload_g is None:  # its phase 2 was not designed: no peak to give
+                peaks.append(f"{m.name} phase 2 not designed (limit "
+                             f"{_fmt(m.max_overload_g or limits.get(m.name), 'g')} g)")
+                continue
             peaks.append(f"{m.name} {_fmt(m.peak_overload_g, '.3f')} g "
                          f"(limit {_fmt(m.max_overload_g, 'g')} g)")
         arrived = ("all UAVs arrive" if result.mission.all_arrived
@@ -87,13 +92,23 @@ def _phase2_lines(result):
     return lines
 
 
+def headline(result):
+    """The summary's first line: the scenario and its outcome; with targets, a mission that
+    failed says so first, and which part failed (CONTRACT.md section 5)."""
+    m = getattr(result, "mission", None)
+    if result.success and m is not None and not m.success:
+        return (f"scenario {result.name}: MISSION FAILED: {m.message}; the avoidance "
+                f"(phase 1) is {result.message}")
+    return f"scenario {result.name}: {result.message}"
+
+
 def summary(result: DesignResult):
     """A short human summary of a design result (what ``designer design`` prints)."""
     if not isinstance(result, DesignResult):  # a fleet (loaded only for fleets)
         from designer.output.fleet_summary import fleet_summary
 
         return fleet_summary(result)
-    lines = [f"scenario {result.name}: {result.message}"]
+    lines = [headline(result)]
     c = result.conflict
     if c is not None:
         lines.append(_conflict_line(c))
@@ -103,4 +118,19 @@ def summary(result: DesignResult):
     if result.validation is not None:
         lines.append(_flown_line(result))
     lines += _phase2_lines(result)
+    w = result.whole_flight
+    if w is not None:
+        lines.append(_whole_line(w))
     return "\n".join(lines)
+
+
+def _whole_line(w):
+    """The pair over the whole flight, phase 2 included (issue 22)."""
+    where = {1: "in phase 1 (the pass)", 2: "in phase 2"}.get(w.phase, "not flown")
+    later = "" if w.switch_delay == 1.0 else f"; phase 2 switched {w.switch_delay:g}x as late"
+    if w.min_separation_m is None:
+        return f"whole flight: {w.message}"
+    return (f"whole flight, phase 2 included: least separation {w.min_separation_m:.1f} m vs "
+            f"required {w.required_separation_m:.1f} m ({100 * w.tangency_error:+.3f}%) "
+            f"{where} at t = {w.time_of_closest_approach_s:.2f} s{later}; "
+            f"{'holds' if w.passed else 'LOST: ' + w.message}")
