@@ -81,18 +81,32 @@ def without_issue19_keys(new):
     v = new["validation"]
     ok, over, unc = v.pop("tangency_ok"), v.pop("overload_ok"), v.pop("tangency_uncertainty")
     assert v["passed"] is (ok and over) and 0.0 <= unc < 1e-4
+    # issue 22: the pair over the whole flight, and the mission's verdict (checked there,
+    # tests/test_crosscheck_missions.py); with targets these examples hold and arrive
+    w = new.pop("whole_flight", None)
+    assert w is None or w["passed"] is True
+    if "mission" in new:
+        m = new["mission"]
+        assert m.pop("success") is m["all_arrived"] and (m.pop("message", None) is None) is \
+            m["all_arrived"]
     return new
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_design_json_and_summary_as_before(name, capsys):
     path = ROOT / "examples" / f"{name}.toml"
-    assert main(["design", str(path), "--json", "--reproducible"]) == 0
+    # issue 22 (CONTRACT.md section 5): A's phase 2 cannot be designed in feasibility_paper
+    # (3.42 g of 3 g): the mission fails, exit 1 (0 before); its numbers are unchanged
+    code = 1 if name == "feasibility_paper" else 0
+    assert main(["design", str(path), "--json", "--reproducible"]) == code
     same(without_issue19_keys(json.loads(capsys.readouterr().out)),
          json.loads((BEFORE / f"design_{name}.json").read_text()), name)
-    assert main(["design", str(path)]) == 0
+    assert main(["design", str(path)]) == code
     lines = capsys.readouterr().out.splitlines()
     old = (BEFORE / f"design_{name}.txt").read_text().splitlines()
+    if code:  # the first line names the failing part (tests/test_crosscheck_missions.py)
+        assert lines[0].startswith(f"{old[0].split(':')[0]}: MISSION FAILED: UAV A")
+        lines, old = lines[1:], old[1:]
     # the summary rounds every number: its lines are the same line for line, followed by
     # phase 2's and the mission's (issue 10) when the UAVs have targets
     assert lines[:len(old)] == old

@@ -10,6 +10,7 @@ def run(args):
 
     matplotlib.use("Agg")  # the command line draws to files only
     from designer.files import OutputError, check_output_folder
+    from designer.gains.result import mission_exit_code
     from designer.inputs.scenario import Scenario
     from designer.output.fleet_plots import FLEET_FIGURES
     from designer.output.plots import FIGURES
@@ -44,7 +45,7 @@ def run(args):
         index = write_report(result, args.out, scenario=scenario)
     print(chosen.verdict(result)[1])
     print(f"report written to {index}")
-    return result.exit_code
+    return mission_exit_code(result)  # CONTRACT.md section 5, as `designer design`
 
 
 def register(sub):

@@ -304,9 +304,15 @@ class Mission(Codec):
     uavs: tuple = entry(form=codec.Listed(codec.Record(MissionUav)))
     all_arrived: bool = entry()
     arrival_fraction: float = entry()
-    success: bool = entry(True, load=lambda d: d.get("success", d.get("all_arrived", True)),
+    success: bool = entry(True, missing=None,
                           doc="phase 1 and every phase 2 designed, every UAV arrived")
     message: str | None = entry(None, write=IF_SET, doc="the part of the mission that failed")
+
+    @classmethod
+    def _from_json(cls, kw, data):
+        if kw.get("success") is None:  # written before issue 22: its arrivals say it
+            kw["success"] = bool(kw["all_arrived"])
+        return cls(**kw)
 
 
 @dataclass(frozen=True, kw_only=True)

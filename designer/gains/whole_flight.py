@@ -164,8 +164,9 @@ def checked_phase2(result, radii, add):
             out.message += note
             return out
     out = _settled(first, w)
-    why = (f"validation failed over the whole flight (phase 2 included): {w.message}; "
-           f"no later switch (up to {max(SWITCH_DELAYS):g} times as late) keeps it")
+    tried = (f"no later switch (up to {max(SWITCH_DELAYS):g} times as late) keeps it"
+             if SWITCH_DELAYS else "no later switch tried")
+    why = f"validation failed over the whole flight (phase 2 included): {w.message}; {tried}"
     return _failed(out, why)
 
 

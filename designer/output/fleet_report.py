@@ -16,6 +16,9 @@ from designer.output.report import CSS, _f, _table, figures_section
 def verdict(result: FleetResult):
     """(passed, text) of the one pass/fail line."""
     ratio = result.least_ratio()
+    m = result.mission
+    if result.success and result.passed and m is not None and not m.success:
+        return False, f"FAIL: mission failed: {m.message}"  # CONTRACT.md section 5
     if result.success and result.passed:
         return True, (f"PASS: every pair at or beyond its required separation (least "
                       f"{_f(ratio, '.5f')} of required), binding pairs tangent, overloads "

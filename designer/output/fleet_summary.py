@@ -1,7 +1,7 @@
 """The printed summary of a fleet design: one line per UAV, then the pairs that matter."""
 
 from designer.gains.fleet_result import FleetResult
-from designer.output.summary import headline
+from designer.output.headline import headline
 
 
 def _fmt(x, spec):

@@ -84,9 +84,17 @@ def verdict(result: DesignResult):
         parts.append(f"{u.name} peak {' / '.join(_f(p, '.3f') for p in peaks)} g "
                      f"{'≤' if ok else '>'} {u.max_overload_g:g} g")
     arrive_ok = True
-    if result.mission is not None:
-        arrive_ok = bool(result.mission.all_arrived)
-        parts.append("all UAVs arrive" if arrive_ok else "not every UAV arrives")
+    if result.mission is not None:  # CONTRACT.md section 5: the whole mission
+        arrive_ok = bool(result.mission.all_arrived and result.mission.success)
+        parts.append("all UAVs arrive" if result.mission.all_arrived else
+                     "not every UAV arrives: " + ", ".join(
+                         m.name for m in result.mission.uavs if not m.arrived))
+        if not result.mission.success and result.mission.message:
+            parts.append(f"mission failed: {result.mission.message}")
+    if result.whole_flight is not None:
+        w = result.whole_flight
+        parts.append("whole flight holds its separation" if w.passed
+                     else f"whole flight: {w.message}")
     passed = tang_ok and load_ok and arrive_ok and result.success
     return passed, f"{'PASS' if passed else 'FAIL'}: " + "; ".join(parts)
 

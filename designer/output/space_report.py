@@ -13,13 +13,14 @@ def verdict(result: DesignResult):
     v = result.validation
     if not result.success or v is None or not v.success:
         return False, f"FAIL: {result.message}"
-    arrive = result.mission is None or result.mission.all_arrived
+    m = result.mission
+    arrive = m is None or (m.all_arrived and m.success)  # CONTRACT.md section 5
     ok = v.passed and arrive
     return ok, (f"{'PASS' if ok else 'FAIL'}: tangency error {100 * v.tangency_error:+.3f} % "
                 f"(min separation {v.min_separation_m:.1f} m of {v.required_separation_m:.1f} m), "
                 f"peaks {', '.join(f'{p:.3f} g' for p in v.peak_overload_g)}"
-                + ("" if result.mission is None else
-                   ("; all UAVs arrive" if arrive else "; not every UAV arrives")))
+                + ("" if m is None else
+                   ("; all UAVs arrive" if arrive else f"; mission failed: {m.message}")))
 
 
 def render(result: DesignResult, figures):

@@ -2,6 +2,7 @@
 the output")."""
 
 from designer.gains.result import DesignResult, Status
+from designer.output.headline import headline
 
 
 def _fmt(x, spec):
@@ -74,6 +75,8 @@ def _phase2_lines(result):
             f"{_fmt(m and m.miss_at_target_m, '.3g'):>10}{_fmt(p2.peak_overload_g, '.3f'):>10}")
     lines.append("  law ends: the law reaches its terminal radius and the velocity is held; "
                  "arrival: closest to the target")
+    if result.whole_flight is not None:
+        lines.append(_whole_line(result.whole_flight))
     if result.mission is not None:
         peaks = []
         limits = {u.name: u.max_overload_g for u in result.uavs}
@@ -92,16 +95,6 @@ def _phase2_lines(result):
     return lines
 
 
-def headline(result):
-    """The summary's first line: the scenario and its outcome; with targets, a mission that
-    failed says so first, and which part failed (CONTRACT.md section 5)."""
-    m = getattr(result, "mission", None)
-    if result.success and m is not None and not m.success:
-        return (f"scenario {result.name}: MISSION FAILED: {m.message}; the avoidance "
-                f"(phase 1) is {result.message}")
-    return f"scenario {result.name}: {result.message}"
-
-
 def summary(result: DesignResult):
     """A short human summary of a design result (what ``designer design`` prints)."""
     if not isinstance(result, DesignResult):  # a fleet (loaded only for fleets)
@@ -118,9 +111,6 @@ def summary(result: DesignResult):
     if result.validation is not None:
         lines.append(_flown_line(result))
     lines += _phase2_lines(result)
-    w = result.whole_flight
-    if w is not None:
-        lines.append(_whole_line(w))
     return "\n".join(lines)
 
 

@@ -69,6 +69,9 @@ def _design(scenario, *, program, share, phase2, warm, validate="rk4"):
         return design_pair(scenario, program=program, share=share, phase2=phase2, warm=warm,
                            validate=validate)
     t_start = time.perf_counter()
+    if not _needs_design(scenario):  # too close already, or no conflict: whatever the rule,
+        # the same status as under "share" (issue 22, part 3), before any share is swept
+        return design_pair(scenario, program=program, phase2=phase2, validate=validate)
     program = program or GainProgram.shared()
     chosen, choice = choose_share(scenario, program=program)
     if chosen is None:
@@ -84,6 +87,22 @@ def _design(scenario, *, program, share, phase2, warm, validate="rk4"):
     out.warm = result.warm
     out.timings["total_s"] = time.perf_counter() - t_start
     return out
+
+
+def _needs_design(scenario):
+    """False when the pair is already within r_A + r_B (too late) or in no conflict: then
+    no rule has a share to choose, and the pair design says which (without solving)."""
+    ua, ub = scenario.uavs
+    if scenario.dimension == 3:
+        from models.space import judge_conflict
+    else:
+        from models.cone import judge_conflict
+    try:
+        c = judge_conflict(ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps,
+                           ua.radius_m, ub.radius_m)
+    except ValueError:  # already within the required separation
+        return False
+    return bool(c.in_conflict)
 
 
 def comprehensive_index(result: DesignResult, weights):
