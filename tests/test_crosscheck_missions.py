@@ -268,3 +268,41 @@ def test_every_pass_is_confirmed_by_a_reflight_of_the_whole_flight(seed, kind):
 @given(seed=st.integers(0, 2**32 - 1), kind=st.sampled_from(["pair", "3d", "fleet"]))
 def test_every_pass_is_confirmed_by_a_reflight_of_the_whole_flight_campaign(seed, kind):
     _campaign(seed, kind)
+
+
+def test_cli_md_shows_the_summary_as_printed(capsys):
+    """docs/cli.md's `designer design` blocks are the summary, line for line (the phase-2
+    misses were stale: 0.000933 there, 1e-05 printed)."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text()
+    section = text.split("## `designer design`", 1)[1].split("\n## ", 1)[0]
+    blocks = [b.split("```", 1)[0] for b in section.split("```text\n")[1:]]
+    assert main(["design", "examples/paper_table1.toml"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    shown = [line for b in blocks[:2] for line in b.splitlines()
+             if not line.startswith("$") and not line.startswith("result written")]
+    assert shown and all(line in printed for line in shown), [
+        line for line in shown if line not in printed]
+    assert main(["design", "examples/feasibility_paper.toml"]) == 1
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first in blocks[2]
+
+
+def test_the_papers_phase2_switch_against_the_designers():
+    """docs/law.md, "The paper's switch": Fig. 10's gains are those of a switch at
+    (15 km, 15 km); the designer's switch is where the UAVs are (paper, section 4)."""
+    paper = {"A": (0.2493, -16.4934, (30000.0, 0.0), -30.7),
+             "B": (0.2808, -11.781, (0.0, 0.0), -118.9)}
+    for b0, c, target, heading_deg in paper.values():
+        theta_t = c / (1.0 - 4.0)  # c = (1 - N) theta_T, N = 4
+        bearing = math.atan2(target[1] - 15000.0, target[0] - 15000.0)
+        # the paper prints 4-5 digits: 1e-4 rad
+        assert math.remainder(theta_t - bearing, 2 * math.pi) == pytest.approx(0.0, abs=1e-4)
+        implied = math.degrees(math.remainder(theta_t + b0, 2 * math.pi))
+        assert implied == pytest.approx(heading_deg, abs=0.05)
+    r = design(Scenario.from_toml("examples/paper_table1.toml"))
+    flown = {u.name: math.degrees(math.remainder(u.phase2.psi0_rad, 2 * math.pi))
+             for u in r.uavs}
+    assert flown["A"] == pytest.approx(-42.05, abs=0.01)
+    assert flown["B"] == pytest.approx(-132.19, abs=0.01)

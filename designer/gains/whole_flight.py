@@ -3,9 +3,11 @@
 The pass of phase 1 is validated by :mod:`designer.flight.validate`; once the UAVs turn back
 to their targets, their return legs may bring them together again. This flies both UAVs of a
 pair (planar or 3D) over the whole mission -- phase 1, the hold, phase 2, the hold after it --
-by the fleet's joint flight (:func:`designer.flight.fleet.fly_fleet`, the judge the fleet
-design uses), and measures the pair's least separation after the earliest switch (phase 2)
-as well as over the whole flight.
+by the tracks and the pair search of the fleet's joint flight (:mod:`designer.flight.fleet`,
+the judge the fleet design uses: DOP853 at rtol 1e-11, a fine grid, its deepest local minima
+refined, the straight tails in closed form), and measures the pair's least separation after
+the earliest switch (phase 2) as well as over the whole flight. A UAV whose phase 2 was not
+designed flies on straight from its t_reach.
 
 When phase 2 brings the pair closer than its required separation less 0.1 % (the band's
 lower edge), the design re-tries phase 2 with later switches (both UAVs fly straight, apart,
