@@ -176,6 +176,8 @@ def fly_mission(data, *, dt=0.01, grid_dt=0.05):
         pair over the whole flight (to infinity on the straight tails).
     """
     tracks = [Track(u, dt) for u in data["uavs"]]
+    if not tracks:  # a result without UAV entries (a failed fleet allocation): nothing flies
+        return {"tracks": [], "pairs": []}
     t_end = max(tr.end for tr in tracks)
     n = max(8, math.ceil(t_end / grid_dt))
     grid = [t_end * k / n for k in range(n + 1)]

@@ -83,8 +83,8 @@ def confirmed(result):
     w = data.get("whole_flight")
     if w is not None:  # a pair: the designer's whole flight is the re-flight's
         assert abs(w["tangency_error"] - errors[0]) <= REFLY_TOL
-    if mission_exit_code(result) == 0 and result.success:
-        assert min(errors) >= BAND_LOW - REFLY_TOL, errors
+    if mission_exit_code(result) == 0:  # a PASS (designed, or no conflict): confirmed
+        assert errors and min(errors) >= BAND_LOW - REFLY_TOL, errors
     return errors
 
 
@@ -132,7 +132,7 @@ def test_no_later_switch_left_fails_with_the_phase_and_the_reason(monkeypatch, c
     assert "validation failed over the whole flight" in first and "phase 2" in first
 
 
-@pytest.mark.parametrize("variant", ["rotated", "lifted"])
+@pytest.mark.parametrize("variant", [pytest.param("rotated", marks=pytest.mark.slow), "lifted"])
 def test_rotated_and_3d_versions_hold_over_the_whole_flight(variant):
     data = rotated(CONVERGING, 1.1) if variant == "rotated" else lifted(CONVERGING)
     r = design(Scenario.from_dict(data))
