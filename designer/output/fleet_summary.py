@@ -12,6 +12,18 @@ def _pct(e):
     return "-" if e is None else f"{100 * e:+.3f}%"
 
 
+def _phase(result, p):
+    """" in phase 2" when the pair's closest approach is after the first switch of either of
+    its UAVs (the whole flight is checked, phase 2 included), else ""."""
+    t = p.time_of_closest_approach_s
+    sw = [u.phase2.switch_time_s for u in result.uavs if u.name in p.uavs
+          and u.phase2 is not None and u.phase2.switch_time_s is not None
+          and u.phase2.gains is not None]
+    if t is None or not sw or t <= min(sw) * (1.0 + 1e-9):
+        return ""
+    return " in phase 2"
+
+
 def fleet_summary(result: FleetResult):
     """One line per UAV (gains, t_reach, peak g), then the conflicting and binding pairs
     (min separation vs required, error, time), then the closest pair that neither conflicted
@@ -38,15 +50,16 @@ def fleet_summary(result: FleetResult):
         lines.append(f"  {p.uavs[0]}-{p.uavs[1]}: {'binding' if p.binding else 'not binding'}"
                      f"{', in conflict at t0' if p.in_conflict else ''}; min separation "
                      f"{_fmt(p.min_separation_m, '.1f')} m vs required "
-                     f"{p.required_separation_m:.1f} m ({_pct(p.tangency_error)}) at t = "
-                     f"{_fmt(p.time_of_closest_approach_s, '.2f')} s")
+                     f"{p.required_separation_m:.1f} m ({_pct(p.tangency_error)})"
+                     f"{_phase(result, p)} at t = {_fmt(p.time_of_closest_approach_s, '.2f')} s")
     others = [p for p in result.pairs if not (p.in_conflict or p.binding)
               and p.min_separation_m is not None]
     if others:
         p = min(others, key=lambda q: q.min_separation_m / q.required_separation_m)
         lines.append(f"closest other pair: {p.uavs[0]}-{p.uavs[1]} at "
                      f"{p.min_separation_m:.1f} m vs required {p.required_separation_m:.1f} m "
-                     f"({_pct(p.tangency_error)}) at t = {p.time_of_closest_approach_s:.2f} s")
+                     f"({_pct(p.tangency_error)}){_phase(result, p)} at t = "
+                     f"{p.time_of_closest_approach_s:.2f} s")
     with_p2 = [u for u in result.uavs if u.phase2 is not None]
     if with_p2:
         lines.append("phase 2, back to the targets:")
