@@ -124,7 +124,7 @@ def fly_whole(uavs, records, radii, *, delay=1.0):
             s, t = p2, t2
     # phase 2 only after the switch (the pass's own minimum may sit at it, to rounding)
     t_sw = min(switches) if switches else None
-    phase = 2 if t_sw is not None and t > t_sw + 1e-9 * max(1.0, t_sw) else 1
+    phase = 2 if t_sw is not None and t > t_sw + 1e-6 * max(1.0, t_sw) else 1
     return _record(s, required, t, phase, p2, delay)
 
 

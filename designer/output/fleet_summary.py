@@ -19,7 +19,7 @@ def _phase(result, p):
     sw = [u.phase2.switch_time_s for u in result.uavs if u.name in p.uavs
           and u.phase2 is not None and u.phase2.switch_time_s is not None
           and u.phase2.gains is not None]
-    if t is None or not sw or t <= min(sw) * (1.0 + 1e-9):
+    if t is None or not sw or t <= min(sw) + 1e-6 * max(1.0, min(sw)):
         return ""
     return " in phase 2"
 
