@@ -210,8 +210,8 @@ def test_too_close_is_too_late_whatever_the_rule(dim):
 
 # ------------------------------------------------------------------ property campaign
 def _encounter(seed, dim=2):
-    """A random pair on a collision course whose targets lie near one point beyond the pass
-    (the construction that finds return legs that meet), or anywhere around it."""
+    """A random pair on a collision course whose targets lie near one point ahead of both,
+    beyond the pass (the construction that finds return legs that meet)."""
     rng = np.random.default_rng(seed)
     vA, vB = rng.uniform(200.0, 500.0), 0.0
     vB = vA * rng.uniform(0.9, 1.1)
@@ -219,7 +219,9 @@ def _encounter(seed, dim=2):
     t_c = rng.uniform(15.0, 50.0)
     meet = vA * t_c * np.array([math.cos(hA), math.sin(hA)])
     pB = meet - vB * t_c * np.array([math.cos(hB), math.sin(hB)]) + rng.uniform(-300, 300, 2)
-    ang, D = rng.uniform(-math.pi, math.pi), rng.uniform(8000.0, 25000.0)
+    # ahead of both (about their mean heading), where the return legs may meet again
+    ang = math.atan2(math.sin(hA) + math.sin(hB), math.cos(hA) + math.cos(hB))
+    ang, D = ang + rng.uniform(-0.5, 0.5), rng.uniform(8000.0, 25000.0)
     X = meet + D * np.array([math.cos(ang), math.sin(ang)])
     tg = [X + rng.uniform(1000.0, 8000.0) * np.array([math.cos(a), math.sin(a)])
           for a in ang + rng.uniform(-0.8, 0.8, 2)]
