@@ -2,6 +2,7 @@
 the output")."""
 
 from designer.gains.result import DesignResult, Status
+from designer.output.headline import headline
 
 
 def _fmt(x, spec):
@@ -74,9 +75,16 @@ def _phase2_lines(result):
             f"{_fmt(m and m.miss_at_target_m, '.3g'):>10}{_fmt(p2.peak_overload_g, '.3f'):>10}")
     lines.append("  law ends: the law reaches its terminal radius and the velocity is held; "
                  "arrival: closest to the target")
+    if result.whole_flight is not None:
+        lines.append(_whole_line(result.whole_flight))
     if result.mission is not None:
         peaks = []
+        limits = {u.name: u.max_overload_g for u in result.uavs}
         for m in result.mission.uavs:
+            if m.peak_overload_g is None:  # its phase 2 was not designed: no peak to give
+                peaks.append(f"{m.name} phase 2 not designed (limit "
+                             f"{_fmt(m.max_overload_g or limits.get(m.name), 'g')} g)")
+                continue
             peaks.append(f"{m.name} {_fmt(m.peak_overload_g, '.3f')} g "
                          f"(limit {_fmt(m.max_overload_g, 'g')} g)")
         arrived = ("all UAVs arrive" if result.mission.all_arrived
@@ -93,7 +101,7 @@ def summary(result: DesignResult):
         from designer.output.fleet_summary import fleet_summary
 
         return fleet_summary(result)
-    lines = [f"scenario {result.name}: {result.message}"]
+    lines = [headline(result)]
     c = result.conflict
     if c is not None:
         lines.append(_conflict_line(c))
@@ -104,3 +112,15 @@ def summary(result: DesignResult):
         lines.append(_flown_line(result))
     lines += _phase2_lines(result)
     return "\n".join(lines)
+
+
+def _whole_line(w):
+    """The pair over the whole flight, phase 2 included (issue 22)."""
+    where = {1: "in phase 1 (the pass)", 2: "in phase 2"}.get(w.phase, "not flown")
+    later = "" if w.switch_delay == 1.0 else f"; phase 2 switched {w.switch_delay:g}x as late"
+    if w.min_separation_m is None:
+        return f"whole flight: {w.message}"
+    return (f"whole flight, phase 2 included: least separation {w.min_separation_m:.1f} m vs "
+            f"required {w.required_separation_m:.1f} m ({100 * w.tangency_error:+.3f}%) "
+            f"{where} at t = {w.time_of_closest_approach_s:.2f} s{later}; "
+            f"{'holds' if w.passed else 'LOST: ' + w.message}")
