@@ -1,13 +1,13 @@
 """``designer design SCENARIO [--out FILE] [--json] [--reproducible]``."""
 
-import sys
 from dataclasses import replace
 
 NAME = "design"
 
 
 def run(args):
-    from designer.files import check_output_file, dumps, write_atomic
+    from designer.cli.emit import emit
+    from designer.files import check_output_file, dumps
     from designer.gains.result import mission_exit_code
     from designer.inputs.scenario import Scenario
     from designer.output.summary import summary
@@ -22,15 +22,7 @@ def run(args):
     result = design(scenario, exact_needs=True, validate=args.validate)
     interrupts.check()
     text = dumps(result.to_dict(reproducible=args.reproducible))
-    with interrupts.final():  # once written, the work is done: its exit code stands
-        if args.out is not None:
-            write_atomic(args.out, text)
-        if args.json:
-            sys.stdout.write(text)
-        else:
-            print(summary(result))
-            if args.out is not None:
-                print(f"result written to {args.out}")
+    emit(args, text, [summary(result)])
     return mission_exit_code(result)  # CONTRACT.md section 5: the whole mission
 
 

@@ -7,7 +7,6 @@ answered gains pass, 1 when the lookup is refused or the answer does not pass (t
 the summary's first line and in ``message``), 2 for bad input.
 """
 
-import sys
 
 from designer.inputs.checks import ScenarioError
 
@@ -28,7 +27,8 @@ def load_table(path):
 
 
 def run(args):
-    from designer.files import check_output_file, dumps, write_atomic
+    from designer.cli.emit import emit
+    from designer.files import check_output_file, dumps
     from designer.inputs.scenario import Scenario
     from designer.output.summary import summary
     from designer.sweeps import interrupts
@@ -43,16 +43,7 @@ def run(args):
     data = result.to_dict(reproducible=args.reproducible)
     data["lookup"] = record
     text = dumps(data)
-    with interrupts.final():
-        if args.out is not None:
-            write_atomic(args.out, text)
-        if args.json:
-            sys.stdout.write(text)
-        else:
-            print(summary(result))
-            print(lookup_line(record))
-            if args.out is not None:
-                print(f"result written to {args.out}")
+    emit(args, text, [summary(result), lookup_line(record)])
     return result.exit_code
 
 

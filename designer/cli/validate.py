@@ -97,7 +97,8 @@ def _fly(result, method):
 
 
 def run(args):
-    from designer.files import check_output_file, dumps, write_atomic
+    from designer.cli.emit import emit
+    from designer.files import check_output_file, dumps
     from designer.output.summary import summary
     from designer.sweeps import interrupts
 
@@ -112,15 +113,7 @@ def run(args):
     result = revalidate(result, method=args.validate)
     interrupts.check()
     text = dumps(result.to_dict(reproducible=args.reproducible))
-    with interrupts.final():
-        if args.out is not None:
-            write_atomic(args.out, text)
-        if args.json:
-            sys.stdout.write(text)
-        else:
-            print(summary(result))
-            if args.out is not None:
-                print(f"result written to {args.out}")
+    emit(args, text, [summary(result)])
     return result.exit_code
 
 
