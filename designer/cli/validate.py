@@ -9,7 +9,6 @@ result written with ``--out`` has the file's gains and the new ``validation``, w
 file's phase 2 and mission (not flown here).
 """
 
-import json
 import sys
 
 from designer.inputs.checks import ScenarioError
@@ -24,16 +23,10 @@ EXTERNAL = {"success": True, "status": "external", "iterations": 0, "solve_time_
 
 def read(path):
     """The result file as a :class:`DesignResult` (ScenarioError when it cannot be)."""
-    from designer.gains.loading import result_of
+    from designer.gains.loading import read_json, result_of
     from designer.gains.result import Kind
 
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ScenarioError(f"{path}: not a result file (invalid JSON: {exc})") from None
+    data = read_json(path)
     if isinstance(data, dict):
         data.setdefault("status", "designed")
         for u in data.get("uavs") or []:

@@ -66,18 +66,23 @@ def result_of(data, where="result"):
     return TYPES[kind_of(data, where)].from_dict(data)
 
 
-def load_result(path):
-    """Read a design result file (JSON) into a :class:`DesignResult` (a
-    :class:`~designer.gains.fleet_result.FleetResult` for kind ``fleet``); ScenarioError
-    naming the problem when it cannot be read or is not a result."""
+def read_json(path):
+    """The JSON of a result file; ScenarioError naming the problem when it cannot be read
+    or is not JSON."""
     try:
         with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
+            return json.load(fh)
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ScenarioError(f"{path}: not a result file (invalid JSON: {exc})") from None
-    return result_of(data, str(path))
+
+
+def load_result(path):
+    """Read a design result file (JSON) into a :class:`DesignResult` (a
+    :class:`~designer.gains.fleet_result.FleetResult` for kind ``fleet``); ScenarioError
+    naming the problem when it cannot be read or is not a result."""
+    return result_of(read_json(path), str(path))
 
 
 #: The committed schema file of each kind (docs/schemas/, docs/results.md).
