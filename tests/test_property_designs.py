@@ -310,8 +310,9 @@ def campaign(n):
 
 
 def test_random_encounters():
-    # 150 by default (about 25 s here): the suite stays under 3 minutes; 1000 with -m slow
-    campaign(150)
+    # 75 by default (about 25 s here since every design with targets is also flown over its
+    # whole mission, issue 22; 150 took 48 s); 1000 with -m slow
+    campaign(75)
 
 
 @pytest.mark.slow
