@@ -81,6 +81,22 @@ def _least_ratio(obj, reproducible):
     return obj.least_ratio()
 
 
+
+def legs2_of(uavs):
+    """Per UAV of a pair or a fleet result: None, or (switch time, the SpaceUav of its
+    phase 2) when its phase 2 was designed (the figures and the whole-flight judge)."""
+    out = []
+    for u in uavs:
+        p2 = getattr(u, "phase2", None)
+        if p2 is None or not p2.designed:
+            out.append(None)
+            continue
+        at = {k: getattr(p2, k) for k in ("position_at_switch_m", "target_m", "speed_mps",
+                                          "psi0_rad", "theta0_rad", "plane_basis")}
+        out.append((p2.switch_time_s, phase2_uav(at, p2.gains, p2.t_reach_s,
+                                                  u.max_overload_g)))
+    return out
+
 @dataclass(kw_only=True)
 class FleetResult(Codec):
     """The outcome of a fleet design (SciPy's vocabulary: ``success``, ``status``, ``message``)."""
@@ -155,17 +171,7 @@ class FleetResult(Codec):
 
     def legs2(self):
         """Per UAV: None, or (switch time, the SpaceUav of its phase 2) when designed."""
-        out = []
-        for u in self.uavs:
-            p2 = u.phase2
-            if p2 is None or not p2.designed:
-                out.append(None)
-                continue
-            at = {k: getattr(p2, k) for k in ("position_at_switch_m", "target_m", "speed_mps",
-                                              "psi0_rad", "theta0_rad", "plane_basis")}
-            out.append((p2.switch_time_s, phase2_uav(at, p2.gains, p2.t_reach_s,
-                                                      u.max_overload_g)))
-        return out
+        return legs2_of(self.uavs)
 
     def least_ratio(self):
         """The fleet's least pair separation / required (None when not flown)."""

@@ -18,8 +18,8 @@ from matplotlib.patches import Circle
 
 from designer.flight.fleet import fly_history as fly_whole
 from designer.flight.space import SpaceHistory, SpaceUav, fly_history
+from designer.gains.fleet_result import legs2_of
 from designer.gains.result import as_result
-from designer.gains.space_phase2 import phase2_uav
 from designer.output.figure_files import axes_for, write_each
 
 COLORS = ("tab:blue", "tab:red")
@@ -51,17 +51,7 @@ def _t_ca(result):
 
 def _legs2(result):
     """Per UAV: None, or (switch time, the SpaceUav of its designed phase 2)."""
-    out = []
-    for u in result.uavs:
-        p2 = getattr(u, "phase2", None)
-        if p2 is None or not p2.designed:
-            out.append(None)
-            continue
-        at = {k: getattr(p2, k) for k in ("position_at_switch_m", "target_m", "speed_mps",
-                                          "psi0_rad", "theta0_rad", "plane_basis")}
-        out.append((p2.switch_time_s, phase2_uav(at, p2.gains, p2.t_reach_s,
-                                                  u.max_overload_g)))
-    return out
+    return legs2_of(result.uavs)
 
 
 def _history(result):
