@@ -121,7 +121,7 @@ def _compile(fs, folder, *, parts=PARTS):
                 job.wait()
 
 
-def build(fs=None, *, cache=None, digest=None, say=print):
+def build(fs=None, *, cache=None, digest=None, say=print, retry=False):
     """Find or compile the library of ``fs`` (default :func:`functions`) in ``cache``
     (default :func:`designer.calls.cache_dir`), and record its key for the sources of
     ``digest`` (default this installation's, :func:`designer.calls.source_digest`).
@@ -129,7 +129,8 @@ def build(fs=None, *, cache=None, digest=None, say=print):
     Returns ``(key, compiled)``: the content key, and whether this call compiled it (False
     when the cache had it). A build that fails is recorded (``failed.txt`` in the key's
     folder) so that later processes do not try again: they run the virtual machine.
-    Concurrent builds wait for each other (a lock in the cache).
+    Concurrent builds wait for each other (a lock in the cache). ``retry`` compiles again
+    where a build of this key failed (a C compiler installed since).
     """
     cache = calls.cache_dir() if cache is None else Path(cache)
     digest = calls.source_digest() if digest is None else digest
@@ -141,6 +142,8 @@ def build(fs=None, *, cache=None, digest=None, say=print):
     compiled = False
     with open(kernels / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if retry and (folder / "failed.txt").exists():
+            shutil.rmtree(folder)
         if not folder.exists():
             say(f"designer: compiling the kernels of this model once ({len(fs)} functions, "
                 f"10-30 s) into {folder}")
@@ -153,7 +156,8 @@ def build(fs=None, *, cache=None, digest=None, say=print):
                 folder.mkdir()
                 (folder / "failed.txt").write_text(why + "\n")
                 say(f"designer: the kernels were not compiled ({why}); CasADi's virtual "
-                    f"machine runs them (the same results, about twice as slow)")
+                    f"machine runs them (the same results, about twice as slow; once a compiler is "
+                    f"there: python -m designer.compiled --retry)")
         record = calls.source_record(cache, digest)
         part = record.with_name(f".{record.name}.{os.getpid()}")
         part.write_text(key + "\n")
@@ -167,8 +171,10 @@ def main(argv=None):
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quiet-if-cached", action="store_true",
                     help="say nothing when the library was in the cache already")
+    ap.add_argument("--retry", action="store_true",
+                    help="compile again where this model's build failed before")
     args = ap.parse_args(argv)
-    key, compiled = build(say=lambda text: print(text, file=sys.stderr))
+    key, compiled = build(say=lambda text: print(text, file=sys.stderr), retry=args.retry)
     if not args.quiet_if_cached:
         folder = calls.library_folder(calls.cache_dir(), key)
         usable = calls.read_manifest(folder) is not None

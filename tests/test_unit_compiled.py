@@ -100,7 +100,7 @@ def test_a_library_is_compiled_once_per_content_and_found_by_the_sources(tmp_pat
 
 def test_a_failed_compile_is_recorded_and_leaves_the_virtual_machine(tmp_path, monkeypatch):
     """A compiler that fails: the key's folder says why, holds no library, and the failure
-    is not retried (the second build compiles nothing)."""
+    is not retried (the second build compiles nothing) until asked to (``retry``)."""
     monkeypatch.setenv("CC", "false")
     said = []
     key, fresh = compiled.build([_small()], cache=tmp_path, digest="a", say=said.append)
@@ -112,6 +112,11 @@ def test_a_failed_compile_is_recorded_and_leaves_the_virtual_machine(tmp_path, m
     assert compiled.build([_small()], cache=tmp_path, digest="a", say=said.append) == (key,
                                                                                        False)
     assert said == []
+    monkeypatch.delenv("CC")
+    if compiled.compiler() is not None:  # a compiler there now: --retry builds it
+        assert compiled.build([_small()], cache=tmp_path, digest="a", say=said.append,
+                              retry=True) == (key, True)
+        assert calls.read_manifest(folder) is not None
 
 
 def test_the_source_digest_covers_every_file_of_both_packages(tmp_path):
