@@ -492,6 +492,50 @@ LEG_PEAK_ACCURACY = 1e-8
 LEG_FIRST, LEG_MOST = 64, 2**14
 
 
+@dataclass(frozen=True)
+class PlaneFrame:
+    """A 3D (or planar) UAV's law as the planar law of :mod:`designer.flight.rk4` in scaled
+    plane coordinates (:func:`_leg_rk4`): with E = [e1 e2], the frame velocity W = E w + W_n,
+    the UAV at x = x0 + W_n tau + E q L, q the planar state flown from (0, 0, theta0) with
+    the scaled parameters ``prm`` (rk4.PARAMS, then |W_n| / V), times in units of T_u = L / V
+    and velocities of V."""
+
+    p0: np.ndarray
+    E: np.ndarray
+    W_n: np.ndarray
+    L: float
+    V: float
+    T_u: float
+    prm: np.ndarray
+
+    def world(self, t_s, q, q_dot):
+        """World positions and velocities (dim, k) at times ``t_s`` (s) of the scaled plane
+        states ``q`` and their rates ``q_dot`` (2, k)."""
+        t_s = np.asarray(t_s, dtype=float)
+        pos = self.p0[:, None] + self.W_n[:, None] * t_s + self.E @ (np.asarray(q) * self.L)
+        vel = self.W_n[:, None] + self.E @ (np.asarray(q_dot) * self.V)
+        return pos, vel
+
+
+def plane_frame(u: SpaceUav):
+    """The :class:`PlaneFrame` of a UAV under its law, or None where it has none (no
+    distance to its aim point in the plane, or no relative speed)."""
+    p0 = np.asarray(u.position_m, dtype=float)
+    E = np.column_stack([np.asarray(e, dtype=float) for e in u.plane_basis])
+    W = np.asarray(u.frame_velocity_mps, dtype=float)
+    w = E.T @ W
+    W_n = W - E @ w
+    aim = E.T @ (np.asarray(u.aim_point_m, dtype=float) - p0)
+    L = float(np.hypot(*aim))
+    V = float(u.relative_speed_mps)
+    if not (L > 0.0 and V > 0.0):
+        return None
+    T_u = L / V
+    prm = np.array([*OffsetGains.of(u.gains).in_time(T_u).values(), 1.0, *(w / V), *(aim / L),
+                    float(np.linalg.norm(W_n)) / V])
+    return PlaneFrame(p0=p0, E=E, W_n=W_n, L=L, V=V, T_u=T_u, prm=prm)
+
+
 def _leg_rk4(u: SpaceUav, t_end_s, want_peak=True):
     """One UAV by the planar RK4 in its plane (module docstring, ``"rk4"``), with the path
     length as a fourth state; None when it cannot be flown so (then DOP853 flies it).
@@ -509,18 +553,10 @@ def _leg_rk4(u: SpaceUav, t_end_s, want_peak=True):
             t_end_s, 0.0), 0.0
     if t_end_s <= 0.0:
         return p0.copy(), velocity(u, 0.0, p0, u.theta0_rad)[0], 0.0, 0.0
-    E = np.column_stack([np.asarray(e, dtype=float) for e in u.plane_basis])
-    W = np.asarray(u.frame_velocity_mps, dtype=float)
-    w = E.T @ W
-    W_n = W - E @ w
-    aim = E.T @ (np.asarray(u.aim_point_m, dtype=float) - p0)
-    L = float(np.hypot(*aim))
-    V = float(u.relative_speed_mps)
-    if not (L > 0.0 and V > 0.0):
+    fr = plane_frame(u)
+    if fr is None:
         return None
-    T_u = L / V
-    prm = np.array([*OffsetGains.of(u.gains).in_time(T_u).values(), 1.0, *(w / V), *(aim / L),
-                    float(np.linalg.norm(W_n)) / V])
+    E, W_n, L, V, T_u, prm = fr.E, fr.W_n, fr.L, fr.V, fr.T_u, fr.prm
     t_law = min(t_end_s, u.t_reach_s) / T_u
     end, peak = np.array([0.0, 0.0, float(u.theta0_rad), 0.0]), 0.0
     if t_law > 0.0:

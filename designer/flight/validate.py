@@ -320,7 +320,7 @@ def pass_rk4(sc, n, *, inner=True, flight=None, one_call=True):
     tracks = [flight.track(sc, i, grids, ts, inner) for i in range(2)]
     r = tracks[0][0] - tracks[1][0]
     r_dot = tracks[0][1] - tracks[1][1]
-    sep, t_min = _closest(ts, r, r_dot)
+    sep, t_min = closest(ts, r, r_dot)
     peaks = speeds = None  # a flight only compared with a finer one needs neither
     if inner:
         peaks = [_peak(tr[2], tr[3]) for tr in tracks]
@@ -377,7 +377,7 @@ def fused_flown(out, nodes, t_reach, n, inner):
                   node_overloads=(nodes[0, :lengths[0]], nodes[1, :lengths[1]]))
 
 
-def _closest(ts, r, r_dot):
+def closest(ts, r, r_dot):
     """Least |r| (and when) over the nodes, each step's cubic interpolant where the range
     rate turns from - to +, and the straight tail after the last node (closed form); r and
     r_dot of shape (dim, k), any dimension."""

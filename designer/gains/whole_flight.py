@@ -3,11 +3,12 @@
 The pass of phase 1 is validated by :mod:`designer.flight.validate`; once the UAVs turn back
 to their targets, their return legs may bring them together again. This flies both UAVs of a
 pair (planar or 3D) over the whole mission -- phase 1, the hold, phase 2, the hold after it --
-by the tracks and the pair search of the fleet's joint flight (:mod:`designer.flight.fleet`,
-the judge the fleet design uses: DOP853 at rtol 1e-11, a fine grid, its deepest local minima
-refined, the straight tails in closed form), and measures the pair's least separation after
-the earliest switch (phase 2) as well as over the whole flight. A UAV whose phase 2 was not
-designed flies on straight from its t_reach.
+as dense tracks (:mod:`designer.flight.dense`: each law by RK4 on nodes to 1e-10 of its aim
+distance, cubic Hermite between them, the straight flight in closed form) and measures the
+pair's least separation after the earliest switch (phase 2) exactly on those tracks; before
+the switch the flight is the validated pass (its least separation is the validation's, when
+its closest approach comes before the switch, else the whole flight is searched). A UAV
+whose phase 2 was not designed flies on straight from its t_reach.
 
 When phase 2 brings the pair closer than its required separation less 0.1 % (the band's
 lower edge), the design re-tries phase 2 with later switches (both UAVs fly straight, apart,
@@ -81,7 +82,7 @@ def phase2_leg(rec, max_overload_g):
             phase2_uav(at, rec.gains, rec.t_reach_s, max_overload_g))
 
 
-def fly_whole(uavs, records, radii, *, delay=1.0):
+def fly_whole(uavs, records, radii, *, delay=1.0, phase1=None):
     """Fly a pair over the whole flight.
 
     Parameters
@@ -93,12 +94,17 @@ def fly_whole(uavs, records, radii, *, delay=1.0):
     radii : sequence of float
     delay : float
         The switch factor the records were designed with (recorded).
+    phase1 : (float, float), optional
+        The validated pass's least separation and its time (``validation``): the flight
+        before the first switch is the validated one, so only the flight from the switch on
+        is flown here when the pass's closest approach is before it; without it (or when it
+        is not) the whole flight is.
 
     Returns
     -------
     WholeFlightRecord
     """
-    from designer.flight import fleet  # the fleet flight's tracks and pair search
+    from designer.flight.dense import DenseTrack, least_separation
 
     flown = [space_uav(u) for u in uavs]
     legs = [phase2_leg(r, u.max_overload_g) for u, r in zip(uavs, records, strict=True)]
@@ -107,41 +113,26 @@ def fly_whole(uavs, records, radii, *, delay=1.0):
     if not all(np.all(np.isfinite(u.numbers())) for u in flown):
         return _record(nan, required, nan, 0, None, delay,
                        "the whole flight could not be flown: numbers not finite")
-    length = float(max(np.max(np.ptp(np.array([u.position_m for u in flown]), axis=0)),
-                       min(radii)))
-    tracks = [fleet._Track(u, length, leg) for u, leg in zip(flown, legs, strict=True)]
-    if not all(tr.ok and (tr.leg2 is None or tr.leg2.ok) for tr in tracks):
+    switches = [leg[0] for leg in legs if leg is not None]
+    t_sw = min(switches) if switches else None
+    known = (phase1 is not None and all(np.isfinite(phase1))
+             and (t_sw is None or phase1[1] <= t_sw))
+    if known and t_sw is None:  # no phase 2: the whole flight is the validated one
+        return _record(float(phase1[0]), required, float(phase1[1]), 1, None, delay)
+    t_from = t_sw if known else 0.0
+    tracks = [DenseTrack(u, leg, t_from=t_from) for u, leg in zip(flown, legs, strict=True)]
+    if not all(tr.ok for tr in tracks):
         return _record(nan, required, nan, 0, None, delay,
                        "the whole flight could not be flown")
-    t_end = max([tr.end_s for tr in tracks] + [0.0])
-    knots = [tr.t1 for tr in tracks] + [tr.t_switch for tr in tracks if tr.leg2 is not None]
-    switches = [leg[0] for leg in legs if leg is not None]
-    s, t = _search(fleet, tracks, 0.0, t_end, knots)
+    s, t = (float(phase1[0]), float(phase1[1])) if known else least_separation(*tracks, 0.0)
     p2 = None
-    if switches:  # from the first switch on
-        p2, t2 = _search(fleet, tracks, min(switches), t_end, knots)
+    if t_sw is not None:  # from the first switch on
+        p2, t2 = least_separation(*tracks, t_sw)
         if p2 < s:
             s, t = p2, t2
     # phase 2 only after the switch (the pass's own minimum may sit at it, to rounding)
-    t_sw = min(switches) if switches else None
     phase = 2 if t_sw is not None and t > t_sw + 1e-6 * max(1.0, t_sw) else 1
     return _record(s, required, t, phase, p2, delay)
-
-
-def _search(fleet, tracks, t_from, t_end, knots):
-    """(least separation, its time) of the pair from ``t_from`` on: the fleet flight's
-    search (a fine grid, its deepest local minima refined, the straight tails in closed
-    form) on that interval."""
-    t_end = max(t_end, t_from)
-    ts = np.unique(np.r_[np.linspace(t_from, t_end, 2 * fleet.SAMPLES + 1),
-                         [k for k in knots if t_from <= k <= t_end]])
-    if ts.size < 3:
-        ts = np.linspace(t_from, t_from + 1.0, 3)
-    a, b = tracks
-    s, t = fleet._pair_min(a, b, a.at(ts), b.at(ts), ts, float(ts[-1]))
-    if t < t_from:  # the search's start value carries time 0: it is the interval's start
-        t = t_from
-    return float(s), float(t)
 
 
 def checked_phase2(result, radii, add):
@@ -150,15 +141,18 @@ def checked_phase2(result, radii, add):
     re-tried with the later switches of :data:`SWITCH_DELAYS`, and when none keeps the
     separation (with every UAV's phase 2 designed) the first is kept and the result fails
     its validation with the reason. Returns the result with ``whole_flight`` set."""
+    v = result.validation
+    phase1 = None if v is None else (v.min_separation_m, v.time_of_closest_approach_s)
     first = add(1.0)
-    w = fly_whole(first.uavs, [u.phase2 for u in first.uavs], radii, delay=1.0)
+    w = fly_whole(first.uavs, [u.phase2 for u in first.uavs], radii, delay=1.0, phase1=phase1)
     if w.passed:
         return _settled(first, w)
     for f in SWITCH_DELAYS:
         cand = add(f)
         if cand.mission is not None and not cand.mission.all_arrived:
             continue
-        wc = fly_whole(cand.uavs, [u.phase2 for u in cand.uavs], radii, delay=f)
+        wc = fly_whole(cand.uavs, [u.phase2 for u in cand.uavs], radii, delay=f,
+                       phase1=phase1)
         if wc.passed:
             note = (f"; phase 2 switched {f:g} times as late: the first switch brought the "
                     f"pair to {100 * w.phase2_tangency_error:+.2f}% of its separation")
