@@ -15,9 +15,10 @@ process, or two worker processes) gets SIGINT, SIGTERM or SIGKILL at a random mo
   resource tracker included; found by a marker in their environment) is gone within a few
   seconds, SIGKILL of the parent included.
 
-The default campaign runs 7 cases (about 18 s with its reference table, 2 cores); ``-m slow``
-runs 40 more with seeded random commands, signals and moments, and prints the counts
-(measured: all 7 stopped by their signal; 39 of the 40, one table finished first).
+The default campaign runs 4 cases, one of each command and kind of stop; ``-m slow`` runs the
+7 of every command with every signal and 40 more with seeded random commands, signals and
+moments, and prints the counts (measured: all 7 stopped by their signal; 39 of the 40, one
+table finished first).
 """
 
 import json
@@ -227,21 +228,38 @@ def resume(run, grid, reference):
     assert Path(f"{run.out}.meta.json").read_bytes() == meta
 
 
-def test_interrupt_campaign(campaign_dir, reference, capsys):
-    grid = campaign_dir / "grid.toml"
-    rng = random.Random(10)
-    cases = [("design", signal.SIGINT, 0.4), ("design", signal.SIGTERM, 0.5),
+#: The default campaign: one case of each command and kind of stop (SIGINT of a design and of
+#: a one-process table, SIGTERM of a sweep, SIGKILL of a two-worker table, both tables then
+#: resumed); :func:`test_interrupt_campaign_all_kinds` (``-m slow``) runs the seven cases of
+#: every command with every signal.
+CASES = [("design", signal.SIGINT, 0.4), ("feasibility", signal.SIGTERM, 1.0),
+         ("table1", signal.SIGINT, 1.2), ("table2", signal.SIGKILL, 1.4)]
+ALL_CASES = [("design", signal.SIGINT, 0.4), ("design", signal.SIGTERM, 0.5),
              ("feasibility", signal.SIGINT, 1.0), ("table1", signal.SIGINT, 1.2),
              ("table2", signal.SIGTERM, 1.2), ("table2", signal.SIGKILL, 1.4),
-             ("table1", signal.SIGKILL, 1.0 + rng.random())]
+             ("table1", signal.SIGKILL, 1.0 + random.Random(10).random())]
+
+
+def _campaign_of(cases, campaign_dir, reference, capsys, interrupted):
+    grid = campaign_dir / "grid.toml"
     counts = campaign(cases, campaign_dir, grid, reference, parallel=4)
     with capsys.disabled():
         print(f"\ninterrupt campaign: {dict(sorted(counts.items()))}")
     assert sum(counts.values()) == len(cases)
     # the signals reach the work: each table run is stopped before its end
+    tables = sum(1 for kind, _, _ in cases if kind.startswith("table"))
     assert sum(n for (kind, _, what), n in counts.items()
-               if kind.startswith("table") and what != "completed") == 4
-    assert sum(n for (_, _, what), n in counts.items() if what == "interrupted") >= 3
+               if kind.startswith("table") and what != "completed") == tables
+    assert sum(n for (_, _, what), n in counts.items() if what == "interrupted") >= interrupted
+
+
+def test_interrupt_campaign(campaign_dir, reference, capsys):
+    _campaign_of(CASES, campaign_dir, reference, capsys, interrupted=2)
+
+
+@pytest.mark.slow
+def test_interrupt_campaign_all_kinds(campaign_dir, reference, capsys):
+    _campaign_of(ALL_CASES, campaign_dir, reference, capsys, interrupted=3)
 
 
 @pytest.mark.slow

@@ -131,7 +131,9 @@ def test_result_without_phase2(tmp_path):
     assert all(p.stat().st_size > 10_000 for p in written.values())
 
 
-@pytest.mark.parametrize("script", ["plot_paper.py", "plot_two_thirds.py", "plot_crossing.py"])
+@pytest.mark.parametrize("script", ["plot_paper.py",  # the others with -m slow (6 s each)
+                                    pytest.param("plot_two_thirds.py", marks=pytest.mark.slow),
+                                    pytest.param("plot_crossing.py", marks=pytest.mark.slow)])
 def test_examples_run_headless(script, tmp_path):
     env = {**os.environ, "MPLBACKEND": "Agg"}
     env.pop("DISPLAY", None)

@@ -310,9 +310,9 @@ def campaign(n):
 
 
 def test_random_encounters():
-    # 75 by default (about 25 s here since every design with targets is also flown over its
-    # whole mission, issue 22; 150 took 48 s); 1000 with -m slow
-    campaign(75)
+    # 40 by default (about 12 s here; every design with targets is also flown over its whole
+    # mission, issue 22); 1000 with -m slow
+    campaign(40)
 
 
 @pytest.mark.slow

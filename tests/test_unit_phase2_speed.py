@@ -106,15 +106,15 @@ LAWS = ((2.38, -0.244, 0.3211, 0.349), (3.442, 0.043, 0.4758, -0.106),
 EXTENDED_TOL = 2e-5
 
 
-def _cases(designed):
+def _cases(designed, laws=True):
     """(fly_phase2's arguments, keywords, the distance L at the switch, the tolerance in
-    units of L and L/s)."""
+    units of L and L/s): the design's phase 2 and, with ``laws``, those of :data:`LAWS`."""
     for u in designed.uavs:
         p2 = u.phase2
         args, kw = _args(p2)
         yield (args, kw, float(np.hypot(*(np.asarray(p2.target_m) - p2.position_at_switch_m))),
                1e-9)
-    for g in LAWS:
+    for g in LAWS if laws else ():
         gains = dict(zip(("N", "b0", "b1", "c"), g, strict=True))
         for t_reach, tol in ((20.0, 1e-9), (9.0, EXTENDED_TOL)):
             yield ((np.array([-1000.0, 0.0]), 100.0, gains, 0.0, np.zeros(2), 0.0),
@@ -130,7 +130,8 @@ def test_phase2_is_a_tight_dop853(designed):
     parabola, the RK4's on its nodes and substeps); a flight extended past its reach to
     :data:`EXTENDED_TOL`."""
     kinds = set()
-    for args, kw, L, tol in _cases(designed):
+    laws = designed.name == "paper-table1"  # the example-free laws once, not per example
+    for args, kw, L, tol in _cases(designed, laws):
         fl = P.fly_phase2(*args, **kw, samples_per_s=0.0)
         r_T = kw["terminal_fraction"] * L
         t_end, y_end, chi, peak, kind = _dop853_phase2(*args[:5], r_T)
@@ -144,7 +145,8 @@ def test_phase2_is_a_tight_dop853(designed):
         d = fl.track.psi_rad[last][-1] - chi
         assert abs(math.atan2(math.sin(d), math.cos(d))) <= 400 * tol
         assert fl.peak_overload_g == pytest.approx(peak, rel=1e-7)
-    assert kinds == {"terminal", "closest"}
+    if laws:  # both kinds of end met
+        assert kinds == {"terminal", "closest"}
 
 
 def _event_cases(designed):
