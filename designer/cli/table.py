@@ -62,13 +62,13 @@ def _run(args):
     fmt = _check_options(args)
     journal = journal_path(args.out)
     with TableLock(args.out):
-        if args.resume and _already_complete(args.out, fmt, grid, journal):
+        if args.resume and _already_complete(args.out, fmt, grid, journal, args.certify):
             if not args.quiet:
-                print(f"{args.out}: already complete ({grid.n_rows} rows); nothing to do")
+                print(f"{args.out}: already complete; nothing to do")
             return 0
         t0 = time.perf_counter()
-        rows = _build(args, grid, journal)
-        _write(args, grid, rows, fmt, journal, t0)
+        grid, rows, cert, journals = _build(args, grid, journal)
+        _write(args, grid, rows, fmt, journals, t0, cert)
     return 0
 
 
@@ -95,14 +95,16 @@ def _check_options(args):
         raise ScenarioError(f"--workers: must be >= 1, got {args.workers}")
     if args.dask is not None:
         check_address(args.dask)
-    if args.probes < 0:
-        raise ScenarioError(f"--probes: must be >= 0, got {args.probes}")
+    for opt, v in (("--probes", args.probes), ("--max-rounds", args.max_rounds)):
+        if v is not None and v < 0:
+            raise ScenarioError(f"{opt}: must be >= 0, got {v}")
     return fmt
 
 
-def _already_complete(out, fmt, grid, journal):
+def _already_complete(out, fmt, grid, journal, certify=False):
     """Whether ``out`` is this grid's whole table already (no journal beside it, and its
-    metadata names the grid's digest and row count)."""
+    metadata names the grid's digest and row count; a refined table: its source grid's
+    digest; with ``--certify``: a certified table)."""
     if not os.path.exists(out) or os.path.exists(journal):
         return False
     done_meta = f"{out}.meta.json" if fmt != "json" else out
@@ -111,21 +113,61 @@ def _already_complete(out, fmt, grid, journal):
             old = json.load(fh)
     except (OSError, ValueError):
         old = {}
-    return (isinstance(old, dict) and old.get("grid_digest") == grid.digest()
-            and old.get("rows") == grid.n_rows)
+    if not isinstance(old, dict):
+        return False
+    refined = (old.get("certification") or {}).get("refinement") or {}
+    if refined.get("source_grid_digest") == grid.digest():
+        return True
+    if certify and "certification" not in old:
+        return False
+    return old.get("grid_digest") == grid.digest() and old.get("rows") == grid.n_rows
+
+
+def certify_settings(args, grid):
+    """The grid's [certify] settings with the command line's overrides."""
+    from designer.inputs.grid import CERTIFY_DEFAULTS
+
+    settings = {**CERTIFY_DEFAULTS, **grid.certify}
+    for key, v in (("random_probes", args.probes), ("seed", args.seed),
+                   ("max_rounds", args.max_rounds)):
+        if v is not None:
+            settings[key] = v
+    return settings
 
 
 def _build(args, grid, journal):
-    """The rows, journalled as they come; an interrupt leaves the journal and says how many
-    rows it holds (``exc.kept``, printed by the command line)."""
+    """(grid, rows, certification, journals): the rows, journalled as they come, and with
+    ``--certify`` probed and refined (:mod:`designer.sweeps.tables.refine`: the refined
+    grid, its slabs' journals). An interrupt leaves the journals and says what they hold
+    (``exc.kept``, printed by the command line)."""
     from designer.sweeps.tables.build import build_table
     from designer.sweeps.tables.journal import read_journal
+    from designer.sweeps.tables.refine import build_certified
 
     show = not args.quiet and sys.stderr.isatty() and sys.stdout.isatty()
+
+    def build(g, path):
+        return build_table(g, workers=args.workers, dask_address=args.dask, journal=path,
+                           resume=args.resume, progress=show)
+
+    stage = ["rows"]
     try:
-        return build_table(grid, workers=args.workers, dask_address=args.dask,
-                           journal=journal, resume=args.resume, progress=show)
+        if not args.certify:
+            return grid, build(grid, journal), None, [journal]
+
+        def staged(g, path):
+            rows = build(g, path)
+            stage[0] = "refinement"
+            return rows
+
+        return build_certified(grid, build=staged, settings=certify_settings(args, grid),
+                               journal=journal, progress=show)
     except KeyboardInterrupt as exc:
+        if stage[0] == "refinement":
+            exc.kept = (f"the {grid.n_rows} first rows and the refinement rows designed so "
+                        f"far are saved in {journal} and beside it; run the same command "
+                        "with --resume to continue")
+            raise
         try:
             n = len(read_journal(journal, grid.digest(), n_rows=grid.n_rows))
         except (ScenarioError, OSError):
@@ -135,35 +177,29 @@ def _build(args, grid, journal):
         raise
 
 
-def _write(args, grid, rows, fmt, journal, t0):
-    """The table written and its journal removed, as one step an interrupt cannot split
+def _write(args, grid, rows, fmt, journals, t0, cert):
+    """The table written and its journals removed, as one step an interrupt cannot split
     (once written, the work is done: exit 0 stands); the summary line unless ``--quiet``."""
     from designer.sweeps import interrupts
     from designer.sweeps.tables.writers import write_table
 
-    cert = _certify(args, grid, rows) if args.certify else None
     with interrupts.final():
         written = write_table(args.out, grid, rows, fmt, certification=cert)
-        os.unlink(journal)
+        for path in journals:
+            if path and os.path.exists(path):
+                os.unlink(path)
         ok = sum(1 for r in rows if r["success"])
         if not args.quiet:
             dt = time.perf_counter() - t0
             print(f"{len(rows)} rows ({ok} designed and validated, {len(rows) - ok} not) "
                   f"in {dt:.1f} s; written to {', '.join(written)}")
             if cert is not None:
-                from designer.sweeps.tables.certify import summary_line
+                from designer.sweeps.tables.certify import refinement_line, summary_line
 
+                line = refinement_line(cert)
+                if line:
+                    print(line)
                 print(summary_line(cert))
-
-
-def _certify(args, grid, rows):
-    """The table's certification (``--certify``): every cell probed by flying its answers."""
-    from designer.sweeps.tables.certify import certify
-    from designer.sweeps.tables.gaintable import GainTable
-    from designer.sweeps.tables.writers import metadata
-
-    table = GainTable(rows, metadata(grid, rows))
-    return certify(table, grid, random_probes=args.probes, seed=args.seed)
 
 
 def register(subparsers):
@@ -185,7 +221,12 @@ def register(subparsers):
     p.add_argument("--certify", action="store_true",
                    help="probe every cell by flying interpolated gains (centre, face centres, "
                         "seeded random points) and record it in the metadata (docs/tables.md)")
-    p.add_argument("--probes", type=int, default=4, metavar="N",
-                   help="seeded random probes per cell besides centre and faces (default 4)")
-    p.add_argument("--seed", type=int, default=0, help="the probes' seed (default 0)")
+    p.add_argument("--probes", type=int, metavar="N",
+                   help="seeded random probes per cell besides centre and faces (default: "
+                        "the grid's [certify] random_probes, 4)")
+    p.add_argument("--seed", type=int,
+                   help="the probes' seed (default: [certify] seed, 0)")
+    p.add_argument("--max-rounds", type=int, metavar="N",
+                   help="refinement rounds at most (default: [certify] max_rounds, 3; "
+                        "0: failing cells are marked uncertified, none refined)")
     p.set_defaults(func=run)

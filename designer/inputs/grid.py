@@ -53,7 +53,7 @@ import itertools
 import json
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -74,7 +74,13 @@ SPACE_PARAMS = ("altitude_difference_m", "flight_path_deg_A", "flight_path_deg_B
 SPACE_ORDER = (*PARAMS[:-1], *SPACE_PARAMS, PARAMS[-1])
 UNITS.update({"altitude_difference_m": "m", "flight_path_deg_A": "deg",
               "flight_path_deg_B": "deg"})
-GRID_KEYS = {"name", "axes", "fixed", "design"}
+GRID_KEYS = {"name", "axes", "fixed", "design", "certify"}
+#: The keys of a grid's ``[certify]`` table (``designer table --certify``; docs/tables.md,
+#: "Certification") and their defaults: random probes per cell, more probes in a cell whose
+#: worst probe is near the band's end or the g-limit, the probes' seed, refinement rounds and
+#: breakpoints added at most (over all axes and rounds).
+CERTIFY_DEFAULTS = {"random_probes": 4, "extra_probes": 4, "seed": 0, "max_rounds": 3,
+                    "max_breakpoints": 6}
 #: The [allocation] sides a grid may fix (2D: the first three; 3D: all, checked per row
 #: against the resolution by the scenario loader).
 SIDES_2D = ("auto", "left", "right")
@@ -90,6 +96,12 @@ class Grid:
     fixed: tuple  # ((param, value), ...)
     side: str
     design: dict  # the raw [design] table (validated by parse_design)
+    #: The [certify] settings (:data:`CERTIFY_DEFAULTS` filled in): not part of the rows, so
+    #: not of :meth:`definition` nor of the digest.
+    certify: dict = field(default_factory=dict, compare=False)
+    #: A slab of refinement rows (designer.sweeps.tables.refine): the bearing offsets whose
+    #: rows hold both tangents, as the refined grid needs them (None: computed from the axes).
+    other_side_offsets: tuple | None = None
 
     @property
     def dimension(self):
@@ -119,11 +131,10 @@ class Grid:
         if "bearing_offset_deg" not in names:
             return frozenset()
         offsets = dict(self.axes)["bearing_offset_deg"]
-        tie = math.degrees(TIE_EPS_RAD)
-        wanted = set()
-        for j in range(len(offsets) - 1):
-            if offsets[j] < -tie <= offsets[j + 1]:
-                wanted.update((j, j + 1))
+        if self.other_side_offsets is not None:
+            wanted = {j for j, x in enumerate(offsets) if x in self.other_side_offsets}
+        else:
+            wanted = {offsets.index(x) for x in both_sides_offsets(offsets)}
         if not wanted:
             return frozenset()
         at = names.index("bearing_offset_deg")
@@ -133,8 +144,11 @@ class Grid:
 
     def definition(self):
         """The grid as plain data (for metadata and the resume check)."""
-        return {"name": self.name, "axes": {k: list(v) for k, v in self.axes},
-                "fixed": dict(self.fixed), "side": self.side, "design": self.design}
+        d = {"name": self.name, "axes": {k: list(v) for k, v in self.axes},
+             "fixed": dict(self.fixed), "side": self.side, "design": self.design}
+        if self.other_side_offsets is not None:
+            d["other_side_offsets"] = list(self.other_side_offsets)
+        return d
 
     def digest(self):
         text = json.dumps(self.definition(), sort_keys=True)
@@ -193,7 +207,9 @@ class Grid:
             else:
                 raise ScenarioError(f"{k}: required: give it in [axes] or in [fixed]")
         parse_design(design)  # validates the [design] table with the scenario's rules
-        grid = cls(name=name, axes=tuple(axes), fixed=tuple(fixed), side=side, design=design)
+        certify = parse_certify(data.get("certify", {}))
+        grid = cls(name=name, axes=tuple(axes), fixed=tuple(fixed), side=side, design=design,
+                   certify=certify)
         for i, p in grid.points():  # every row must be a valid scenario (exit 2 otherwise)
             try:
                 row_scenario(grid, p)
@@ -205,6 +221,33 @@ class Grid:
     def from_toml(cls, path):
         stem = os.path.basename(str(path)).rsplit(".", 1)[0]
         return cls.from_dict(read_toml(path), default_name=stem)
+
+
+def parse_certify(tbl):
+    """The grid's ``[certify]`` table checked, :data:`CERTIFY_DEFAULTS` filled in
+    (ScenarioError naming the key)."""
+    if not isinstance(tbl, dict):
+        raise ScenarioError("certify: must be a table [certify]")
+    out = dict(CERTIFY_DEFAULTS)
+    for k, v in tbl.items():
+        if k not in CERTIFY_DEFAULTS:
+            raise ScenarioError(f"certify.{k}: unknown key (allowed: "
+                                f"{', '.join(CERTIFY_DEFAULTS)})")
+        if isinstance(v, bool) or not isinstance(v, int) or (v < 0 and k != "seed"):
+            raise ScenarioError(f"certify.{k}: must be an integer >= 0, got {v!r}")
+        out[k] = int(v)
+    return out
+
+
+def both_sides_offsets(offsets, tie_deg=None):
+    """The bearing offsets (deg, increasing) whose rows need both tangents with ``side =
+    "auto"``: the two ends of each cell that straddles -1e-9 rad (auto's tie)."""
+    tie = math.degrees(TIE_EPS_RAD) if tie_deg is None else tie_deg
+    out = set()
+    for j in range(len(offsets) - 1):
+        if offsets[j] < -tie <= offsets[j + 1]:
+            out.update((offsets[j], offsets[j + 1]))
+    return sorted(out)
 
 
 def _point_text(p):
@@ -330,5 +373,7 @@ def encounter_parameters(scenario):
 
 def grid_from_definition(d):
     """The :class:`Grid` of :meth:`Grid.definition` (as sent to the workers)."""
+    both = d.get("other_side_offsets")
     return Grid(name=d["name"], axes=tuple((k, tuple(v)) for k, v in d["axes"].items()),
-                fixed=tuple(d["fixed"].items()), side=d["side"], design=d["design"])
+                fixed=tuple(d["fixed"].items()), side=d["side"], design=d["design"],
+                other_side_offsets=None if both is None else tuple(both))

@@ -13,8 +13,11 @@ A cell is certified when every probe is answered and passes: tangency error in t
 −0.1 % … +0.5 % and each UAV's flown peak within its limit. Each cell records its probes,
 its worst tangency error (the one nearest to, or furthest past, an end of the band), the
 range of its tangency errors and its worst peak overload / limit; an uncertified cell its
-reason (the first probe that failed). Adaptive refinement of failing cells is not done by
-this version (docs/tables.md, "Certification"): a failing cell is marked uncertified.
+reason (the first probe that failed), and how much the probes change across it along each
+axis (``axis_change``: what :func:`refine_axis` picks the axis to refine by). A cell whose
+worst probe is near an end of the band or its g-limit gets ``extra_probes`` more seeded
+points. Refinement itself (new breakpoints, their rows designed) is
+:mod:`designer.sweeps.tables.refine`.
 """
 
 import itertools
@@ -48,14 +51,31 @@ def cell_key(index):
     return ",".join(str(int(j)) for j in index)
 
 
-def probe_points(bounds, index, *, random_probes, seed):
-    """The probes of a cell, as {axis: value}: centre, face centres, seeded random points."""
+def _cell_seed(bounds):
+    """Integers that name a cell by its bounds (not its index, which refinement changes):
+    the 64-bit patterns of its breakpoints."""
+    out = []
+    for a, b in bounds.values():
+        for x in (a, b):
+            out.extend(divmod(int(np.float64(x).view(np.uint64)), 2**32))
+    return out
+
+
+def probe_points(bounds, index=None, *, random_probes, seed, stream=0):
+    """The probes of a cell, as {axis: value}: centre, face centres (stream 0 only), then
+    ``random_probes`` points drawn from a generator seeded by ``seed``, the cell's bounds and
+    ``stream`` (0: the first probes, 1: the extra probes of a cell near a limit), so the same
+    cell gets the same points whatever its index or the order cells are probed in. ``index``
+    is accepted for old callers and not used."""
+    del index
     mid = {k: 0.5 * (a + b) for k, (a, b) in bounds.items()}
-    points = [dict(mid)]
-    for k, (a, b) in bounds.items():
-        if a != b:
-            points += [{**mid, k: a}, {**mid, k: b}]
-    rng = np.random.default_rng([int(seed), *(int(j) for j in index)])
+    points = []
+    if stream == 0:
+        points.append(dict(mid))
+        for k, (a, b) in bounds.items():
+            if a != b:
+                points += [{**mid, k: a}, {**mid, k: b}]
+    rng = np.random.default_rng([int(seed) % 2**32, int(stream), *_cell_seed(bounds)])
     for _ in range(random_probes):
         points.append({k: float(a + (b - a) * rng.random()) for k, (a, b) in bounds.items()})
     return points
@@ -66,43 +86,108 @@ def _margin(err):
     return min(err - BAND[0], BAND[1] - err)
 
 
-def certify_cell(table, grid, index, *, random_probes=4, seed=0):
+#: A probe's score when it could not be answered or flown (a passing probe scores <= 1).
+FAIL_SCORE = 10.0
+#: A cell whose worst probe is within this of an end of the band (or whose peak is above
+#: NEAR_RATIO of its limit) gets its ``extra_probes`` ("more where the error is large").
+NEAR_MARGIN = 0.25 * (BAND[1] - BAND[0]) / 2
+NEAR_RATIO = 0.9
+
+
+def probe_score(err, ratio):
+    """How bad a probe is: the larger of |error - band centre| / half the band and peak /
+    limit (a probe passes when it is at most 1); :data:`FAIL_SCORE` unanswered."""
+    if err is None:
+        return FAIL_SCORE
+    mid, half = 0.5 * (BAND[0] + BAND[1]), 0.5 * (BAND[1] - BAND[0])
+    return max(abs(err - mid) / half, ratio)
+
+
+def certify_cell(table, grid, index, *, random_probes=4, seed=0, extra_probes=0):
     """The certification record of one cell (module notes)."""
     bounds = cell_bounds(table.axes, index)
     fixed = dict(grid.fixed)
-    worst, lo, hi, ratio, reason, flown = None, math.inf, -math.inf, 0.0, None, 0
-    for q in probe_points(bounds, index, random_probes=random_probes, seed=seed):
-        p = {k: q.get(k, fixed.get(k)) for k in grid.params}
-        where = ", ".join(f"{k} = {q[k]:.6g}" for k in q if bounds[k][0] != bounds[k][1])
-        try:
-            answer = table.answer(row_scenario(grid, p))
-        except ValueError as exc:
-            reason = reason or f"probe at {where or 'the point'}: no answer: {exc}"
-            continue
-        flown += 1
-        val = answer.validation
-        if not val.success:
-            reason = reason or f"probe at {where}: the flight failed: {val.message}"
-            continue
-        err = float(val.tangency_error)
-        lo, hi = min(lo, err), max(hi, err)
-        if worst is None or _margin(err) < _margin(worst):
-            worst = err
-        limits = [u["max_overload_g"] for u in grid_limits(p)]
-        ratio = max(ratio, *(pk / lim for pk, lim in zip(val.peak_overload_g, limits,
-                                                         strict=True)))
-        if not val.passed and reason is None:
-            reason = f"probe at {where}: {val.message}"
+    state = {"worst": None, "lo": math.inf, "hi": -math.inf, "ratio": 0.0, "reason": None,
+             "flown": 0, "count": 0}
+    scores = []
+
+    def fly(points):
+        for q in points:
+            scores.append(_probe(table, grid, fixed, bounds, q, state))
+
+    fly(probe_points(bounds, random_probes=random_probes, seed=seed))
+    extra = 0
+    worst = state["worst"]
+    if extra_probes and worst is not None and (_margin(worst) < NEAR_MARGIN
+                                               or state["ratio"] > NEAR_RATIO):
+        extra = extra_probes
+        fly(probe_points(bounds, random_probes=extra_probes, seed=seed, stream=1))
+    flown = state["flown"]
+    worst = state["worst"]
     return {
         "index": [int(j) for j in index],
         "cell": {k: [float(a), float(b)] for k, (a, b) in bounds.items()},
-        "certified": reason is None,
+        "certified": state["reason"] is None,
         "probes": flown,
+        "extra_probes": extra,
         "worst_tangency_error": worst,
-        "tangency_error_range": None if worst is None else [lo, hi],
-        "worst_overload_ratio": ratio if flown else None,
-        "reason": reason,
+        "tangency_error_range": None if worst is None else [state["lo"], state["hi"]],
+        "worst_overload_ratio": state["ratio"] if flown else None,
+        "reason": state["reason"],
+        "axis_change": _axis_change(bounds, scores),
     }
+
+
+def _probe(table, grid, fixed, bounds, q, state):
+    """Fly the table's answer at probe ``q``, fold it into ``state``; its score."""
+    p = {k: q.get(k, fixed.get(k)) for k in grid.params}
+    where = ", ".join(f"{k} = {q[k]:.6g}" for k in q if bounds[k][0] != bounds[k][1])
+    try:
+        answer = table.answer(row_scenario(grid, p))
+    except ValueError as exc:
+        state["reason"] = state["reason"] or f"probe at {where or 'the point'}: no answer: {exc}"
+        return FAIL_SCORE
+    state["flown"] += 1
+    val = answer.validation
+    if not val.success:
+        state["reason"] = state["reason"] or f"probe at {where}: the flight failed: {val.message}"
+        return FAIL_SCORE
+    err = float(val.tangency_error)
+    state["lo"], state["hi"] = min(state["lo"], err), max(state["hi"], err)
+    if state["worst"] is None or _margin(err) < _margin(state["worst"]):
+        state["worst"] = err
+    limits = [u["max_overload_g"] for u in grid_limits(p)]
+    ratio = max(pk / lim for pk, lim in zip(val.peak_overload_g, limits, strict=True))
+    state["ratio"] = max(state["ratio"], ratio)
+    if not val.passed and state["reason"] is None:
+        state["reason"] = f"probe at {where}: {val.message}"
+    return probe_score(err, ratio)
+
+
+def _axis_change(bounds, scores):
+    """{axis: how much the probe score changes across the cell along it}: the larger of
+    |score(face) - score(centre)| over the axis' two face centres (the probes after the
+    centre, two per varied axis, in axis order)."""
+    out = {}
+    centre = scores[0]
+    n = 1
+    for k, (a, b) in bounds.items():
+        if a == b:
+            continue
+        out[k] = max(abs(scores[n] - centre), abs(scores[n + 1] - centre))
+        n += 2
+    return out
+
+
+def refine_axis(record):
+    """The axis a failing cell is refined along: the one whose probe score changes most
+    across it (the first in grid order on a tie); None when no axis can be split."""
+    change = record.get("axis_change") or {}
+    best = None
+    for k, v in change.items():
+        if best is None or v > change[best]:
+            best = k
+    return best
 
 
 def grid_limits(p):
@@ -110,14 +195,37 @@ def grid_limits(p):
     return [{"max_overload_g": p["max_overload_A_g"]}, {"max_overload_g": p["max_overload_B_g"]}]
 
 
-def certify(table, grid, *, random_probes=4, seed=0, progress=None):
+def certify(table, grid, *, random_probes=4, seed=0, extra_probes=0, progress=None,
+            known=None):
     """The ``certification`` entry of a table's metadata: every cell's record and the
-    totals (``certified_cells`` of ``cells``; the worst probe over the certified cells)."""
+    totals (``certified_cells`` of ``cells``; the worst probe over the certified cells).
+
+    ``known`` maps a cell's bounds (:func:`bounds_key`) to a record already made for the
+    same cell of the same rows (refinement keeps the cells it did not split): reused, its
+    index updated. ``progress`` is called with the cells done so far."""
     cells = []
     for n, index in enumerate(cell_indices(table.axes)):
-        cells.append(certify_cell(table, grid, index, random_probes=random_probes, seed=seed))
+        key = bounds_key(cell_bounds(table.axes, index))
+        if known is not None and key in known:
+            rec = {**known[key], "index": [int(j) for j in index]}
+        else:
+            rec = certify_cell(table, grid, index, random_probes=random_probes, seed=seed,
+                               extra_probes=extra_probes)
+            if known is not None:
+                known[key] = rec
+        cells.append(rec)
         if progress is not None:
             progress(n + 1)
+    return totals(cells, random_probes=random_probes, seed=seed, extra_probes=extra_probes)
+
+
+def bounds_key(bounds):
+    """A hashable name of a cell by its bounds."""
+    return tuple((k, float(a), float(b)) for k, (a, b) in bounds.items())
+
+
+def totals(cells, *, random_probes, seed, extra_probes):
+    """The certification entry of the cell records ``cells`` (in cell order)."""
     ok = [c for c in cells if c["certified"]]
     worst = None
     for c in ok:
@@ -127,10 +235,11 @@ def certify(table, grid, *, random_probes=4, seed=0, progress=None):
         "schema": CERT_SCHEMA,
         "band": list(BAND),
         "probes_per_cell": ("centre, the centre of each face, and random_probes seeded "
-                            "points"),
+                            "points; extra_probes more where the worst is near a limit"),
         "random_probes": int(random_probes),
+        "extra_probes": int(extra_probes),
         "seed": int(seed),
-        "refinement": "none: a failing cell is marked uncertified (docs/tables.md)",
+        "refinement": None,
         "cells_total": len(cells),
         "certified_cells": len(ok),
         "probes": sum(c["probes"] for c in cells),
@@ -148,3 +257,17 @@ def summary_line(cert):
     return (f"certified {n} of {m} cells ({cert['probes']} probes flown); worst probe over the "
             f"certified cells: tangency error {100 * cert['worst_tangency_error']:+.3f}%, "
             f"peak overload {cert['worst_overload_ratio']:.3f} of the limit")
+
+
+def refinement_line(cert):
+    """The summary's line before the last: what refinement did (None when nothing)."""
+    ref = cert.get("refinement") or {}
+    if not ref.get("rounds"):
+        return None
+    added = ref["breakpoints_added"]
+    what = "; ".join(f"{k} + {', '.join(f'{v:g}' for v in vs)}" for k, vs in added.items())
+    n = sum(len(v) for v in added.values())
+    return (f"refined in {ref['rounds']} round{'s' if ref['rounds'] > 1 else ''}: {n} "
+            f"breakpoint{'s' if n > 1 else ''} added ({what}), {ref['rows_added']} rows "
+            f"designed (caps: {ref['max_rounds']} rounds, {ref['max_breakpoints']} "
+            "breakpoints)")

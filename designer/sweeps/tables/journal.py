@@ -155,10 +155,11 @@ class TableLock:
 
 
 class Progress:
-    """Rows done, rate and time left on stderr (tqdm when installed)."""
+    """Rows (or ``unit``) done, rate and time left on stderr (tqdm when installed)."""
 
-    def __init__(self, total, done, enabled):
+    def __init__(self, total, done, enabled, *, unit="row", desc=None):
         self.total, self.done, self.enabled = total, done, enabled
+        self.unit, self.desc = unit, desc
         self.t0 = time.perf_counter()
         self.start_done = done
         self.bar = None
@@ -168,7 +169,7 @@ class Progress:
             except ImportError:
                 tqdm = None
             if tqdm is not None:
-                self.bar = tqdm(total=total, initial=done, unit="row", file=sys.stderr)
+                self.bar = tqdm(total=total, initial=done, unit=unit, desc=desc, file=sys.stderr)
 
     def update(self, n):
         self.done += n
@@ -180,7 +181,9 @@ class Progress:
         dt = time.perf_counter() - self.t0
         rate = (self.done - self.start_done) / dt if dt > 0 else 0.0
         left = (self.total - self.done) / rate if rate > 0 else float("nan")
-        print(f"\rrows {self.done}/{self.total}  {rate:.1f} rows/s  {left:.0f} s left   ",
+        what = f"{self.desc}: {self.unit}s" if self.desc else f"{self.unit}s"
+        print(f"\r{what} {self.done}/{self.total}  {rate:.1f} {self.unit}s/s  "
+              f"{left:.0f} s left   ",
               end="", file=sys.stderr, flush=True)
 
     def close(self):
