@@ -5,7 +5,8 @@ cell each). Row 6 (25 km, 120 deg, offset 0, share 0.3) is infeasible (B would n
 so the first cell cannot be answered everywhere: uncertified, with that reason. The second
 is probed at 13 points (centre, 8 face centres, 4 seeded points), each an answer flown; the
 recorded worst errors are checked here against the contract's independent re-flyer
-(tests/contract_flight.py) flying the same answers.
+(tests/contract_flight.py) flying the same answers. (These are built with ``--max-rounds 0``:
+no refinement; refinement is tests/test_crosscheck_tables_refine.py.)
 """
 
 import json
@@ -32,7 +33,7 @@ def built(tmp_path_factory):
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         assert main(["table", str(SMALL), "--out", str(out), "--workers", "1",
-                     "--certify"]) == 0
+                     "--certify", "--max-rounds", "0"]) == 0
     return out, buf.getvalue().splitlines()
 
 

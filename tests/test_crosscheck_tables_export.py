@@ -174,7 +174,7 @@ def test_outside_and_boundary(across):
 def test_refusals_in_a_table_with_an_uncertified_cell(tmp_path):
     out = tmp_path / "t.csv"
     assert main(["table", str(SMALL), "--out", str(out), "--workers", "1", "--certify",
-                 "--quiet"]) == 0
+                 "--max-rounds", "0", "--quiet"]) == 0
     table = GainTable.load(out)
     exe = compile_table(out, tmp_path / "c")
     c = compare(table, exe, random_points(table, 1000, seed=11))
@@ -193,7 +193,7 @@ def test_refusals_in_a_table_with_an_uncertified_cell(tmp_path):
 def test_3d_table_in_plane_values(tmp_path):
     out = tmp_path / "t3.csv"
     assert main(["table", str(SPACE), "--out", str(out), "--workers", "1", "--certify",
-                 "--probes", "1", "--quiet"]) == 0
+                 "--probes", "1", "--max-rounds", "0", "--quiet"]) == 0
     table = GainTable.load(out)
     exe = compile_table(out, tmp_path / "c")
     c = compare(table, exe, random_points(table, 1000, seed=5))
