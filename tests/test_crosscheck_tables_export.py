@@ -6,7 +6,9 @@ designer_lookup's return code and outputs (%a, exact). Compared with
 GainTable.interpolate: at every grid point (the rows' own values) and at 1200 seeded random
 points of each table's domain, to 1e-12 relative (CONTRACT section 7; measured: equal to the
 last bit); refusals where Python refuses or the cell is not certified. One closed loop flies
-C-answered gains through the designer's validation.
+C-answered gains through the designer's validation. A refined table (non-uniform breakpoints
+added by --certify's refinement) is compared the same way, and designer_law_active (the
+law's end, CONTRACT section 8) against the rule's own arithmetic.
 """
 
 import math
@@ -41,6 +43,13 @@ int main(int argc, char **argv)
     char word[64];
     double p[DESIGNER_AXES], out[DESIGNER_OUTPUTS];
     int i;
+    if (argc == 6) { /* active t range R t_reach */
+        double a[4];
+        for (i = 0; i < 4; ++i) a[i] = strtod(argv[i + 2], NULL);
+        printf("%d %a\n", designer_law_active(a[0], a[1], a[2], a[3]),
+               DESIGNER_TERMINAL_FRACTION);
+        return 0;
+    }
     if (argc > 1) { /* heading t theta N b0 b1 c */
         double a[6];
         for (i = 0; i < 6; ++i) a[i] = strtod(argv[i + 1], NULL);
@@ -227,3 +236,65 @@ def test_closed_loop_flies_c_answered_gains(across):
     assert from_c.validation.passed and from_c.side == "right"
     assert from_c.validation.tangency_error == pytest.approx(
         from_py.validation.tangency_error, abs=1e-12)
+
+
+REFINED = """name = "tiny"
+[axes]
+range_m = [25000.0, 30000.0]
+crossing_angle_deg = [90.0, 120.0]
+bearing_offset_deg = [0.0, 1.0]
+[fixed]
+share = 0.3
+speed_A_mps = 700.0
+speed_B_mps = 700.0
+radius_A_m = 1500.0
+radius_B_m = 1500.0
+max_overload_A_g = 6.0
+max_overload_B_g = 6.0
+side = "auto"
+[design]
+objective = "min_peak_overload"
+N = 4.0
+b1 = 0.4
+terminal_fraction = 0.02
+[certify]
+random_probes = 2
+max_rounds = 4
+max_breakpoints = 4
+"""
+
+
+def test_refined_non_uniform_table_equals_python(tmp_path):
+    grid = tmp_path / "tiny.toml"
+    grid.write_text(REFINED)
+    out = tmp_path / "t.csv"
+    assert main(["table", str(grid), "--out", str(out), "--workers", "1", "--certify",
+                 "--quiet"]) == 0
+    table = GainTable.load(out)
+    ranges = table.axes["range_m"]
+    steps = {round(b - a, 6) for a, b in zip(ranges, ranges[1:], strict=False)}
+    assert len(steps) > 1, ranges  # refinement made the range axis non-uniform
+    assert table.meta["certification"]["refinement"]["rounds"] >= 2
+    exe = compile_table(out, tmp_path / "c")
+    axes = list(table.axes.values())
+    grid_points = [list(p) for p in np.array(np.meshgrid(*axes, indexing="ij")).reshape(
+        len(axes), -1).T]
+    c = compare(table, exe, grid_points)
+    assert c["answered"] + c["uncertified"] + c["refused"] == len(grid_points)
+    assert c["answered"] >= len(grid_points) // 2 and c["exact"] == c["answered"], c
+    # the uncertified cells lean on corners that did not design: refused like Python (measured
+    # 222 of 1200 points); 1500 points give over 1000 answered, each equal to Python's
+    c = compare(table, exe, random_points(table, 1500, seed=3))
+    assert c["answered"] >= 1000 and c["exact"] == c["answered"], c
+    assert c["answered"] + c["refused"] + c["uncertified"] == 1500
+    # the law's end: terminal_fraction 0.02 of R, or t_reach, whichever first
+    assert table.meta["law_end"]["terminal_fraction"] == 0.02
+    for (t, rng, R, t_reach), want in [((0.0, 20000.0, 20000.0, 19.0), 1),
+                                       ((18.99, 401.0, 20000.0, 19.0), 1),
+                                       ((19.0, 5000.0, 20000.0, 19.0), 0),
+                                       ((10.0, 400.0, 20000.0, 19.0), 0),
+                                       ((10.0, 399.0, 20000.0, 19.0), 0)]:
+        done = subprocess.run([str(exe), "active", *map(repr, (t, rng, R, t_reach))],
+                              capture_output=True, text=True, check=True, timeout=30)
+        got, frac = done.stdout.split()
+        assert (int(got), float.fromhex(frac)) == (want, 0.02), (t, rng, R, t_reach)

@@ -20,12 +20,20 @@ without floating-point contraction: ``-std=c99`` does that with GCC and Clang):
    table exported with ``uncertified=True``: ``DESIGNER_CERTIFIED`` is then 0).
 
 Values are written as C99 hexadecimal floating constants (exact); a missing value is NAN.
+
+Beyond CONTRACT section 7's API (which it extends, changing nothing of it), the export has
+``designer_law_active(t, range_m, aim_distance_m, t_reach_s)``: CONTRACT section 8's end of
+the law, 1 while the measured range to the aim point is above
+``DESIGNER_TERMINAL_FRACTION``·R and t is before t_reach, 0 once either ends it (then the
+host holds the velocity flown). ``DESIGNER_TERMINAL_FRACTION`` is the grid's [design]
+terminal_fraction (default 0.01), also in the table's metadata (``law_end``).
 """
 
 import math
 
 import numpy as np
 
+from designer.inputs.scenario import parse_design
 from designer.sweeps.tables.certify import cell_indices, cell_key
 from designer.sweeps.tables.gaintable import GainTable
 from designer.version import __version__
@@ -90,6 +98,7 @@ def c_files(table, *, uncertified=False):
             sides.append(code.get(str(side[at]) if side[at] else "", 0))
             values.extend(vals[f][at] for f in outputs)
     prefix = "DESIGNER"
+    terminal = float(parse_design(table.meta["grid"].get("design", {})).terminal_fraction)
     header = f"""/* designer_table.h: gain table {table.meta['grid'].get('name', '')!s} exported by
  * designer {__version__} (docs/onboard.md). C99, libm only, no dynamic memory, no global
  * mutable state. Compile without floating-point contraction (-std=c99, or -ffp-contract=off)
@@ -114,6 +123,14 @@ int designer_lookup(const double point[{prefix}_AXES], double out[{prefix}_OUTPU
 
 /* The offset law: psi = N*theta + c + b0*exp(-b1*t). */
 double designer_heading(double t, double theta, double N, double b0, double b1, double c);
+
+/* The law's end (CONTRACT section 8): the grid's [design] terminal_fraction. */
+#define {prefix}_TERMINAL_FRACTION {_hex(terminal)} /* {terminal!r} */
+
+/* 1 while the law is to be flown: the measured range to the aim point range_m is above
+ * DESIGNER_TERMINAL_FRACTION * aim_distance_m (R) and t (s since the manoeuvre began) is
+ * before t_reach_s; 0 once either ends it (then hold the velocity flown). */
+int designer_law_active(double t, double range_m, double aim_distance_m, double t_reach_s);
 
 #endif
 """
@@ -259,6 +276,11 @@ int designer_lookup(const double point[DESIGNER_AXES], double out[DESIGNER_OUTPU
 double designer_heading(double t, double theta, double N, double b0, double b1, double c)
 {{
     return N * theta + c + b0 * exp(-b1 * t);
+}}
+
+int designer_law_active(double t, double range_m, double aim_distance_m, double t_reach_s)
+{{
+    return t < t_reach_s && range_m > DESIGNER_TERMINAL_FRACTION * aim_distance_m;
 }}
 """
     return header, src

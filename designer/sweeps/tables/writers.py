@@ -7,6 +7,7 @@ import os
 
 from designer.files import dumps, write_atomic
 from designer.gains.result import SCHEMA
+from designer.inputs.scenario import parse_design
 from designer.sweeps.tables.build import TABLE_SCHEMA
 from designer.sweeps.tables.rows import COLUMNS, col_unit, columns_of
 from designer.version import __version__
@@ -53,7 +54,17 @@ def metadata(grid, rows):
                              "aim_distance*(cos theta0, sin theta0), moving with the partner's "
                              "initial velocity (docs/law.md)")
                             + (ANGLES_3D if grid.dimension == 3 else ""),
+        "law_end": {"rule": "range", "terminal_fraction": _terminal_fraction(grid),
+                    "meaning": "the law ends when the measured range to the aim point is "
+                               "down to terminal_fraction*R, or at t_reach, whichever "
+                               "first; then the velocity flown is held (CONTRACT section 8; "
+                               "the C export's designer_law_active)"},
     }
+
+
+def _terminal_fraction(grid):
+    """The grid's [design] terminal_fraction (the scenario's default when not given)."""
+    return float(parse_design(grid.design).terminal_fraction)
 
 
 def _cell(v):
