@@ -111,15 +111,15 @@ def main():
     if match is None:
         print("no uniform level tried reaches the refined table's certified volume and worst "
               "probe together")
-    if match is not None and match[1]["ratio"] > ref["ratio"]:
-        print(f"(its worst peak / limit {match[1]['ratio']:.3f} is above the refined "
-              f"{ref['ratio']:.3f})")
     else:
         n, u = match
         print(f"first uniform grid as good: n={n}: {u['rows']} rows = "
               f"{u['rows'] / ref['rows']:.2f} x the refined table's {ref['rows']}; build "
               f"{u['secs']:.2f} s = {u['secs'] / ref['secs']:.2f} x the refined "
               f"{ref['secs']:.2f} s")
+        if u["ratio"] > ref["ratio"]:
+            print(f"(its worst peak / limit {u['ratio']:.3f} is above the refined "
+                  f"{ref['ratio']:.3f})")
     pts = bench_lookup.points(refined, args.lookups)
     ips, n_ok, aps, n_ans = bench_lookup.bench_python(g, refined, pts)
     print(f"refined table, Python GainTable.interpolate: {ips:,.0f} lookups/s ({n_ok} of "
