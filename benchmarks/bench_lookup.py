@@ -11,9 +11,8 @@ on the densest table, lookups per second: ``GainTable.interpolate`` (the C's cou
 ``designer lookup`` does) and the exported C's ``designer_lookup`` (compiled with the system
 compiler, timed inside one C process). Prints what it measured; not a test.
 
-The issue asks the certified table's size against the uniform grid reaching the same worst
-error; this version does not refine cells (docs/tables.md, "Certification"), so every table
-here is a uniform one and the comparison is the table of levels.
+Every table here is a uniform one, certified without refinement; the refined table against
+the uniform grid reaching the same worst error is benchmarks/bench_table_certify.py.
 """
 
 import argparse
@@ -71,7 +70,7 @@ def build(n, probes):
     rows = build_table(g, workers=1)
     t1 = time.perf_counter()
     table = GainTable(rows, metadata(g, rows))
-    cert = certify(table, g, random_probes=probes)
+    cert = certify(table, g, random_probes=probes)  # no refinement: uniform tables
     t2 = time.perf_counter()
     meta = metadata(g, rows)
     meta["certification"] = cert
