@@ -230,3 +230,19 @@ def test_dask_refinement_matches_local(refined, tmp_path):
                 "--quiet"])
     assert dask.read_bytes() == one.read_bytes()
     assert Path(f"{dask}.meta.json").read_bytes() == Path(f"{one}.meta.json").read_bytes()
+
+
+def test_the_refined_tables_uncertified_cells_are_refused(refined):
+    out, _ = refined
+    table = GainTable.load(out)
+    grid = Grid.from_toml(SMALL)
+    fixed = dict(grid.fixed)
+    bad = [c for c in table.meta["certification"]["cells"].values() if not c["certified"]]
+    assert bad
+    for c in bad:
+        centre = {k: 0.5 * (a + b) for k, (a, b) in c["cell"].items()}
+        sc = row_scenario(grid, {k: centre.get(k, fixed.get(k)) for k in grid.params})
+        with pytest.raises(ValueError):
+            table.answer(sc)
+        result, rec = table.lookup(sc, record=True)
+        assert not result.success and rec["refused"]
