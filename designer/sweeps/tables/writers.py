@@ -54,12 +54,18 @@ def metadata(grid, rows):
                              "aim_distance*(cos theta0, sin theta0), moving with the partner's "
                              "initial velocity (docs/law.md)")
                             + (ANGLES_3D if grid.dimension == 3 else ""),
-        "law_end": {"rule": "range", "terminal_fraction": _terminal_fraction(grid),
-                    "meaning": "the law ends when the measured range to the aim point is "
-                               "down to terminal_fraction*R, or at t_reach, whichever "
-                               "first; then the velocity flown is held (CONTRACT section 8; "
-                               "the C export's designer_law_active)"},
     }
+
+
+def law_end(grid):
+    """The ``law_end`` entry of a certified table's metadata (CONTRACT section 8's rule, for
+    the flight software the table is exported to; an uncertified table's metadata is as it
+    always was)."""
+    return {"rule": "range", "terminal_fraction": _terminal_fraction(grid),
+            "meaning": "the law ends when the measured range to the aim point is down to "
+                       "terminal_fraction*R, or at t_reach, whichever first; then the "
+                       "velocity flown is held (CONTRACT section 8; the C export's "
+                       "designer_law_active)"}
 
 
 def _terminal_fraction(grid):
@@ -94,6 +100,7 @@ def write_table(path, grid, rows, fmt, *, certification=None):
     metadata under that key."""
     meta = metadata(grid, rows)
     if certification is not None:
+        meta["law_end"] = law_end(grid)
         meta["certification"] = certification
     if fmt == "json":
         write_atomic(path, dumps({**meta, "table": rows}))
