@@ -7,6 +7,7 @@ import os
 
 from designer.files import dumps, write_atomic
 from designer.gains.result import SCHEMA
+from designer.inputs.scenario import parse_design
 from designer.sweeps.tables.build import TABLE_SCHEMA
 from designer.sweeps.tables.rows import COLUMNS, col_unit, columns_of
 from designer.version import __version__
@@ -56,6 +57,22 @@ def metadata(grid, rows):
     }
 
 
+def law_end(grid):
+    """The ``law_end`` entry of a certified table's metadata (CONTRACT section 8's rule, for
+    the flight software the table is exported to; an uncertified table's metadata is as it
+    always was)."""
+    return {"rule": "range", "terminal_fraction": _terminal_fraction(grid),
+            "meaning": "the law ends when the measured range to the aim point is down to "
+                       "terminal_fraction*R, or at t_reach, whichever first; then the "
+                       "velocity flown is held (CONTRACT section 8; the C export's "
+                       "designer_law_active)"}
+
+
+def _terminal_fraction(grid):
+    """The grid's [design] terminal_fraction (the scenario's default when not given)."""
+    return float(parse_design(grid.design).terminal_fraction)
+
+
 def _cell(v):
     if v is None:
         return ""
@@ -83,6 +100,7 @@ def write_table(path, grid, rows, fmt, *, certification=None):
     metadata under that key."""
     meta = metadata(grid, rows)
     if certification is not None:
+        meta["law_end"] = law_end(grid)
         meta["certification"] = certification
     if fmt == "json":
         write_atomic(path, dumps({**meta, "table": rows}))
