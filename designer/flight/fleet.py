@@ -147,8 +147,8 @@ def _pair_min(a, b, pa, pb, ts, t_end):
     return best
 
 
-def fly_fleet(uavs, radii, *, legs2=None):
-    """Fly every UAV and measure every pair over the whole flight.
+def fly_fleet(uavs, radii, *, legs2=None, pairs=None):
+    """Fly every UAV and measure every pair (or the ``pairs`` given) over the whole flight.
 
     Parameters
     ----------
@@ -158,10 +158,15 @@ def fly_fleet(uavs, radii, *, legs2=None):
         Safety radii; a pair must keep r_i + r_j.
     legs2 : sequence, optional
         Per UAV: None, or (switch time, the SpaceUav of its phase 2 from the switch).
+    pairs : sequence of (i, j), optional
+        The pairs measured (default every pair i < j, in order): a swarm's design passes its
+        reachable pairs (:mod:`designer.flight.screening`); the others cannot come within
+        reach during its horizon, whatever they fly.
 
     Returns
     -------
     FleetFlight
+        ``pairs`` in the order measured.
     """
     for k, u in enumerate(uavs):
         if not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0:
@@ -180,15 +185,16 @@ def fly_fleet(uavs, radii, *, legs2=None):
     samples = SAMPLES * (2 if any(leg is not None for leg in legs2) else 1)
     ts = np.unique(np.r_[np.linspace(0.0, t_end, samples + 1), knots]) if t_end > 0 \
         else np.array([0.0, 0.0])
-    pairs = []
     n = len(uavs)
+    todo = ((i, j) for i in range(n) for j in range(i + 1, n)) if pairs is None else pairs
     at = [tr.at(ts) for tr in tracks]
-    for i in range(n):
-        for j in range(i + 1, n):
-            s, t = _pair_min(tracks[i], tracks[j], at[i], at[j], ts, t_end)
-            pairs.append(PairPass(uavs=(i, j), min_separation_m=s,
-                                  required_separation_m=float(radii[i] + radii[j]),
-                                  time_of_closest_approach_s=t))
+    out = []
+    for i, j in todo:
+        s, t = _pair_min(tracks[i], tracks[j], at[i], at[j], ts, t_end)
+        out.append(PairPass(uavs=(i, j), min_separation_m=s,
+                            required_separation_m=float(radii[i] + radii[j]),
+                            time_of_closest_approach_s=t))
+    pairs = out
     peaks = tuple(tr.peak(ts) for tr in tracks)
     return FleetFlight(success=True, message="flown", pairs=tuple(pairs), peak_overload_g=peaks)
 

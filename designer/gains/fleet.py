@@ -17,6 +17,13 @@ Steps (:func:`design_fleet`; docs/law.md, "Fleets"):
    its flown tangency error (as the pair design's refine_aim, one secant per binding pair), and
    a pair that the flight shows too close although the plan did not bind it is widened too
    (re-planned), until every pair is in the band.
+
+Swarms (issue 23, docs/fleets.md "Swarms"): "every pair" above is every *reachable* pair, the
+pairs that can come within reach during the look-ahead horizon under any turn
+(:mod:`designer.flight.screening`, a k-d tree); a small fleet has every pair reachable, and
+its design is the one it always had. The reachable-pair graph's clusters cannot reach each
+other: a fleet of several is designed cluster by cluster (steps 2-5 each, in parallel with
+``workers`` or on Dask), then flown and validated together.
 """
 
 import time
@@ -25,6 +32,7 @@ from dataclasses import replace
 import numpy as np
 
 from designer.flight.fleet import fly_fleet, verdict
+from designer.flight.screening import HORIZON_S, clusters, reachable_pairs
 from designer.flight.space import SpaceUav
 from designer.gains.fleet_result import PLANE_2D, FleetResult, FleetUav, PairRecord
 from designer.gains.pair import REFINE_TARGET, REFINE_WINDOW, Refinement
@@ -32,7 +40,7 @@ from designer.gains.phase2 import mission_summary
 from designer.gains.result import SolverRecord, Status
 from designer.gains.space_phase2 import phase2_from, phase2_uav
 from designer.gains.uav import design_uav
-from designer.solver.allocation import Allocator, pairs_of
+from designer.solver.allocation import Allocator
 from designer.solver.program import GainProgram
 from models.allocation import AimGeometry
 from models.angles import branch
@@ -49,12 +57,18 @@ MAX_ROUNDS = 10
 #: that speed: a change below it is the solver's rounding, not a turn -- measured on a UAV at
 #: 1e-6 m/s among 200 m/s ones, which "manoeuvred" by 1e-13 m/s, issue 22).
 TURN_EPS = 1e-9
+#: A fleet of more UAVs than this is a swarm: its allocation re-solves warm between rounds,
+#: and its summary leads with counts (docs/fleets.md, "Swarms").
+SWARM_SIZE = 16
+#: A cluster with more reachable pairs than this is refused as too dense for one NLP
+#: (IPOPT's KKT system grows with the rows; measured ~30k rows solve in ~1 min here).
+MAX_CLUSTER_PAIRS = 200_000
 
 
 class _Fleet:
     """The scenario's numbers as arrays, and every pair's judgement at t0."""
 
-    def __init__(self, scenario):
+    def __init__(self, scenario, horizon_s=HORIZON_S):
         u = scenario.uavs
         self.names = [x.name for x in u]
         self.p = np.array([x.position_m for x in u])
@@ -64,7 +78,15 @@ class _Fleet:
         self.w = np.array([x.importance for x in u])
         self.coop = np.array([x.cooperative for x in u])
         self.limits = [x.max_overload_g for x in u]
-        self.pairs = pairs_of(len(u))
+        self.horizon_s = float(horizon_s)
+        # the reachable pairs (module notes, "Swarms"), in the order of pairs_of
+        self.pairs = reachable_pairs(self.p, self.s, self.r, self.horizon_s)
+        self.all_pairs = len(self.pairs) == len(u) * (len(u) - 1) // 2
+        self.clusters = clusters(len(u), self.pairs)
+        self.of_uav = {i: [] for i in range(len(u))}
+        for k in self.pairs:
+            self.of_uav[k[0]].append(k)
+            self.of_uav[k[1]].append(k)
         self.dim = self.p.shape[1]
         judge = judge_conflict if self.dim == 2 else judge_space
         self.too_late = []
@@ -113,7 +135,7 @@ def _designs(fl, alloc, program, settings):
     for i in range(len(fl.names)):
         if not fl.coop[i] or np.linalg.norm(new_v[i] - fl.v[i]) <= TURN_EPS * np.max(fl.s):
             continue
-        mine = [k for k in alloc.binding if i in k] or [k for k in fl.pairs if i in k]
+        mine = [k for k in alloc.binding if i in k] or fl.of_uav[i]
         k_first = min(mine, key=lambda k: fl.contact_time(k, new_v))
         t_aim = fl.contact_time(k_first, new_v)
         geom, basis = _geometry(fl, i, new_v, t_aim)
@@ -242,7 +264,7 @@ def _early_answer(fl, scenario, t0):
     if not conflicts and any(u.target_m is not None for u in scenario.uavs):
         return None  # nothing to avoid, but phase 2 to the targets (design_fleet)
     if not conflicts:
-        flight = fly_fleet(_flown(fl, {}), fl.r)
+        flight = fly_fleet(_flown(fl, {}), fl.r, pairs=None if fl.all_pairs else fl.pairs)
         return _result(scenario, Status.NO_CONFLICT, "no conflict: no pair's relative velocity "
                        "is inside its collision cone; nothing to do", t0,
                        uavs=_uav_records(fl, None, {}, flight),
@@ -258,8 +280,21 @@ def _early_answer(fl, scenario, t0):
     return None
 
 
-def design_fleet(scenario, *, program=None):
+def design_fleet(scenario, *, program=None, workers=1, dask_address=None,
+                 horizon_s=HORIZON_S):
     """Design and validate the gains of every UAV of a fleet (module notes).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    program : GainProgram, optional
+    workers : int
+        Processes designing the clusters of a fleet of several (this one and ``workers - 1``
+        spawned; default 1: all here). The result does not depend on it.
+    dask_address : str, optional
+        A Dask scheduler's address: the clusters are designed on its workers instead.
+    horizon_s : float
+        The look-ahead horizon of the screening (:data:`designer.flight.screening.HORIZON_S`).
 
     Returns
     -------
@@ -268,8 +303,10 @@ def design_fleet(scenario, *, program=None):
         ``message`` says why (which UAV's limit binds, for which pair, how many g).
     """
     t0 = time.perf_counter()
+    if workers < 1:
+        raise ValueError(f"`workers` must be >= 1, got {workers}")
     program = program or GainProgram.shared()
-    fl = _Fleet(scenario)
+    fl = _Fleet(scenario, horizon_s)
     early = _early_answer(fl, scenario, t0)
     if early is not None:
         return early
@@ -277,7 +314,7 @@ def design_fleet(scenario, *, program=None):
         # no conflict, targets given: every UAV flies straight, then phase 2 (issue 22: it
         # was skipped silently), checked over the whole flight like any other
         none = _NoAllocation(fl.v)
-        flight = fly_fleet(_flown(fl, {}), fl.r)
+        flight = fly_fleet(_flown(fl, {}), fl.r, pairs=None if fl.all_pairs else fl.pairs)
         info = {"rule": "importance", "frame": "ground", "refine_rounds": 0,
                 "allocation_status": none.status, "binding_pairs": []}
         out = _with_phase2(scenario, fl, none, {}, flight, info, {}, program, t0)
@@ -285,10 +322,15 @@ def design_fleet(scenario, *, program=None):
             out.message = ("no conflict: no pair's relative velocity is inside its collision "
                            "cone; phase 2 to the targets designed and validated")
         return out
-    best = _rounds(fl, scenario, program, t0)
+    if len(fl.clusters) == 1:
+        best = _rounds(fl, scenario, program, t0)
+    else:
+        best = _by_clusters(fl, scenario, program, t0, workers, dask_address)
     if isinstance(best, FleetResult):  # a round that could not be designed or flown
         return best
     alloc, designs, flight, info, passed, reasons, delta = best
+    if len(scenario.uavs) > SWARM_SIZE or len(fl.clusters) > 1:
+        info = {**info, "screening": _screening_info(fl, alloc)}
     uavs = _uav_records(fl, alloc, designs, flight)
     pairs = _pair_records(fl, alloc.binding, flight, delta)
     if passed and any(u.target_m is not None for u in scenario.uavs):
@@ -310,8 +352,17 @@ def _rounds(fl, scenario, program, t0):
     :class:`FleetResult` of a round that could not be designed or flown."""
     widen = _Widening(fl)
     res = scenario.design.resolution if fl.dim == 3 else "minimal"
+    if len(fl.pairs) > MAX_CLUSTER_PAIRS:
+        return _result(scenario, Status.SOLVER_FAILED, f"too dense for one allocation: "
+                       f"{len(fl.names)} UAVs with {len(fl.pairs)} pairs that can meet within "
+                       f"{fl.horizon_s:g} s (at most {MAX_CLUSTER_PAIRS} in one NLP); "
+                       "spread the fleet or shorten the horizon", t0,
+                       uavs=_uav_records(fl, None, {}, None, undesigned="not designed: its "
+                                         "cluster is too dense for one allocation"))
+    swarm = len(fl.names) > SWARM_SIZE
     allocator = Allocator(fl.p, fl.v, fl.r, weights=fl.w, cooperative=fl.coop,
-                          resolution=res)  # built once
+                          resolution=res, pairs=None if fl.all_pairs else fl.pairs,
+                          warm=swarm)  # built once
     best = None
     for rnd in range(1, MAX_ROUNDS + 1):
         alloc = allocator.solve(widen.delta)
@@ -334,7 +385,7 @@ def _rounds(fl, scenario, program, t0):
             return _result(scenario, status, why, t0, allocation=info,
                            uavs=_uav_records(fl, alloc, designs, None),
                            pairs=_pair_records(fl, alloc.binding, None, widen.delta))
-        flight = fly_fleet(_flown(fl, designs), fl.r)
+        flight = fly_fleet(_flown(fl, designs), fl.r, pairs=None if fl.all_pairs else fl.pairs)
         if not flight.success:
             return _result(scenario, Status.VALIDATION_FAILED, flight.message, t0,
                            allocation=info)
@@ -421,3 +472,119 @@ def _failure_text(fl, i, d, k):
         return (f"UAV {fl.names[i]} needs {d.needed_overload_g:.4f} g (limit {fl.limits[i]:g} g) "
                 f"to turn {turn:.2f} deg for its conflict with {partner}")
     return f"UAV {fl.names[i]} (conflict with {partner}): {d.explanation}"
+
+
+class _Merged:
+    """The clusters' allocations as one fleet's (the attributes a round's allocation has)."""
+
+    def __init__(self, fl, velocities, binding, statuses):
+        self.velocities_mps = velocities
+        order = {k: n for n, k in enumerate(fl.pairs)}
+        self.binding = tuple(sorted(binding, key=order.__getitem__))
+        worst = [st for st in statuses if st not in ("Solve_Succeeded",
+                                                     "Nothing_To_Allocate")]
+        self.status = worst[0] if worst else (statuses[0] if statuses else "Nothing_To_Allocate")
+        self.success = True
+
+
+def _cluster_scenario(scenario, idx):
+    return replace(scenario, name=f"{scenario.name}[{idx[0] + 1}..]",
+                   uavs=tuple(scenario.uavs[i] for i in idx))
+
+
+def design_cluster(scenario, horizon_s=HORIZON_S):
+    """Steps 2-5 for one cluster's scenario (a worker's task): the best round as picklable
+    parts (velocities, binding pairs, designs, widening, refine rounds, allocation status),
+    or the :class:`FleetResult` of a round that could not be designed or flown."""
+    t0 = time.perf_counter()
+    fl = _Fleet(scenario, horizon_s)
+    out = _rounds(fl, scenario, GainProgram.shared(), t0)
+    if isinstance(out, FleetResult):
+        return out
+    alloc, designs, _flight, info, _passed, _reasons, delta = out
+    return (alloc.velocities_mps, tuple(alloc.binding), designs, delta,
+            info["refine_rounds"], alloc.status)
+
+
+def _map_clusters(tasks, workers, dask_address, horizon_s):
+    """Each (scenario) of ``tasks`` designed by :func:`design_cluster`: here, in
+    ``workers - 1`` spawned processes and here, or on Dask; results in the tasks' order."""
+    if dask_address is not None:
+        from distributed import Client  # the optional extra, as for tables
+
+        with Client(dask_address, timeout="10s") as client:
+            futs = client.map(design_cluster, tasks, [horizon_s] * len(tasks), pure=False)
+            return client.gather(futs)
+    if workers <= 1 or len(tasks) < 2:
+        return [design_cluster(sc, horizon_s) for sc in tasks]
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    out = [None] * len(tasks)
+    ctx = mp.get_context("spawn")
+    # the largest clusters first, to the pool; the parent designs from the smallest end
+    order = sorted(range(len(tasks)), key=lambda k: -len(tasks[k].uavs))
+    with ProcessPoolExecutor(max_workers=min(workers - 1, len(tasks)), mp_context=ctx) as pool:
+        futs = {k: pool.submit(design_cluster, tasks[k], horizon_s)
+                for k in order[: max(1, len(order) * (workers - 1) // workers)]}
+        try:
+            for k in reversed(order):
+                if k not in futs:
+                    out[k] = design_cluster(tasks[k], horizon_s)
+            for k, f in futs.items():
+                out[k] = f.result()
+        except BaseException:
+            for f in futs.values():
+                f.cancel()
+            for p in list(getattr(pool, "_processes", {}).values()):
+                p.kill()  # interrupted: the workers end now, not after their cluster
+            raise
+    return out
+
+
+def _by_clusters(fl, scenario, program, t0, workers, dask_address):
+    """Each cluster with a conflict designed on its own (module notes, "Swarms"), then the
+    whole fleet flown and judged together: the round tuple of :func:`_rounds`."""
+    busy = [c for c in fl.clusters if len(c) > 1
+            and any(fl.conflicts[k].in_conflict for i in c for k in fl.of_uav[i])]
+    tasks = [_cluster_scenario(scenario, c) for c in busy]
+    parts = _map_clusters(tasks, workers, dask_address, fl.horizon_s)
+    velocities = fl.v.copy()
+    binding, designs, delta, rounds, statuses = [], {}, {}, 0, []
+    for c, part in zip(busy, parts, strict=True):
+        if isinstance(part, FleetResult):  # the cluster's failure is the fleet's
+            return _result(scenario, part.status, f"cluster of {c and fl.names[c[0]]} "
+                           f"({len(c)} UAVs): {part.message}", t0,
+                           allocation=dict(part.allocation or {}),
+                           uavs=_uav_records(fl, None, {}, None, undesigned="not designed: "
+                                             "a cluster's design failed"))
+        v, bind, des, dl, rnd, status = part
+        velocities[c] = v
+        binding += [(c[i], c[j]) for i, j in bind]
+        for i, (d, (a, b), basis) in des.items():
+            designs[c[i]] = (d, (c[a], c[b]), basis)
+        delta.update({(c[i], c[j]): x for (i, j), x in dl.items()})
+        rounds = max(rounds, rnd)
+        statuses.append(status)
+    alloc = _Merged(fl, velocities, binding, statuses)
+    info = {"rule": "importance", "frame": "ground", "refine_rounds": rounds,
+            **({"resolution": scenario.design.resolution} if fl.dim == 3 else {}),
+            "allocation_status": alloc.status, "binding_pairs":
+            [[fl.names[i], fl.names[j]] for i, j in alloc.binding]}
+    flight = fly_fleet(_flown(fl, designs), fl.r, pairs=fl.pairs)
+    if not flight.success:
+        return _result(scenario, Status.VALIDATION_FAILED, flight.message, t0, allocation=info)
+    passed, reasons = verdict(flight, alloc.binding, list(designs), fl.limits, names=fl.names)
+    return alloc, designs, flight, info, passed, reasons, delta
+
+
+def _screening_info(fl, alloc):
+    """The counts of a swarm's screening (``allocation.screening``)."""
+    sizes = sorted((len(c) for c in fl.clusters), reverse=True)
+    return {"horizon_s": fl.horizon_s, "reachable_pairs": len(fl.pairs),
+            "all_pairs": len(fl.names) * (len(fl.names) - 1) // 2,
+            "conflicts_t0": sum(c.in_conflict for c in fl.conflicts.values()),
+            "clusters": len(sizes), "largest_cluster": sizes[0] if sizes else 0,
+            "binding_pairs": len(alloc.binding)}

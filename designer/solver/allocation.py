@@ -39,6 +39,8 @@ FALLBACK_BATCH = 2000
 FALLBACK_DRAWS = 40000
 FALLBACK_STARTS = 4
 FALLBACK_SEED = 20221
+#: At most this many (draw, pair) cells in one batch of the fallback (~0.2 GB in all).
+FALLBACK_CELLS = 8_000_000
 #: An importance below this fraction of the largest counts as this fraction: with
 #: 1e-9 against 1 the least important UAV's cost is below IPOPT's tolerance, its turn is
 #: left undetermined and it turns more than its conflicts need (issue 22).
@@ -63,12 +65,13 @@ def pairs_of(n):
     return [(i, j) for i in range(n) for j in range(i + 1, n)]
 
 
-def _start(p, v, r, w, cooperative):
+def _start(p, v, r, w, cooperative, pairs=None):
     """A start on the right side of every cone: each conflict's pair allocation (the nearer
-    tangent, split by importance) summed over the conflicts, back on the speed circle."""
+    tangent, split by importance) summed over the conflicts (of ``pairs``, default every
+    pair), back on the speed circle."""
     n = len(p)
     dv = np.zeros_like(v)
-    for i, j in pairs_of(n):
+    for i, j in pairs_of(n) if pairs is None else pairs:
         if not (cooperative[i] or cooperative[j]):
             continue
         c = _judge(p[i], v[i], p[j], v[j], r[i], r[j])
@@ -84,12 +87,12 @@ def _start(p, v, r, w, cooperative):
     return v + dv
 
 
-def _turned(p, v, r, cooperative, sign):
+def _turned(p, v, r, cooperative, sign, pairs=None):
     """A start where every cooperative UAV in a conflict turns the same way (sign +1: left,
     -1: right) by the widest cone half-angle of its conflicts: a roundabout."""
     n = len(p)
     angle = np.zeros(n)
-    for i, j in pairs_of(n):
+    for i, j in pairs_of(n) if pairs is None else pairs:
         c = _judge(p[i], v[i], p[j], v[j], r[i], r[j])
         if c.in_conflict:
             angle[i] = max(angle[i], c.cone_half_angle_rad)
@@ -113,12 +116,14 @@ def _outside_every_cone(p, v, rows, cos_a, coop, *, rng):
     d = d / np.linalg.norm(d, axis=1)[:, None]
     cos_a = np.asarray(cos_a)
     found = []
-    for _ in range(FALLBACK_DRAWS // FALLBACK_BATCH):
+    # a batch's arrays hold batch * rows relative velocities: capped for a swarm's memory
+    batch = min(FALLBACK_BATCH, max(16, FALLBACK_CELLS // max(len(rows), 1)))
+    for _ in range(FALLBACK_DRAWS // batch):
         # turns up to a random fraction of a half turn: small turns first in probability
-        a = (rng.uniform(-np.pi, np.pi, (FALLBACK_BATCH, n))
-             * rng.uniform(0.0, 1.0, (FALLBACK_BATCH, 1)) * coop)
+        a = (rng.uniform(-np.pi, np.pi, (batch, n))
+             * rng.uniform(0.0, 1.0, (batch, 1)) * coop)
         c, s_ = np.cos(a), np.sin(a)
-        w = np.repeat(v[None], FALLBACK_BATCH, axis=0)
+        w = np.repeat(v[None], batch, axis=0)
         w[..., 0] = c * v[:, 0] - s_ * v[:, 1]
         w[..., 1] = s_ * v[:, 0] + c * v[:, 1]
         u = w[:, i_idx] - w[:, j_idx]
@@ -188,10 +193,18 @@ class Allocator:
         3D only (contract section 6): "horizontal" keeps each UAV's vertical speed (so every
         relative velocity keeps its vertical component), "vertical" keeps each UAV in the
         vertical plane of its velocity; "minimal" constrains nothing more.
+    pairs : sequence of (i, j), optional
+        The pairs constrained (default every pair): a swarm passes its reachable pairs
+        (:mod:`designer.flight.screening`), so the NLP has one cone row per pair that can
+        meet -- its Jacobian 2*dim entries a row, its memory linear in those pairs.
+    warm : bool
+        Re-solve from the previous solution alone (then the three starts, if it fails): the
+        re-aiming rounds of a swarm change the widenings a little (default False: every
+        solve from the three starts, as a small fleet's design always has).
     """
 
     def __init__(self, p, v, r, *, weights=None, cooperative=None, frame="ground",
-                 resolution="minimal"):
+                 resolution="minimal", pairs=None, warm=False):
         p, v = np.asarray(p, dtype=float), np.asarray(v, dtype=float)
         r = np.asarray(r, dtype=float)
         n = len(p)
@@ -205,7 +218,9 @@ class Allocator:
         self.v, self.p, self.coop = v, p, coop
         self.scale = float(max(np.max(np.linalg.norm(v, axis=1)), 1e-12))
         self.idx = np.flatnonzero(coop)
-        self.rows = [(i, j) for i, j in pairs_of(n) if coop[i] or coop[j]]
+        self.rows = [(i, j) for i, j in (pairs_of(n) if pairs is None else pairs)
+                     if coop[i] or coop[j]]
+        self.warm, self.last = warm, None
         self.alpha = [float(np.arcsin(min((r[i] + r[j]) / np.linalg.norm(p[j] - p[i]), 1.0)))
                       for i, j in self.rows]
         self.solver = None
@@ -224,8 +239,9 @@ class Allocator:
         # the problem is not convex (each cone is a non-convex set): three starts -- each
         # conflict's own split, everybody keeping left, everybody keeping right
         self.starts = [s[self.idx].ravel() / self.scale
-                       for s in (_start(p, v, r, w, coop), _turned(p, v, r, coop, 1.0),
-                                 _turned(p, v, r, coop, -1.0))]
+                       for s in (_start(p, v, r, w, coop, pairs),
+                                 _turned(p, v, r, coop, 1.0, pairs),
+                                 _turned(p, v, r, coop, -1.0, pairs))]
 
     def solve(self, widening=None):
         """The new velocities for the widenings ``widening`` ((i, j) -> delta_ij, rad).
@@ -259,7 +275,10 @@ class Allocator:
                 if best is None or (ok and (not best[0] or cost < best[1] * (1.0 - 1e-9))):
                     best = (ok, cost, status, sol)
 
-        run(self.starts)
+        if self.warm and self.last is not None:
+            run([self.last])  # warm: the previous round's optimum
+        if best is None or not best[0]:
+            run(self.starts)
         fallback = ""
         if not best[0]:
             # IPOPT's "infeasible" from three starts is a local verdict (the cones make the
@@ -272,6 +291,8 @@ class Allocator:
                         if points else "; no point outside every cone found by a random "
                         f"search of {FALLBACK_DRAWS} turns")
         ok, _, status, sol = best
+        if ok:
+            self.last = np.asarray(sol["x"]).ravel()
         new = self.v.copy()
         new[self.idx] = (np.asarray(sol["x"]).ravel() * self.scale).reshape(-1, self.v.shape[1])
         gv = np.asarray(sol["g"]).ravel()[: len(self.rows)]
@@ -284,8 +305,8 @@ class Allocator:
 
 
 def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="ground",
-             resolution="minimal"):
+             resolution="minimal", pairs=None):
     """Choose every cooperative UAV's new velocity once (see the module's notes and
     :class:`Allocator`, which a design re-solving for other widenings keeps)."""
     return Allocator(p, v, r, weights=weights, cooperative=cooperative, frame=frame,
-                     resolution=resolution).solve(widening)
+                     resolution=resolution, pairs=pairs).solve(widening)
