@@ -173,6 +173,43 @@ class FleetResult(Codec):
         """Per UAV: None, or (switch time, the SpaceUav of its phase 2) when designed."""
         return legs2_of(self.uavs)
 
+    def clusters(self):
+        """The clusters of the pairs listed (the reachable pairs, docs/fleets.md "Swarms"):
+        lists of UAV names, connected by a listed pair, largest first."""
+        parent = {u.name: u.name for u in self.uavs}
+
+        def root(a):
+            while parent[a] != a:
+                parent[a] = parent[parent[a]]
+                a = parent[a]
+            return a
+
+        for p in self.pairs:
+            a, b = root(p.uavs[0]), root(p.uavs[1])
+            if a != b:
+                parent[max(a, b)] = min(a, b)
+        groups = {}
+        for u in self.uavs:
+            groups.setdefault(root(u.name), []).append(u.name)
+        return sorted(groups.values(), key=lambda g: -len(g))
+
+    def counts(self):
+        """What a swarm's summary leads with: UAVs, manoeuvring UAVs, pairs listed
+        (reachable), conflicts at t0, clusters, binding pairs, pairs below the required
+        separation, the least separation ratio and the largest flown peak (g)."""
+        peaks = [p for p in (self.peaks if self.peaks is not None else self.phase1_peaks)
+                 if p is not None]
+        n = len(self.uavs)
+        return {"uavs": n, "manoeuvring": sum(u.manoeuvres for u in self.uavs),
+                "all_pairs": n * (n - 1) // 2, "reachable_pairs": len(self.pairs),
+                "conflicts": sum(bool(p.in_conflict) for p in self.pairs),
+                "clusters": len(self.clusters()),
+                "binding_pairs": sum(bool(p.binding) for p in self.pairs),
+                "too_close": sum(p.tangency_error is not None and p.tangency_error < -0.001
+                                 for p in self.pairs),
+                "least_ratio": self.least_ratio(),
+                "peak_overload_g": max(peaks) if peaks else None}
+
     def least_ratio(self):
         """The fleet's least pair separation / required (None when not flown)."""
         vals = [p.min_separation_m / p.required_separation_m for p in self.pairs

@@ -1,0 +1,167 @@
+"""Swarms (issue 23): the screening of reachable pairs, clusters designed apart, > 64 UAVs.
+
+- screening: the k-d tree finds exactly the pairs a brute-force loop over all pairs finds
+  (each pair's reach bound |d| <= (s_i + s_j) T + r_i + r_j, checked here by flying the two
+  UAVs straight at each other: the fastest way to meet, which meets within T exactly when the
+  bound holds);
+- decomposition: a fleet of two far-apart groups is designed cluster by cluster, and each
+  UAV's gains and aim are those of its group designed alone, bit for bit, with 1 or 2
+  workers, no worker process left behind;
+- a fleet of more than 64 UAVs designs and validates, its validation listing the reachable
+  pairs and every UAV's peak; the independent re-flight (tests/contract_mission.py) of a
+  random 128-UAV airspace checks every pair (slow).
+"""
+
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from processes import children, left_after
+
+from designer.flight.screening import HORIZON_S, clusters, reachable_pairs
+from designer.inputs.scenario import Scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _brute(p, s, r, horizon):
+    """Every pair flown straight at each other (each at its speed, on the line of sight):
+    do they come within r_i + r_j by the horizon?"""
+    out = []
+    for i in range(len(p)):
+        for j in range(i + 1, len(p)):
+            gap = math.dist(p[i], p[j]) - (r[i] + r[j])
+            if gap <= (s[i] + s[j]) * horizon:  # the closing speed is s_i + s_j at most
+                out.append((i, j))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_screening_finds_the_pairs_of_a_brute_force_check(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(20, 200))
+    dim = 2 if seed % 2 == 0 else 3
+    p = rng.uniform(0.0, 200e3, (n, dim))
+    s = rng.uniform(50.0, 300.0, n)
+    r = rng.uniform(100.0, 2000.0, n)
+    horizon = float(rng.uniform(5.0, 150.0))
+    found = reachable_pairs(p, s, r, horizon)
+    assert found == _brute(p, s, r, horizon)
+    assert 0 < len(found) < n * (n - 1) // 2  # neither nothing nor everything: a real test
+
+
+def test_a_pair_beyond_reach_cannot_meet_within_the_horizon():
+    # two UAVs head-on, 100 m beyond the reach bound: straight at each other they are
+    # still 100 m beyond r_a + r_b at the horizon; 100 m inside it, they meet before
+    s, r, T = np.array([200.0, 250.0]), np.array([500.0, 700.0]), 60.0
+    for extra, meets in ((100.0, False), (-100.0, True)):
+        d = (s.sum()) * T + r.sum() + extra
+        p = np.array([[0.0, 0.0], [d, 0.0]])
+        assert (reachable_pairs(p, s, r, T) == [(0, 1)]) is meets
+        t = np.linspace(0.0, T, 10001)
+        gap = d - s.sum() * t  # flown straight at each other
+        assert bool(np.any(gap <= r.sum())) is meets
+
+
+def test_clusters_are_the_connected_components():
+    assert clusters(6, [(0, 2), (2, 4), (1, 3)]) == [[0, 2, 4], [1, 3], [5]]
+    assert clusters(3, []) == [[0], [1], [2]]
+
+
+def _three(dx, prefix):
+    """examples/fleet_three_converging.toml moved by dx, names prefixed."""
+    sc = Scenario.from_toml(ROOT / "examples" / "fleet_three_converging.toml")
+    return tuple(replace(u, name=prefix + u.name,
+                         position_m=np.asarray(u.position_m) + np.array([dx, 0.0]))
+                 for u in sc.uavs), sc
+
+
+def _two_groups():
+    a, sc = _three(0.0, "a")
+    # the second group: 3 converging UAVs far away (beyond any reach in the horizon), their
+    # speeds a little different so that it is not a copy of the first
+    b, _ = _three(2.0 * (250.0 * HORIZON_S + 500.0) + 80e3, "b")
+    b = tuple(replace(u, speed_mps=230.0) for u in b)
+    return replace(sc, name="two-groups", uavs=a + b), replace(sc, uavs=a), replace(sc, uavs=b)
+
+
+def _same_uav(x, y):
+    assert x.gains == y.gains
+    for key in ("theta0_rad", "psi0_rad", "t_reach_s", "aim_distance_m"):
+        assert getattr(x, key) == getattr(y, key), key
+    assert np.array_equal(x.aim_point_m, y.aim_point_m)
+    assert np.array_equal(x.new_velocity_mps, y.new_velocity_mps)
+
+
+def test_clusters_designed_apart_are_the_groups_designed_alone():
+    from designer.gains.fleet import design_fleet
+
+    whole, a, b = _two_groups()
+    alone = {u.name: u for part in (a, b) for u in design_fleet(part).uavs}
+    before = children()
+    results = [design_fleet(whole, workers=w) for w in (1, 2)]
+    assert not left_after(before)  # no worker outlives the design
+    for res in results:
+        assert res.success, res.message
+        assert res.allocation["screening"]["clusters"] == 2
+        assert res.counts()["clusters"] == 2
+        # no pair across the groups is listed: none can meet in the horizon
+        assert all(p.uavs[0][0] == p.uavs[1][0] for p in res.pairs)
+        for u in res.uavs:
+            _same_uav(u, alone[u.name])
+    assert results[0].to_dict(reproducible=True) == results[1].to_dict(reproducible=True)
+
+
+def test_more_than_64_uavs_design_and_validate():
+    """70 UAVs: a converging trio among 67 UAVs spread on a wide grid, all flying north."""
+    from designer.gains.fleet import design_fleet
+
+    trio, sc = _three(0.0, "c")
+    grid = []
+    for k in range(67):
+        x, y = 150e3 + 40e3 * (k % 10), 40e3 * (k // 10) - 120e3
+        grid.append(replace(trio[0], name=f"g{k}", position_m=np.array([x, y]),
+                            heading_rad=math.pi / 2, speed_mps=200.0 + k))
+    fleet = replace(sc, name="seventy", uavs=trio + tuple(grid))
+    Scenario.from_dict({"uav": [{"position_m": [40e3 * k, 0.0], "speed_mps": 100.0,
+                                 "heading_deg": 90.0, "radius_m": 500.0,
+                                 "max_overload_g": 3.0} for k in range(70)]})  # not refused
+    res = design_fleet(fleet)
+    assert res.success, res.message
+    c = res.counts()
+    assert c["uavs"] == 70 and c["manoeuvring"] == 3 and c["conflicts"] == 3
+    assert c["reachable_pairs"] < 70 * 69 // 2  # screened
+    assert c["least_ratio"] >= 0.999
+    # the trio's gains are those of the trio designed alone (its cluster)
+    alone = {u.name: u for u in design_fleet(replace(sc, uavs=trio)).uavs}
+    for u in res.uavs[:3]:
+        _same_uav(u, alone[u.name])
+
+
+@pytest.mark.slow
+def test_a_random_128_uav_airspace_reflown_independently():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    sys.path.insert(0, str(ROOT / "tests"))
+    from bench_swarm import random_airspace
+    from contract_mission import fly_mission
+
+    from designer.gains.fleet import design_fleet
+
+    res = design_fleet(random_airspace(128))
+    assert res.success, res.message
+    flown = fly_mission(res.to_dict())
+    names = [u.name for u in res.uavs]
+    listed = {p.uavs: p for p in res.pairs}
+    for p in flown["pairs"]:
+        i, j = p["uavs"]
+        req = res.uavs[i].radius_m + res.uavs[j].radius_m
+        # every pair, listed or not, at its required separation (the re-flight's own RK4:
+        # 1e-3 of the required separation, validate's tolerance)
+        assert p["min_separation_m"] >= req * (1.0 - 1e-3), (names[i], names[j])
+        k = (names[i], names[j])
+        if k in listed:
+            assert p["min_separation_m"] == pytest.approx(listed[k].min_separation_m,
+                                                          rel=1e-5, abs=0.5)
