@@ -9,6 +9,7 @@ def run(args):
     from designer.cli.emit import emit
     from designer.files import check_output_file, dumps
     from designer.gains.result import mission_exit_code
+    from designer.inputs.checks import ScenarioError
     from designer.inputs.scenario import Scenario
     from designer.output.summary import summary
     from designer.sweeps import interrupts
@@ -19,10 +20,26 @@ def run(args):
         scenario = replace(scenario, uavs=tuple(replace(u, target_m=None)
                                                 for u in scenario.uavs))
     check_output_file(args.out, suffixes=(".json",), inputs=(args.scenario,))
-    result = design(scenario, exact_needs=True, validate=args.validate)
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError(f"--workers: must be >= 1, got {args.workers}")
+    if scenario.is_fleet and (args.workers or args.dask):  # a swarm's clusters in parallel
+        from designer.gains.fleet import design_fleet
+
+        if args.dask is not None:
+            from designer.cli.table import check_address
+
+            check_address(args.dask)
+        result = design_fleet(scenario, workers=args.workers or 1, dask_address=args.dask)
+    else:
+        result = design(scenario, exact_needs=True, validate=args.validate)
     interrupts.check()
     text = dumps(result.to_dict(reproducible=args.reproducible))
-    emit(args, text, [summary(result)])
+    if scenario.is_fleet:  # a swarm lists its UAVs on request (docs/fleets.md, "Swarms")
+        from designer.output.fleet_summary import fleet_summary
+
+        emit(args, text, [fleet_summary(result, list_uavs=args.uavs or None)])
+    else:
+        emit(args, text, [summary(result)])
     return mission_exit_code(result)  # CONTRACT.md section 5: the whole mission
 
 
@@ -41,4 +58,13 @@ def register(sub):
     p.add_argument("--reproducible", action="store_true",
                    help="write the solver's wall-clock times as null, so that the same input "
                         "gives byte-identical JSON")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="a fleet of several clusters: processes designing them (this one and "
+                        "N-1 spawned; the result does not depend on N)")
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="a fleet's clusters designed on the Dask scheduler at ADDRESS "
+                        "(pip install '.[dask]')")
+    p.add_argument("--uavs", action="store_true",
+                   help="a swarm (more than 16 UAVs): list every UAV and pair in the summary "
+                        "(else only on failure)")
     p.set_defaults(func=run)

@@ -1,4 +1,9 @@
-"""The printed summary of a fleet design: one line per UAV, then the pairs that matter."""
+"""The printed summary of a fleet design: one line per UAV, then the pairs that matter.
+
+A swarm (more than :data:`SWARM_SIZE` UAVs) leads with counts instead -- conflicts, clusters,
+binding pairs, the least separation ratio, the peaks -- and lists its UAVs only when asked
+(``list_uavs=True``, ``designer design --uavs``) or when the design failed.
+"""
 
 from designer.gains.fleet_result import FleetResult
 from designer.output.headline import headline
@@ -24,10 +29,70 @@ def _phase(result, p):
     return " in phase 2"
 
 
-def fleet_summary(result: FleetResult):
+#: A fleet of more UAVs than this is summarised by counts (module notes).
+SWARM_SIZE = 16
+#: A swarm's summary lists at most this many pairs of each kind (the closest first).
+SWARM_PAIRS = 10
+
+
+def fleet_summary(result: FleetResult, *, list_uavs=None):
     """One line per UAV (gains, t_reach, peak g), then the conflicting and binding pairs
     (min separation vs required, error, time), then the closest pair that neither conflicted
-    nor binds."""
+    nor binds. A swarm: counts first (module notes); ``list_uavs`` True lists every UAV and
+    pair all the same, False never (default: on failure only)."""
+    if len(result.uavs) > SWARM_SIZE and not list_uavs and (result.success
+                                                             or list_uavs is False):
+        return swarm_summary(result)
+    if len(result.uavs) > SWARM_SIZE:
+        return swarm_summary(result) + "\n" + _listing(result)
+    return _listing(result)
+
+
+def _ratio(p):
+    return (p.min_separation_m / p.required_separation_m if p.min_separation_m is not None
+            else float("inf"))
+
+
+def swarm_summary(result: FleetResult):
+    """A swarm's counts, its closest pairs and its verdict (module notes)."""
+    c = result.counts()
+    sc = (result.allocation or {}).get("screening", {})
+    horizon = f" within {sc['horizon_s']:g} s" if "horizon_s" in sc else ""
+    peaks = [(p, u) for p, u in zip(result.peaks if result.peaks is not None
+                                    else result.phase1_peaks, result.uavs, strict=False)
+             if p is not None]
+    top = max(peaks, key=lambda pu: pu[0] / pu[1].max_overload_g, default=None)
+    lines = [headline(result),
+             f"swarm of {c['uavs']} UAVs ({c['manoeuvring']} manoeuvre): "
+             f"{c['reachable_pairs']} of {c['all_pairs']} pairs can meet{horizon}, "
+             f"{c['conflicts']} in conflict at t0, {c['clusters']} clusters"
+             + (f" (largest {sc['largest_cluster']} UAVs)" if "largest_cluster" in sc else ""),
+             f"binding pairs {c['binding_pairs']}, pairs too close {c['too_close']}; least "
+             f"separation / required {_fmt(c['least_ratio'], '.5f')}; peak "
+             f"{_fmt(c['peak_overload_g'], '.3f')} g"
+             + (f" ({top[1].name}, limit {top[1].max_overload_g:g} g)" if top else "")]
+    bad = sorted((p for p in result.pairs if p.tangency_error is not None
+                  and p.tangency_error < -0.001), key=_ratio)
+    if bad:
+        lines.append(f"pairs below their required separation ({len(bad)}):")
+        lines += [f"  {p.uavs[0]}-{p.uavs[1]} at {_pct(p.tangency_error)} at t = "
+                  f"{_fmt(p.time_of_closest_approach_s, '.2f')} s" for p in bad[:SWARM_PAIRS]]
+    binding = sorted((p for p in result.pairs if p.binding), key=_ratio)
+    if binding:
+        some = f" ({SWARM_PAIRS} of {len(binding)})" if len(binding) > SWARM_PAIRS else ""
+        lines.append(f"closest binding pairs{some}:")
+        lines += [f"  {p.uavs[0]}-{p.uavs[1]}: {_fmt(p.min_separation_m, '.1f')} m vs "
+                  f"{p.required_separation_m:.1f} m ({_pct(p.tangency_error)})"
+                  for p in binding[:SWARM_PAIRS]]
+    if result.pairs and result.pairs[0].min_separation_m is not None:
+        lines.append(f"flown: {'PASSED' if result.passed else 'NOT passed'}"
+                     + ("" if result.passed else f": {result.validation_message}")
+                     + ("" if not result.success else "  (every UAV: designer design --uavs)"))
+    return "\n".join(lines)
+
+
+def _listing(result: FleetResult):
+    """A small fleet's summary (every UAV, the pairs that matter)."""
     n_conf = sum(p.in_conflict for p in result.pairs)
     n_bind = sum(p.binding for p in result.pairs)
     lines = [headline(result),
