@@ -6,6 +6,14 @@
   :data:`NEAR_FACTOR` required separations, divided by its required separation (1 = touch);
 - ``fleet_overload``: each manoeuvring UAV's overload against time, its limit dashed.
 
+A swarm (more than :data:`SWARM_SIZE` UAVs) is drawn for its many UAVs instead: the
+``fleet_trajectories`` without a legend (paths thin, each binding pair a red segment between
+its UAVs at its closest approach), ``fleet_conflict_graph`` (the UAVs at t0, every pair in
+conflict at t0 an edge, each cluster of the reachable-pair graph its own colour, binding
+pairs bold), ``fleet_ratios`` (the histogram of every listed pair's least separation /
+required, binding pairs apart) and ``fleet_overload`` as the histogram of each UAV's peak
+/ limit.
+
 Each takes a :class:`FleetResult` (or its JSON dict) and ``ax=None``, returns (fig, ax).
 """
 
@@ -27,7 +35,11 @@ FLEET_FIGURES = {
                           "closest approach",
     "fleet_separations": "separation / required of every pair that comes near, against time",
     "fleet_overload": "overload of each manoeuvring UAV with its limit",
+    "fleet_conflict_graph": "a swarm's conflicts at t0 as a graph, its clusters coloured",
+    "fleet_ratios": "a swarm's least separation / required of every pair, as a histogram",
 }
+#: A fleet of more UAVs than this is drawn as a swarm (module notes).
+SWARM_SIZE = 16
 
 
 def _typed(result):
@@ -147,10 +159,124 @@ def plot_fleet_overload(result, *, history=None, ax=None):
     return fig, ax
 
 
+def _swarm_paths(result, h, ax):
+    """A swarm's paths: thin, no legend; binding pairs as red segments at closest approach."""
+    index = {u.name: i for i, u in enumerate(result.uavs)}
+    for i, u in enumerate(result.uavs):
+        ax.plot(*(h.position_m[i][:2] / 1000.0), lw=0.6,
+                color="C0" if u.manoeuvres else "0.6")
+        ax.plot(*(u.initial_position_m[:2] / 1000.0), "s", ms=1.5,
+                color="C0" if u.manoeuvres else "0.6")
+    segs = 0
+    for p in result.pairs:
+        if not p.binding or p.time_of_closest_approach_s is None:
+            continue
+        xy = np.array([[np.interp(p.time_of_closest_approach_s, h.t_s, h.position_m[index[n], k])
+                        for k in range(2)] for n in p.uavs]) / 1000.0
+        ax.plot(xy[:, 0], xy[:, 1], color="C3", lw=2.0, label=None if segs else
+                "binding pair at its closest approach")
+        segs += 1
+    ax.plot([], [], color="C0", lw=0.6, label="manoeuvring UAV")
+    ax.plot([], [], color="0.6", lw=0.6, label="keeps its velocity")
+    ax.legend(fontsize="small", loc="upper right")
+
+
+def plot_fleet_conflict_graph(result, *, ax=None):
+    """The UAVs at t0 (km); edges: pairs in conflict at t0 (binding bold); colours: the
+    clusters of the listed (reachable) pairs."""
+    result = _typed(result)
+    fig, ax = axes_for(ax, (7.0, 6.0))
+    index = {u.name: i for i, u in enumerate(result.uavs)}
+    xy = np.array([u.initial_position_m[:2] for u in result.uavs]) / 1000.0
+    groups = result.clusters()
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for g, names in enumerate(groups):
+        k = [index[n] for n in names]
+        ax.scatter(xy[k, 0], xy[k, 1], s=8, color=colors[g % len(colors)], zorder=3)
+    for p in result.pairs:
+        if not (p.in_conflict or p.binding):
+            continue
+        i, j = (index[n] for n in p.uavs)
+        ax.plot(xy[[i, j], 0], xy[[i, j], 1], color="k" if p.binding else "C3",
+                lw=1.6 if p.binding else 0.7, ls="-" if p.in_conflict else "--", zorder=2)
+    ax.plot([], [], color="C3", lw=0.7, label="in conflict at t0")
+    ax.plot([], [], color="k", lw=1.6, label="binding (dashed: binds, no conflict at t0)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (km)")
+    ax.set_ylabel("y (km)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small", loc="upper right")
+    c = result.counts()
+    ax.set_title(_title(result, f"{c['conflicts']} conflicts at t0, {c['clusters']} "
+                                f"clusters, {c['binding_pairs']} binding"))
+    return fig, ax
+
+
+def plot_fleet_ratios(result, *, ax=None):
+    """Histogram of every listed pair's least separation / required (binding apart), up to
+    :data:`NEAR_FACTOR`; 1 = touch."""
+    result = _typed(result)
+    fig, ax = axes_for(ax, (8.0, 4.5))
+    r = [(p.min_separation_m / p.required_separation_m, p.binding) for p in result.pairs
+         if p.min_separation_m is not None]
+    bins = np.linspace(0.9, NEAR_FACTOR, 64)
+    for binding, label, color in ((False, "other pairs", "0.55"), (True, "binding", "C3")):
+        vals = np.clip([x for x, b in r if b is binding], bins[0], bins[-1])
+        if len(vals):
+            ax.hist(vals, bins=bins, color=color, alpha=0.8, label=f"{label} ({len(vals)})")
+    far = sum(x > NEAR_FACTOR for x, _ in r)
+    ax.axvline(1.0, color="k", lw=1.0, label="required")
+    ax.set_xlabel(f"least separation / required (-), pairs beyond {NEAR_FACTOR:g} in the last "
+                  f"bin ({far})")
+    ax.set_ylabel("pairs")
+    ax.set_yscale("log")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    least = result.least_ratio()
+    ax.set_title(_title(result, "least separation of each pair"
+                        + ("" if least is None else f" (least {least:.5f})")))
+    return fig, ax
+
+
+def _swarm_peaks(result, ax):
+    peaks = result.peaks if result.peaks is not None else result.phase1_peaks
+    vals = [p / u.max_overload_g for p, u in zip(peaks, result.uavs, strict=False)
+            if p is not None and u.manoeuvres]
+    if vals:
+        ax.hist(vals, bins=np.linspace(0.0, max(1.05, max(vals)), 40), color="C0")
+    ax.axvline(1.0, color="k", lw=1.0, label="limit")
+    ax.set_xlabel("peak overload / limit (-), manoeuvring UAVs")
+    ax.set_ylabel("UAVs")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+
+
 def write_fleet_figures(result, out_dir, *, fmt="png"):
-    """Draw every figure of :data:`FLEET_FIGURES` and write them to ``out_dir``."""
+    """Draw every figure of :data:`FLEET_FIGURES` that applies and write them to
+    ``out_dir`` (a small fleet: the first three; a swarm: all but the separations)."""
     result = _typed(result)
     h = _history(result)
+    if len(result.uavs) > SWARM_SIZE:
+        def paths():
+            fig, ax = axes_for(None, (7.0, 6.0))
+            _swarm_paths(result, h, ax)
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_xlabel("x (km)")
+            ax.set_ylabel("y (km)")
+            ax.grid(True, alpha=0.3)
+            ax.set_title(_title(result, "paths, binding pairs at closest approach"))
+            return fig, ax
+
+        def peaks():
+            fig, ax = axes_for(None, (8.0, 4.5))
+            _swarm_peaks(result, ax)
+            ax.set_title(_title(result, "peak overloads"))
+            return fig, ax
+
+        return write_each({"fleet_trajectories": paths,
+                           "fleet_conflict_graph": lambda: plot_fleet_conflict_graph(result),
+                           "fleet_ratios": lambda: plot_fleet_ratios(result),
+                           "fleet_overload": peaks}, out_dir, fmt=fmt)
     return write_each({
         "fleet_trajectories": lambda: plot_fleet_trajectories(result, history=h),
         "fleet_separations": lambda: plot_fleet_separations(result, history=h),

@@ -12,6 +12,9 @@ from designer.gains.fleet_result import FleetResult
 from designer.output.fleet_plots import FLEET_FIGURES, write_fleet_figures
 from designer.output.report import CSS, _f, _table, figures_section
 
+#: A fleet of more UAVs than this is reported as a swarm: its counts first.
+SWARM_SIZE = 16
+
 
 def verdict(result: FleetResult):
     """(passed, text) of the one pass/fail line."""
@@ -35,9 +38,29 @@ def render(result: FleetResult, figures):
          f"<h1>Fleet report: {escape(result.name)}</h1>",
          f'<p id="verdict" class="verdict {"pass" if passed else "fail"}">{escape(line)}</p>',
          f"<p>{escape(result.message)} (status {escape(str(result.status))}, schema "
-         f"{escape(result.schema)})</p>", "<h2>UAVs</h2>"]
+         f"{escape(result.schema)})</p>"]
+    swarm = len(result.uavs) > SWARM_SIZE
+    shown = result.uavs
+    if swarm:  # a swarm: its counts first; only the manoeuvring UAVs unless it failed
+        c = result.counts()
+        h += ["<h2>Counts</h2>", _table(["what", "how many"], [
+            ["UAVs", str(c["uavs"])], ["manoeuvring UAVs", str(c["manoeuvring"])],
+            ["pairs that can meet in the horizon (listed)",
+             f"{c['reachable_pairs']} of {c['all_pairs']}"],
+            ["pairs in conflict at t0", str(c["conflicts"])],
+            ["clusters", str(c["clusters"])], ["binding pairs", str(c["binding_pairs"])],
+            ["pairs below their required separation", str(c["too_close"])],
+            ["least separation / required", _f(c["least_ratio"], ".5f")],
+            ["largest peak overload (g)", _f(c["peak_overload_g"], ".3f")]])]
+        if result.success:
+            shown = [u for u in result.uavs if u.manoeuvres]
+    h.append("<h2>UAVs</h2>")
+    if swarm and len(shown) < len(result.uavs):
+        h.append(f"<p>The {len(shown)} manoeuvring UAVs; the other "
+                 f"{len(result.uavs) - len(shown)} keep their velocity (result.json lists "
+                 "every one).</p>")
     rows = []
-    for u in result.uavs:
+    for u in shown:
         g = u.gains
         rows.append([u.name, "yes" if u.cooperative else "no", _f(u.importance, "g"),
                      _f(u.radius_m, ".0f"), _f(g and g.N, ".4f"), _f(g and g.b0, ".5f"),
