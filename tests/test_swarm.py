@@ -165,3 +165,25 @@ def test_a_random_128_uav_airspace_reflown_independently():
         if k in listed:
             assert p["min_separation_m"] == pytest.approx(listed[k].min_separation_m,
                                                           rel=1e-5, abs=0.5)
+
+
+def test_the_feasibility_phase_finds_points_outside_every_cone():
+    """The phase run before IPOPT's "infeasible" is accepted: its points, checked here with
+    numpy, keep every UAV's speed and put every pair's relative velocity outside its cone."""
+    from designer.solver.allocation import Allocator
+
+    sc = Scenario.from_toml(ROOT / "examples" / "fleet_circle_swap_eight.toml")
+    p = np.array([u.position_m for u in sc.uavs])
+    v = np.array([u.velocity_mps for u in sc.uavs])
+    r = np.array([u.radius_m for u in sc.uavs])
+    alloc = Allocator(p, v, r)
+    cos_a = [math.cos(a) for a in alloc.alpha]
+    points, least = alloc._feasible(cos_a)
+    assert points and least <= 1e-9
+    for x in points:
+        w = x.reshape(-1, 2) * alloc.scale
+        assert np.allclose(np.linalg.norm(w, axis=1), np.linalg.norm(v, axis=1), rtol=1e-9)
+        for (i, j), ca_ in zip(alloc.rows, cos_a, strict=True):
+            d = (p[j] - p[i]) / np.linalg.norm(p[j] - p[i])
+            u = w[i] - w[j]
+            assert u @ d <= ca_ * np.linalg.norm(u) + 1e-6 * np.linalg.norm(u)

@@ -39,6 +39,10 @@ FALLBACK_BATCH = 2000
 FALLBACK_DRAWS = 40000
 FALLBACK_STARTS = 4
 FALLBACK_SEED = 20221
+#: The random search is skipped above this many cooperative UAVs (a random turn of each
+#: of hundreds of UAVs is outside every cone with a vanishing probability): the feasibility
+#: phase alone then tries (:meth:`Allocator.solve`).
+FALLBACK_MOST_UAVS = 64
 #: At most this many (draw, pair) cells in one batch of the fallback (~0.2 GB in all).
 FALLBACK_CELLS = 8_000_000
 #: An importance below this fraction of the largest counts as this fraction: with
@@ -230,6 +234,8 @@ class Allocator:
             raise ValueError(f"`resolution` {resolution!r} is for 3D fleets")
         x, c, f, g = _transcribe(p, v, w, coop, frame, self.idx, self.scale, self.rows,
                                  resolution)
+        self._nlp = (x, c, g)  # kept for the feasibility phase (built when needed)
+        self._feasibility = None
         self.lbg = [-np.inf] * len(self.rows) + [0.0] * (len(g) - len(self.rows))
         self.ubg = [0.0] * len(g)
         self.solver = ca.nlpsol("fleet", "ipopt", {"x": x, "p": c, "f": f, "g": ca.vertcat(*g)},
@@ -242,6 +248,36 @@ class Allocator:
                        for s in (_start(p, v, r, w, coop, pairs),
                                  _turned(p, v, r, coop, 1.0, pairs),
                                  _turned(p, v, r, coop, -1.0, pairs))]
+
+    def _feasible(self, cos_a):
+        """(points with every cone row satisfied, the least total violation met): the
+        feasibility NLP -- minimise the sum of the slacks s_k >= 0 of the cone rows
+        g_k <= s_k, every other row kept -- solved from each start."""
+        x, c, g = self._nlp
+        m = len(self.rows)
+        if self._feasibility is None:
+            sl = ca.SX.sym("s", m)
+            gg = ca.vertcat(ca.vertcat(*g[:m]) - sl, *g[m:])
+            self._feasibility = ca.nlpsol(
+                "fleet_feasibility", "ipopt",
+                {"x": ca.vertcat(x, sl), "p": c, "f": ca.sum1(sl), "g": gg},
+                {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12,
+                                                "max_iter": 1000}})
+            self._cone_rows = ca.Function("cones", [x, c], [ca.vertcat(*g[:m])])
+        nx = int(x.numel())
+        lbx = [-np.inf] * nx + [0.0] * m
+        found, least = [], np.inf
+        for x0 in self.starts:
+            s0 = np.maximum(np.asarray(self._cone_rows(x0, cos_a)).ravel(), 0.0)
+            sol = self._feasibility(x0=np.r_[x0, s0], p=cos_a, lbx=lbx, lbg=self.lbg,
+                                    ubg=self.ubg)
+            xf = np.asarray(sol["x"]).ravel()[:nx]
+            viol = float(np.sum(np.maximum(np.asarray(self._cone_rows(xf, cos_a)).ravel(),
+                                           0.0)))
+            least = min(least, viol)
+            if viol <= ACTIVE_TOL * 1e-3:
+                found.append(xf)
+        return found, least
 
     def solve(self, widening=None):
         """The new velocities for the widenings ``widening`` ((i, j) -> delta_ij, rad).
@@ -284,12 +320,22 @@ class Allocator:
             # IPOPT's "infeasible" from three starts is a local verdict (the cones make the
             # problem non-convex): restart it from points shown outside every cone before
             # calling the fleet infeasible (issue 22: 14 of 300 random fleets were)
-            points = _outside_every_cone(self.p, self.v, self.rows, cos_a, self.coop,
-                                         rng=np.random.default_rng(FALLBACK_SEED))
+            points = ([] if len(self.idx) > FALLBACK_MOST_UAVS else
+                      _outside_every_cone(self.p, self.v, self.rows, cos_a, self.coop,
+                                          rng=np.random.default_rng(FALLBACK_SEED)))
             run([w[self.idx].ravel() / self.scale for w in points])
             fallback = (f"; restarted from {len(points)} feasible points of a random search"
                         if points else "; no point outside every cone found by a random "
-                        f"search of {FALLBACK_DRAWS} turns")
+                        f"search of {FALLBACK_DRAWS} turns" if len(self.idx) <=
+                        FALLBACK_MOST_UAVS else "")
+        if not best[0]:
+            # the feasibility phase: least total violation of the cones from each start; a
+            # point where it is zero is feasible, and IPOPT restarts from it
+            feasible, least = self._feasible(cos_a)
+            run(feasible)
+            fallback += (f"; restarted from {len(feasible)} points of the feasibility phase"
+                         if feasible else "; the feasibility phase found no allocation "
+                         f"outside every cone (least total violation {least:.3g})")
         ok, _, status, sol = best
         if ok:
             self.last = np.asarray(sol["x"]).ravel()
