@@ -202,9 +202,11 @@ class Allocator:
         (:mod:`designer.flight.screening`), so the NLP has one cone row per pair that can
         meet -- its Jacobian 2*dim entries a row, its memory linear in those pairs.
     warm : bool
-        Re-solve from the previous solution alone (then the three starts, if it fails): the
-        re-aiming rounds of a swarm change the widenings a little (default False: every
-        solve from the three starts, as a small fleet's design always has).
+        A swarm's solves (default False: every solve from the three starts, the best
+        optimum kept, as a small fleet's design always has): the first from each
+        conflict's own split alone, each later one from the previous optimum alone (the
+        re-aiming rounds change the widenings a little); the other starts only when that
+        fails. (Measured on 256 random UAVs, 6954 rows: 5.6, 5.2 and 14.1 s a start.)
     """
 
     def __init__(self, p, v, r, *, weights=None, cooperative=None, frame="ground",
@@ -311,9 +313,11 @@ class Allocator:
                 if best is None or (ok and (not best[0] or cost < best[1] * (1.0 - 1e-9))):
                     best = (ok, cost, status, sol)
 
-        if self.warm and self.last is not None:
-            run([self.last])  # warm: the previous round's optimum
-        if best is None or not best[0]:
+        if self.warm:  # a swarm: the previous round's optimum, else each conflict's split
+            run([self.last] if self.last is not None else self.starts[:1])
+            if not best[0]:
+                run(self.starts[1:] if self.last is None else self.starts)
+        else:
             run(self.starts)
         fallback = ""
         if not best[0]:
