@@ -117,6 +117,10 @@ def test_clusters_designed_apart_are_the_groups_designed_alone():
 
 def test_more_than_64_uavs_design_and_validate():
     """70 UAVs: a converging trio among 67 UAVs spread on a wide grid, all flying north."""
+    _seventy()
+
+
+def _seventy():
     from designer.gains.fleet import design_fleet
 
     trio, sc = _three(0.0, "c")
@@ -139,6 +143,40 @@ def test_more_than_64_uavs_design_and_validate():
     alone = {u.name: u for u in design_fleet(replace(sc, uavs=trio)).uavs}
     for u in res.uavs[:3]:
         _same_uav(u, alone[u.name])
+    # the summary leads with the counts, and lists the UAVs only when asked
+    from designer.output.fleet_summary import fleet_summary
+
+    short, full = fleet_summary(res), fleet_summary(res, list_uavs=True)
+    assert short.splitlines()[1].startswith("swarm of 70 UAVs (3 manoeuvre): ")
+    assert f"{c['reachable_pairs']} of 2415 pairs can meet within" in short
+    assert "g17 " not in short and "\ng17 " in full
+    return res
+
+
+@pytest.mark.slow
+def test_a_swarm_draws_its_figures(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from designer.output.fleet_report import write_fleet_report
+
+    res = _seventy()
+    index = write_fleet_report(res, tmp_path)
+    names = sorted(p.stem for p in (tmp_path / "figs").iterdir())
+    assert names == ["fleet_conflict_graph", "fleet_overload", "fleet_ratios",
+                     "fleet_trajectories"]
+    html = index.read_text()
+    assert "<h2>Counts</h2>" in html and "The 3 manoeuvring UAVs" in html
+
+
+@pytest.mark.slow
+def test_clusters_on_dask_are_the_clusters_here(dask_scheduler):
+    from designer.gains.fleet import design_fleet
+
+    whole, _, _ = _two_groups()
+    here = design_fleet(whole)
+    there = design_fleet(whole, dask_address=dask_scheduler)
+    assert here.to_dict(reproducible=True) == there.to_dict(reproducible=True)
 
 
 @pytest.mark.slow
