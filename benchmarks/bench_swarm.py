@@ -7,7 +7,9 @@ validation, the re-aiming rounds), GainProgram built once outside the timings:
   random headings, 200-300 m/s, 500 m radii, 3 g, no two within 3 km at t0, seeded;
   n = 16, 32, 64, ... up to ``--max-n`` (default 1024);
 - circle swaps (40 km ring, 300 m/s, 500 m radii, 3 g), every UAV flying to the antipodal
-  point: the densest case there is (every pair meets at the centre), up to ``--max-swap``.
+  point: the densest case there is (every pair meets at the centre), up to ``--max-swap``
+  (128 on a 40 km ring are 982 m apart, within the 1000 m two radii need: too late at t0,
+  which the design says at once; ``--swap-ring-km`` widens the ring).
 
 Prints per n the wall time, the counts (conflicts at t0, reachable pairs, clusters, binding
 pairs), the least separation ratio, the status, and the growth exponent fitted by least
@@ -114,6 +116,7 @@ def main():
     ap.add_argument("--max-swap", type=int, default=128, help="largest circle swap")
     ap.add_argument("--area", type=float, default=175.0, help="km² per UAV")
     ap.add_argument("--workers", type=int, default=1, help="processes for the clusters")
+    ap.add_argument("--swap-ring-km", type=float, default=40.0, help="the swaps' ring diameter")
     ap.add_argument("--skip-swaps", action="store_true")
     ap.add_argument("--skip-random", action="store_true")
     args = ap.parse_args()
@@ -133,7 +136,8 @@ def main():
                 print(f"  n = {n}: {dt:.1f} s = {dt / goal:.2f} x the goal of {goal:g} s")
     if not args.skip_swaps:
         sizes = [s for s in (8, 16, 32, 64, 128) if s <= args.max_swap]
-        _run("circle swaps, 40 km ring", sizes, circle_swap, args.workers)
+        _run(f"circle swaps, {args.swap_ring_km:g} km ring", sizes,
+             lambda n: circle_swap(n, radius_m=500.0 * args.swap_ring_km), args.workers)
 
 
 if __name__ == "__main__":
