@@ -128,12 +128,17 @@ def _geometry(fl, i, new_v, t_aim):
     return geom, (e1, e2)
 
 
-def _designs(fl, alloc, program, settings):
-    """Each manoeuvring UAV's gains: {i: (UavDesign, earliest binding pair, plane basis)}."""
+def _designs(fl, alloc, program, settings, reuse=None):
+    """Each manoeuvring UAV's gains: {i: (UavDesign, earliest binding pair, plane basis)};
+    ``reuse``: {i: that entry} of the UAVs whose velocity a swarm's round kept (frozen)."""
     new_v = alloc.velocities_mps
     out = {}
+    reuse = reuse or {}
     for i in range(len(fl.names)):
         if not fl.coop[i] or np.linalg.norm(new_v[i] - fl.v[i]) <= TURN_EPS * np.max(fl.s):
+            continue
+        if i in reuse:
+            out[i] = reuse[i]
             continue
         mine = [k for k in alloc.binding if i in k] or fl.of_uav[i]
         k_first = min(mine, key=lambda k: fl.contact_time(k, new_v))
@@ -364,8 +369,9 @@ def _rounds(fl, scenario, program, t0):
                           resolution=res, pairs=None if fl.all_pairs else fl.pairs,
                           warm=swarm)  # built once
     best = None
+    frozen, reuse = (), None
     for rnd in range(1, MAX_ROUNDS + 1):
-        alloc = allocator.solve(widen.delta)
+        alloc = allocator.solve(widen.delta, frozen=frozen)
         info = {"rule": "importance", "frame": "ground", "refine_rounds": rnd,
                 **({"resolution": res} if fl.dim == 3 else {}),
                 "allocation_status": alloc.status, "binding_pairs":
@@ -376,7 +382,7 @@ def _rounds(fl, scenario, program, t0):
                            uavs=_uav_records(fl, None, {}, None, undesigned="not designed: "
                                              "the joint allocation failed"),
                            pairs=_pair_records(fl, (), None, widen.delta))
-        designs = _designs(fl, alloc, program, scenario.design)
+        designs = _designs(fl, alloc, program, scenario.design, reuse)
         failed = [(i, dk) for i, dk in designs.items() if not dk[0].solution.success]
         if failed:
             why = "; ".join(_failure_text(fl, i, d, k) for i, (d, k, _) in failed)
@@ -400,10 +406,41 @@ def _rounds(fl, scenario, program, t0):
             best = cand
         if not scenario.design.refine_aim:
             break
+        if swarm:  # re-plan near the pairs out of their band only (_swarm_step)
+            frozen, reuse = _swarm_step(fl, alloc, flight, widen, designs)
+            continue
         for pp in flight.pairs:
             if pp.uavs in alloc.binding or pp.tangency_error < 0.0:
                 widen.step(pp.uavs, pp.tangency_error)  # binds, or shown too close: re-plan
     return best
+
+
+def _swarm_step(fl, alloc, flight, widen, designs):
+    """A swarm's re-aiming step: only the pairs out of their band are widened (a binding
+    pair outside the refine window, a pair shown too close), and only the UAVs joined to
+    them through binding pairs are re-planned; the others keep their velocities and designs
+    (frozen), so that a round does not disturb the parts of the swarm already done.
+    Returns (frozen UAVs, their designs)."""
+    bind = set(alloc.binding)
+    out = [pp for pp in flight.pairs
+           if (pp.uavs in bind and not _in_window(pp.tangency_error))
+           or pp.tangency_error < 0.0]
+    for pp in out:
+        widen.step(pp.uavs, pp.tangency_error)
+    free = {i for pp in out for i in pp.uavs}
+    grow = list(free)
+    partners = {}
+    for i, j in bind:
+        partners.setdefault(i, []).append(j)
+        partners.setdefault(j, []).append(i)
+    while grow:  # the binding components of the widened pairs
+        i = grow.pop()
+        for j in partners.get(i, ()):
+            if j not in free:
+                free.add(j)
+                grow.append(j)
+    frozen = [i for i in range(len(fl.names)) if i not in free]
+    return frozen, {i: designs[i] for i in frozen if i in designs}
 
 
 def _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0):

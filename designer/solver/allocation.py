@@ -281,8 +281,12 @@ class Allocator:
                 found.append(xf)
         return found, least
 
-    def solve(self, widening=None):
+    def solve(self, widening=None, *, frozen=()):
         """The new velocities for the widenings ``widening`` ((i, j) -> delta_ij, rad).
+
+        ``frozen``: UAVs held at the previous solve's velocities (a warm swarm's later
+        rounds re-plan only the UAVs near a pair still out of its band; bounds, so IPOPT
+        returns them unchanged to the bit).
 
         Returns
         -------
@@ -294,6 +298,14 @@ class Allocator:
                                    "cooperative UAV in any pair", velocities_mps=self.v.copy(),
                                    binding=(), iterations=0, solve_time_s=0.0)
         widening = widening or {}
+        dim = self.v.shape[1]
+        lbx, ubx = np.full(dim * len(self.idx), -np.inf), np.full(dim * len(self.idx), np.inf)
+        if len(frozen) and self.last is not None:
+            pos = {int(i): k for k, i in enumerate(self.idx)}
+            for i in frozen:
+                if int(i) in pos:
+                    sl = slice(dim * pos[int(i)], dim * (pos[int(i)] + 1))
+                    lbx[sl] = ubx[sl] = self.last[sl]
         cos_a = [float(np.cos(min(a + widening.get(k, 0.0), np.pi / 2)))
                  for a, k in zip(self.alpha, self.rows, strict=True)]
         t0 = time.perf_counter()
@@ -303,7 +315,8 @@ class Allocator:
         def run(starts):
             nonlocal best, iters
             for x0 in starts:
-                sol = self.solver(x0=x0, p=cos_a, lbg=self.lbg, ubg=self.ubg)
+                sol = self.solver(x0=x0, p=cos_a, lbg=self.lbg, ubg=self.ubg,
+                                  lbx=lbx, ubx=ubx)
                 stats = self.solver.stats()
                 iters += int(stats.get("iter_count", 0))
                 status = stats.get("return_status", "unknown")
