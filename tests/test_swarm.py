@@ -163,8 +163,7 @@ def test_a_swarm_draws_its_figures(tmp_path):
     res = _seventy()
     index = write_fleet_report(res, tmp_path)
     names = sorted(p.stem for p in (tmp_path / "figs").iterdir())
-    assert names == ["fleet_conflict_graph", "fleet_overload", "fleet_ratios",
-                     "fleet_trajectories"]
+    assert names == ["fleet_overload", "fleet_separations", "fleet_trajectories"]
     html = index.read_text()
     assert "<h2>Counts</h2>" in html and "The 3 manoeuvring UAVs" in html
 

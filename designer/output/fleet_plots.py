@@ -6,13 +6,14 @@
   :data:`NEAR_FACTOR` required separations, divided by its required separation (1 = touch);
 - ``fleet_overload``: each manoeuvring UAV's overload against time, its limit dashed.
 
-A swarm (more than :data:`SWARM_SIZE` UAVs) is drawn for its many UAVs instead: the
-``fleet_trajectories`` without a legend (paths thin, each binding pair a red segment between
-its UAVs at its closest approach), ``fleet_conflict_graph`` (the UAVs at t0, every pair in
-conflict at t0 an edge, each cluster of the reachable-pair graph its own colour, binding
-pairs bold), ``fleet_ratios`` (the histogram of every listed pair's least separation /
-required, binding pairs apart) and ``fleet_overload`` as the histogram of each UAV's peak
-/ limit.
+A swarm (more than :data:`SWARM_SIZE` UAVs) is drawn under the same three names, for its
+many UAVs: ``fleet_trajectories`` in two panels, the airspace (paths thin, no legend, each
+binding pair a red segment between its UAVs at its closest approach) and the conflict graph
+(:func:`plot_fleet_conflict_graph`: the UAVs at t0, every pair in conflict at t0 an edge,
+binding pairs bold, each cluster of the reachable-pair graph its own colour);
+``fleet_separations`` as the histogram of every listed pair's least separation / required
+(:func:`plot_fleet_ratios`, binding pairs apart); ``fleet_overload`` as the histogram of each
+manoeuvring UAV's peak / limit.
 
 Each takes a :class:`FleetResult` (or its JSON dict) and ``ax=None``, returns (fig, ax).
 """
@@ -32,11 +33,12 @@ OTHERS_NAMED = 6
 #: What each figure shows.
 FLEET_FIGURES = {
     "fleet_trajectories": "every UAV's path; safety circles of each binding pair at its "
-                          "closest approach",
-    "fleet_separations": "separation / required of every pair that comes near, against time",
-    "fleet_overload": "overload of each manoeuvring UAV with its limit",
-    "fleet_conflict_graph": "a swarm's conflicts at t0 as a graph, its clusters coloured",
-    "fleet_ratios": "a swarm's least separation / required of every pair, as a histogram",
+                          "closest approach (a swarm: binding pairs, and the conflict graph "
+                          "with its clusters)",
+    "fleet_separations": "separation / required of every pair that comes near, against time "
+                         "(a swarm: a histogram of each pair's least)",
+    "fleet_overload": "overload of each manoeuvring UAV with its limit (a swarm: a "
+                      "histogram of peak / limit)",
 }
 #: A fleet of more UAVs than this is drawn as a swarm (module notes).
 SWARM_SIZE = 16
@@ -252,19 +254,20 @@ def _swarm_peaks(result, ax):
 
 
 def write_fleet_figures(result, out_dir, *, fmt="png"):
-    """Draw every figure of :data:`FLEET_FIGURES` that applies and write them to
-    ``out_dir`` (a small fleet: the first three; a swarm: all but the separations)."""
+    """Draw every figure of :data:`FLEET_FIGURES` and write them to ``out_dir`` (a swarm's
+    as the module notes say)."""
     result = _typed(result)
     h = _history(result)
     if len(result.uavs) > SWARM_SIZE:
         def paths():
-            fig, ax = axes_for(None, (7.0, 6.0))
+            fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13.0, 6.0), layout="constrained")
             _swarm_paths(result, h, ax)
             ax.set_aspect("equal", adjustable="datalim")
             ax.set_xlabel("x (km)")
             ax.set_ylabel("y (km)")
             ax.grid(True, alpha=0.3)
             ax.set_title(_title(result, "paths, binding pairs at closest approach"))
+            plot_fleet_conflict_graph(result, ax=ax2)
             return fig, ax
 
         def peaks():
@@ -274,8 +277,7 @@ def write_fleet_figures(result, out_dir, *, fmt="png"):
             return fig, ax
 
         return write_each({"fleet_trajectories": paths,
-                           "fleet_conflict_graph": lambda: plot_fleet_conflict_graph(result),
-                           "fleet_ratios": lambda: plot_fleet_ratios(result),
+                           "fleet_separations": lambda: plot_fleet_ratios(result),
                            "fleet_overload": peaks}, out_dir, fmt=fmt)
     return write_each({
         "fleet_trajectories": lambda: plot_fleet_trajectories(result, history=h),
