@@ -49,9 +49,11 @@ def _typed(result):
 
 
 def _history(result):
+    swarm = len(result.uavs) > SWARM_SIZE  # a swarm: to its conflicts' closest approaches
     t_ca = [p.time_of_closest_approach_s for p in result.pairs
             if p.time_of_closest_approach_s is not None
-            and np.isfinite(p.time_of_closest_approach_s)]
+            and np.isfinite(p.time_of_closest_approach_s)
+            and (not swarm or p.binding or p.in_conflict)]
     legs2 = result.legs2()
     if any(leg is not None for leg in legs2):
         t_end = None  # with phase 2: the whole mission, to the end of the last law
