@@ -547,9 +547,19 @@ def _map_clusters(tasks, workers, dask_address, horizon_s):
     """Each (scenario) of ``tasks`` designed by :func:`design_cluster`: here, in
     ``workers - 1`` spawned processes and here, or on Dask; results in the tasks' order."""
     if dask_address is not None:
-        from distributed import Client  # the optional extra, as for tables
+        from designer.inputs.checks import ScenarioError
 
-        with Client(dask_address, timeout="10s") as client:
+        try:
+            from distributed import Client  # the optional extra, as for tables
+        except ImportError:
+            raise ScenarioError("--dask: needs the optional extra: pip install '.[dask]'") \
+                from None
+        try:
+            client = Client(dask_address, timeout="10s")
+        except OSError as exc:
+            raise ScenarioError(f"--dask: cannot reach the scheduler at {dask_address} "
+                                f"({exc})") from None
+        with client:
             futs = client.map(design_cluster, tasks, [horizon_s] * len(tasks), pure=False)
             return client.gather(futs)
     if workers <= 1 or len(tasks) < 2:
@@ -592,7 +602,7 @@ def _by_clusters(fl, scenario, program, t0, workers, dask_address):
     binding, designs, delta, rounds, statuses = [], {}, {}, 0, []
     for c, part in zip(busy, parts, strict=True):
         if isinstance(part, FleetResult):  # the cluster's failure is the fleet's
-            return _result(scenario, part.status, f"cluster of {c and fl.names[c[0]]} "
+            return _result(scenario, part.status, f"the cluster of {fl.names[c[0]]} "
                            f"({len(c)} UAVs): {part.message}", t0,
                            allocation=dict(part.allocation or {}),
                            uavs=_uav_records(fl, None, {}, None, undesigned="not designed: "
