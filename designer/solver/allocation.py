@@ -300,12 +300,20 @@ class Allocator:
         widening = widening or {}
         dim = self.v.shape[1]
         lbx, ubx = np.full(dim * len(self.idx), -np.inf), np.full(dim * len(self.idx), np.inf)
+        lbg, ubg = self.lbg, self.ubg
         if len(frozen) and self.last is not None:
             pos = {int(i): k for k, i in enumerate(self.idx)}
+            lbg, ubg = np.array(lbg, float), np.array(ubg, float)
+            m, per = len(self.rows), len(self.idx)
             for i in frozen:
                 if int(i) in pos:
-                    sl = slice(dim * pos[int(i)], dim * (pos[int(i)] + 1))
+                    k = pos[int(i)]
+                    sl = slice(dim * k, dim * (k + 1))
                     lbx[sl] = ubx[sl] = self.last[sl]
+                    # its own rows (speed; 3D resolution) hold with it fixed: freed, so
+                    # that IPOPT does not see them as constraints on nothing
+                    for row in range(m + k, len(lbg), per):
+                        lbg[row], ubg[row] = -np.inf, np.inf
         cos_a = [float(np.cos(min(a + widening.get(k, 0.0), np.pi / 2)))
                  for a, k in zip(self.alpha, self.rows, strict=True)]
         t0 = time.perf_counter()
@@ -315,8 +323,7 @@ class Allocator:
         def run(starts):
             nonlocal best, iters
             for x0 in starts:
-                sol = self.solver(x0=x0, p=cos_a, lbg=self.lbg, ubg=self.ubg,
-                                  lbx=lbx, ubx=ubx)
+                sol = self.solver(x0=x0, p=cos_a, lbg=lbg, ubg=ubg, lbx=lbx, ubx=ubx)
                 stats = self.solver.stats()
                 iters += int(stats.get("iter_count", 0))
                 status = stats.get("return_status", "unknown")
