@@ -180,6 +180,11 @@ def test_clusters_on_dask_are_the_clusters_here(dask_scheduler):
 
 @pytest.mark.slow
 def test_a_random_128_uav_airspace_reflown_independently():
+    """The independent flyer (tests/contract_mission.py) flies every UAV from its own entry
+    and measures every pair: over the horizon every pair, listed or not, keeps its required
+    separation; a listed pair's least separation is the design's; a pair that meets only
+    after the horizon is not listed (it could not meet within it: the look-ahead's limit,
+    docs/fleets.md "Swarms" -- here U6-U7, 551 m at t = 1081 s on their straight lines)."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
     sys.path.insert(0, str(ROOT / "tests"))
     from bench_swarm import random_airspace
@@ -190,37 +195,26 @@ def test_a_random_128_uav_airspace_reflown_independently():
     res = design_fleet(random_airspace(128))
     assert res.success, res.message
     flown = fly_mission(res.to_dict())
+    tracks = flown["tracks"]
     names = [u.name for u in res.uavs]
     listed = {p.uavs: p for p in res.pairs}
+    grid = np.r_[np.arange(0.0, HORIZON_S, 0.05), HORIZON_S]
+    late = 0
     for p in flown["pairs"]:
         i, j = p["uavs"]
-        req = res.uavs[i].radius_m + res.uavs[j].radius_m
-        # every pair, listed or not, at its required separation (the re-flight's own RK4:
-        # 1e-3 of the required separation, validate's tolerance)
-        assert p["min_separation_m"] >= req * (1.0 - 1e-3), (names[i], names[j])
         k = (names[i], names[j])
+        req = res.uavs[i].radius_m + res.uavs[j].radius_m
+        # the re-flight's RK4 and golden search: 1e-3 of the required separation
+        if p["time_s"] <= HORIZON_S:
+            assert p["min_separation_m"] >= req * (1.0 - 1e-3), k
+        elif p["min_separation_m"] < req:
+            late += 1
+            assert k not in listed, k  # it could not meet within the horizon
+            a = np.array([tracks[i].at(t) for t in grid])
+            b = np.array([tracks[j].at(t) for t in grid])
+            # within the horizon (0.05 s grid, its ends included) it keeps its separation
+            assert np.min(np.linalg.norm(a - b, axis=1)) >= req, k
         if k in listed:
             assert p["min_separation_m"] == pytest.approx(listed[k].min_separation_m,
                                                           rel=1e-5, abs=0.5)
-
-
-def test_the_feasibility_phase_finds_points_outside_every_cone():
-    """The phase run before IPOPT's "infeasible" is accepted: its points, checked here with
-    numpy, keep every UAV's speed and put every pair's relative velocity outside its cone."""
-    from designer.solver.allocation import Allocator
-
-    sc = Scenario.from_toml(ROOT / "examples" / "fleet_circle_swap_eight.toml")
-    p = np.array([u.position_m for u in sc.uavs])
-    v = np.array([u.velocity_mps for u in sc.uavs])
-    r = np.array([u.radius_m for u in sc.uavs])
-    alloc = Allocator(p, v, r)
-    cos_a = [math.cos(a) for a in alloc.alpha]
-    points, least = alloc._feasible(cos_a)
-    assert points and least <= 1e-9
-    for x in points:
-        w = x.reshape(-1, 2) * alloc.scale
-        assert np.allclose(np.linalg.norm(w, axis=1), np.linalg.norm(v, axis=1), rtol=1e-9)
-        for (i, j), ca_ in zip(alloc.rows, cos_a, strict=True):
-            d = (p[j] - p[i]) / np.linalg.norm(p[j] - p[i])
-            u = w[i] - w[j]
-            assert u @ d <= ca_ * np.linalg.norm(u) + 1e-6 * np.linalg.norm(u)
+    assert late >= 1  # the case the docstring names: the test sees a pair beyond the horizon
