@@ -30,7 +30,7 @@ from models.space import RESOLUTIONS, SIDES
 from models.space import velocity as space_velocity
 
 #: Most UAVs a scenario may hold (every pair is constrained: n(n-1)/2 of them).
-MAX_UAVS = 4096  # issue 23: a bound on memory; 1024 measured (docs/fleets.md, "Swarms")
+MAX_UAVS = 4096  # issue 23: a bound on memory; 512 measured (docs/speed.md, "Swarms")
 #: Objectives of the gain design ([design] objective).
 OBJECTIVES = ("min_peak_overload", "min_energy", "min_time")
 
