@@ -39,6 +39,12 @@ FALLBACK_BATCH = 2000
 FALLBACK_DRAWS = 40000
 FALLBACK_STARTS = 4
 FALLBACK_SEED = 20221
+#: The random search is skipped above this many cooperative UAVs (a random turn of each
+#: of hundreds of UAVs is outside every cone with a vanishing probability): the feasibility
+#: phase alone then tries (:meth:`Allocator.solve`).
+FALLBACK_MOST_UAVS = 64
+#: At most this many (draw, pair) cells in one batch of the fallback (~0.2 GB in all).
+FALLBACK_CELLS = 8_000_000
 #: An importance below this fraction of the largest counts as this fraction: with
 #: 1e-9 against 1 the least important UAV's cost is below IPOPT's tolerance, its turn is
 #: left undetermined and it turns more than its conflicts need (issue 22).
@@ -63,12 +69,13 @@ def pairs_of(n):
     return [(i, j) for i in range(n) for j in range(i + 1, n)]
 
 
-def _start(p, v, r, w, cooperative):
+def _start(p, v, r, w, cooperative, pairs=None):
     """A start on the right side of every cone: each conflict's pair allocation (the nearer
-    tangent, split by importance) summed over the conflicts, back on the speed circle."""
+    tangent, split by importance) summed over the conflicts (of ``pairs``, default every
+    pair), back on the speed circle."""
     n = len(p)
     dv = np.zeros_like(v)
-    for i, j in pairs_of(n):
+    for i, j in pairs_of(n) if pairs is None else pairs:
         if not (cooperative[i] or cooperative[j]):
             continue
         c = _judge(p[i], v[i], p[j], v[j], r[i], r[j])
@@ -84,12 +91,12 @@ def _start(p, v, r, w, cooperative):
     return v + dv
 
 
-def _turned(p, v, r, cooperative, sign):
+def _turned(p, v, r, cooperative, sign, pairs=None):
     """A start where every cooperative UAV in a conflict turns the same way (sign +1: left,
     -1: right) by the widest cone half-angle of its conflicts: a roundabout."""
     n = len(p)
     angle = np.zeros(n)
-    for i, j in pairs_of(n):
+    for i, j in pairs_of(n) if pairs is None else pairs:
         c = _judge(p[i], v[i], p[j], v[j], r[i], r[j])
         if c.in_conflict:
             angle[i] = max(angle[i], c.cone_half_angle_rad)
@@ -113,12 +120,14 @@ def _outside_every_cone(p, v, rows, cos_a, coop, *, rng):
     d = d / np.linalg.norm(d, axis=1)[:, None]
     cos_a = np.asarray(cos_a)
     found = []
-    for _ in range(FALLBACK_DRAWS // FALLBACK_BATCH):
+    # a batch's arrays hold batch * rows relative velocities: capped for a swarm's memory
+    batch = min(FALLBACK_BATCH, max(16, FALLBACK_CELLS // max(len(rows), 1)))
+    for _ in range(FALLBACK_DRAWS // batch):
         # turns up to a random fraction of a half turn: small turns first in probability
-        a = (rng.uniform(-np.pi, np.pi, (FALLBACK_BATCH, n))
-             * rng.uniform(0.0, 1.0, (FALLBACK_BATCH, 1)) * coop)
+        a = (rng.uniform(-np.pi, np.pi, (batch, n))
+             * rng.uniform(0.0, 1.0, (batch, 1)) * coop)
         c, s_ = np.cos(a), np.sin(a)
-        w = np.repeat(v[None], FALLBACK_BATCH, axis=0)
+        w = np.repeat(v[None], batch, axis=0)
         w[..., 0] = c * v[:, 0] - s_ * v[:, 1]
         w[..., 1] = s_ * v[:, 0] + c * v[:, 1]
         u = w[:, i_idx] - w[:, j_idx]
@@ -188,10 +197,20 @@ class Allocator:
         3D only (contract section 6): "horizontal" keeps each UAV's vertical speed (so every
         relative velocity keeps its vertical component), "vertical" keeps each UAV in the
         vertical plane of its velocity; "minimal" constrains nothing more.
+    pairs : sequence of (i, j), optional
+        The pairs constrained (default every pair): a swarm passes its reachable pairs
+        (:mod:`designer.flight.screening`), so the NLP has one cone row per pair that can
+        meet -- its Jacobian 2*dim entries a row, its memory linear in those pairs.
+    warm : bool
+        A swarm's solves (default False: every solve from the three starts, the best
+        optimum kept, as a small fleet's design always has): the first from each
+        conflict's own split alone, each later one from the previous optimum alone (the
+        re-aiming rounds change the widenings a little); the other starts only when that
+        fails. (Measured on 256 random UAVs, 6954 rows: 5.6, 5.2 and 14.1 s a start.)
     """
 
     def __init__(self, p, v, r, *, weights=None, cooperative=None, frame="ground",
-                 resolution="minimal"):
+                 resolution="minimal", pairs=None, warm=False):
         p, v = np.asarray(p, dtype=float), np.asarray(v, dtype=float)
         r = np.asarray(r, dtype=float)
         n = len(p)
@@ -205,7 +224,9 @@ class Allocator:
         self.v, self.p, self.coop = v, p, coop
         self.scale = float(max(np.max(np.linalg.norm(v, axis=1)), 1e-12))
         self.idx = np.flatnonzero(coop)
-        self.rows = [(i, j) for i, j in pairs_of(n) if coop[i] or coop[j]]
+        self.rows = [(i, j) for i, j in (pairs_of(n) if pairs is None else pairs)
+                     if coop[i] or coop[j]]
+        self.warm, self.last = warm, None
         self.alpha = [float(np.arcsin(min((r[i] + r[j]) / np.linalg.norm(p[j] - p[i]), 1.0)))
                       for i, j in self.rows]
         self.solver = None
@@ -215,6 +236,8 @@ class Allocator:
             raise ValueError(f"`resolution` {resolution!r} is for 3D fleets")
         x, c, f, g = _transcribe(p, v, w, coop, frame, self.idx, self.scale, self.rows,
                                  resolution)
+        self._nlp = (x, c, g)  # kept for the feasibility phase (built when needed)
+        self._feasibility = None
         self.lbg = [-np.inf] * len(self.rows) + [0.0] * (len(g) - len(self.rows))
         self.ubg = [0.0] * len(g)
         self.solver = ca.nlpsol("fleet", "ipopt", {"x": x, "p": c, "f": f, "g": ca.vertcat(*g)},
@@ -224,11 +247,46 @@ class Allocator:
         # the problem is not convex (each cone is a non-convex set): three starts -- each
         # conflict's own split, everybody keeping left, everybody keeping right
         self.starts = [s[self.idx].ravel() / self.scale
-                       for s in (_start(p, v, r, w, coop), _turned(p, v, r, coop, 1.0),
-                                 _turned(p, v, r, coop, -1.0))]
+                       for s in (_start(p, v, r, w, coop, pairs),
+                                 _turned(p, v, r, coop, 1.0, pairs),
+                                 _turned(p, v, r, coop, -1.0, pairs))]
 
-    def solve(self, widening=None):
+    def _feasible(self, cos_a):
+        """(points with every cone row satisfied, the least total violation met): the
+        feasibility NLP -- minimise the sum of the slacks s_k >= 0 of the cone rows
+        g_k <= s_k, every other row kept -- solved from each start."""
+        x, c, g = self._nlp
+        m = len(self.rows)
+        if self._feasibility is None:
+            sl = ca.SX.sym("s", m)
+            gg = ca.vertcat(ca.vertcat(*g[:m]) - sl, *g[m:])
+            self._feasibility = ca.nlpsol(
+                "fleet_feasibility", "ipopt",
+                {"x": ca.vertcat(x, sl), "p": c, "f": ca.sum1(sl), "g": gg},
+                {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12,
+                                                "max_iter": 1000}})
+            self._cone_rows = ca.Function("cones", [x, c], [ca.vertcat(*g[:m])])
+        nx = int(x.numel())
+        lbx = [-np.inf] * nx + [0.0] * m
+        found, least = [], np.inf
+        for x0 in self.starts:
+            s0 = np.maximum(np.asarray(self._cone_rows(x0, cos_a)).ravel(), 0.0)
+            sol = self._feasibility(x0=np.r_[x0, s0], p=cos_a, lbx=lbx, lbg=self.lbg,
+                                    ubg=self.ubg)
+            xf = np.asarray(sol["x"]).ravel()[:nx]
+            viol = float(np.sum(np.maximum(np.asarray(self._cone_rows(xf, cos_a)).ravel(),
+                                           0.0)))
+            least = min(least, viol)
+            if viol <= ACTIVE_TOL * 1e-3:
+                found.append(xf)
+        return found, least
+
+    def solve(self, widening=None, *, frozen=()):
         """The new velocities for the widenings ``widening`` ((i, j) -> delta_ij, rad).
+
+        ``frozen``: UAVs held at the previous solve's velocities (a warm swarm's later
+        rounds re-plan only the UAVs near a pair still out of its band; bounds, so IPOPT
+        returns them unchanged to the bit).
 
         Returns
         -------
@@ -240,6 +298,22 @@ class Allocator:
                                    "cooperative UAV in any pair", velocities_mps=self.v.copy(),
                                    binding=(), iterations=0, solve_time_s=0.0)
         widening = widening or {}
+        dim = self.v.shape[1]
+        lbx, ubx = np.full(dim * len(self.idx), -np.inf), np.full(dim * len(self.idx), np.inf)
+        lbg, ubg = self.lbg, self.ubg
+        if len(frozen) and self.last is not None:
+            pos = {int(i): k for k, i in enumerate(self.idx)}
+            lbg, ubg = np.array(lbg, float), np.array(ubg, float)
+            m, per = len(self.rows), len(self.idx)
+            for i in frozen:
+                if int(i) in pos:
+                    k = pos[int(i)]
+                    sl = slice(dim * k, dim * (k + 1))
+                    lbx[sl] = ubx[sl] = self.last[sl]
+                    # its own rows (speed; 3D resolution) hold with it fixed: freed, so
+                    # that IPOPT does not see them as constraints on nothing
+                    for row in range(m + k, len(lbg), per):
+                        lbg[row], ubg[row] = -np.inf, np.inf
         cos_a = [float(np.cos(min(a + widening.get(k, 0.0), np.pi / 2)))
                  for a, k in zip(self.alpha, self.rows, strict=True)]
         t0 = time.perf_counter()
@@ -249,7 +323,7 @@ class Allocator:
         def run(starts):
             nonlocal best, iters
             for x0 in starts:
-                sol = self.solver(x0=x0, p=cos_a, lbg=self.lbg, ubg=self.ubg)
+                sol = self.solver(x0=x0, p=cos_a, lbg=lbg, ubg=ubg, lbx=lbx, ubx=ubx)
                 stats = self.solver.stats()
                 iters += int(stats.get("iter_count", 0))
                 status = stats.get("return_status", "unknown")
@@ -259,19 +333,36 @@ class Allocator:
                 if best is None or (ok and (not best[0] or cost < best[1] * (1.0 - 1e-9))):
                     best = (ok, cost, status, sol)
 
-        run(self.starts)
+        if self.warm:  # a swarm: the previous round's optimum, else each conflict's split
+            run([self.last] if self.last is not None else self.starts[:1])
+            if not best[0]:
+                run(self.starts[1:] if self.last is None else self.starts)
+        else:
+            run(self.starts)
         fallback = ""
         if not best[0]:
             # IPOPT's "infeasible" from three starts is a local verdict (the cones make the
             # problem non-convex): restart it from points shown outside every cone before
             # calling the fleet infeasible (issue 22: 14 of 300 random fleets were)
-            points = _outside_every_cone(self.p, self.v, self.rows, cos_a, self.coop,
-                                         rng=np.random.default_rng(FALLBACK_SEED))
+            points = ([] if len(self.idx) > FALLBACK_MOST_UAVS else
+                      _outside_every_cone(self.p, self.v, self.rows, cos_a, self.coop,
+                                          rng=np.random.default_rng(FALLBACK_SEED)))
             run([w[self.idx].ravel() / self.scale for w in points])
             fallback = (f"; restarted from {len(points)} feasible points of a random search"
                         if points else "; no point outside every cone found by a random "
-                        f"search of {FALLBACK_DRAWS} turns")
+                        f"search of {FALLBACK_DRAWS} turns" if len(self.idx) <=
+                        FALLBACK_MOST_UAVS else "")
+        if not best[0]:
+            # the feasibility phase: least total violation of the cones from each start; a
+            # point where it is zero is feasible, and IPOPT restarts from it
+            feasible, least = self._feasible(cos_a)
+            run(feasible)
+            fallback += (f"; restarted from {len(feasible)} points of the feasibility phase"
+                         if feasible else "; the feasibility phase found no allocation "
+                         f"outside every cone (least total violation {least:.3g})")
         ok, _, status, sol = best
+        if ok:
+            self.last = np.asarray(sol["x"]).ravel()
         new = self.v.copy()
         new[self.idx] = (np.asarray(sol["x"]).ravel() * self.scale).reshape(-1, self.v.shape[1])
         gv = np.asarray(sol["g"]).ravel()[: len(self.rows)]
@@ -284,8 +375,8 @@ class Allocator:
 
 
 def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="ground",
-             resolution="minimal"):
+             resolution="minimal", pairs=None):
     """Choose every cooperative UAV's new velocity once (see the module's notes and
     :class:`Allocator`, which a design re-solving for other widenings keeps)."""
     return Allocator(p, v, r, weights=weights, cooperative=cooperative, frame=frame,
-                     resolution=resolution).solve(widening)
+                     resolution=resolution, pairs=pairs).solve(widening)
