@@ -132,6 +132,28 @@ def test_no_later_switch_left_fails_with_the_phase_and_the_reason(monkeypatch, c
     assert "validation failed over the whole flight" in first and "phase 2" in first
 
 
+def test_a_fleet_whose_return_legs_meet_is_redesigned_with_a_later_switch():
+    # the campaign's fleet of seed 63 (below): its first switch brings A and B to -18.48 %
+    # of their separation in phase 2; the fleet switches 1.25 times as late, as a pair does,
+    # and the independent re-flight of the whole mission confirms every pair (measured: 11
+    # of the 23 campaign fleets of seeds 60-165 that lost separation in phase 2 are so
+    # rescued, the other 12 fail with the reason)
+    r = design(Scenario.from_dict(_fleet(63)))
+    assert r.status is Status.DESIGNED and r.exit_code == 0, r.message
+    assert "switched 1.25 times as late" in r.message and "A and B to -18.48%" in r.message
+    errs = confirmed(r)
+    assert min(errs) >= BAND_LOW - REFLY_TOL
+    assert r.mission.success and r.mission.all_arrived
+
+
+def test_a_fleet_with_no_later_switch_left_fails_and_its_exit_code_says_so():
+    r = design(Scenario.from_dict(_fleet(60)))
+    assert r.status is Status.VALIDATION_FAILED and "phase 2" in r.message
+    assert "no later switch (up to 3 times as late) keeps every pair" in r.message
+    assert r.exit_code == 1 and mission_exit_code(r) == 1
+    confirmed(r)
+
+
 @pytest.mark.parametrize("variant", [pytest.param("rotated", marks=pytest.mark.slow), "lifted"])
 def test_rotated_and_3d_versions_hold_over_the_whole_flight(variant):
     data = rotated(CONVERGING, 1.1) if variant == "rotated" else lifted(CONVERGING)

@@ -449,26 +449,64 @@ def _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0)
     Each UAV with a target switches after its t_reach and after the closest approach of
     every pair it is in that was in conflict or binds; its phase 2 is the heading law in the
     plane of its velocity and the line to its target (:mod:`designer.gains.space_phase2`).
-    A pair that phase 2 brings closer than required fails the validation (said so).
+    A pair that phase 2 brings closer than required (its closest approach after a switch)
+    makes the fleet try again with every switch later
+    (:data:`designer.gains.whole_flight.SWITCH_DELAYS` times the time from t0 to it: the UAVs
+    fly straight, apart, for longer before they turn back); when none keeps every pair the
+    first is kept and fails the validation with the reason.
     """
+    from designer.flight.validate import BAND
+    from designer.gains.whole_flight import SWITCH_DELAYS
+
     flown = _flown(fl, designs)
     by_pair = {pp.uavs: pp for pp in flight.pairs}
-    legs2, records = [None] * len(fl.names), [None] * len(fl.names)
+    base_sw = {}
     for i, uav in enumerate(scenario.uavs):
-        if uav.target_m is None:
-            continue
-        t_ca = [by_pair[k].time_of_closest_approach_s for k in fl.pairs if i in k
-                and (k in alloc.binding or fl.conflicts[k].in_conflict)]
-        t_sw = max([flown[i].t_reach_s] + t_ca)
-        rec = phase2_from(uav.name, uav, flown[i], t_sw, scenario.design, program)
-        records[i] = rec
-        if rec.designed:
-            at = {k: getattr(rec, k) for k in ("position_at_switch_m", "target_m", "speed_mps",
-                                               "psi0_rad", "theta0_rad", "plane_basis")}
-            legs2[i] = (t_sw, phase2_uav(at, rec.gains, rec.t_reach_s, uav.max_overload_g))
-    whole = fly_fleet(flown, fl.r, legs2=legs2)
-    manoeuvring = list(designs)
-    passed, reasons = verdict(whole, alloc.binding, manoeuvring, fl.limits, names=fl.names)
+        if uav.target_m is not None:
+            t_ca = [by_pair[k].time_of_closest_approach_s for k in fl.pairs if i in k
+                    and (k in alloc.binding or fl.conflicts[k].in_conflict)]
+            base_sw[i] = max([flown[i].t_reach_s] + t_ca)
+
+    def attempt(delay):
+        legs2, records = [None] * len(fl.names), [None] * len(fl.names)
+        for i, uav in enumerate(scenario.uavs):
+            if i not in base_sw:
+                continue
+            t_sw = delay * base_sw[i]
+            rec = phase2_from(uav.name, uav, flown[i], t_sw, scenario.design, program)
+            records[i] = rec
+            if rec.designed:
+                at = {k: getattr(rec, k) for k in ("position_at_switch_m", "target_m",
+                                                   "speed_mps", "psi0_rad", "theta0_rad",
+                                                   "plane_basis")}
+                legs2[i] = (t_sw, phase2_uav(at, rec.gains, rec.t_reach_s,
+                                             uav.max_overload_g))
+        whole = fly_fleet(flown, fl.r, legs2=legs2)
+        passed, reasons = verdict(whole, alloc.binding, list(designs), fl.limits,
+                                  names=fl.names)
+        switch = {i: leg[0] for i, leg in enumerate(legs2) if leg is not None}
+        lost = [pp for pp in whole.pairs
+                if pp.tangency_error < BAND[0] and any(
+                    i in switch and pp.time_of_closest_approach_s > switch[i]
+                    for i in pp.uavs)]
+        return records, whole, passed, reasons, lost
+
+    first = attempt(1.0)
+    records, whole, passed, reasons, lost = first
+    note = ""
+    if not passed and lost and all(r.designed for r in records if r is not None):
+        for f in SWITCH_DELAYS:
+            cand = attempt(f)
+            if cand[2] and all(r.designed for r in cand[0] if r is not None):
+                records, whole, passed, reasons, _ = cand
+                worst = min(lost, key=lambda pp: pp.tangency_error)
+                note = (f"; phase 2 switched {f:g} times as late: the first switch brought "
+                        f"{fl.names[worst.uavs[0]]} and {fl.names[worst.uavs[1]]} to "
+                        f"{100 * worst.tangency_error:+.2f}% of their separation")
+                break
+        else:
+            reasons = [*reasons, f"no later switch (up to {max(SWITCH_DELAYS):g} times as "
+                       "late) keeps every pair"] if SWITCH_DELAYS else reasons
     uavs = tuple(u if rec is None else replace(u, phase2=rec)
                  for u, rec in zip(_uav_records(fl, alloc, designs, flight), records,
                                    strict=True))
@@ -477,7 +515,7 @@ def _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0)
     kw = dict(uavs=uavs, pairs=pairs, allocation=info,
               peaks=tuple(whole.peak_overload_g))
     out = _result(scenario, Status.DESIGNED if passed else Status.VALIDATION_FAILED,
-                  "designed and validated" if passed else
+                  "designed and validated" + note if passed else
                   "validation failed over the whole flight (phase 2 included): "
                   + "; ".join(reasons), t0, passed=passed,
                   validation_message=("every pair at or beyond its required separation over "

@@ -16,6 +16,7 @@ from designer.gains.result import (
     Phase2Record,
     SolverRecord,
     Status,
+    mission_exit_code,
     reproducible_mark,
     tool_name,
 )
@@ -136,7 +137,8 @@ class FleetResult(Codec):
 
     @property
     def exit_code(self):
-        return 0 if self.success else 1
+        """CONTRACT.md section 5: 0 only when designed and, with targets, the mission too."""
+        return mission_exit_code(self)
 
     @property
     def phase1_peaks(self):
