@@ -24,10 +24,11 @@ def check_address(address):
 
 
 def outputs_of(out, fmt):
-    """Every file a build to ``out`` writes: the table, its sidecar, journal and lock."""
-    from designer.sweeps.tables.journal import journal_path
+    """Every file a build to ``out`` writes: the table, its sidecar, journals and lock (the
+    refinement slabs' journals, named by their digests, aside)."""
+    from designer.sweeps.tables.journal import journal_path, probe_journal_path
 
-    files = [out, journal_path(out), f"{out}.lock"]
+    files = [out, journal_path(out), probe_journal_path(journal_path(out)), f"{out}.lock"]
     if fmt != "json":
         files.insert(1, f"{out}.meta.json")
     return files
@@ -61,11 +62,17 @@ def _run(args):
     grid = Grid.from_toml(args.grid)
     fmt = _check_options(args)
     journal = journal_path(args.out)
+    settings = certify_settings(args, grid) if args.certify else None
     with TableLock(args.out):
-        if args.resume and _already_complete(args.out, fmt, grid, journal, args.certify):
-            if not args.quiet:
-                print(f"{args.out}: already complete; nothing to do")
-            return 0
+        if args.resume:
+            done, why = _already_complete(args.out, fmt, grid, journal, settings)
+            if done:
+                if not args.quiet:
+                    print(f"{args.out}: already complete; nothing to do")
+                return 0
+            if why and not args.quiet:
+                print(f"designer: --resume: {args.out} {why}; building it again",
+                      file=sys.stderr)
         t0 = time.perf_counter()
         grid, rows, cert, journals = _build(args, grid, journal)
         _write(args, grid, rows, fmt, journals, t0, cert)
@@ -101,12 +108,17 @@ def _check_options(args):
     return fmt
 
 
-def _already_complete(out, fmt, grid, journal, certify=False):
-    """Whether ``out`` is this grid's whole table already (no journal beside it, and its
-    metadata names the grid's digest and row count; a refined table: its source grid's
-    digest; with ``--certify``: a certified table)."""
+def _already_complete(out, fmt, grid, journal, settings=None):
+    """(whether ``out`` is this grid's whole table already, why not when it is a finished
+    table of this grid that does not do: None otherwise).
+
+    Complete: no journal beside it, and its metadata names the grid's digest and row count
+    (a refined table: its source grid's digest); with ``--certify`` (``settings``, the
+    certify settings in force), a certified table made with those same settings -- the
+    probes' (``random_probes``, ``extra_probes``, ``seed``) and the refinement's caps
+    (``max_rounds``, ``max_breakpoints``), which all change what is written."""
     if not os.path.exists(out) or os.path.exists(journal):
-        return False
+        return False, None
     done_meta = f"{out}.meta.json" if fmt != "json" else out
     try:
         with open(done_meta, encoding="utf-8") as fh:
@@ -114,13 +126,24 @@ def _already_complete(out, fmt, grid, journal, certify=False):
     except (OSError, ValueError):
         old = {}
     if not isinstance(old, dict):
-        return False
-    refined = (old.get("certification") or {}).get("refinement") or {}
-    if refined.get("source_grid_digest") == grid.digest():
-        return True
-    if certify and "certification" not in old:
-        return False
-    return old.get("grid_digest") == grid.digest() and old.get("rows") == grid.n_rows
+        return False, None
+    cert = old.get("certification")
+    refined = (cert or {}).get("refinement") or {}
+    ours = (refined.get("source_grid_digest") == grid.digest()
+            or (old.get("grid_digest") == grid.digest() and old.get("rows") == grid.n_rows))
+    if not ours:
+        return False, None
+    if settings is None:
+        return True, None
+    if not isinstance(cert, dict):
+        return False, "is not certified"
+    was = {**{k: cert.get(k) for k in ("random_probes", "extra_probes", "seed")},
+           **{k: refined.get(k) for k in ("max_rounds", "max_breakpoints")}}
+    changed = [f"{k} {was[k]} -> {settings[k]}" for k in sorted(settings)
+               if was.get(k) != settings[k]]
+    if changed:
+        return False, f"was certified with other [certify] settings ({', '.join(changed)})"
+    return True, None
 
 
 def certify_settings(args, grid):
@@ -140,33 +163,36 @@ def _build(args, grid, journal):
     ``--certify`` probed and refined (:mod:`designer.sweeps.tables.refine`: the refined
     grid, its slabs' journals). An interrupt leaves the journals and says what they hold
     (``exc.kept``, printed by the command line)."""
-    from designer.sweeps.tables.build import build_table
+    from designer.sweeps.tables.build import Workers, build_table
     from designer.sweeps.tables.journal import read_journal
     from designer.sweeps.tables.refine import build_certified
 
     show = not args.quiet and sys.stderr.isatty() and sys.stdout.isatty()
-
-    def build(g, path):
-        return build_table(g, workers=args.workers, dask_address=args.dask, journal=path,
-                           resume=args.resume, progress=show)
-
     stage = ["rows"]
     try:
-        if not args.certify:
-            return grid, build(grid, journal), None, [journal]
+        # one pool (or Dask client) for the whole build: first rows, probes, slabs
+        with Workers(args.workers, args.dask) as pool:
 
-        def staged(g, path):
-            rows = build(g, path)
-            stage[0] = "refinement"
-            return rows
+            def build(g, path):
+                return build_table(g, journal=path, resume=args.resume, progress=show,
+                                   pool=pool)
 
-        return build_certified(grid, build=staged, settings=certify_settings(args, grid),
-                               journal=journal, progress=show)
+            if not args.certify:
+                return grid, build(grid, journal), None, [journal]
+
+            def staged(g, path):
+                rows = build(g, path)
+                stage[0] = "refinement"
+                return rows
+
+            return build_certified(grid, build=staged, settings=certify_settings(args, grid),
+                                   journal=journal, progress=show, pool=pool,
+                                   resume=args.resume)
     except KeyboardInterrupt as exc:
         if stage[0] == "refinement":
-            exc.kept = (f"the {grid.n_rows} first rows and the refinement rows designed so "
-                        f"far are saved in {journal} and beside it; run the same command "
-                        "with --resume to continue")
+            exc.kept = (f"the {grid.n_rows} first rows, the refinement rows and the cells "
+                        f"probed so far are saved in {journal} and beside it; run the same "
+                        "command with --resume to continue")
             raise
         try:
             n = len(read_journal(journal, grid.digest(), n_rows=grid.n_rows))
@@ -212,11 +238,13 @@ def register(subparsers):
     p.add_argument("--format", choices=("csv", "json", "parquet"),
                    help="the format; must match the --out suffix (which is the default)")
     p.add_argument("--workers", type=int,
-                   help="processes designing rows, this one included (default: all cores)")
+                   help="processes designing rows and flying probes, this one included "
+                        "(default: all cores)")
     p.add_argument("--dask", metavar="ADDRESS",
                    help="use a running Dask scheduler at [tcp://]HOST:PORT instead")
     p.add_argument("--resume", action="store_true",
-                   help="continue an interrupted run from the rows already done")
+                   help="continue an interrupted run from the rows (and, with --certify, "
+                        "the probed cells) already done")
     p.add_argument("--quiet", action="store_true", help="no progress and no summary")
     p.add_argument("--certify", action="store_true",
                    help="probe every cell by flying interpolated gains (centre, face centres, "

@@ -3,8 +3,11 @@
 Rows go to the workers in chunks of :data:`~designer.sweeps.tables.chunks.CHUNK`
 consecutive indices (:mod:`~designer.sweeps.tables.chunks`: what a worker does with one);
 this module decides who designs which chunk. Locally the calling process designs chunks
-too, beside ``workers - 1`` spawned ones (:func:`run_local`); with a Dask scheduler the
-chunks go to its workers in a few tasks per thread (:func:`run_dask`).
+too, beside ``workers - 1`` spawned ones; with a Dask scheduler the chunks go to its
+workers in a few tasks per thread. :class:`Workers` holds those processes (or the Dask
+client) for a whole build: the first rows, and with ``--certify`` each round's probes
+(:mod:`~designer.sweeps.tables.certify`) and every refinement slab, are batches
+(:class:`Job`) on the same workers.
 """
 
 import os
@@ -13,15 +16,203 @@ from designer.files import write_atomic
 from designer.inputs.checks import ScenarioError
 from designer.sweeps import interrupts
 from designer.sweeps.tables import chunks, prestart
-from designer.sweeps.tables.chunks import CHUNK, run_chunks
+from designer.sweeps.tables.chunks import CHUNK
 from designer.sweeps.tables.journal import Progress, journal_head, journal_line, read_journal
 from designer.sweeps.tables.rows import columns_of
 
 TABLE_SCHEMA = "designer.table/1"
 
 
+class Job:
+    """One batch of work for :class:`Workers`: ``fn(*const, items)`` -> a list of results for
+    each group ``items`` of ``todo``.
+
+    ``fn`` is a module-level function (a worker imports it by name); ``here`` is what this
+    process calls instead (the same computation, on objects it holds already, e.g. the
+    table it just built), ``fn`` itself when not given."""
+
+    def __init__(self, fn, const, *, here=None):
+        self.fn, self.const = fn, tuple(const)
+        self._here = here
+
+    def here(self, items):
+        if self._here is not None:
+            return self._here(items)
+        return self.fn(*self.const, items)
+
+
+class Workers:
+    """The processes of one build, started once and kept for all its batches: the first
+    rows, each round's probes and every refinement slab (a context manager; closing it
+    ends them).
+
+    Locally: this process and up to ``n - 1`` spawned ones (the pool the command started at
+    its first line when there is one, :mod:`~designer.sweeps.tables.prestart`), started at
+    the first batch of more than one group; with ``dask_address``, one Dask client,
+    connected at the first batch. A batch of one group, or ``n`` = 1, runs here only.
+    """
+
+    def __init__(self, n=None, dask_address=None):
+        self.n = n if n is not None else (os.cpu_count() or 1)
+        self.dask_address = dask_address
+        self.client = None
+        self.pool = None  # the local pool and its chunk claims, once started
+        self.claims = None
+        self.spawned = 0
+        self.base = 0  # the first claim slot of the next batch
+        self.answered = set()  # pids of the workers that have answered
+        self.futures = []  # the pool's futures of past batches (cancelled or done)
+        self.count = {"here": 0, "workers": 0}
+
+    @property
+    def threads(self):
+        """Processes (or Dask threads) that share a batch."""
+        if self.dask_address:
+            if self.client is None:
+                self._connect()
+            return max(sum(self.client.nthreads().values()), 1)
+        return max(self.n, 1)
+
+    def run(self, job, todo, take):
+        """Run ``job`` on each group of ``todo``; ``take`` is called with each group's
+        results once, as they come in (in no fixed order)."""
+        if not todo:
+            return
+        if self.dask_address:
+            self._run_dask(job, todo, take)
+        elif self.n <= 1 or len(todo) == 1:
+            for items in todo:
+                take(job.here(items))
+                self.count["here"] += 1
+        else:
+            self._run_local(job, todo, take)
+
+    # -- local -------------------------------------------------------------------------
+
+    def _ensure_pool(self, n_groups):
+        """The pool, started (or taken from prestart) with claims for ``n_groups`` groups
+        from :attr:`base` on; restarts the claims (or the pool) when they run out."""
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, wait
+
+        if self.pool is not None and self.base + n_groups > len(self.claims):
+            # claims run out: the past batches' tasks all end (each skips at once, its slot
+            # claimed), then the claims start again from 0
+            wait(self.futures)
+            self.futures = []
+            if n_groups > len(self.claims):
+                self._end_pool()
+            else:
+                self.claims[:] = bytes(len(self.claims))
+                self.base = 0
+        if self.pool is not None:
+            return
+        self.base = 0
+        started = prestart.take(n_groups)
+        if started is not None:
+            self.pool, self.claims, self.spawned = started
+            return
+        old = os.environ.get("OMP_NUM_THREADS")
+        os.environ["OMP_NUM_THREADS"] = "1"  # read by the workers' BLAS at import
+        try:
+            ctx = mp.get_context("spawn")
+            self.claims = ctx.RawArray("b", max(prestart.CAPACITY, n_groups))
+            self.spawned = self.n - 1
+            self.pool = ProcessPoolExecutor(max_workers=self.spawned,
+                                            initializer=chunks.init_worker,
+                                            initargs=(os.getpid(), self.claims),
+                                            mp_context=ctx)
+        finally:
+            if old is None:
+                os.environ.pop("OMP_NUM_THREADS", None)
+            else:
+                os.environ["OMP_NUM_THREADS"] = old
+
+    def _run_local(self, job, todo, take):
+        self._ensure_pool(len(todo))
+        batch = _LocalBatch(self, job, todo, take, self.base)
+        self.base += len(todo)
+        try:
+            batch.start()
+            batch.work_from_the_back()
+            batch.finish()
+        except BaseException:
+            self.kill()
+            raise
+
+    def _end_pool(self):
+        """Shut the pool down: killed when some worker never answered (still starting),
+        else shut down (the tasks still queued are claimed: skipped at once)."""
+        pool, self.pool, self.claims = self.pool, None, None
+        if pool is None:
+            return
+        if len(self.answered) < self.spawned:
+            with interrupts.deferred():
+                prestart.kill(pool)
+        else:
+            pool.shutdown(wait=True, cancel_futures=True)
+        self.answered, self.futures = set(), []
+
+    def kill(self):
+        """Interrupted (or a worker lost): the workers killed at once, if started."""
+        pool, self.pool, self.claims = self.pool, None, None
+        if pool is not None:
+            with interrupts.deferred():
+                prestart.kill(pool)
+        self._close_client()
+
+    # -- Dask --------------------------------------------------------------------------
+
+    def _connect(self):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ScenarioError(
+                "--dask: needs the optional extra: pip install '.[dask]'") from None
+        try:
+            self.client = Client(self.dask_address, timeout="10s")
+        except OSError as exc:
+            raise ScenarioError(f"--dask: cannot reach the scheduler at {self.dask_address} "
+                                f"({exc})") from None
+
+    def _run_dask(self, job, todo, take):
+        from distributed import as_completed
+
+        threads = self.threads
+        per = min(DASK_MOST_CHUNKS, max(1, -(-len(todo) // (DASK_TASKS_PER_THREAD * threads))))
+        const = self.client.scatter([job.const], broadcast=True)[0]
+        futs = [self.client.submit(chunks.run_groups, job.fn, const, todo[k:k + per],
+                                   pure=False)
+                for k in range(0, len(todo), per)]
+        for f in as_completed(futs):
+            take(f.result())
+            self.count["workers"] += 1
+
+    def _close_client(self):
+        client, self.client = self.client, None
+        if client is not None:
+            client.close()
+
+    # -- the session -------------------------------------------------------------------
+
+    def close(self):
+        try:
+            self._end_pool()
+        finally:
+            self._close_client()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if kind is not None:
+            self.kill()
+        else:
+            self.close()
+
+
 def build_table(grid, *, workers=None, dask_address=None, journal=None, resume=False,
-                progress=False, chunk=CHUNK):
+                progress=False, chunk=CHUNK, pool=None):
     """Design every row of ``grid``; returns the rows in row order.
 
     Parameters
@@ -38,22 +229,31 @@ def build_table(grid, *, workers=None, dask_address=None, journal=None, resume=F
         Skip the rows already in ``journal``.
     progress : bool
         Show a progress line on stderr.
+    pool : Workers, optional
+        The build's processes, kept for its other batches (``workers`` and
+        ``dask_address`` are then not used); default: started for this table and ended.
     """
     digest = grid.digest()
     done = _journalled_rows(grid, journal, chunk) if (resume and journal) else {}
     todo = chunks.split([(i, p) for i, p in grid.points() if i not in done], chunk)
     rows = _Rows(done, digest, journal, Progress(grid.n_rows, len(done), progress))
     try:
-        if not todo:
-            pass
-        elif dask_address:
-            run_dask(dask_address, grid.definition(), todo, rows.take)
-        else:
-            _run_here_or_local(workers or os.cpu_count() or 1, grid.definition(), todo,
-                               rows.take)
+        if todo:
+            if pool is None:
+                with Workers(workers, dask_address) as own:
+                    own.run(_rows_job(grid.definition()), todo, rows.take)
+            else:
+                pool.run(_rows_job(grid.definition()), todo, rows.take)
     finally:
         rows.close()
     return [done[i] for i in range(grid.n_rows)]
+
+
+def _rows_job(grid_def):
+    """The :class:`Job` of designing rows: :func:`chunks.run_chunk` (here: looked up when
+    called)."""
+    return Job(chunks.design_chunk, (grid_def,),
+               here=lambda items: chunks.run_chunk(grid_def, items))
 
 
 def _journalled_rows(grid, journal, chunk):
@@ -99,19 +299,10 @@ class _Rows:
             self.file.close()
 
 
-def _run_here_or_local(n, grid_def, todo, take):
-    """``n`` processes: this one alone when 1 (or a single chunk to do), else
-    :func:`run_local`."""
-    if n <= 1 or len(todo) == 1:
-        for items in todo:
-            take(chunks.run_chunk(grid_def, items))
-    else:
-        run_local(n, grid_def, todo, take)
-
-
 def run_local(n, grid_def, todo, take):
     """Design the chunks ``todo`` over this process and ``n - 1`` fresh worker processes
-    ("spawn": no solver or BLAS state copied by fork).
+    ("spawn": no solver or BLAS state copied by fork), then end them (a build keeps one
+    :class:`Workers` for all its batches instead).
 
     Every chunk is queued for the pool, whose workers take them from the front; meanwhile this
     process, which has everything imported and built already, designs chunks from the back,
@@ -143,110 +334,76 @@ def run_local(n, grid_def, todo, take):
     (int, int)
         The chunks designed in this process, and by the workers.
     """
-    old = os.environ.get("OMP_NUM_THREADS")
-    os.environ["OMP_NUM_THREADS"] = "1"
-    build = _LocalBuild(grid_def, todo, take)
-    try:
-        build.start(min(n - 1, len(todo) - 1))  # the parent does a chunk at least
-        build.design_from_the_back()
-        build.finish()
-    except BaseException:
-        build.kill()
-        raise
-    finally:
-        if old is None:
-            os.environ.pop("OMP_NUM_THREADS", None)
-        else:
-            os.environ["OMP_NUM_THREADS"] = old
-    return build.count["here"], build.count["workers"]
+    with Workers(max(n, 2)) as pool:
+        pool._run_local(_rows_job(grid_def), todo, take)
+    return pool.count["here"], pool.count["workers"]
 
 
-class _LocalBuild:
-    """The state of one :func:`run_local`: the pool, the claims it shares with it, which
-    chunks' rows are in, and who designed them."""
+class _LocalBatch:
+    """One batch of :class:`Workers` on its local pool: which groups' results are in, and
+    who made them. Its claims are the pool's slots ``base`` .. ``base + len(todo) - 1``."""
 
-    def __init__(self, grid_def, todo, take):
-        self.grid_def, self.todo, self.take = grid_def, todo, take
-        self.pool = None
-        self.claims = None
-        self.spawned = 0
+    def __init__(self, owner, job, todo, take, base):
+        self.owner, self.job, self.todo, self.take, self.base = owner, job, todo, take, base
         self.futures = []
-        self.slots = {}  # future -> its chunk's slot
-        self.taken = bytearray(len(todo))  # the chunks whose rows are in
-        self.count = {"here": 0, "workers": 0}
-        self.answered = set()  # pids of the workers that have answered (started, solver built)
+        self.slots = {}  # future -> its group's slot in the batch
+        self.taken = bytearray(len(todo))  # the groups whose results are in
         self.finished = None  # the workers' futures as they finish
 
-    def start(self, spawned):
-        """Take the started pool or spawn ``spawned`` workers, and queue every chunk."""
-        import multiprocessing as mp
+    def start(self):
+        """Queue every group for the pool."""
         import queue
-        from concurrent.futures import ProcessPoolExecutor
 
-        started = prestart.take(len(self.todo))  # workers the command started at its first line
-        if started is not None:
-            self.pool, self.claims, self.spawned = started
-        else:
-            ctx = mp.get_context("spawn")
-            self.claims = ctx.RawArray("b", len(self.todo))
-            self.spawned = spawned
-            self.pool = ProcessPoolExecutor(max_workers=spawned, initializer=chunks.init_worker,
-                                            initargs=(os.getpid(), self.claims), mp_context=ctx)
+        pool = self.owner.pool
         self.finished = queue.SimpleQueue()
-        self.futures = [self.pool.submit(chunks.pool_chunk, slot, self.grid_def, items)
+        self.futures = [pool.submit(chunks.pool_call, self.base + slot, self.job.fn,
+                                    *self.job.const, items)
                         for slot, items in enumerate(self.todo)]
         self.slots = {f: slot for slot, f in enumerate(self.futures)}
         for f in self.futures:
             f.add_done_callback(self.finished.put)
 
     def collect(self, future):
-        """A worker's answer: its rows kept unless the chunk's are in already."""
-        pid, rows = future.result()
-        self.answered.add(pid)
+        """A worker's answer: its results kept unless the group's are in already."""
+        if future.cancelled():
+            return
+        pid, out = future.result()
+        self.owner.answered.add(pid)
         slot = self.slots[future]
-        if rows is not None and not self.taken[slot]:
+        if out is not None and not self.taken[slot]:
             self.taken[slot] = 1
-            self.count["workers"] += 1
-            self.take(rows)
+            self.owner.count["workers"] += 1
+            self.take(out)
 
-    def design_from_the_back(self):
-        """This process's part: the last chunk first, down to where it meets the workers,
-        the workers' rows collected before each chunk it claims."""
+    def work_from_the_back(self):
+        """This process's part: the last group first, down to where it meets the workers,
+        the workers' results collected before each group it claims."""
         import queue
 
         for slot in range(len(self.todo) - 1, -1, -1):
-            while True:  # the workers' rows so far
+            while True:  # the workers' results so far
                 try:
                     f = self.finished.get_nowait()
                 except queue.Empty:
                     break
                 self.collect(f)
-            if chunks.claim(self.claims, slot):  # (a worker's rows for it come later if at all)
-                rows = chunks.run_chunk(self.grid_def, self.todo[slot])
+            if chunks.claim(self.owner.claims, self.base + slot):
+                out = self.job.here(self.todo[slot])
                 self.taken[slot] = 1
-                self.count["here"] += 1
-                self.take(rows)
+                self.owner.count["here"] += 1
+                self.take(out)
 
     def finish(self):
-        """Wait for the chunks the workers hold, then end the pool: killed when some worker
-        never answered (still starting), else shut down (the chunks still queued are claimed:
-        skipped at once by the workers)."""
+        """Wait for the groups the workers hold; the tasks still queued (their slots
+        claimed) are cancelled, or skipped at once by the workers."""
         from concurrent.futures import as_completed
 
         for f in as_completed([self.futures[s] for s in range(len(self.todo))
                                if not self.taken[s]]):
             self.collect(f)
-        if len(self.answered) < self.spawned:
-            with interrupts.deferred():
-                prestart.kill(self.pool)
-        else:
-            self.pool.shutdown(wait=True, cancel_futures=True)
-
-    def kill(self):
-        """Interrupted (or a worker lost): the workers killed at once, if started."""
-        if self.pool is not None:
-            with interrupts.deferred():
-                prestart.kill(self.pool)
+        for f in self.futures:
+            f.cancel()
+        self.owner.futures = [f for f in self.owner.futures + self.futures if not f.done()]
 
 
 #: Dask tasks per worker thread: consecutive chunks go to a worker in one task (each chunk
@@ -263,6 +420,7 @@ DASK_MOST_CHUNKS = 8
 def run_dask(address, grid_def, todo, take):
     """Design the chunks ``todo`` on the Dask scheduler at ``address``; ``take`` is called
     with the rows of each task as it finishes (:func:`run_local`'s arguments otherwise).
+    A build keeps one client for all its batches instead (:class:`Workers`).
 
     Only a client connects: nothing here listens on a port of this machine.
 
@@ -271,24 +429,8 @@ def run_dask(address, grid_def, todo, take):
     ScenarioError
         distributed not installed, or no scheduler reachable at ``address`` (10 s).
     """
-    try:
-        from distributed import Client, as_completed
-    except ImportError:
-        raise ScenarioError("--dask: needs the optional extra: pip install '.[dask]'") from None
-    try:
-        client = Client(address, timeout="10s")
-    except OSError as exc:
-        raise ScenarioError(f"--dask: cannot reach the scheduler at {address} ({exc})") from None
-    try:
-        threads = max(sum(client.nthreads().values()), 1)
-        per = min(DASK_MOST_CHUNKS,
-                  max(1, -(-len(todo) // (DASK_TASKS_PER_THREAD * threads))))
-        futs = [client.submit(run_chunks, grid_def, todo[k:k + per], pure=False)
-                for k in range(0, len(todo), per)]
-        for f in as_completed(futs):
-            take(f.result())
-    finally:
-        client.close()
+    with Workers(dask_address=address) as pool:
+        pool.run(_rows_job(grid_def), todo, take)
 
 
 def local_cluster(n_workers, *, dashboard_address=None):

@@ -195,28 +195,92 @@ def grid_limits(p):
     return [{"max_overload_g": p["max_overload_A_g"]}, {"max_overload_g": p["max_overload_B_g"]}]
 
 
+def probes_of(bounds, *, random_probes, extra=0):
+    """How many probes a cell of ``bounds`` is flown at (answered or not): its centre, two
+    per face axis, ``random_probes`` and the ``extra`` it got."""
+    return 1 + 2 * sum(1 for a, b in bounds.values() if a != b) + random_probes + extra
+
+
 def certify(table, grid, *, random_probes=4, seed=0, extra_probes=0, progress=None,
-            known=None):
+            known=None, pool=None, take=None):
     """The ``certification`` entry of a table's metadata: every cell's record and the
     totals (``certified_cells`` of ``cells``; the worst probe over the certified cells).
 
     ``known`` maps a cell's bounds (:func:`bounds_key`) to a record already made for the
-    same cell of the same rows (refinement keeps the cells it did not split): reused, its
-    index updated. ``progress`` is called with the cells done so far."""
-    cells = []
-    for n, index in enumerate(cell_indices(table.axes)):
-        key = bounds_key(cell_bounds(table.axes, index))
-        if known is not None and key in known:
-            rec = {**known[key], "index": [int(j) for j in index]}
-        else:
-            rec = certify_cell(table, grid, index, random_probes=random_probes, seed=seed,
-                               extra_probes=extra_probes)
-            if known is not None:
-                known[key] = rec
-        cells.append(rec)
+    same cell of the same rows (refinement keeps the cells it did not split; a resumed build
+    those of its probe journal): reused, its index updated; the new records are added to it.
+
+    The cells still to probe go out in groups (:func:`probe_cells`): to ``pool`` when given
+    (a :class:`designer.sweeps.tables.build.Workers`: this process and the build's
+    workers), else one after another here. Each group's records are passed to ``take``
+    (the probe journal) and then to ``progress`` as they come in. A record depends only on
+    the table and the cell, so the entry is the same whoever probes which cell."""
+    indices = cell_indices(table.axes)
+    known = {} if known is None else known
+    settings = {"random_probes": random_probes, "seed": seed, "extra_probes": extra_probes}
+    todo = [index for index in indices if bounds_key(cell_bounds(table.axes, index))
+            not in known]
+
+    def took(records):
+        for rec in records:
+            known[bounds_key(rec["cell"])] = rec
+        if take is not None:
+            take(records)
         if progress is not None:
-            progress(n + 1)
+            progress(records)
+
+    if todo:
+        groups = _groups(todo, 1 if pool is None else pool.threads)
+        if pool is None:
+            for items in groups:
+                took([certify_cell(table, grid, index, **settings) for index in items])
+        else:
+            from designer.sweeps.tables.build import Job
+
+            const = (grid.digest(), table.rows, table.meta, grid.definition(), settings)
+            pool.run(Job(probe_cells, const,
+                         here=lambda items: [certify_cell(table, grid, index, **settings)
+                                             for index in items]),
+                     groups, took)
+    cells = []
+    for index in indices:
+        rec = known[bounds_key(cell_bounds(table.axes, index))]
+        cells.append({**rec, "index": [int(j) for j in index]})
     return totals(cells, random_probes=random_probes, seed=seed, extra_probes=extra_probes)
+
+
+#: Cells per task sent to a worker at most (each ~10-40 probes of ~1-3 ms): enough to pay
+#: for sending the table with each task, few enough that the journal and the progress line
+#: keep up and the work stays balanced.
+CELLS_PER_TASK = 8
+
+
+def _groups(todo, procs):
+    """The cells to probe in groups: one cell a group in one process (the journal after
+    each cell), else about four groups per process, at most CELLS_PER_TASK cells each."""
+    if procs <= 1:
+        size = 1
+    else:
+        size = min(CELLS_PER_TASK, max(1, -(-len(todo) // (4 * procs))))
+    return [todo[k:k + size] for k in range(0, len(todo), size)]
+
+
+#: A worker's last table (its key, the GainTable and its grid): a build sends the same
+#: table with each of a round's tasks; it is rebuilt once per round in each worker.
+_TABLE = [None, None, None]
+
+
+def probe_cells(key, rows, meta, grid_def, settings, items):
+    """A worker's task: the records of the cells ``items`` (indices) of the table of
+    ``rows`` and ``meta`` (:func:`certify_cell` with ``settings``); ``key`` names the table
+    (the grid's digest: the rows follow from it), so a worker builds it once."""
+    from designer.inputs.grid import grid_from_definition
+    from designer.sweeps.tables.gaintable import GainTable
+
+    if _TABLE[0] != key:
+        _TABLE[:] = [key, GainTable(rows, meta), grid_from_definition(grid_def)]
+    _, table, grid = _TABLE
+    return [certify_cell(table, grid, index, **settings) for index in items]
 
 
 def bounds_key(bounds):

@@ -123,6 +123,11 @@ def _other_side(grid, wanted, p, result, program):
     return other_columns(alt)
 
 
+def design_chunk(grid_def, items):
+    """:func:`run_chunk`, looked up when called: the rows task sent to workers by name."""
+    return run_chunk(grid_def, items)
+
+
 def run_chunks(grid_def, chunks):
     """:func:`run_chunk` of each chunk in turn (one Dask task): the rows of all of them."""
     return [row for items in chunks for row in run_chunk(grid_def, items)]
@@ -145,8 +150,20 @@ def claim(claims, slot):
 def pool_chunk(slot, grid_def, items):
     """A local pool worker's task: chunk ``slot`` unless the parent has claimed it; returns
     (this worker's pid, the rows or None)."""
-    rows = run_chunk(grid_def, items) if claim(_CLAIMS, slot) else None
-    return os.getpid(), rows
+    return pool_call(slot, run_chunk, grid_def, items)
+
+
+def pool_call(slot, fn, *args):
+    """A local pool worker's task of any kind (rows: :func:`run_chunk`; a table's probes:
+    :func:`designer.sweeps.tables.certify.probe_cells`): ``fn(*args)`` unless the parent has
+    claimed ``slot``; returns (this worker's pid, the results or None)."""
+    out = fn(*args) if claim(_CLAIMS, slot) else None
+    return os.getpid(), out
+
+
+def run_groups(fn, const, groups):
+    """One Dask task: ``fn(*const, items)`` of each group in turn, the results joined."""
+    return [r for items in groups for r in fn(*const, items)]
 
 
 def split(items, size=CHUNK):

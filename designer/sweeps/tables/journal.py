@@ -11,6 +11,7 @@ import os
 import sys
 import time
 
+from designer.files import write_atomic
 from designer.inputs.checks import ScenarioError
 
 
@@ -96,6 +97,93 @@ def read_journal(path, digest, *, columns=None, n_rows=None):
     return rows
 
 
+#: The schema named by a probe journal's first line.
+PROBES_SCHEMA = "designer.probes/1"
+#: The keys of a cell's certification record (designer.sweeps.tables.certify.certify_cell).
+_RECORD_KEYS = ("index", "cell", "certified", "probes", "extra_probes", "worst_tangency_error",
+                "tangency_error_range", "worst_overload_ratio", "reason", "axis_change")
+
+
+def probe_journal_path(journal):
+    """Where the probe records of a certified build are journalled, beside the first rows'
+    journal ``OUT.partial.jsonl``: ``OUT.partial.probes.jsonl``."""
+    stem = journal[:-len(".jsonl")] if journal.endswith(".jsonl") else journal
+    return f"{stem}.probes.jsonl"
+
+
+def probes_key(digest, settings):
+    """What a probe journal belongs to: the grid file's digest and every certify setting
+    (a record is valid only for the rows and probes they make)."""
+    return f"{digest} " + json.dumps(dict(sorted(settings.items())), sort_keys=True)
+
+
+class ProbeJournal:
+    """The cells' certification records of a build, journalled as each group of cells is
+    probed (``CHECKSUM JSON`` lines after a head naming :func:`probes_key`), so that a
+    resumed build flies only the probes of the cells it lacks.
+
+    With ``resume``, the records whose checksum holds are read (:attr:`records`, by the
+    cells' bounds) and kept; a journal of other settings or another grid is not trusted
+    (:attr:`discarded`) and is started again, like a missing one."""
+
+    def __init__(self, path, digest, settings, *, resume=False):
+        self.path = path
+        self.key = probes_key(digest, settings)
+        self.records = {}
+        self.discarded = False
+        if resume:
+            self.records, self.discarded = _read_probes(path, self.key)
+        head = json.dumps({"grid_digest": digest, "certify": dict(sorted(settings.items())),
+                           "schema": PROBES_SCHEMA}) + "\n"
+        write_atomic(path, head + "".join(journal_line(self.key, r)
+                                          for r in self.records.values()))
+        self.file = open(path, "a", encoding="utf-8")  # noqa: SIM115 - see close()
+
+    def add(self, records):
+        """Journal a group of cells' records in one write."""
+        self.file.write("".join(journal_line(self.key, r) for r in records))
+        self.file.flush()
+
+    def close(self):
+        self.file.close()
+
+
+def _read_probes(path, key):
+    """(records by the cells' bounds, whether a journal there was of another key)."""
+    from designer.sweeps.tables.certify import bounds_key
+
+    out = {}
+    if not os.path.exists(path):
+        return out, False
+    try:
+        with open(path, "rb") as fh:
+            lines = fh.read().split(b"\n")
+    except OSError as exc:
+        raise ScenarioError(f"--resume: cannot read {path} ({exc.strerror or exc})") from None
+    try:
+        head = json.loads(lines[0].decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+        return out, True
+    if not isinstance(head, dict) or head.get("schema") != PROBES_SCHEMA or probes_key(
+            head.get("grid_digest"), head.get("certify") or {}) != key:
+        return out, True
+    for raw in lines[1:]:
+        try:
+            check, _, text = raw.decode("utf-8").partition(" ")
+        except UnicodeDecodeError:
+            continue
+        if len(check) != 16 or _checksum(key, text) != check:
+            continue
+        try:
+            rec = json.loads(text)
+            if not isinstance(rec, dict) or tuple(rec) != _RECORD_KEYS:
+                continue
+            out.setdefault(bounds_key(rec["cell"]), rec)
+        except (json.JSONDecodeError, RecursionError, TypeError, ValueError, AttributeError):
+            continue
+    return out, False
+
+
 class TableLock:
     """An exclusive lock on a table's output (``OUT.lock``), so that two builds never write
     one table at once; the second is refused at once with a clear message.
@@ -170,6 +258,13 @@ class Progress:
                 tqdm = None
             if tqdm is not None:
                 self.bar = tqdm(total=total, initial=done, unit=unit, desc=desc, file=sys.stderr)
+
+    def grow(self, n):
+        """``n`` more to do than said at the start (a cell's extra probes)."""
+        self.total += n
+        if self.bar is not None:
+            self.bar.total = self.total
+            self.bar.refresh()
 
     def update(self, n):
         self.done += n

@@ -18,21 +18,30 @@ Each slab is a grid of its own (the axis at one value) designed by :func:`~desig
 ``--workers`` or ``--dask``, journalled in ``OUT.partial.<slab digest>.jsonl`` and resumed
 from it with ``--resume``. A row's bits depend only on its slab and chunk, the probes only on
 the rows and the seed, so the rounds and the table written are the same whatever the split
-and whether the build was interrupted (an interrupted build probes again on resume: probes
-are not journalled; the rows are).
+and whether the build was interrupted.
+
+The probes go to the same workers (:class:`~designer.sweeps.tables.build.Workers`: one pool
+or Dask client for the whole build), in groups of cells; each group's records are journalled
+in ``OUT.partial.probes.jsonl`` as they come in, under a head naming the grid file's digest
+and every certify setting, so that a resumed build flies only the cells it lacks (a record
+depends only on the rows and the seeded probes: the cell's bounds name it).
 """
 
 import dataclasses
-import math
 import sys
 
 from designer.inputs.grid import both_sides_offsets
 from designer.sweeps.tables.certify import (
+    FAIL_SCORE,
+    bounds_key,
+    cell_bounds,
+    cell_indices,
     certify,
     probe_score,
+    probes_of,
     refine_axis,
 )
-from designer.sweeps.tables.journal import Progress
+from designer.sweeps.tables.journal import ProbeJournal, Progress, probe_journal_path
 from designer.sweeps.tables.rows import columns_of, other_columns
 
 
@@ -43,7 +52,8 @@ def slab_journal(out_journal, slab):
     return f"{stem}.{slab.digest()}.jsonl"
 
 
-def build_certified(grid, *, build, settings, journal=None, progress=False):
+def build_certified(grid, *, build, settings, journal=None, progress=False, pool=None,
+                    resume=False):
     """The rows of ``grid`` designed, certified and refined (module notes).
 
     Parameters
@@ -56,9 +66,16 @@ def build_certified(grid, *, build, settings, journal=None, progress=False):
         random_probes, extra_probes, seed, max_rounds, max_breakpoints (the grid's
         [certify] table, :data:`designer.inputs.grid.CERTIFY_DEFAULTS`).
     journal : str, optional
-        The first rows' journal; the slabs' are beside it (:func:`slab_journal`).
+        The first rows' journal; the slabs' are beside it (:func:`slab_journal`), and the
+        probes' (:func:`~designer.sweeps.tables.journal.probe_journal_path`).
     progress : bool
-        A progress line for each round's probing.
+        A progress line for each round's probes.
+    pool : Workers, optional
+        The build's processes (:class:`designer.sweeps.tables.build.Workers`), which fly the
+        probes beside this one; without, they are flown here.
+    resume : bool
+        Keep the cells' records of the probe journal (when it is this grid's, with these
+        settings) instead of probing them again.
 
     Returns
     -------
@@ -71,33 +88,56 @@ def build_certified(grid, *, build, settings, journal=None, progress=False):
 
     journals = [journal] if journal else []
     rows = build(grid, journal)
+    probe_log = None
+    known = {}
+    if journal:
+        path = probe_journal_path(journal)
+        journals.append(path)
+        probe_log = ProbeJournal(path, grid.digest(), settings, resume=resume)
+        known = probe_log.records
+    try:
+        return _rounds(grid, rows, build, settings, journal, progress, pool, known,
+                       probe_log, journals, GainTable, metadata)
+    finally:
+        if probe_log is not None:
+            probe_log.close()
+
+
+def _rounds(grid, rows, build, settings, journal, progress, pool, known, probe_log, journals,
+            GainTable, metadata):  # noqa: N803 - the classes imported by the caller
+    """:func:`build_certified`'s rounds: probe, propose, design the slabs, again."""
     by_point = {_key(grid, r): r for r in rows}
     current = grid
-    known = {}
+    spans = {k: (v[-1] - v[0]) for k, v in grid.axes}
     added = {k: [] for k, _ in grid.axes}
     n_added, rows_added, rounds, log = 0, 0, 0, []
     probes = {k: settings[k] for k in ("random_probes", "seed", "extra_probes")}
     while True:
         rows = _ordered(current, by_point)
         table = GainTable(rows, metadata(current, rows))
-        n_cells = math.prod(max(len(v) - 1, 1) for _, v in current.axes)
-        bar = Progress(n_cells, 0, progress, unit="cell",
+        todo = [cell_bounds(table.axes, index) for index in cell_indices(table.axes)]
+        todo = [b for b in todo if bounds_key(b) not in known]
+        total = sum(probes_of(b, random_probes=probes["random_probes"]) for b in todo)
+        bar = Progress(total, 0, progress and bool(todo), unit="probe",
                        desc=f"certify round {rounds}" if rounds else "certify")
-        last = [0]
 
-        def tick(n, bar=bar, last=last):
-            bar.update(n - last[0])
-            last[0] = n
+        def tick(records, bar=bar):
+            extra = sum(r["extra_probes"] for r in records)
+            if extra:
+                bar.grow(extra)
+            bar.update(sum(probes_of(r["cell"], random_probes=probes["random_probes"],
+                                     extra=r["extra_probes"]) for r in records))
 
         try:
-            cert = certify(table, current, progress=tick, known=known, **probes)
+            cert = certify(table, current, progress=tick, known=known, pool=pool,
+                           take=None if probe_log is None else probe_log.add, **probes)
         finally:
             bar.close()
         failing = [c for c in cert["cells"].values() if not c["certified"]]
         budget = settings["max_breakpoints"] - n_added
         if not failing or rounds >= settings["max_rounds"] or budget <= 0:
             break
-        new = _proposals(current, failing, budget)
+        new = _proposals(current, failing, budget, spans)
         if not new:
             break
         rounds += 1
@@ -131,7 +171,9 @@ def build_certified(grid, *, build, settings, journal=None, progress=False):
         "source_grid_digest": grid.digest(),
         "log": log,
         "rule": ("a failing cell some probe could fly proposes the midpoint of its interval "
-                 "on the axis whose probe score changes most across it; worst cells first"),
+                 "on the axis whose probe score changes most across it, one none could fly "
+                 "on its longest axis relative to the grid's span; worst cells first, the "
+                 "cells no probe could fly last"),
     }
     return current, rows, cert, journals
 
@@ -154,22 +196,29 @@ def _ordered(grid, by_point):
     return out
 
 
-def _proposals(grid, failing, budget):
-    """{axis: [new values]} from the failing cells (module notes), at most ``budget``."""
+def _proposals(grid, failing, budget, spans):
+    """{axis: [new values]} from the failing cells (module notes), at most ``budget``.
+
+    A cell that some probe could fly splits along :func:`refine_axis`; one none could fly
+    (every probe unanswered: e.g. a corner row that did not design) along its longest axis
+    relative to the grid file's span of it (``spans``), so that refinement can still carve
+    the part that answers out of it; those go after the cells that flew."""
     scored = []
     for c in failing:
-        if not c["probes"]:  # no probe could even fly: a split would not help it
-            continue
-        axis = refine_axis(c)
+        if c["probes"]:
+            axis = refine_axis(c)
+            score = probe_score(c["worst_tangency_error"], c["worst_overload_ratio"] or 0.0)
+            blind = 0
+        else:
+            axis = longest_axis(c, spans)
+            score, blind = FAIL_SCORE, 1
         if axis is None:
             continue
-        worst = c["worst_tangency_error"]
-        score = probe_score(worst, c["worst_overload_ratio"] or 0.0)
         lo, hi = c["cell"][axis]
-        scored.append((-score, tuple(c["index"]), axis, 0.5 * (lo + hi)))
+        scored.append((blind, -score, tuple(c["index"]), axis, 0.5 * (lo + hi)))
     new = {}
     taken = 0
-    for _, _, axis, v in sorted(scored):
+    for _, _, _, axis, v in sorted(scored):
         if taken >= budget:
             break
         vals = new.setdefault(axis, [])
@@ -178,6 +227,18 @@ def _proposals(grid, failing, budget):
             taken += 1
     order = [k for k, _ in grid.axes]
     return {k: sorted(new[k]) for k in order if new.get(k)}
+
+
+def longest_axis(record, spans):
+    """The axis along which the cell of ``record`` is longest relative to ``spans`` (the
+    grid file's extent of each axis; the first in grid order on a tie); None when the cell
+    is a point."""
+    best, best_len = None, 0.0
+    for k, (a, b) in record["cell"].items():
+        span = spans.get(k) or 0.0
+        if b > a and span > 0 and (b - a) / span > best_len:
+            best, best_len = k, (b - a) / span
+    return best
 
 
 def _with_values(grid, new):
