@@ -145,13 +145,22 @@ def test_refinement_is_the_same_with_two_workers(refined, tmp_path):
     assert Path(f"{two}.meta.json").read_bytes() == Path(f"{one}.meta.json").read_bytes()
 
 
-def test_refinement_is_the_same_after_an_interruption(tmp_path):
-    from designer.sweeps.tables import chunks
+def test_refinement_is_the_same_after_an_interruption(tmp_path, monkeypatch):
+    from designer.sweeps.tables import certify, chunks
 
     grid = _tiny(tmp_path)
     one, cut = tmp_path / "one.csv", tmp_path / "cut.csv"
+    real_cell = certify.certify_cell
+    probed = []
+
+    def counted_cell(*a, **k):
+        probed.append(1)
+        return real_cell(*a, **k)
+
+    monkeypatch.setattr(certify, "certify_cell", counted_cell)
     lines = _table([grid, "--out", one, "--workers", "1", "--certify"])
     assert "refined in 2 rounds" in lines[-2]
+    all_cells = len(probed)
     ref = json.loads(Path(f"{one}.meta.json").read_text())["certification"]["refinement"]
     first, second = (entry["rows"] for entry in ref["log"])
 
@@ -176,8 +185,12 @@ def test_refinement_is_the_same_after_an_interruption(tmp_path):
         chunks.design = real
     assert not cut.exists()
     left = sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("cut.csv.partial"))
-    assert len(left) == 1 + 2  # the first rows' journal and one per slab begun
+    # the first rows' journal, one per slab begun, and the probes'
+    assert len(left) == 1 + 2 + 1 and "cut.csv.partial.probes.jsonl" in left
+    journalled = len(Path(f"{cut}.partial.probes.jsonl").read_text().splitlines()) - 1
+    assert 0 < journalled < all_cells  # the first two rounds' cells, not the last's
     calls.clear()
+    probed.clear()
 
     def counting(*a, **k):
         calls.append(1)
@@ -189,6 +202,7 @@ def test_refinement_is_the_same_after_an_interruption(tmp_path):
     finally:
         chunks.design = real
     assert len(calls) == second  # only the torn slab's rows (one chunk) designed again
+    assert len(probed) == all_cells - journalled  # only the cells not journalled probed
     assert cut.read_bytes() == one.read_bytes()
     assert Path(f"{cut}.meta.json").read_bytes() == Path(f"{one}.meta.json").read_bytes()
     assert not any(p.name.startswith("cut.csv.partial") for p in tmp_path.iterdir())
