@@ -2,9 +2,14 @@
 
     python benchmarks/bench_table_certify.py [--levels 2 3 4 5] [--max-rounds 6]
                                              [--max-breakpoints 10] [--lookups 2000]
+                                             [--workers 1 2] [--repeat 3]
 
 The refined table: examples/grid_small.toml built with ``--certify`` as the command does it
-(:func:`designer.sweeps.tables.refine.build_certified`, one process), the caps given here.
+(:func:`designer.sweeps.tables.refine.build_certified` on one
+:class:`~designer.sweeps.tables.build.Workers` for the whole build: its first rows, every
+round's probes and every slab), the caps given here, with each ``--workers`` count
+``--repeat`` times (the least and the median time printed, and whether the rows and the
+certification are those of the first count's build, bit for bit).
 The uniform tables: n values on each of its four axes (range 25-30 km, crossing 90-120 deg,
 bearing offset 0-2 deg, share 0.3-0.5), certified with the same probes and no refinement.
 For each: rows, cells, certified cells, the certified share of the domain's volume, the
@@ -21,7 +26,9 @@ Prints what it measured and ``uptime`` (the machine is shared); not a test.
 """
 
 import argparse
+import json
 import math
+import statistics
 import subprocess
 import sys
 import time
@@ -33,6 +40,7 @@ import bench_lookup  # noqa: E402
 
 from designer.inputs.grid import CERTIFY_DEFAULTS, Grid  # noqa: E402
 from designer.sweeps.tables import GainTable, build_table  # noqa: E402
+from designer.sweeps.tables.build import Workers  # noqa: E402
 from designer.sweeps.tables.certify import certify  # noqa: E402
 from designer.sweeps.tables.refine import build_certified  # noqa: E402
 from designer.sweeps.tables.writers import metadata  # noqa: E402
@@ -79,6 +87,8 @@ def main():
     ap.add_argument("--max-rounds", type=int, default=6)
     ap.add_argument("--max-breakpoints", type=int, default=10)
     ap.add_argument("--lookups", type=int, default=2000)
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     base = Grid.from_toml(SMALL)
     settings = {**CERTIFY_DEFAULTS, "max_rounds": args.max_rounds,
@@ -86,10 +96,27 @@ def main():
     probes = {k: settings[k] for k in ("random_probes", "seed", "extra_probes")}
     print("         table   rows  cells  certified  volume  build (s)  worst probe  "
           "worst peak/limit")
-    t0 = time.perf_counter()
-    g, rows, cert, _ = build_certified(
-        base, build=lambda gr, _path: build_table(gr, workers=1), settings=settings)
-    secs = time.perf_counter() - t0
+    first, times, same_bits = None, {}, {}
+    for n in args.workers:
+        times[n], same_bits[n] = [], True
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            with Workers(n) as pool:
+                g, rows, cert, _ = build_certified(
+                    base, build=lambda gr, _path, pool=pool: build_table(gr, pool=pool),
+                    settings=settings, pool=pool)
+            times[n].append(time.perf_counter() - t0)
+            same = json.dumps([rows, cert])
+            if first is None:
+                first = same
+            else:
+                same_bits[n] = same_bits[n] and same == first
+    for n, ts in times.items():
+        ts = sorted(ts)
+        print(f"    refined build, {n} worker{'s' if n > 1 else ''}: least {ts[0]:.2f} s, "
+              f"median {statistics.median(ts):.2f} s of {len(ts)} (the same bits as the first "
+              f"build: {'yes' if same_bits[n] else 'NO'}; {cert['probes']} probes)")
+    secs = min(times[args.workers[0]])
     meta = metadata(g, rows)
     meta["certification"] = cert
     refined = GainTable(rows, meta)
