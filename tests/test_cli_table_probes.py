@@ -192,7 +192,10 @@ def test_a_stopped_certified_build_resumes_to_the_same_bytes(reference, tmp_path
     assert len(probed) == all_cells - len(kept)  # only the cells the journal lacked
     assert out.read_bytes() == table
     assert Path(f"{out}.meta.json").read_bytes() == meta
-    assert not any(".partial" in p.name for p in out.parent.iterdir())
+    # no journal left (a SIGKILL inside an atomic write can leave its ``.tmp-`` file: a
+    # kill cannot be cleaned up after, and no build reads those)
+    assert not [p.name for p in out.parent.iterdir()
+                if ".partial" in p.name and not p.name.startswith(".tmp-")]
 
 
 TINY = (ROOT / "tests" / "test_crosscheck_tables_refine.py").read_text().split(
@@ -271,4 +274,5 @@ def test_a_cell_no_probe_could_fly_still_proposes_a_split():
     flown = _record({"range_m": [27500.0, 30000.0], "crossing_angle_deg": [105.0, 120.0],
                      "share": [0.3, 0.35]}, probes=5, worst=0.008, ratio=0.9,
                     change={"range_m": 0.0, "crossing_angle_deg": 0.0, "share": 0.7})
-    assert _proposals(Grid.from_toml(SMALL), [blind, flown], 1, spans) == {"share": [0.5 * (0.3 + 0.35)]}
+    assert _proposals(Grid.from_toml(SMALL), [blind, flown], 1, spans) == {
+        "share": [0.5 * (0.3 + 0.35)]}

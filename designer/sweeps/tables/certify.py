@@ -265,22 +265,27 @@ def _groups(todo, procs):
     return [todo[k:k + size] for k in range(0, len(todo), size)]
 
 
-#: A worker's last table (its key, the GainTable and its grid): a build sends the same
-#: table with each of a round's tasks; it is rebuilt once per round in each worker.
-_TABLE = [None, None, None]
+#: A worker's last table: (its key, the GainTable, its grid). A build sends the same table
+#: with each of a round's tasks; a worker builds it once a round.
+_CACHE = {}
 
 
 def probe_cells(key, rows, meta, grid_def, settings, items):
     """A worker's task: the records of the cells ``items`` (indices) of the table of
     ``rows`` and ``meta`` (:func:`certify_cell` with ``settings``); ``key`` names the table
-    (the grid's digest: the rows follow from it), so a worker builds it once."""
+    (the grid's digest: the rows follow from it), so a worker builds it once. A Dask
+    worker of several threads flies one task at a time (the rows' lock)."""
     from designer.inputs.grid import grid_from_definition
+    from designer.sweeps.tables.chunks import _LOCK
     from designer.sweeps.tables.gaintable import GainTable
 
-    if _TABLE[0] != key:
-        _TABLE[:] = [key, GainTable(rows, meta), grid_from_definition(grid_def)]
-    _, table, grid = _TABLE
-    return [certify_cell(table, grid, index, **settings) for index in items]
+    with _LOCK:
+        cached = _CACHE.get("table")
+        if cached is None or cached[0] != key:
+            cached = (key, GainTable(rows, meta), grid_from_definition(grid_def))
+            _CACHE["table"] = cached
+        _, table, grid = cached
+        return [certify_cell(table, grid, index, **settings) for index in items]
 
 
 def bounds_key(bounds):
