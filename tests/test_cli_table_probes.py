@@ -176,7 +176,7 @@ def test_a_stopped_certified_build_resumes_to_the_same_bytes(reference, tmp_path
     grid = Grid.from_toml(SMALL)
     settings = {**CERTIFY_DEFAULTS, **grid.certify}
     kept, _ = _read_probes(probe_journal_path(f"{out}.partial.jsonl"),
-                           probes_key(grid.digest(), settings))
+                           probes_key(grid.digest(), settings), certify.bounds_key)
     assert kept
     real, probed = certify.certify_cell, []
 
@@ -241,7 +241,7 @@ def test_probe_journal_keeps_only_lines_that_check(tmp_path):
     recs = [_record({"range_m": [25000.0, 27500.0 + k], "share": [0.3, 0.5]}, probes=3,
                     worst=0.001 * k, ratio=0.5, change={"range_m": 0.1, "share": 0.2})
             for k in range(3)]
-    log = ProbeJournal(path, "d" * 16, settings)
+    log = ProbeJournal(path, "d" * 16, settings, key=certify.bounds_key)
     log.add(recs[:2])
     log.add(recs[2:])
     log.close()
@@ -250,12 +250,13 @@ def test_probe_journal_keeps_only_lines_that_check(tmp_path):
     # the second record edited by hand, the last torn: both probed again
     edited = lines[2].replace('"probes": 3', '"probes": 4')
     Path(path).write_text(lines[0] + lines[1] + edited + lines[3][:40])
-    again = ProbeJournal(path, "d" * 16, settings, resume=True)
+    again = ProbeJournal(path, "d" * 16, settings, key=certify.bounds_key, resume=True)
     again.close()
     assert list(again.records.values()) == [recs[0]] and not again.discarded
     # the journal rewritten with the kept record only; other settings: not trusted
     assert len(Path(path).read_text().splitlines()) == 2
-    other = ProbeJournal(path, "d" * 16, {**settings, "seed": 1}, resume=True)
+    other = ProbeJournal(path, "d" * 16, {**settings, "seed": 1}, key=certify.bounds_key,
+                         resume=True)
     other.close()
     assert other.records == {} and other.discarded
 

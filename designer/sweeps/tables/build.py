@@ -16,29 +16,11 @@ from designer.files import write_atomic
 from designer.inputs.checks import ScenarioError
 from designer.sweeps import interrupts
 from designer.sweeps.tables import chunks, prestart
-from designer.sweeps.tables.chunks import CHUNK
+from designer.sweeps.tables.chunks import CHUNK, Job
 from designer.sweeps.tables.journal import Progress, journal_head, journal_line, read_journal
 from designer.sweeps.tables.rows import columns_of
 
 TABLE_SCHEMA = "designer.table/1"
-
-
-class Job:
-    """One batch of work for :class:`Workers`: ``fn(*const, items)`` -> a list of results for
-    each group ``items`` of ``todo``.
-
-    ``fn`` is a module-level function (a worker imports it by name); ``here`` is what this
-    process calls instead (the same computation, on objects it holds already, e.g. the
-    table it just built), ``fn`` itself when not given."""
-
-    def __init__(self, fn, const, *, here=None):
-        self.fn, self.const = fn, tuple(const)
-        self._here = here
-
-    def here(self, items):
-        if self._here is not None:
-            return self._here(items)
-        return self.fn(*self.const, items)
 
 
 class Workers:

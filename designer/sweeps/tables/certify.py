@@ -235,7 +235,7 @@ def certify(table, grid, *, random_probes=4, seed=0, extra_probes=0, progress=No
             for items in groups:
                 took([certify_cell(table, grid, index, **settings) for index in items])
         else:
-            from designer.sweeps.tables.build import Job
+            from designer.sweeps.tables.chunks import Job
 
             const = (grid.digest(), table.rows, table.meta, grid.definition(), settings)
             pool.run(Job(probe_cells, const,

@@ -36,6 +36,24 @@ _LOCK = threading.Lock()
 _CLAIMS = None
 
 
+class Job:
+    """One batch of work for :class:`designer.sweeps.tables.build.Workers`:
+    ``fn(*const, items)`` -> a list of results, for each group ``items`` of its ``todo``.
+
+    ``fn`` is a module-level function (a worker imports it by name); ``here`` is what this
+    process calls instead (the same computation, on objects it holds already, e.g. the
+    table it just built), ``fn`` itself when not given."""
+
+    def __init__(self, fn, const, *, here=None):
+        self.fn, self.const = fn, tuple(const)
+        self._here = here
+
+    def here(self, items):
+        if self._here is not None:
+            return self._here(items)
+        return self.fn(*self.const, items)
+
+
 def init_worker(parent_pid=None, claims=None, *, set_up=True):
     """Process-pool initializer: one BLAS thread, one solver built once per process; the
     worker dies with its parent and leaves Ctrl-C to it (:func:`interrupts.worker_setup`).

@@ -124,15 +124,16 @@ class ProbeJournal:
 
     With ``resume``, the records whose checksum holds are read (:attr:`records`, by the
     cells' bounds) and kept; a journal of other settings or another grid is not trusted
-    (:attr:`discarded`) and is started again, like a missing one."""
+    (:attr:`discarded`) and is started again, like a missing one. ``key`` names a record's
+    cell (:func:`designer.sweeps.tables.certify.bounds_key` of its ``cell``)."""
 
-    def __init__(self, path, digest, settings, *, resume=False):
+    def __init__(self, path, digest, settings, *, key, resume=False):
         self.path = path
         self.key = probes_key(digest, settings)
         self.records = {}
         self.discarded = False
         if resume:
-            self.records, self.discarded = _read_probes(path, self.key)
+            self.records, self.discarded = _read_probes(path, self.key, key)
         head = json.dumps({"grid_digest": digest, "certify": dict(sorted(settings.items())),
                            "schema": PROBES_SCHEMA}) + "\n"
         write_atomic(path, head + "".join(journal_line(self.key, r)
@@ -148,10 +149,9 @@ class ProbeJournal:
         self.file.close()
 
 
-def _read_probes(path, key):
-    """(records by the cells' bounds, whether a journal there was of another key)."""
-    from designer.sweeps.tables.certify import bounds_key
-
+def _read_probes(path, key, cell_key):
+    """(records by ``cell_key`` of their cells' bounds, whether a journal there was of
+    another key)."""
     out = {}
     if not os.path.exists(path):
         return out, False
@@ -178,7 +178,7 @@ def _read_probes(path, key):
             rec = json.loads(text)
             if not isinstance(rec, dict) or tuple(rec) != _RECORD_KEYS:
                 continue
-            out.setdefault(bounds_key(rec["cell"]), rec)
+            out.setdefault(cell_key(rec["cell"]), rec)
         except (json.JSONDecodeError, RecursionError, TypeError, ValueError, AttributeError):
             continue
     return out, False

@@ -93,7 +93,7 @@ def build_certified(grid, *, build, settings, journal=None, progress=False, pool
     if journal:
         path = probe_journal_path(journal)
         journals.append(path)
-        probe_log = ProbeJournal(path, grid.digest(), settings, resume=resume)
+        probe_log = ProbeJournal(path, grid.digest(), settings, key=bounds_key, resume=resume)
         known = probe_log.records
     try:
         return _rounds(grid, rows, build, settings, journal, progress, pool, known,
