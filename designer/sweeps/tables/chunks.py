@@ -36,6 +36,24 @@ _LOCK = threading.Lock()
 _CLAIMS = None
 
 
+class Job:
+    """One batch of work for :class:`designer.sweeps.tables.build.Workers`:
+    ``fn(*const, items)`` -> a list of results, for each group ``items`` of its ``todo``.
+
+    ``fn`` is a module-level function (a worker imports it by name); ``here`` is what this
+    process calls instead (the same computation, on objects it holds already, e.g. the
+    table it just built), ``fn`` itself when not given."""
+
+    def __init__(self, fn, const, *, here=None):
+        self.fn, self.const = fn, tuple(const)
+        self._here = here
+
+    def here(self, items):
+        if self._here is not None:
+            return self._here(items)
+        return self.fn(*self.const, items)
+
+
 def init_worker(parent_pid=None, claims=None, *, set_up=True):
     """Process-pool initializer: one BLAS thread, one solver built once per process; the
     worker dies with its parent and leaves Ctrl-C to it (:func:`interrupts.worker_setup`).
@@ -123,6 +141,11 @@ def _other_side(grid, wanted, p, result, program):
     return other_columns(alt)
 
 
+def design_chunk(grid_def, items):
+    """:func:`run_chunk`, looked up when called: the rows task sent to workers by name."""
+    return run_chunk(grid_def, items)
+
+
 def run_chunks(grid_def, chunks):
     """:func:`run_chunk` of each chunk in turn (one Dask task): the rows of all of them."""
     return [row for items in chunks for row in run_chunk(grid_def, items)]
@@ -145,8 +168,20 @@ def claim(claims, slot):
 def pool_chunk(slot, grid_def, items):
     """A local pool worker's task: chunk ``slot`` unless the parent has claimed it; returns
     (this worker's pid, the rows or None)."""
-    rows = run_chunk(grid_def, items) if claim(_CLAIMS, slot) else None
-    return os.getpid(), rows
+    return pool_call(slot, run_chunk, grid_def, items)
+
+
+def pool_call(slot, fn, *args):
+    """A local pool worker's task of any kind (rows: :func:`run_chunk`; a table's probes:
+    :func:`designer.sweeps.tables.certify.probe_cells`): ``fn(*args)`` unless the parent has
+    claimed ``slot``; returns (this worker's pid, the results or None)."""
+    out = fn(*args) if claim(_CLAIMS, slot) else None
+    return os.getpid(), out
+
+
+def run_groups(fn, const, groups):
+    """One Dask task: ``fn(*const, items)`` of each group in turn, the results joined."""
+    return [r for items in groups for r in fn(*const, items)]
 
 
 def split(items, size=CHUNK):
