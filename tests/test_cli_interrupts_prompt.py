@@ -18,8 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
-
-from tests.processes import children, left_after
+from processes import children, left_after  # tests/processes.py (conftest.py: on the path)
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Exit within this long of the signal (s): see the module notes.
