@@ -14,13 +14,23 @@ import argparse
 import os
 import sys
 
-from designer.cli import design, export, feasibility, lookup, plot, report, table, validate
+from designer.cli import (
+    design,
+    dispersion,
+    export,
+    feasibility,
+    lookup,
+    plot,
+    report,
+    table,
+    validate,
+)
 from designer.files import OutputError
 from designer.inputs.checks import ScenarioError
 from designer.version import __version__
 
 #: The commands, in the order ``designer --help`` lists them.
-COMMANDS = (design, feasibility, table, lookup, validate, export, plot, report)
+COMMANDS = (design, feasibility, table, lookup, validate, export, plot, report, dispersion)
 
 
 #: A pending interrupt of ``designer design`` ends the process after this long at most

@@ -243,6 +243,8 @@ class Scenario:
     name: str = "scenario"
     allocation: Allocation = field(default_factory=Allocation)
     design: DesignSettings = field(default_factory=DesignSettings)
+    #: The errors of real flight ([uncertainty], designer.inputs.uncertainty), if declared.
+    uncertainty: object = None
 
     @property
     def dimension(self):
@@ -259,6 +261,9 @@ class Scenario:
         """Validate a parsed TOML document."""
         if not isinstance(data, dict):
             raise ScenarioError("scenario: must be a TOML table")
+        from designer.inputs import uncertainty  # [uncertainty] and its [[uav]] keys
+
+        data, errors = uncertainty.split(data)
         no_unknown(data, TOP_KEYS, "")
         name = string(data, "name", "", default=default_name)
         uavs = data.get("uav")
@@ -303,6 +308,7 @@ class Scenario:
             name=name,
             allocation=parse_allocation(table(data, "allocation", ""), fleet=fleet),
             design=parse_design(design),
+            uncertainty=errors,
         )
 
     @classmethod

@@ -1,0 +1,154 @@
+"""``designer dispersion SCENARIO --runs N [--seed S] --out FILE.json``: a design flown under
+the errors of real flight (docs/dispersion.md; CONTRACT.md section 8).
+
+Exit codes: 0 the campaign was flown and written (and, with ``[design] loss_probability``,
+its upper 95 % bound is within it); 1 the design to fly failed (the file still written,
+``success: false`` and the reason), or its loss bound exceeds the declared loss probability;
+2 bad input or usage (nothing written); 130 interrupted (nothing written: the file is
+written once, atomically, at the end).
+"""
+
+import sys
+
+from designer.inputs.checks import ScenarioError
+
+NAME = "dispersion"
+MAX_RUNS = 100_000_000
+
+
+def run(args):
+    from designer.cli.table import check_address
+    from designer.files import check_output_file, check_output_folder, dumps, write_atomic
+    from designer.inputs.scenario import Scenario
+    from designer.inputs.uncertainty import from_file
+    from designer.sweeps import interrupts
+
+    scenario = Scenario.from_toml(args.scenario)
+    names = [u.name for u in scenario.uavs]
+    unc = scenario.uncertainty
+    if args.uncertainty is not None:
+        unc = from_file(args.uncertainty, names)
+    if not 1 <= args.runs <= MAX_RUNS:
+        raise ScenarioError(f"--runs: must be in [1, {MAX_RUNS}], got {args.runs}")
+    if args.seed < 0:
+        raise ScenarioError(f"--seed: must be >= 0, got {args.seed}")
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError(f"--workers: must be >= 1, got {args.workers}")
+    if args.dask is not None:
+        check_address(args.dask)
+    inputs = tuple(p for p in (args.scenario, args.result, args.uncertainty) if p)
+    check_output_file(args.out, suffixes=(".json",), inputs=inputs)
+    if args.figures is not None:
+        check_output_folder(args.figures, option="--figures")
+    result = _result(args, scenario, names)
+    out = _fly(args, scenario, result, unc)
+    text = dumps(out[0])
+    with interrupts.final():
+        write_atomic(args.out, text)
+        if args.figures is not None and out[1] is not None:
+            from designer.output.dispersion_plots import write_figures
+
+            write_figures(out[0], out[1], out[2], args.figures)
+        if not args.quiet:
+            for line in summary_lines(out[0]):
+                print(line)
+            print(f"dispersion written to {args.out}")
+    return exit_code(out[0], unc)
+
+
+def exit_code(data, unc):
+    if not data.get("success", True):
+        return 1
+    p = unc.loss_probability
+    if p is not None and data["loss_probability"]["high"] > p:
+        return 1
+    return 0
+
+
+def _result(args, scenario, names):
+    """The design to fly: read with ``--result`` (its UAVs must be the scenario's), else
+    designed now (a robust design when the scenario asks for one)."""
+    if args.result is not None:
+        from designer.gains.loading import load_result
+
+        result = load_result(args.result)
+        got = [u.name for u in result.uavs]
+        if got != names:
+            raise ScenarioError(f"--result: its UAVs {got} are not the scenario's {names}")
+        return result
+    from designer.sweeps.rules import design
+
+    if scenario.uncertainty is not None and scenario.uncertainty.loss_probability is not None:
+        from designer.sweeps.dispersion.robust import robust_design
+
+        return robust_design(scenario, workers=_workers(args), progress=_progress(args))
+    return design(scenario, exact_needs=True)
+
+
+def _workers(args):
+    return args.workers if args.workers is not None else 1
+
+
+def _progress(args):
+    return not args.quiet and sys.stderr.isatty()
+
+
+def _fly(args, scenario, result, unc):
+    from designer.sweeps.dispersion.campaign import SCHEMA, dispersion
+
+    if not result.success:
+        why = f"the design to fly failed: {result.message}"
+        return ({"schema": SCHEMA, "name": scenario.name, "runs": 0, "seed": args.seed,
+                 "success": False, "message": why}, None, None)
+    data, fan, ratio = dispersion(result, unc, runs=args.runs, seed=args.seed,
+                                  workers=_workers(args), dask_address=args.dask,
+                                  progress=_progress(args))
+    data["success"] = True
+    data["message"] = "flown"
+    if unc.zero:
+        data["message"] = "flown with every error zero: each run is the nominal flight"
+    return data, fan, ratio
+
+
+def summary_lines(d):
+    if not d.get("success", True):
+        return [f"dispersion of {d['name']}: {d['message']}"]
+    lp = d["loss_probability"]
+    lines = [f"dispersion of {d['name']}: {d['runs']} runs (seed {d['seed']}), law ended on "
+             f"range; loss of separation {100 * lp['estimate']:.2f}% "
+             f"(95% CI {100 * lp['low']:.2f}-{100 * lp['high']:.2f}%), worst separation / "
+             f"required {d['worst_separation_ratio']:.4f}"]
+    for p in d["pairs"]:
+        q = p["separation_ratio_quantiles"]
+        lines.append(f"  pair {'-'.join(p['uavs'])}: loss {100 * p['loss_probability']['estimate']:.2f}%"
+                     f", ratio 0.1% {q['0.001']:.4f}  1% {q['0.01']:.4f}  median {q['0.5']:.4f}"
+                     f"  worst {p['worst_separation_ratio']:.4f}")
+    for n, pk in d["peak_overload_g"].items():
+        lines.append(f"  UAV {n}: peak overload median {pk['0.5']:.3f} g, 99% {pk['0.99']:.3f} g, "
+                     f"max {pk['max']:.3f} g (limit {pk['limit']:g} g)")
+    return lines
+
+
+def register(sub):
+    p = sub.add_parser(NAME, help="fly a design N times under the errors of real flight "
+                                  "(Monte Carlo; docs/dispersion.md)")
+    p.add_argument("scenario", help="scenario file (TOML, with an [uncertainty] table)")
+    p.add_argument("--runs", type=int, default=1000, help="runs to fly (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    p.add_argument("--out", required=True, metavar="FILE.json",
+                   help="the dispersion file (schema designer.dispersion/1, written atomically)")
+    p.add_argument("--result", metavar="RESULT.json",
+                   help="fly this result's gains instead of designing the scenario")
+    p.add_argument("--uncertainty", metavar="FILE.toml",
+                   help="read the [uncertainty] table from this file instead of the scenario")
+    p.add_argument("--workers", type=int,
+                   help="processes flying chunks of runs (default 1; the file is the same "
+                        "whatever the split)")
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="fly the chunks on a running Dask scheduler at [tcp://]HOST:PORT")
+    p.add_argument("--figures", metavar="DIR",
+                   help="also write the figures (separation-ratio histogram, fan of paths, "
+                        "loss against margin) into DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress and no summary")
+    p.set_defaults(func=run)
+
