@@ -120,7 +120,8 @@ def summary_lines(d):
              f"required {d['worst_separation_ratio']:.4f}"]
     for p in d["pairs"]:
         q = p["separation_ratio_quantiles"]
-        lines.append(f"  pair {'-'.join(p['uavs'])}: loss {100 * p['loss_probability']['estimate']:.2f}%"
+        loss = 100 * p["loss_probability"]["estimate"]
+        lines.append(f"  pair {'-'.join(p['uavs'])}: loss {loss:.2f}%"
                      f", ratio 0.1% {q['0.001']:.4f}  1% {q['0.01']:.4f}  median {q['0.5']:.4f}"
                      f"  worst {p['worst_separation_ratio']:.4f}")
     for n, pk in d["peak_overload_g"].items():

@@ -28,8 +28,9 @@ import numpy as np
 
 from models.law import G0, OffsetGains, OffsetLaw, sight_rate
 
-#: The largest integration step (s); a guidance update longer than it is split evenly.
-MAX_STEP_S = 0.01
+#: The largest integration step (s): the step is the guidance update (default 0.01 s), or an
+#: even part of it no longer than this.
+MAX_STEP_S = 0.05
 PRESTART, LAW1, HELD1, LAW2, HELD2 = range(5)
 #: A law counted as ended on range when its end came this much before t_reach (s).
 EARLY_S = 1e-3
@@ -64,6 +65,14 @@ class UavPlan:
     law2: Leg | None = None
     target: np.ndarray | None = None
     cooperative: bool = True
+
+
+def _dot(a, b):
+    """a . b over the first axis (the dimension: 2 or 3 rows), row by row."""
+    out = a[0] * b[0]
+    for k in range(1, a.shape[0]):
+        out += a[k] * b[k]
+    return out
 
 
 def _wrap(z):
@@ -191,7 +200,7 @@ def _rates(c, t, x, psi, idx):
                     basis=(e1, e2))
     xm = x + c.bias[:, idx] + c.white[:, idx]
     d = law.aim_point + w * tau - xm
-    d1, d2 = np.sum(d * e1, axis=0), np.sum(d * e2, axis=0)
+    d1, d2 = _dot(d, e1), _dot(d, e2)
     ref = c.theta_ref[idx]
     geo = ref + _wrap(np.arctan2(d2, d1) - ref)
     theta = geo + c.los_bias[idx] + c.white_los[idx]
@@ -205,12 +214,21 @@ def _rates(c, t, x, psi, idx):
     v_air = np.where(lawing, v_air, c.v_hold[:, idx])
     v = (1.0 + eps) * v_air + c.wind[:, idx]
     dd = w - v
-    theta_dot = sight_rate(d1, d2, np.sum(dd * e1, axis=0), np.sum(dd * e2, axis=0))
+    theta_dot = sight_rate(d1, d2, _dot(dd, e1), _dot(dd, e2))
     psi_dot = np.where(lagged, psi_l, law.heading_rate(theta_dot, tau))
     psi_dot = np.where(lawing, psi_dot, 0.0)
     n = (1.0 + eps) * V * np.abs(psi_dot) / G0
     g = np.where(lawing, np.hypot(d1, d2) - act["end_radius"][idx], np.inf)
     return v, psi_dot, n, g, geo, v_air
+
+
+def _gap(c, t, x):
+    """The measured range to the aim point less the end radius (inf: not flying a law)."""
+    act = c.active
+    lawing = (c.mode == LAW1) | (c.mode == LAW2)
+    d = act["a"] + act["w"] * (t - c.t_law0) - (x + c.bias + c.white)
+    d1, d2 = _dot(d, act["e1"]), _dot(d, act["e2"])
+    return np.where(lawing, np.hypot(d1, d2) - act["end_radius"], np.inf)
 
 
 def _rk4(c, t, x, psi, h, idx, k1=None):
@@ -297,8 +315,8 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
     sub = max(1, int(np.ceil(update_s / max_step_s - 1e-9)))
     dt = update_s / sub
     pairs = [(i, j) for i in range(U) for j in range(i + 1, U)]
-    I = np.array([p[0] for p in pairs], dtype=int)
-    J = np.array([p[1] for p in pairs], dtype=int)
+    ii = np.array([p[0] for p in pairs], dtype=int)
+    jj = np.array([p[1] for p in pairs], dtype=int)
     noisy = bool(np.any(c.pos_sigma > 0) or np.any(c.los_sigma > 0))
     x, psi = c.x, c.psi
     t = 0.0
@@ -311,15 +329,17 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
     allidx = np.arange(M)
     step = 0
 
-    def sep_update(x_, v_, t_):
+    def sep_update(x_, v_, t_, h=None):
+        h = dt if h is None else h
         X = x_.reshape(dim, U, R)
         Vv = v_.reshape(dim, U, R)
-        r = X[:, I] - X[:, J]
-        u = Vv[:, I] - Vv[:, J]
-        dist = np.sqrt(np.sum(r * r, axis=0))
-        uu = np.sum(u * u, axis=0)
-        ts = np.clip(-np.sum(r * u, axis=0) / np.maximum(uu, 1e-300), 0.0, dt)
-        near = np.sqrt(np.sum((r + u * ts) ** 2, axis=0))
+        r = X[:, ii] - X[:, jj]
+        u = Vv[:, ii] - Vv[:, jj]
+        dist = np.sqrt(_dot(r, r))
+        uu = _dot(u, u)
+        ts = np.clip(-_dot(r, u) / np.maximum(uu, 1e-300), 0.0, h)
+        rn = r + u * ts
+        near = np.sqrt(_dot(rn, rn))
         cand = np.minimum(dist, near)
         tc = np.where(near < dist, t_ + ts, t_)
         better = cand < best
@@ -327,9 +347,10 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
         t_best[better] = tc[better]
         if c.target is not None:
             rt = x_ - c.target
-            vv = np.sum(v_ * v_, axis=0)
-            tt = np.clip(-np.sum(rt * v_, axis=0) / np.maximum(vv, 1e-300), 0.0, dt)
-            m = np.sqrt(np.sum((rt + v_ * tt) ** 2, axis=0))
+            vv = _dot(v_, v_)
+            tt = np.clip(-_dot(rt, v_) / np.maximum(vv, 1e-300), 0.0, h)
+            rm = rt + v_ * tt
+            m = np.sqrt(_dot(rm, rm))
             np.fmin(c.miss, m, out=c.miss)
 
     while True:
@@ -351,6 +372,17 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
         ph = (c.mode == LAW2).astype(int)
         c.peak[ph[sel], allidx[sel]] = np.maximum(c.peak[ph[sel], allidx[sel]], n1[sel])
         c.theta_ref = np.where(sel, geo, c.theta_ref)
+        if not np.any(sel):  # every UAV straight: coast (whole steps) to the next event
+            k = int(np.floor((np.min(te) - t) / dt + 1e-9)) if np.isfinite(np.min(te)) else 0
+            if k > 1:
+                sep_update(x, v1, t, k * dt)
+                if keep_paths:
+                    kept.append(x.reshape(dim, U, R)[:, :, :keep_paths].copy())
+                    kept_t.append(t)
+                x = x + v1 * (k * dt)
+                t += k * dt
+                step += k
+                continue
         sep_update(x, v1, t)
         if keep_paths and step % every == 0:
             kept.append(x.reshape(dim, U, R)[:, :, :keep_paths].copy())
@@ -358,7 +390,7 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
         xn, pn = _rk4(c, t, x, psi, dt, slice(None), k1=(v1, p1))
         # events inside the step: on the clock, or the law's end on range
         s = np.where(te < t + dt, (te - t) / dt, np.inf)
-        g_new = _rates(c, t + dt, xn, pn, slice(None))[3]
+        g_new = _gap(c, t + dt, xn)
         hit = np.isfinite(g1) & (g_new <= 0.0)
         with np.errstate(invalid="ignore"):
             gap = np.where(hit, g1 - g_new, 1.0)
@@ -380,7 +412,7 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
     sep_update(x, v_end, t)
     # straight tails in closed form
     X, Vv = x.reshape(dim, U, R), v_end.reshape(dim, U, R)
-    r, u = X[:, I] - X[:, J], Vv[:, I] - Vv[:, J]
+    r, u = X[:, ii] - X[:, jj], Vv[:, ii] - Vv[:, jj]
     ts = np.maximum(0.0, -np.sum(r * u, axis=0) / np.maximum(np.sum(u * u, axis=0), 1e-300))
     tail = np.sqrt(np.sum((r + u * ts) ** 2, axis=0))
     better = tail < best
