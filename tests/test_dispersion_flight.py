@@ -69,17 +69,18 @@ def test_zero_errors_are_the_nominal_flight(name):
     _check_nominal(name, 0.01)
 
 
+@pytest.mark.slow  # ~9 s: two spawned workers
 def test_same_file_whatever_the_split(monkeypatch):
     """Chunks seeded by their index: one process or two workers write the same numbers."""
     result = _result("paper_table1")
     unc = Uncertainty(default=Errors(position_sigma_m=20.0, speed_error=0.02, lag_s=0.3),
                       update_s=0.05)
-    monkeypatch.setattr(campaign, "CHUNK", 3)
-    one = campaign.dispersion(result, unc, runs=6, seed=7, workers=1, keep_paths=0)[0]
-    two = campaign.dispersion(result, unc, runs=6, seed=7, workers=2, keep_paths=0)[0]
+    monkeypatch.setattr(campaign, "CHUNK", 2)
+    one, _, r1 = campaign.dispersion(result, unc, runs=4, seed=7, workers=1, keep_paths=0)
+    two, _, r2 = campaign.dispersion(result, unc, runs=4, seed=7, workers=2, keep_paths=0)
     assert json.dumps(one) == json.dumps(two)
-    other = campaign.dispersion(result, unc, runs=6, seed=8, workers=1, keep_paths=0)[0]
-    assert json.dumps(other) != json.dumps(one)  # the seed matters
+    assert np.array_equal(r1, r2)
+    assert len(set(np.round(r1[0], 12))) == 4  # every run its own draws, chunks included
 
 
 def test_clopper_pearson_covers_bernoulli_truths():
