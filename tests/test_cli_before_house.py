@@ -19,6 +19,7 @@ Issue 19 added two things to every design result, checked here and then set asid
 top-level ``kind`` ("pair" for these planar pairs), and the verdicts of the validation stored
 as they were found (``tangency_ok``, ``overload_ok``, ``tangency_uncertainty``): ``passed`` is
 their conjunction, and the uncertainty is a flight's accuracy, well below the band's width.
+Issue 21 added ``law_end`` ("range": the law's end as flown), checked and set aside the same way.
 """
 
 import csv
@@ -78,6 +79,7 @@ def same(new, old, where=""):
 def without_issue19_keys(new):
     """``new`` without the keys issue 19 added, after checking them (module notes)."""
     assert new.pop("kind") == "pair"
+    assert new.pop("law_end") == "range"  # issue 21: the law's end every flight assumes
     v = new["validation"]
     ok, over, unc = v.pop("tangency_ok"), v.pop("overload_ok"), v.pop("tangency_uncertainty")
     assert v["passed"] is (ok and over) and 0.0 <= unc < 1e-4

@@ -120,6 +120,12 @@ class FleetResult(Codec):
     validation_message: str = entry("", key="validation.message")
     #: Phase 2 and arrivals, when UAVs have targets.
     mission: Mission | None = entry(None, write=IF_SET)
+    #: The law's end as flown (CONTRACT.md section 8): "range", t_reach as the backstop.
+    law_end_key: str = computed("law_end", "law_end",
+                                doc="the law ends on range to the aim point, t_reach the backstop")
+    #: A robust design's aim margin and the dispersion that chose it (docs/dispersion.md).
+    margin: dict | None = entry(None, write=IF_SET, form=codec.Raw({"type": "object"}))
+    dispersion: dict | None = entry(None, write=IF_SET, form=codec.Raw({"type": "object"}))
     success_key: bool = computed("success", "success", value_type=bool)
     status: Status = entry()
     message: str = entry(missing="")
@@ -129,6 +135,9 @@ class FleetResult(Codec):
 
     schema = SCHEMA_FLEET
     kind = Kind.FLEET
+
+    #: The law's end every flight of this result assumes (docs/law.md, "The law's end").
+    law_end = "range"
 
     @property
     def success(self):

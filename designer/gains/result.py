@@ -404,6 +404,12 @@ class DesignResult(Codec):
                                form=codec.Listed(codec.Record(PassRecord)))
     whole_flight: WholeFlightRecord | None = entry(None, write=IF_SET)
     mission: Mission | None = entry(None, write=IF_SET)
+    #: The law's end as flown (CONTRACT.md section 8): "range", t_reach as the backstop.
+    law_end_key: str = computed("law_end", "law_end",
+                                doc="the law ends on range to the aim point, t_reach the backstop")
+    #: A robust design's aim margin and the dispersion that chose it (docs/dispersion.md).
+    margin: dict | None = entry(None, write=IF_SET, form=codec.Raw({"type": "object"}))
+    dispersion: dict | None = entry(None, write=IF_SET, form=codec.Raw({"type": "object"}))
     success_key: bool = computed("success", "success", value_type=bool)
     status: Status = entry()
     message: str = entry(missing="")
@@ -411,6 +417,9 @@ class DesignResult(Codec):
                                       value_type=bool, doc="true: wall-clock times written null")
     timings: dict = field(default_factory=dict, repr=False, compare=False)
     warm: WarmStart | None = field(default=None, repr=False, compare=False)
+
+    #: The law's end every flight of this result assumes (docs/law.md, "The law's end").
+    law_end = "range"
 
     @property
     def success(self):
