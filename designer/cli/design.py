@@ -19,7 +19,12 @@ def run(args):
         scenario = replace(scenario, uavs=tuple(replace(u, target_m=None)
                                                 for u in scenario.uavs))
     check_output_file(args.out, suffixes=(".json",), inputs=(args.scenario,))
-    result = design(scenario, exact_needs=True, validate=args.validate)
+    if scenario.uncertainty is not None and scenario.uncertainty.loss_probability is not None:
+        from designer.sweeps.dispersion.robust import robust_design  # [design] loss_probability
+
+        result = robust_design(scenario)
+    else:
+        result = design(scenario, exact_needs=True, validate=args.validate)
     interrupts.check()
     text = dumps(result.to_dict(reproducible=args.reproducible))
     emit(args, text, [summary(result)])

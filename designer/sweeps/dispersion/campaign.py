@@ -77,8 +77,15 @@ def chunks_of(runs):
     return out
 
 
-def fly_campaign(job, runs, *, workers=1, dask_address=None, progress=False, keep_paths=0):
-    """Every chunk of ``runs`` runs flown; the chunks' answers in chunk order."""
+class Stop(Exception):
+    """Raised by a campaign's ``stop`` test: enough is known (a sequential decision)."""
+
+
+def fly_campaign(job, runs, *, workers=1, dask_address=None, progress=False, keep_paths=0,
+                 stop=None):
+    """Every chunk of ``runs`` runs flown; the chunks' answers in chunk order. ``stop``
+    (callable on the answers so far) ends the campaign early when it returns True: then the
+    answers are those of the chunks flown (the robust design's early rejection)."""
     todo = chunks_of(runs)
     bar = _bar(runs, progress)
     got = {}
@@ -87,6 +94,8 @@ def fly_campaign(job, runs, *, workers=1, dask_address=None, progress=False, kee
         got[ans["k"]] = ans
         if bar is not None:
             bar.update(ans["min_sep"].shape[1])
+        if stop is not None and stop(got):
+            raise Stop
 
     try:
         if dask_address is not None:
@@ -99,6 +108,8 @@ def fly_campaign(job, runs, *, workers=1, dask_address=None, progress=False, kee
                 interrupts.check()
         else:
             _run_local(workers, job, todo, take, keep_paths)
+    except Stop:
+        return [got[k] for k in sorted(got)]
     finally:
         if bar is not None:
             bar.close()
