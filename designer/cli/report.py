@@ -29,7 +29,12 @@ def run(args):
         entry = os.path.join(args.out, name)
         if os.path.isfile(entry) and os.path.samefile(entry, args.scenario):
             raise OutputError(f"--out: {entry!r} is the scenario file; it would be overwritten")
-    result = design(scenario, exact_needs=True)
+    if scenario.uncertainty is not None and scenario.uncertainty.loss_probability is not None:
+        from designer.sweeps.dispersion.robust import robust_design  # [design] loss_probability
+
+        result = robust_design(scenario)
+    else:
+        result = design(scenario, exact_needs=True)
     interrupts.check()
     if scenario.is_fleet:  # the fleet's tables and figures (docs/fleets.md)
         from designer.output import fleet_report as chosen

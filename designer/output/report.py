@@ -250,6 +250,9 @@ def render(result: DesignResult, figures, *, scenario=None):
     h += _allocation_section(result)
     h += ["<h2>Gains and figures of merit</h2>"]
     h += _phase1_section(result) + _phase2_section(result) + _mission_section(result)
+    from designer.output.dispersion_report import section  # a robust design's dispersion
+
+    h += section(result)
     h += figures_section(figures)
     h.append("<p><a href=\"result.json\">result.json</a> holds every number of this page.</p>")
     h.append("</body></html>")

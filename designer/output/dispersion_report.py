@@ -1,0 +1,62 @@
+"""The dispersion section of the HTML report (docs/dispersion.md): a robust design's margin,
+the margins tried and the dispersion at the chosen one."""
+
+from html import escape
+
+
+def _pct(x):
+    return "–" if x is None else f"{100 * x:.3g} %"
+
+
+def _table(head, rows):
+    out = ["<table>", "<tr>" + "".join(f"<th>{escape(h)}</th>" for h in head) + "</tr>"]
+    out += ["<tr>" + "".join(f"<td>{escape(str(c))}</td>" for c in r) + "</tr>" for r in rows]
+    return out + ["</table>"]
+
+
+def section(result):
+    """HTML lines of the dispersion section (none for a result without a robust design)."""
+    margin = getattr(result, "margin", None)
+    data = getattr(result, "dispersion", None)
+    if margin is None and data is None:
+        return []
+    h = ["<h2>Dispersion and robust design</h2>"]
+    if margin is not None:
+        m = margin.get("margin")
+        if m is None:
+            h.append(f"<p>Robust design infeasible: {escape(str(margin.get('reason')))}</p>")
+        else:
+            h.append(f"<p>Aim margin {_pct(m)}: the loss of separation is at most "
+                     f"{margin['loss_probability']:g} (95 % upper bound) over "
+                     f"{margin['dispersion_runs']} runs, the same draws for every margin. "
+                     "Radii and required separations are the scenario's; the tangency "
+                     "errors show the margin.</p>")
+            cost = margin.get("cost") or {}
+            h += _table(["UAV", "peak (g)", "peak increase (g)", "path increase (m)",
+                         "arrival delay (s)"],
+                        [[n, f"{c['peak_overload_g']:.3f}",
+                          f"{c['peak_overload_increase_g']:+.3f}",
+                          f"{c.get('path_increase_m', float('nan')):+.2f}",
+                          f"{c.get('arrival_delay_s', float('nan')):+.3f}"]
+                         for n, c in cost.items()])
+        tried = [t for t in margin.get("tried") or [] if t.get("designed")]
+        if tried:
+            h.append("<h3>Margins flown</h3>")
+            h += _table(["margin", "runs", "loss", "95 % interval"],
+                        [[_pct(t["margin"]), t["runs"], _pct(t["estimate"]),
+                          f"{_pct(t['low'])} – {_pct(t['high'])}"] for t in tried])
+    if data is not None and data.get("pairs"):
+        h.append("<h3>Dispersion at the chosen margin</h3>")
+        h += _table(["pair", "loss", "95 % interval", "ratio 0.1 %", "ratio 1 %", "median",
+                     "worst"],
+                    [["–".join(p["uavs"]), _pct(p["loss_probability"]["estimate"]),
+                      f"{_pct(p['loss_probability']['low'])} – "
+                      f"{_pct(p['loss_probability']['high'])}",
+                      f"{p['separation_ratio_quantiles']['0.001']:.4f}",
+                      f"{p['separation_ratio_quantiles']['0.01']:.4f}",
+                      f"{p['separation_ratio_quantiles']['0.5']:.4f}",
+                      f"{p['worst_separation_ratio']:.4f}"] for p in data["pairs"]])
+        h += _table(["UAV", "peak median (g)", "peak 99 % (g)", "peak max (g)"],
+                    [[n, f"{q['0.5']:.3f}", f"{q['0.99']:.3f}", f"{q['max']:.3f}"]
+                     for n, q in data["peak_overload_g"].items()])
+    return h
