@@ -101,6 +101,10 @@ def test_command_writes_the_contract_layout(tmp_path, capsys, figures):
     assert {"0.5", "0.99", "max"} <= set(d["peak_overload_g"]["A"])
     assert d["peak_overload_g"]["A"]["max"] <= 6.0 * (1 + 1e-9)  # the lag holds the limit
     assert set(d["arrival_miss_m"]) == {"A", "B"}
+    # alone (its partner straight) each UAV of the paper pair makes about half the
+    # separation (issue 21, measured independently: 0.502)
+    assert [a["uav"] for a in d["alone"]] == ["A", "B"]
+    assert all(a["separation_ratio"] == pytest.approx(0.502, abs=0.002) for a in d["alone"])
     if figures:
         assert sorted(p.name for p in figs.iterdir()) == [
             "dispersion_fan.png", "dispersion_margin.png", "dispersion_ratio.png"]

@@ -103,6 +103,9 @@ def _fly(args, scenario, result, unc):
     data, fan, ratio = dispersion(result, unc, runs=args.runs, seed=args.seed,
                                   workers=_workers(args), dask_address=args.dask,
                                   progress=_progress(args))
+    from designer.sweeps.dispersion.campaign import alone
+
+    data["alone"] = alone(result)  # each UAV alone, its partner flying straight
     data["success"] = True
     data["message"] = "flown"
     if unc.zero:

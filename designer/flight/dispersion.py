@@ -82,7 +82,7 @@ def _wrap(z):
 class _Columns:
     """The per-column (UAV x run) parameters and state of a campaign."""
 
-    def __init__(self, plans, errors, runs, rng, dim, wind_mps):
+    def __init__(self, plans, errors, runs, rng, dim, wind_mps, comply=None):
         U, R = len(plans), runs
         self.U, self.R, self.M, self.D = U, R, U * R, dim
         M = self.M
@@ -109,6 +109,8 @@ class _Columns:
         self.los_sigma = np.radians(rep([[x.los_sigma_deg] for x in e]).reshape(M))
         self.lag = rep([[x.lag_s] for x in e]).reshape(M)
         noncomp = u_comply < col("noncompliance")
+        if comply is not None:  # who complies, given (the non-compliance study)
+            noncomp = ~np.asarray(comply, dtype=bool)
         coop = np.repeat(np.array([p.cooperative for p in plans]), R)
         self.comply = ~noncomp.reshape(M) | ~coop  # an intruder flies straight anyway
         self.wind = np.zeros((dim, M))
@@ -303,14 +305,15 @@ class Campaign:
 
 
 def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_paths=0,
-             path_every_s=0.5, max_step_s=MAX_STEP_S):
+             path_every_s=0.5, max_step_s=MAX_STEP_S, comply=None):
     """Fly ``runs`` runs of the UAVs ``plans`` (UavPlan each) under ``errors`` (one
-    :class:`~designer.inputs.uncertainty.Errors` per UAV), drawing from ``rng``.
+    :class:`~designer.inputs.uncertainty.Errors` per UAV), drawing from ``rng``; ``comply``
+    ((U, runs) booleans) says who flies its gains instead of drawing non-compliance.
 
     Returns a :class:`Campaign`."""
     plans = list(plans)
     U, dim = len(plans), len(plans[0].position)
-    c = _Columns(plans, errors, runs, rng, dim, wind_mps)
+    c = _Columns(plans, errors, runs, rng, dim, wind_mps, comply)
     M, R = c.M, runs
     sub = max(1, int(np.ceil(update_s / max_step_s - 1e-9)))
     dt = update_s / sub

@@ -265,6 +265,29 @@ def summarise(result, uncertainty, job, answers, runs, seed, scenario_radii=None
     return out, fan, ratio
 
 
+def alone(result, *, update_s=0.05):
+    """Non-compliance without errors: for every UAV j flying straight (run j), the separation
+    of each pair (i, j) that UAV i achieves alone with its gains, as a ratio of the required
+    separation. A list of {"uav", "partner_straight", "separation_ratio"}."""
+    from designer.inputs.uncertainty import Errors
+
+    plans = plans_of(result)
+    U = len(plans)
+    comply = ~np.eye(U, dtype=bool)  # run j: UAV j flies straight
+    c = fly_runs(plans, [Errors()] * U, U, np.random.default_rng(0), update_s=update_s,
+                 comply=comply)
+    pairs = [(i, j) for i in range(U) for j in range(i + 1, U)]
+    out = []
+    for q, (i, j) in enumerate(pairs):
+        req = plans[i].radius + plans[j].radius
+        for me, other in ((i, j), (j, i)):
+            if plans[me].law1 is None:
+                continue
+            out.append({"uav": plans[me].name, "partner_straight": plans[other].name,
+                        "separation_ratio": float(c.min_sep[q, other] / req)})
+    return out
+
+
 #: Margins of the estimated curve of the loss against the aim margin.
 CURVE_MARGINS = (0.0, 0.005, 0.01, 0.02, 0.03, 0.05, 0.1)
 
