@@ -113,3 +113,18 @@ def test_flown_loss_against_an_independent_truth():
 
 def test_result_types():
     assert isinstance(as_result(design_json("paper_table1")), DesignResult)
+
+
+@pytest.mark.slow  # a Dask LocalCluster
+def test_same_file_on_dask(monkeypatch):
+    """The chunks flown on a Dask cluster give the numbers of one process."""
+    from designer.sweeps.tables.build import local_cluster
+
+    result = _result("paper_table1")
+    unc = Uncertainty(default=Errors(position_sigma_m=20.0, lag_s=0.3), update_s=0.05)
+    monkeypatch.setattr(campaign, "CHUNK", 2)
+    here = campaign.dispersion(result, unc, runs=4, seed=5, keep_paths=0)[0]
+    with local_cluster(1) as cluster:
+        there = campaign.dispersion(result, unc, runs=4, seed=5, keep_paths=0,
+                                    dask_address=cluster.scheduler_address)[0]
+    assert json.dumps(here) == json.dumps(there)
