@@ -22,10 +22,10 @@ from dataclasses import replace
 from designer.gains.result import DesignResult, Status
 from designer.sweeps.dispersion.campaign import (
     clopper_pearson,
-    dispersion,
     fly_campaign,
     interval,
     job_of,
+    summarise,
 )
 from designer.sweeps.rules import design
 
@@ -71,7 +71,8 @@ def _losses(result, scenario, unc, runs, k_max, workers, progress):
         return sum(lost(a) for a in got.values()) > k_max
 
     answers = fly_campaign(job, runs, workers=workers, progress=progress, stop=stop)
-    return sum(lost(a) for a in answers), sum(a["min_sep"].shape[1] for a in answers)
+    return (sum(lost(a) for a in answers), sum(a["min_sep"].shape[1] for a in answers),
+            (job, answers))
 
 
 def robust_design(scenario, *, workers=1, progress=False):
@@ -81,13 +82,14 @@ def robust_design(scenario, *, workers=1, progress=False):
     k_max = most_losses(runs, p)
     nominal = design(widened(scenario, 0.0), exact_needs=True)
     tried = []
+    flown = {}  # margin -> its campaign (the accepted one is summarised, not flown again)
 
     def attempt(m):
         res = nominal if m == 0.0 else design(widened(scenario, m), exact_needs=True)
         if not res.success:
             tried.append({"margin": m, "designed": False, "message": res.message})
             return res, False
-        k, n = _losses(res, scenario, unc, runs, k_max, workers, progress)
+        k, n, flown[m] = _losses(res, scenario, unc, runs, k_max, workers, progress)
         tried.append({"margin": m, "designed": True, "runs": n, **interval(k, n),
                       "complete": n == runs})
         return res, k <= k_max and n == runs
@@ -101,7 +103,7 @@ def robust_design(scenario, *, workers=1, progress=False):
                            f"{clopper_pearson(0, runs)[1]:.2g}); raise dispersion_runs")
     res, ok = attempt(0.0)
     if ok:
-        return _relabel(res, nominal, scenario, 0.0, unc, tried, workers)
+        return _relabel(res, nominal, scenario, 0.0, unc, tried, flown[0.0])
     lo, m = 0.0, FIRST_MARGIN
     hi = hi_res = None
     while m <= MOST_MARGIN:
@@ -128,7 +130,7 @@ def robust_design(scenario, *, workers=1, progress=False):
             lo = mid
         else:  # not designable in between: the next wider one stands
             lo = mid
-    return _relabel(hi_res, nominal, scenario, hi, unc, tried, workers)
+    return _relabel(hi_res, nominal, scenario, hi, unc, tried, flown[hi])
 
 
 def _costs(res, nominal):
@@ -147,12 +149,12 @@ def _costs(res, nominal):
     return out
 
 
-def _relabel(res, nominal, scenario, m, unc, tried, workers):
+def _relabel(res, nominal, scenario, m, unc, tried, campaign):
     """The widened design written against the scenario's radii, with ``margin`` and
-    ``dispersion``."""
+    ``dispersion`` (the summary of its ``campaign``: (job, answers))."""
     radii = {u.name: u.radius_m for u in scenario.uavs}
-    data, _, _ = dispersion(res, unc, runs=unc.dispersion_runs, seed=SEED, workers=workers,
-                            keep_paths=0, scenario_radii=radii)
+    job, answers = campaign
+    data, _, _ = summarise(res, unc, job, answers, unc.dispersion_runs, SEED, radii)
     uavs = tuple(replace(u, radius_m=radii[u.name]) for u in res.uavs)
     margin = {"margin": m, "loss_probability": unc.loss_probability,
               "dispersion_runs": unc.dispersion_runs, "seed": SEED,
