@@ -102,3 +102,26 @@ def test_robust_design_meets_its_loss_probability_independently(tmp_path):
     k0, n0 = independent_loss(d0, runs=400, seed=12345, lag_s=0.3, sigma_m=20.0,
                               speed_error=0.02)
     assert clopper_pearson(k0, n0)[0] > 0.05, (k0, n0)
+
+
+@pytest.mark.slow  # many minutes: 8 UAVs, a campaign per margin
+def test_circle_swap_eight_is_safe_or_honestly_infeasible(tmp_path):
+    """The 8-UAV circle swap under 20 m noise (lag 0.1 s) and +-2 % speed error, p = 1 %:
+    either a margin whose upper bound is within 1 %, or infeasible with the reason."""
+    from designer.gains.result import Status
+    from designer.inputs.scenario import Scenario
+    from designer.sweeps.dispersion.robust import robust_design
+
+    text = (EXAMPLES / "fleet_circle_swap_eight.toml").read_text().replace(
+        "[design]\n", "[design]\nloss_probability = 0.01\n", 1)
+    text += "\n[uncertainty]\nposition_sigma_m = 20.0\nspeed_error = 0.02\nlag_s = 0.1\n"
+    p = tmp_path / "swap.toml"
+    p.write_text(text)
+    result = robust_design(Scenario.from_toml(p))
+    if result.success:
+        assert result.dispersion["loss_probability"]["high"] <= 0.01
+    else:
+        assert result.status is Status.INFEASIBLE
+        assert result.margin["reason"] and "robust design infeasible" in result.message
+        assert result.margin["tried"] and all(
+            t["estimate"] > 0.01 for t in result.margin["tried"] if t.get("designed"))
