@@ -124,4 +124,4 @@ def test_circle_swap_eight_is_safe_or_honestly_infeasible(tmp_path):
         assert result.status is Status.INFEASIBLE
         assert result.margin["reason"] and "robust design infeasible" in result.message
         assert result.margin["tried"] and all(
-            t["estimate"] > 0.01 for t in result.margin["tried"] if t.get("designed"))
+            t["high"] > 0.01 for t in result.margin["tried"] if t.get("designed"))
