@@ -1,5 +1,6 @@
 """``designer design SCENARIO [--out FILE] [--json] [--reproducible]``."""
 
+import sys
 from dataclasses import replace
 
 NAME = "design"
@@ -22,7 +23,7 @@ def run(args):
     if scenario.uncertainty is not None and scenario.uncertainty.loss_probability is not None:
         from designer.sweeps.dispersion.robust import robust_design  # [design] loss_probability
 
-        result = robust_design(scenario)
+        result = robust_design(scenario, progress=sys.stderr.isatty())
     else:
         result = design(scenario, exact_needs=True, validate=args.validate)
     interrupts.check()

@@ -1,5 +1,7 @@
 """``designer report SCENARIO [--out DIR]``: design, fly and write an HTML report."""
 
+import sys
+
 NAME = "report"
 
 
@@ -32,7 +34,7 @@ def run(args):
     if scenario.uncertainty is not None and scenario.uncertainty.loss_probability is not None:
         from designer.sweeps.dispersion.robust import robust_design  # [design] loss_probability
 
-        result = robust_design(scenario)
+        result = robust_design(scenario, progress=sys.stderr.isatty())
     else:
         result = design(scenario, exact_needs=True)
     interrupts.check()

@@ -17,6 +17,7 @@ overload, path, time) against the design without margin; ``dispersion`` the camp
 summary at m.
 """
 
+import sys
 from dataclasses import replace
 
 from designer.gains.result import DesignResult, Status
@@ -92,6 +93,10 @@ def robust_design(scenario, *, workers=1, progress=False):
         k, n, flown[m] = _losses(res, scenario, unc, runs, k_max, workers, progress)
         tried.append({"margin": m, "designed": True, "runs": n, **interval(k, n),
                       "complete": n == runs})
+        if progress:
+            t = tried[-1]
+            print(f"robust design: margin {100 * m:.3g} %: {k} losses in {n} runs "
+                  f"(95 % up to {100 * t['high']:.3g} %)", file=sys.stderr)
         return res, k <= k_max and n == runs
 
     if not nominal.success:
