@@ -135,3 +135,59 @@ def test_doc_example_tables_load():
     assert u.of("A").lag_s == 0.5 and u.of("B").lag_s == 0.3 and u.of("B").speed_error == 0.02
     r = Scenario.from_dict(tomllib.loads(blocks[1].split("```")[0])).uncertainty
     assert r.loss_probability == 0.01 and r.dispersion_runs == 4000
+
+
+def _children_of(pid):
+    import os
+
+    out = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat", "rb") as fh:
+                    fields = fh.read().rsplit(b")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != b"Z":
+                out.add(int(entry))
+    return out
+
+
+@pytest.mark.slow  # a real process, its workers and an interrupt
+def test_interrupt_writes_nothing_and_leaves_no_worker(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    unc = tmp_path / "u.toml"
+    unc.write_text("[uncertainty]\nposition_sigma_m = 20.0\n")
+    out = tmp_path / "d.json"
+    proc = subprocess.Popen([sys.executable, "-m", "designer", "dispersion", str(PAPER),
+                             "--runs", "4000", "--workers", "2", "--uncertainty", str(unc),
+                             "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    workers = set()
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(workers) < 2:
+        workers |= {p for p in _children_of(proc.pid)}
+        time.sleep(0.2)
+    time.sleep(2.0)  # the workers are flying
+    workers |= _children_of(proc.pid)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and not out.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(os_exists(p) for p in workers):
+        time.sleep(0.1)
+    assert workers and not [p for p in workers if os_exists(p)]
+
+
+def os_exists(pid):
+
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            return fh.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except OSError:
+        return False
