@@ -1,5 +1,6 @@
 """``designer design SCENARIO [--out FILE] [--json] [--reproducible]``."""
 
+import sys
 from dataclasses import replace
 
 NAME = "design"
@@ -22,7 +23,11 @@ def run(args):
     check_output_file(args.out, suffixes=(".json",), inputs=(args.scenario,))
     if args.workers is not None and args.workers < 1:
         raise ScenarioError(f"--workers: must be >= 1, got {args.workers}")
-    if scenario.is_fleet and (args.workers or args.dask):  # a swarm's clusters in parallel
+    if scenario.uncertainty is not None and scenario.uncertainty.loss_probability is not None:
+        from designer.sweeps.dispersion.robust import robust_design  # [design] loss_probability
+
+        result = robust_design(scenario, progress=sys.stderr.isatty())
+    elif scenario.is_fleet and (args.workers or args.dask):  # a swarm's clusters in parallel
         from designer.gains.fleet import design_fleet
 
         if args.dask is not None:
