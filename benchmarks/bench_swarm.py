@@ -62,16 +62,10 @@ def random_airspace(n, *, area_km2=175.0, seed=23, min_gap_m=3000.0, min_warning
 
 
 def circle_swap(n, *, radius_m=20000.0, speed_mps=300.0, safety_m=500.0, limit_g=3.0):
-    """n UAVs on a 40 km ring, each flying to the antipodal point."""
-    uavs = []
-    for k in range(n):
-        a = 2 * math.pi * k / n
-        uavs.append({"name": f"U{k + 1}", "position_m": [radius_m * math.cos(a),
-                                                          radius_m * math.sin(a)],
-                     "speed_mps": speed_mps,
-                     "heading_rad": math.remainder(a + math.pi, 2 * math.pi),
-                     "radius_m": safety_m, "max_overload_g": limit_g})
-    return Scenario.from_dict({"name": f"circle-swap-{n}", "uav": uavs, "design": {"N": 4.0}})
+    """n UAVs on a 40 km ring, each flying to the antipodal point (bench_fleet's swap)."""
+    from bench_fleet import circle_swap as swap
+
+    return swap(n, radius_m=radius_m, speed_mps=speed_mps, safety_m=safety_m, limit_g=limit_g)
 
 
 def _exponent(rows):

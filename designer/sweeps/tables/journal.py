@@ -52,6 +52,22 @@ def _row_of_line(line, digest, columns):
     return row
 
 
+def _lines(path):
+    """(the lines of a journal, its first line decoded; None when unusable), or (None, None)
+    when there is none."""
+    if not os.path.exists(path):
+        return None, None
+    try:
+        with open(path, "rb") as fh:
+            lines = fh.read().split(b"\n")
+    except OSError as exc:
+        raise ScenarioError(f"--resume: cannot read {path} ({exc.strerror or exc})") from None
+    try:
+        return lines, json.loads(lines[0].decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+        return lines, None
+
+
 def read_journal(path, digest, *, columns=None, n_rows=None):
     """Rows already computed by an interrupted run.
 
@@ -66,18 +82,8 @@ def read_journal(path, digest, *, columns=None, n_rows=None):
         index -> row, for the lines that check.
     """
     rows = {}
-    if not os.path.exists(path):
-        return rows
-    try:
-        with open(path, "rb") as fh:
-            lines = fh.read().split(b"\n")
-    except OSError as exc:
-        raise ScenarioError(f"--resume: cannot read {path} ({exc.strerror or exc})") from None
-    try:
-        head = json.loads(lines[0].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
-        return rows  # no usable head: nothing can be trusted, everything is redone
-    if not isinstance(head, dict):
+    lines, head = _lines(path)
+    if not isinstance(head, dict):  # none, or no usable head: everything is redone
         return rows
     if head.get("grid_digest") != digest:
         raise ScenarioError(f"--resume: {path} belongs to another grid "
@@ -153,17 +159,9 @@ def _read_probes(path, key, cell_key):
     """(records by ``cell_key`` of their cells' bounds, whether a journal there was of
     another key)."""
     out = {}
-    if not os.path.exists(path):
+    lines, head = _lines(path)
+    if lines is None:
         return out, False
-    try:
-        with open(path, "rb") as fh:
-            lines = fh.read().split(b"\n")
-    except OSError as exc:
-        raise ScenarioError(f"--resume: cannot read {path} ({exc.strerror or exc})") from None
-    try:
-        head = json.loads(lines[0].decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
-        return out, True
     if not isinstance(head, dict) or head.get("schema") != PROBES_SCHEMA or probes_key(
             head.get("grid_digest"), head.get("certify") or {}) != key:
         return out, True
