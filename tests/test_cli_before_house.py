@@ -87,6 +87,10 @@ def without_issue19_keys(new):
     # tests/test_crosscheck_missions.py); with targets these examples hold and arrive
     w = new.pop("whole_flight", None)
     assert w is None or w["passed"] is True
+    # issue 21: each UAV alone with its partner straight (tests/test_crosscheck_alone.py)
+    alone = new.pop("alone")
+    assert [a["uav"] for a in alone] == [u["name"] for u in new["uavs"]]
+    assert all(0.0 < a["separation_ratio"] < 1.0 for a in alone)
     if "mission" in new:
         m = new["mission"]
         assert m.pop("success") is m["all_arrived"] and (m.pop("message", None) is None) is \
@@ -104,7 +108,8 @@ def test_design_json_and_summary_as_before(name, capsys):
     same(without_issue19_keys(json.loads(capsys.readouterr().out)),
          json.loads((BEFORE / f"design_{name}.json").read_text()), name)
     assert main(["design", str(path)]) == code
-    lines = capsys.readouterr().out.splitlines()
+    lines = [line for line in capsys.readouterr().out.splitlines()  # issue 21's line added
+             if not line.startswith("if the partner flies straight: ")]
     old = (BEFORE / f"design_{name}.txt").read_text().splitlines()
     if code:  # the first line names the failing part (tests/test_crosscheck_missions.py)
         assert lines[0].startswith(f"{old[0].split(':')[0]}: MISSION FAILED: UAV A")

@@ -38,6 +38,10 @@ def run(args):
     else:
         result = design(scenario, exact_needs=True, validate=args.validate)
     interrupts.check()
+    if not scenario.is_fleet and result.success:  # non-compliance: each UAV alone
+        from designer.gains.alone import alone
+
+        result = replace(result, alone=alone(result))
     text = dumps(result.to_dict(reproducible=args.reproducible))
     if scenario.is_fleet:  # a swarm lists its UAVs on request (docs/fleets.md, "Swarms")
         from designer.output.fleet_summary import fleet_summary

@@ -333,6 +333,18 @@ class WholeFlightRecord(Codec):
     message: str = entry("")
 
 
+@dataclass(frozen=True, kw_only=True)
+class AloneRecord(Codec):
+    """Non-compliance (``alone`` of a pair's result; docs/results.md): the separation a UAV
+    achieves by its own manoeuvre when its partner flies straight instead of its gains."""
+
+    uav: str = entry(doc="the UAV that manoeuvres")
+    partner_straight: str = entry(doc="the partner that keeps its initial velocity")
+    min_separation_m: float = entry(unit="m")
+    separation_ratio: float = entry(doc="min_separation_m over the required separation")
+    time_of_closest_approach_s: float = entry(unit="s")
+
+
 @dataclass(frozen=True)
 class WarmStart:
     """A start for a design taken from a neighbouring design (tables, sweeps).
@@ -403,6 +415,8 @@ class DesignResult(Codec):
     pairs_key: list = computed("validation.pairs", "pair_entries", when="writes_pairs",
                                form=codec.Listed(codec.Record(PassRecord)))
     whole_flight: WholeFlightRecord | None = entry(None, write=IF_SET)
+    alone: tuple | None = entry(None, write=IF_SET,
+                                form=codec.Listed(codec.Record(AloneRecord)))
     mission: Mission | None = entry(None, write=IF_SET)
     #: The law's end as flown (CONTRACT.md section 8): "range", t_reach as the backstop.
     law_end_key: str = computed("law_end", "law_end",

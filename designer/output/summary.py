@@ -110,6 +110,10 @@ def summary(result: DesignResult):
                 lines += _gains_lines(result)
     if result.validation is not None:
         lines.append(_flown_line(result))
+    if result.alone:
+        lines.append("if the partner flies straight: " + "; ".join(
+            f"{a.uav} alone keeps {a.separation_ratio:.3f} of the required separation "
+            f"({a.min_separation_m:.1f} m, {a.partner_straight} straight)" for a in result.alone))
     lines += _phase2_lines(result)
     return "\n".join(lines)
 
