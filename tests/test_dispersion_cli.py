@@ -191,3 +191,32 @@ def os_exists(pid):
             return fh.read().rsplit(b")", 1)[1].split()[0] != b"Z"
     except OSError:
         return False
+
+
+def test_a_result_of_another_scenario_is_refused(tmp_path, capsys):
+    # (review) the paper's design flown under crossing_unequal's name was accepted: only the
+    # names were compared
+    r = tmp_path / "r.json"
+    assert main(["design", str(EXAMPLES / "paper_table1.toml"), "--out", str(r)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "d.json"
+    assert main(["dispersion", str(EXAMPLES / "crossing_unequal.toml"), "--result", str(r),
+                 "--runs", "10", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "is not a design of this scenario: UAV A's initial_position_m" in err
+    assert not out.exists()
+    assert main(["dispersion", str(EXAMPLES / "paper_table1.toml"), "--result", str(r),
+                 "--runs", "10", "--out", str(out), "--quiet"]) == 0
+
+
+def test_noise_without_lag_is_warned(tmp_path, capsys):
+    unc = tmp_path / "u.toml"
+    unc.write_text("[uncertainty]\nposition_sigma_m = 20.0\n")
+    out = tmp_path / "d.json"
+    main(["dispersion", str(EXAMPLES / "paper_table1.toml"), "--uncertainty", str(unc),
+          "--runs", "10", "--out", str(out)])
+    assert "white navigation noise with lag_s = 0 for A, B" in capsys.readouterr().err
+    unc.write_text("[uncertainty]\nposition_sigma_m = 20.0\nlag_s = 0.1\n")
+    main(["dispersion", str(EXAMPLES / "paper_table1.toml"), "--uncertainty", str(unc),
+          "--runs", "10", "--out", str(out)])
+    assert "lag_s = 0" not in capsys.readouterr().err

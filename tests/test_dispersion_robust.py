@@ -102,6 +102,13 @@ def test_robust_design_meets_its_loss_probability_independently(tmp_path):
     k0, n0 = independent_loss(d0, runs=400, seed=12345, lag_s=0.3, sigma_m=20.0,
                               speed_error=0.02)
     assert clopper_pearson(k0, n0)[0] > 0.05, (k0, n0)
+    # `designer validate` judges the robust result by its margin's band, as the design did
+    # (review: it judged the nominal band and failed it at +1.65 %)
+    from designer.cli import main
+
+    rj = tmp_path / "robust.json"
+    rj.write_text(dumps(result.to_dict()))
+    assert main(["validate", str(rj)]) == 0
 
 
 @pytest.mark.slow  # many minutes: 8 UAVs, a campaign per margin

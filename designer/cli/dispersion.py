@@ -40,6 +40,15 @@ def run(args):
     check_output_file(args.out, suffixes=(".json",), inputs=inputs)
     if args.figures is not None:
         check_output_folder(args.figures, option="--figures")
+    if unc is not None and not args.quiet:
+        unlagged = [n for n in names if (e := unc.of(n)).lag_s == 0.0
+                    and (e.position_sigma_m > 0.0 or e.los_sigma_deg > 0.0)]
+        if unlagged:  # the heading then follows every noisy command at once (review)
+            print(f"designer: warning: white navigation noise with lag_s = 0 for "
+                  f"{', '.join(unlagged)}: the heading jumps to each noisy command with no "
+                  f"rate limit (the jumps are not in the peaks, and near the aim point they "
+                  f"can spoil the pass); give the autopilot's lag, e.g. lag_s = 0.1",
+                  file=sys.stderr)
     result = _result(args, scenario, names)
     out = _fly(args, scenario, result, unc)
     text = dumps(out[0])
@@ -75,6 +84,8 @@ def _result(args, scenario, names):
         got = [u.name for u in result.uavs]
         if got != names:
             raise ScenarioError(f"--result: its UAVs {got} are not the scenario's {names}")
+        for u, su in zip(result.uavs, scenario.uavs, strict=True):
+            _same_uav(u, su, args.result)
         return result
     from designer.sweeps.rules import design
 
@@ -83,6 +94,26 @@ def _result(args, scenario, names):
 
         return robust_design(scenario, workers=_workers(args), progress=_progress(args))
     return design(scenario, exact_needs=True)
+
+
+def _same_uav(u, su, path):
+    """Refuse a result whose UAV ``u`` does not start where, as fast, and with the radius
+    and limit of the scenario's ``su`` (a result of another scenario would be flown under
+    this scenario's name)."""
+    import numpy as np
+
+    scale = max(float(np.linalg.norm(su.position_m)), 1.0)
+    checks = (("initial_position_m", u.initial_position_m, su.position_m, 1e-9 * scale),
+              ("initial_velocity_mps", u.initial_velocity_mps, su.velocity_mps,
+               1e-9 * max(float(np.linalg.norm(su.velocity_mps)), 1.0)),
+              ("radius_m", u.radius_m, su.radius_m, 1e-9 * su.radius_m),
+              ("max_overload_g", u.max_overload_g, su.max_overload_g, 1e-12))
+    for key, got, want, tol in checks:
+        if got is None or np.shape(got) != np.shape(want) or np.max(
+                np.abs(np.asarray(got, float) - np.asarray(want, float))) > tol:
+            raise ScenarioError(f"--result: {path} is not a design of this scenario: UAV "
+                                f"{su.name}'s {key} is {np.round(np.asarray(got, float), 6)}"
+                                f", the scenario's {np.round(np.asarray(want, float), 6)}")
 
 
 def _workers(args):

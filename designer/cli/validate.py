@@ -47,6 +47,13 @@ def revalidate(result, *, method="rk4"):
     from designer.gains.result import Status
 
     val = _fly(result, method)
+    margin = (result.margin or {}).get("margin") if result.margin else None
+    if margin and val.min_separation_m is not None:
+        # a robust design (CONTRACT section 8): flown against the widened separation, whose
+        # band `passed` judges; written against the scenario's, as the design writes it
+        req = float(sum(u.radius_m for u in result.uavs))
+        val = dataclasses.replace(val, required_separation_m=req,
+                                  tangency_error=val.min_separation_m / req - 1.0)
     uavs = tuple(dataclasses.replace(u, phase2=None) for u in result.uavs)
     if val.passed:
         status, message = Status.DESIGNED, "flown and validated (designer validate)"
@@ -68,6 +75,9 @@ def _fly(result, method):
         required = float(old.required_separation_m)
     else:
         required = float(sum(radii))
+    designed = (result.margin or {}).get("designed_radii_m") if result.margin else None
+    if designed and (result.margin or {}).get("margin"):  # a robust design: its margin's band
+        required = float(sum(designed[u.name] for u in result.uavs))
     if result.dimension == 3:
         from designer.flight.space import SpaceUav, fly
 

@@ -234,7 +234,7 @@ def summarise(result, uncertainty, job, answers, runs, seed, scenario_radii=None
         row = peak[u]
         peaks[p.name] = {**{k: float(np.quantile(row, float(k))) for k in PEAK_QUANTILES},
                          "max": float(row.max()), "limit": p.max_overload_g,
-                         "over_limit": float(np.mean(row > p.max_overload_g)),
+                         "over_limit": float(np.mean(row > p.max_overload_g * (1.0 + 1e-9))),
                          "nominal": float(max(nominal_peaks[p.name]))}
         if p.target is not None:
             m = miss[u]
