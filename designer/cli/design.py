@@ -53,7 +53,8 @@ def run(args):
 
 
 def register(sub):
-    p = sub.add_parser(NAME, help="design and validate the gains for a pair scenario")
+    p = sub.add_parser(NAME, help="design and validate the gains of a scenario (a pair or a "
+                                  "fleet, 2D or 3D)")
     p.add_argument("scenario", help="scenario file (TOML, docs/scenario.md)")
     p.add_argument("--out", metavar="FILE.json",
                    help="write the result JSON here (atomically; docs/results.md)")

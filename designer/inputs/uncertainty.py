@@ -179,6 +179,9 @@ def from_file(path, names):
             raise ScenarioError(f"{p[:-1]}: must be a table")
         no_unknown(u, set(UAV_RANGES) | {"name"}, p)
         name = u.get("name")
+        if name is None:
+            raise ScenarioError(f"{p}name: required (the UAV of the scenario this override "
+                                f"is for: {', '.join(names)})")
         if name not in names:
             raise ScenarioError(f"{p}name: must name a UAV of the scenario "
                                 f"({', '.join(names)}), got {name!r}")

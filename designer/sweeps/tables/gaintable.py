@@ -245,7 +245,8 @@ class GainTable:
     def _corner(self, at, side):
         """The values of the design on ``side`` at grid position ``at``: the row's own, or its
         other tangent's (``other_*`` columns); ValueError when neither designed there."""
-        where = dict(zip(self.axes, at, strict=True))
+        where = ", ".join(f"{k}={vals[i]:g}" for (k, vals), i in
+                          zip(self.axes.items(), at, strict=True))  # the values, not indices
         tried = []
         for ok, sides, values in self._designs.values():
             if side is not None and sides[at] != side:
@@ -254,10 +255,10 @@ class GainTable:
                 return values
             tried.append(sides[at])
         if tried:
-            raise ValueError(f"the table's row at {where} (axis indices) did not design: "
+            raise ValueError(f"the table's row at {where} did not design: "
                              "cannot interpolate there")
         have = sorted({s[at] for _, s, _ in self._designs.values() if s[at]})
-        raise ValueError(f"the table's row at {where} (axis indices) has no design on the "
+        raise ValueError(f"the table's row at {where} has no design on the "
                          f"{side} tangent (only {' and '.join(have) or 'none'}): a lookup "
                          f"interpolates within one side; build the table with `side = "
                          f"\"auto\"` and bearing offsets on both sides of 0")
