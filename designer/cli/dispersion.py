@@ -35,6 +35,9 @@ def run(args):
     if args.workers is not None and args.workers < 1:
         raise ScenarioError(f"--workers: must be >= 1, got {args.workers}")
     if args.dask is not None:
+        if args.workers is not None:
+            raise ScenarioError("--workers and --dask: give one (the runs go to local "
+                                "processes or to a Dask scheduler)")
         check_address(args.dask)
     inputs = tuple(p for p in (args.scenario, args.result, args.uncertainty) if p)
     check_output_file(args.out, suffixes=(".json",), inputs=inputs)
