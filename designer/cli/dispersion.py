@@ -140,8 +140,11 @@ def _fly(args, scenario, result, unc):
     from designer.sweeps.dispersion.campaign import alone
 
     data["alone"] = alone(result)  # each UAV alone, its partner flying straight
+    m = (result.margin or {}).get("margin") if getattr(result, "margin", None) else None
+    if m:  # a robust design was flown: its aim margin (review)
+        data["margin"] = m
     data["success"] = True
-    data["message"] = "flown"
+    data["message"] = "flown" if not m else f"flown: the robust design, aim margin {100 * m:.2f} %"
     if unc.zero:
         data["message"] = "flown with every error zero: each run is the nominal flight"
     return data, fan, ratio
