@@ -17,7 +17,6 @@ and ``--workers`` - 1 spawned ones, or Dask) and journals each group of cells' r
 """
 
 import contextlib
-import io
 import json
 import os
 import signal
@@ -29,8 +28,8 @@ from pathlib import Path
 
 import pytest
 from processes import children, left_after
+from tables_common import run_table, tiny_grid
 
-from designer.cli import main
 from designer.inputs.grid import CERTIFY_DEFAULTS, Grid
 from designer.sweeps.tables import build, certify
 from designer.sweeps.tables.journal import (
@@ -46,11 +45,7 @@ SMALL = ROOT / "examples" / "grid_small.toml"
 TAG = "DESIGNER_TEST_PROBES"
 
 
-def _table(args):
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        assert main(["table", *map(str, args)]) == 0
-    return buf.getvalue().splitlines()
+_table = run_table
 
 
 @pytest.fixture(scope="module")
@@ -198,8 +193,7 @@ def test_a_stopped_certified_build_resumes_to_the_same_bytes(reference, tmp_path
                 if ".partial" in p.name and not p.name.startswith(".tmp-")]
 
 
-TINY = (ROOT / "tests" / "test_crosscheck_tables_refine.py").read_text().split(
-    'TINY = """', 1)[1].split('"""', 1)[0]
+TINY = tiny_grid(certify="random_probes = 2\nmax_rounds = 2\nmax_breakpoints = 2\n")
 
 
 def test_resume_of_a_finished_table_checks_the_certify_settings(tmp_path, capsys):

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tables_common import tiny_grid
 
 from designer import GainTable, Grid
 from designer.cli import main
@@ -238,30 +239,8 @@ def test_closed_loop_flies_c_answered_gains(across):
         from_py.validation.tangency_error, abs=1e-12)
 
 
-REFINED = """name = "tiny"
-[axes]
-range_m = [25000.0, 30000.0]
-crossing_angle_deg = [90.0, 120.0]
-bearing_offset_deg = [0.0, 1.0]
-[fixed]
-share = 0.3
-speed_A_mps = 700.0
-speed_B_mps = 700.0
-radius_A_m = 1500.0
-radius_B_m = 1500.0
-max_overload_A_g = 6.0
-max_overload_B_g = 6.0
-side = "auto"
-[design]
-objective = "min_peak_overload"
-N = 4.0
-b1 = 0.4
-terminal_fraction = 0.02
-[certify]
-random_probes = 2
-max_rounds = 4
-max_breakpoints = 4
-"""
+REFINED = tiny_grid(certify="random_probes = 2\nmax_rounds = 4\nmax_breakpoints = 4\n",
+                    design_extra="terminal_fraction = 0.02\n")
 
 
 def test_refined_non_uniform_table_equals_python(tmp_path):

@@ -10,12 +10,11 @@ rows: the same bytes with 1 or 2 workers (and Dask, slow), and, on a tiny grid (
 share fixed), after an interruption in a refinement round, resumed.
 """
 
-import contextlib
-import io
 import json
 from pathlib import Path
 
 import pytest
+from tables_common import run_table, tiny_grid
 
 from designer import GainTable, Grid
 from designer.cli import main
@@ -26,36 +25,10 @@ from designer.sweeps.tables.journal import journal_path
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "examples" / "grid_small.toml"
 
-TINY = """name = "tiny"
-[axes]
-range_m = [25000.0, 30000.0]
-crossing_angle_deg = [90.0, 120.0]
-bearing_offset_deg = [0.0, 1.0]
-[fixed]
-share = 0.3
-speed_A_mps = 700.0
-speed_B_mps = 700.0
-radius_A_m = 1500.0
-radius_B_m = 1500.0
-max_overload_A_g = 6.0
-max_overload_B_g = 6.0
-side = "auto"
-[design]
-objective = "min_peak_overload"
-N = 4.0
-b1 = 0.4
-[certify]
-random_probes = 2
-max_rounds = 2
-max_breakpoints = 2
-"""
+TINY = tiny_grid(certify="random_probes = 2\nmax_rounds = 2\nmax_breakpoints = 2\n")
 
 
-def _table(args):
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        assert main(["table", *map(str, args)]) == 0
-    return buf.getvalue().splitlines()
+_table = run_table
 
 
 @pytest.fixture(scope="module")
