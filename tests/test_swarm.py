@@ -218,3 +218,19 @@ def test_a_random_128_uav_airspace_reflown_independently():
             assert p["min_separation_m"] == pytest.approx(listed[k].min_separation_m,
                                                           rel=1e-5, abs=0.5)
     assert late >= 1  # the case the docstring names: the test sees a pair beyond the horizon
+
+
+def test_a_swarm_not_flown_gives_no_peak_and_counts_its_clusters():
+    # (review) a failed 60-UAV swarm printed "peak 0.000 g (U00, limit 3 g)" for a peak never
+    # flown, and "1 clusters"
+    from designer.gains.fleet import design_fleet
+    from designer.output.fleet_summary import swarm_summary
+
+    r = design_fleet(Scenario.from_toml(ROOT / "examples" / "fleet_three_converging.toml"))
+    assert r.counts()["peak_overload_g"] == pytest.approx(max(r.phase1_peaks))
+    unflown = replace(r, pairs=tuple(replace(p, min_separation_m=None, tangency_error=None)
+                                     for p in r.pairs))
+    assert unflown.counts()["peak_overload_g"] is None
+    text = swarm_summary(unflown)
+    assert "peak - g" in text and "limit" not in text.split("peak - g")[1].split("\n")[0]
+    assert " 1 cluster" in text and " 1 clusters" not in text

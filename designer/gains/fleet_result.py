@@ -219,7 +219,9 @@ class FleetResult(Codec):
                 "too_close": sum(p.tangency_error is not None and p.tangency_error < -0.001
                                  for p in self.pairs),
                 "least_ratio": self.least_ratio(),
-                "peak_overload_g": max(peaks) if peaks else None}
+                # a fleet not flown (its allocation or a design failed) has no flown peak
+                "peak_overload_g": max(peaks) if peaks and self.least_ratio() is not None
+                else None}
 
     def least_ratio(self):
         """The fleet's least pair separation / required (None when not flown)."""

@@ -62,10 +62,13 @@ def swarm_summary(result: FleetResult):
                                     else result.phase1_peaks, result.uavs, strict=False)
              if p is not None]
     top = max(peaks, key=lambda pu: pu[0] / pu[1].max_overload_g, default=None)
+    if c["peak_overload_g"] is None:  # not flown: no UAV to name
+        top = None
     lines = [headline(result),
              f"swarm of {c['uavs']} UAVs ({c['manoeuvring']} manoeuvre): "
              f"{c['reachable_pairs']} of {c['all_pairs']} pairs can meet{horizon}, "
-             f"{c['conflicts']} in conflict at t0, {c['clusters']} clusters"
+             f"{c['conflicts']} in conflict at t0, {c['clusters']} "
+             f"cluster{'' if c['clusters'] == 1 else 's'}"
              + (f" (largest {sc['largest_cluster']} UAVs)" if "largest_cluster" in sc else ""),
              f"binding pairs {c['binding_pairs']}, pairs too close {c['too_close']}; least "
              f"separation / required {_fmt(c['least_ratio'], '.5f')}; peak "
