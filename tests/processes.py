@@ -32,3 +32,24 @@ def left_after(before, wait_s=10.0):
         if not new or time.monotonic() > deadline:
             return new
         time.sleep(0.05)
+
+
+def tagged(marker):
+    """Pids of live (not zombie) processes whose environment holds ``marker``
+    ("NAME=value": a run's tag, inherited by its workers)."""
+    pids = []
+    needle = marker.encode()
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/environ", "rb") as fh:
+                if needle not in fh.read().split(b"\0"):
+                    continue
+            with open(f"/proc/{entry}/stat", "rb") as fh:
+                state = fh.read().rsplit(b")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != b"Z":
+            pids.append(int(entry))
+    return pids

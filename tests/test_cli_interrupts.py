@@ -34,6 +34,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from processes import tagged
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -97,26 +98,6 @@ def command(kind, folder, grid):
             "--quiet"], folder / "t.csv"
 
 
-def tagged(tag):
-    """Pids of live processes whose environment holds the run's marker."""
-    pids = []
-    needle = f"{TAG}={tag}".encode()
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/environ", "rb") as fh:
-                if needle not in fh.read().split(b"\0"):
-                    continue
-            with open(f"/proc/{entry}/stat", "rb") as fh:
-                state = fh.read().rsplit(b")", 1)[1].split()[0]
-        except OSError:
-            continue
-        if state != b"Z":
-            pids.append(int(entry))
-    return pids
-
-
 class Run:
     """One command started, signalled after ``delay`` s, and what became of it."""
 
@@ -146,13 +127,13 @@ class Run:
         """Processes of this run still alive after up to ``wait_s`` s."""
         deadline = time.monotonic() + wait_s
         while True:
-            pids = tagged(self.tag)
+            pids = tagged(f"{TAG}={self.tag}")
             if not pids or time.monotonic() > deadline:
                 return pids
             time.sleep(0.1)
 
     def cleanup(self):
-        for pid in tagged(self.tag):
+        for pid in tagged(f"{TAG}={self.tag}"):
             try:
                 os.kill(pid, signal.SIGKILL)
             except OSError:

@@ -27,7 +27,7 @@ import uuid
 from pathlib import Path
 
 import pytest
-from processes import children, left_after
+from processes import children, left_after, tagged
 from tables_common import run_table, tiny_grid
 
 from designer.inputs.grid import CERTIFY_DEFAULTS, Grid
@@ -48,11 +48,9 @@ TAG = "DESIGNER_TEST_PROBES"
 _table = run_table
 
 
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    """grid_small certified and refined in one process, uninterrupted, and the number of
-    cells it probed."""
-    out = tmp_path_factory.mktemp("probes") / "ref.csv"
+def _probed(args):
+    """Run ``designer table ARGS`` in this process (one worker: the cells are probed here)
+    and count the cells it probed."""
     real, probed = certify.certify_cell, []
 
     def counted(*a, **k):
@@ -61,9 +59,18 @@ def reference(tmp_path_factory):
 
     certify.certify_cell = counted
     try:
-        _table([SMALL, "--out", out, "--workers", "1", "--certify", "--quiet"])
+        _table(args)
     finally:
         certify.certify_cell = real
+    return probed
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """grid_small certified and refined in one process, uninterrupted, and the number of
+    cells it probed."""
+    out = tmp_path_factory.mktemp("probes") / "ref.csv"
+    probed = _probed([SMALL, "--out", out, "--workers", "1", "--certify", "--quiet"])
     return out.read_bytes(), Path(f"{out}.meta.json").read_bytes(), len(probed)
 
 
@@ -97,26 +104,6 @@ def test_probes_on_a_worker_are_the_probes_here(monkeypatch):
     assert sorted(r["cell"]["bearing_offset_deg"] for group in taken for r in group) == \
         sorted(c["cell"]["bearing_offset_deg"] for c in alone["cells"].values())
     assert not left_after(before)
-
-
-def _tagged(tag):
-    """Live processes whose environment holds the run's marker."""
-    needle = f"{TAG}={tag}".encode()
-    pids = []
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/environ", "rb") as fh:
-                if needle not in fh.read().split(b"\0"):
-                    continue
-            with open(f"/proc/{entry}/stat", "rb") as fh:
-                if fh.read().rsplit(b")", 1)[1].split()[0] == b"Z":
-                    continue
-        except OSError:
-            continue
-        pids.append(int(entry))
-    return pids
 
 
 def _stop_while_probing(folder, workers, sig):
@@ -153,11 +140,11 @@ def test_a_stopped_certified_build_resumes_to_the_same_bytes(reference, tmp_path
     rc, err, tag, out = _stop_while_probing(tmp_path / "run", workers, sig)
     try:
         deadline = time.monotonic() + 8
-        while _tagged(tag) and time.monotonic() < deadline:
+        while tagged(f"{TAG}={tag}") and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert not _tagged(tag), "processes of the stopped run left"
+        assert not tagged(f"{TAG}={tag}"), "processes of the stopped run left"
     finally:
-        for pid in _tagged(tag):
+        for pid in tagged(f"{TAG}={tag}"):
             with contextlib.suppress(OSError):
                 os.kill(pid, signal.SIGKILL)
     assert "Traceback" not in err, err
@@ -173,17 +160,8 @@ def test_a_stopped_certified_build_resumes_to_the_same_bytes(reference, tmp_path
     kept, _ = _read_probes(probe_journal_path(f"{out}.partial.jsonl"),
                            probes_key(grid.digest(), settings), certify.bounds_key)
     assert kept
-    real, probed = certify.certify_cell, []
-
-    def counted(*a, **k):
-        probed.append(1)
-        return real(*a, **k)
-
-    certify.certify_cell = counted
-    try:
-        _table([SMALL, "--out", out, "--workers", "1", "--certify", "--resume", "--quiet"])
-    finally:
-        certify.certify_cell = real
+    probed = _probed([SMALL, "--out", out, "--workers", "1", "--certify", "--resume",
+                      "--quiet"])
     assert len(probed) == all_cells - len(kept)  # only the cells the journal lacked
     assert out.read_bytes() == table
     assert Path(f"{out}.meta.json").read_bytes() == meta
