@@ -208,6 +208,19 @@ def paper_gains(theta0, psi0, N, b1, t_reach=np.inf):
     return OffsetGains(N=float(N), b0=float(b0), b1=float(b1), c=float(psi0 - N * theta0 - b0))
 
 
+def paper_return_gains(theta0, psi0, theta_point, N, b1):
+    """The paper's phase-2 gains (section 4, Fig. 10) for given N, b1.
+
+    ``c = (1 - N)*theta_point``, with theta_point the bearing to the target from the nominal
+    conflict point, and b0 from eq. (5) at the switch, ``psi0 = N*theta0 + c + b0``, so that
+    the heading is continuous (theta0, psi0: the bearing to the target and the heading where
+    the UAV is at the switch). The law then steers the bearing to the target onto
+    theta_point: the UAV rejoins the line from the conflict point to its target.
+    """
+    c = (1.0 - N) * theta_point
+    return OffsetGains(N=float(N), b0=float(psi0 - N * theta0 - c), b1=float(b1), c=float(c))
+
+
 def overload_g(speed, psi_dot):
     """Overload (g) of a UAV whose velocity (relative or own) turns at psi_dot keeping
     |v| = speed: ``speed * |psi_dot| / G0`` (docs/law.md)."""

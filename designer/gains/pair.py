@@ -278,9 +278,11 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=No
         # phase 2, and the pair checked over the whole flight (a later switch when its
         # return legs bring it together again; issue 22)
         base = result
+        fixed = getattr(scenario.phase2, "fixed", False)  # [phase2] switch_time_s
         result = checked_phase2(base, [u.radius_m for u in scenario.uavs],
                                 lambda delay: add_phase2(base, scenario, program=program,
-                                                         delay=delay))
+                                                         delay=delay),
+                                fixed=fixed)
         result.timings["total_s"] = time.perf_counter() - t_start
     result.warm = WarmStart(alloc.aim_correction_rad, tuple(d.solution for d in designs),
                             side=alloc.side)

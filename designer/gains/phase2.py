@@ -27,10 +27,11 @@ from designer.gains.result import (
     UavRecord,
 )
 from designer.gains.uav import needed_overload
+from designer.inputs.phase2 import Phase2Settings
 from designer.solver.problem import GainProblem
 from designer.solver.program import GainProgram
-from models.angles import branch
-from models.law import design_limit_g
+from models.angles import branch, unwrap_near
+from models.law import closest_approach_time, design_limit_g, paper_return_gains
 
 #: Phase 2 cannot start this close to the target (m).
 CAPTURE_RADIUS_M = 1.0
@@ -47,9 +48,20 @@ def switch_time(u: UavRecord, result: DesignResult, delay=1.0):
     return float(delay * max(u.t_reach_s or 0.0, t_ca))
 
 
-def _state_at_switch(u, result, target_m, delay=1.0):
-    """Where the UAV is at the switch: the start of its phase-2 problem."""
-    t_sw = switch_time(u, result, delay)
+def conflict_point(result: DesignResult):
+    """The nominal conflict point of a pair: the midpoint of the two UAVs where their
+    unmanoeuvred (straight) flights are closest ((15 km, 15 km) on Table 1)."""
+    a, b = result.uavs[0], result.uavs[1]
+    t = closest_approach_time(b.initial_position_m - a.initial_position_m,
+                              b.initial_velocity_mps - a.initial_velocity_mps)
+    return 0.5 * (a.initial_position_m + b.initial_position_m
+                  + t * (a.initial_velocity_mps + b.initial_velocity_mps))
+
+
+def _state_at_switch(u, result, target_m, delay=1.0, t_sw=None):
+    """Where the UAV is at the switch (``t_sw``, default :func:`switch_time`): the start of
+    its phase-2 problem."""
+    t_sw = switch_time(u, result, delay) if t_sw is None else float(t_sw)
     p, v, path = state_at(u.flown(), t_sw)
     d = np.asarray(target_m, dtype=float) - p
     psi0, theta0 = branch(np.arctan2(v[1], v[0]), np.arctan2(d[1], d[0]))
@@ -79,7 +91,8 @@ def phase2_gains(program, name, uav, settings, at):
     return sol, f"UAV {name}: phase 2 cannot be designed: {why}"
 
 
-def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None, delay=1.0):
+def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None, delay=1.0,
+                  switching=None):
     """Design and fly one UAV's phase 2.
 
     Parameters
@@ -94,6 +107,9 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
     settings : designer.inputs.scenario.DesignSettings
     delay : float
         The switch ``delay`` times later than after t_reach and the closest approach.
+    switching : designer.inputs.phase2.Phase2Settings, optional
+        The scenario's ``[phase2]``: the construction ("designer": the NLP; "paper": the
+        paper's closed form, :func:`models.law.paper_return_gains`) and a fixed switch time.
 
     Returns
     -------
@@ -101,7 +117,14 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
         With ``error`` (and what is known) when it cannot be designed.
     """
     program = program or GainProgram.shared()
-    at = _state_at_switch(u, result, target_m, delay)
+    switching = switching or Phase2Settings()
+    earliest = switch_time(u, result)
+    at = _state_at_switch(u, result, target_m, delay, switching.switch_time_s)
+    if at["switch_time_s"] < earliest - 1e-9:
+        return Phase2Record(**at, error=(
+            f"UAV {u.name}: phase2.switch_time_s = {switching.switch_time_s:g} s is before its "
+            f"t_reach and the pair's closest approach ({earliest:.3f} s); phase 2 starts "
+            "after both"))
     s, R = at["speed_mps"], at["distance_at_switch_m"]
     psi0, theta0 = at["psi0_rad"], at["theta0_rad"]
     if s <= 0.0 or R <= CAPTURE_RADIUS_M:
@@ -112,22 +135,33 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
             f"UAV {u.name}: at the switch its heading is {np.degrees(psi0 - theta0):.1f} deg "
             "off the bearing to its target; the offset law (eqs. (2)-(6)) needs the range to "
             "decrease from the start"))
-    sol, error = phase2_gains(program, u.name, uav, settings, at)
-    solver = SolverRecord.of(sol)
-    if error is not None:
-        return Phase2Record(**at, solver=solver, error=error)
-    fl = fly_phase2(at["position_at_switch_m"], s, sol.gains, theta0, target_m,
+    if switching.switch == "paper":
+        # the paper's construction: c from the conflict point, b0 from eq. (5) at the switch
+        d = np.asarray(target_m, dtype=float) - conflict_point(result)
+        gains = paper_return_gains(theta0, psi0, unwrap_near(np.arctan2(d[1], d[0]), theta0),
+                                   u.gains.N, u.gains.b1)
+        sol, solver, t_reach, design_peak = None, None, None, None
+    else:
+        sol, error = phase2_gains(program, u.name, uav, settings, at)
+        solver = SolverRecord.of(sol)
+        if error is not None:
+            return Phase2Record(**at, solver=solver, error=error)
+        gains, t_reach = sol.gains, float(sol.t_reach_s)  # the NLP's: switch to terminal radius
+        design_peak = float(sol.peak_overload_g)
+    fl = fly_phase2(at["position_at_switch_m"], s, gains, theta0, target_m,
                     at["switch_time_s"], path0_m=at["path_at_switch_m"],
                     terminal_fraction=settings.terminal_fraction, name=u.name,
-                    t_reach_s=float(sol.t_reach_s), track=False)  # no history kept
+                    t_reach_s=t_reach, track=False)  # no history kept
+    if t_reach is None:  # the paper's gains: the time flown from the switch to the terminal radius
+        t_reach = float(fl.arrival_time_s - at["switch_time_s"])
     return Phase2Record(
-        **at, solver=solver, gains=sol.gains, arrival_time_s=fl.arrival_time_s,
+        **at, solver=solver, gains=gains, arrival_time_s=fl.arrival_time_s,
         miss_at_target_m=fl.miss_at_target_m, peak_overload_g=fl.peak_overload_g,
-        t_reach_s=float(sol.t_reach_s),  # the NLP's: from the switch to the terminal radius
-        design_peak_overload_g=float(sol.peak_overload_g),
+        t_reach_s=t_reach, design_peak_overload_g=design_peak,
         terminal_fraction=float(settings.terminal_fraction),
         terminal_radius_m=fl.terminal_radius_m, closest_time_s=fl.closest_time_s,
-        path_length_m=fl.path_length_m, end=fl.message)
+        path_length_m=fl.path_length_m, end=fl.message,
+        construction="paper" if switching.switch == "paper" else None)
 
 
 def add_phase2(result: DesignResult, scenario, *, program=None, delay=1.0):
@@ -145,7 +179,8 @@ def add_phase2(result: DesignResult, scenario, *, program=None, delay=1.0):
         if uav.target_m is not None:
             try:
                 p2 = design_phase2(u, uav, uav.target_m, result, scenario.design,
-                                   program=program, delay=delay)
+                                   program=program, delay=delay,
+                                   switching=getattr(scenario, "phase2", None))
             except Exception as exc:  # recorded, not raised: phase 1 stays a valid design
                 p2 = Phase2Record(target_m=np.asarray(uav.target_m, dtype=float),
                                   error=f"UAV {u.name}: phase 2 failed: {exc}")

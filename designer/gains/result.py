@@ -165,6 +165,8 @@ class Phase2Record(Codec):
     end: str | None = entry(None, write=IF_SET)
     #: 3D: the plane (e1, e2) of the velocity and the line to the target (docs/space.md).
     plane_basis: tuple | None = entry(None, write=IF_SET, form=_BASIS)
+    #: "paper": the paper's closed form (``[phase2] switch = "paper"``); absent: the NLP's.
+    construction: str | None = entry(None, write=IF_SET)
     error: str | None = entry(None, write=IF_SET)
 
     @property

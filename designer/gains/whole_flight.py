@@ -135,19 +135,21 @@ def fly_whole(uavs, records, radii, *, delay=1.0, phase1=None):
     return _record(s, required, t, phase, p2, delay)
 
 
-def checked_phase2(result, radii, add):
+def checked_phase2(result, radii, add, *, fixed=False):
     """Phase 2 added by ``add(delay)`` (a result with phase 2, switching ``delay`` times as
     late), checked over the whole flight; a phase 2 that brings the pair together again is
-    re-tried with the later switches of :data:`SWITCH_DELAYS`, and when none keeps the
+    re-tried with the later switches of :data:`SWITCH_DELAYS` (none when the scenario
+    ``fixed`` the switch time, ``[phase2] switch_time_s``), and when none keeps the
     separation (with every UAV's phase 2 designed) the first is kept and the result fails
     its validation with the reason. Returns the result with ``whole_flight`` set."""
     v = result.validation
     phase1 = None if v is None else (v.min_separation_m, v.time_of_closest_approach_s)
+    delays = () if fixed else SWITCH_DELAYS
     first = add(1.0)
     w = fly_whole(first.uavs, [u.phase2 for u in first.uavs], radii, delay=1.0, phase1=phase1)
     if w.passed:
         return _settled(first, w)
-    for f in SWITCH_DELAYS:
+    for f in delays:
         cand = add(f)
         if cand.mission is not None and not cand.mission.all_arrived:
             continue
@@ -160,8 +162,9 @@ def checked_phase2(result, radii, add):
             out.message += note
             return out
     out = _settled(first, w)
-    tried = (f"no later switch (up to {max(SWITCH_DELAYS):g} times as late) keeps it"
-             if SWITCH_DELAYS else "no later switch tried")
+    tried = (f"no later switch (up to {max(delays):g} times as late) keeps it"
+             if delays else "no later switch tried" + (" (phase2.switch_time_s fixes it)"
+                                                       if fixed else ""))
     why = f"validation failed over the whole flight (phase 2 included): {w.message}; {tried}"
     return _failed(out, why)
 

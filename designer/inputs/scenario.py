@@ -245,6 +245,8 @@ class Scenario:
     design: DesignSettings = field(default_factory=DesignSettings)
     #: The errors of real flight ([uncertainty], designer.inputs.uncertainty), if declared.
     uncertainty: object = None
+    #: How a pair switches back to its targets ([phase2], designer.inputs.phase2).
+    phase2: object = None
 
     @property
     def dimension(self):
@@ -261,9 +263,10 @@ class Scenario:
         """Validate a parsed TOML document."""
         if not isinstance(data, dict):
             raise ScenarioError("scenario: must be a TOML table")
-        from designer.inputs import uncertainty  # [uncertainty] and its [[uav]] keys
+        from designer.inputs import phase2, uncertainty  # [uncertainty], [phase2]
 
         data, errors = uncertainty.split(data)
+        data, switching = phase2.split(data)
         no_unknown(data, TOP_KEYS, "")
         name = string(data, "name", "", default=default_name)
         uavs = data.get("uav")
@@ -303,12 +306,14 @@ class Scenario:
             if side in ("up", "down"):
                 raise ScenarioError(f"allocation.side: {side!r} is for 3D vertical resolutions; "
                                     "in the plane the side is 'auto', 'left' or 'right'")
+        phase2.check(switching, parsed, fleet=fleet, dimension=parsed[0].dimension)
         return cls(
             uavs=parsed,
             name=name,
             allocation=parse_allocation(table(data, "allocation", ""), fleet=fleet),
             design=parse_design(design),
             uncertainty=errors,
+            phase2=switching,
         )
 
     @classmethod

@@ -53,7 +53,11 @@ def _phase2_lines(result):
     whole mission's peak per UAV: the avoidance's peak above is not the mission's."""
     if not any(u.phase2 is not None for u in result.uavs):
         return []
-    lines = ["phase 2, back to the targets (the law on each UAV's own heading):",
+    paper = any(u.phase2 is not None and u.phase2.construction == "paper"
+                for u in result.uavs)
+    how = ("the paper's construction, c from the conflict point" if paper
+           else "the law on each UAV's own heading")
+    lines = [f"phase 2, back to the targets ({how}):",
              f"{'UAV':<6}{'N':>9}{'b0 (rad)':>12}{'b1 (1/s)':>11}{'c (rad)':>12}"
              f"{'switch (s)':>12}{'law ends (s)':>14}{'arrival (s)':>13}{'miss (m)':>10}"
              f"{'peak (g)':>10}"]
