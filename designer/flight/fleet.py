@@ -1,17 +1,24 @@
 """A fleet flown together: every UAV by its own law (docs/law.md, fleets), every pair measured.
 
-The UAVs do not see each other in the law, so each is integrated on its own (scipy's DOP853,
-tight tolerances scaled to the encounter, dense output) from t0 to the last t_reach; every
-pair's separation is then searched on the dense outputs (a fine grid, each local minimum
-refined by a bounded scalar minimisation of the interpolant) and, after the last t_reach,
-where all fly straight, in closed form.
+The UAVs do not see each other in the law, so each is flown on its own. By default
+(``method="rk4"``) each UAV is a :class:`designer.flight.dense.DenseTrack` (its laws by the
+compiled RK4 on nodes until the cubic Hermite interpolant agrees with a flight of twice the
+steps to 1e-10 of the aim distance) and every pair's least separation is solved exactly on
+those interpolants (:func:`designer.flight.dense.least_separation`), the straight flight after
+the last law in closed form; each UAV's peak overload is its laws' by
+:func:`designer.flight.space.fly_leg` (to 1e-8 of the peak). ``method="precise"`` integrates
+each UAV by scipy's DOP853 (tight tolerances scaled to the encounter, dense output) and
+searches every pair on the dense outputs (a fine grid, each local minimum refined by a
+bounded scalar minimisation of the interpolant): ~50 times slower, the cross-check
+(tests/test_crosscheck_fleet_dense.py).
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from designer.flight.space import SpaceUav, law_many
+from designer.flight.dense import DenseTrack, least_separation
+from designer.flight.space import SpaceUav, fly_leg, law_many
 from designer.flight.validate import BAND
 from models import law
 
@@ -147,7 +154,34 @@ def _pair_min(a, b, pa, pb, ts, t_end):
     return best
 
 
-def fly_fleet(uavs, radii, *, legs2=None, pairs=None):
+#: How :func:`fly_fleet` flies (module docstring).
+METHODS = ("rk4", "precise")
+
+
+def _peak(u, leg2):
+    """A UAV's peak overload over its laws (phase 1, and phase 2 from its switch)."""
+    peak = fly_leg(u, u.t_reach_s)[3] if u.gains is not None and u.t_reach_s > 0.0 else 0.0
+    if leg2 is not None and leg2[1].t_reach_s > 0.0:
+        peak = max(peak, fly_leg(leg2[1], leg2[1].t_reach_s)[3])
+    return float(peak)
+
+
+def _fly_dense(uavs, radii, legs2, todo):
+    """:func:`fly_fleet` by dense tracks (None when one of them cannot be flown so)."""
+    tracks = [DenseTrack(u, leg) for u, leg in zip(uavs, legs2, strict=True)]
+    if not all(tr.ok for tr in tracks):
+        return None
+    out = []
+    for i, j in todo:
+        s, t = least_separation(tracks[i], tracks[j], 0.0)
+        out.append(PairPass(uavs=(i, j), min_separation_m=s,
+                            required_separation_m=float(radii[i] + radii[j]),
+                            time_of_closest_approach_s=t))
+    peaks = tuple(_peak(u, leg) for u, leg in zip(uavs, legs2, strict=True))
+    return FleetFlight(success=True, message="flown", pairs=tuple(out), peak_overload_g=peaks)
+
+
+def fly_fleet(uavs, radii, *, legs2=None, pairs=None, method="rk4"):
     """Fly every UAV and measure every pair (or the ``pairs`` given) over the whole flight.
 
     Parameters
@@ -162,20 +196,31 @@ def fly_fleet(uavs, radii, *, legs2=None, pairs=None):
         The pairs measured (default every pair i < j, in order): a swarm's design passes its
         reachable pairs (:mod:`designer.flight.screening`); the others cannot come within
         reach during its horizon, whatever they fly.
+    method : {"rk4", "precise"}
+        Dense RK4 tracks (the default; DOP853 should one not converge) or DOP853 (module
+        docstring).
 
     Returns
     -------
     FleetFlight
         ``pairs`` in the order measured.
     """
+    if method not in METHODS:
+        raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
     for k, u in enumerate(uavs):
         if not np.all(np.isfinite(u.numbers())) or u.t_reach_s < 0:
             return FleetFlight(success=False, message=f"the forward simulation cannot fly UAV "
                                f"#{k + 1}: its design has numbers that are not finite",
                                pairs=(), peak_overload_g=())
+    n = len(uavs)
+    legs2 = legs2 or [None] * n
+    todo = [(i, j) for i in range(n) for j in range(i + 1, n)] if pairs is None else pairs
+    if method == "rk4":
+        out = _fly_dense(uavs, radii, legs2, todo)
+        if out is not None:
+            return out
     span = np.ptp(np.array([np.asarray(u.position_m, float) for u in uavs]), axis=0)
     length = float(max(np.max(span), min(radii)))
-    legs2 = legs2 or [None] * len(uavs)
     tracks = [_Track(u, length, leg) for u, leg in zip(uavs, legs2, strict=True)]
     if not all(tr.ok and (tr.leg2 is None or tr.leg2.ok) for tr in tracks):
         return FleetFlight(success=False, message="the forward simulation failed",
@@ -185,8 +230,6 @@ def fly_fleet(uavs, radii, *, legs2=None, pairs=None):
     samples = SAMPLES * (2 if any(leg is not None for leg in legs2) else 1)
     ts = np.unique(np.r_[np.linspace(0.0, t_end, samples + 1), knots]) if t_end > 0 \
         else np.array([0.0, 0.0])
-    n = len(uavs)
-    todo = ((i, j) for i in range(n) for j in range(i + 1, n)) if pairs is None else pairs
     at = [tr.at(ts) for tr in tracks]
     out = []
     for i, j in todo:
