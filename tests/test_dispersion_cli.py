@@ -107,7 +107,8 @@ def test_command_writes_the_contract_layout(tmp_path, capsys, figures):
     assert all(a["separation_ratio"] == pytest.approx(0.502, abs=0.002) for a in d["alone"])
     if figures:
         assert sorted(p.name for p in figs.iterdir()) == [
-            "dispersion_fan.png", "dispersion_margin.png", "dispersion_ratio.png"]
+            "dispersion_fan.png", "dispersion_margin.png", "dispersion_pass.png",
+            "dispersion_ratio.png"]
     assert "loss of separation" in capsys.readouterr().out
 
 

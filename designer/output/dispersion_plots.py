@@ -14,6 +14,8 @@ from designer.output.figure_files import axes_for, write_each
 FIGURES = {
     "dispersion_ratio": "least separation / required over the runs, the required line at 1",
     "dispersion_fan": "flown paths of the first runs (a run that lost separation in red)",
+    "dispersion_pass": "the worst pair's separation against time through its closest approach, "
+                       "each kept run, with the required separation",
     "dispersion_margin": "loss probability (95 % interval) against the aim margin",
 }
 
@@ -32,20 +34,71 @@ def ratio_histogram(data, ratio, *, ax=None):
     return fig, ax
 
 
+#: The UAVs' colours in the fan: the default cycle without its red ("C3"), which marks a run
+#: that lost separation.
+FAN_COLOURS = tuple(f"C{k}" for k in range(10) if k != 3)
+LOST_COLOUR = "tab:red"
+
+
 def path_fan(data, fan, *, ax=None):
+    from matplotlib.lines import Line2D
+
     fig, ax = axes_for(ax, (6.4, 6.0))
     x = fan["x"]  # (samples, dim, U, runs)
     lost = fan["ratio"] < 1.0
     for u, name in enumerate(fan["names"]):
-        for r in range(x.shape[-1]):
-            ax.plot(x[:, 0, u, r], x[:, 1, u, r], lw=0.6,
-                    color="tab:red" if lost[r] else f"C{u % 10}", alpha=0.5)
+        colour = FAN_COLOURS[u % len(FAN_COLOURS)]
+        for r in np.flatnonzero(~lost):  # the runs that kept their separation first
+            ax.plot(x[:, 0, u, r], x[:, 1, u, r], lw=0.6, color=colour, alpha=0.4)
         ax.plot(x[0, 0, u, 0], x[0, 1, u, 0], "ko", ms=3)
         ax.annotate(name, (x[0, 0, u, 0], x[0, 1, u, 0]))
+    for u in range(len(fan["names"])):  # the lost runs on top, every UAV of them in red
+        for r in np.flatnonzero(lost):
+            ax.plot(x[:, 0, u, r], x[:, 1, u, r], lw=0.7, color=LOST_COLOUR, alpha=0.7)
+    handles = [Line2D([], [], color=FAN_COLOURS[u % len(FAN_COLOURS)], label=name)
+               for u, name in enumerate(fan["names"][:8])]
+    handles.append(Line2D([], [], color=LOST_COLOUR,
+                          label=f"lost separation ({int(lost.sum())} of {lost.size} runs)"))
+    ax.legend(handles=handles, loc="best", fontsize="small")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"{x.shape[-1]} flown runs (red: separation lost)")
+    return fig, ax
+
+
+def worst_pair(data):
+    """The pair whose 1 % separation-ratio quantile is lowest (its entry of ``pairs``)."""
+    return min(data["pairs"], key=lambda p: p["separation_ratio_quantiles"]["0.01"])
+
+
+def pass_fan(data, fan, *, ax=None):
+    """The worst pair's separation against time through its closest approach, each kept run
+    (its samples, lines) with its exact least separation (a dot, at its sampled minimum's
+    time): a dot under the required line is a run that lost separation."""
+    fig, ax = axes_for(ax, (6.4, 4.0))
+    pair = worst_pair(data)
+    i, j = (list(fan["names"]).index(n) for n in pair["uavs"])
+    t = np.asarray(fan["t"], dtype=float)
+    x = fan["x"]  # (samples, dim, U, runs)
+    sep = np.linalg.norm(x[:, :, j, :] - x[:, :, i, :], axis=1)  # (samples, runs)
+    req = float(pair["required_separation_m"])
+    least = np.asarray(fan["ratio"], dtype=float) * req  # exact, the worst pair's of each run
+    top = 1.25 * req
+    near = np.flatnonzero(np.min(sep, axis=1) < top)
+    lo, hi = (near[0], near[-1]) if near.size else (0, t.size - 1)
+    lo, hi = max(lo - 1, 0), min(hi + 1, t.size - 1)
+    lost = least < req
+    for r in np.argsort(lost, kind="stable"):  # the lost runs drawn last, on top
+        colour = LOST_COLOUR if lost[r] else FAN_COLOURS[0]
+        ax.plot(t[lo:hi + 1], sep[lo:hi + 1, r], lw=0.7, alpha=0.5, color=colour)
+        ax.plot(t[np.argmin(sep[:, r])], least[r], "o", ms=3, color=colour)
+    ax.axhline(req, color="k", lw=1.2, ls="--", label=f"required {req:.0f} m")
+    ax.set_ylim(min(0.97 * req, 0.995 * float(least.min())), top)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(f"separation {pair['uavs'][0]}-{pair['uavs'][1]} (m)")
+    ax.set_title(f"{x.shape[-1]} runs: {int(lost.sum())} lost (red); dots: each run's least")
+    ax.legend(loc="upper right", fontsize="small")
     return fig, ax
 
 
@@ -76,7 +129,8 @@ def margin_plot(data, *, ax=None):
 
 
 def write_figures(data, fan, ratio, out_dir, *, fmt="png"):
-    """The three figures in ``out_dir`` (name -> path)."""
+    """The figures of :data:`FIGURES` in ``out_dir`` (name -> path)."""
     return write_each({"dispersion_ratio": lambda: ratio_histogram(data, ratio),
                        "dispersion_fan": lambda: path_fan(data, fan),
+                       "dispersion_pass": lambda: pass_fan(data, fan),
                        "dispersion_margin": lambda: margin_plot(data)}, out_dir, fmt=fmt)
