@@ -43,3 +43,21 @@ def test_dense_fleet_flight_matches_dop853(name):
 def test_unknown_method_is_refused():
     with pytest.raises(ValueError, match="`method` must be one of"):
         fly_fleet([], [], method="euler")
+
+
+@pytest.mark.parametrize("name", ("fleet_circle_swap_eight", "fleet_four_to_targets"))
+def test_narrowed_search_equals_the_exact_one_pair_by_pair(name):
+    """least_separations (the fleet's: the exact search only where a common grid's bounds
+    allow the least to be) against least_separation over each pair's whole flight: the same
+    cubics, so the same least to rounding (1e-9 m) and the same time (1e-9 s)."""
+    from designer.flight.dense import DenseTrack, least_separation, least_separations
+
+    r = design(Scenario.from_dict(load_example(name)))
+    tracks = [DenseTrack(space_uav(u), phase2_leg(u.phase2, u.max_overload_g))
+              for u in r.uavs]
+    pairs = [(i, j) for i in range(len(tracks)) for j in range(i + 1, len(tracks))]
+    fast = least_separations(tracks, pairs)
+    for (i, j), (s, t) in zip(pairs, fast, strict=True):
+        s_ref, t_ref = least_separation(tracks[i], tracks[j], 0.0)
+        assert s == pytest.approx(s_ref, abs=1e-9)
+        assert t == pytest.approx(t_ref, abs=1e-9)

@@ -15,9 +15,11 @@ A pair's separation on an interval (:func:`least_separation`) is then searched e
 those interpolants: on the union of both tracks' nodes and breakpoints the relative position
 of the pair is one cubic between consecutive points, whose least norm is solved where the
 range rate turns from - to + (:func:`designer.flight.validate.closest`), and the straight
-flight after the last point in closed form. A whole flight costs a few compiled flights of a
-few hundred steps (about a millisecond), where integrating it by DOP853 to the same accuracy
-costs ~0.1 s and the import of SciPy's integrators 0.6 s.
+flight after the last point in closed form. For many pairs (a fleet,
+:func:`least_separations`), the pairs of two UAVs that never manoeuvre are solved at once in
+closed form. A whole flight costs a
+few compiled flights of a few hundred steps (about a millisecond), where integrating it by
+DOP853 to the same accuracy costs ~0.1 s and the import of SciPy's integrators 0.6 s.
 """
 
 import numpy as np
@@ -141,6 +143,11 @@ class DenseTrack:
         return self.t1 if self.leg2 is None else self.t2
 
     @property
+    def straight(self):
+        """It flies one straight line throughout (no law flown)."""
+        return self.law is None and self.leg2 is None
+
+    @property
     def final_velocity(self):
         return self.v1 if self.leg2 is None else self.v2
 
@@ -188,3 +195,28 @@ def least_separation(a, b, t_from, t_to=None):
     pb, vb = b.at(ts)
     s, t = closest(ts, pa - pb, va - vb)
     return float(s), float(t)
+
+
+def least_separations(tracks, pairs, t_from=0.0):
+    """(least separation, its time) over t >= ``t_from`` of every pair (i, j) of ``pairs``
+    of :class:`DenseTrack` ``tracks``, as :func:`least_separation` gives each; the pairs of
+    two UAVs that fly straight throughout (most of a swarm's) at once, in closed form."""
+    pairs = [(int(i), int(j)) for i, j in pairs]
+    straight = np.array([tr.straight for tr in tracks], dtype=bool)
+    both = np.array([straight[i] and straight[j] for i, j in pairs], dtype=bool)
+    out = [None] * len(pairs)
+    if both.any():
+        ij = np.array(pairs)[both]
+        p0 = np.stack([tr.p1 - tr.v1 * (tr.t1 - t_from) for tr in tracks])  # at t_from
+        v = np.stack([tr.v1 for tr in tracks])
+        d, w = p0[ij[:, 0]] - p0[ij[:, 1]], v[ij[:, 0]] - v[ij[:, 1]]
+        ww = np.einsum("pd,pd->p", w, w)
+        t = np.where(ww > 0.0, np.maximum(0.0, -np.einsum("pd,pd->p", d, w)
+                                          / np.where(ww > 0.0, ww, 1.0)), 0.0)
+        sep = np.linalg.norm(d + w * t[:, None], axis=1)
+        for k, s_k, t_k in zip(np.flatnonzero(both), sep, t, strict=True):
+            out[k] = (float(s_k), float(t_from + t_k))
+    for k in np.flatnonzero(~both):
+        i, j = pairs[k]
+        out[k] = least_separation(tracks[i], tracks[j], t_from)
+    return out

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from designer.flight.dense import DenseTrack, least_separation
+from designer.flight.dense import DenseTrack, least_separations
 from designer.flight.space import SpaceUav, fly_leg, law_many
 from designer.flight.validate import BAND
 from models import law
@@ -171,12 +171,10 @@ def _fly_dense(uavs, radii, legs2, todo):
     tracks = [DenseTrack(u, leg) for u, leg in zip(uavs, legs2, strict=True)]
     if not all(tr.ok for tr in tracks):
         return None
-    out = []
-    for i, j in todo:
-        s, t = least_separation(tracks[i], tracks[j], 0.0)
-        out.append(PairPass(uavs=(i, j), min_separation_m=s,
-                            required_separation_m=float(radii[i] + radii[j]),
-                            time_of_closest_approach_s=t))
+    out = [PairPass(uavs=(i, j), min_separation_m=s,
+                    required_separation_m=float(radii[i] + radii[j]),
+                    time_of_closest_approach_s=t)
+           for (i, j), (s, t) in zip(todo, least_separations(tracks, todo), strict=True)]
     peaks = tuple(_peak(u, leg) for u, leg in zip(uavs, legs2, strict=True))
     return FleetFlight(success=True, message="flown", pairs=tuple(out), peak_overload_g=peaks)
 
