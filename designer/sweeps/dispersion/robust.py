@@ -169,6 +169,9 @@ def _relabel(res, nominal, scenario, m, unc, tried, campaign):
     out = replace(res, uavs=uavs, margin=margin, dispersion=data)
     if isinstance(res, DesignResult):
         req = radii[uavs[0].name] + radii[uavs[1].name]
+        # the judgement at t0 is the scenario's (its radii, its cone), not the widened one's
+        # (review: required_separation_m carried the margin)
+        out = replace(out, conflict=nominal.conflict)
         v = res.validation
         if v is not None and v.min_separation_m is not None:
             out = replace(out, validation=replace(
