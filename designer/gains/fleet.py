@@ -88,6 +88,7 @@ class _Fleet:
             self.of_uav[k[0]].append(k)
             self.of_uav[k[1]].append(k)
         self.dim = self.p.shape[1]
+        self.timing = timing_spread(scenario)
         judge = judge_conflict if self.dim == 2 else judge_space
         self.too_late = []
         self.conflicts = {}
@@ -112,6 +113,20 @@ class _Fleet:
         d = self.p[j] - self.p[i]
         w = new_v[i] - new_v[j]
         return max(float(d @ w) / max(float(w @ w), 1e-300), 0.0)
+
+
+def timing_spread(scenario):
+    """Each UAV's timing spread for the robust allocation (docs/dispersion.md, "Fleets"): its
+    declared speed error plus the wind over its speed (the wind's along-track part, taken as
+    a speed error over the whole time to the encounter: an upper bound, the wind being
+    common to all once the laws have ended), or None when the scenario asks no robust design
+    (no ``[design] loss_probability``) or declares neither error."""
+    unc = getattr(scenario, "uncertainty", None)
+    if unc is None or unc.loss_probability is None:
+        return None
+    eps = np.array([unc.of(u.name).speed_error + unc.wind_mps / max(u.speed_mps, 1e-9)
+                    for u in scenario.uavs])
+    return eps if np.any(eps > 0.0) else None
 
 
 def _geometry(fl, i, new_v, t_aim):
@@ -365,9 +380,10 @@ def _rounds(fl, scenario, program, t0):
                        uavs=_uav_records(fl, None, {}, None, undesigned="not designed: its "
                                          "cluster is too dense for one allocation"))
     swarm = len(fl.names) > SWARM_SIZE
+    robust = fl.timing is not None
     allocator = Allocator(fl.p, fl.v, fl.r, weights=fl.w, cooperative=fl.coop,
                           resolution=res, pairs=None if fl.all_pairs else fl.pairs,
-                          warm=swarm)  # built once
+                          warm=swarm, timing=fl.timing)  # built once
     best = None
     frozen, reuse = (), None
     for rnd in range(1, MAX_ROUNDS + 1):
@@ -375,7 +391,10 @@ def _rounds(fl, scenario, program, t0):
         info = {"rule": "importance", "frame": "ground", "refine_rounds": rnd,
                 **({"resolution": res} if fl.dim == 3 else {}),
                 "allocation_status": alloc.status, "binding_pairs":
-                [[fl.names[i], fl.names[j]] for i, j in alloc.binding]}
+                [[fl.names[i], fl.names[j]] for i, j in alloc.binding],
+                **({"timing_spread": {n: float(e) for n, e in zip(fl.names, fl.timing,
+                                                                    strict=True)}}
+                   if robust else {})}
         if not alloc.success:
             return _result(scenario, Status.SOLVER_FAILED, f"the joint allocation failed: "
                            f"{alloc.message}", t0, allocation=info,
@@ -395,24 +414,34 @@ def _rounds(fl, scenario, program, t0):
         if not flight.success:
             return _result(scenario, Status.VALIDATION_FAILED, flight.message, t0,
                            allocation=info)
-        passed, reasons = verdict(flight, alloc.binding, list(designs), fl.limits,
-                                  names=fl.names)
+        passed, reasons = _verdict(fl, flight, alloc, designs)
         cand = (alloc, designs, flight, info, passed, reasons, dict(widen.delta))
-        bind_ok = all(_in_window(pp.tangency_error) for pp in flight.pairs
-                      if pp.uavs in alloc.binding)
+        # timing-robust: the binding rows are the extreme speed ratios, the nominal pass is
+        # wider by design; only a pair the flight shows too close is re-aimed
+        bind_ok = robust or all(_in_window(pp.tangency_error) for pp in flight.pairs
+                                if pp.uavs in alloc.binding)
         if passed and (bind_ok or not scenario.design.refine_aim):
             return cand
         if best is None or _badness(flight, alloc) < _badness(best[2], best[0]):
             best = cand
         if not scenario.design.refine_aim:
             break
-        if swarm:  # re-plan near the pairs out of their band only (_swarm_step)
+        if swarm and not robust:  # re-plan near the pairs out of their band (_swarm_step)
             frozen, reuse = _swarm_step(fl, alloc, flight, widen, designs)
             continue
         for pp in flight.pairs:
-            if pp.uavs in alloc.binding or pp.tangency_error < 0.0:
+            if (pp.uavs in alloc.binding and not robust) or pp.tangency_error < 0.0:
                 widen.step(pp.uavs, pp.tangency_error)  # binds, or shown too close: re-plan
     return best
+
+
+def _verdict(fl, flight, alloc, designs):
+    """:func:`designer.flight.fleet.verdict`; for a timing-robust allocation (its binding
+    pairs bind at the extreme speed ratios, so their nominal pass is wide by design) every
+    pair at or beyond its required separation and every peak within its limit."""
+    if fl.timing is None:
+        return verdict(flight, alloc.binding, list(designs), fl.limits, names=fl.names)
+    return verdict(flight, (), (), fl.limits, names=fl.names)
 
 
 def _swarm_step(fl, alloc, flight, widen, designs):
@@ -482,8 +511,7 @@ def _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0)
                 legs2[i] = (t_sw, phase2_uav(at, rec.gains, rec.t_reach_s,
                                              uav.max_overload_g))
         whole = fly_fleet(flown, fl.r, legs2=legs2)
-        passed, reasons = verdict(whole, alloc.binding, list(designs), fl.limits,
-                                  names=fl.names)
+        passed, reasons = _verdict(fl, whole, alloc, designs)
         switch = {i: leg[0] for i, leg in enumerate(legs2) if leg is not None}
         lost = [pp for pp in whole.pairs
                 if pp.tangency_error < BAND[0] and any(
@@ -661,7 +689,7 @@ def _by_clusters(fl, scenario, program, t0, workers, dask_address):
     flight = fly_fleet(_flown(fl, designs), fl.r, pairs=fl.pairs)
     if not flight.success:
         return _result(scenario, Status.VALIDATION_FAILED, flight.message, t0, allocation=info)
-    passed, reasons = verdict(flight, alloc.binding, list(designs), fl.limits, names=fl.names)
+    passed, reasons = _verdict(fl, flight, alloc, designs)
     return alloc, designs, flight, info, passed, reasons, delta
 
 

@@ -16,6 +16,20 @@ is active at the optimum are the binding ones.
 For two UAVs, frame "pair" keeps the pair's relative speed instead, |v'_A - v'_B| = |v_AB|:
 the optimum is then the paper's construction, v_AB turned at constant length onto the nearer
 tangent and split by importance (share_A = w_B / (w_A + w_B)); a test shows it to 1e-9.
+
+Timing (issue 21, item 4; docs/dispersion.md, "Fleets"): with a timing spread eps_i per UAV
+(its declared speed error, plus wind / speed), UAV i may fly (1 + e_i) v'_i with
+|e_i| <= eps_i. A pair's straight lines then meet with the relative velocity
+u = (1 + e_i) v'_i - (1 + e_j) v'_j, whose direction (the cone is scale-free) sweeps, as the
+ratio of the two speeds goes from (1 - eps_i)/(1 + eps_j) to (1 + eps_i)/(1 - eps_j), the arc
+between its two extreme corners. A pair that passes wide only by timing (its lines cross,
+its UAVs at the crossing at different times) is one whose arc crosses its cone. The robust
+allocation asks every pair's relative velocity to stay outside its cone at both corners on
+the side of its nominal optimum: in the plane the half-plane row q_ij . u <= 0 (q normal to
+the cone's edge on that side), linear in the velocities and, holding at both corners, at
+every ratio between (the arc is then on one side of the cone); in 3D, where there is no
+side, the cone row at both corners and at :data:`TIMING_SAMPLES` ratios between. It is
+solved from the nominal optimum (which fixes the sides), and its active rows bind.
 """
 
 import time
@@ -49,6 +63,8 @@ FALLBACK_CELLS = 8_000_000
 #: 1e-9 against 1 the least important UAV's cost is below IPOPT's tolerance, its turn is
 #: left undetermined and it turns more than its conflicts need (issue 22).
 MIN_WEIGHT_RATIO = 1e-4
+#: 3D timing rows: the cone row at the two extreme speed ratios and this many between.
+TIMING_SAMPLES = 3
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -176,6 +192,33 @@ def _transcribe(p, v, w, coop, frame, idx, scale, rows, resolution="minimal"):
     return x, c, f, g
 
 
+def _timing_rows(p, vel, rows, eps, sides=None):
+    """The timing rows of every constrained pair (module notes, "Timing"): in the plane two
+    half-plane rows a pair (parameters q, 2 a row, the edge normal on the nominal side);
+    in 3D the cone rows at the sampled speed ratios (parameter c, the cone's cosine as the
+    nominal rows). Returns (rows, parameter symbol, number of rows a pair)."""
+    dim = len(p[0])
+    out = []
+    if dim == 2:
+        q = ca.SX.sym("q", 2 * len(rows))
+        for k, (i, j) in enumerate(rows):
+            qk = q[2 * k : 2 * k + 2]
+            for a, b in ((1.0 + eps[i], 1.0 - eps[j]), (1.0 - eps[i], 1.0 + eps[j])):
+                out.append(ca.dot(qk, a * vel[i] - b * vel[j]))
+        return out, q, 2
+    c = ca.SX.sym("ct", len(rows))
+    fr = np.linspace(0.0, 1.0, TIMING_SAMPLES + 2)
+    for k, (i, j) in enumerate(rows):
+        d = p[j] - p[i]
+        dn = ca.DM(d / np.linalg.norm(d))
+        lo, hi = (1.0 - eps[i]) / (1.0 + eps[j]), (1.0 + eps[i]) / (1.0 - eps[j])
+        for f in fr:
+            lam = lo + f * (hi - lo)
+            u = lam * vel[i] - vel[j]
+            out.append(ca.dot(u, dn) - c[k] * ca.sqrt(ca.sumsqr(u) + 1e-12))
+    return out, c, len(fr)
+
+
 class Allocator:
     """The joint allocation of one fleet, built once and solved for any widening (the
     re-aiming rounds of a fleet design change only the cones' widenings, parameters of the
@@ -207,10 +250,14 @@ class Allocator:
         conflict's own split alone, each later one from the previous optimum alone (the
         re-aiming rounds change the widenings a little); the other starts only when that
         fails. (Measured on 256 random UAVs, 6954 rows: 5.6, 5.2 and 14.1 s a start.)
+    timing : array_like, shape (n,), optional
+        Each UAV's timing spread eps_i (a fraction of its speed; module notes, "Timing"):
+        every constrained pair is then kept outside its cone over the speed ratios the
+        spreads allow, not only at the nominal one. Default None (or all zero): nominal.
     """
 
     def __init__(self, p, v, r, *, weights=None, cooperative=None, frame="ground",
-                 resolution="minimal", pairs=None, warm=False):
+                 resolution="minimal", pairs=None, warm=False, timing=None):
         p, v = np.asarray(p, dtype=float), np.asarray(v, dtype=float)
         r = np.asarray(r, dtype=float)
         n = len(p)
@@ -250,6 +297,26 @@ class Allocator:
                        for s in (_start(p, v, r, w, coop, pairs),
                                  _turned(p, v, r, coop, 1.0, pairs),
                                  _turned(p, v, r, coop, -1.0, pairs))]
+        self.timing = None
+        if timing is not None and np.any(np.asarray(timing, dtype=float) > 0.0):
+            eps = np.asarray(timing, dtype=float)
+            if frame != "ground":
+                raise ValueError("`timing` needs frame 'ground'")
+            dim = v.shape[1]
+            vel = [ca.DM(v[i] / self.scale) for i in range(n)]
+            for k, i in enumerate(self.idx):
+                vel[i] = x[dim * k : dim * (k + 1)]
+            rows_t, q, per = _timing_rows(p, vel, self.rows, eps)
+            m = len(self.rows)
+            gt = g[:m] + rows_t + g[m:]
+            self.timing = {"eps": eps, "per": per, "lbg": [-np.inf] * (m + len(rows_t))
+                           + [0.0] * (len(g) - m), "ubg": [0.0] * len(gt)}
+            self.timing["solver"] = ca.nlpsol(
+                "fleet_timing", "ipopt",
+                {"x": x, "p": ca.vertcat(c, q), "f": f, "g": ca.vertcat(*gt)},
+                {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12,
+                                                "max_iter": 1000,
+                                                "bound_relax_factor": 0.0}})
 
     def _feasible(self, cos_a):
         """(points with every cone row satisfied, the least total violation met): the
@@ -280,6 +347,51 @@ class Allocator:
             if viol <= ACTIVE_TOL * 1e-3:
                 found.append(xf)
         return found, least
+
+    def timing_parameters(self, new, cos_a, widening):
+        """The timing rows' parameters for the nominal optimum ``new`` (module notes): in
+        the plane each pair's edge normal on the side of its nominal relative velocity, in
+        3D the cones' cosines."""
+        if self.v.shape[1] == 3:
+            return list(cos_a)
+        q = []
+        for k, (i, j) in enumerate(self.rows):
+            d = self.p[j] - self.p[i]
+            d = d / np.linalg.norm(d)
+            u = new[i] - new[j]
+            s = 1.0 if d[0] * u[1] - d[1] * u[0] >= 0.0 else -1.0
+            a = s * min(self.alpha[k] + widening.get((i, j), 0.0), np.pi / 2)
+            e = (np.cos(a) * d[0] - np.sin(a) * d[1], np.sin(a) * d[0] + np.cos(a) * d[1])
+            q += [s * e[1], -s * e[0]]  # q . u <= 0  <=>  u on the side s of the edge e
+        return q
+
+    def _solve_timing(self, x_nom, new, cos_a, widening, lbx, ubx):
+        """The timing-robust allocation (module notes, "Timing") from the nominal optimum
+        ``x_nom``, then from the other starts: (ok, status, sol, binding, note)."""
+        t = self.timing
+        par = list(cos_a) + self.timing_parameters(new, cos_a, widening)
+        best = None
+        for x0 in [x_nom, *self.starts]:
+            sol = t["solver"](x0=x0, p=par, lbg=t["lbg"], ubg=t["ubg"], lbx=lbx, ubx=ubx)
+            stats = t["solver"].stats()
+            status = stats.get("return_status", "unknown")
+            ok = bool(stats.get("success")) and status in ("Solve_Succeeded",
+                                                            "Solved_To_Acceptable_Level")
+            if ok and (best is None or float(sol["f"]) < best[2] * (1.0 - 1e-9)):
+                best = (status, sol, float(sol["f"]))
+            if ok and x0 is x_nom:
+                break  # the nominal optimum's sides hold: the first answer
+        if best is None:
+            return (False, status, sol, (), "; the timing-robust allocation (every pair "
+                    "outside its cone over the declared speed spread) did not converge "
+                    f"({status})")
+        status, sol, _ = best
+        m, per = len(self.rows), t["per"]
+        g = np.asarray(sol["g"]).ravel()
+        rows_t = g[m : m + per * m].reshape(m, per)
+        binding = tuple(k for n_, k in enumerate(self.rows)
+                        if g[n_] > -ACTIVE_TOL or np.max(rows_t[n_]) > -ACTIVE_TOL)
+        return True, status, sol, binding, "; timing-robust"
 
     def solve(self, widening=None, *, frozen=()):
         """The new velocities for the widenings ``widening`` ((i, j) -> delta_ij, rad).
@@ -361,12 +473,19 @@ class Allocator:
                          if feasible else "; the feasibility phase found no allocation "
                          f"outside every cone (least total violation {least:.3g})")
         ok, _, status, sol = best
-        if ok:
-            self.last = np.asarray(sol["x"]).ravel()
         new = self.v.copy()
         new[self.idx] = (np.asarray(sol["x"]).ravel() * self.scale).reshape(-1, self.v.shape[1])
         gv = np.asarray(sol["g"]).ravel()[: len(self.rows)]
         binding = tuple(k for k, gk in zip(self.rows, gv, strict=True) if gk > -ACTIVE_TOL)
+        if ok and self.timing is not None:  # the timing rows, from the nominal optimum
+            ok, status, sol, binding, note = self._solve_timing(
+                np.asarray(sol["x"]).ravel(), new, cos_a, widening, lbx, ubx)
+            fallback += note
+            new = self.v.copy()
+            new[self.idx] = (np.asarray(sol["x"]).ravel()
+                             * self.scale).reshape(-1, self.v.shape[1])
+        if ok:
+            self.last = np.asarray(sol["x"]).ravel()
         return FleetAllocation(success=ok and bool(np.all(np.isfinite(new))), status=status,
                                message=("converged" if ok
                                         else f"IPOPT did not converge ({status})") + fallback,

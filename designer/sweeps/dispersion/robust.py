@@ -36,10 +36,15 @@ FIRST_MARGIN, MOST_MARGIN, RESOLUTION = 0.01, 2.0, 0.0025
 SEED = 0
 
 
-def widened(scenario, m):
-    """The scenario with every radius times (1 + m) (its uncertainty dropped: designed plain)."""
+def widened(scenario, m, *, timing=True):
+    """The scenario with every radius times (1 + m). A fleet keeps its uncertainty (with
+    ``timing``): its joint allocation then keeps every pair clear over the declared speed and
+    wind spread (:func:`designer.gains.fleet.timing_spread`); a pair's design, and a fleet's
+    without ``timing``, is plain."""
+    keep = timing and scenario.is_fleet
     return replace(scenario, uavs=tuple(replace(u, radius_m=u.radius_m * (1.0 + m))
-                                        for u in scenario.uavs), uncertainty=None)
+                                        for u in scenario.uavs),
+                   uncertainty=scenario.uncertainty if keep else None)
 
 
 def most_losses(runs, p):
@@ -81,12 +86,16 @@ def robust_design(scenario, *, workers=1, progress=False):
     unc = scenario.uncertainty
     p, runs = unc.loss_probability, unc.dispersion_runs
     k_max = most_losses(runs, p)
-    nominal = design(widened(scenario, 0.0), exact_needs=True)
+    # the design without margin (a fleet's without the timing rows too): what the costs are
+    # measured against
+    nominal = design(widened(scenario, 0.0, timing=False), exact_needs=True)
     tried = []
     flown = {}  # margin -> its campaign (the accepted one is summarised, not flown again)
+    same = widened(scenario, 0.0).uncertainty is None  # m = 0 is the nominal design
 
     def attempt(m):
-        res = nominal if m == 0.0 else design(widened(scenario, m), exact_needs=True)
+        res = (nominal if m == 0.0 and same
+               else design(widened(scenario, m), exact_needs=True))
         if not res.success:
             tried.append({"margin": m, "designed": False, "message": res.message})
             return res, False
@@ -107,6 +116,11 @@ def robust_design(scenario, *, workers=1, progress=False):
                            "95 % confidence (even with no loss the upper bound is "
                            f"{clopper_pearson(0, runs)[1]:.2g}); raise dispersion_runs")
     res, ok = attempt(0.0)
+    if not res.success:  # a fleet's timing-robust design (m = 0) cannot be made
+        return _infeasible(nominal, scenario, p, runs, tried,
+                           "the allocation that keeps every pair clear over the declared "
+                           f"speed and wind spread cannot be designed: {res.message}",
+                           timing=res)
     if ok:
         return _relabel(res, nominal, scenario, 0.0, unc, tried, flown[0.0])
     lo, m = 0.0, FIRST_MARGIN
@@ -198,12 +212,15 @@ def _relabel(res, nominal, scenario, m, unc, tried, campaign):
     return out
 
 
-def _infeasible(nominal, scenario, p, runs, tried, why, widest=None):
-    out = replace(nominal, status=Status.INFEASIBLE,
+def _infeasible(nominal, scenario, p, runs, tried, why, widest=None, timing=None):
+    """The nominal design marked infeasible with the reason; ``timing``: a fleet's
+    timing-robust design that failed (its records, which say which UAV needs what, kept)."""
+    base = nominal if timing is None or not timing.uavs else timing
+    out = replace(base, status=Status.INFEASIBLE,
                   message=f"robust design infeasible: {why}",
                   margin={"margin": None, "loss_probability": p, "dispersion_runs": runs,
                           "seed": SEED, "widest_designable_margin": widest, "tried": tried,
                           "reason": why})
-    if hasattr(nominal, "warm"):
-        out.warm = nominal.warm
+    if hasattr(base, "warm"):
+        out.warm = base.warm
     return out
