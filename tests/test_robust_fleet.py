@@ -1,6 +1,9 @@
 """Robust design (issue 21, items 4 and 6): every pair of a fleet protected against the
 declared timing errors, the "alone" guarantee, and the robust result's scenario figures."""
 
+import math
+
+import numpy as np
 import pytest
 from example_results import EXAMPLES
 
@@ -29,3 +32,98 @@ def test_robust_pair_result_keeps_the_scenarios_conflict():
     assert d["conflict"]["required_separation_m"] == 3000.0
     assert [u["radius_m"] for u in d["uavs"]] == [1500.0, 1500.0]
     assert out.margin["designed_radii_m"] == {"A": 1545.0, "B": 1545.0}
+
+
+G0 = 9.80665
+
+
+def corner_separations(data, eps, *, dt=0.01, t_end=None):
+    """The least separation of every pair of a planar fleet result (its JSON dict) when UAV
+    i flies (1 + eps[r, i]) times its velocity, for each row r of ``eps``: flown here in
+    numpy from the CONTRACT's section 3 lines (ground frame: psi = N*theta + c +
+    b0*exp(-b1*t), theta the bearing to the aim point; the law ended when the range to the
+    aim point is down to terminal_fraction * R, or at t_reach; then the velocity held;
+    explicit midpoint steps), no lag. Returns {(name_i, name_j): (runs,) array}."""
+    uavs = data["uavs"]
+    frac = data["design"]["terminal_fraction"]
+    runs = len(eps)
+    x = np.array([np.tile(np.array(u["initial_position_m"], float)[:, None], runs)
+                  for u in uavs])  # (n, 2, runs)
+    hold = np.array([np.tile(np.array(u["initial_velocity_mps"], float)[:, None], runs)
+                     for u in uavs]) * (1.0 + eps.T[:, None, :])
+    on = np.array([[u.get("gains") is not None] * runs for u in uavs])
+    th = np.array([[u.get("theta0_rad", 0.0)] * runs for u in uavs])
+    t_end = t_end or 1.5 * max(u.get("t_reach_s") or 0.0 for u in uavs) + 60.0
+
+    def law(k, t, xk, thk):
+        u = uavs[k]
+        a = np.array(u["aim_point_m"], float)[:, None]
+        d = a - xk
+        b = np.arctan2(d[1], d[0])
+        b = thk + (b - thk + math.pi) % (2 * math.pi) - math.pi
+        g = u["gains"]
+        psi = g["N"] * b + g["c"] + g["b0"] * math.exp(-g["b1"] * t)
+        v = (1.0 + eps[:, k]) * u["relative_speed_mps"] * np.array([np.cos(psi), np.sin(psi)])
+        return v, np.hypot(d[0], d[1]), b
+
+    names = [u["name"] for u in uavs]
+    pairs = [(i, j) for i in range(len(uavs)) for j in range(i + 1, len(uavs))]
+    best = {k: np.full(runs, np.inf) for k in pairs}
+    for s in range(int(t_end / dt)):
+        t = s * dt
+        v1 = hold.copy()
+        for k, u in enumerate(uavs):
+            if not on[k].any():
+                continue
+            v, rng, b = law(k, t, x[k], th[k])
+            end = on[k] & ((rng <= frac * u["aim_distance_m"]) | (t >= u["t_reach_s"]))
+            hold[k] = np.where(end, v, hold[k])
+            th[k] = np.where(on[k], b, th[k])
+            on[k] &= ~end
+            v1[k] = np.where(on[k], v, hold[k])
+        xm = x + 0.5 * dt * v1
+        v2 = hold.copy()
+        for k, _u in enumerate(uavs):
+            if on[k].any():
+                v, _, _ = law(k, t + 0.5 * dt, xm[k], th[k])
+                v2[k] = np.where(on[k], v, hold[k])
+        x = x + dt * v2
+        for i, j in pairs:
+            best[i, j] = np.minimum(best[i, j], np.hypot(*(x[i] - x[j])))
+    return {(names[i], names[j]): best[i, j] for i, j in pairs}
+
+
+def test_a_pair_wide_only_by_timing_stays_clear_over_the_speed_spread():
+    """examples/fleet_timing_three.toml: A and C pass 29 % wide after A's turn for B, only
+    by timing. Flown here (independently) with every UAV at +-2 % of its speed (the 8
+    corners), the plain design brings A and C to ~0.8 of their separation; the robust design
+    (the timing rows of the joint allocation) keeps every pair clear at every corner."""
+    import itertools
+    import json
+
+    from designer.files import dumps
+    from designer.inputs.scenario import Scenario
+    from designer.sweeps.rules import design
+
+    sc = Scenario.from_toml(EXAMPLES / "fleet_timing_three.toml")
+    eps = 0.02 * np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
+    robust = design(sc)  # the scenario asks a robust design: the timing rows apply
+    assert robust.success, robust.message
+    assert robust.allocation["timing_spread"] == {"A": 0.02, "B": 0.02, "C": 0.02}
+    assert ["A", "C"] in robust.allocation["binding_pairs"]
+    plain = design(replace_uncertainty(sc))
+    assert plain.success and "timing_spread" not in plain.allocation
+    sep_plain = corner_separations(json.loads(dumps(plain.to_dict())), eps)
+    sep_robust = corner_separations(json.loads(dumps(robust.to_dict())), eps)
+    # nominally both pass A and C wide (+29 %, +49 %)
+    assert {p.uavs: p.tangency_error for p in plain.pairs}[("A", "C")] > 0.2
+    assert sep_plain["A", "C"].min() / 1500.0 < 0.9, sep_plain["A", "C"].min()
+    for k, s in sep_robust.items():
+        assert s.min() / 1500.0 >= 0.999, (k, s.min())  # every corner, every pair
+
+
+def replace_uncertainty(sc):
+    """The scenario designed plain (no uncertainty: no robust design asked)."""
+    from dataclasses import replace
+
+    return replace(sc, uncertainty=None)

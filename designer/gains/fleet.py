@@ -417,9 +417,11 @@ def _rounds(fl, scenario, program, t0):
         passed, reasons = _verdict(fl, flight, alloc, designs)
         cand = (alloc, designs, flight, info, passed, reasons, dict(widen.delta))
         # timing-robust: the binding rows are the extreme speed ratios, the nominal pass is
-        # wider by design; only a pair the flight shows too close is re-aimed
-        bind_ok = robust or all(_in_window(pp.tangency_error) for pp in flight.pairs
-                                if pp.uavs in alloc.binding)
+        # wider by design; only a pair the flight shows at its cone (below the refine
+        # window) or too close is re-aimed
+        bind_ok = (all(pp.tangency_error >= REFINE_WINDOW[0] for pp in flight.pairs)
+                   if robust else all(_in_window(pp.tangency_error) for pp in flight.pairs
+                                      if pp.uavs in alloc.binding))
         if passed and (bind_ok or not scenario.design.refine_aim):
             return cand
         if best is None or _badness(flight, alloc) < _badness(best[2], best[0]):
@@ -430,7 +432,8 @@ def _rounds(fl, scenario, program, t0):
             frozen, reuse = _swarm_step(fl, alloc, flight, widen, designs)
             continue
         for pp in flight.pairs:
-            if (pp.uavs in alloc.binding and not robust) or pp.tangency_error < 0.0:
+            if (pp.tangency_error < REFINE_WINDOW[0] if robust  # at its cone, or too close
+                    else pp.uavs in alloc.binding or pp.tangency_error < 0.0):
                 widen.step(pp.uavs, pp.tangency_error)  # binds, or shown too close: re-plan
     return best
 
