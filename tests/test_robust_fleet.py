@@ -127,3 +127,61 @@ def replace_uncertainty(sc):
     from dataclasses import replace
 
     return replace(sc, uncertainty=None)
+
+
+def _paper(tmp_path, allocation):
+    text = (EXAMPLES / "paper_table1.toml").read_text().replace(
+        '[allocation]\nshare = 0.5\nside = "auto"\n', f"[allocation]\n{allocation}\n")
+    p = tmp_path / "paper.toml"
+    p.write_text(text)
+    return p
+
+
+def test_guarantee_alone_each_uav_clears_the_pair_by_itself(tmp_path):
+    """``[allocation] guarantee = "alone"`` on the paper pair: each UAV takes the whole change
+    (share 1 each), so that with its partner flying straight it still keeps the required
+    separation -- measured by the independent dense flight of designer.gains.alone (the
+    cooperative design keeps 0.502 alone, issue 21) -- and both manoeuvring pass about
+    twice as wide; the cost against the cooperative design is reported."""
+    from designer.gains.alone import alone
+    from designer.inputs.scenario import Scenario
+    from designer.sweeps.rules import design
+
+    sc = Scenario.from_toml(_paper(tmp_path, 'guarantee = "alone"'))
+    assert sc.allocation.guarantee == "alone"
+    res = design(sc, phase2=False)
+    assert res.success and res.validation.passed, res.message
+    solo = {a.uav: a.separation_ratio for a in alone(res)}
+    for name in ("A", "B"):
+        assert 1.0 <= solo[name] <= 1.005, solo  # alone, in the band
+    assert res.guarantee["shares"] == {"A": 1.0, "B": 1.0}
+    assert res.guarantee["alone_separation_ratio"] == pytest.approx(solo, abs=1e-6)
+    assert 1.9 < res.guarantee["cooperative_separation_ratio"] < 2.1
+    cost = res.guarantee["cost"]
+    assert all(cost[n]["peak_overload_increase_g"] > 0.5 for n in ("A", "B"))  # 2.77 -> 5.5 g
+    coop = design(Scenario.from_toml(EXAMPLES / "paper_table1.toml"), phase2=False)
+    assert [a.separation_ratio for a in alone(coop)] == pytest.approx([0.502, 0.502],
+                                                                      abs=0.002)
+    assert coop.guarantee is None and "guarantee" not in coop.to_dict()
+
+
+@pytest.mark.parametrize("allocation, fleet, words", [
+    ('guarantee = "alone"\nshare = 0.3', False, "remove allocation.share"),
+    ('guarantee = "alone"\nrule = "optimal"', False, "remove allocation.rule"),
+    ('guarantee = "always"', False, "one of 'cooperative', 'alone'"),
+    ('guarantee = "alone"', True, "is for pair designs"),
+])
+def test_guarantee_refusals_name_the_key(tmp_path, allocation, fleet, words):
+    from designer.inputs.checks import ScenarioError
+    from designer.inputs.scenario import Scenario
+
+    if fleet:
+        text = ((EXAMPLES / "fleet_timing_three.toml").read_text()
+                + f"\n[allocation]\n{allocation}\n")
+        p = tmp_path / "fleet.toml"
+        p.write_text(text)
+    else:
+        p = _paper(tmp_path, allocation)
+    with pytest.raises(ScenarioError) as exc:
+        Scenario.from_toml(p)
+    assert str(exc.value).startswith("allocation.guarantee:") and words in str(exc.value)

@@ -54,6 +54,10 @@ def revalidate(result, *, method="rk4"):
         req = float(sum(u.radius_m for u in result.uavs))
         val = dataclasses.replace(val, required_separation_m=req,
                                   tangency_error=val.min_separation_m / req - 1.0)
+    if (result.guarantee or {}).get("guarantee") == "alone":  # each UAV clears it alone
+        from designer.gains.alone import judged_alone
+
+        val = judged_alone(result, val)
     uavs = tuple(dataclasses.replace(u, phase2=None) for u in result.uavs)
     if val.passed:
         status, message = Status.DESIGNED, "flown and validated (designer validate)"

@@ -119,17 +119,55 @@ class Refinement:
 
 
 def _round(program, scenario, conflict, share, correction, starts, reaim=False):
-    """One round: velocity change, aim points, both solves. (designs, side, tangent)."""
+    """One round: velocity change, aim points, both solves. (designs, side, tangent).
+    With ``[allocation] guarantee = "alone"`` each UAV takes the whole change (share 1 each:
+    A's aim as for share 1, B's as for share 0)."""
     ua, ub = scenario.uavs
     st = scenario.design
     dv, side, tangent = velocity_change(conflict, scenario.allocation.side,
                                         aim_correction_rad=correction)
-    geoms = aim_geometry(ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps,
-                         conflict, dv, share, st.aim_distance_m)
+    args = (ua.position_m, ua.velocity_mps, ub.position_m, ub.velocity_mps, conflict, dv)
+    if scenario.allocation.guarantee == "alone":
+        geoms = (aim_geometry(*args, 1.0, st.aim_distance_m)[0],
+                 aim_geometry(*args, 0.0, st.aim_distance_m)[1])
+        shares = (1.0, 1.0)
+    else:
+        geoms = aim_geometry(*args, share, st.aim_distance_m)
+        shares = (share, 1.0 - share)
     designs = [design_uav(program, g, u, sh, st, start=s0, reaim=reaim)
-               for g, u, sh, s0 in zip(geoms, (ua, ub), (share, 1.0 - share), starts,
-                                       strict=True)]
+               for g, u, sh, s0 in zip(geoms, (ua, ub), shares, starts, strict=True)]
     return designs, side, tangent
+
+
+def _alone_validation(scenario, flown, val, required, method):
+    """The guarantee "alone": each UAV flown by its gains against its partner flying
+    straight (the validation flight); the pass judged on the tighter of the two, which the
+    re-aiming puts in the band, the cooperative pass (both manoeuvring, wider by design) at
+    or beyond the required separation. The cooperative flight's numbers are kept."""
+    from dataclasses import replace
+
+    from designer.flight.validate import BAND
+
+    ua, ub = scenario.uavs
+    straight = [FlownUav.straight(u.position_m, u.velocity_mps, u.max_overload_g)
+                for u in (ua, ub)]
+    solo = [fly([flown[0], straight[1]], required, method=method),
+            fly([straight[0], flown[1]], required, method=method)]
+    if not all(s.resolved for s in solo):
+        return replace(val, passed=False, tangency_ok=False,
+                       message="guarantee alone: a UAV's flight alone could not be judged"), solo
+    err = min(s.tangency_error for s in solo)
+    unc = max(s.tangency_uncertainty for s in solo)
+    ok = (BAND[0] + unc <= err <= BAND[1] - unc
+          and val.tangency_error >= BAND[0] + val.tangency_uncertainty)
+    text = (f"guarantee alone: {ua.name} alone {100 * solo[0].tangency_error:+.3f}%, "
+            f"{ub.name} alone {100 * solo[1].tangency_error:+.3f}% of the required "
+            f"separation (partner straight), both manoeuvring "
+            f"{100 * val.tangency_error:+.2f}%")
+    passed = ok and val.overload_ok
+    return replace(val, tangency_ok=ok, passed=passed,
+                   message=text + ("; overloads within limits" if passed else
+                                   "" if val.overload_ok else "; " + val.message)), solo
 
 
 def warm_solutions(settings, warm, side_of):
@@ -158,37 +196,43 @@ def _refine(program, scenario, conflict, share, warm, timings, method="rk4"):
     starts = warm_solutions(st, warm,
                             lambda: velocity_change(conflict, scenario.allocation.side)[1])
     best = None
+    alone = scenario.allocation.guarantee == "alone"
     for k in range(REFINE_MAX_ROUNDS if st.refine_aim else 1):
         timings["rounds"] += 1
         # rounds after the first start from the last round (the same encounter re-aimed)
         designs, side, tangent = _round(program, scenario, conflict, share, ref.correction,
                                         starts, reaim=k > 0)
         timings["solves"] += [(d.solution.solve_time_s, d.solution.iterations) for d in designs]
-        alloc = AllocationRecord(rule=scenario.allocation.rule, share=share, side=side,
+        alloc = AllocationRecord(rule=scenario.allocation.rule,
+                                 share=1.0 if alone else share, side=side,
                                  tangent_rad=tangent, aim_correction_rad=ref.correction,
                                  refine_rounds=timings["rounds"])
         if any(not d.solution.success for d in designs):
             return alloc, designs, None
         tv = time.perf_counter()
         flown = [_flown(designs[0], ua), _flown(designs[1], ub)]
-        if ref.screens(st, k, method) and ref.stepped_by_screen(
+        if not alone and ref.screens(st, k, method) and ref.stepped_by_screen(
                 screen(flown, conflict.required_separation_m)):
             timings["validations"].append(time.perf_counter() - tv)
             starts = tuple(d.solution for d in designs)
             continue
         val = fly(flown, conflict.required_separation_m, method=method)
+        err = val.tangency_error
+        if alone and val.resolved:  # the tighter UAV alone is re-aimed into the band
+            val, solo = _alone_validation(scenario, flown, val,
+                                          conflict.required_separation_m, method)
+            err = min(s.tangency_error for s in solo)
         timings["validations"].append(time.perf_counter() - tv)
         cand = (alloc, designs, val)
         if not val.resolved:  # no flight, or one that cannot see the pass: re-aiming is blind
             return cand
-        err = val.tangency_error
         if not st.refine_aim or REFINE_WINDOW[0] <= err <= REFINE_WINDOW[1]:
             return cand
-        if best is None or abs(err - REFINE_TARGET) < abs(best[2].tangency_error - REFINE_TARGET):
-            best = cand
+        if best is None or abs(err - REFINE_TARGET) < abs(best[3] - REFINE_TARGET):
+            best = (*cand, err)
         ref.step(err)
         starts = tuple(d.solution for d in designs)
-    return best
+    return best if best is None else best[:3]
 
 
 def _judged(scenario, share, timings, t_start):
@@ -284,4 +328,30 @@ def design(scenario: Scenario, *, program=None, share=None, phase2=True, warm=No
         result.timings["total_s"] = time.perf_counter() - t_start
     result.warm = WarmStart(alloc.aim_correction_rad, tuple(d.solution for d in designs),
                             side=alloc.side)
+    if scenario.allocation.guarantee == "alone":
+        result = _with_guarantee(result, scenario, program, phase2, validate)
     return result
+
+
+def _with_guarantee(result, scenario, program, phase2, validate):
+    """The guarantee "alone": each UAV's separation alone (``alone``, by the independent
+    dense flights of :mod:`designer.gains.alone`) and the cost against the cooperative
+    design of the same scenario (``guarantee``: peak overload, time to the aim point, and
+    with targets the phase-2 path and arrival)."""
+    from dataclasses import replace
+
+    from designer.gains.alone import alone, guarantee_cost
+
+    coop = design(replace(scenario, allocation=replace(scenario.allocation,
+                                                       guarantee="cooperative")),
+                  program=program, phase2=phase2, validate=validate)
+    solo = alone(result)
+    out = replace(result, alone=solo, guarantee={
+        "guarantee": "alone", "shares": {u.name: 1.0 for u in result.uavs},
+        "alone_separation_ratio": {a.uav: a.separation_ratio for a in solo or ()},
+        "cooperative_separation_ratio": (None if result.validation is None else
+                                         1.0 + result.validation.tangency_error),
+        "cost": guarantee_cost(result, coop) if coop.success else None,
+        "cooperative_design": coop.message})
+    out.warm = result.warm
+    return out

@@ -424,6 +424,9 @@ class DesignResult(Codec):
     #: A robust design's aim margin and the dispersion that chose it (docs/dispersion.md).
     margin: dict | None = entry(None, write=IF_SET, form=codec.Raw({"type": "object"}))
     dispersion: dict | None = entry(None, write=IF_SET, form=codec.Raw({"type": "object"}))
+    #: ``[allocation] guarantee = "alone"``: the shares, each UAV's separation alone and
+    #: the cost against the cooperative design (docs/results.md).
+    guarantee: dict | None = entry(None, write=IF_SET, form=codec.Raw({"type": "object"}))
     success_key: bool = computed("success", "success", value_type=bool)
     status: Status = entry()
     message: str = entry(missing="")

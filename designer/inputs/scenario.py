@@ -77,6 +77,9 @@ class Allocation:
     share: float = 0.5
     side: str = "auto"
     rule: str = "share"
+    #: "cooperative" (the shares sum to 1) or "alone": each UAV clears the conflict by
+    #: itself even if its partner flies straight (each takes the whole change; pairs only).
+    guarantee: str = "cooperative"
     #: weights of the comprehensive index for rule "optimal": sum over UAVs of
     #: peak * peak_g/limit_g + energy * int(n^2 dt) + time * t_reach
     index_weights: tuple = (("peak", 1.0), ("energy", 0.0), ("time", 0.0))
@@ -113,7 +116,8 @@ class DesignSettings:
 UAV_KEYS = {"name", "position_m", "speed_mps", "heading_rad", "heading_deg", "radius_m",
             "max_overload_g", "target_m", "importance", "cooperative", "flight_path_rad",
             "flight_path_deg"}
-ALLOCATION_KEYS = {"share", "side", "rule", "index_weights"}
+ALLOCATION_KEYS = {"share", "side", "rule", "index_weights", "guarantee"}
+GUARANTEES = ("cooperative", "alone")
 ALLOCATION_RULES = ("share", "importance", "optimal")
 INDEX_KEYS = ("peak", "energy", "time")
 DESIGN_KEYS = {"objective", "N", "b1", "N_bounds", "b1_bounds", "t_reach_max_s", "refine_aim",
@@ -201,6 +205,12 @@ def parse_allocation(d, path="allocation.", *, fleet=False):
                                 "UAVs, or a non-cooperative one) splits each conflict by "
                                 "importance")
         rule = string(d, "rule", path, default="importance", choices=("importance",))
+        if string(d, "guarantee", path, default="cooperative",
+                  choices=GUARANTEES) == "alone":
+            raise ScenarioError(f"{path}guarantee: \"alone\" is for pair designs; a fleet's "
+                                "joint allocation shares each conflict (more than two UAVs, or "
+                                "a non-cooperative one): use \"cooperative\", and read each "
+                                "UAV's separation alone in a pair's `alone`")
         return Allocation(share=0.5, side=string(d, "side", path, default="auto",
                                                  choices=("auto",)), rule=rule)
     w = table(d, "index_weights", path)
@@ -216,7 +226,19 @@ def parse_allocation(d, path="allocation.", *, fleet=False):
                     choices=("auto", "left", "right", "up", "down")),
         rule=string(d, "rule", path, default="share", choices=ALLOCATION_RULES),
         index_weights=weights,
+        guarantee=_guarantee(d, path),
     )
+
+
+def _guarantee(d, path):
+    g = string(d, "guarantee", path, default="cooperative", choices=GUARANTEES)
+    if g == "alone" and "share" in d:
+        raise ScenarioError(f"{path}guarantee: \"alone\" gives each UAV the whole change "
+                            f"(the shares sum to 2); remove {path}share")
+    if g == "alone" and d.get("rule", "share") != "share":
+        raise ScenarioError(f"{path}guarantee: \"alone\" fixes each UAV's share at 1; the "
+                            f"rule {d.get('rule')!r} chooses a share: remove {path}rule")
+    return g
 
 
 def parse_design(d, path="design."):
