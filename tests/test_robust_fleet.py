@@ -185,3 +185,31 @@ def test_guarantee_refusals_name_the_key(tmp_path, allocation, fleet, words):
     with pytest.raises(ScenarioError) as exc:
         Scenario.from_toml(p)
     assert str(exc.value).startswith("allocation.guarantee:") and words in str(exc.value)
+
+
+@pytest.mark.slow  # minutes: 8 UAVs, 1000 + 1000 Monte Carlo runs, 256 corner flights
+def test_circle_swap_eight_robust_meets_its_loss_probability():
+    """examples/fleet_circle_swap_eight_robust.toml (20 m noise, lag 0.1 s, +-2 % speed,
+    p = 1 %): the timing-robust design meets p on its own campaign, again on a campaign of
+    other draws, and keeps every pair clear at every corner of the speed spread flown here
+    independently (the plain design lost 97-99 % of such runs, issue 21)."""
+    import itertools
+    import json
+
+    from designer.files import dumps
+    from designer.inputs.scenario import Scenario
+    from designer.sweeps.dispersion.campaign import dispersion
+    from designer.sweeps.dispersion.robust import robust_design
+
+    sc = Scenario.from_toml(EXAMPLES / "fleet_circle_swap_eight_robust.toml")
+    res = robust_design(sc)
+    assert res.success, res.message
+    assert res.dispersion["loss_probability"]["high"] <= 0.01
+    assert all(p.required_separation_m == 1500.0 for p in res.pairs)
+    again, _, _ = dispersion(res, sc.uncertainty, runs=1000, seed=4321,
+                             scenario_radii={u.name: u.radius_m for u in sc.uavs})
+    assert again["loss_probability"]["high"] <= 0.01, again["loss_probability"]
+    eps = 0.02 * np.array(list(itertools.product((-1.0, 1.0), repeat=8)))
+    sep = corner_separations(json.loads(dumps(res.to_dict())), eps, dt=0.02)
+    worst = min(s.min() for s in sep.values()) / 1500.0
+    assert worst >= 0.995, worst

@@ -54,7 +54,9 @@ def guarantee_cost(res, coop):
         p2, q2 = getattr(u, "phase2", None), getattr(u0, "phase2", None)
         peak = max(u.peak_overload_g or 0.0, (p2.peak_overload_g or 0.0) if p2 else 0.0)
         peak0 = max(u0.peak_overload_g or 0.0, (q2.peak_overload_g or 0.0) if q2 else 0.0)
-        row = {"peak_overload_g": peak, "peak_overload_increase_g": peak - peak0}
+        row = {"peak_overload_g": peak, "peak_overload_increase_g": peak - peak0,
+               "phase1_peak_overload_increase_g": (u.peak_overload_g or 0.0)
+               - (u0.peak_overload_g or 0.0)}
         if u.t_reach_s and u0.t_reach_s:
             row["t_reach_increase_s"] = u.t_reach_s - u0.t_reach_s
         if p2 is not None and q2 is not None and p2.designed and q2.designed:
