@@ -17,7 +17,12 @@ def test_robust_pair_result_keeps_the_scenarios_conflict():
     from designer.sweeps.dispersion.robust import SEED, _relabel, widened
     from designer.sweeps.rules import design
 
-    sc = Scenario.from_toml(EXAMPLES / "paper_table1.toml")
+    import tomllib
+
+    data = tomllib.loads((EXAMPLES / "paper_table1.toml").read_text())
+    for u in data["uav"]:
+        u.pop("target_m")  # the avoidance alone: half the Monte Carlo flight's steps
+    sc = Scenario.from_dict(data)
     unc = Uncertainty(default=Errors(position_sigma_m=20.0), loss_probability=0.05,
                       dispersion_runs=20, declared=True)
     nominal = design(widened(sc, 0.0))
@@ -213,3 +218,32 @@ def test_circle_swap_eight_robust_meets_its_loss_probability():
     sep = corner_separations(json.loads(dumps(res.to_dict())), eps, dt=0.02)
     worst = min(s.min() for s in sep.values()) / 1500.0
     assert worst >= 0.995, worst
+
+
+def test_a_timing_robust_fleet_beyond_its_g_limit_is_honestly_infeasible(tmp_path):
+    """examples/fleet_timing_three.toml with A limited to 0.8 g: the plain design (0.765 g
+    for A) can be made, the timing-robust one (0.836 g) cannot: the robust design is
+    infeasible, says which UAV needs how many g for which pair, and flies no campaign."""
+    from designer.gains.result import Status
+    from designer.inputs.scenario import Scenario
+    from designer.sweeps.dispersion.robust import robust_design
+
+    text = (EXAMPLES / "fleet_timing_three.toml").read_text()
+    text = text.replace('name = "A"\nposition_m = [0.0, 0.0]\nspeed_mps = 300.0\n'
+                        'heading_deg = 0.0\nradius_m = 750.0\nmax_overload_g = 3.0',
+                        'name = "A"\nposition_m = [0.0, 0.0]\nspeed_mps = 300.0\n'
+                        'heading_deg = 0.0\nradius_m = 750.0\nmax_overload_g = 0.8')
+    p = tmp_path / "three.toml"
+    p.write_text(text)
+    sc = Scenario.from_toml(p)
+    assert sc.uavs[0].max_overload_g == 0.8
+    # its plain design (no timing rows) is made first: it succeeds, or the result would be
+    # that design's failure, without the words below
+    res = robust_design(sc)
+    assert res.status is Status.INFEASIBLE
+    assert "speed and wind spread cannot be designed" in res.message
+    assert "UAV A needs" in res.message and "limit 0.8 g" in res.message, res.message
+    assert res.margin["tried"] == [{"margin": 0.0, "designed": False,
+                                    "message": res.margin["tried"][0]["message"]}]
+    a = next(u for u in res.uavs if u.name == "A")
+    assert a.needed_overload_g == pytest.approx(0.836, abs=0.01)
