@@ -11,13 +11,13 @@ from example_results import EXAMPLES
 def test_robust_pair_result_keeps_the_scenarios_conflict():
     """CONTRACT section 8: a robust result's radius_m and required_separation_m stay the
     scenario's -- the t0 judgement (``conflict``) included (review: it carried the margin)."""
+    import tomllib
+
     from designer.inputs.scenario import Scenario
     from designer.inputs.uncertainty import Errors, Uncertainty
     from designer.sweeps.dispersion.campaign import fly_campaign, job_of
     from designer.sweeps.dispersion.robust import SEED, _relabel, widened
     from designer.sweeps.rules import design
-
-    import tomllib
 
     data = tomllib.loads((EXAMPLES / "paper_table1.toml").read_text())
     for u in data["uav"]:
