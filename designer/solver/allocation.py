@@ -59,6 +59,13 @@ FALLBACK_SEED = 20221
 FALLBACK_MOST_UAVS = 64
 #: At most this many (draw, pair) cells in one batch of the fallback (~0.2 GB in all).
 FALLBACK_CELLS = 8_000_000
+#: A swarm's allocation (``warm``) with more constrained pairs than this solves on a working
+#: set of them (:class:`Allocator`): the rows within :data:`WORKING_MARGIN` of their cone
+#: (scaled: u . d - c |u| over the fleet's top speed) at t0 or at the start, grown by every
+#: row an optimum brings within it, at most :data:`WORKING_ROUNDS` times a solve.
+WORKING_SET_MIN_ROWS = 1000
+WORKING_MARGIN = 0.05
+WORKING_ROUNDS = 8
 #: An importance below this fraction of the largest counts as this fraction: with
 #: 1e-9 against 1 the least important UAV's cost is below IPOPT's tolerance, its turn is
 #: left undetermined and it turns more than its conflicts need (issue 22).
@@ -162,6 +169,33 @@ def _judge(p_a, v_a, p_b, v_b, r_a, r_b):
     return judge(p_a, v_a, p_b, v_b, r_a, r_b)
 
 
+def cone_row(u, d, c):
+    """A pair's cone row, <= 0 when its relative velocity ``u`` is on or outside its cone:
+    u . d - c |u| (d the unit line of sight, c = cos(alpha + delta)); CasADi symbols or
+    numbers. The NLP's rows and the working set's check (:class:`Allocator`) are this."""
+    return ca.dot(u, d) - c * ca.sqrt(ca.sumsqr(u) + 1e-12)
+
+
+def _row_function():
+    """:func:`cone_row` as a CasADi Function of (u, d, c) in the plane or in 3D (cached)."""
+    return {dim: ca.Function(f"cone_row_{dim}", [ui, di, ci], [cone_row(ui, di, ci)])
+            for dim in (2, 3)
+            for ui, di, ci in [(ca.SX.sym("u", dim), ca.SX.sym("d", dim), ca.SX.sym("c"))]}
+
+
+_ROWS = {}
+
+
+def cone_rows(u, d, c):
+    """Every row's :func:`cone_row` at once: u, d of shape (m, dim), c (m,) -> (m,)."""
+    m, dim = u.shape
+    if not _ROWS:
+        _ROWS.update(_row_function())
+    if m == 0:
+        return np.zeros(0)
+    return np.asarray(_ROWS[dim].map(m)(u.T, d.T, np.asarray(c, float)[None, :])).ravel()
+
+
 def _transcribe(p, v, w, coop, frame, idx, scale, rows, resolution="minimal"):
     """The NLP in velocities scaled by ``scale``, with the cones' cosines as parameters:
     (x, c, f, [cone rows..., speed rows...]). A cone row is <= 0, a speed row = 0."""
@@ -177,7 +211,7 @@ def _transcribe(p, v, w, coop, frame, idx, scale, rows, resolution="minimal"):
         d = p[j] - p[i]
         u = vel[i] - vel[j]
         # the cone: the angle between u and the line of sight is at least alpha (+ delta)
-        g.append(ca.dot(u, ca.DM(d / np.linalg.norm(d))) - c[k] * ca.sqrt(ca.sumsqr(u) + 1e-12))
+        g.append(cone_row(u, ca.DM(d / np.linalg.norm(d)), c[k]))
     if frame == "ground":  # each UAV keeps its own speed
         g += [ca.sumsqr(vel[i]) - float(v[i] @ v[i]) / scale**2 for i in idx]
     else:  # the pair keeps its relative speed (the paper's frame)
@@ -215,7 +249,7 @@ def _timing_rows(p, vel, rows, eps, sides=None):
         for f in fr:
             lam = lo + f * (hi - lo)
             u = lam * vel[i] - vel[j]
-            out.append(ca.dot(u, dn) - c[k] * ca.sqrt(ca.sumsqr(u) + 1e-12))
+            out.append(cone_row(u, dn, c[k]))
     return out, c, len(fr)
 
 
@@ -250,6 +284,14 @@ class Allocator:
         conflict's own split alone, each later one from the previous optimum alone (the
         re-aiming rounds change the widenings a little); the other starts only when that
         fails. (Measured on 256 random UAVs, 6954 rows: 5.6, 5.2 and 14.1 s a start.)
+        With more than :data:`WORKING_SET_MIN_ROWS` rows a swarm's NLP holds a working set
+        of them: the rows near their cone (within :data:`WORKING_MARGIN`) at t0 or at the
+        first start; after each solve every row is evaluated at the optimum
+        (:func:`cone_rows`, the NLP's own row), those it brings near their cone join, and
+        the NLP is solved again from there until none does. The optimum then satisfies
+        every row, and the rows left out are inactive (at least the margin off their cone):
+        it is the optimum of the NLP with every row, at the cost of an NLP of a few hundred
+        rows (256 random UAVs: 6954 reachable pairs, 45 binding, ~350 in the working set).
     timing : array_like, shape (n,), optional
         Each UAV's timing spread eps_i (a fraction of its speed; module notes, "Timing"):
         every constrained pair is then kept outside its cone over the speed ratios the
@@ -281,24 +323,27 @@ class Allocator:
             return
         if resolution != "minimal" and v.shape[1] != 3:
             raise ValueError(f"`resolution` {resolution!r} is for 3D fleets")
-        x, c, f, g = _transcribe(p, v, w, coop, frame, self.idx, self.scale, self.rows,
-                                 resolution)
-        self._nlp = (x, c, g)  # kept for the feasibility phase (built when needed)
-        self._feasibility = None
-        self.lbg = [-np.inf] * len(self.rows) + [0.0] * (len(g) - len(self.rows))
-        self.ubg = [0.0] * len(g)
-        self.solver = ca.nlpsol("fleet", "ipopt", {"x": x, "p": c, "f": f, "g": ca.vertcat(*g)},
-                                {"print_time": False,
-                                 "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12,
-                                           "max_iter": 500, "bound_relax_factor": 0.0}})
         # the problem is not convex (each cone is a non-convex set): three starts -- each
         # conflict's own split, everybody keeping left, everybody keeping right
         self.starts = [s[self.idx].ravel() / self.scale
                        for s in (_start(p, v, r, w, coop, pairs),
                                  _turned(p, v, r, coop, 1.0, pairs),
                                  _turned(p, v, r, coop, -1.0, pairs))]
+        self._model = (w, frame, resolution)
+        ij = np.array(self.rows)
+        d = p[ij[:, 1]] - p[ij[:, 0]]
+        self._ij, self._d = ij, d / np.linalg.norm(d, axis=1)[:, None]
+        timed = timing is not None and np.any(np.asarray(timing, dtype=float) > 0.0)
+        self.working = warm and len(self.rows) > WORKING_SET_MIN_ROWS and not timed
+        work = np.arange(len(self.rows))
+        if self.working:
+            c0 = np.cos(self.alpha)
+            near = (self.all_rows(v[self.idx].ravel() / self.scale, c0) > -WORKING_MARGIN) \
+                | (self.all_rows(self.starts[0], c0) > -WORKING_MARGIN)
+            work = np.flatnonzero(near)
+        x, c, f, g = self._build(work)
         self.timing = None
-        if timing is not None and np.any(np.asarray(timing, dtype=float) > 0.0):
+        if timed:  # every row in the NLP (no working set)
             eps = np.asarray(timing, dtype=float)
             if frame != "ground":
                 raise ValueError("`timing` needs frame 'ground'")
@@ -318,12 +363,36 @@ class Allocator:
                                                 "max_iter": 1000,
                                                 "bound_relax_factor": 0.0}})
 
+    def all_rows(self, x, cos_a):
+        """Every constrained pair's cone row (:func:`cone_row`, scaled) at the scaled
+        velocities ``x`` of the cooperative UAVs, the cosines ``cos_a`` of all rows."""
+        vel = self.v / self.scale
+        vel[self.idx] = np.asarray(x, dtype=float).reshape(len(self.idx), self.v.shape[1])
+        return cone_rows(vel[self._ij[:, 0]] - vel[self._ij[:, 1]], self._d, cos_a)
+
+    def _build(self, work):
+        """The NLP (and its IPOPT solver) on the rows ``work`` (indices of :attr:`rows`)."""
+        self.work = np.asarray(work, dtype=int)
+        w, frame, resolution = self._model
+        x, c, f, g = _transcribe(self.p, self.v, w, self.coop, frame, self.idx, self.scale,
+                                 [self.rows[k] for k in self.work], resolution)
+        self._nlp = (x, c, g)  # kept for the feasibility phase (built when needed)
+        self._feasibility = None
+        m = len(self.work)
+        self.lbg = [-np.inf] * m + [0.0] * (len(g) - m)
+        self.ubg = [0.0] * len(g)
+        self.solver = ca.nlpsol("fleet", "ipopt", {"x": x, "p": c, "f": f, "g": ca.vertcat(*g)},
+                                {"print_time": False,
+                                 "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12,
+                                           "max_iter": 500, "bound_relax_factor": 0.0}})
+        return x, c, f, g
+
     def _feasible(self, cos_a):
         """(points with every cone row satisfied, the least total violation met): the
         feasibility NLP -- minimise the sum of the slacks s_k >= 0 of the cone rows
         g_k <= s_k, every other row kept -- solved from each start."""
         x, c, g = self._nlp
-        m = len(self.rows)
+        m = len(self.work)
         if self._feasibility is None:
             sl = ca.SX.sym("s", m)
             gg = ca.vertcat(ca.vertcat(*g[:m]) - sl, *g[m:])
@@ -410,13 +479,60 @@ class Allocator:
                                    "cooperative UAV in any pair", velocities_mps=self.v.copy(),
                                    binding=(), iterations=0, solve_time_s=0.0)
         widening = widening or {}
+        cos_a = np.array([float(np.cos(min(a + widening.get(k, 0.0), np.pi / 2)))
+                          for a, k in zip(self.alpha, self.rows, strict=True)])
+        t0 = time.perf_counter()
+        iters, grown = 0, 0
+        for _ in range(WORKING_ROUNDS if self.working else 1):
+            ok, status, sol, n_it, fallback, bounds = self._solve_work(cos_a, frozen)
+            iters += n_it
+            if not (self.working and ok):
+                break
+            x = np.asarray(sol["x"]).ravel()
+            near = self.all_rows(x, cos_a) > -WORKING_MARGIN
+            near[self.work] = False
+            if not near.any():
+                break
+            grown += int(near.sum())  # rows the optimum brought near: solved again with them
+            self._build(np.union1d(self.work, np.flatnonzero(near)))
+            self.last = x
+        if self.working and ok:
+            worst = float(np.max(self.all_rows(np.asarray(sol["x"]).ravel(), cos_a)))
+            if worst > ACTIVE_TOL:  # the rounds ran out with a row left out violated
+                ok, status = False, "Working_Set_Not_Settled"
+            fallback += (f"; working set of {len(self.work)} of {len(self.rows)} rows"
+                         + (f" ({grown} joined)" if grown else ""))
+        new = self.v.copy()
+        new[self.idx] = (np.asarray(sol["x"]).ravel() * self.scale).reshape(-1, self.v.shape[1])
+        gv = np.asarray(sol["g"]).ravel()[: len(self.work)]
+        binding = tuple(self.rows[k] for k, gk in zip(self.work, gv, strict=True)
+                        if gk > -ACTIVE_TOL)
+        if ok and self.timing is not None:  # the timing rows, from the nominal optimum
+            ok, status, sol, binding, note = self._solve_timing(
+                np.asarray(sol["x"]).ravel(), new, list(cos_a), widening, *bounds)
+            fallback += note
+            new = self.v.copy()
+            new[self.idx] = (np.asarray(sol["x"]).ravel()
+                             * self.scale).reshape(-1, self.v.shape[1])
+        if ok:
+            self.last = np.asarray(sol["x"]).ravel()
+        return FleetAllocation(success=ok and bool(np.all(np.isfinite(new))), status=status,
+                               message=("converged" if ok
+                                        else f"IPOPT did not converge ({status})") + fallback,
+                               velocities_mps=new, binding=binding, iterations=iters,
+                               solve_time_s=time.perf_counter() - t0)
+
+    def _solve_work(self, cos_all, frozen):
+        """One solve of the NLP on the working set: (ok, status, solution, iterations, what
+        the fallbacks did, the variables' bounds (lbx, ubx))."""
         dim = self.v.shape[1]
+        cos_a = [float(c) for c in cos_all[self.work]]
         lbx, ubx = np.full(dim * len(self.idx), -np.inf), np.full(dim * len(self.idx), np.inf)
         lbg, ubg = self.lbg, self.ubg
         if len(frozen) and self.last is not None:
             pos = {int(i): k for k, i in enumerate(self.idx)}
             lbg, ubg = np.array(lbg, float), np.array(ubg, float)
-            m, per = len(self.rows), len(self.idx)
+            m, per = len(self.work), len(self.idx)
             for i in frozen:
                 if int(i) in pos:
                     k = pos[int(i)]
@@ -426,9 +542,6 @@ class Allocator:
                     # that IPOPT does not see them as constraints on nothing
                     for row in range(m + k, len(lbg), per):
                         lbg[row], ubg[row] = -np.inf, np.inf
-        cos_a = [float(np.cos(min(a + widening.get(k, 0.0), np.pi / 2)))
-                 for a, k in zip(self.alpha, self.rows, strict=True)]
-        t0 = time.perf_counter()
         # the best optimum of the starts that converge (the first on a tie: deterministic)
         best, iters = None, 0
 
@@ -457,7 +570,7 @@ class Allocator:
             # problem non-convex): restart it from points shown outside every cone before
             # calling the fleet infeasible (issue 22: 14 of 300 random fleets were)
             points = ([] if len(self.idx) > FALLBACK_MOST_UAVS else
-                      _outside_every_cone(self.p, self.v, self.rows, cos_a, self.coop,
+                      _outside_every_cone(self.p, self.v, self.rows, cos_all, self.coop,
                                           rng=np.random.default_rng(FALLBACK_SEED)))
             run([w[self.idx].ravel() / self.scale for w in points])
             fallback = (f"; restarted from {len(points)} feasible points of a random search"
@@ -473,24 +586,7 @@ class Allocator:
                          if feasible else "; the feasibility phase found no allocation "
                          f"outside every cone (least total violation {least:.3g})")
         ok, _, status, sol = best
-        new = self.v.copy()
-        new[self.idx] = (np.asarray(sol["x"]).ravel() * self.scale).reshape(-1, self.v.shape[1])
-        gv = np.asarray(sol["g"]).ravel()[: len(self.rows)]
-        binding = tuple(k for k, gk in zip(self.rows, gv, strict=True) if gk > -ACTIVE_TOL)
-        if ok and self.timing is not None:  # the timing rows, from the nominal optimum
-            ok, status, sol, binding, note = self._solve_timing(
-                np.asarray(sol["x"]).ravel(), new, cos_a, widening, lbx, ubx)
-            fallback += note
-            new = self.v.copy()
-            new[self.idx] = (np.asarray(sol["x"]).ravel()
-                             * self.scale).reshape(-1, self.v.shape[1])
-        if ok:
-            self.last = np.asarray(sol["x"]).ravel()
-        return FleetAllocation(success=ok and bool(np.all(np.isfinite(new))), status=status,
-                               message=("converged" if ok
-                                        else f"IPOPT did not converge ({status})") + fallback,
-                               velocities_mps=new, binding=binding, iterations=iters,
-                               solve_time_s=time.perf_counter() - t0)
+        return ok, status, sol, iters, fallback, (lbx, ubx)
 
 
 def allocate(p, v, r, *, weights=None, cooperative=None, widening=None, frame="ground",
