@@ -181,7 +181,9 @@ def register(sub):
     p.add_argument("--result", metavar="RESULT.json",
                    help="fly this result's gains instead of designing the scenario")
     p.add_argument("--uncertainty", metavar="FILE.toml",
-                   help="read the [uncertainty] table from this file instead of the scenario")
+                   help="read the error model from this file ([uncertainty] and [[uav]] "
+                        "overrides by name) instead of the scenario's: it replaces the "
+                        "scenario's table and per-UAV overrides entirely")
     p.add_argument("--workers", type=int,
                    help="processes flying chunks of runs (default 1; the file is the same "
                         "whatever the split)")
