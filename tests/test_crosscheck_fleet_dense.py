@@ -9,6 +9,9 @@ separations must agree to 1e-5 m, their times to 1e-3 s (a tangential pass is fl
 a 1e-3 s shift moves the separation by ~1e-7 m), the peaks to 1e-4 g.
 """
 
+import sys
+from pathlib import Path
+
 import pytest
 from conftest import load_example
 
@@ -45,14 +48,25 @@ def test_unknown_method_is_refused():
         fly_fleet([], [], method="euler")
 
 
-@pytest.mark.parametrize("name", ("fleet_circle_swap_eight", "fleet_four_to_targets"))
-def test_narrowed_search_equals_the_exact_one_pair_by_pair(name):
-    """least_separations (the fleet's: the exact search only where a common grid's bounds
-    allow the least to be) against least_separation over each pair's whole flight: the same
-    cubics, so the same least to rounding (1e-9 m) and the same time (1e-9 s)."""
+def _scenario(name):
+    if name == "random_64":  # a swarm: most UAVs fly straight, a few manoeuvre
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+        from bench_swarm import random_airspace
+
+        return random_airspace(64)
+    return Scenario.from_dict(load_example(name))
+
+
+@pytest.mark.parametrize("name", ("fleet_circle_swap_eight", "fleet_four_to_targets",
+                                  "fleet_intruder", "random_64"))
+def test_all_pairs_at_once_equal_each_pair_alone(name):
+    """least_separations (the fleet's: straight pairs in closed form at once, a manoeuvring
+    UAV with all its straight partners on its interpolant at once) against least_separation
+    pair by pair over the whole flight: the same cubics, so the same least to rounding
+    (1e-9 m) and the same time (1e-9 s)."""
     from designer.flight.dense import DenseTrack, least_separation, least_separations
 
-    r = design(Scenario.from_dict(load_example(name)))
+    r = design(_scenario(name))
     tracks = [DenseTrack(space_uav(u), phase2_leg(u.phase2, u.max_overload_g))
               for u in r.uavs]
     pairs = [(i, j) for i in range(len(tracks)) for j in range(i + 1, len(tracks))]

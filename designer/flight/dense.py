@@ -26,7 +26,7 @@ import numpy as np
 
 from designer.flight import rk4
 from designer.flight.space import SpaceUav, fly_leg, plane_frame
-from designer.flight.validate import closest
+from designer.flight.validate import _cubic_min, _tail, closest
 
 #: The interpolants agree with the finer flight to this fraction of the distance to the aim
 #: point (the switch's state is flown to 1e-11, designer.flight.tracks.SWITCH_ACCURACY).
@@ -199,24 +199,63 @@ def least_separation(a, b, t_from, t_to=None):
 
 def least_separations(tracks, pairs, t_from=0.0):
     """(least separation, its time) over t >= ``t_from`` of every pair (i, j) of ``pairs``
-    of :class:`DenseTrack` ``tracks``, as :func:`least_separation` gives each; the pairs of
-    two UAVs that fly straight throughout (most of a swarm's) at once, in closed form."""
+    of :class:`DenseTrack` ``tracks``, as :func:`least_separation` gives each. The pairs of
+    two UAVs that fly straight throughout (most of a swarm's) are solved at once in closed
+    form; the pairs of a manoeuvring UAV with straight-flying ones on its interpolant, once
+    for all of them (:func:`_with_straight`); the rest pair by pair."""
     pairs = [(int(i), int(j)) for i, j in pairs]
     straight = np.array([tr.straight for tr in tracks], dtype=bool)
-    both = np.array([straight[i] and straight[j] for i, j in pairs], dtype=bool)
     out = [None] * len(pairs)
-    if both.any():
-        ij = np.array(pairs)[both]
-        p0 = np.stack([tr.p1 - tr.v1 * (tr.t1 - t_from) for tr in tracks])  # at t_from
-        v = np.stack([tr.v1 for tr in tracks])
+    p0 = np.stack([tr.p1 - tr.v1 * (tr.t1 - t_from) for tr in tracks])  # straight: at t_from
+    v = np.stack([tr.v1 for tr in tracks])
+    both = [k for k, (i, j) in enumerate(pairs) if straight[i] and straight[j]]
+    if both:
+        ij = np.array([pairs[k] for k in both])
         d, w = p0[ij[:, 0]] - p0[ij[:, 1]], v[ij[:, 0]] - v[ij[:, 1]]
         ww = np.einsum("pd,pd->p", w, w)
         t = np.where(ww > 0.0, np.maximum(0.0, -np.einsum("pd,pd->p", d, w)
                                           / np.where(ww > 0.0, ww, 1.0)), 0.0)
         sep = np.linalg.norm(d + w * t[:, None], axis=1)
-        for k, s_k, t_k in zip(np.flatnonzero(both), sep, t, strict=True):
+        for k, s_k, t_k in zip(both, sep, t, strict=True):
             out[k] = (float(s_k), float(t_from + t_k))
-    for k in np.flatnonzero(~both):
-        i, j = pairs[k]
-        out[k] = least_separation(tracks[i], tracks[j], t_from)
+    one = {}  # manoeuvring UAV -> [(pair index, its straight partner)]
+    for k, (i, j) in enumerate(pairs):
+        if straight[i] != straight[j]:
+            m, o = (j, i) if straight[i] else (i, j)
+            one.setdefault(m, []).append((k, o))
+        elif not straight[i]:
+            out[k] = least_separation(tracks[i], tracks[j], t_from)
+    for m, group in one.items():
+        ks, partners = zip(*group, strict=True)
+        for k, ans in zip(ks, _with_straight(tracks[m], p0[list(partners)],
+                                             v[list(partners)], t_from), strict=True):
+            out[k] = ans
+    return out
+
+
+def _with_straight(a, p0, v, t_from):
+    """:func:`least_separation` of track ``a`` with each of the straight-flying UAVs at
+    ``p0`` (at t_from) with velocities ``v`` (k, dim): on the nodes and breakpoints of ``a``
+    (a straight partner adds none), the relative position one cubic between consecutive
+    ones, solved as :func:`designer.flight.validate.closest` does, for all at once."""
+    t_to = max(a.end_s, t_from)
+    ts = np.unique(np.r_[t_from, t_to, a.breaks(t_from, t_to)])
+    if ts.size < 2:
+        ts = np.array([t_from, t_from + 1.0])
+    pa, va = a.at(ts)  # (dim, K)
+    r = pa[None] - (p0[:, :, None] + v[:, :, None] * (ts - t_from))  # (k, dim, K)
+    w = va[None] - v[:, :, None]
+    sq = np.einsum("pdk,pdk->pk", r, r)
+    g = np.einsum("pdk,pdk->pk", r, w)
+    out = []
+    for q in range(len(p0)):
+        k = int(np.argmin(sq[q]))
+        best = (float(np.sqrt(sq[q, k])), float(ts[k]))
+        for j in np.flatnonzero((g[q, :-1] < 0.0) & (g[q, 1:] >= 0.0)):
+            s, t = _cubic_min(ts[j], ts[j + 1], r[q, :, j], r[q, :, j + 1], w[q, :, j],
+                              w[q, :, j + 1])
+            if s < best[0]:
+                best = (s, t)
+        best = _tail(best, float(ts[-1]), r[q, :, -1].tolist(), w[q, :, -1].tolist())
+        out.append((float(best[0]), float(best[1])))
     return out
