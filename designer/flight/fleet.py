@@ -4,9 +4,10 @@ The UAVs do not see each other in the law, so each is flown on its own. By defau
 (``method="rk4"``) each UAV is a :class:`designer.flight.dense.DenseTrack` (its laws by the
 compiled RK4 on nodes until the cubic Hermite interpolant agrees with a flight of twice the
 steps to 1e-10 of the aim distance) and every pair's least separation is solved exactly on
-those interpolants (:func:`designer.flight.dense.least_separation`), the straight flight after
-the last law in closed form; each UAV's peak overload is its laws' by
-:func:`designer.flight.space.fly_leg` (to 1e-8 of the peak). ``method="precise"`` integrates
+those interpolants (:func:`designer.flight.dense.least_separations`), the straight flight
+after the last law in closed form; each UAV's peak overload is its laws' by
+:func:`designer.flight.space.fly_leg` (to 1e-8 of the peak). Tracks and pair answers are
+kept for the next flight of the same UAVs (a swarm's rounds). ``method="precise"`` integrates
 each UAV by scipy's DOP853 (tight tolerances scaled to the encounter, dense output) and
 searches every pair on the dense outputs (a fine grid, each local minimum refined by a
 bounded scalar minimisation of the interpolant): ~50 times slower, the cross-check
@@ -166,16 +167,46 @@ def _peak(u, leg2):
     return float(peak)
 
 
+#: The dense tracks (with their peaks) and pair answers of recent fleet flights, keyed by
+#: every number that defines them (:func:`_key`): a swarm's re-aiming rounds re-plan a few
+#: UAVs, and the flights of the others and the answers of pairs of two unchanged UAVs are
+#: those found before, bit for bit (the same numbers, the same computation). Emptied when
+#: either holds more than :data:`CACHE_MOST` entries.
+_TRACKS, _PAIRS = {}, {}
+CACHE_MOST = 500_000
+
+
+def _key(u, leg2):
+    """Every number that defines a UAV's dense track (and its peak)."""
+    parts = [u.numbers()]
+    if leg2 is not None:
+        parts += [np.array([float(leg2[0])]), leg2[1].numbers()]
+    return np.concatenate(parts).tobytes()
+
+
 def _fly_dense(uavs, radii, legs2, todo):
     """:func:`fly_fleet` by dense tracks (None when one of them cannot be flown so)."""
-    tracks = [DenseTrack(u, leg) for u, leg in zip(uavs, legs2, strict=True)]
+    if len(_TRACKS) > CACHE_MOST or len(_PAIRS) > CACHE_MOST:
+        _TRACKS.clear()
+        _PAIRS.clear()
+    keys = [_key(u, leg) for u, leg in zip(uavs, legs2, strict=True)]
+    for k, u, leg in zip(keys, uavs, legs2, strict=True):
+        if k not in _TRACKS:
+            tr = DenseTrack(u, leg)
+            _TRACKS[k] = (tr, _peak(u, leg) if tr.ok else None)
+    tracks = [_TRACKS[k][0] for k in keys]
     if not all(tr.ok for tr in tracks):
         return None
-    out = [PairPass(uavs=(i, j), min_separation_m=s,
-                    required_separation_m=float(radii[i] + radii[j]),
-                    time_of_closest_approach_s=t)
-           for (i, j), (s, t) in zip(todo, least_separations(tracks, todo), strict=True)]
-    peaks = tuple(_peak(u, leg) for u, leg in zip(uavs, legs2, strict=True))
+    new = [(i, j) for i, j in todo if (keys[i], keys[j]) not in _PAIRS]
+    for (i, j), ans in zip(new, least_separations(tracks, new), strict=True):
+        _PAIRS[keys[i], keys[j]] = ans
+    out = []
+    for i, j in todo:
+        s, t = _PAIRS[keys[i], keys[j]]
+        out.append(PairPass(uavs=(i, j), min_separation_m=s,
+                            required_separation_m=float(radii[i] + radii[j]),
+                            time_of_closest_approach_s=t))
+    peaks = tuple(_TRACKS[k][1] for k in keys)
     return FleetFlight(success=True, message="flown", pairs=tuple(out), peak_overload_g=peaks)
 
 
