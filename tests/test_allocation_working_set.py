@@ -79,3 +79,24 @@ def test_the_working_set_finds_an_optimum_as_good_as_every_row(airspace, monkeyp
     assert cost[0] <= cost[1] * (1.0 + 1e-6)
     assert set(work.binding) == set(full.binding)
     assert work.velocities_mps == pytest.approx(full.velocities_mps, abs=1e-6)
+
+
+def test_a_design_falls_back_to_every_row_when_the_working_set_optimum_cannot_be_flown(
+        monkeypatch):
+    """On this 91-UAV airspace the working set with a margin of 0.05 ends in another local
+    optimum than every row's, one that turns U52 by 116 deg, beyond what the offset law can
+    fly (its gain design is infeasible). The fleet design then allocates again with every
+    row and designs, validated by its own flight (every reachable pair at or beyond its
+    separation). Measured: with the margin of 0.1 the working set's optimum flies."""
+    from designer.sweeps.rules import design
+
+    monkeypatch.setattr(al, "WORKING_MARGIN", 0.05)
+    calls = []
+    every_row = al.Allocator.every_row
+    monkeypatch.setattr(al.Allocator, "every_row",
+                        lambda self: calls.append(len(self.work)) or every_row(self))
+    r = design(random_airspace(91, seed=5))
+    assert r.success, r.message
+    assert len(r.pairs) == 1765  # the reachable pairs, every one flown
+    assert calls and calls[0] < len(r.pairs)  # it had a working set, and gave it up
+    assert all(p.min_separation_m >= p.required_separation_m * (1 - 1e-3) for p in r.pairs)

@@ -47,6 +47,11 @@ def test_fleet_whose_limit_binds_says_who_for_which_pair_and_how_many_g(tmp_path
     assert data["status"] == "infeasible" and not data["success"]
     assert "UAV A needs 3.6" in data["message"] and "(limit 3 g)" in data["message"]
     assert "for its conflict with" in data["message"]
+    # a swarm's counts are reported on a failure too (issue 23): the ring's 32 UAVs can all
+    # reach each other, and every pair of opposite UAVs is in conflict at t0 (at least 16)
+    screening = data["allocation"]["screening"]
+    assert screening["reachable_pairs"] == screening["all_pairs"] == 32 * 31 // 2
+    assert screening["conflicts_t0"] >= 16 and screening["clusters"] == 1
     a = data["uavs"][0]
     assert a["needed_overload_g"] == pytest.approx(3.65, abs=0.02) and a["gains"] is None
 

@@ -55,8 +55,10 @@ MAX_ROUNDS = 10
 #: A UAV whose allocated velocity differs from its own by less than this fraction of the
 #: fleet's top speed does not manoeuvre (the allocation is solved in velocities scaled by
 #: that speed: a change below it is the solver's rounding, not a turn -- measured on a UAV at
-#: 1e-6 m/s among 200 m/s ones, which "manoeuvred" by 1e-13 m/s, issue 22).
-TURN_EPS = 1e-9
+#: 1e-6 m/s among 200 m/s ones, which "manoeuvred" by 1e-13 m/s, issue 22; and in a
+#: 46-UAV random airspace on one "turned" by 1.3e-9 of 300 m/s, its aim distance 0 m: a turn
+#: of 1e-7 rad moves a UAV 30 mm in 1000 s).
+TURN_EPS = 1e-7
 #: A fleet of more UAVs than this is a swarm: its allocation re-solves warm between rounds,
 #: and its summary leads with counts (docs/fleets.md, "Swarms").
 SWARM_SIZE = 16
@@ -386,7 +388,9 @@ def _rounds(fl, scenario, program, t0):
                           warm=swarm, timing=fl.timing)  # built once
     best = None
     frozen, reuse = (), None
-    for rnd in range(1, MAX_ROUNDS + 1):
+    rnd = 0
+    while rnd < MAX_ROUNDS:
+        rnd += 1
         alloc = allocator.solve(widen.delta, frozen=frozen)
         info = {"rule": "importance", "frame": "ground", "refine_rounds": rnd,
                 **({"resolution": res} if fl.dim == 3 else {}),
@@ -395,6 +399,8 @@ def _rounds(fl, scenario, program, t0):
                 **({"timing_spread": {n: float(e) for n, e in zip(fl.names, fl.timing,
                                                                     strict=True)}}
                    if robust else {})}
+        if swarm or len(fl.clusters) > 1:  # the counts, on a failure too
+            info["screening"] = _screening_info(fl, alloc)
         if not alloc.success:
             return _result(scenario, Status.SOLVER_FAILED, f"the joint allocation failed: "
                            f"{alloc.message}", t0, allocation=info,
@@ -403,6 +409,14 @@ def _rounds(fl, scenario, program, t0):
                            pairs=_pair_records(fl, (), None, widen.delta))
         designs = _designs(fl, alloc, program, scenario.design, reuse)
         failed = [(i, dk) for i, dk in designs.items() if not dk[0].solution.success]
+        if failed and allocator.working:
+            # the working set's optimum is another local optimum than every row's, and one
+            # its UAVs cannot fly (measured: a 115 deg turn in a 91-UAV airspace): the
+            # design again from its first round with every row, as without a working set
+            allocator.every_row()
+            allocator.last, frozen, reuse, best, rnd = None, (), None, None, 0
+            widen = _Widening(fl)
+            continue
         if failed:
             why = "; ".join(_failure_text(fl, i, d, k) for i, (d, k, _) in failed)
             status = (Status.INFEASIBLE if any(d.infeasible for _, (d, _k, _b) in failed)

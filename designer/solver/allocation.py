@@ -64,7 +64,7 @@ FALLBACK_CELLS = 8_000_000
 #: (scaled: u . d - c |u| over the fleet's top speed) at t0 or at the start, grown by every
 #: row an optimum brings within it, at most :data:`WORKING_ROUNDS` times a solve.
 WORKING_SET_MIN_ROWS = 1000
-WORKING_MARGIN = 0.05
+WORKING_MARGIN = 0.1
 WORKING_ROUNDS = 8
 #: An importance below this fraction of the largest counts as this fraction: with
 #: 1e-9 against 1 the least important UAV's cost is below IPOPT's tolerance, its turn is
@@ -285,7 +285,8 @@ class Allocator:
         re-aiming rounds change the widenings a little); the other starts only when that
         fails. (Measured on 256 random UAVs, 6954 rows: 5.6, 5.2 and 14.1 s a start.)
         With more than :data:`WORKING_SET_MIN_ROWS` rows a swarm's NLP holds a working set
-        of them: the rows near their cone (within :data:`WORKING_MARGIN`) at t0 or at the
+        of them (:meth:`every_row` gives it up): the rows near their cone (within
+        :data:`WORKING_MARGIN`) at t0 or at the
         first start; after each solve every row is evaluated at the optimum
         (:func:`cone_rows`, the NLP's own row), those it brings near their cone join, and
         the NLP is solved again from there until none does. The optimum then satisfies
@@ -362,6 +363,13 @@ class Allocator:
                 {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12,
                                                 "max_iter": 1000,
                                                 "bound_relax_factor": 0.0}})
+
+    def every_row(self):
+        """Solve on every row from now on (no working set): a design's fallback when the
+        working set's optimum is one its UAVs cannot fly (another local optimum)."""
+        if self.working:
+            self.working = False
+            self._build(np.arange(len(self.rows)))
 
     def all_rows(self, x, cos_a):
         """Every constrained pair's cone row (:func:`cone_row`, scaled) at the scaled
