@@ -180,9 +180,15 @@ def tangency_error(min_separation_m, required_separation_m):
 
 def closest_approach_time(d, w):
     """When two points d apart, closing at the relative velocity w, are closest on straight
-    lines: max(0, -(d . w) / (w . w)) (0 when w = 0); d, w vectors."""
-    ww = float(np.dot(w, w))
-    return max(0.0, -float(np.dot(d, w)) / ww) if ww > 0.0 else 0.0
+    lines: max(0, -(d . w) / (w . w)) (0 when w = 0); d, w vectors (a float), or arrays of
+    them on the last axis (an array of times)."""
+    d, w = np.asarray(d, dtype=float), np.asarray(w, dtype=float)
+    if d.ndim == 1:
+        ww = float(np.dot(w, w))
+        return max(0.0, -float(np.dot(d, w)) / ww) if ww > 0.0 else 0.0
+    ww = np.einsum("...k,...k->...", w, w)
+    safe = np.where(ww > 0.0, ww, 1.0)
+    return np.where(ww > 0.0, np.maximum(0.0, -np.einsum("...k,...k->...", d, w) / safe), 0.0)
 
 
 def polar_rates(r, theta, psi, speed):

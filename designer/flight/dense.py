@@ -27,6 +27,7 @@ import numpy as np
 from designer.flight import rk4
 from designer.flight.space import SpaceUav, fly_leg, plane_frame
 from designer.flight.validate import _cubic_min, _tail, closest
+from models.law import closest_approach_time
 
 #: The interpolants agree with the finer flight to this fraction of the distance to the aim
 #: point (the switch's state is flown to 1e-11, designer.flight.tracks.SWITCH_ACCURACY).
@@ -212,9 +213,7 @@ def least_separations(tracks, pairs, t_from=0.0):
     if both:
         ij = np.array([pairs[k] for k in both])
         d, w = p0[ij[:, 0]] - p0[ij[:, 1]], v[ij[:, 0]] - v[ij[:, 1]]
-        ww = np.einsum("pd,pd->p", w, w)
-        t = np.where(ww > 0.0, np.maximum(0.0, -np.einsum("pd,pd->p", d, w)
-                                          / np.where(ww > 0.0, ww, 1.0)), 0.0)
+        t = closest_approach_time(d, w)
         sep = np.linalg.norm(d + w * t[:, None], axis=1)
         for k, s_k, t_k in zip(both, sep, t, strict=True):
             out[k] = (float(s_k), float(t_from + t_k))
