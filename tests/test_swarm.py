@@ -234,3 +234,44 @@ def test_a_swarm_not_flown_gives_no_peak_and_counts_its_clusters():
     text = swarm_summary(unflown)
     assert "peak - g" in text and "limit" not in text.split("peak - g")[1].split("\n")[0]
     assert " 1 cluster" in text and " 1 clusters" not in text
+
+
+def _two_missions(dx=400e3):
+    """examples/fleet_four_to_targets.toml twice, the second group dx to the east: no UAV of
+    one can meet one of the other before every law has ended (their speeds 200 m/s)."""
+    sc = Scenario.from_toml(ROOT / "examples" / "fleet_four_to_targets.toml")
+    b = tuple(replace(u, name="b" + u.name,
+                      position_m=np.asarray(u.position_m) + np.array([dx, 0.0]),
+                      target_m=np.asarray(u.target_m) + np.array([dx, 0.0])) for u in sc.uavs)
+    return replace(sc, name="two-missions", uavs=sc.uavs + b)
+
+
+def test_a_fleets_whole_mission_flies_the_pairs_that_can_meet_by_its_end(monkeypatch):
+    """Phase 2 is flown for the pairs that can meet by the end of the last law (the reach
+    bound of the screening, over the mission rather than the horizon), not every pair; the
+    independent flyer (tests/contract_mission.py) then finds every pair of all 28, listed or
+    not, at or beyond its separation until the last law ends."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from contract_mission import fly_mission
+
+    import designer.gains.fleet as fleet
+
+    flown = []
+    real = fleet.fly_fleet
+    monkeypatch.setattr(fleet, "fly_fleet", lambda *a, **k: flown.append(
+        (k.get("legs2") is not None, k.get("pairs"))) or real(*a, **k))
+    res = fleet.design_fleet(_two_missions())
+    assert res.success, res.message
+    assert res.mission is not None and res.mission.all_arrived
+    whole = [pairs for with_legs, pairs in flown if with_legs]
+    # the 6 + 6 pairs within each group, none across (400 km at 400 m/s closing: 1000 s)
+    assert whole and all(p is not None and len(p) == 12 for p in whole)
+    again = fly_mission(res.to_dict())
+    t_end = max(tr.end for tr in again["tracks"])
+    assert len(again["pairs"]) == 28
+    for p in again["pairs"]:
+        i, j = p["uavs"]
+        if p["time_s"] <= t_end:
+            req = res.uavs[i].radius_m + res.uavs[j].radius_m
+            # the re-flight's RK4 and golden search: 1e-3 of the required separation
+            assert p["min_separation_m"] >= req * (1.0 - 1e-3), (i, j)

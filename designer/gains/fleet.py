@@ -527,7 +527,7 @@ def _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0)
                                                    "plane_basis")}
                 legs2[i] = (t_sw, phase2_uav(at, rec.gains, rec.t_reach_s,
                                              uav.max_overload_g))
-        whole = fly_fleet(flown, fl.r, legs2=legs2)
+        whole = fly_fleet(flown, fl.r, legs2=legs2, pairs=_mission_pairs(fl, flown, legs2))
         passed, reasons = _verdict(fl, whole, alloc, designs)
         switch = {i: leg[0] for i, leg in enumerate(legs2) if leg is not None}
         lost = [pp for pp in whole.pairs
@@ -571,6 +571,17 @@ def _with_phase2(scenario, fl, alloc, designs, flight, info, delta, program, t0)
     if failed_p2:
         out.message += "; " + "; ".join(failed_p2)
     return out
+
+
+def _mission_pairs(fl, flown, legs2):
+    """The pairs flown over a whole mission: every pair when every pair is reachable,
+    else those that can meet by the end of the last law (phase 2 included) or the horizon,
+    whichever is later (the same reach bound: each UAV keeps its speed in both phases)."""
+    if fl.all_pairs:
+        return None
+    ends = [u.t_reach_s for u in flown] + [leg[0] + leg[1].t_reach_s for leg in legs2
+                                           if leg is not None]
+    return reachable_pairs(fl.p, fl.s, fl.r, max([fl.horizon_s, *ends]))
 
 
 def _badness(flight, alloc):
