@@ -47,16 +47,42 @@ def section(result):
                           f"{_pct(t['low'])} – {_pct(t['high'])}"] for t in tried])
     if data is not None and data.get("pairs"):
         h.append("<h3>Dispersion at the chosen margin</h3>")
-        h += _table(["pair", "loss", "95 % interval", "ratio 0.1 %", "ratio 1 %", "median",
-                     "worst"],
-                    [["–".join(p["uavs"]), _pct(p["loss_probability"]["estimate"]),
-                      f"{_pct(p['loss_probability']['low'])} – "
-                      f"{_pct(p['loss_probability']['high'])}",
-                      f"{p['separation_ratio_quantiles']['0.001']:.4f}",
-                      f"{p['separation_ratio_quantiles']['0.01']:.4f}",
-                      f"{p['separation_ratio_quantiles']['0.5']:.4f}",
-                      f"{p['worst_separation_ratio']:.4f}"] for p in data["pairs"]])
-        h += _table(["UAV", "peak median (g)", "peak 99 % (g)", "peak max (g)"],
-                    [[n, f"{q['0.5']:.3f}", f"{q['0.99']:.3f}", f"{q['max']:.3f}"]
-                     for n, q in data["peak_overload_g"].items()])
+        h += _campaign_tables(data)
     return h
+
+
+def _campaign_tables(data):
+    """The pairs' loss and separation-ratio quantiles, and the UAVs' peaks, of a campaign."""
+    h = _table(["pair", "loss", "95 % interval", "ratio 0.1 %", "ratio 1 %", "median",
+                "worst"],
+               [["–".join(p["uavs"]), _pct(p["loss_probability"]["estimate"]),
+                 f"{_pct(p['loss_probability']['low'])} – "
+                 f"{_pct(p['loss_probability']['high'])}",
+                 f"{p['separation_ratio_quantiles']['0.001']:.4f}",
+                 f"{p['separation_ratio_quantiles']['0.01']:.4f}",
+                 f"{p['separation_ratio_quantiles']['0.5']:.4f}",
+                 f"{p['worst_separation_ratio']:.4f}"] for p in data["pairs"]])
+    return h + _table(["UAV", "peak median (g)", "peak 99 % (g)", "peak max (g)"],
+                      [[n, f"{q['0.5']:.3f}", f"{q['0.99']:.3f}", f"{q['max']:.3f}"]
+                       for n, q in data["peak_overload_g"].items()])
+
+
+def campaign_section(data, figures):
+    """HTML lines of a dispersion campaign flown for the report (``designer report`` of a
+    scenario with ``[uncertainty]``): its loss probability, the tables of
+    :func:`_campaign_tables` and its figures (name -> path relative to the report)."""
+    from designer.output.dispersion_plots import FIGURES
+    from designer.output.report import figures_section
+
+    h = ["<h2>Dispersion under the declared errors</h2>"]
+    if not data.get("success", True):
+        return h + [f"<p>Not flown: {escape(str(data.get('message')))}</p>"]
+    lp = data["loss_probability"]
+    h.append(f"<p>{data['runs']} runs (seed {data['seed']}), each flown over the whole "
+             f"flight under the scenario's <code>[uncertainty]</code>, the law ended on "
+             f"range: loss of separation {_pct(lp['estimate'])} (95 % Clopper–Pearson "
+             f"interval {_pct(lp['low'])} – {_pct(lp['high'])}); the worst run kept "
+             f"{data['worst_separation_ratio']:.4f} of its required separation. The numbers "
+             "are in <a href=\"dispersion.json\">dispersion.json</a>.</p>")
+    h += _campaign_tables(data)
+    return h + figures_section(figures, FIGURES)[1:]  # under this section's heading

@@ -29,7 +29,7 @@ def verdict(result: FleetResult):
     return False, f"FAIL: {result.message}"
 
 
-def render(result: FleetResult, figures):
+def render(result: FleetResult, figures, *, extra=()):
     """The report's HTML text."""
     passed, line = verdict(result)
     h = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
@@ -92,13 +92,14 @@ def render(result: FleetResult, figures):
               _table(["UAV", "switch (s)", "law ends (s)", "closest to the target (s)",
                       "miss (m)", "peak (g)", "arrived", "note"], rows),
               "<p>Every pair is checked over the whole flight, phase 2 included.</p>"]
+    h += list(extra)  # further sections (a dispersion campaign)
     h += figures_section(figures, FLEET_FIGURES)
     h.append('<p><a href="result.json">result.json</a> holds every number of this page.</p>')
     h.append("</body></html>")
     return "\n".join(h) + "\n"
 
 
-def write_fleet_report(result: FleetResult, out_dir):
+def write_fleet_report(result: FleetResult, out_dir, *, extra=()):
     """Write ``index.html``, ``result.json`` and ``figs/`` of a fleet; returns index's path."""
     out = Path(out_dir)
     write_atomic(out / "result.json", dumps(result.to_dict()))
@@ -107,5 +108,5 @@ def write_fleet_report(result: FleetResult, out_dir):
         written = write_fleet_figures(result, out / "figs")
         figures = {k: p.relative_to(out).as_posix() for k, p in written.items()}
     index = out / "index.html"
-    write_atomic(index, render(result, figures))
+    write_atomic(index, render(result, figures, extra=extra))
     return index

@@ -225,7 +225,7 @@ def figures_section(figures, captions=FIGURES):
     return out
 
 
-def render(result: DesignResult, figures, *, scenario=None):
+def render(result: DesignResult, figures, *, scenario=None, extra=()):
     """The report's HTML text.
 
     Parameters
@@ -236,6 +236,8 @@ def render(result: DesignResult, figures, *, scenario=None):
         Figure name -> path relative to the report (see :data:`designer.output.plots.FIGURES`).
     scenario : designer.inputs.scenario.Scenario, optional
         For the scenario section (the result echoes most of it).
+    extra : sequence of str
+        HTML lines of further sections (a dispersion campaign), before the figures.
     """
     name = result.name
     passed, line = verdict(result)
@@ -253,13 +255,14 @@ def render(result: DesignResult, figures, *, scenario=None):
     from designer.output.dispersion_report import section  # a robust design's dispersion
 
     h += section(result)
+    h += list(extra)
     h += figures_section(figures)
     h.append("<p><a href=\"result.json\">result.json</a> holds every number of this page.</p>")
     h.append("</body></html>")
     return "\n".join(h) + "\n"
 
 
-def write_report(result: DesignResult, out_dir, *, scenario=None):
+def write_report(result: DesignResult, out_dir, *, scenario=None, extra=()):
     """Write the report folder of a design: ``index.html``, ``result.json``, ``figs/``.
 
     Returns
@@ -274,7 +277,7 @@ def write_report(result: DesignResult, out_dir, *, scenario=None):
         written = write_figures(result, out / "figs")
         figures = {k: p.relative_to(out).as_posix() for k, p in written.items()}
     index = out / "index.html"
-    write_atomic(index, render(result, figures, scenario=scenario))
+    write_atomic(index, render(result, figures, scenario=scenario, extra=extra))
     return index
 
 

@@ -23,7 +23,7 @@ def verdict(result: DesignResult):
                    ("; all UAVs arrive" if arrive else f"; mission failed: {m.message}")))
 
 
-def render(result: DesignResult, figures):
+def render(result: DesignResult, figures, *, extra=()):
     passed, line = verdict(result)
     c, a = result.conflict, result.allocation
     h = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
@@ -61,13 +61,14 @@ def render(result: DesignResult, figures):
               _f(m.total_time_s, ".2f"), _f(m.extra_path_m, "+.1f")]
              for m, u in zip(result.mission.uavs, [u for u in result.uavs if u.phase2],
                              strict=True)])]
+    h += list(extra)  # further sections (a dispersion campaign)
     h += figures_section(figures, SPACE_FIGURES)
     h.append('<p><a href="result.json">result.json</a> holds every number of this page.</p>')
     h.append("</body></html>")
     return "\n".join(h) + "\n"
 
 
-def write_space_report(result: DesignResult, out_dir):
+def write_space_report(result: DesignResult, out_dir, *, extra=()):
     """Write ``index.html``, ``result.json`` and ``figs/`` of a 3D pair; returns index's path."""
     out = Path(out_dir)
     write_atomic(out / "result.json", dumps(result.to_dict()))
@@ -76,5 +77,5 @@ def write_space_report(result: DesignResult, out_dir):
         written = write_space_figures(result, out / "figs")
         figures = {k: p.relative_to(out).as_posix() for k, p in written.items()}
     index = out / "index.html"
-    write_atomic(index, render(result, figures))
+    write_atomic(index, render(result, figures, extra=extra))
     return index
