@@ -1,10 +1,9 @@
 """The Monte Carlo flight of a design under the errors of real flight (docs/dispersion.md).
 
 Every run is flown n-body over the whole flight: each UAV flies straight until its (delayed)
-start, then its phase-1 law (:class:`models.law.OffsetLaw`, evaluated on arrays of runs),
-then holds its velocity, then (with a target) its phase-2 law back to the target, then holds
-again. The runs are the array axis: every UAV of every run is one column, so one step of the
-fixed-step RK4 advances all of them at once.
+start, then its phase-1 law (:class:`models.law.OffsetLaw`), then holds its velocity, then
+(with a target) its phase-2 law back to the target, then holds again. Every UAV of every run
+is one *column*; the columns are flown side by side by one fixed-step RK4.
 
 Errors (CONTRACT.md section 8): the law is fed the *measured* own position (true + a bias per
 run + white noise redrawn every ``update_s`` and held between) and the *measured* line of
@@ -17,16 +16,36 @@ plane) is down to the terminal radius ``terminal_fraction * R`` or at t_reach, w
 switch to phase 2) split that step at the event, so that with every error zero a run is the
 nominal flight, to the RK4's accuracy at the step (tests/test_dispersion_flight.py).
 
-The separation of every pair is measured at every step end and, between two, at the closest
-point of the step's straight-line motion from its start; after the last event the straight
-tails are solved in closed form.
+Written once, compiled (docs/speed.md, "Dispersion"): one column's step -- the events due at
+its start, the rates (:func:`_rates`, the law object on symbols), the RK4 step, the events
+inside it and the split of the step at the first -- is written here once with arithmetic,
+numpy ufuncs and :func:`_where` (``numpy.where`` on arrays, ``casadi.if_else`` on symbols),
+and evaluated on CasADi symbols only: :func:`block_function` makes of it one CasADi function
+that flies :data:`BLOCK_STEPS` steps of :data:`BLOCK_COLUMNS` columns (a ``mapaccum`` of the
+step, mapped over the columns). The rare branches (events at the step's start, the split
+step) are short-circuit conditionals, evaluated only in the steps that have an event. The
+function is compiled into the designer's library (``dispersion_{2,3}d``, designer.compiled)
+and run by CasADi's virtual machine with ``DESIGNER_COMPILED=0``, with the same numbers.
+The random draws (biases, speed errors, the held white noise of every guidance update) are
+numpy's, in a fixed order, and are the kernel's inputs.
+
+The separation of every pair is measured, in numpy on the step states the kernel returns, at
+every step start and, between two, at the closest point of the step's straight-line motion
+from its start; after the last event the straight tails are solved in closed form.
 """
 
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
+from designer.calls import kernel
 from models.law import G0, OffsetGains, OffsetLaw, sight_rate
+
+try:  # numpy ufuncs on CasADi symbols return CasADi expressions (models/ is written so)
+    ca.GlobalOptions.setNumpyMode(-1)
+except AttributeError:  # pragma: no cover - older CasADi has the legacy behaviour only
+    pass
 
 #: The largest integration step (s): the step is the guidance update (default 0.01 s), or an
 #: even part of it no longer than this.
@@ -34,6 +53,13 @@ MAX_STEP_S = 0.05
 PRESTART, LAW1, HELD1, LAW2, HELD2 = range(5)
 #: A law counted as ended on range when its end came this much before t_reach (s).
 EARLY_S = 1e-3
+#: One call of the compiled flight: this many steps of this many columns (the columns of a
+#: chunk are padded to a multiple; the flight ends at the first whole block after the last
+#: event, the held straight lines after it being exact).
+BLOCK_STEPS = 64
+BLOCK_COLUMNS = 128
+#: Events due within this of a step's start fire at its start (s).
+DUE_S = 1e-12
 
 
 @dataclass(frozen=True)
@@ -67,225 +93,350 @@ class UavPlan:
     cooperative: bool = True
 
 
-def _dot(a, b):
-    """a . b over the first axis (the dimension: 2 or 3 rows), row by row."""
+# ---------------------------------------------------------------------------------------
+# one column's flight, written once (evaluated on CasADi symbols)
+
+_LEG_SCALARS = ("N", "b0", "b1", "c", "V", "theta0", "psi0", "end_radius")
+_LEG_VECTORS = ("w", "a", "e1", "e2")
+
+
+class Layout:
+    """Where each quantity of a column sits in its carried vector (state, then the two legs'
+    parameters, then the column's errors and event times) and in its per-step noise input."""
+
+    def __init__(self, dim):
+        self.dim = dim
+        fields = [("t", 1), ("x", dim), ("psi", 1), ("mode", 1), ("t_law0", 1),
+                  ("theta_ref", 1), ("v_hold", dim), ("peak1", 1), ("peak2", 1),
+                  ("range_end", 1)]
+        for k in (1, 2):
+            fields += [(f"{n}{k}", 1) for n in _LEG_SCALARS]
+            fields += [(f"{n}{k}", dim) for n in _LEG_VECTORS]
+        fields += [(n, 1) for n in ("eps", "los_bias", "lag", "n_max", "t01", "t12", "t23",
+                                    "t34", "dt")]
+        fields += [("bias", dim), ("wind", dim)]
+        self.slices, i = {}, 0
+        for name, n in fields:
+            self.slices[name] = slice(i, i + n)
+            i += n
+        self.size = i
+        self.vectors = {name for name, n in fields if n == dim and dim > 1}
+        self.names = [name for name, _ in fields]
+        self.noise = dim + 1  # the held white position noise, then that of the sight line
+
+    def unpack(self, acc):
+        """{name: entry} of a carried vector (a CasADi column)."""
+        return {n: acc[s] if n in self.vectors else acc[s.start]
+                for n, s in self.slices.items()}
+
+    def pack(self, d):
+        return ca.vertcat(*[d[n] for n in self.names])
+
+
+def _where(cond, a, b):
+    """a where ``cond``, else b: ``casadi.if_else`` on symbols, ``numpy.where`` on arrays."""
+    if any(isinstance(z, (ca.SX, ca.MX)) for z in (cond, a, b)):
+        return ca.if_else(cond, a, b)
+    return np.where(cond, a, b)
+
+
+def _dot(a, b, dim):
     out = a[0] * b[0]
-    for k in range(1, a.shape[0]):
-        out += a[k] * b[k]
+    for k in range(1, dim):
+        out = out + a[k] * b[k]
     return out
 
 
 def _wrap(z):
-    return (z + np.pi) % (2.0 * np.pi) - np.pi
+    """z wrapped into [-pi, pi)."""
+    return z - 2.0 * np.pi * np.floor((z + np.pi) / (2.0 * np.pi))
 
 
-class _Columns:
-    """The per-column (UAV x run) parameters and state of a campaign."""
-
-    def __init__(self, plans, errors, runs, rng, dim, wind_mps, comply=None):
-        U, R = len(plans), runs
-        self.U, self.R, self.M, self.D = U, R, U * R, dim
-        M = self.M
-
-        def rep(vals):  # per UAV -> per column (UAV-major)
-            return np.repeat(np.asarray(vals, dtype=float), R, axis=-1)
-
-        e = errors
-        # the draws, in a fixed order (standard variates scaled: common random numbers)
-        u_delay = rng.random((U, R))
-        u_speed = rng.random((U, R))
-        z_bias = rng.standard_normal((dim, U, R))
-        z_los = rng.standard_normal((U, R))
-        u_comply = rng.random((U, R))
-        wind_dir = rng.random(R) * 2.0 * np.pi
-        self.rng = rng
-
-        col = lambda k: np.array([getattr(x, k) for x in e])[:, None]  # noqa: E731
-        self.delay = (u_delay * col("start_delay_s")).reshape(M)
-        self.eps = ((2.0 * u_speed - 1.0) * col("speed_error")).reshape(M)
-        self.bias = (z_bias * col("position_bias_sigma_m")[None]).reshape(dim, M)
-        self.los_bias = (z_los * np.radians(col("los_bias_sigma_deg"))).reshape(M)
-        self.pos_sigma = rep([[x.position_sigma_m] for x in e]).reshape(M)
-        self.los_sigma = np.radians(rep([[x.los_sigma_deg] for x in e]).reshape(M))
-        self.lag = rep([[x.lag_s] for x in e]).reshape(M)
-        noncomp = u_comply < col("noncompliance")
-        if comply is not None:  # who complies, given (the non-compliance study)
-            noncomp = ~np.asarray(comply, dtype=bool)
-        coop = np.repeat(np.array([p.cooperative for p in plans]), R)
-        self.comply = ~noncomp.reshape(M) | ~coop  # an intruder flies straight anyway
-        self.wind = np.zeros((dim, M))
-        if wind_mps > 0.0:
-            w = np.zeros((dim, R))
-            w[0], w[1] = wind_mps * np.cos(wind_dir), wind_mps * np.sin(wind_dir)
-            self.wind = np.tile(w, (1, U))
-        self.white = np.zeros((dim, M))
-        self.white_los = np.zeros(M)
-        self.n_max = rep([[p.max_overload_g] for p in plans]).reshape(M)
-
-        self.x = np.repeat(np.stack([p.position for p in plans], 1)[:, :, None],
-                           R, axis=2).reshape(dim, M).copy()
-        v0 = np.repeat(np.stack([p.velocity for p in plans], 1)[:, :, None], R, axis=2)
-        self.v_hold = v0.reshape(dim, M).copy()
-        self.psi = np.zeros(M)
-        self.theta_ref = np.zeros(M)
-        self.mode = np.full(M, HELD1)
-        # the two legs' parameters per column (phase 2 where there is none: phase 1's)
-        self.legs = [self._leg_arrays(plans, k) for k in (1, 2)]
-        has1 = rep([[p.law1 is not None] for p in plans]).reshape(M) > 0
-        has2 = rep([[p.law2 is not None] for p in plans]).reshape(M) > 0
-        inf = np.full(M, np.inf)
-        fly1 = has1 & self.comply
-        fly2 = has2 & self.comply
-        self.has1, self.has2 = fly1, fly2
-        self.t01 = np.where(fly1, self.delay, inf)
-        self.t12 = np.where(fly1, self.delay + self.legs[0]["t_reach"], inf)
-        self.t23 = np.where(fly2, self.delay + self.legs[1]["start"], inf)
-        self.t34 = np.where(fly2, self.t23 + self.legs[1]["t_reach"], inf)
-        self.mode[fly1] = PRESTART
-        self.active = {k: v.copy() for k, v in self.legs[0].items()}
-        self.t_law0 = self.delay.copy()
-        self.peak = np.zeros((2, M))
-        self.range_end = np.zeros(M, dtype=bool)  # law 1 ended on range
-        self.target = None
-        tg = [p.target if p.target is not None else np.full(dim, np.nan) for p in plans]
-        if any(p.target is not None for p in plans):
-            self.target = np.repeat(np.stack(tg, 1)[:, :, None], R, axis=2).reshape(dim, M)
-        self.miss = np.full(M, np.inf)
-
-    def _leg_arrays(self, plans, k):
-        R, dim = self.R, self.D
-        out = {n: [] for n in ("N", "b0", "b1", "c", "V", "theta0", "psi0", "t_reach",
-                               "end_radius", "start", "w", "a", "e1", "e2")}
-        for p in plans:
-            leg = (p.law1 if k == 1 else p.law2) or p.law1 or p.law2
-            if leg is None:  # flies straight all along: any finite numbers
-                z = np.zeros(dim)
-                e1, e2 = np.eye(dim)[0], np.eye(dim)[1]
-                vals = dict(N=0, b0=0, b1=0, c=0, V=1, theta0=0, psi0=0, t_reach=0,
-                            end_radius=0, start=0, w=z, a=z + 1.0, e1=e1, e2=e2)
-            else:
-                vals = dict(zip(("N", "b0", "b1", "c"), leg.gains, strict=True))
-                vals.update(V=leg.speed, theta0=leg.theta0, psi0=leg.psi0,
-                            t_reach=leg.t_reach, end_radius=leg.end_radius, start=leg.start,
-                            w=leg.frame_velocity, a=leg.aim_point, e1=leg.basis[0],
-                            e2=leg.basis[1])
-            for n, v in vals.items():
-                out[n].append(v)
-        res = {}
-        for n, v in out.items():
-            a = np.asarray(v, dtype=float)
-            if a.ndim == 1:
-                res[n] = np.repeat(a, R)
-            else:  # (U, dim) -> (dim, M)
-                res[n] = np.repeat(a.T[:, :, None], R, axis=2).reshape(dim, -1)
-        return res
-
-    def next_event(self):
-        m = self.mode
-        return np.select([m == PRESTART, m == LAW1, m == HELD1, m == LAW2],
-                         [self.t01, self.t12, self.t23, self.t34], np.inf)
+def _lawing(mode):
+    return (mode == LAW1) + (mode == LAW2)
 
 
-def _rates(c, t, x, psi, idx):
-    """Ground velocity (dim, k), heading rate, overload, measured range less the end radius,
-    geometric bearing, and the air velocity of the columns ``idx`` (a slice or indices)."""
-    act = c.active
-    mode = c.mode[idx]
-    lawing = (mode == LAW1) | (mode == LAW2)
-    eps = c.eps[idx]
-    tau = t - c.t_law0[idx]
-    gains = OffsetGains(act["N"][idx], act["b0"][idx], act["b1"][idx], act["c"][idx])
-    V = act["V"][idx]
-    e1, e2 = act["e1"][:, idx], act["e2"][:, idx]
-    w = act["w"][:, idx]
-    law = OffsetLaw(gains=gains, speed=V, frame_velocity=w, aim_point=act["a"][:, idx],
-                    basis=(e1, e2))
-    xm = x + c.bias[:, idx] + c.white[:, idx]
+def _leg(s, mode):
+    """The parameters of the law a column flies (or last flew) in ``mode``."""
+    two = mode > LAW2 - 0.5
+    return {n: _where(two, s[n + "2"], s[n + "1"]) for n in _LEG_SCALARS + _LEG_VECTORS}
+
+
+def _rates(s, nz, dim, t, x, psi):
+    """Ground velocity, heading rate, overload, measured range less the end radius (inf: no
+    law flown), geometric bearing and air velocity of a column in its mode ``s["mode"]``."""
+    mode = s["mode"]
+    lawing = _lawing(mode)
+    lg = _leg(s, mode)
+    eps = s["eps"]
+    tau = t - s["t_law0"]
+    law = OffsetLaw(gains=OffsetGains(lg["N"], lg["b0"], lg["b1"], lg["c"]), speed=lg["V"],
+                    frame_velocity=lg["w"], aim_point=lg["a"], basis=(lg["e1"], lg["e2"]))
+    e1, e2, w = lg["e1"], lg["e2"], lg["w"]
+    xm = x + s["bias"] + nz[:dim]
     d = law.aim_point + w * tau - xm
-    d1, d2 = _dot(d, e1), _dot(d, e2)
-    ref = c.theta_ref[idx]
+    d1, d2 = _dot(d, e1, dim), _dot(d, e2, dim)
+    ref = s["theta_ref"]
     geo = ref + _wrap(np.arctan2(d2, d1) - ref)
-    theta = geo + c.los_bias[idx] + c.white_los[idx]
+    theta = geo + s["los_bias"] + nz[dim]
     cmd = law.heading(theta, tau)
-    lag = c.lag[idx]
+    lag = s["lag"]
     lagged = lag > 0.0
-    rate = c.n_max[idx] * G0 / ((1.0 + eps) * V)  # the true overload held to the limit
-    psi_l = np.clip((cmd - psi) / np.where(lagged, lag, 1.0), -rate, rate)
-    heading = np.where(lagged, psi, cmd)
-    v_air = law.velocity(heading)
-    v_air = np.where(lawing, v_air, c.v_hold[:, idx])
-    v = (1.0 + eps) * v_air + c.wind[:, idx]
+    rate = s["n_max"] * G0 / ((1.0 + eps) * lg["V"])  # the true overload held to the limit
+    psi_l = np.minimum(np.maximum((cmd - psi) / _where(lagged, lag, 1.0), -rate), rate)
+    heading = _where(lagged, psi, cmd)
+    v_air = _where(lawing, law.velocity(heading), s["v_hold"])
+    v = (1.0 + eps) * v_air + s["wind"]
     dd = w - v
-    theta_dot = sight_rate(d1, d2, _dot(dd, e1), _dot(dd, e2))
-    psi_dot = np.where(lagged, psi_l, law.heading_rate(theta_dot, tau))
-    psi_dot = np.where(lawing, psi_dot, 0.0)
-    n = (1.0 + eps) * V * np.abs(psi_dot) / G0
-    g = np.where(lawing, np.hypot(d1, d2) - act["end_radius"][idx], np.inf)
-    return v, psi_dot, n, g, geo, v_air
+    theta_dot = sight_rate(d1, d2, _dot(dd, e1, dim), _dot(dd, e2, dim))
+    psi_dot = _where(lagged, psi_l, law.heading_rate(theta_dot, tau))
+    psi_dot = _where(lawing, psi_dot, 0.0)
+    n = (1.0 + eps) * lg["V"] * np.abs(psi_dot) / G0
+    gap = _where(lawing, np.sqrt(d1 * d1 + d2 * d2) - lg["end_radius"], np.inf)
+    return v, psi_dot, n, gap, geo, v_air
 
 
-def _gap(c, t, x):
-    """The measured range to the aim point less the end radius (inf: not flying a law)."""
-    act = c.active
-    lawing = (c.mode == LAW1) | (c.mode == LAW2)
-    d = act["a"] + act["w"] * (t - c.t_law0) - (x + c.bias + c.white)
-    d1, d2 = _dot(d, act["e1"]), _dot(d, act["e2"])
-    return np.where(lawing, np.hypot(d1, d2) - act["end_radius"], np.inf)
-
-
-def _rk4(c, t, x, psi, h, idx, k1=None):
+def _rk4(s, nz, dim, t, x, psi, h, k1=None):
     if k1 is None:
-        k1 = _rates(c, t, x, psi, idx)[:2]
+        k1 = _rates(s, nz, dim, t, x, psi)[:2]
     v1, p1 = k1
-    v2, p2 = _rates(c, t + h / 2, x + h / 2 * v1, psi + h / 2 * p1, idx)[:2]
-    v3, p3 = _rates(c, t + h / 2, x + h / 2 * v2, psi + h / 2 * p2, idx)[:2]
-    v4, p4 = _rates(c, t + h, x + h * v3, psi + h * p3, idx)[:2]
+    v2, p2 = _rates(s, nz, dim, t + h / 2, x + h / 2 * v1, psi + h / 2 * p1)[:2]
+    v3, p3 = _rates(s, nz, dim, t + h / 2, x + h / 2 * v2, psi + h / 2 * p2)[:2]
+    v4, p4 = _rates(s, nz, dim, t + h, x + h * v3, psi + h * p3)[:2]
     return (x + h / 6 * (v1 + 2 * v2 + 2 * v3 + v4),
             psi + h / 6 * (p1 + 2 * p2 + 2 * p3 + p4))
 
 
-def _switch(c, idx, t_event, x, psi):
-    """Apply the events of the columns ``idx`` at times ``t_event`` (state x, psi there)."""
-    v, _, n, _, _, v_air = _rates(c, t_event, x, psi, idx)
-    mode = c.mode[idx]
-    ph = np.where(mode == LAW2, 1, 0)
-    lawing = (mode == LAW1) | (mode == LAW2)
-    c.peak[ph[lawing], idx[lawing]] = np.maximum(c.peak[ph[lawing], idx[lawing]], n[lawing])
-    new_mode = mode + 1
-    ending = lawing
-    c.v_hold[:, idx[ending]] = v_air[:, ending]
-    if np.any(mode == LAW1):
-        early = (mode == LAW1) & (t_event < c.t12[idx] - EARLY_S)
-        c.range_end[idx[early]] = True
-    # starts of a law
-    for start_mode, k in ((PRESTART, 0), (HELD1, 1)):
-        sel = mode == start_mode
-        if not np.any(sel):
-            continue
-        j = idx[sel]
-        leg = c.legs[k]
-        for key in leg:
-            if leg[key].ndim == 1:
-                c.active[key][j] = leg[key][j]
-            else:
-                c.active[key][:, j] = leg[key][:, j]
-        c.t_law0[j] = t_event[sel]
-        c.theta_ref[j] = leg["theta0"][j]
-        if k == 0:
-            psi[sel] = leg["psi0"][j]
-        else:  # the heading flown at the switch, in the leg's plane, near its design psi0
-            va = c.v_hold[:, j]
-            ang = np.arctan2(np.sum(va * leg["e2"][:, j], axis=0),
-                             np.sum(va * leg["e1"][:, j], axis=0))
-            psi[sel] = leg["psi0"][j] + _wrap(ang - leg["psi0"][j])
-    c.mode[idx] = new_mode
-    started = (new_mode == LAW1) | (new_mode == LAW2)
-    if np.any(started):  # the new law's overload at its start (phase 2 peaks there)
-        j = idx[started]
-        n0 = _rates(c, t_event[started], x[:, started], psi[started], j)[2]
-        ph0 = np.where(new_mode[started] == LAW2, 1, 0)
-        c.peak[ph0, j] = np.maximum(c.peak[ph0, j], n0)
-    return psi
+def _next_event(s):
+    m = s["mode"]
+    return _where(m == PRESTART, s["t01"], _where(m == LAW1, s["t12"], _where(
+        m == HELD1, s["t23"], _where(m == LAW2, s["t34"], np.inf))))
+
+
+def _switch(s, nz, dim, t_event, x, psi):
+    """The column's event at ``t_event`` (state x, psi there): a law ends (its velocity held,
+    its overload there in its peak) or starts (its clock, bearing and heading set). Returns
+    the column's entries after it."""
+    s = dict(s)
+    _, _, n, _, _, v_air = _rates(s, nz, dim, t_event, x, psi)
+    mode = s["mode"]
+    s["peak1"] = _where(mode == LAW1, np.maximum(s["peak1"], n), s["peak1"])
+    s["peak2"] = _where(mode == LAW2, np.maximum(s["peak2"], n), s["peak2"])
+    s["v_hold"] = _where(_lawing(mode), v_air, s["v_hold"])
+    early = (mode == LAW1) * (t_event < s["t12"] - EARLY_S)
+    s["range_end"] = _where(early, 1.0, s["range_end"])
+    one, two = mode == PRESTART, mode == HELD1
+    s["t_law0"] = _where(one + two, t_event, s["t_law0"])
+    s["theta_ref"] = _where(one, s["theta01"], _where(two, s["theta02"], s["theta_ref"]))
+    # phase 2 starts from the heading flown at the switch, in its plane, near its psi0
+    va = s["v_hold"]
+    ang = np.arctan2(_dot(va, s["e22"], dim), _dot(va, s["e12"], dim))
+    psi = _where(one, s["psi01"], _where(two, s["psi02"] + _wrap(ang - s["psi02"]), psi))
+    s["mode"] = mode + 1
+    n0 = _rates(s, nz, dim, t_event, x, psi)[2]  # the new law's overload at its start
+    s["peak1"] = _where(one, np.maximum(s["peak1"], n0), s["peak1"])
+    s["peak2"] = _where(two, np.maximum(s["peak2"], n0), s["peak2"])
+    s["psi"] = psi
+    return s
+
+
+def _due(s):
+    """Whether an event is due at the step's start (a delay of 0, or one left over)."""
+    return _next_event(s) <= s["t"] + DUE_S
+
+
+def _fire(s, nz, dim):
+    """The events due at the step's start, fired (at most two)."""
+    for _ in range(2):
+        new = _switch(s, nz, dim, s["t"], s["x"], s["psi"])
+        due = _due(s)
+        s = {k: _where(due, new[k], v) for k, v in s.items()}
+    return s
+
+
+def _step_start(s, nz, dim):
+    """The rates at the step's start; the law's peak and its bearing's reference there."""
+    s = dict(s)
+    k = _rates(s, nz, dim, s["t"], s["x"], s["psi"])
+    v1, p1, n1, g1, geo, _ = k
+    mode = s["mode"]
+    s["peak1"] = _where(mode == LAW1, np.maximum(s["peak1"], n1), s["peak1"])
+    s["peak2"] = _where(mode == LAW2, np.maximum(s["peak2"], n1), s["peak2"])
+    s["theta_ref"] = _where(_lawing(mode), geo, s["theta_ref"])
+    return s, (v1, p1), g1
+
+
+def _step(s, nz, dim):
+    """One whole step: (the entries after it, whether an event falls inside it, the
+    fraction of the step where it does, the step's start (t, x, v))."""
+    t, dt = s["t"], s["dt"]
+    s0, k1, g1 = _step_start(s, nz, dim)
+    s1 = dict(s0)
+    s1["x"], s1["psi"] = _rk4(s, nz, dim, t, s["x"], s["psi"], dt, k1=k1)
+    s1["t"] = t + dt
+    # events inside the step: on the clock, or the law's end on range (the secant of gap)
+    te = _next_event(s)
+    frac = _where(te < t + dt, (te - t) / dt, np.inf)
+    g_new = _rates(s0, nz, dim, t + dt, s1["x"], s1["psi"])[3]
+    hit = _lawing(s["mode"]) * (g_new <= 0.0)
+    gap = _where(hit, g1 - g_new, 1.0)
+    s_r = _where(hit * (g1 > 0.0), _where(hit, g1, 0.0) / _where(gap > 0.0, gap, 1.0), 0.0)
+    frac = _where(hit, np.minimum(frac, s_r), frac)
+    return s1, frac <= 1.0, frac, (t, s["x"], k1[0])
+
+
+def _split(s, nz, dim, frac):
+    """The step split at the fraction ``frac`` of it: to the event, the event, the rest."""
+    t, dt = s["t"], s["dt"]
+    s0, _, _ = _step_start(s, nz, dim)
+    h1 = np.minimum(np.maximum(frac, 0.0), 1.0) * dt
+    xa, pa = _rk4(s0, nz, dim, t, s0["x"], s0["psi"], h1)
+    s1 = _switch(s0, nz, dim, t + h1, xa, pa)
+    s1["x"], s1["psi"] = _rk4(s1, nz, dim, t + h1, xa, s1["psi"], dt - h1)
+    s1["t"] = t + dt
+    return s1
+
+
+_BLOCKS = {}
+
+
+def step_function(dim):
+    """One step of one column, (carried vector, noise) -> (carried vector, the step's start
+    t, x, v): the events at the start and the split step as short-circuit conditionals."""
+    L = Layout(dim)
+    acc = ca.SX.sym("acc", L.size)
+    nz = ca.SX.sym("nz", L.noise)
+    frac = ca.SX.sym("frac")
+    s = L.unpack(acc)
+    due = ca.Function(f"disp_due_{dim}", [acc], [_due(s)])
+    fire = ca.Function(f"disp_fire_{dim}", [acc, nz], [L.pack(_fire(s, nz, dim))])
+    s1, ev, fr, (t, x, v) = _step(s, nz, dim)
+    whole = ca.Function(f"disp_whole_{dim}", [acc, nz],
+                        [L.pack(s1), ev, fr, ca.vertcat(t, x, v)])
+    split = ca.Function(f"disp_split_{dim}", [acc, nz, frac], [L.pack(_split(s, nz, dim, frac))])
+    A = ca.MX.sym("acc", L.size)
+    Z = ca.MX.sym("nz", L.noise)
+    A1 = ca.if_else(due(A), fire(A, Z), A, True)
+    A2, ev, fr, out = whole(A1, Z)
+    A3 = ca.if_else(ev, split(A1, Z, fr), A2, True)
+    return ca.Function(f"disp_step_{dim}", [A, Z], [A3, out])
+
+
+def block_function(dim, steps=BLOCK_STEPS, columns=BLOCK_COLUMNS):
+    """``steps`` steps of ``columns`` columns in one call, named ``dispersion_{dim}d``:
+    (carried vectors (size, columns), noise (dim + 1, steps * columns), column-major by
+    column) -> (carried vectors after the steps, each step's start (t, x, v) as
+    (1 + 2 dim, steps * columns))."""
+    L = Layout(dim)
+    one = step_function(dim).mapaccum(f"disp_steps_{dim}", steps)
+    A = ca.MX.sym("acc", L.size)
+    Z = ca.MX.sym("nz", L.noise, steps)
+    accs, outs = one(A, Z)
+    col = ca.Function(f"disp_column_{dim}", [A, Z], [accs[:, steps - 1], outs])
+    return col.map(f"dispersion_{dim}d", "serial", columns, [], [])
+
+
+def kernel_functions():
+    """The functions of this module the designer compiles: the block of the plane and of
+    space."""
+    return [block_function(2), block_function(3)]
+
+
+def _block(dim):
+    if dim not in _BLOCKS:
+        _BLOCKS[dim] = kernel(f"dispersion_{dim}d", lambda: block_function(dim))
+    return _BLOCKS[dim]
+
+
+# ---------------------------------------------------------------------------------------
+# a chunk of runs: the draws (numpy), the columns' carried vectors, the blocks flown
+
+def _columns(plans, errors, runs, rng, dim, wind_mps, comply, dt):
+    """The draws, in a fixed order (standard variates scaled: common random numbers), and
+    every column's (UAV-major: UAV u's runs side by side) carried vector as (size, M)."""
+    U, R = len(plans), runs
+    M = U * R
+    L = Layout(dim)
+    acc = np.zeros((L.size, M))
+
+    def put(name, value):
+        acc[L.slices[name]] = value
+
+    def rep(vals):  # per UAV -> per column
+        return np.repeat(np.asarray(vals, dtype=float), R, axis=-1)
+
+    e = errors
+    u_delay = rng.random((U, R))
+    u_speed = rng.random((U, R))
+    z_bias = rng.standard_normal((dim, U, R))
+    z_los = rng.standard_normal((U, R))
+    u_comply = rng.random((U, R))
+    wind_dir = rng.random(R) * 2.0 * np.pi
+
+    col = lambda k: np.array([getattr(x, k) for x in e])[:, None]  # noqa: E731
+    delay = (u_delay * col("start_delay_s")).reshape(M)
+    put("eps", ((2.0 * u_speed - 1.0) * col("speed_error")).reshape(M))
+    put("bias", (z_bias * col("position_bias_sigma_m")[None]).reshape(dim, M))
+    put("los_bias", (z_los * np.radians(col("los_bias_sigma_deg"))).reshape(M))
+    pos_sigma = rep([x.position_sigma_m for x in e])
+    los_sigma = np.radians(rep([x.los_sigma_deg for x in e]))
+    put("lag", rep([x.lag_s for x in e]))
+    noncomp = u_comply < col("noncompliance")
+    if comply is not None:  # who complies, given (the non-compliance study)
+        noncomp = ~np.asarray(comply, dtype=bool)
+    coop = np.repeat(np.array([p.cooperative for p in plans]), R)
+    comply_m = ~noncomp.reshape(M) | ~coop  # an intruder flies straight anyway
+    if wind_mps > 0.0:
+        w = np.zeros((dim, R))
+        w[0], w[1] = wind_mps * np.cos(wind_dir), wind_mps * np.sin(wind_dir)
+        put("wind", np.tile(w, (1, U)))
+    put("n_max", rep([p.max_overload_g for p in plans]))
+    put("x", np.repeat(np.stack([p.position for p in plans], 1), R, axis=1))
+    put("v_hold", np.repeat(np.stack([p.velocity for p in plans], 1), R, axis=1))
+    put("dt", dt)
+    legs = []
+    for k in (1, 2):
+        leg = _leg_arrays(plans, k, R, dim)
+        for n, v in leg.items():
+            if n in L.slices or f"{n}{k}" in L.slices:
+                put(f"{n}{k}", v)
+        legs.append(leg)
+    has1 = rep([p.law1 is not None for p in plans]) > 0
+    has2 = rep([p.law2 is not None for p in plans]) > 0
+    fly1, fly2 = has1 & comply_m, has2 & comply_m
+    inf = np.full(M, np.inf)
+    t23 = np.where(fly2, delay + legs[1]["start"], inf)
+    put("t01", np.where(fly1, delay, inf))
+    put("t12", np.where(fly1, delay + legs[0]["t_reach"], inf))
+    put("t23", t23)
+    put("t34", np.where(fly2, t23 + legs[1]["t_reach"], inf))
+    put("mode", np.where(fly1, PRESTART, HELD1))
+    put("t_law0", delay)
+    return L, acc, pos_sigma, los_sigma, comply_m
+
+
+def _leg_arrays(plans, k, R, dim):
+    out = {n: [] for n in (*_LEG_SCALARS, "t_reach", "start", *_LEG_VECTORS)}
+    for p in plans:
+        leg = (p.law1 if k == 1 else p.law2) or p.law1 or p.law2
+        if leg is None:  # flies straight all along: any finite numbers
+            z = np.zeros(dim)
+            e1, e2 = np.eye(dim)[0], np.eye(dim)[1]
+            vals = dict(N=0, b0=0, b1=0, c=0, V=1, theta0=0, psi0=0, t_reach=0,
+                        end_radius=0, start=0, w=z, a=z + 1.0, e1=e1, e2=e2)
+        else:
+            vals = dict(zip(("N", "b0", "b1", "c"), leg.gains, strict=True))
+            vals.update(V=leg.speed, theta0=leg.theta0, psi0=leg.psi0,
+                        t_reach=leg.t_reach, end_radius=leg.end_radius, start=leg.start,
+                        w=leg.frame_velocity, a=leg.aim_point, e1=leg.basis[0],
+                        e2=leg.basis[1])
+        for n, v in vals.items():
+            out[n].append(v)
+    res = {}
+    for n, v in out.items():
+        a = np.asarray(v, dtype=float)
+        res[n] = np.repeat(a, R) if a.ndim == 1 else np.repeat(a.T, R, axis=1)
+    return res
 
 
 @dataclass
@@ -304,6 +455,17 @@ class Campaign:
     path_t: np.ndarray | None
 
 
+def _closest(r, u, h):
+    """The least |r + u s| over s in [0, h] (rows: the dimension): (that least, its s, |r|,
+    |r + u s|)."""
+    dim = len(r)
+    uu = _dot(u, u, dim)
+    ts = np.clip(-_dot(r, u, dim) / np.maximum(uu, 1e-300), 0.0, h)
+    rn = r + u * ts
+    dist, near = np.sqrt(_dot(r, r, dim)), np.sqrt(_dot(rn, rn, dim))
+    return np.minimum(dist, near), ts, dist, near
+
+
 def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_paths=0,
              path_every_s=0.5, max_step_s=MAX_STEP_S, comply=None):
     """Fly ``runs`` runs of the UAVs ``plans`` (UavPlan each) under ``errors`` (one
@@ -312,130 +474,104 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
 
     Returns a :class:`Campaign`."""
     plans = list(plans)
-    U, dim = len(plans), len(plans[0].position)
-    c = _Columns(plans, errors, runs, rng, dim, wind_mps, comply)
-    M, R = c.M, runs
+    U, dim, R = len(plans), len(plans[0].position), runs
     sub = max(1, int(np.ceil(update_s / max_step_s - 1e-9)))
     dt = update_s / sub
+    L, acc, pos_sigma, los_sigma, comply_m = _columns(plans, errors, runs, rng, dim,
+                                                      wind_mps, comply, dt)
+    M = U * R
+    W, K = BLOCK_COLUMNS, BLOCK_STEPS
+    n_calls = -(-M // W)
+    pad = n_calls * W - M
+    if pad:  # padded with copies of the first column, dropped after
+        acc = np.concatenate([acc, np.repeat(acc[:, :1], pad, axis=1)], axis=1)
     pairs = [(i, j) for i in range(U) for j in range(i + 1, U)]
     ii = np.array([p[0] for p in pairs], dtype=int)
     jj = np.array([p[1] for p in pairs], dtype=int)
-    noisy = bool(np.any(c.pos_sigma > 0) or np.any(c.los_sigma > 0))
-    x, psi = c.x, c.psi
-    t = 0.0
-    finite = np.concatenate([a[np.isfinite(a)] for a in (c.t01, c.t12, c.t23, c.t34)])
+    noisy = bool(np.any(pos_sigma > 0) or np.any(los_sigma > 0))
+    sig = np.concatenate([np.repeat(pos_sigma[None], dim, 0), los_sigma[None]])  # (dim+1, M)
+    events = acc[[L.slices[n].start for n in ("t01", "t12", "t23", "t34")], :M]
+    finite = events[np.isfinite(events)]
     t_max = 1.5 * (float(finite.max()) if finite.size else 0.0) + 10.0
+    t23 = acc[L.slices["t23"].start, :M]
+    target = None
+    if any(p.target is not None for p in plans):
+        tg = [p.target if p.target is not None else np.full(dim, np.nan) for p in plans]
+        target = np.repeat(np.stack(tg, 1), R, axis=1)[:, None, :]  # (dim, 1, M)
     best = np.full((len(pairs), R), np.inf)
     t_best = np.zeros((len(pairs), R))
+    miss = np.full(M, np.inf)
     every = max(1, int(round(path_every_s / dt)))
     kept, kept_t = [], []
-    allidx = np.arange(M)
+    block = _block(dim)
+    noise = np.zeros((L.noise, K, n_calls * W))
+    held = np.zeros((L.noise, M))
     step = 0
-
-    def sep_update(x_, v_, t_, h=None):
-        h = dt if h is None else h
-        X = x_.reshape(dim, U, R)
-        Vv = v_.reshape(dim, U, R)
-        r = X[:, ii] - X[:, jj]
-        u = Vv[:, ii] - Vv[:, jj]
-        dist = np.sqrt(_dot(r, r))
-        uu = _dot(u, u)
-        ts = np.clip(-_dot(r, u) / np.maximum(uu, 1e-300), 0.0, h)
-        rn = r + u * ts
-        near = np.sqrt(_dot(rn, rn))
-        cand = np.minimum(dist, near)
-        tc = np.where(near < dist, t_ + ts, t_)
-        better = cand < best
-        best[better] = cand[better]
-        t_best[better] = tc[better]
-        if c.target is not None:
-            rt = x_ - c.target
-            vv = _dot(v_, v_)
-            tt = np.clip(-_dot(rt, v_) / np.maximum(vv, 1e-300), 0.0, h)
-            rm = rt + v_ * tt
-            m = np.sqrt(_dot(rm, rm))
-            np.fmin(c.miss, m, out=c.miss)
-
+    i_mode = L.slices["mode"].start
     while True:
-        if noisy and step % sub == 0:
-            c.white = c.rng.standard_normal((dim, M)) * c.pos_sigma
-            c.white_los = c.rng.standard_normal(M) * c.los_sigma
-        te = c.next_event()
-        # events due at the step's start (a delay of 0, or one left over) fire now
-        now = np.flatnonzero(te <= t + 1e-12)
-        while now.size:
-            psi[now] = _switch(c, now, np.full(now.size, t), x[:, now], psi[now])
-            te = c.next_event()
-            now = np.flatnonzero(te <= t + 1e-12)
-        done = np.all((c.mode == HELD2) | ((c.mode == HELD1) & ~np.isfinite(c.t23)))
+        if noisy:  # the white noise of every guidance update in the block, held between
+            for k in range(K):
+                if (step + k) % sub == 0:
+                    held = rng.standard_normal((L.noise, M)) * sig
+                noise[:, k, :M] = held
+        outs = np.empty((1 + 2 * dim, K, n_calls * W))
+        for c in range(n_calls):
+            cs = slice(c * W, (c + 1) * W)
+            z = noise[:, :, cs].transpose(0, 2, 1).reshape(L.noise, W * K)
+            a_new, o = block(acc[:, cs], z)
+            acc[:, cs] = a_new
+            outs[:, :, cs] = o.reshape(1 + 2 * dim, W, K).transpose(0, 2, 1)
+        ts = outs[0, :, 0]  # (K,) the steps' starts
+        X = outs[1:1 + dim, :, :M]  # (dim, K, M)
+        V = outs[1 + dim:, :, :M]
+        Xr, Vr = X.reshape(dim, K, U, R), V.reshape(dim, K, U, R)
+        cand, sc, dist, near = _closest(Xr[:, :, ii] - Xr[:, :, jj],
+                                        Vr[:, :, ii] - Vr[:, :, jj], dt)
+        tc = np.where(near < dist, ts[:, None, None] + sc, ts[:, None, None])
+        kmin = np.argmin(cand, axis=0)  # the first least step
+        cmin = np.take_along_axis(cand, kmin[None], 0)[0]
+        better = cmin < best
+        best[better] = cmin[better]
+        t_best[better] = np.take_along_axis(tc, kmin[None], 0)[0][better]
+        if target is not None:
+            m = _closest(X - target, V, dt)[0]
+            np.fmin(miss, np.fmin.reduce(m, axis=0), out=miss)
+        if keep_paths:
+            for k in range(K):
+                if (step + k) % every == 0:
+                    kept.append(Xr[:, k, :, :keep_paths].copy())
+                    kept_t.append(ts[k])
+        step += K
+        t = float(acc[L.slices["t"].start, 0])
+        mode = acc[i_mode, :M]
+        done = np.all((mode == HELD2) | ((mode == HELD1) & ~np.isfinite(t23)))
         if done or t > t_max:
             break
-        v1, p1, n1, g1, geo, _ = _rates(c, t, x, psi, slice(None))
-        sel = (c.mode == LAW1) | (c.mode == LAW2)
-        ph = (c.mode == LAW2).astype(int)
-        c.peak[ph[sel], allidx[sel]] = np.maximum(c.peak[ph[sel], allidx[sel]], n1[sel])
-        c.theta_ref = np.where(sel, geo, c.theta_ref)
-        if not np.any(sel):  # every UAV straight: coast (whole steps) to the next event
-            k = int(np.floor((np.min(te) - t) / dt + 1e-9)) if np.isfinite(np.min(te)) else 0
-            if k > 1:
-                sep_update(x, v1, t, k * dt)
-                if keep_paths:
-                    kept.append(x.reshape(dim, U, R)[:, :, :keep_paths].copy())
-                    kept_t.append(t)
-                x = x + v1 * (k * dt)
-                t += k * dt
-                step += k
-                continue
-        sep_update(x, v1, t)
-        if keep_paths and step % every == 0:
-            kept.append(x.reshape(dim, U, R)[:, :, :keep_paths].copy())
-            kept_t.append(t)
-        xn, pn = _rk4(c, t, x, psi, dt, slice(None), k1=(v1, p1))
-        # events inside the step: on the clock, or the law's end on range
-        s = np.where(te < t + dt, (te - t) / dt, np.inf)
-        g_new = _gap(c, t + dt, xn)
-        hit = np.isfinite(g1) & (g_new <= 0.0)
-        with np.errstate(invalid="ignore"):
-            gap = np.where(hit, g1 - g_new, 1.0)
-        s_r = np.where(hit & (g1 > 0), np.where(hit, g1, 0.0) / np.where(gap > 0, gap, 1.0),
-                       0.0)
-        s = np.where(hit, np.minimum(s, s_r), s)
-        ev = np.flatnonzero(s <= 1.0)
-        if ev.size:
-            h1 = np.clip(s[ev], 0.0, 1.0) * dt
-            x0e, p0e = x[:, ev], psi[ev]
-            xa, pa = _rk4(c, t, x0e, p0e, h1, ev)
-            pa = _switch(c, ev, t + h1, xa, pa)
-            xb, pb = _rk4(c, t + h1, xa, pa, dt - h1, ev)
-            xn[:, ev], pn[ev] = xb, pb
-        x, psi = xn, pn
-        t += dt
-        step += 1
-    v_end = (1.0 + c.eps) * c.v_hold + c.wind
-    sep_update(x, v_end, t)
+    acc = acc[:, :M]
+    x = acc[L.slices["x"]]
+    eps, wind = acc[L.slices["eps"].start], acc[L.slices["wind"]]
+    v_end = (1.0 + eps) * acc[L.slices["v_hold"]] + wind
     # straight tails in closed form
     X, Vv = x.reshape(dim, U, R), v_end.reshape(dim, U, R)
     r, u = X[:, ii] - X[:, jj], Vv[:, ii] - Vv[:, jj]
-    ts = np.maximum(0.0, -np.sum(r * u, axis=0) / np.maximum(np.sum(u * u, axis=0), 1e-300))
-    tail = np.sqrt(np.sum((r + u * ts) ** 2, axis=0))
+    tail, ts, _, _ = _closest(r, u, np.inf)
     better = tail < best
     best[better] = tail[better]
     t_best[better] = t + ts[better]
-    miss = np.full((U, R), np.nan)
-    if c.target is not None:
-        rt = x - c.target
-        tt = np.maximum(0.0, -np.sum(rt * v_end, axis=0)
-                        / np.maximum(np.sum(v_end * v_end, axis=0), 1e-300))
-        m = np.sqrt(np.sum((rt + v_end * tt) ** 2, axis=0))
-        miss = np.fmin(c.miss, m).reshape(U, R)
+    miss_out = np.full((U, R), np.nan)
+    if target is not None:
+        m = _closest(x - target[:, 0], v_end, np.inf)[0]
+        miss_out = np.fmin(miss, m).reshape(U, R)
         has_t = np.array([p.target is not None for p in plans])
-        miss[~has_t] = np.nan
+        miss_out[~has_t] = np.nan
     if keep_paths:
-        kept.append(x.reshape(dim, U, R)[:, :, :keep_paths].copy())
+        kept.append(X[:, :, :keep_paths].copy())
         kept_t.append(t)
-    peak = c.peak.reshape(2, U, R)
+    peak = np.stack([acc[L.slices["peak1"].start], acc[L.slices["peak2"].start]])
+    peak = peak.reshape(2, U, R)
     return Campaign(min_sep=best, t_min=t_best, peak=peak.max(axis=0), peak1=peak[0],
-                    peak2=peak[1], miss=miss, range_end=c.range_end.reshape(U, R),
-                    comply=c.comply.reshape(U, R),
+                    peak2=peak[1], miss=miss_out,
+                    range_end=acc[L.slices["range_end"].start].reshape(U, R) > 0.5,
+                    comply=comply_m.reshape(U, R),
                     paths=np.array(kept) if keep_paths else None,
                     path_t=np.array(kept_t) if keep_paths else None)
