@@ -36,7 +36,7 @@ from pathlib import Path
 import casadi as ca
 
 from designer import calls
-from designer.flight import passes, rk4
+from designer.flight import dispersion, passes, rk4
 from designer.solver import transcription
 
 #: The compiler's flags: -O1 (-O2 compiles twice as long for no measurable gain here) and no
@@ -50,7 +50,7 @@ def functions():
     """The CasADi functions the library holds: each module's ``kernel_functions()`` (their
     names are what :func:`designer.calls.kernel` looks up)."""
     return [*transcription.kernel_functions(), *rk4.kernel_functions(),
-            *passes.kernel_functions()]
+            *passes.kernel_functions(), *dispersion.kernel_functions()]
 
 
 def content_key(fs):

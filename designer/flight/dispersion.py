@@ -109,6 +109,7 @@ class Layout:
         fields = [("t", 1), ("x", dim), ("psi", 1), ("mode", 1), ("t_law0", 1),
                   ("theta_ref", 1), ("v_hold", dim), ("peak1", 1), ("peak2", 1),
                   ("range_end", 1)]
+        self.n_state = sum(n for _, n in fields)  # the state: carried step to step
         for k in (1, 2):
             fields += [(f"{n}{k}", 1) for n in _LEG_SCALARS]
             fields += [(f"{n}{k}", dim) for n in _LEG_VECTORS]
@@ -130,7 +131,9 @@ class Layout:
                 for n, s in self.slices.items()}
 
     def pack(self, d):
-        return ca.vertcat(*[d[n] for n in self.names])
+        """The state of the entries ``d`` (the parameters are not carried)."""
+        names = [n for n in self.names if self.slices[n].start < self.n_state]
+        return ca.vertcat(*[d[n] for n in names])
 
 
 def _where(cond, a, b):
@@ -156,22 +159,28 @@ def _lawing(mode):
     return (mode == LAW1) + (mode == LAW2)
 
 
-def _leg(s, mode):
-    """The parameters of the law a column flies (or last flew) in ``mode``."""
-    two = mode > LAW2 - 0.5
-    return {n: _where(two, s[n + "2"], s[n + "1"]) for n in _LEG_SCALARS + _LEG_VECTORS}
-
-
-def _rates(s, nz, dim, t, x, psi):
-    """Ground velocity, heading rate, overload, measured range less the end radius (inf: no
-    law flown), geometric bearing and air velocity of a column in its mode ``s["mode"]``."""
+def _flown(s):
+    """What a column's mode fixes for its rates (computed once a step): the law it flies (or
+    last flew: its parameters), whether it flies it, its lag and heading-rate limit."""
     mode = s["mode"]
-    lawing = _lawing(mode)
-    lg = _leg(s, mode)
+    two = mode > LAW2 - 0.5
+    lg = {n: _where(two, s[n + "2"], s[n + "1"]) for n in _LEG_SCALARS + _LEG_VECTORS}
+    lg["law"] = OffsetLaw(gains=OffsetGains(lg["N"], lg["b0"], lg["b1"], lg["c"]),
+                          speed=lg["V"], frame_velocity=lg["w"], aim_point=lg["a"],
+                          basis=(lg["e1"], lg["e2"]))
+    lg["lawing"] = _lawing(mode)
+    lg["lagged"] = s["lag"] > 0.0
+    lg["lag"] = _where(lg["lagged"], s["lag"], 1.0)
+    lg["rate"] = s["n_max"] * G0 / ((1.0 + s["eps"]) * lg["V"])  # the true overload's limit
+    return lg
+
+
+def _rates(s, lg, nz, dim, t, x, psi):
+    """Ground velocity, heading rate, overload, measured range less the end radius (inf: no
+    law flown), geometric bearing and air velocity of a column flying ``lg`` (:func:`_flown`)."""
+    law, lawing, lagged = lg["law"], lg["lawing"], lg["lagged"]
     eps = s["eps"]
     tau = t - s["t_law0"]
-    law = OffsetLaw(gains=OffsetGains(lg["N"], lg["b0"], lg["b1"], lg["c"]), speed=lg["V"],
-                    frame_velocity=lg["w"], aim_point=lg["a"], basis=(lg["e1"], lg["e2"]))
     e1, e2, w = lg["e1"], lg["e2"], lg["w"]
     xm = x + s["bias"] + nz[:dim]
     d = law.aim_point + w * tau - xm
@@ -180,10 +189,8 @@ def _rates(s, nz, dim, t, x, psi):
     geo = ref + _wrap(np.arctan2(d2, d1) - ref)
     theta = geo + s["los_bias"] + nz[dim]
     cmd = law.heading(theta, tau)
-    lag = s["lag"]
-    lagged = lag > 0.0
-    rate = s["n_max"] * G0 / ((1.0 + eps) * lg["V"])  # the true overload held to the limit
-    psi_l = np.minimum(np.maximum((cmd - psi) / _where(lagged, lag, 1.0), -rate), rate)
+    rate = lg["rate"]
+    psi_l = np.minimum(np.maximum((cmd - psi) / lg["lag"], -rate), rate)
     heading = _where(lagged, psi, cmd)
     v_air = _where(lawing, law.velocity(heading), s["v_hold"])
     v = (1.0 + eps) * v_air + s["wind"]
@@ -196,13 +203,13 @@ def _rates(s, nz, dim, t, x, psi):
     return v, psi_dot, n, gap, geo, v_air
 
 
-def _rk4(s, nz, dim, t, x, psi, h, k1=None):
+def _rk4(s, lg, nz, dim, t, x, psi, h, k1=None):
     if k1 is None:
-        k1 = _rates(s, nz, dim, t, x, psi)[:2]
+        k1 = _rates(s, lg, nz, dim, t, x, psi)[:2]
     v1, p1 = k1
-    v2, p2 = _rates(s, nz, dim, t + h / 2, x + h / 2 * v1, psi + h / 2 * p1)[:2]
-    v3, p3 = _rates(s, nz, dim, t + h / 2, x + h / 2 * v2, psi + h / 2 * p2)[:2]
-    v4, p4 = _rates(s, nz, dim, t + h, x + h * v3, psi + h * p3)[:2]
+    v2, p2 = _rates(s, lg, nz, dim, t + h / 2, x + h / 2 * v1, psi + h / 2 * p1)[:2]
+    v3, p3 = _rates(s, lg, nz, dim, t + h / 2, x + h / 2 * v2, psi + h / 2 * p2)[:2]
+    v4, p4 = _rates(s, lg, nz, dim, t + h, x + h * v3, psi + h * p3)[:2]
     return (x + h / 6 * (v1 + 2 * v2 + 2 * v3 + v4),
             psi + h / 6 * (p1 + 2 * p2 + 2 * p3 + p4))
 
@@ -218,7 +225,7 @@ def _switch(s, nz, dim, t_event, x, psi):
     its overload there in its peak) or starts (its clock, bearing and heading set). Returns
     the column's entries after it."""
     s = dict(s)
-    _, _, n, _, _, v_air = _rates(s, nz, dim, t_event, x, psi)
+    _, _, n, _, _, v_air = _rates(s, _flown(s), nz, dim, t_event, x, psi)
     mode = s["mode"]
     s["peak1"] = _where(mode == LAW1, np.maximum(s["peak1"], n), s["peak1"])
     s["peak2"] = _where(mode == LAW2, np.maximum(s["peak2"], n), s["peak2"])
@@ -233,7 +240,7 @@ def _switch(s, nz, dim, t_event, x, psi):
     ang = np.arctan2(_dot(va, s["e22"], dim), _dot(va, s["e12"], dim))
     psi = _where(one, s["psi01"], _where(two, s["psi02"] + _wrap(ang - s["psi02"]), psi))
     s["mode"] = mode + 1
-    n0 = _rates(s, nz, dim, t_event, x, psi)[2]  # the new law's overload at its start
+    n0 = _rates(s, _flown(s), nz, dim, t_event, x, psi)[2]  # the new law's overload at its start
     s["peak1"] = _where(one, np.maximum(s["peak1"], n0), s["peak1"])
     s["peak2"] = _where(two, np.maximum(s["peak2"], n0), s["peak2"])
     s["psi"] = psi
@@ -257,27 +264,27 @@ def _fire(s, nz, dim):
 def _step_start(s, nz, dim):
     """The rates at the step's start; the law's peak and its bearing's reference there."""
     s = dict(s)
-    k = _rates(s, nz, dim, s["t"], s["x"], s["psi"])
-    v1, p1, n1, g1, geo, _ = k
+    lg = _flown(s)
+    v1, p1, n1, g1, geo, _ = _rates(s, lg, nz, dim, s["t"], s["x"], s["psi"])
     mode = s["mode"]
     s["peak1"] = _where(mode == LAW1, np.maximum(s["peak1"], n1), s["peak1"])
     s["peak2"] = _where(mode == LAW2, np.maximum(s["peak2"], n1), s["peak2"])
     s["theta_ref"] = _where(_lawing(mode), geo, s["theta_ref"])
-    return s, (v1, p1), g1
+    return s, lg, (v1, p1), g1
 
 
 def _step(s, nz, dim):
     """One whole step: (the entries after it, whether an event falls inside it, the
     fraction of the step where it does, the step's start (t, x, v))."""
     t, dt = s["t"], s["dt"]
-    s0, k1, g1 = _step_start(s, nz, dim)
+    s0, lg, k1, g1 = _step_start(s, nz, dim)
     s1 = dict(s0)
-    s1["x"], s1["psi"] = _rk4(s, nz, dim, t, s["x"], s["psi"], dt, k1=k1)
+    s1["x"], s1["psi"] = _rk4(s, lg, nz, dim, t, s["x"], s["psi"], dt, k1=k1)
     s1["t"] = t + dt
     # events inside the step: on the clock, or the law's end on range (the secant of gap)
     te = _next_event(s)
     frac = _where(te < t + dt, (te - t) / dt, np.inf)
-    g_new = _rates(s0, nz, dim, t + dt, s1["x"], s1["psi"])[3]
+    g_new = _rates(s0, lg, nz, dim, t + dt, s1["x"], s1["psi"])[3]
     hit = _lawing(s["mode"]) * (g_new <= 0.0)
     gap = _where(hit, g1 - g_new, 1.0)
     s_r = _where(hit * (g1 > 0.0), _where(hit, g1, 0.0) / _where(gap > 0.0, gap, 1.0), 0.0)
@@ -288,11 +295,11 @@ def _step(s, nz, dim):
 def _split(s, nz, dim, frac):
     """The step split at the fraction ``frac`` of it: to the event, the event, the rest."""
     t, dt = s["t"], s["dt"]
-    s0, _, _ = _step_start(s, nz, dim)
+    s0, lg, _, _ = _step_start(s, nz, dim)
     h1 = np.minimum(np.maximum(frac, 0.0), 1.0) * dt
-    xa, pa = _rk4(s0, nz, dim, t, s0["x"], s0["psi"], h1)
+    xa, pa = _rk4(s0, lg, nz, dim, t, s0["x"], s0["psi"], h1)
     s1 = _switch(s0, nz, dim, t + h1, xa, pa)
-    s1["x"], s1["psi"] = _rk4(s1, nz, dim, t + h1, xa, s1["psi"], dt - h1)
+    s1["x"], s1["psi"] = _rk4(s1, _flown(s1), nz, dim, t + h1, xa, s1["psi"], dt - h1)
     s1["t"] = t + dt
     return s1
 
@@ -300,40 +307,61 @@ def _split(s, nz, dim, frac):
 _BLOCKS = {}
 
 
-def step_function(dim):
-    """One step of one column, (carried vector, noise) -> (carried vector, the step's start
-    t, x, v): the events at the start and the split step as short-circuit conditionals."""
+def step_function(dim, columns=BLOCK_COLUMNS):
+    """One step of ``columns`` columns, (states, parameters, noise) -> (states, each
+    column's step start t, x, v): the whole step of every column, and, only in the steps
+    where some column has one, the events at the start and the split step (short-circuit
+    conditionals; each column takes its own branch)."""
     L = Layout(dim)
-    acc = ca.SX.sym("acc", L.size)
+    st = ca.SX.sym("state", L.n_state)
+    prm = ca.SX.sym("prm", L.size - L.n_state)
     nz = ca.SX.sym("nz", L.noise)
     frac = ca.SX.sym("frac")
-    s = L.unpack(acc)
-    due = ca.Function(f"disp_due_{dim}", [acc], [_due(s)])
-    fire = ca.Function(f"disp_fire_{dim}", [acc, nz], [L.pack(_fire(s, nz, dim))])
-    s1, ev, fr, (t, x, v) = _step(s, nz, dim)
-    whole = ca.Function(f"disp_whole_{dim}", [acc, nz],
-                        [L.pack(s1), ev, fr, ca.vertcat(t, x, v)])
-    split = ca.Function(f"disp_split_{dim}", [acc, nz, frac], [L.pack(_split(s, nz, dim, frac))])
-    A = ca.MX.sym("acc", L.size)
-    Z = ca.MX.sym("nz", L.noise)
-    A1 = ca.if_else(due(A), fire(A, Z), A, True)
-    A2, ev, fr, out = whole(A1, Z)
-    A3 = ca.if_else(ev, split(A1, Z, fr), A2, True)
-    return ca.Function(f"disp_step_{dim}", [A, Z], [A3, out])
+    ev = ca.SX.sym("ev")
+    after = ca.SX.sym("after", L.n_state)
+    s = L.unpack(ca.vertcat(st, prm))
+
+    def fn(name, ins, outs, when=None):
+        """The columns' function (common subexpressions once: the law's exp, the legs);
+        with ``when``, evaluated only in the columns where it holds (else the last input)."""
+        f = ca.Function(f"disp_{name}_{dim}", ins, ca.cse(list(outs)))
+        if when is not None:
+            sym = [ca.MX.sym(f"i{i}", *x.shape) for i, x in enumerate(ins)]
+            cond = ca.Function(f"disp_{name}_if_{dim}", ins, [when])
+            f = ca.Function(f"disp_{name}_col_{dim}", sym, [ca.if_else(
+                cond(*sym), f(*sym), sym[-1], True)])
+        return f.map(f"disp_{name}_{dim}_{columns}", "serial", columns, [], [])
+
+    due = fn("due", [st, prm], [_due(s)])
+    fire = fn("fire", [st, prm, nz, after], [L.pack(_fire(s, nz, dim))], when=_due(s))
+    s1, event, fr, (t, x, v) = _step(s, nz, dim)
+    whole = fn("whole", [st, prm, nz], [L.pack(s1), event, fr, ca.vertcat(t, x, v)])
+    split = fn("split", [st, prm, nz, frac, ev, after], [L.pack(_split(s, nz, dim, frac))],
+               when=ev)
+    S = ca.MX.sym("state", L.n_state, columns)
+    P = ca.MX.sym("prm", L.size - L.n_state, columns)
+    Z = ca.MX.sym("nz", L.noise, columns)
+    S1 = ca.if_else(ca.mmax(due(S, P)), fire(S, P, Z, S), S, True)
+    S2, EV, FR, OUT = whole(S1, P, Z)
+    S3 = ca.if_else(ca.mmax(EV), split(S1, P, Z, FR, EV, S2), S2, True)
+    return ca.Function(f"disp_step_{dim}", [S, P, Z], [S3, OUT])
 
 
 def block_function(dim, steps=BLOCK_STEPS, columns=BLOCK_COLUMNS):
     """``steps`` steps of ``columns`` columns in one call, named ``dispersion_{dim}d``:
-    (carried vectors (size, columns), noise (dim + 1, steps * columns), column-major by
-    column) -> (carried vectors after the steps, each step's start (t, x, v) as
-    (1 + 2 dim, steps * columns))."""
+    (states (n_state, columns), parameters, noise (dim + 1, steps * columns), step by step)
+    -> (states after the steps, each step's start (t, x, v) of every column, as
+    (1 + 2 dim, steps * columns), step by step)."""
     L = Layout(dim)
-    one = step_function(dim).mapaccum(f"disp_steps_{dim}", steps)
-    A = ca.MX.sym("acc", L.size)
-    Z = ca.MX.sym("nz", L.noise, steps)
-    accs, outs = one(A, Z)
-    col = ca.Function(f"disp_column_{dim}", [A, Z], [accs[:, steps - 1], outs])
-    return col.map(f"dispersion_{dim}d", "serial", columns, [], [])
+    step = step_function(dim, columns)
+    S = ca.MX.sym("state", L.n_state, columns)
+    P = ca.MX.sym("prm", L.size - L.n_state, columns)
+    Z = ca.MX.sym("nz", L.noise, steps * columns)
+    outs, s = [], S
+    for k in range(steps):
+        s, o = step(s, P, Z[:, k * columns:(k + 1) * columns])
+        outs.append(o)
+    return ca.Function(f"dispersion_{dim}d", [S, P, Z], [s, ca.horzcat(*outs)])
 
 
 def kernel_functions():
@@ -508,6 +536,7 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
     held = np.zeros((L.noise, M))
     step = 0
     i_mode = L.slices["mode"].start
+    ns = L.n_state
     while True:
         if noisy:  # the white noise of every guidance update in the block, held between
             for k in range(K):
@@ -517,10 +546,9 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
         outs = np.empty((1 + 2 * dim, K, n_calls * W))
         for c in range(n_calls):
             cs = slice(c * W, (c + 1) * W)
-            z = noise[:, :, cs].transpose(0, 2, 1).reshape(L.noise, W * K)
-            a_new, o = block(acc[:, cs], z)
-            acc[:, cs] = a_new
-            outs[:, :, cs] = o.reshape(1 + 2 * dim, W, K).transpose(0, 2, 1)
+            a_new, o = block(acc[:ns, cs], acc[ns:, cs], noise[:, :, cs].reshape(L.noise, K * W))
+            acc[:ns, cs] = a_new
+            outs[:, :, cs] = o.reshape(1 + 2 * dim, K, W)
         ts = outs[0, :, 0]  # (K,) the steps' starts
         X = outs[1:1 + dim, :, :M]  # (dim, K, M)
         V = outs[1 + dim:, :, :M]
