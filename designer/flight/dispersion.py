@@ -175,9 +175,11 @@ def _flown(s):
     return lg
 
 
-def _rates(s, lg, nz, dim, t, x, psi):
+def _rates(s, lg, nz, dim, t, x, psi, geo=None):
     """Ground velocity, heading rate, overload, measured range less the end radius (inf: no
-    law flown), geometric bearing and air velocity of a column flying ``lg`` (:func:`_flown`)."""
+    law flown), geometric bearing, air velocity and the bearing's rate of a column flying
+    ``lg`` (:func:`_flown`). The bearing ``geo`` is that of the measured position (held
+    noise and bias: a smooth function within a step), measured when not given."""
     law, lawing, lagged = lg["law"], lg["lawing"], lg["lagged"]
     eps = s["eps"]
     tau = t - s["t_law0"]
@@ -185,8 +187,9 @@ def _rates(s, lg, nz, dim, t, x, psi):
     xm = x + s["bias"] + nz[:dim]
     d = law.aim_point + w * tau - xm
     d1, d2 = _dot(d, e1, dim), _dot(d, e2, dim)
-    ref = s["theta_ref"]
-    geo = ref + _wrap(np.arctan2(d2, d1) - ref)
+    if geo is None:
+        ref = s["theta_ref"]
+        geo = ref + _wrap(np.arctan2(d2, d1) - ref)
     theta = geo + s["los_bias"] + nz[dim]
     cmd = law.heading(theta, tau)
     rate = lg["rate"]
@@ -200,16 +203,21 @@ def _rates(s, lg, nz, dim, t, x, psi):
     psi_dot = _where(lawing, psi_dot, 0.0)
     n = (1.0 + eps) * lg["V"] * np.abs(psi_dot) / G0
     gap = _where(lawing, np.sqrt(d1 * d1 + d2 * d2) - lg["end_radius"], np.inf)
-    return v, psi_dot, n, gap, geo, v_air
+    return v, psi_dot, n, gap, geo, v_air, theta_dot
 
 
 def _rk4(s, lg, nz, dim, t, x, psi, h, k1=None):
+    """One RK4 step of (position, heading, the bearing from the measured position): the
+    bearing is measured at the step's start and integrated by its rate within it (as the
+    nominal flight carries it, designer.flight.rk4)."""
     if k1 is None:
-        k1 = _rates(s, lg, nz, dim, t, x, psi)[:2]
-    v1, p1 = k1
-    v2, p2 = _rates(s, lg, nz, dim, t + h / 2, x + h / 2 * v1, psi + h / 2 * p1)[:2]
-    v3, p3 = _rates(s, lg, nz, dim, t + h / 2, x + h / 2 * v2, psi + h / 2 * p2)[:2]
-    v4, p4 = _rates(s, lg, nz, dim, t + h, x + h * v3, psi + h * p3)[:2]
+        k1 = _rates(s, lg, nz, dim, t, x, psi)
+    v1, p1, g0, q1 = k1[0], k1[1], k1[4], k1[6]
+    v2, p2, *_, q2 = _rates(s, lg, nz, dim, t + h / 2, x + h / 2 * v1, psi + h / 2 * p1,
+                            g0 + h / 2 * q1)
+    v3, p3, *_, q3 = _rates(s, lg, nz, dim, t + h / 2, x + h / 2 * v2, psi + h / 2 * p2,
+                            g0 + h / 2 * q2)
+    v4, p4, *_ = _rates(s, lg, nz, dim, t + h, x + h * v3, psi + h * p3, g0 + h * q3)
     return (x + h / 6 * (v1 + 2 * v2 + 2 * v3 + v4),
             psi + h / 6 * (p1 + 2 * p2 + 2 * p3 + p4))
 
@@ -225,7 +233,7 @@ def _switch(s, nz, dim, t_event, x, psi):
     its overload there in its peak) or starts (its clock, bearing and heading set). Returns
     the column's entries after it."""
     s = dict(s)
-    _, _, n, _, _, v_air = _rates(s, _flown(s), nz, dim, t_event, x, psi)
+    _, _, n, _, _, v_air, _ = _rates(s, _flown(s), nz, dim, t_event, x, psi)
     mode = s["mode"]
     s["peak1"] = _where(mode == LAW1, np.maximum(s["peak1"], n), s["peak1"])
     s["peak2"] = _where(mode == LAW2, np.maximum(s["peak2"], n), s["peak2"])
@@ -265,12 +273,13 @@ def _step_start(s, nz, dim):
     """The rates at the step's start; the law's peak and its bearing's reference there."""
     s = dict(s)
     lg = _flown(s)
-    v1, p1, n1, g1, geo, _ = _rates(s, lg, nz, dim, s["t"], s["x"], s["psi"])
+    k1 = _rates(s, lg, nz, dim, s["t"], s["x"], s["psi"])
+    v1, p1, n1, g1, geo, _, _ = k1
     mode = s["mode"]
     s["peak1"] = _where(mode == LAW1, np.maximum(s["peak1"], n1), s["peak1"])
     s["peak2"] = _where(mode == LAW2, np.maximum(s["peak2"], n1), s["peak2"])
     s["theta_ref"] = _where(_lawing(mode), geo, s["theta_ref"])
-    return s, lg, (v1, p1), g1
+    return s, lg, k1, g1
 
 
 def _step(s, nz, dim):
