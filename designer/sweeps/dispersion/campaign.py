@@ -82,16 +82,21 @@ class Stop(Exception):
 
 
 def fly_campaign(job, runs, *, workers=1, dask_address=None, progress=False, keep_paths=0,
-                 stop=None):
+                 stop=None, sink=None):
     """Every chunk of ``runs`` runs flown; the chunks' answers in chunk order. ``stop``
     (callable on the answers so far) ends the campaign early when it returns True: then the
-    answers are those of the chunks flown (the robust design's early rejection)."""
+    answers are those of the chunks flown (the robust design's early rejection). With
+    ``sink`` (callable), each answer is handed to it as it comes (in any order) and not
+    kept: a campaign of any size then holds one chunk's answers at a time (and returns [])."""
     todo = chunks_of(runs)
     bar = _bar(runs, progress)
     got = {}
 
     def take(ans):
-        got[ans["k"]] = ans
+        if sink is not None:
+            sink(ans)
+        else:
+            got[ans["k"]] = ans
         if bar is not None:
             bar.update(ans["min_sep"].shape[1])
         if stop is not None and stop(got):
@@ -113,7 +118,7 @@ def fly_campaign(job, runs, *, workers=1, dask_address=None, progress=False, kee
     finally:
         if bar is not None:
             bar.close()
-    return [got[k] for k, _ in todo]
+    return [got[k] for k, _ in todo] if sink is None else []
 
 
 def _run_local(workers, job, todo, take, keep_paths):
@@ -128,9 +133,10 @@ def _run_local(workers, job, todo, take, keep_paths):
     pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
                                initializer=_init_worker, initargs=(os.getpid(),))
     try:
-        futs = [pool.submit(run_chunk, job, k, n, keep_paths if k == 0 else 0)
-                for k, n in todo]
+        futs = {pool.submit(run_chunk, job, k, n, keep_paths if k == 0 else 0)
+                for k, n in todo}
         for f in as_completed(futs):
+            futs.discard(f)  # its answer is not held once taken
             take(f.result())
         pool.shutdown(wait=True)
     except BaseException:
@@ -158,10 +164,12 @@ def _run_dask(address, job, todo, take, keep_paths):
     except OSError as exc:
         raise ScenarioError(f"--dask: cannot reach the scheduler at {address} ({exc})") from None
     try:
-        futs = [client.submit(run_chunk, job, k, n, keep_paths if k == 0 else 0, pure=False)
-                for k, n in todo]
-        for f in as_completed(futs):
-            take(f.result())
+        done = as_completed([client.submit(run_chunk, job, k, n, keep_paths if k == 0 else 0,
+                                           pure=False) for k, n in todo])
+        for f in done:  # each answer released on the cluster once taken
+            ans = f.result()
+            f.release()
+            take(ans)
     finally:
         client.close()
 
@@ -192,77 +200,121 @@ def dispersion(result, uncertainty, *, runs, seed=0, workers=1, dask_address=Non
 
     Returns (the ``designer.dispersion/1`` dict, the flown paths for the fan figure)."""
     job = job_of(result, uncertainty, seed)
-    answers = fly_campaign(job, runs, workers=workers, dask_address=dask_address,
-                           progress=progress, keep_paths=keep_paths)
-    return summarise(result, uncertainty, job, answers, runs, seed, scenario_radii)
+    tally = Tally(job, runs, scenario_radii)
+    fly_campaign(job, runs, workers=workers, dask_address=dask_address, progress=progress,
+                 keep_paths=keep_paths, sink=tally.add)
+    return tally.summary(result, uncertainty, seed)
 
 
 def summarise(result, uncertainty, job, answers, runs, seed, scenario_radii=None):
-    plans = job.plans
-    names = [p.name for p in plans]
-    radii = {p.name: p.radius for p in plans}
-    if scenario_radii:
-        radii.update(scenario_radii)
-    U = len(plans)
-    pairs = [(i, j) for i in range(U) for j in range(i + 1, U)]
-    sep = np.concatenate([a["min_sep"] for a in answers], axis=1)
-    peak = np.concatenate([a["peak"] for a in answers], axis=1)
-    miss = np.concatenate([a["miss"] for a in answers], axis=1)
-    rng_end = np.concatenate([a["range_end"] for a in answers], axis=1)
-    comply = np.concatenate([a["comply"] for a in answers], axis=1)
-    req = np.array([radii[names[i]] + radii[names[j]] for i, j in pairs])
-    ratio = sep / req[:, None]
-    lost = ratio < 1.0
-    any_lost = np.any(lost, axis=0)
-    nominal_sep, nominal_peaks = nominal_of(result)
-    pair_out = []
-    for q, (i, j) in enumerate(pairs):
-        r = ratio[q]
-        key = (names[i], names[j])
-        nom = nominal_sep.get(key)
-        pair_out.append({
-            "uavs": [names[i], names[j]],
-            "required_separation_m": float(req[q]),
-            "loss_probability": interval(int(lost[q].sum()), runs),
-            "separation_ratio_quantiles": {k: float(np.quantile(r, float(k))) for k in QUANTILES},
-            "worst_separation_ratio": float(r.min()),
-            "worst_run": int(np.argmin(r)),
-            "nominal_separation_ratio": None if nom is None else float(nom / req[q]),
-        })
-    peaks, misses, ends = {}, {}, {}
-    for u, p in enumerate(plans):
-        row = peak[u]
-        peaks[p.name] = {**{k: float(np.quantile(row, float(k))) for k in PEAK_QUANTILES},
-                         "max": float(row.max()), "limit": p.max_overload_g,
-                         "over_limit": float(np.mean(row > p.max_overload_g * (1.0 + 1e-9))),
-                         "nominal": float(max(nominal_peaks[p.name]))}
-        if p.target is not None:
-            m = miss[u]
-            misses[p.name] = {**{k: float(np.quantile(m, float(k))) for k in PEAK_QUANTILES},
-                              "max": float(m.max())}
-        if p.law1 is not None:
-            ends[p.name] = float(np.mean(rng_end[u]))
-    out = {
-        "schema": SCHEMA,
-        "name": getattr(result, "name", "scenario"),
-        "runs": int(runs),
-        "seed": int(seed),
-        "uncertainty": uncertainty.as_dict(),
-        "law_end": "range",
-        "loss_probability": interval(int(any_lost.sum()), runs),
-        "pairs": pair_out,
-        "peak_overload_g": peaks,
-        "arrival_miss_m": misses,
-        "law_ended_on_range_before_t_reach": ends,
-        "noncompliant_runs": {p.name: int((~comply[u]).sum()) for u, p in enumerate(plans)
-                              if p.law1 is not None},
-        "worst_separation_ratio": float(ratio.min()),
-        "margin_curve": margin_curve(ratio),
-    }
-    paths = answers[0].get("paths")
-    fan = None if paths is None else {"t": answers[0]["path_t"], "x": paths, "names": names,
-                                      "ratio": ratio[:, :paths.shape[-1]].min(axis=0)}
-    return out, fan, ratio
+    """The summary of the chunks' ``answers`` (a list, as :func:`fly_campaign` gives them)."""
+    runs = sum(a["min_sep"].shape[1] for a in answers) if answers else runs
+    tally = Tally(job, runs, scenario_radii)
+    for a in answers:
+        tally.add(a, offset=sum(b["min_sep"].shape[1] for b in answers if b["k"] < a["k"]))
+    return tally.summary(result, uncertainty, seed)
+
+
+class Tally:
+    """A campaign's statistics gathered chunk by chunk, in any order: per run it keeps what
+    the quantiles need -- each pair's separation ratio, each UAV's peak overload and its
+    arrival miss (8 bytes each) -- and counts the rest (law ends, non-compliance); the paths
+    of chunk 0 for the fan. Chunk k's runs take the places k * CHUNK on, so that the summary
+    is the same whatever order the chunks come in."""
+
+    def __init__(self, job, runs, scenario_radii=None):
+        plans = job.plans
+        self.job, self.runs = job, int(runs)
+        self.names = [p.name for p in plans]
+        radii = {p.name: p.radius for p in plans}
+        if scenario_radii:
+            radii.update(scenario_radii)
+        U = len(plans)
+        self.pairs = [(i, j) for i in range(U) for j in range(i + 1, U)]
+        self.req = np.array([radii[self.names[i]] + radii[self.names[j]]
+                             for i, j in self.pairs])
+        self.ratio = np.full((len(self.pairs), self.runs), np.nan)
+        self.peak = np.full((U, self.runs), np.nan)
+        self.targets = [u for u, p in enumerate(plans) if p.target is not None]
+        self.miss = np.full((len(self.targets), self.runs), np.nan)
+        self.range_end = np.zeros(U, dtype=np.int64)
+        self.noncompliant = np.zeros(U, dtype=np.int64)
+        self.flown = 0
+        self.fan = None
+
+    def add(self, ans, offset=None):
+        n = ans["min_sep"].shape[1]
+        at = ans["k"] * CHUNK if offset is None else offset
+        sl = slice(at, at + n)
+        self.ratio[:, sl] = ans["min_sep"] / self.req[:, None]
+        self.peak[:, sl] = ans["peak"]
+        self.miss[:, sl] = ans["miss"][self.targets]
+        self.range_end += np.sum(ans["range_end"], axis=1)
+        self.noncompliant += np.sum(~ans["comply"], axis=1)
+        self.flown += n
+        if ans["k"] == 0 and ans.get("paths") is not None:
+            self.fan = (ans["path_t"], ans["paths"])
+
+    def summary(self, result, uncertainty, seed):
+        """(the ``designer.dispersion/1`` dict, the fan's paths or None, the ratios (P, runs))."""
+        plans, names, runs = self.job.plans, self.names, self.runs
+        if self.flown != runs:
+            raise RuntimeError(f"{self.flown} of {runs} runs were flown")
+        ratio = self.ratio
+        lost = ratio < 1.0
+        any_lost = np.any(lost, axis=0)
+        nominal_sep, nominal_peaks = nominal_of(result)
+        pair_out = []
+        for q, (i, j) in enumerate(self.pairs):
+            r = ratio[q]
+            nom = nominal_sep.get((names[i], names[j]))
+            pair_out.append({
+                "uavs": [names[i], names[j]],
+                "required_separation_m": float(self.req[q]),
+                "loss_probability": interval(int(lost[q].sum()), runs),
+                "separation_ratio_quantiles": {k: float(np.quantile(r, float(k)))
+                                               for k in QUANTILES},
+                "worst_separation_ratio": float(r.min()),
+                "worst_run": int(np.argmin(r)),
+                "nominal_separation_ratio": None if nom is None else float(nom / self.req[q]),
+            })
+        peaks, misses, ends = {}, {}, {}
+        for u, p in enumerate(plans):
+            row = self.peak[u]
+            peaks[p.name] = {**{k: float(np.quantile(row, float(k))) for k in PEAK_QUANTILES},
+                             "max": float(row.max()), "limit": p.max_overload_g,
+                             "over_limit": float(np.mean(row > p.max_overload_g
+                                                         * (1.0 + 1e-9))),
+                             "nominal": float(max(nominal_peaks[p.name]))}
+            if p.target is not None:
+                m = self.miss[self.targets.index(u)]
+                misses[p.name] = {**{k: float(np.quantile(m, float(k)))
+                                     for k in PEAK_QUANTILES}, "max": float(m.max())}
+            if p.law1 is not None:
+                ends[p.name] = float(self.range_end[u] / runs)
+        out = {
+            "schema": SCHEMA,
+            "name": getattr(result, "name", "scenario"),
+            "runs": int(runs),
+            "seed": int(seed),
+            "uncertainty": uncertainty.as_dict(),
+            "law_end": "range",
+            "loss_probability": interval(int(any_lost.sum()), runs),
+            "pairs": pair_out,
+            "peak_overload_g": peaks,
+            "arrival_miss_m": misses,
+            "law_ended_on_range_before_t_reach": ends,
+            "noncompliant_runs": {p.name: int(self.noncompliant[u])
+                                  for u, p in enumerate(plans) if p.law1 is not None},
+            "worst_separation_ratio": float(ratio.min()),
+            "margin_curve": margin_curve(ratio),
+        }
+        fan = None
+        if self.fan is not None:
+            t, paths = self.fan
+            fan = {"t": t, "x": paths, "names": names,
+                   "ratio": ratio[:, :paths.shape[-1]].min(axis=0)}
+        return out, fan, ratio
 
 
 def alone(result, *, update_s=0.05):
