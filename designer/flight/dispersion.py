@@ -518,10 +518,6 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
                                                       wind_mps, comply, dt)
     M = U * R
     W, K = BLOCK_COLUMNS, BLOCK_STEPS
-    n_calls = -(-M // W)
-    pad = n_calls * W - M
-    if pad:  # padded with copies of the first column, dropped after
-        acc = np.concatenate([acc, np.repeat(acc[:, :1], pad, axis=1)], axis=1)
     pairs = [(i, j) for i in range(U) for j in range(i + 1, U)]
     ii = np.array([p[0] for p in pairs], dtype=int)
     jj = np.array([p[1] for p in pairs], dtype=int)
@@ -541,26 +537,59 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
     every = max(1, int(round(path_every_s / dt)))
     kept, kept_t = [], []
     block = _block(dim)
-    noise = np.zeros((L.noise, K, n_calls * W))
+    noise = np.zeros((L.noise, K, M))
     held = np.zeros((L.noise, M))
     step = 0
-    i_mode = L.slices["mode"].start
     ns = L.n_state
+    row = {n: L.slices[n].start for n in ("t", "mode", "eps", "t01", "t12", "t23", "t34")}
+    xs, vs, ws = L.slices["x"], L.slices["v_hold"], L.slices["wind"]
+    t = 0.0
     while True:
         if noisy:  # the white noise of every guidance update in the block, held between
             for k in range(K):
                 if (step + k) % sub == 0:
                     held = rng.standard_normal((L.noise, M)) * sig
-                noise[:, k, :M] = held
-        outs = np.empty((1 + 2 * dim, K, n_calls * W))
-        for c in range(n_calls):
-            cs = slice(c * W, (c + 1) * W)
-            a_new, o = block(acc[:ns, cs], acc[ns:, cs], noise[:, :, cs].reshape(L.noise, K * W))
-            acc[:ns, cs] = a_new
-            outs[:, :, cs] = o.reshape(1 + 2 * dim, K, W)
-        ts = outs[0, :, 0]  # (K,) the steps' starts
-        X = outs[1:1 + dim, :, :M]  # (dim, K, M)
-        V = outs[1 + dim:, :, :M]
+                noise[:, k] = held
+        ts = np.empty(K)  # the steps' starts, added up as the kernel adds them
+        t_end = t
+        for k in range(K):
+            ts[k] = t_end
+            t_end += dt
+        # a column flying straight through the whole block (no law, its next event after
+        # it) is not stepped: its straight line is exact
+        mode = acc[row["mode"]]
+        te = np.select([mode == PRESTART, mode == HELD1, mode == LAW2, mode == LAW1],
+                       [acc[row["t01"]], acc[row["t23"]], acc[row["t34"]],
+                        acc[row["t12"]]], np.inf)
+        straight = ((mode == PRESTART) | (mode == HELD1) | (mode == HELD2)) & (te >= t_end)
+        outs = np.empty((1 + 2 * dim, K, M))
+        act = np.flatnonzero(~straight)
+        if act.size:
+            n_calls = -(-act.size // W)
+            cols = np.concatenate([act, np.full(n_calls * W - act.size, act[0])])
+            a_act = acc[:, cols]
+            z_act = noise[:, :, cols]
+            o_act = np.empty((1 + 2 * dim, K, cols.size))
+            for c in range(n_calls):
+                cs = slice(c * W, (c + 1) * W)
+                a_new, o = block(a_act[:ns, cs], a_act[ns:, cs],
+                                 z_act[:, :, cs].reshape(L.noise, K * W))
+                a_act[:ns, cs] = a_new
+                o_act[:, :, cs] = o.reshape(1 + 2 * dim, K, W)
+            acc[:ns, act] = a_act[:ns, :act.size]
+            outs[:, :, act] = o_act[:, :, :act.size]
+        sl = np.flatnonzero(straight)
+        if sl.size:
+            v = (1.0 + acc[row["eps"], sl]) * acc[vs, sl] + acc[ws, sl]  # (dim, n)
+            x0 = acc[xs, sl]
+            outs[0, :, sl] = ts[None, :]
+            outs[1:1 + dim, :, sl] = x0[:, None] + v[:, None] * (np.arange(K) * dt)[:, None]
+            outs[1 + dim:, :, sl] = v[:, None]
+            acc[xs, sl] = x0 + v * (K * dt)
+            acc[row["t"], sl] = t_end
+        t = t_end
+        X = outs[1:1 + dim]  # (dim, K, M)
+        V = outs[1 + dim:]
         Xr, Vr = X.reshape(dim, K, U, R), V.reshape(dim, K, U, R)
         cand, sc, dist, near = _closest(Xr[:, :, ii] - Xr[:, :, jj],
                                         Vr[:, :, ii] - Vr[:, :, jj], dt)
@@ -579,12 +608,10 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
                     kept.append(Xr[:, k, :, :keep_paths].copy())
                     kept_t.append(ts[k])
         step += K
-        t = float(acc[L.slices["t"].start, 0])
-        mode = acc[i_mode, :M]
+        mode = acc[row["mode"]]
         done = np.all((mode == HELD2) | ((mode == HELD1) & ~np.isfinite(t23)))
         if done or t > t_max:
             break
-    acc = acc[:, :M]
     x = acc[L.slices["x"]]
     eps, wind = acc[L.slices["eps"].start], acc[L.slices["wind"]]
     v_end = (1.0 + eps) * acc[L.slices["v_hold"]] + wind
