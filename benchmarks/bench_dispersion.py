@@ -8,6 +8,15 @@ benchmarks/bench_design.py times one). Both are measured in this run and printed
 ratio (goal <= 1), with the machine's load.
 
     python benchmarks/bench_dispersion.py [--runs 10000] [--workers 2] [--solves 400]
+
+``--dask N`` measures instead a campaign of N runs (10**6 for issue 21's "10^6 runs on Dask")
+of the same pair flown by ``designer dispersion --dask`` on a local Dask cluster of
+``--workers`` single-threaded workers (designer's ``local_cluster``: free ports, no
+dashboard): its wall time, runs per second and the command's peak memory (its summary is
+gathered chunk by chunk, so the memory grows by 8 bytes a pair and 16 a UAV per run, not
+with the chunks' answers).
+
+    python benchmarks/bench_dispersion.py --dask 1000000 [--workers 2]
 """
 
 import argparse
@@ -42,13 +51,14 @@ def bare_solves(n):
     return time.perf_counter() - t
 
 
-def dispersion_process(runs, workers, folder):
+def dispersion_process(runs, workers, folder, dask=None):
     unc = Path(folder) / "uncertainty.toml"
     unc.write_text(UNCERTAINTY)
     out = Path(folder) / "dispersion.json"
     cmd = [sys.executable, "-m", "designer", "dispersion",
            str(ROOT / "examples" / "paper_table1.toml"), "--runs", str(runs), "--seed", "0",
-           "--uncertainty", str(unc), "--workers", str(workers), "--out", str(out), "--quiet"]
+           "--uncertainty", str(unc), "--out", str(out), "--quiet"]
+    cmd += ["--dask", dask] if dask else ["--workers", str(workers)]
     t = time.perf_counter()
     subprocess.run(cmd, check=True)
     dt = time.perf_counter() - t
@@ -57,12 +67,35 @@ def dispersion_process(runs, workers, folder):
     return dt, json.loads(out.read_text())
 
 
+def on_dask(runs, workers):
+    import resource
+
+    from designer.sweeps.tables.build import local_cluster
+
+    print(f"load before: {os.getloadavg()}")
+    with local_cluster(workers) as cluster, tempfile.TemporaryDirectory() as folder:
+        dt, data = dispersion_process(runs, workers, folder, dask=cluster.scheduler_address)
+    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    lp = data["loss_probability"]
+    print(f"designer dispersion --dask, {runs} runs on a local cluster of {workers} workers "
+          f"(whole process): {dt:.1f} s, {runs / dt:.1f} runs/s; the command's peak memory "
+          f"{rss:.0f} MB")
+    print(f"loss {100 * lp['estimate']:.3f}% (95% CI {100 * lp['low']:.3f}-"
+          f"{100 * lp['high']:.3f}%), worst ratio {data['worst_separation_ratio']:.4f}")
+    print(f"load after: {os.getloadavg()}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=10_000)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--solves", type=int, default=400)
+    ap.add_argument("--dask", type=int, metavar="N",
+                    help="measure a campaign of N runs on a local Dask cluster instead")
     a = ap.parse_args()
+    if a.dask:
+        on_dask(a.dask, a.workers)
+        return
     print(f"load before: {os.getloadavg()}")
     ref = bare_solves(a.solves)
     with tempfile.TemporaryDirectory() as folder:

@@ -58,6 +58,10 @@ EARLY_S = 1e-3
 #: event, the held straight lines after it being exact).
 BLOCK_STEPS = 64
 BLOCK_COLUMNS = 128
+#: The block's columns in CasADi's virtual machine (``DESIGNER_COMPILED=0``): a narrower block
+#: wastes less on the padding of small chunks. Each column is flown by the same operations
+#: whatever the block's width, so the numbers are the same.
+VM_COLUMNS = 16
 #: Events due within this of a step's start fire at its start (s).
 DUE_S = 1e-12
 
@@ -380,8 +384,11 @@ def kernel_functions():
 
 
 def _block(dim):
+    """The evaluator of the block (compiled, or in the virtual machine) and its columns."""
     if dim not in _BLOCKS:
-        _BLOCKS[dim] = kernel(f"dispersion_{dim}d", lambda: block_function(dim))
+        ev = kernel(f"dispersion_{dim}d", lambda: block_function(dim, columns=VM_COLUMNS))
+        ev.columns = BLOCK_COLUMNS if ev.kind == "compiled" else VM_COLUMNS
+        _BLOCKS[dim] = ev
     return _BLOCKS[dim]
 
 
@@ -517,7 +524,8 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
     L, acc, pos_sigma, los_sigma, comply_m = _columns(plans, errors, runs, rng, dim,
                                                       wind_mps, comply, dt)
     M = U * R
-    W, K = BLOCK_COLUMNS, BLOCK_STEPS
+    block = _block(dim)
+    W, K = block.columns, BLOCK_STEPS
     pairs = [(i, j) for i in range(U) for j in range(i + 1, U)]
     ii = np.array([p[0] for p in pairs], dtype=int)
     jj = np.array([p[1] for p in pairs], dtype=int)
@@ -536,7 +544,6 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
     miss = np.full(M, np.inf)
     every = max(1, int(round(path_every_s / dt)))
     kept, kept_t = [], []
-    block = _block(dim)
     noise = np.zeros((L.noise, K, M))
     held = np.zeros((L.noise, M))
     step = 0
