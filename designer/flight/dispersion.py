@@ -17,17 +17,21 @@ switch to phase 2) split that step at the event, so that with every error zero a
 nominal flight, to the RK4's accuracy at the step (tests/test_dispersion_flight.py).
 
 Written once, compiled (docs/speed.md, "Dispersion"): one column's step -- the events due at
-its start, the rates (:func:`_rates`, the law object on symbols), the RK4 step, the events
-inside it and the split of the step at the first -- is written here once with arithmetic,
-numpy ufuncs and :func:`_where` (``numpy.where`` on arrays, ``casadi.if_else`` on symbols),
-and evaluated on CasADi symbols only: :func:`block_function` makes of it one CasADi function
-that flies :data:`BLOCK_STEPS` steps of :data:`BLOCK_COLUMNS` columns (a ``mapaccum`` of the
-step, mapped over the columns). The rare branches (events at the step's start, the split
-step) are short-circuit conditionals, evaluated only in the steps that have an event. The
-function is compiled into the designer's library (``dispersion_{2,3}d``, designer.compiled)
-and run by CasADi's virtual machine with ``DESIGNER_COMPILED=0``, with the same numbers.
-The random draws (biases, speed errors, the held white noise of every guidance update) are
-numpy's, in a fixed order, and are the kernel's inputs.
+its start, the rates (:func:`_rates`, the law object on symbols), the RK4 step of position and
+heading (the bearing from the measured position measured at the step's start and integrated
+by its rate inside it, as the nominal flights carry it), the events inside the step and the
+split of the step at the first -- is written here once with arithmetic, numpy ufuncs and
+:func:`_where` (``numpy.where`` on arrays, ``casadi.if_else`` on symbols), and evaluated on
+CasADi symbols: :func:`block_function` makes of it one CasADi function that flies
+:data:`BLOCK_STEPS` steps of :data:`BLOCK_COLUMNS` columns (the steps unrolled, the columns
+mapped in each). The rare branches (events at the step's start, the split step) are
+short-circuit conditionals, taken only in the steps and columns that have an event. The
+function is compiled into the designer's library (``dispersion_2d``, ``dispersion_3d``:
+designer.compiled) and run by CasADi's virtual machine with ``DESIGNER_COMPILED=0``
+(:data:`VM_COLUMNS` wide), with the same numbers. The random draws (biases, speed errors,
+non-compliance, wind, the held white noise of every guidance update) are numpy's, in a
+fixed order, and are the kernel's inputs. A column flying straight through a whole block
+(before its start, on a hold, after its last law) is not stepped: its line is exact.
 
 The separation of every pair is measured, in numpy on the step states the kernel returns, at
 every step start and, between two, at the closest point of the step's straight-line motion
