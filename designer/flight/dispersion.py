@@ -326,9 +326,10 @@ _BLOCKS = {}
 
 def step_function(dim, columns=BLOCK_COLUMNS):
     """One step of ``columns`` columns, (states, parameters, noise) -> (states, each
-    column's step start t, x, v): the whole step of every column, and, only in the steps
-    where some column has one, the events at the start and the split step (short-circuit
-    conditionals; each column takes its own branch)."""
+    column's step start t, x, v): the whole step of every column, and, only in the columns
+    that have one, the events at the start and the split step (short-circuit conditionals,
+    column by column: a test over the block's columns around them, measured, made every
+    step 1.9 times slower)."""
     L = Layout(dim)
     st = ca.SX.sym("state", L.n_state)
     prm = ca.SX.sym("prm", L.size - L.n_state)
@@ -349,7 +350,6 @@ def step_function(dim, columns=BLOCK_COLUMNS):
                 cond(*sym), f(*sym), sym[-1], True)])
         return f.map(f"disp_{name}_{dim}_{columns}", "serial", columns, [], [])
 
-    due = fn("due", [st, prm], [_due(s)])
     fire = fn("fire", [st, prm, nz, after], [L.pack(_fire(s, nz, dim))], when=_due(s))
     s1, event, fr, (t, x, v) = _step(s, nz, dim)
     whole = fn("whole", [st, prm, nz], [L.pack(s1), event, fr, ca.vertcat(t, x, v)])
@@ -358,9 +358,9 @@ def step_function(dim, columns=BLOCK_COLUMNS):
     S = ca.MX.sym("state", L.n_state, columns)
     P = ca.MX.sym("prm", L.size - L.n_state, columns)
     Z = ca.MX.sym("nz", L.noise, columns)
-    S1 = ca.if_else(ca.mmax(due(S, P)), fire(S, P, Z, S), S, True)
+    S1 = fire(S, P, Z, S)
     S2, EV, FR, OUT = whole(S1, P, Z)
-    S3 = ca.if_else(ca.mmax(EV), split(S1, P, Z, FR, EV, S2), S2, True)
+    S3 = split(S1, P, Z, FR, EV, S2)
     return ca.Function(f"disp_step_{dim}", [S, P, Z], [S3, OUT])
 
 
