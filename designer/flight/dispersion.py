@@ -557,9 +557,15 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
     t = 0.0
     while True:
         if noisy:  # the white noise of every guidance update in the block, held between
+            upd = (step + np.arange(K)) % sub == 0
+            n_upd = int(upd.sum())
+            if n_upd:  # drawn as one array: the same numbers as one draw an update
+                draws = rng.standard_normal((n_upd, L.noise, M)) * sig
+            # each step takes the last update's draw (the one before the block's first)
+            which = np.cumsum(upd) - 1
             for k in range(K):
-                if (step + k) % sub == 0:
-                    held = rng.standard_normal((L.noise, M)) * sig
+                if which[k] >= 0:
+                    held = draws[which[k]]
                 noise[:, k] = held
         ts = np.empty(K)  # the steps' starts, added up as the kernel adds them
         t_end = t
