@@ -17,7 +17,9 @@ from designer.sweeps.dispersion.plan import nominal_of
 
 #: A zero-error run against the nominal validation: the least separation to this relative
 #: error, the phase-1 and phase-2 peaks to PEAK_RTOL (the RK4 at the step, events on the
-#: step's split; measured ~1e-9 and ~1e-7).
+#: step's split; measured with the compiled flight, the bearing integrated inside each step
+#: as the validation carries it: 1e-11 and 9e-12 on the pair, 2e-12 and 9e-14 on the 3D
+#: climb, at 0.01 and 0.05 s).
 SEP_RTOL = 1e-6
 PEAK_RTOL = 1e-4
 #: Against the contract re-flyer (its own RK4 at 0.01 s and golden-section minima).
