@@ -83,13 +83,14 @@ def _campaign(result, unc, runs, out):
     import os
 
     from designer.files import dumps, write_atomic
-    from designer.output.dispersion_plots import write_figures
+    from designer.output.dispersion_plots import FIGURES, write_figures
     from designer.output.dispersion_report import campaign_section
+    from designer.output.report import figures_section
     from designer.sweeps.dispersion.campaign import dispersion
 
     if not result.success:
         return campaign_section({"success": False, "message": "the design failed; there "
-                                 "are no gains to fly"}, {})
+                                 "are no gains to fly"})
     data, fan, ratio = dispersion(result, unc, runs=runs, seed=0,
                                   progress=sys.stderr.isatty())
     write_atomic(os.path.join(out, "dispersion.json"), dumps(data))
@@ -97,7 +98,7 @@ def _campaign(result, unc, runs, out):
     if fan is not None:
         written = write_figures(data, fan, ratio, os.path.join(out, "figs"))
         figs = {k: f"figs/{os.path.basename(str(p))}" for k, p in written.items()}
-    return campaign_section(data, figs)
+    return campaign_section(data, figures_section(figs, FIGURES)[1:])  # under its heading
 
 
 def register(sub):

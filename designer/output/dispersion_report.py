@@ -67,13 +67,10 @@ def _campaign_tables(data):
                        for n, q in data["peak_overload_g"].items()])
 
 
-def campaign_section(data, figures):
+def campaign_section(data, figures=()):
     """HTML lines of a dispersion campaign flown for the report (``designer report`` of a
     scenario with ``[uncertainty]``): its loss probability, the tables of
-    :func:`_campaign_tables` and its figures (name -> path relative to the report)."""
-    from designer.output.dispersion_plots import FIGURES
-    from designer.output.report import figures_section
-
+    :func:`_campaign_tables` and ``figures``, the HTML lines of its figures."""
     h = ["<h2>Dispersion under the declared errors</h2>"]
     if not data.get("success", True):
         return h + [f"<p>Not flown: {escape(str(data.get('message')))}</p>"]
@@ -84,5 +81,4 @@ def campaign_section(data, figures):
              f"interval {_pct(lp['low'])} – {_pct(lp['high'])}); the worst run kept "
              f"{data['worst_separation_ratio']:.4f} of its required separation. The numbers "
              "are in <a href=\"dispersion.json\">dispersion.json</a>.</p>")
-    h += _campaign_tables(data)
-    return h + figures_section(figures, FIGURES)[1:]  # under this section's heading
+    return h + _campaign_tables(data) + list(figures)
