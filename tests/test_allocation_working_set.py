@@ -83,11 +83,12 @@ def test_the_working_set_finds_an_optimum_as_good_as_every_row(airspace, monkeyp
 
 def test_a_design_falls_back_to_every_row_when_the_working_set_optimum_cannot_be_flown(
         monkeypatch):
-    """On this 91-UAV airspace the working set with a margin of 0.05 ends in another local
+    """On this 91-UAV airspace the working set (its margin 0.05) ends in another local
     optimum than every row's, one that turns U52 by 116 deg, beyond what the offset law can
-    fly (its gain design is infeasible). The fleet design then allocates again with every
-    row and designs, validated by its own flight (every reachable pair at or beyond its
-    separation). Measured: with the margin of 0.1 the working set's optimum flies."""
+    fly (its gain design is infeasible). The fleet design then designs again from its first
+    round with every row, validated by its own flight (every reachable pair at or beyond its
+    separation). Measured: with a margin of 0.1 the working set's optimum flies here, but
+    the 1024-UAV benchmark takes 10 rounds and 162 s instead of 6 and 65 s."""
     from designer.sweeps.rules import design
 
     monkeypatch.setattr(al, "WORKING_MARGIN", 0.05)

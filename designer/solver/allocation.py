@@ -64,7 +64,7 @@ FALLBACK_CELLS = 8_000_000
 #: (scaled: u . d - c |u| over the fleet's top speed) at t0 or at the start, grown by every
 #: row an optimum brings within it, at most :data:`WORKING_ROUNDS` times a solve.
 WORKING_SET_MIN_ROWS = 1000
-WORKING_MARGIN = 0.1
+WORKING_MARGIN = 0.05
 WORKING_ROUNDS = 8
 #: An importance below this fraction of the largest counts as this fraction: with
 #: 1e-9 against 1 the least important UAV's cost is below IPOPT's tolerance, its turn is
