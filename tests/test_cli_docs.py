@@ -48,6 +48,10 @@ def test_toml_block_loads(page, text):
     if "axes" in data:
         grid = Grid.from_dict(data)
         assert grid.n_rows >= 1
+    elif set(data) == {"uncertainty"}:  # an --uncertainty file (docs/cli.md, dispersion)
+        from designer.inputs.uncertainty import parse
+
+        assert parse(data["uncertainty"], []).declared
     else:
         scenario = Scenario.from_dict(data)
         assert len(scenario.uavs) == len(data["uav"]) >= 2
@@ -131,3 +135,20 @@ def test_readme_python_snippet_runs(monkeypatch, capsys):
     (lo, hi), = scope["sweep"].intervals
     assert lo == 0.0 and hi == pytest.approx(0.54, abs=0.01)
     assert "True designed designed and validated" in capsys.readouterr().out
+
+
+def test_dispersion_example_says_what_the_page_says(tmp_path, capsys):
+    """docs/cli.md's `designer dispersion` example, run as shown: the summary it prints."""
+    from designer.cli import main
+
+    text = (DOCS / "cli.md").read_text("utf-8")
+    sec = text[text.index("## `designer dispersion`"):]
+    unc = next(t for p, t in TOML_BLOCKS if p == "cli.md" and "[uncertainty]" in t)
+    shown = re.search(r"\$ designer dispersion (.*)\n((?:.*\n)*?)dispersion written", sec)
+    (tmp_path / "unc.toml").write_text(unc)
+    args = shown.group(1).replace("unc.toml", str(tmp_path / "unc.toml")).replace(
+        "d.json", str(tmp_path / "d.json")).split()
+    assert main(["dispersion", *args]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[:4] == shown.group(2).splitlines()
+
