@@ -81,6 +81,7 @@ def test_the_working_set_finds_an_optimum_as_good_as_every_row(airspace, monkeyp
     assert work.velocities_mps == pytest.approx(full.velocities_mps, abs=1e-6)
 
 
+@pytest.mark.slow  # ~20 s: a 91-UAV design twice over
 def test_a_design_falls_back_to_every_row_when_the_working_set_optimum_cannot_be_flown(
         monkeypatch):
     """On this 91-UAV airspace the working set (its margin 0.05) ends in another local
