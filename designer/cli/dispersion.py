@@ -8,6 +8,8 @@ its upper 95 % bound is within it); 1 the design to fly failed (the file still w
 written once, atomically, at the end).
 """
 
+import os
+import shutil
 import sys
 
 from designer.inputs.checks import ScenarioError
@@ -53,10 +55,23 @@ def run(args):
                   f"can spoil the pass); give the autopilot's lag, e.g. lag_s = 0.1",
                   file=sys.stderr)
     result = _result(args, scenario, names)
-    out = _fly(args, scenario, result, unc)
+    try:
+        out = _fly(args, scenario, result, unc)
+    except KeyboardInterrupt as exc:  # what was kept: the chunks flown
+        from designer.sweeps.dispersion.campaign import journal_folder
+
+        folder = journal_folder(args.out)
+        n = len([f for f in os.listdir(folder) if f.startswith("chunk-")]) \
+            if os.path.isdir(folder) else 0
+        exc.kept = (f"{n} chunks of runs saved in {folder}; run the same command again to "
+                    "continue" if n else "nothing was written")
+        raise
     text = dumps(out[0])
     with interrupts.final():
         write_atomic(args.out, text)
+        from designer.sweeps.dispersion.campaign import journal_folder
+
+        shutil.rmtree(journal_folder(args.out), ignore_errors=True)  # the campaign is whole
         if args.figures is not None and out[1] is not None:
             from designer.output.dispersion_plots import write_figures
 
@@ -128,7 +143,7 @@ def _progress(args):
 
 
 def _fly(args, scenario, result, unc):
-    from designer.sweeps.dispersion.campaign import SCHEMA, dispersion
+    from designer.sweeps.dispersion.campaign import SCHEMA, dispersion, journal_folder
 
     if not result.success:
         why = f"the design to fly failed: {result.message}"
@@ -136,7 +151,7 @@ def _fly(args, scenario, result, unc):
                  "success": False, "message": why}, None, None)
     data, fan, ratio = dispersion(result, unc, runs=args.runs, seed=args.seed,
                                   workers=_workers(args), dask_address=args.dask,
-                                  progress=_progress(args))
+                                  progress=_progress(args), journal=journal_folder(args.out))
     from designer.sweeps.dispersion.campaign import alone
 
     data["alone"] = alone(result)  # each UAV alone, its partner flying straight

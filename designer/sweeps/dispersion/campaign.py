@@ -26,6 +26,74 @@ PEAK_QUANTILES = ("0.5", "0.99")
 CONFIDENCE = 0.95
 
 
+#: The keys of a chunk's answer (:func:`run_chunk`).
+ANSWER_KEYS = ("k", "min_sep", "peak", "miss", "range_end", "comply", "paths", "path_t")
+
+
+def journal_folder(out):
+    """Where the chunks of a campaign written to ``out`` are kept until it is whole."""
+    return f"{out}.partial"
+
+
+class ChunkJournal:
+    """The chunks of a campaign flown so far: one ``chunk-K.npz`` a chunk in ``folder``,
+    each written atomically as it is taken, under a key of everything that decides the
+    chunks (the job, the runs, the paths kept, the chunk size and the designer's source).
+    A campaign stopped by Ctrl-C or a crash and run again flies only the chunks missing, and
+    writes the same file as if never stopped; a journal of another campaign is replaced.
+    :meth:`clear` removes it once the file is written."""
+
+    def __init__(self, folder, job, runs, keep_paths):
+        import hashlib
+        import pickle
+
+        from designer.calls import source_digest
+
+        self.folder = folder
+        blob = pickle.dumps((job, int(runs), int(keep_paths), CHUNK, SCHEMA, source_digest()))
+        self.key = hashlib.sha256(blob).hexdigest()
+
+    def _key_file(self):
+        return os.path.join(self.folder, "campaign.key")
+
+    def done(self):
+        """The answers of the chunks already flown (by chunk), or {} for a fresh start."""
+        try:
+            with open(self._key_file(), encoding="utf-8") as fh:
+                same = fh.read().strip() == self.key
+        except OSError:
+            same = False
+        if not same:
+            self.clear()
+            os.makedirs(self.folder, exist_ok=True)
+            from designer.files import write_atomic
+
+            write_atomic(self._key_file(), self.key + "\n")
+            return {}
+        out = {}
+        for name in sorted(os.listdir(self.folder)):
+            if name.startswith("chunk-") and name.endswith(".npz"):
+                with np.load(os.path.join(self.folder, name), allow_pickle=False) as z:
+                    ans = {k: z[k] for k in z.files}
+                ans["k"] = int(ans["k"])
+                for key in ANSWER_KEYS:  # an answer's None is not stored
+                    ans.setdefault(key, None)
+                out[ans["k"]] = ans
+        return out
+
+    def add(self, ans):
+        """Keep chunk ``ans`` (its arrays; a missing one is None)."""
+        arrays = {k: np.asarray(v) for k, v in ans.items() if v is not None}
+        tmp = os.path.join(self.folder, f".chunk-{ans['k']}.tmp.npz")
+        np.savez(tmp, **arrays)
+        os.replace(tmp, os.path.join(self.folder, f"chunk-{ans['k']}.npz"))
+
+    def clear(self):
+        import shutil
+
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
 def clopper_pearson(k, n, confidence=CONFIDENCE):
     """The two-sided Clopper-Pearson interval (low, high) of a binomial proportion k/n."""
     from scipy.stats import beta
@@ -82,17 +150,23 @@ class Stop(Exception):
 
 
 def fly_campaign(job, runs, *, workers=1, dask_address=None, progress=False, keep_paths=0,
-                 stop=None, sink=None):
+                 stop=None, sink=None, journal=None):
     """Every chunk of ``runs`` runs flown; the chunks' answers in chunk order. ``stop``
     (callable on the answers so far) ends the campaign early when it returns True: then the
     answers are those of the chunks flown (the robust design's early rejection). With
     ``sink`` (callable), each answer is handed to it as it comes (in any order) and not
-    kept: a campaign of any size then holds one chunk's answers at a time (and returns [])."""
+    kept: a campaign of any size then holds one chunk's answers at a time (and returns []).
+    With ``journal`` (a :class:`ChunkJournal`) the chunks it holds are taken from it and only
+    the others flown, each kept in it as it comes."""
     todo = chunks_of(runs)
     bar = _bar(runs, progress)
     got = {}
+    before = journal.done() if journal is not None else {}
+    todo = [(k, n) for k, n in todo if k not in before]
 
-    def take(ans):
+    def take(ans, kept=False):
+        if journal is not None and not kept:
+            journal.add(ans)
         if sink is not None:
             sink(ans)
         else:
@@ -103,7 +177,11 @@ def fly_campaign(job, runs, *, workers=1, dask_address=None, progress=False, kee
             raise Stop
 
     try:
-        if dask_address is not None:
+        for k in sorted(before):
+            take(before.pop(k), kept=True)
+        if not todo:
+            pass
+        elif dask_address is not None:
             _run_dask(dask_address, job, todo, take, keep_paths)
         elif workers <= 1 or len(todo) == 1:
             from designer.sweeps import interrupts
@@ -118,7 +196,7 @@ def fly_campaign(job, runs, *, workers=1, dask_address=None, progress=False, kee
     finally:
         if bar is not None:
             bar.close()
-    return [got[k] for k, _ in todo] if sink is None else []
+    return [got[k] for k in sorted(got)] if sink is None else []
 
 
 def _run_local(workers, job, todo, take, keep_paths):
@@ -192,17 +270,20 @@ def job_of(result, uncertainty, seed):
 
 
 def dispersion(result, uncertainty, *, runs, seed=0, workers=1, dask_address=None,
-               progress=False, keep_paths=KEPT_PATHS, scenario_radii=None):
+               progress=False, keep_paths=KEPT_PATHS, scenario_radii=None, journal=None):
     """Fly the campaign of ``result`` under ``uncertainty`` and summarise it.
 
     ``scenario_radii`` (name -> radius) judges the separations against the scenario's radii
     rather than the result's (a robust design's result carries the scenario's already).
+    ``journal`` (a folder, :func:`journal_folder`) keeps the chunks as they are flown, and a
+    campaign run again takes the ones it holds (:class:`ChunkJournal`).
 
     Returns (the ``designer.dispersion/1`` dict, the flown paths for the fan figure)."""
     job = job_of(result, uncertainty, seed)
     tally = Tally(job, runs, scenario_radii)
+    kept = None if journal is None else ChunkJournal(journal, job, runs, keep_paths)
     fly_campaign(job, runs, workers=workers, dask_address=dask_address, progress=progress,
-                 keep_paths=keep_paths, sink=tally.add)
+                 keep_paths=keep_paths, sink=tally.add, journal=kept)
     return tally.summary(result, uncertainty, seed)
 
 
