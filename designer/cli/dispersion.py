@@ -9,7 +9,6 @@ written once, atomically, at the end).
 """
 
 import os
-import shutil
 import sys
 
 from designer.inputs.checks import ScenarioError
@@ -69,9 +68,9 @@ def run(args):
     text = dumps(out[0])
     with interrupts.final():
         write_atomic(args.out, text)
-        from designer.sweeps.dispersion.campaign import journal_folder
+        from designer.sweeps.dispersion.campaign import clear_journal, journal_folder
 
-        shutil.rmtree(journal_folder(args.out), ignore_errors=True)  # the campaign is whole
+        clear_journal(journal_folder(args.out))  # the campaign is whole
         if args.figures is not None and out[1] is not None:
             from designer.output.dispersion_plots import write_figures
 
@@ -206,7 +205,7 @@ def register(sub):
                    help="fly the chunks on a running Dask scheduler at [tcp://]HOST:PORT")
     p.add_argument("--figures", metavar="DIR",
                    help="also write the figures (separation-ratio histogram, fan of paths, "
-                        "loss against margin) into DIR")
+                        "the worst pair's pass, loss against margin) into DIR")
     p.add_argument("--quiet", action="store_true", help="no progress and no summary")
     p.set_defaults(func=run)
 

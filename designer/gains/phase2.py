@@ -140,7 +140,7 @@ def design_phase2(u: UavRecord, uav, target_m, result, settings, *, program=None
         d = np.asarray(target_m, dtype=float) - conflict_point(result)
         gains = paper_return_gains(theta0, psi0, unwrap_near(np.arctan2(d[1], d[0]), theta0),
                                    u.gains.N, u.gains.b1)
-        sol, solver, t_reach, design_peak = None, None, None, None
+        solver, t_reach, design_peak = None, None, None
     else:
         sol, error = phase2_gains(program, u.name, uav, settings, at)
         solver = SolverRecord.of(sol)

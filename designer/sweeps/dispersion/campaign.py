@@ -41,7 +41,7 @@ class ChunkJournal:
     chunks (the job, the runs, the paths kept, the chunk size and the designer's source).
     A campaign stopped by Ctrl-C or a crash and run again flies only the chunks missing, and
     writes the same file as if never stopped; a journal of another campaign is replaced.
-    :meth:`clear` removes it once the file is written."""
+    :func:`clear_journal` removes it once the file is written."""
 
     def __init__(self, folder, job, runs, keep_paths):
         import hashlib
@@ -89,9 +89,14 @@ class ChunkJournal:
         os.replace(tmp, os.path.join(self.folder, f"chunk-{ans['k']}.npz"))
 
     def clear(self):
-        import shutil
+        clear_journal(self.folder)
 
-        shutil.rmtree(self.folder, ignore_errors=True)
+
+def clear_journal(folder):
+    """Remove a campaign's journal folder (its file is whole, or the journal is another's)."""
+    import shutil
+
+    shutil.rmtree(folder, ignore_errors=True)
 
 
 def clopper_pearson(k, n, confidence=CONFIDENCE):
@@ -179,9 +184,9 @@ def fly_campaign(job, runs, *, workers=1, dask_address=None, progress=False, kee
     try:
         for k in sorted(before):
             take(before.pop(k), kept=True)
-        if not todo:
-            pass
-        elif dask_address is not None:
+        if not todo:  # the journal held every chunk
+            return [got[k] for k in sorted(got)] if sink is None else []
+        if dask_address is not None:
             _run_dask(dask_address, job, todo, take, keep_paths)
         elif workers <= 1 or len(todo) == 1:
             from designer.sweeps import interrupts
