@@ -34,6 +34,7 @@ UNCERTAINTY = """[uncertainty]
 lag_s = 0.3
 position_sigma_m = 20.0
 speed_error = 0.02
+update_s = {update_s}
 """
 
 
@@ -51,9 +52,9 @@ def bare_solves(n):
     return time.perf_counter() - t
 
 
-def dispersion_process(runs, workers, folder, dask=None):
+def dispersion_process(runs, workers, folder, dask=None, update_s=0.01):
     unc = Path(folder) / "uncertainty.toml"
-    unc.write_text(UNCERTAINTY)
+    unc.write_text(UNCERTAINTY.format(update_s=update_s))
     out = Path(folder) / "dispersion.json"
     cmd = [sys.executable, "-m", "designer", "dispersion",
            str(ROOT / "examples" / "paper_table1.toml"), "--runs", str(runs), "--seed", "0",
@@ -67,17 +68,19 @@ def dispersion_process(runs, workers, folder, dask=None):
     return dt, json.loads(out.read_text())
 
 
-def on_dask(runs, workers):
+def on_dask(runs, workers, update_s):
     import resource
 
     from designer.sweeps.tables.build import local_cluster
 
     print(f"load before: {os.getloadavg()}")
     with local_cluster(workers) as cluster, tempfile.TemporaryDirectory() as folder:
-        dt, data = dispersion_process(runs, workers, folder, dask=cluster.scheduler_address)
+        dt, data = dispersion_process(runs, workers, folder, dask=cluster.scheduler_address,
+                                      update_s=update_s)
     rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     lp = data["loss_probability"]
-    print(f"designer dispersion --dask, {runs} runs on a local cluster of {workers} workers "
+    print(f"designer dispersion --dask, {runs} runs (guidance update {update_s} s) on a local "
+          f"cluster of {workers} workers "
           f"(whole process): {dt:.1f} s, {runs / dt:.1f} runs/s; the command's peak memory "
           f"{rss:.0f} MB")
     print(f"loss {100 * lp['estimate']:.3f}% (95% CI {100 * lp['low']:.3f}-"
@@ -92,14 +95,16 @@ def main():
     ap.add_argument("--solves", type=int, default=400)
     ap.add_argument("--dask", type=int, metavar="N",
                     help="measure a campaign of N runs on a local Dask cluster instead")
+    ap.add_argument("--update-s", type=float, default=0.01,
+                    help="the guidance update of the error model (default 0.01 s, the goal's)")
     a = ap.parse_args()
     if a.dask:
-        on_dask(a.dask, a.workers)
+        on_dask(a.dask, a.workers, a.update_s)
         return
     print(f"load before: {os.getloadavg()}")
     ref = bare_solves(a.solves)
     with tempfile.TemporaryDirectory() as folder:
-        dt, data = dispersion_process(a.runs, a.workers, folder)
+        dt, data = dispersion_process(a.runs, a.workers, folder, update_s=a.update_s)
     ref2 = bare_solves(a.solves)
     ref_mean = 0.5 * (ref + ref2)
     lp = data["loss_probability"]

@@ -127,9 +127,12 @@ class Job:
 
 def run_chunk(job, k, n, keep_paths=0):
     """Fly chunk ``k`` (``n`` runs) of ``job``: its separations, peaks, misses, law ends."""
+    from designer.sweeps.heap import roomy_heap
+
     rng = np.random.default_rng(np.random.SeedSequence([int(job.seed), int(k)]))
-    c = fly_runs(job.plans, job.errors, n, rng, wind_mps=job.wind_mps, update_s=job.update_s,
-                 keep_paths=keep_paths)
+    with roomy_heap():  # its blocks' arrays reuse the heap, not fresh pages (docs/speed.md)
+        c = fly_runs(job.plans, job.errors, n, rng, wind_mps=job.wind_mps,
+                     update_s=job.update_s, keep_paths=keep_paths)
     return {"k": k, "min_sep": c.min_sep, "peak": c.peak, "miss": c.miss,
             "range_end": c.range_end, "comply": c.comply, "paths": c.paths,
             "path_t": c.path_t}
