@@ -52,8 +52,12 @@ except AttributeError:  # pragma: no cover - older CasADi has the legacy behavio
     pass
 
 #: The largest integration step (s): the step is the guidance update (default 0.01 s), or an
-#: even part of it no longer than this.
+#: even part of it no longer than this ...
 MAX_STEP_S = 0.05
+#: ... and no longer than this fraction of the shortest autopilot lag flown: the lag's
+#: response is then integrated stably and to ~3e-4 a step (RK4 at h / lag = 0.5; at h / lag
+#: above 2.8 it diverges, the heading chattering at its rate limit).
+LAG_STEP_FRACTION = 0.5
 PRESTART, LAW1, HELD1, LAW2, HELD2 = range(5)
 #: A law counted as ended on range when its end came this much before t_reach (s).
 EARLY_S = 1e-3
@@ -523,7 +527,9 @@ def fly_runs(plans, errors, runs, rng, *, wind_mps=0.0, update_s=0.01, keep_path
     Returns a :class:`Campaign`."""
     plans = list(plans)
     U, dim, R = len(plans), len(plans[0].position), runs
-    sub = max(1, int(np.ceil(update_s / max_step_s - 1e-9)))
+    lags = [e.lag_s for e in errors if e.lag_s > 0.0]
+    longest = min([max_step_s] + [LAG_STEP_FRACTION * lag for lag in lags])
+    sub = max(1, int(np.ceil(update_s / longest - 1e-9)))
     dt = update_s / sub
     L, acc, pos_sigma, los_sigma, comply_m = _columns(plans, errors, runs, rng, dim,
                                                       wind_mps, comply, dt)
