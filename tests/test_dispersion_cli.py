@@ -126,6 +126,22 @@ def test_bad_usage_exits_2_writing_nothing(tmp_path, capsys, args, message):
     assert not out.exists()
 
 
+def test_a_campaign_too_big_for_the_memory_is_refused_at_once(tmp_path, capsys,
+                                                               monkeypatch):
+    """10^8 runs of the pair need 4 GB for the quantiles (5 values of 8 bytes a run):
+    refused with what it needs and what fits, before any design, with 1 GiB available."""
+    from designer.sweeps.dispersion import campaign
+
+    assert campaign.summary_bytes(2, 10**8) == 8 * 10**8 * 5
+    assert campaign.summary_bytes(8, 1) == 8 * (28 + 16)
+    monkeypatch.setattr(campaign, "available_memory", lambda: 2**30)
+    out = tmp_path / "d.json"
+    assert main(["dispersion", str(PAPER), "--out", str(out), "--runs", "100000000"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "need 3.7 GiB" in err and "fly at most 13421772 runs" in err, err
+    assert not out.exists()
+
+
 def test_doc_example_tables_load():
     """docs/dispersion.md's TOML blocks are scenarios with the uncertainty they describe."""
     from pathlib import Path

@@ -33,6 +33,7 @@ def run(args):
         raise ScenarioError(f"--runs: must be in [1, {MAX_RUNS}], got {args.runs}")
     if args.seed < 0:
         raise ScenarioError(f"--seed: must be >= 0, got {args.seed}")
+    _check_memory(args.runs, len(names))
     if args.workers is not None and args.workers < 1:
         raise ScenarioError(f"--workers: must be >= 1, got {args.workers}")
     if args.dask is not None:
@@ -80,6 +81,25 @@ def run(args):
                 print(line)
             print(f"dispersion written to {args.out}")
     return exit_code(out[0], unc)
+
+
+#: The share of the available memory a campaign's summary may take.
+MEMORY_SHARE = 0.5
+
+
+def _check_memory(runs, n_uavs):
+    """Refuse, before anything is flown, a campaign whose summary would not fit: the
+    quantiles keep 8 bytes a pair, a UAV and an arrival per run (docs/dispersion.md)."""
+    from designer.sweeps.dispersion.campaign import available_memory, summary_bytes
+
+    need, free = summary_bytes(n_uavs, runs), available_memory()
+    if free is not None and need > MEMORY_SHARE * free:
+        most = int(MEMORY_SHARE * free // summary_bytes(n_uavs, 1))
+        raise ScenarioError(
+            f"--runs: {runs} runs of {n_uavs} UAVs need {need / 2**30:.1f} GiB for the "
+            f"campaign's quantiles (8 bytes a pair, a UAV and an arrival per run), more than "
+            f"half the {free / 2**30:.1f} GiB available here; fly at most {most} runs a "
+            f"campaign (campaigns of other seeds can be added up by hand)")
 
 
 def exit_code(data, unc):

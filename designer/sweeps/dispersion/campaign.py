@@ -304,6 +304,26 @@ def summarise(result, uncertainty, job, answers, runs, seed, scenario_radii=None
     return tally.summary(result, uncertainty, seed)
 
 
+def summary_bytes(n_uavs, runs):
+    """The most memory a campaign's summary (:class:`Tally`) takes for ``runs`` runs of
+    ``n_uavs`` UAVs: 8 bytes per run for each pair's separation ratio, each UAV's peak and
+    each UAV's arrival miss."""
+    return 8 * int(runs) * (n_uavs * (n_uavs - 1) // 2 + 2 * n_uavs)
+
+
+def available_memory():
+    """The memory the system says is available (bytes: /proc/meminfo's MemAvailable), or
+    None where it does not say."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
 class Tally:
     """A campaign's statistics gathered chunk by chunk, in any order: per run it keeps what
     the quantiles need -- each pair's separation ratio, each UAV's peak overload and its
