@@ -10,7 +10,8 @@ from matplotlib.colors import to_rgba
 
 from designer import Scenario
 from designer.inputs.uncertainty import Uncertainty, parse
-from designer.output.dispersion_plots import FAN_COLOURS, LOST_COLOUR, pass_fan, path_fan
+from designer.output.dispersion_plots import (FAN_COLOURS, LOST_COLOUR, margin_plot,
+                                               pass_fan, path_fan)
 from designer.sweeps.dispersion.campaign import dispersion
 from designer.sweeps.rules import design
 
@@ -53,4 +54,27 @@ def test_pass_figure_marks_each_runs_least_separation(campaign):
     below = [line for line in dots if line.get_ydata()[0] < req]
     assert all(to_rgba(line.get_color()) == RED for line in below)
     assert ax.get_ylim()[0] <= ys.min()  # every dot is inside the axes
+    fig.clf()
+
+
+def test_margin_figure_is_logarithmic_and_shows_every_margin(campaign):
+    """The loss against the margin on a log axis: each margin of the curve is a dot at its
+    estimate when some run is lost, else a triangle at its 95 % upper bound (0 cannot be
+    drawn on a log axis, and the bound is what a zero-loss campaign shows)."""
+    data, _, _ = campaign
+    curve = data["margin_curve"]
+    assert any(p["losses"] for p in curve) and any(not p["losses"] for p in curve)
+    fig, ax = margin_plot(data)
+    assert ax.get_yscale() == "log"
+    dots = {(round(x, 9), round(y, 9)) for line in ax.get_lines() if line.get_marker() == "o"
+            for x, y in zip(line.get_xdata(), line.get_ydata(), strict=True)}
+    tris = {(round(x, 9), round(y, 9)) for line in ax.get_lines() if line.get_marker() == "v"
+            for x, y in zip(line.get_xdata(), line.get_ydata(), strict=True)}
+    for p in curve:
+        at = round(100 * p["margin"], 9)
+        if p["losses"]:
+            assert (at, round(100 * p["estimate"], 9)) in dots
+        else:
+            assert (at, round(100 * p["high"], 9)) in tris
+    assert ax.get_ylim()[0] < min(100 * p["high"] for p in curve)
     fig.clf()

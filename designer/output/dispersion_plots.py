@@ -103,28 +103,44 @@ def pass_fan(data, fan, *, ax=None):
 
 
 def margin_plot(data, *, ax=None):
+    """The loss of separation against the aim margin, on a log scale (the losses that matter
+    are the small ones): the estimate from these runs with its 95 % band, the robust design's
+    flown margins, the declared loss probability. A margin that lost no run is drawn at its
+    95 % upper bound, as a triangle pointing down."""
     fig, ax = axes_for(ax, (6.4, 4.0))
     pts = data.get("robust", {}).get("tried") or []
     est = data.get("margin_curve") or []
-    if est:
-        m = np.array([p["margin"] for p in est]) * 100
-        ax.plot(m, [100 * p["estimate"] for p in est], "o--", color="tab:gray",
-                label="estimated from these runs (ratios scaled by 1 + m)")
-        ax.fill_between(m, [100 * p["low"] for p in est], [100 * p["high"] for p in est],
-                        color="tab:gray", alpha=0.2)
-    if pts:
-        m = np.array([p["margin"] for p in pts]) * 100
-        est_ = np.array([p["estimate"] for p in pts]) * 100
-        err = np.array([[p["estimate"] - p["low"], p["high"] - p["estimate"]]
-                        for p in pts]).T * 100
-        ax.errorbar(m, est_, yerr=err, fmt="s", color="tab:blue",
-                    label="flown designs (robust design)")
     target = data.get("robust", {}).get("loss_probability")
+    values = [100 * p[k] for p in est + pts for k in ("estimate", "high") if p[k] > 0]
+    if target:
+        values.append(100 * target)
+    floor = min(values) / 3 if values else 1e-3  # the axis' bottom: below every bound
+    for curve, colour, marker, line, label in (
+            (est, "tab:gray", "o", "--", "estimated from these runs (ratios scaled by 1 + m)"),
+            (pts, "tab:blue", "s", "none", "flown designs (robust design)")):
+        if not curve:
+            continue
+        m = np.array([p["margin"] for p in curve]) * 100
+        e = np.array([p["estimate"] for p in curve]) * 100
+        lo = np.maximum(np.array([p["low"] for p in curve]) * 100, floor)
+        hi = np.array([p["high"] for p in curve]) * 100
+        lost = e > 0
+        if line != "none":
+            ax.fill_between(m, lo, hi, color=colour, alpha=0.2)
+            ax.plot(m[lost], e[lost], ls=line, color=colour, lw=1)
+        else:
+            ax.vlines(m, lo, hi, color=colour, lw=1.5)
+        ax.plot(m[lost], e[lost], marker, color=colour, ls="none", label=label)
+        if np.any(~lost):
+            ax.plot(m[~lost], hi[~lost], "v", color=colour, ls="none", mfc="white",
+                    label="no run lost: its 95 % upper bound" if line != "none" else None)
     if target is not None:
         ax.axhline(100 * target, color="tab:red", lw=1, label="declared loss probability")
+    ax.set_yscale("log")
+    ax.set_ylim(bottom=floor)
     ax.set_xlabel("aim margin m (%)")
     ax.set_ylabel("loss of separation (%)")
-    ax.legend()
+    ax.legend(fontsize="small")
     return fig, ax
 
 
