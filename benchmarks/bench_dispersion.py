@@ -5,7 +5,9 @@ lag 0.3 s + 20 m white position noise + speed error U(-2 %, +2 %), the whole
 ``designer dispersion`` process on 2 workers, in at most the time of 400 bare IPOPT solves of
 the pair's NLP (``GainProgram.solve_ipopt`` on the paper's UAV A problem, as
 benchmarks/bench_design.py times one). Both are measured in this run and printed with their
-ratio (goal <= 1), with the machine's load.
+ratio (goal <= 1), with the machine's load. It then times one chunk of the same campaign in
+this process, the compiled flight's calls apart: the column-steps a run takes, their cost, and
+the ratio the compiled flight alone would give (the floor of this flight, whatever the rest).
 
     python benchmarks/bench_dispersion.py [--runs 10000] [--workers 2] [--solves 400]
 
@@ -68,6 +70,47 @@ def dispersion_process(runs, workers, folder, dask=None, update_s=0.01):
     return dt, json.loads(out.read_text())
 
 
+def kernel_floor(update_s, runs=500):
+    """The compiled flight's own cost, in this process: one chunk of ``runs`` runs of the
+    same campaign with the kernel's calls timed. Returns (the chunk's seconds, the kernel's
+    seconds, the column-steps it flew (a column is one UAV of one run; the padding of the
+    last call of a block counted, as it is paid))."""
+    from designer.flight import dispersion as flight
+    from designer.inputs.scenario import Scenario
+    from designer.inputs.uncertainty import from_file
+    from designer.sweeps.dispersion.campaign import job_of, run_chunk
+    from designer.sweeps.rules import design
+
+    sc = Scenario.from_toml(ROOT / "examples" / "paper_table1.toml")
+    with tempfile.TemporaryDirectory() as folder:
+        unc_file = Path(folder) / "uncertainty.toml"
+        unc_file.write_text(UNCERTAINTY.format(update_s=update_s))
+        unc = from_file(unc_file, [u.name for u in sc.uavs])
+    job = job_of(design(sc, exact_needs=True), unc, 0)
+    run_chunk(job, 0, 4)  # the kernel loaded
+    block = flight._block(2)
+    spent = [0.0, 0]
+
+    class Timed:
+        columns, kind = block.columns, block.kind
+
+        def __call__(self, *args):
+            t = time.perf_counter()
+            out = block(*args)
+            spent[0] += time.perf_counter() - t
+            spent[1] += self.columns * flight.BLOCK_STEPS
+            return out
+
+    flight._BLOCKS[2] = Timed()
+    try:
+        t = time.perf_counter()
+        run_chunk(job, 1, runs)
+        chunk = time.perf_counter() - t
+    finally:
+        flight._BLOCKS[2] = block
+    return chunk, spent[0], spent[1]
+
+
 def on_dask(runs, workers, update_s):
     import resource
 
@@ -113,6 +156,14 @@ def main():
     print(f"designer dispersion, {a.runs} runs on {a.workers} workers (whole process): "
           f"{dt:.2f} s ({1e3 * dt / a.runs:.2f} ms a run, wall)")
     print(f"ratio dispersion / solves: {dt / ref_mean:.2f} (goal <= 1)")
+    chunk, kern, steps = kernel_floor(a.update_s)
+    per_run = steps / 500
+    floor = kern / 500 * a.runs / a.workers  # the kernel alone, the runs split evenly
+    print(f"one 500-run chunk in this process: {chunk:.2f} s, of it the compiled flight "
+          f"{kern:.2f} s ({100 * kern / chunk:.0f} %): {per_run:.0f} column-steps a run "
+          f"(a column is one UAV of one run), {1e9 * kern / steps:.0f} ns a column-step")
+    print(f"the compiled flight alone for {a.runs} runs on {a.workers} workers: "
+          f"{floor:.1f} s, ratio {floor / ref_mean:.2f} to the solves")
     print(f"loss {100 * lp['estimate']:.2f}% (95% CI {100 * lp['low']:.2f}-"
           f"{100 * lp['high']:.2f}%), worst ratio {data['worst_separation_ratio']:.4f}")
     print(f"load after: {os.getloadavg()}")

@@ -10,8 +10,13 @@ from matplotlib.colors import to_rgba
 
 from designer import Scenario
 from designer.inputs.uncertainty import Uncertainty, parse
-from designer.output.dispersion_plots import (FAN_COLOURS, LOST_COLOUR, margin_plot,
-                                               pass_fan, path_fan)
+from designer.output.dispersion_plots import (
+    FAN_COLOURS,
+    LOST_COLOUR,
+    margin_plot,
+    pass_fan,
+    path_fan,
+)
 from designer.sweeps.dispersion.campaign import dispersion
 from designer.sweeps.rules import design
 
