@@ -145,19 +145,28 @@ def _geometry(fl, i, new_v, t_aim):
     return geom, (e1, e2)
 
 
-def _designs(fl, alloc, program, settings, reuse=None):
+def _designs(fl, alloc, program, settings, reuse=None, close=()):
     """Each manoeuvring UAV's gains: {i: (UavDesign, earliest binding pair, plane basis)};
-    ``reuse``: {i: that entry} of the UAVs whose velocity a swarm's round kept (frozen)."""
+    ``reuse``: {i: that entry} of the UAVs whose velocity a swarm's round kept (frozen);
+    ``close``: the pairs a flight has shown too close although they did not bind
+    (:class:`_Widening`), whose contact times the turn as a binding pair's does."""
     new_v = alloc.velocities_mps
     out = {}
     reuse = reuse or {}
+    close = set(close)
     for i in range(len(fl.names)):
         if not fl.coop[i] or np.linalg.norm(new_v[i] - fl.v[i]) <= TURN_EPS * np.max(fl.s):
             continue
         if i in reuse:
             out[i] = reuse[i]
             continue
-        mine = [k for k in alloc.binding if i in k] or fl.of_uav[i]
+        # the turn is over before the earliest contact of its binding pairs, and of the
+        # pairs shown too close: a conflict at t0 that its turn for a later one resolves
+        # in the plan (not binding) is flown too close when that turn is timed by the later
+        # one alone; timed by the binding pairs only, such a pair flips between binding
+        # (turn early, wide) and not (turn late, too close) from round to round
+        mine = [k for k in alloc.binding if i in k] + sorted(
+            k for k in close if i in k and k not in alloc.binding) or fl.of_uav[i]
         k_first = min(mine, key=lambda k: fl.contact_time(k, new_v))
         t_aim = fl.contact_time(k_first, new_v)
         geom, basis = _geometry(fl, i, new_v, t_aim)
@@ -254,12 +263,15 @@ class _Widening:
     def __init__(self, fl):
         self.fl = fl
         self.refs = {}
+        self.close = set()  # pairs a flight showed too close while not binding
 
     @property
     def delta(self):
         return {k: r.correction for k, r in self.refs.items()}
 
-    def step(self, k, err):
+    def step(self, k, err, binding=True):
+        if not binding and err < 0.0:
+            self.close.add(k)
         if k not in self.refs:
             self.refs[k] = Refinement(self.fl.conflicts[k], 0.0)
         self.refs[k].step(err)
@@ -407,7 +419,7 @@ def _rounds(fl, scenario, program, t0):
                            uavs=_uav_records(fl, None, {}, None, undesigned="not designed: "
                                              "the joint allocation failed"),
                            pairs=_pair_records(fl, (), None, widen.delta))
-        designs = _designs(fl, alloc, program, scenario.design, reuse)
+        designs = _designs(fl, alloc, program, scenario.design, reuse, widen.close)
         failed = [(i, dk) for i, dk in designs.items() if not dk[0].solution.success]
         if failed and allocator.working:
             # the working set's optimum is another local optimum than every row's, and one
@@ -448,7 +460,8 @@ def _rounds(fl, scenario, program, t0):
         for pp in flight.pairs:
             if (pp.tangency_error < REFINE_WINDOW[0] if robust  # at its cone, or too close
                     else pp.uavs in alloc.binding or pp.tangency_error < 0.0):
-                widen.step(pp.uavs, pp.tangency_error)  # binds, or shown too close: re-plan
+                widen.step(pp.uavs, pp.tangency_error,  # binds, or shown too close: re-plan
+                           pp.uavs in alloc.binding)
     return best
 
 
@@ -472,7 +485,7 @@ def _swarm_step(fl, alloc, flight, widen, designs):
            if (pp.uavs in bind and not _in_window(pp.tangency_error))
            or pp.tangency_error < 0.0]
     for pp in out:
-        widen.step(pp.uavs, pp.tangency_error)
+        widen.step(pp.uavs, pp.tangency_error, pp.uavs in bind)
     free = {i for pp in out for i in pp.uavs}
     grow = list(free)
     partners = {}
