@@ -275,3 +275,51 @@ def test_a_fleets_whole_mission_flies_the_pairs_that_can_meet_by_its_end(monkeyp
             req = res.uavs[i].radius_m + res.uavs[j].radius_m
             # the re-flight's RK4 and golden search: 1e-3 of the required separation
             assert p["min_separation_m"] >= req * (1.0 - 1e-3), (i, j)
+
+
+@pytest.mark.slow
+def test_a_conflict_resolved_by_a_later_ones_turn_is_designed_and_reflown():
+    """random_airspace(52, seed=5) (benchmarks/bench_swarm.py): U50 is in conflict with U19
+    at t0 (contact in 86 s) and with U52 (291 s). Its 2 deg turn for U52 also resolves U19
+    in the plan, so (U19, U50) need not bind; timed by U52's contact alone, the turn was
+    too late for U19 (-11.5 %), and bound again, timed by U19, it passed +5 % wide: it
+    flipped between the two for ten rounds and failed ("binding pair (U19, U50) passes
+    +5.181% wide"). A pair the flight has shown too close now times the turn: designed.
+    Checked by the independent flyer (tests/contract_mission.py) over every pair: every
+    pair at or beyond its required separation less 0.1 % within the horizon, every binding
+    pair within the band [1 - 0.1 %, 1 + 0.5 %] of the validation (BAND), and every listed
+    pair's least separation the design's (the re-flight's RK4 and golden search: 1e-5)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    sys.path.insert(0, str(ROOT / "tests"))
+    from bench_swarm import random_airspace
+    from contract_mission import fly_mission
+
+    from designer.flight.validate import BAND
+    from designer.sweeps.rules import design
+
+    res = design(random_airspace(52, seed=5), exact_needs=True)
+    assert res.success, res.message
+    names = [u.name for u in res.uavs]
+    listed = {p.uavs: p for p in res.pairs}
+    assert listed["U19", "U50"].in_conflict  # the pair of the docstring, still a conflict
+    binding = {tuple(b) for b in res.allocation["binding_pairs"]}
+    assert ("U50", "U52") in binding
+    flown = fly_mission(res.to_dict())
+    checked = set()
+    for p in flown["pairs"]:
+        i, j = p["uavs"]
+        k = (names[i], names[j])
+        ratio = p["min_separation_m"] / (res.uavs[i].radius_m + res.uavs[j].radius_m)
+        if p["time_s"] <= HORIZON_S:
+            assert ratio >= 1.0 + BAND[0], (k, ratio)
+        if k in binding:
+            assert 1.0 + BAND[0] <= ratio <= 1.0 + BAND[1], (k, ratio)
+            checked.add(k)
+        if k in listed:
+            assert p["min_separation_m"] == pytest.approx(listed[k].min_separation_m,
+                                                          rel=1e-5, abs=0.5), k
+    assert checked == binding
+    # U19 passes U50 at or beyond its separation, flown
+    u19u50 = next(p for p in flown["pairs"] if p["uavs"] == (names.index("U19"),
+                                                             names.index("U50")))
+    assert u19u50["min_separation_m"] >= 1000.0 * (1.0 + BAND[0])
