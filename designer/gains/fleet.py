@@ -11,7 +11,8 @@ Steps (:func:`design_fleet`; docs/law.md, "Fleets"):
    frame* (frame velocity 0, V = its own speed: with several partners there is no single
    partner frame, and a UAV that keeps its speed and turns is what its autopilot flies), aimed
    along its new velocity at the distance it covers in :data:`AIM_FRACTION` of its earliest
-   binding contact time, so that the turn is over before the conflict;
+   binding contact time (binding pairs, and pairs a flight has shown too close), so that
+   the turn is over before the conflict;
 4. fly all UAVs together and measure every pair over the whole flight;
 5. re-aim: each binding pair's cone is widened by a correction found by a secant iteration on
    its flown tangency error (as the pair design's refine_aim, one secant per binding pair), and
