@@ -165,9 +165,11 @@ def _designs(fl, alloc, program, settings, reuse=None, close=()):
         # pairs shown too close: a conflict at t0 that its turn for a later one resolves
         # in the plan (not binding) is flown too close when that turn is timed by the later
         # one alone; timed by the binding pairs only, such a pair flips between binding
-        # (turn early, wide) and not (turn late, too close) from round to round
+        # (turn early, wide) and not (turn late, too close) from round to round; a shown
+        # pair whose new straight lines part at once (contact time 0) times nothing
         mine = [k for k in alloc.binding if i in k] + sorted(
-            k for k in close if i in k and k not in alloc.binding) or fl.of_uav[i]
+            k for k in close if i in k and k not in alloc.binding
+            and fl.contact_time(k, new_v) > 0.0) or fl.of_uav[i]
         k_first = min(mine, key=lambda k: fl.contact_time(k, new_v))
         t_aim = fl.contact_time(k_first, new_v)
         geom, basis = _geometry(fl, i, new_v, t_aim)
