@@ -323,3 +323,29 @@ def test_a_conflict_resolved_by_a_later_ones_turn_is_designed_and_reflown():
     u19u50 = next(p for p in flown["pairs"] if p["uavs"] == (names.index("U19"),
                                                              names.index("U50")))
     assert u19u50["min_separation_m"] >= 1000.0 * (1.0 + BAND[0])
+
+
+def test_when_the_rounds_run_out_a_round_that_passed_is_kept(monkeypatch):
+    """The best round of a design whose rounds all run out: one that passed, before any
+    round that did not, whatever their distances from the refine target (the badness
+    alone preferred a later failing round). The three converging UAVs with an empty refine
+    window (so that all ten rounds run) and a verdict that passes the first round only: the
+    first round's result comes back, designed, its pairs those of its own flight."""
+    import designer.gains.fleet as fleet
+
+    verdict = fleet._verdict
+    calls = []
+
+    def first_only(*args):
+        passed, reasons = verdict(*args)
+        calls.append(passed)
+        return (passed, reasons) if len(calls) == 1 else (False, ["failed by the test"])
+
+    monkeypatch.setattr(fleet, "REFINE_WINDOW", (0.0, 0.0))
+    monkeypatch.setattr(fleet, "_verdict", first_only)
+    res = fleet.design_fleet(Scenario.from_toml(ROOT / "examples" /
+                                                "fleet_three_converging.toml"))
+    assert len(calls) == fleet.MAX_ROUNDS and calls[0]  # every round ran, the first passed
+    assert res.success, res.message
+    assert res.allocation["refine_rounds"] == 1
+    assert all(p.widening_rad == 0.0 for p in res.pairs)  # round 1: nothing widened yet

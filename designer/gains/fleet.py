@@ -453,7 +453,10 @@ def _rounds(fl, scenario, program, t0):
                                       if pp.uavs in alloc.binding))
         if passed and (bind_ok or not scenario.design.refine_aim):
             return cand
-        if best is None or _badness(flight, alloc) < _badness(best[2], best[0]):
+        # a round that passed before any that did not (the badness alone could prefer a
+        # round with a pair 0.11 % too close to one whose binding pair is 0.45 % wide)
+        if best is None or (not passed, _badness(flight, alloc)) < (not best[4],
+                                                                    _badness(best[2], best[0])):
             best = cand
         if not scenario.design.refine_aim:
             break
