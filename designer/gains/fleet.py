@@ -267,6 +267,7 @@ class _Widening:
         self.fl = fl
         self.refs = {}
         self.close = set()  # pairs a flight showed too close while not binding
+        self.bound = {}  # whether each pair bound in the flight of its last step
 
     @property
     def delta(self):
@@ -277,7 +278,19 @@ class _Widening:
             self.close.add(k)
         if k not in self.refs:
             self.refs[k] = Refinement(self.fl.conflicts[k], 0.0)
-        self.refs[k].step(err)
+        ref = self.refs[k]
+        h = ref.history
+        if h and (not (binding and self.bound[k])
+                  or (err - h[-1][1]) * (ref.correction - h[-1][0]) <= 0.0):
+            # the secant only between two flights in which the pair bound, and only while
+            # widening passes it wider (its slope > 0): an error flown while it did not bind
+            # is not on its curve (random_airspace(58, seed=13): a -59.6 % unbound flight
+            # made the secant of (U8, U51) step the wrong way, 10 rounds at -0.8 %), and
+            # nor is a slope the other pairs' changes turned over; else the first step's
+            # geometric slope, from here
+            h.clear()
+        self.bound[k] = binding
+        ref.step(err)
 
 
 def _in_window(e):
