@@ -81,15 +81,23 @@ def test_the_working_set_finds_an_optimum_as_good_as_every_row(airspace, monkeyp
     assert work.velocities_mps == pytest.approx(full.velocities_mps, abs=1e-6)
 
 
-@pytest.mark.slow  # ~20 s: a 91-UAV design twice over
+@pytest.mark.slow  # ~30 s: a 91-UAV design twice over
 def test_a_design_falls_back_to_every_row_when_the_working_set_optimum_cannot_be_flown(
         monkeypatch):
-    """On this 91-UAV airspace the working set (its margin 0.05) ends in another local
-    optimum than every row's, one that turns U52 by 116 deg, beyond what the offset law can
-    fly (its gain design is infeasible). The fleet design then designs again from its first
-    round with every row, validated by its own flight (every reachable pair at or beyond its
-    separation). Measured: with a margin of 0.1 the working set's optimum flies here, but
-    the 1024-UAV benchmark takes 10 rounds and 162 s instead of 6 and 65 s."""
+    """On this 91-UAV airspace the working set (its margin 0.05) ended, before the re-aiming
+    fix of docs/fleets.md step 5 (a pair shown too close times the turns), in another local
+    optimum than every row's, one that turned U52 by 116 deg, beyond what the offset law can
+    fly (its gain design infeasible). The fleet design then designs again from its first
+    round with every row. The fix removed that path here (and in 100 random airspaces of
+    40-97 UAVs and 15 of 110-200 none takes it), so the failure is injected: the first gain
+    design made on the working set's optimum is reported failed, as U52's was. The design
+    must then give up its working set, and be the design made with every row from the start
+    (to the bit), validated by its own flight (every reachable pair at or beyond its
+    separation). Measured: with a margin of 0.1 the working set's optimum flew here, but
+    the 1024-UAV benchmark took 10 rounds and 162 s instead of 6 and 65 s."""
+    from dataclasses import replace
+
+    import designer.gains.fleet as fleet
     from designer.sweeps.rules import design
 
     monkeypatch.setattr(al, "WORKING_MARGIN", 0.05)
@@ -97,8 +105,25 @@ def test_a_design_falls_back_to_every_row_when_the_working_set_optimum_cannot_be
     every_row = al.Allocator.every_row
     monkeypatch.setattr(al.Allocator, "every_row",
                         lambda self: calls.append(len(self.work)) or every_row(self))
+    real = fleet.design_uav
+    injected = []
+
+    def first_fails(*args, **kw):
+        d = real(*args, **kw)
+        if injected:
+            return d
+        injected.append(d.name)
+        return replace(d, solution=replace(d.solution, success=False, status="injected",
+                                           gains=None), explanation="injected failure")
+
+    monkeypatch.setattr(fleet, "design_uav", first_fails)
     r = design(random_airspace(91, seed=5))
     assert r.success, r.message
+    assert len(injected) == 1
     assert len(r.pairs) == 1765  # the reachable pairs, every one flown
-    assert calls and calls[0] < len(r.pairs)  # it had a working set, and gave it up
+    assert len(calls) == 1 and calls[0] < len(r.pairs)  # it had a working set, gave it up
     assert all(p.min_separation_m >= p.required_separation_m * (1 - 1e-3) for p in r.pairs)
+    monkeypatch.setattr(fleet, "design_uav", real)
+    monkeypatch.setattr(al, "WORKING_SET_MIN_ROWS", 10**9)  # every row from the start
+    alone = design(random_airspace(91, seed=5))
+    assert r.to_dict(reproducible=True) == alone.to_dict(reproducible=True)
