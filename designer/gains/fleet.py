@@ -439,7 +439,8 @@ def _rounds(fl, scenario, program, t0):
         failed = [(i, dk) for i, dk in designs.items() if not dk[0].solution.success]
         if failed and allocator.working:
             # the working set's optimum is another local optimum than every row's, and one
-            # its UAVs cannot fly (measured: a 115 deg turn in a 91-UAV airspace): the
+            # its UAVs cannot fly (measured before the re-aiming fix of _designs: a 115 deg
+            # turn in a 91-UAV airspace; tests/test_allocation_working_set.py injects it): the
             # design again from its first round with every row, as without a working set
             allocator.every_row()
             allocator.last, frozen, reuse, best, rnd = None, (), None, None, 0
