@@ -11,7 +11,8 @@ Steps (:func:`design_fleet`; docs/law.md, "Fleets"):
    frame* (frame velocity 0, V = its own speed: with several partners there is no single
    partner frame, and a UAV that keeps its speed and turns is what its autopilot flies), aimed
    along its new velocity at the distance it covers in :data:`AIM_FRACTION` of its earliest
-   binding contact time, so that the turn is over before the conflict;
+   binding contact time (binding pairs, and pairs a flight has shown too close), so that
+   the turn is over before the conflict;
 4. fly all UAVs together and measure every pair over the whole flight;
 5. re-aim: each binding pair's cone is widened by a correction found by a secant iteration on
    its flown tangency error (as the pair design's refine_aim, one secant per binding pair), and
@@ -145,19 +146,30 @@ def _geometry(fl, i, new_v, t_aim):
     return geom, (e1, e2)
 
 
-def _designs(fl, alloc, program, settings, reuse=None):
+def _designs(fl, alloc, program, settings, reuse=None, close=()):
     """Each manoeuvring UAV's gains: {i: (UavDesign, earliest binding pair, plane basis)};
-    ``reuse``: {i: that entry} of the UAVs whose velocity a swarm's round kept (frozen)."""
+    ``reuse``: {i: that entry} of the UAVs whose velocity a swarm's round kept (frozen);
+    ``close``: the pairs a flight has shown too close although they did not bind
+    (:class:`_Widening`), whose contact times the turn as a binding pair's does."""
     new_v = alloc.velocities_mps
     out = {}
     reuse = reuse or {}
+    close = set(close)
     for i in range(len(fl.names)):
         if not fl.coop[i] or np.linalg.norm(new_v[i] - fl.v[i]) <= TURN_EPS * np.max(fl.s):
             continue
         if i in reuse:
             out[i] = reuse[i]
             continue
-        mine = [k for k in alloc.binding if i in k] or fl.of_uav[i]
+        # the turn is over before the earliest contact of its binding pairs, and of the
+        # pairs shown too close: a conflict at t0 that its turn for a later one resolves
+        # in the plan (not binding) is flown too close when that turn is timed by the later
+        # one alone; timed by the binding pairs only, such a pair flips between binding
+        # (turn early, wide) and not (turn late, too close) from round to round; a shown
+        # pair whose new straight lines part at once (contact time 0) times nothing
+        mine = [k for k in alloc.binding if i in k] + sorted(
+            k for k in close if i in k and k not in alloc.binding
+            and fl.contact_time(k, new_v) > 0.0) or fl.of_uav[i]
         k_first = min(mine, key=lambda k: fl.contact_time(k, new_v))
         t_aim = fl.contact_time(k_first, new_v)
         geom, basis = _geometry(fl, i, new_v, t_aim)
@@ -254,15 +266,31 @@ class _Widening:
     def __init__(self, fl):
         self.fl = fl
         self.refs = {}
+        self.close = set()  # pairs a flight showed too close while not binding
+        self.bound = {}  # whether each pair bound in the flight of its last step
 
     @property
     def delta(self):
         return {k: r.correction for k, r in self.refs.items()}
 
-    def step(self, k, err):
+    def step(self, k, err, binding=True):
+        if not binding and err < 0.0:
+            self.close.add(k)
         if k not in self.refs:
             self.refs[k] = Refinement(self.fl.conflicts[k], 0.0)
-        self.refs[k].step(err)
+        ref = self.refs[k]
+        h = ref.history
+        if h and (not (binding and self.bound[k])
+                  or (err - h[-1][1]) * (ref.correction - h[-1][0]) <= 0.0):
+            # the secant only between two flights in which the pair bound, and only while
+            # widening passes it wider (its slope > 0): an error flown while it did not bind
+            # is not on its curve (random_airspace(58, seed=13): a -59.6 % unbound flight
+            # made the secant of (U8, U51) step the wrong way, 10 rounds at -0.8 %), and
+            # nor is a slope the other pairs' changes turned over; else the first step's
+            # geometric slope, from here
+            h.clear()
+        self.bound[k] = binding
+        ref.step(err)
 
 
 def _in_window(e):
@@ -407,11 +435,12 @@ def _rounds(fl, scenario, program, t0):
                            uavs=_uav_records(fl, None, {}, None, undesigned="not designed: "
                                              "the joint allocation failed"),
                            pairs=_pair_records(fl, (), None, widen.delta))
-        designs = _designs(fl, alloc, program, scenario.design, reuse)
+        designs = _designs(fl, alloc, program, scenario.design, reuse, widen.close)
         failed = [(i, dk) for i, dk in designs.items() if not dk[0].solution.success]
         if failed and allocator.working:
             # the working set's optimum is another local optimum than every row's, and one
-            # its UAVs cannot fly (measured: a 115 deg turn in a 91-UAV airspace): the
+            # its UAVs cannot fly (measured before the re-aiming fix of _designs: a 115 deg
+            # turn in a 91-UAV airspace; tests/test_allocation_working_set.py injects it): the
             # design again from its first round with every row, as without a working set
             allocator.every_row()
             allocator.last, frozen, reuse, best, rnd = None, (), None, None, 0
@@ -438,7 +467,10 @@ def _rounds(fl, scenario, program, t0):
                                       if pp.uavs in alloc.binding))
         if passed and (bind_ok or not scenario.design.refine_aim):
             return cand
-        if best is None or _badness(flight, alloc) < _badness(best[2], best[0]):
+        # a round that passed before any that did not (the badness alone could prefer a
+        # round with a pair 0.11 % too close to one whose binding pair is 0.45 % wide)
+        if best is None or (not passed, _badness(flight, alloc)) < (not best[4],
+                                                                    _badness(best[2], best[0])):
             best = cand
         if not scenario.design.refine_aim:
             break
@@ -448,7 +480,8 @@ def _rounds(fl, scenario, program, t0):
         for pp in flight.pairs:
             if (pp.tangency_error < REFINE_WINDOW[0] if robust  # at its cone, or too close
                     else pp.uavs in alloc.binding or pp.tangency_error < 0.0):
-                widen.step(pp.uavs, pp.tangency_error)  # binds, or shown too close: re-plan
+                widen.step(pp.uavs, pp.tangency_error,  # binds, or shown too close: re-plan
+                           pp.uavs in alloc.binding)
     return best
 
 
@@ -472,7 +505,7 @@ def _swarm_step(fl, alloc, flight, widen, designs):
            if (pp.uavs in bind and not _in_window(pp.tangency_error))
            or pp.tangency_error < 0.0]
     for pp in out:
-        widen.step(pp.uavs, pp.tangency_error)
+        widen.step(pp.uavs, pp.tangency_error, pp.uavs in bind)
     free = {i for pp in out for i in pp.uavs}
     grow = list(free)
     partners = {}
