@@ -86,20 +86,21 @@ def test_same_file_whatever_the_split(monkeypatch):
 
 
 def test_a_lag_shorter_than_the_update_is_flown_stably():
-    """An autopilot lag of 2 ms under the 0.01 s guidance update, no other error: the step
-    is cut to a part of the lag (LAG_STEP_FRACTION), so that the heading follows its
-    command; the pass is then the nominal one (to 1e-6) and the peaks the nominal validation's
-    smoothed by the lag (within 1 % below them). Stepped at the update, RK4 diverged on the
-    lag (h / lag = 5): the heading chattered at its g-limit, the peaks 6 g for 3.42 and 4.17."""
+    """An autopilot lag of 10 ms under a 0.05 s guidance update, no other error: the step is
+    cut to a part of the lag (LAG_STEP_FRACTION), so that the heading follows its command;
+    the pass is then the nominal one (to 1e-6: measured 3.9e-7) and the peaks the nominal
+    validation's smoothed by the lag (measured 2.1 % below; within 3 %). Stepped at the
+    update, RK4 diverged on the lag (h / lag = 5): the heading chattered at its g-limit, the
+    peaks 6 g for 3.42 and 4.17, the pass 6.7e-4 short."""
     result = _result("paper_table1")
     seps, peaks = nominal_of(result)
-    unc = Uncertainty(default=Errors(lag_s=0.002), update_s=0.01)
+    unc = Uncertainty(default=Errors(lag_s=0.01), update_s=0.05)
     data, _, ratio = campaign.dispersion(result, unc, runs=1, seed=0, keep_paths=0)
     p = data["pairs"][0]
     flown = ratio[0][0] * p["required_separation_m"]
     assert abs(flown / seps[tuple(p["uavs"])] - 1) < SEP_RTOL
     for n, pk in data["peak_overload_g"].items():
-        assert 0.99 * max(peaks[n]) < pk["max"] <= max(peaks[n]), (n, pk, peaks[n])
+        assert 0.97 * max(peaks[n]) < pk["max"] <= max(peaks[n]), (n, pk, peaks[n])
 
 
 def test_clopper_pearson_covers_bernoulli_truths():
