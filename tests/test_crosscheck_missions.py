@@ -287,6 +287,16 @@ def test_every_pass_is_confirmed_by_a_reflight_of_the_whole_flight(seed, kind):
     _campaign(seed, kind)
 
 
+def test_the_whole_flight_flies_phase_2_to_its_arrival_time():
+    """A random pair of the campaign below (seed 93595) whose phase 2 brings it back
+    together (-72.7 %): the law flies until arrival_time_s (CONTRACT.md 3b), which is the
+    flown range's end and was 0.73 ms before the NLP's t_reach_s for UAV B. The whole-flight
+    check flew to t_reach_s, and the velocity held after it was 3.6e-5 rad off: 436.8 m at
+    203.95 s against the re-flight's 435.9 m at 204.18 s (5.7e-4 of the separation, over the
+    1e-4 the re-flight allows). Both now agree to the re-flight's tolerance."""
+    _campaign(93595, "pair")
+
+
 @pytest.mark.slow
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), kind=st.sampled_from(["pair", "3d", "fleet"]))
