@@ -173,6 +173,16 @@ class Phase2Record(Codec):
     def designed(self):
         return self.gains is not None and self.error is None
 
+    @property
+    def law_s(self):
+        """How long its law flies from the switch: to ``arrival_time_s``, as the entry says
+        (CONTRACT.md section 3b; in the plane the flown range's end, which may differ from
+        the NLP's ``t_reach_s`` by its discretisation: 0.73 ms on a random pair, whose held
+        velocity then turned 3.6e-5 rad, 0.9 m at a pass 83 s on), else ``t_reach_s``."""
+        if self.arrival_time_s is not None and self.switch_time_s is not None:
+            return float(self.arrival_time_s) - float(self.switch_time_s)
+        return self.t_reach_s
+
 
 #: The keys of a UAV that was not designed, in their order (docs/results.md, ``uavs[]``).
 _UNDESIGNED = ("name", "initial_position_m", "initial_velocity_mps", "max_overload_g",

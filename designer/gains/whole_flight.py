@@ -78,13 +78,8 @@ def phase2_leg(rec, max_overload_g):
     at = dict(position_at_switch_m=p, target_m=np.asarray(rec.target_m, dtype=float),
               speed_mps=rec.speed_mps, psi0_rad=rec.psi0_rad, theta0_rad=rec.theta0_rad,
               plane_basis=tuple(np.asarray(e, dtype=float) for e in basis))
-    # the law flies until arrival_time_s (CONTRACT.md section 3b): in the plane the flown
-    # range's end, which may differ from the NLP's t_reach_s by its discretisation (0.73 ms
-    # on a random pair, whose held velocity then turned 3.6e-5 rad: 0.9 m at a pass 83 s on)
-    t_law = (float(rec.arrival_time_s) - float(rec.switch_time_s)
-             if rec.arrival_time_s is not None else rec.t_reach_s)
     return (float(rec.switch_time_s),
-            phase2_uav(at, rec.gains, t_law, max_overload_g))
+            phase2_uav(at, rec.gains, rec.law_s, max_overload_g))  # to arrival_time_s
 
 
 def fly_whole(uavs, records, radii, *, delay=1.0, phase1=None):

@@ -17,7 +17,6 @@ does nothing.
 
 import contextlib
 import ctypes
-import ctypes.util
 import os
 import sys
 
@@ -34,14 +33,14 @@ _LIBC = []
 
 
 def _libc():
+    """The process's C library (its own symbols: no lookup of a file), when it is glibc's."""
     if not _LIBC:
         lib = None
         if sys.platform.startswith("linux"):
-            name = ctypes.util.find_library("c")
             try:
-                lib = ctypes.CDLL(name) if name else None
-                if lib is not None and not hasattr(lib, "mallopt"):
-                    lib = None
+                lib = ctypes.CDLL(None)
+                if not (hasattr(lib, "mallopt") and hasattr(lib, "malloc_trim")):
+                    lib = None  # not glibc's malloc
             except OSError:
                 lib = None
         _LIBC.append(lib)

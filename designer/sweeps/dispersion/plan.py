@@ -43,7 +43,7 @@ def plans_of(result):
                        speed=float(p2.speed_mps), frame_velocity=np.zeros(dim),
                        aim_point=np.asarray(p2.target_m, dtype=float),
                        basis=_basis(p2.plane_basis, dim), theta0=float(p2.theta0_rad),
-                       psi0=float(p2.psi0_rad), t_reach=float(p2.t_reach_s),
+                       psi0=float(p2.psi0_rad), t_reach=float(p2.law_s),
                        end_radius=float(f2) * float(p2.distance_at_switch_m),
                        start=float(p2.switch_time_s))
         out.append(UavPlan(name=u.name, position=p, velocity=v,
